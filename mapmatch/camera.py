@@ -1,0 +1,398 @@
+"""The camera model of ``conventions.md``: ``camera.json``, projection and its inverse (IPM).
+
+World-from-camera rotation ``R = Rz(heading) · Ry(tilt) · Rx(roll) · B`` with
+``B = [[0,0,1], [-1,0,0], [0,-1,0]]`` turning OpenCV camera axes (x right, y down,
+z forward) into world axes for a camera looking along +x. A world point ``X`` maps
+to ``Xc = Rᵀ (X − C)`` with ``C = (x, y, height_m)`` and to the pixel
+``u = fx·Xc_x/Xc_z + cx``, ``v = fy·Xc_y/Xc_z + cy`` (then lens distortion).
+The inverse perspective map (IPM) runs that formula backwards onto ``z = 0``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from os import PathLike
+from pathlib import Path
+from typing import Any, Mapping, Union
+
+import cv2
+import numpy as np
+
+from .errors import CameraError
+
+__all__ = [
+    "Camera",
+    "CameraLike",
+    "load_camera",
+    "rotation_matrix",
+    "paper_ipm",
+]
+
+_REQUIRED = ("width", "height", "fx", "fy", "cx", "cy", "height_m", "tilt_deg")
+_OPTIONAL = ("dist", "roll_deg")
+_B = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rx(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rotation_matrix(heading_deg: float, tilt_deg: float, roll_deg: float = 0.0) -> np.ndarray:
+    """World-from-camera rotation of the conventions.
+
+    Parameters
+    ----------
+    heading_deg, tilt_deg, roll_deg : float
+        Heading (counter-clockwise from +x), tilt below the horizon and roll about
+        the optical axis, in degrees.
+
+    Returns
+    -------
+    R : ndarray, shape (3, 3)
+        Columns are the camera's x (right), y (down) and z (forward) axes in world axes.
+    """
+    return (
+        _rz(math.radians(heading_deg))
+        @ _ry(math.radians(tilt_deg))
+        @ _rx(math.radians(roll_deg))
+        @ _B
+    )
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera at a known height above a ground plane.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size in pixels.
+    fx, fy, cx, cy : float
+        Intrinsics in pixels; pixel (0, 0) is the centre of the top-left pixel.
+    height_m : float
+        Height of the camera centre above the ground, metres.
+    tilt_deg : float
+        Angle of the optical axis below the horizon, degrees (90 looks straight down).
+    roll_deg : float
+        Rotation about the optical axis, degrees.
+    dist : tuple of float or None
+        OpenCV distortion coefficients ``(k1, k2, p1, p2[, k3 ...])``; ``None`` for none.
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    height_m: float
+    tilt_deg: float
+    roll_deg: float = 0.0
+    dist: tuple[float, ...] | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # ------------------------------------------------------------------ I/O
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Camera":
+        """Build a camera from a ``camera.json`` mapping, checking every key.
+
+        Raises
+        ------
+        CameraError
+            On a missing required key, an unknown key, a non-numeric or non-finite
+            value, or a camera that sees no ground.
+        """
+        if not isinstance(data, Mapping):
+            raise CameraError(f"camera must be a JSON object, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_REQUIRED) - set(_OPTIONAL))
+        if unknown:
+            raise CameraError(f"camera has unknown key(s): {', '.join(map(str, unknown))}")
+        missing = [k for k in _REQUIRED if k not in data]
+        if missing:
+            raise CameraError(f"camera is missing required key(s): {', '.join(missing)}")
+        values = {k: _number(k, data[k]) for k in _REQUIRED}
+        for k in ("width", "height"):
+            if values[k] != int(values[k]):
+                raise CameraError(f"camera key '{k}' must be a whole number, got {data[k]!r}")
+            values[k] = int(values[k])
+        roll = _number("roll_deg", data.get("roll_deg", 0.0))
+        dist = _dist(data.get("dist"))
+        return cls(**values, roll_deg=roll, dist=dist)
+
+    @classmethod
+    def from_file(cls, path: str | PathLike[str]) -> "Camera":
+        """Read ``camera.json`` from ``path``."""
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise CameraError(f"camera file not found: {p}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CameraError(f"cannot read camera file {p}: {exc}") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise CameraError(f"camera file {p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+        return cls.from_dict(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``camera.json`` mapping of this camera."""
+        out: dict[str, Any] = {
+            "width": self.width, "height": self.height,
+            "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+            "height_m": self.height_m, "tilt_deg": self.tilt_deg, "roll_deg": self.roll_deg,
+        }
+        if self.dist is not None:
+            out["dist"] = list(self.dist)
+        return out
+
+    def with_(self, **changes: Any) -> "Camera":
+        """A copy with some attributes changed (validated again)."""
+        return replace(self, **changes)
+
+    # ------------------------------------------------------------ geometry
+    @property
+    def K(self) -> np.ndarray:
+        """Intrinsic matrix, shape (3, 3)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def has_distortion(self) -> bool:
+        """Whether any distortion coefficient is non-zero."""
+        return self.dist is not None and any(c != 0.0 for c in self.dist)
+
+    def rotation(self, heading_deg: float = 0.0) -> np.ndarray:
+        """World-from-camera rotation for a heading, shape (3, 3)."""
+        return rotation_matrix(heading_deg, self.tilt_deg, self.roll_deg)
+
+    def project(
+        self,
+        points: np.ndarray,
+        *,
+        x: float = 0.0,
+        y: float = 0.0,
+        heading_deg: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Project world points to pixels.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3) or (n, 2)
+            World points in metres; ``(n, 2)`` means on the ground (z = 0).
+        x, y, heading_deg : float, keyword-only
+            Camera pose: ground point below the camera (metres) and heading (degrees).
+
+        Returns
+        -------
+        uv : ndarray, shape (n, 2)
+            Pixel coordinates (distortion applied); NaN for points not in front.
+        in_front : ndarray of bool, shape (n,)
+            Whether the point lies in front of the camera (``Xc_z > 0``).
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+            raise ValueError(f"points must have shape (n, 2) or (n, 3), got {pts.shape}")
+        if pts.shape[1] == 2:
+            pts = np.column_stack([pts, np.zeros(len(pts))])
+        R = self.rotation(heading_deg)
+        xc = (pts - np.array([x, y, self.height_m])) @ R  # rows: Rᵀ (X − C)
+        in_front = xc[:, 2] > 1e-9
+        uv = np.full((len(pts), 2), np.nan)
+        if in_front.any():
+            n = xc[in_front, :2] / xc[in_front, 2:3]
+            if self.has_distortion:
+                n = _distort(n, self.dist)  # type: ignore[arg-type]
+            uv[in_front] = n * [self.fx, self.fy] + [self.cx, self.cy]
+        return uv, in_front
+
+    def undistort_pixels(self, uv: np.ndarray) -> np.ndarray:
+        """Normalised, undistorted image coordinates of pixels, shape (n, 2)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        if self.has_distortion:
+            out = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, np.asarray(self.dist, float))
+            return out.reshape(-1, 2)
+        return (uv - [self.cx, self.cy]) / [self.fx, self.fy]
+
+    def pixels_to_ground(
+        self,
+        uv: np.ndarray,
+        *,
+        heading_deg: float = 0.0,
+        max_range_m: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse perspective map: pixels to ground points relative to the camera's ground point.
+
+        Parameters
+        ----------
+        uv : array_like, shape (n, 2)
+            Pixel coordinates (as seen, i.e. distorted when the camera has distortion).
+        heading_deg : float, keyword-only
+            Heading of the camera; 0 gives the camera's own ground frame
+            (+x forward along the optical axis's ground projection, +y to the left).
+        max_range_m : float, optional, keyword-only
+            Points farther than this from the camera's ground point are marked invalid.
+
+        Returns
+        -------
+        ground : ndarray, shape (n, 2)
+            Ground offsets in metres; NaN where the ray does not hit the ground.
+        valid : ndarray of bool, shape (n,)
+            Whether the ray hits the ground ahead (and within ``max_range_m``).
+        """
+        rays = self.pixel_rays(uv, heading_deg=heading_deg)
+        down = -rays[:, 2]
+        valid = down > 1e-9
+        ground = np.full((len(rays), 2), np.nan)
+        t = self.height_m / down[valid]
+        ground[valid] = rays[valid, :2] * t[:, None]
+        if max_range_m is not None:
+            far = np.hypot(ground[:, 0], ground[:, 1]) > max_range_m
+            valid &= ~far
+            ground[far] = np.nan
+        return ground, valid
+
+    def pixel_rays(self, uv: np.ndarray, *, heading_deg: float = 0.0) -> np.ndarray:
+        """World directions of the rays through pixels, shape (n, 3) (not normalised)."""
+        n = self.undistort_pixels(uv)
+        rc = np.column_stack([n, np.ones(len(n))])
+        return rc @ self.rotation(heading_deg).T
+
+    def ground_homography(self, *, heading_deg: float = 0.0) -> np.ndarray:
+        """Homography from ground offsets (metres, camera ground frame) to undistorted pixels.
+
+        Returns
+        -------
+        H : ndarray, shape (3, 3)
+            ``[u, v, 1]ᵀ ~ H [gx, gy, 1]ᵀ`` for ground points ``(gx, gy, 0)`` relative to
+            the camera's ground point.
+        """
+        Rt = self.rotation(heading_deg).T
+        # Xc = Rᵀ (X − C) with X = (gx, gy, 0): columns for gx, gy and the constant term.
+        M = np.column_stack([Rt[:, 0], Rt[:, 1], -Rt[:, 2] * self.height_m])
+        return self.K @ M
+
+    def horizon_row_fraction(self) -> float:
+        """Fraction of image corners whose rays point below the horizon (0 means no ground)."""
+        corners = np.array(
+            [[0, 0], [self.width - 1, 0], [0, self.height - 1], [self.width - 1, self.height - 1]],
+            dtype=float,
+        )
+        return float(np.mean(self.pixel_rays(corners)[:, 2] < 0))
+
+
+CameraLike = Union[Camera, Mapping[str, Any], str, "PathLike[str]"]
+
+
+def load_camera(camera: CameraLike) -> Camera:
+    """Turn a :class:`Camera`, a ``camera.json`` mapping or a path into a :class:`Camera`.
+
+    Raises
+    ------
+    CameraError
+        When the description is invalid or the file cannot be read.
+    """
+    if isinstance(camera, Camera):
+        return camera
+    if isinstance(camera, Mapping):
+        return Camera.from_dict(camera)
+    if isinstance(camera, (str, PathLike)):
+        return Camera.from_file(camera)
+    raise CameraError(f"camera must be a Camera, a mapping or a path, got {type(camera).__name__}")
+
+
+def paper_ipm(
+    x: np.ndarray, y: np.ndarray, *, f: float, height_m: float, tilt_deg: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's IPM, equations (3)–(5), for a centred principal point and no roll.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Pixel position relative to the principal point, ``x`` to the right and ``y``
+        upwards, in pixels.
+    f : float, keyword-only
+        Focal length in pixels (``fx = fy``).
+    height_m, tilt_deg : float, keyword-only
+        Camera height (metres) and angle below the horizon (degrees).
+
+    Returns
+    -------
+    forward, lateral : ndarray
+        Ground offsets from the camera's ground point, metres: ``forward`` along the
+        heading, ``lateral`` to the right (the paper's image-x direction).
+    """
+    th = math.radians(tilt_deg)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    den = f * math.sin(th) - y * math.cos(th)
+    forward = height_m * (y * math.sin(th) + f * math.cos(th)) / den
+    lateral = height_m * x / den
+    return forward, lateral
+
+
+# ---------------------------------------------------------------- helpers
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CameraError(f"camera key '{key}' must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise CameraError(f"camera key '{key}' must be finite, got {value!r}")
+    return v
+
+
+def _dist(value: Any) -> tuple[float, ...] | None:
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)) or len(value) not in (4, 5, 8, 12, 14):
+        raise CameraError("camera key 'dist' must be a list of 4, 5, 8, 12 or 14 numbers")
+    return tuple(_number("dist", v) for v in value)
+
+
+def _validate(cam: Camera) -> None:
+    for k in ("fx", "fy", "cx", "cy", "height_m", "tilt_deg", "roll_deg"):
+        v = getattr(cam, k)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise CameraError(f"camera key '{k}' must be a finite number, got {v!r}")
+    if not (isinstance(cam.width, int) and isinstance(cam.height, int)) or cam.width < 2 or cam.height < 2:
+        raise CameraError(f"camera width/height must be whole numbers ≥ 2, got {cam.width}×{cam.height}")
+    if cam.width > 20000 or cam.height > 20000:
+        raise CameraError(f"camera size {cam.width}×{cam.height} is implausibly large")
+    if cam.fx <= 0 or cam.fy <= 0:
+        raise CameraError(f"camera fx and fy must be positive, got fx={cam.fx}, fy={cam.fy}")
+    if cam.height_m <= 0:
+        raise CameraError(f"camera height_m must be positive, got {cam.height_m}")
+    if not -90.0 < cam.tilt_deg <= 90.0:
+        raise CameraError(f"camera tilt_deg must be in (-90, 90], got {cam.tilt_deg}")
+    if cam.dist is not None:
+        if any(not math.isfinite(c) for c in cam.dist):
+            raise CameraError("camera key 'dist' must hold finite numbers")
+        if any(abs(c) > 100 for c in cam.dist):
+            raise CameraError("camera key 'dist' holds implausibly large coefficients")
+    if cam.horizon_row_fraction() == 0.0:
+        raise CameraError(
+            f"camera sees no ground: tilt_deg={cam.tilt_deg} looks above the horizon for every pixel"
+        )
+
+
+def _distort(n: np.ndarray, dist: tuple[float, ...]) -> np.ndarray:
+    """Apply OpenCV's distortion model to normalised coordinates, shape (n, 2)."""
+    pts = np.column_stack([n, np.ones(len(n))]).astype(np.float64)
+    uv, _ = cv2.projectPoints(
+        pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), np.eye(3), np.asarray(dist, float)
+    )
+    return uv.reshape(-1, 2)

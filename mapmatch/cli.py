@@ -1,0 +1,203 @@
+"""The ``mapmatch`` command line: ``locate``, ``render``, ``plugins``.
+
+Results go to stdout, messages to stderr; a bad input ends with a one-line error and
+exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import cv2
+import numpy as np
+
+from . import __version__
+from .errors import ImageError, MapmatchError, PluginError
+from .heading import angle_diff_deg
+from .imageio import read_image
+from .locator import Locator
+from .plugins import make_registry
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``mapmatch`` command."""
+    ap = argparse.ArgumentParser(prog="mapmatch", description="Find where a camera is by matching its view to a map.")
+    ap.add_argument("--version", action="version", version=f"mapmatch {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _locate_parser(sub)
+    _render_parser(sub)
+    p = sub.add_parser("plugins", help="list installed map plugins and optimisers")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_plugins)
+    return ap
+
+
+def _plugin_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plugin", default="soccer_field", help="map plugin (default: soccer_field)")
+    p.add_argument("--camera", help="camera.json (default: the plugin's default camera)")
+    p.add_argument("--map", dest="map_path", help="map file, for plugins that read one (aerial)")
+    p.add_argument("--field", help="field model of soccer_field: spl or kidsize")
+    p.add_argument("--option", "-O", action="append", default=[], metavar="KEY=VALUE",
+                   help="a plugin option (repeatable); VALUE is parsed as JSON when it can be")
+
+
+def _locate_parser(sub: Any) -> None:
+    p = sub.add_parser("locate", help="locate a camera image on a map")
+    _plugin_args(p)
+    p.add_argument("--image", help="camera image; without it a built-in sample frame is rendered and located")
+    p.add_argument("--heading-deg", type=float, help="compass prior, degrees CCW from +x")
+    p.add_argument("--optimiser", default="pso", help="pso (default), exhaustive, ...")
+    p.add_argument("--preset", help="plugin preset (soccer_field: default or paper)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_locate)
+
+
+def _render_parser(sub: Any) -> None:
+    p = sub.add_parser("render", help="render a camera frame at a pose")
+    _plugin_args(p)
+    p.add_argument("--x", type=float, required=True, help="ground point x, metres")
+    p.add_argument("--y", type=float, required=True, help="ground point y, metres")
+    p.add_argument("--heading-deg", type=float, required=True, help="heading, degrees CCW from +x")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("-o", "--output", required=True, help="output image file (.png)")
+    p.set_defaults(func=cmd_render)
+
+
+# ------------------------------------------------------------------ helpers
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    opts: dict[str, Any] = {}
+    if getattr(args, "map_path", None):
+        opts["map"] = args.map_path
+    if getattr(args, "field", None):
+        opts["field"] = args.field
+    for item in args.option:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise PluginError(f"--option needs KEY=VALUE, got '{item}'")
+        try:
+            opts[key] = json.loads(value)
+        except json.JSONDecodeError:
+            opts[key] = value
+    return opts
+
+
+def _finite(name: str, v: float | None) -> None:
+    if v is not None and not math.isfinite(v):
+        raise MapmatchError(f"{name} must be a finite number, got {v}")
+
+
+def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: bool) -> None:
+    d = res.to_dict()
+    if truth is not None:
+        tx, ty, th = truth
+        d["truth"] = {"x": tx, "y": ty, "heading_deg": th}
+        d["position_error_m"] = round(math.hypot(res.x - tx, res.y - ty), 4)
+        d["heading_error_deg"] = round(abs(float(angle_diff_deg(res.heading_deg, th))), 3)
+    if as_json:
+        print(json.dumps(d))
+        return
+    print(f"x = {res.x:.3f} m   y = {res.y:.3f} m   heading = {res.heading_deg:.2f} deg   "
+          f"score = {res.score:.3f}   evaluations = {res.evaluations}   ({res.timings_ms['total']:.1f} ms)")
+    for k in ("lat", "lon"):
+        if k in d:
+            print(f"{k} = {d[k]:.7f}")
+    if truth is not None:
+        print(f"truth: x = {truth[0]:.3f} m   y = {truth[1]:.3f} m   heading = {truth[2]:.2f} deg   "
+              f"error: {100 * d['position_error_m']:.1f} cm, {d['heading_error_deg']:.2f} deg")
+
+
+# ----------------------------------------------------------------- commands
+def cmd_locate(args: argparse.Namespace) -> int:
+    """``mapmatch locate``."""
+    _finite("--heading-deg", args.heading_deg)
+    registry = make_registry()
+    plugin = registry.map(args.plugin)
+    opts = _options(args)
+    truth = None
+    if args.image is None:
+        if plugin.sample is None:
+            raise PluginError(f"plugin '{args.plugin}' has no built-in sample: pass --image")
+        s = plugin.sample(rng=args.seed, **opts)
+        image, camera = s.image, args.camera or s.camera
+        opts = {**s.options, **opts}
+        heading = s.prior_heading_deg if args.heading_deg is None else args.heading_deg
+        truth = (s.x, s.y, s.heading_deg)
+        print(f"no --image: located the built-in {args.plugin} sample frame", file=sys.stderr)
+    else:
+        image, camera = read_image(args.image), args.camera
+        if args.heading_deg is None:
+            raise MapmatchError("--heading-deg (the compass prior) is required with --image")
+        heading = args.heading_deg
+    loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
+                  registry=registry, **opts)
+    res = loc.locate(image, heading_deg=heading, rng=args.seed)
+    _print_result(res, truth, args.json)
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """``mapmatch render``."""
+    for name in ("x", "y", "heading_deg"):
+        _finite(f"--{name.replace('_', '-')}", getattr(args, name))
+    registry = make_registry()
+    plugin = registry.map(args.plugin)
+    if plugin.render is None:
+        raise PluginError(f"plugin '{args.plugin}' has no renderer")
+    camera = args.camera or plugin.default_camera()
+    img = plugin.render(camera, x=args.x, y=args.y, heading_deg=args.heading_deg, rng=args.seed,
+                        **_options(args))
+    out = Path(args.output)
+    ok = cv2.imwrite(str(out), img) if out.parent.is_dir() else False
+    if not ok:
+        raise ImageError(f"cannot write image to {out}")
+    print(f"wrote {out} ({img.shape[1]}x{img.shape[0]})", file=sys.stderr)
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    """``mapmatch plugins``."""
+    reg = make_registry()
+    maps = {n: {"summary": m.summary, "presets": list(m.presets), "options": m.options,
+                "distribution": reg.distributions.get(n, "")} for n, m in reg.maps().items()}
+    opts = {n: o.summary for n, o in reg.optimisers().items()}
+    failed = {f.name: f.error for f in reg.failures}
+    if args.json:
+        print(json.dumps({"maps": maps, "optimisers": opts, "failed": failed}))
+        return 0
+    print("map plugins:")
+    for n, m in maps.items():
+        print(f"  {n:<14} {m['summary']}  [presets: {', '.join(m['presets'])}]")
+    print("optimisers:")
+    for n, s in opts.items():
+        print(f"  {n:<14} {s}")
+    for n, e in failed.items():
+        print(f"failed to load: {n}: {e}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``mapmatch`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except MapmatchError as exc:
+        print(f"mapmatch: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mapmatch: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

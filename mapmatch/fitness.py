@@ -1,0 +1,248 @@
+"""The search matrix ``p`` and the fitness of equations (9)–(11).
+
+``f(x, y) = Σ p(i, j) · w(x + i, y + j) / Σ p(i, j)``: the mean weight of the map
+under the observed feature points when the camera stands at ``(x, y)``. Points that
+fall outside the map see ``grid.outside`` (−1).
+
+Two evaluation modes share one objective:
+
+* ``"nearest"`` — the paper: top-view points rasterised to a binary ``p`` on the map's
+  cells, placements rounded to the nearest cell;
+* ``"linear"`` — sub-cell: exact point offsets, ``w`` interpolated bilinearly at
+  continuous placements (and optionally a heading per candidate).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import NoFeaturesError
+from .grid import MapGrid
+
+__all__ = ["SearchMatrix", "search_matrix", "Fitness"]
+
+
+def _rotate(points: np.ndarray, heading_deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))
+    return points @ np.array([[c, s], [-s, c]])
+
+
+@dataclass(frozen=True)
+class SearchMatrix:
+    """The paper's binary search matrix ``p``, centred on the camera's ground point.
+
+    Attributes
+    ----------
+    p : ndarray of uint8, shape (2R + 1, 2R + 1)
+        1 on cells holding an observed feature point; rows grow with +y and columns with
+        +x of the map frame (the same orientation as ``MapGrid.weights``).
+    radius_cells : int
+        ``R``: the matrix covers ±R cells around the camera.
+    """
+
+    p: np.ndarray
+    radius_cells: int
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """``(dcol, drow)`` of the non-zero cells relative to the centre, shape (k, 2), int."""
+        rows, cols = np.nonzero(self.p)
+        return np.column_stack([cols, rows]) - self.radius_cells
+
+    @property
+    def count(self) -> int:
+        """``ns`` of equation (10): the number of non-zero cells."""
+        return int(np.count_nonzero(self.p))
+
+
+def search_matrix(
+    points: np.ndarray, *, cell_m: float, heading_deg: float, radius_m: float = 4.5
+) -> SearchMatrix:
+    """Rasterise top-view points into the paper's search matrix ``p``.
+
+    Parameters
+    ----------
+    points : ndarray, shape (m, 2)
+        Feature points on the ground in the camera's ground frame (+x forward, +y left),
+        metres.
+    cell_m : float, keyword-only
+        Cell size of the map, metres.
+    heading_deg : float, keyword-only
+        Camera heading: rotates the points into the map frame.
+    radius_m : float, keyword-only
+        Half-size of ``p`` (the paper: 4.5 m, i.e. 180 × 180 cells at 5 cm).
+
+    Returns
+    -------
+    SearchMatrix
+    """
+    R = int(round(radius_m / cell_m))
+    off = np.rint(_rotate(np.asarray(points, float).reshape(-1, 2), heading_deg) / cell_m)
+    keep = (np.abs(off) <= R).all(axis=1)
+    idx = off[keep].astype(np.int64) + R
+    p = np.zeros((2 * R + 1, 2 * R + 1), dtype=np.uint8)
+    p[idx[:, 1], idx[:, 0]] = 1
+    return SearchMatrix(p, R)
+
+
+class Fitness:
+    """Vectorised objective of equations (9)–(11) for candidate camera poses.
+
+    Parameters
+    ----------
+    grid : MapGrid
+        The map and its weight matrix ``w``.
+    points : ndarray, shape (m, 2)
+        Observed feature points in the camera's ground frame, metres.
+    heading_deg : float or None, keyword-only
+        A fixed heading (candidates are ``(x, y)``), or ``None`` so that candidates are
+        ``(x, y, heading_deg)``.
+    mode : {"nearest", "linear"}, keyword-only
+        ``"nearest"`` is the paper (binary ``p`` on map cells, placements on cells);
+        ``"linear"`` uses exact offsets and bilinear ``w``. A free heading needs ``"linear"``.
+    radius_m : float, keyword-only
+        Points farther than this from the camera are ignored (the paper: 4.5 m).
+    point_weights : ndarray, shape (m,), optional, keyword-only
+        Weights of the points in ``"linear"`` mode (default: all 1).
+    scale : bool, keyword-only
+        If true (``"linear"`` mode with free heading only), candidates carry a fourth
+        column: a scale factor applied to the point offsets (altitude error).
+
+    Raises
+    ------
+    NoFeaturesError
+        When no point lies within ``radius_m``.
+    """
+
+    def __init__(
+        self,
+        grid: MapGrid,
+        points: np.ndarray,
+        *,
+        heading_deg: float | None,
+        mode: str = "nearest",
+        radius_m: float = 4.5,
+        point_weights: np.ndarray | None = None,
+        scale: bool = False,
+    ) -> None:
+        if mode not in ("nearest", "linear"):
+            raise ValueError(f"mode must be 'nearest' or 'linear', got {mode!r}")
+        if heading_deg is None and mode != "linear":
+            raise ValueError("a free heading needs mode='linear'")
+        self.grid = grid
+        self.mode = mode
+        self.heading_deg = heading_deg
+        self.scale = bool(scale)
+        self.radius_cells = int(math.ceil(radius_m / grid.cell_m))
+        pts = np.asarray(points, float).reshape(-1, 2)
+        near = np.hypot(pts[:, 0], pts[:, 1]) <= radius_m
+        pts = pts[near]
+        if len(pts) == 0:
+            raise NoFeaturesError(f"no feature point within {radius_m:g} m of the camera")
+        wts = None if point_weights is None else np.asarray(point_weights, float).reshape(-1)[near]
+        self._pad = self.radius_cells + 2
+        self._w = np.pad(grid.weights, self._pad, constant_values=grid.outside).astype(np.float32)
+        self._wflat = self._w.ravel()
+        if mode == "nearest":
+            self.matrix = search_matrix(pts, cell_m=grid.cell_m, heading_deg=float(heading_deg),
+                                        radius_m=radius_m)
+            off = self.matrix.offsets
+            self._flat_off = off[:, 1] * self._w.shape[1] + off[:, 0]
+            self.n_points = self.matrix.count
+        else:
+            self.matrix = None
+            self._pts = pts / grid.cell_m  # in cells, camera frame
+            self._pw = None if wts is None else wts / wts.sum()
+            if heading_deg is not None:
+                self._off = _rotate(self._pts, heading_deg)
+            self.n_points = len(pts)
+        self.evaluations = 0
+
+    @property
+    def dims(self) -> int:
+        """Number of columns of a candidate: 2 (x, y), 3 (+ heading) or 4 (+ scale)."""
+        if self.heading_deg is not None:
+            return 2
+        return 4 if self.scale else 3
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """Fitness of candidate poses.
+
+        Parameters
+        ----------
+        X : ndarray, shape (n, dims)
+            Candidates ``(x, y[, heading_deg[, scale]])`` in metres / degrees.
+
+        Returns
+        -------
+        f : ndarray of float64, shape (n,)
+            Equation (11), in [−1, 1].
+        """
+        X = np.atleast_2d(np.asarray(X, float))
+        self.evaluations += len(X)
+        cr = self.grid.world_to_cell(X[:, :2]) + self._pad
+        if self.mode == "nearest":
+            return self._nearest(cr)
+        if self.heading_deg is None:
+            off = self._rotated(X)
+        else:
+            off = self._off[None, :, :]
+        return self._linear(cr[:, None, :] + off)
+
+    # -------------------------------------------------------------- internals
+    def _nearest(self, cr: np.ndarray) -> np.ndarray:
+        h, w = self._w.shape
+        c = np.clip(np.rint(cr[:, 0]), self._pad, w - 1 - self._pad).astype(np.int64)
+        r = np.clip(np.rint(cr[:, 1]), self._pad, h - 1 - self._pad).astype(np.int64)
+        base = r * w + c
+        vals = self._wflat[base[:, None] + self._flat_off[None, :]]
+        return vals.mean(axis=1, dtype=np.float64)
+
+    def _rotated(self, X: np.ndarray) -> np.ndarray:
+        a = np.radians(X[:, 2])
+        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+        px, py = self._pts[None, :, 0], self._pts[None, :, 1]
+        if self.scale:
+            k = X[:, 3][:, None]
+            px, py = px * k, py * k
+        return np.stack([c * px - s * py, s * px + c * py], axis=-1)
+
+    def _linear(self, q: np.ndarray) -> np.ndarray:
+        h, w = self._w.shape
+        qx = np.clip(q[..., 0], 0.0, w - 1.001)
+        qy = np.clip(q[..., 1], 0.0, h - 1.001)
+        x0 = qx.astype(np.int64)
+        y0 = qy.astype(np.int64)
+        fx = (qx - x0).astype(np.float32)
+        fy = (qy - y0).astype(np.float32)
+        i = y0 * w + x0
+        W = self._wflat
+        top = W[i] * (1 - fx) + W[i + 1] * fx
+        bot = W[i + w] * (1 - fx) + W[i + w + 1] * fx
+        vals = top * (1 - fy) + bot * fy
+        if self._pw is None:
+            return vals.mean(axis=-1, dtype=np.float64)
+        return vals.astype(np.float64) @ self._pw
+
+    def dense(self) -> np.ndarray:
+        """Equation (11) at every cell of the grid at once (``"nearest"`` mode).
+
+        Uses dense correlation (``cv2.matchTemplate``) of the padded ``w`` with ``p``.
+
+        Returns
+        -------
+        f : ndarray of float64, shape (rows, cols)
+            ``f`` for the camera at each cell centre.
+        """
+        if self.matrix is None:
+            raise ValueError("dense() needs mode='nearest'")
+        R = self.matrix.radius_cells
+        extra = self._pad - R
+        w = self._w[extra:-extra, extra:-extra] if extra else self._w
+        n = cv2.matchTemplate(w, self.matrix.p.astype(np.float32), cv2.TM_CCORR)
+        self.evaluations += n.size
+        return n.astype(np.float64) / self.matrix.count

@@ -1,0 +1,154 @@
+"""The map as a grid: feature cells, the distance-weighted matrix ``w`` (eq. 8) and its frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .errors import MapError
+
+__all__ = ["MapGrid", "eq8_weights", "distance_in_cells"]
+
+
+def distance_in_cells(features: np.ndarray) -> np.ndarray:
+    """Euclidean distance (in cells) from every cell to the nearest feature cell.
+
+    Parameters
+    ----------
+    features : ndarray of bool, shape (rows, cols)
+        True on feature (e.g. line) cells.
+
+    Returns
+    -------
+    d : ndarray of float32, shape (rows, cols)
+        0 on feature cells; ``inf`` everywhere when there is no feature cell.
+    """
+    feats = np.asarray(features, dtype=bool)
+    if not feats.any():
+        return np.full(feats.shape, np.inf, dtype=np.float32)
+    # distanceTransform measures the distance to the nearest zero pixel.
+    src = np.where(feats, 0, 255).astype(np.uint8)
+    return cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+
+def eq8_weights(d: np.ndarray, *, max_d: float = 10.0, power: float = 4.0) -> np.ndarray:
+    """Equation (8): ``((max_d − d) / max_d) ** power`` for ``d ≤ max_d``, −1 beyond.
+
+    Parameters
+    ----------
+    d : array_like
+        Distance to the nearest feature, in cells.
+    max_d : float, keyword-only
+        The largest tolerated distance (the paper uses 10 cells).
+    power : float, keyword-only
+        Exponent (the paper uses 4).
+
+    Returns
+    -------
+    w : ndarray of float32
+        Weights in [−1, 1], same shape as ``d``.
+    """
+    d = np.asarray(d, dtype=np.float64)
+    near = d <= max_d
+    w = np.full(d.shape, -1.0)
+    w[near] = ((max_d - d[near]) / max_d) ** power
+    return w.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class MapGrid:
+    """A map rasterised on a regular grid of square cells.
+
+    Row ``i`` and column ``j`` hold the cell whose centre is at world
+    ``x = origin[0] + (j + 0.5) * cell_m``, ``y = origin[1] + (i + 0.5) * cell_m``
+    (rows grow with +y, so for north-up rasters the rows are flipped).
+
+    Attributes
+    ----------
+    features : ndarray of bool, shape (rows, cols)
+        Feature (line / edge) cells.
+    weights : ndarray of float32, shape (rows, cols)
+        The weight matrix ``w`` of equation (8), in [−1, 1].
+    cell_m : float
+        Cell size in metres.
+    origin : tuple of float
+        World (x, y) of the outer corner of cell (0, 0), metres.
+    search_bounds : ndarray, shape (2, 2)
+        ``[[xmin, xmax], [ymin, ymax]]`` where the camera's ground point may be, metres.
+    outside : float
+        Weight seen by points that fall outside the grid (−1 in the paper).
+    meta : dict
+        Free-form description (map name, CRS, ...).
+    """
+
+    features: np.ndarray
+    weights: np.ndarray
+    cell_m: float
+    origin: tuple[float, float]
+    search_bounds: np.ndarray
+    outside: float = -1.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.weights.ndim != 2 or self.weights.shape != self.features.shape:
+            raise MapError(
+                f"weights {self.weights.shape} and features {self.features.shape} must be equal 2-D shapes"
+            )
+        if self.weights.size == 0:
+            raise MapError("map grid is empty")
+        if not np.isfinite(self.weights).all():
+            raise MapError("map weights must be finite")
+        if not (np.isfinite(self.cell_m) and self.cell_m > 0):
+            raise MapError(f"cell size must be positive, got {self.cell_m}")
+        for a in (self.features, self.weights):
+            a.setflags(write=False)  # shared by threads: nobody may change it
+
+    @classmethod
+    def from_features(
+        cls,
+        features: np.ndarray,
+        *,
+        cell_m: float,
+        origin: tuple[float, float],
+        search_bounds: np.ndarray | None = None,
+        max_d: float = 10.0,
+        power: float = 4.0,
+        meta: dict[str, Any] | None = None,
+    ) -> "MapGrid":
+        """Build ``w`` from a binary feature raster by equation (8)."""
+        feats = np.ascontiguousarray(features, dtype=bool)
+        if feats.ndim != 2 or feats.size == 0:
+            raise MapError(f"feature raster must be a non-empty 2-D array, got shape {feats.shape}")
+        if not feats.any():
+            raise MapError("feature raster has no feature cell")
+        w = eq8_weights(distance_in_cells(feats), max_d=max_d, power=power)
+        grid = cls(feats, w, float(cell_m), (float(origin[0]), float(origin[1])),
+                   np.zeros((2, 2)), meta=dict(meta or {}))
+        bounds = grid.extent if search_bounds is None else np.asarray(search_bounds, float)
+        object.__setattr__(grid, "search_bounds", np.asarray(bounds, float).reshape(2, 2))
+        return grid
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)`` of the grid."""
+        return self.weights.shape  # type: ignore[return-value]
+
+    @property
+    def extent(self) -> np.ndarray:
+        """``[[xmin, xmax], [ymin, ymax]]`` of the grid's outer edges, metres."""
+        rows, cols = self.shape
+        x0, y0 = self.origin
+        return np.array([[x0, x0 + cols * self.cell_m], [y0, y0 + rows * self.cell_m]])
+
+    def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """Continuous ``(col, row)`` indices of world points (integers at cell centres), shape (n, 2)."""
+        xy = np.asarray(xy, dtype=float)
+        return (xy - np.asarray(self.origin)) / self.cell_m - 0.5
+
+    def cell_to_world(self, cr: np.ndarray) -> np.ndarray:
+        """World ``(x, y)`` of continuous ``(col, row)`` indices, shape (n, 2)."""
+        cr = np.asarray(cr, dtype=float)
+        return (cr + 0.5) * self.cell_m + np.asarray(self.origin)

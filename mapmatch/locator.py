@@ -1,0 +1,110 @@
+"""``Locator``: the library entry point for navigation stacks."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .camera import Camera, CameraLike, load_camera
+from .errors import PluginError
+from .matcher import Matcher, Trace
+from .plugins import MapPlugin, PluginRegistry, make_registry
+from .result import LocateResult
+
+__all__ = ["Locator"]
+
+
+class Locator:
+    """Locate a camera on a map plugin's map, reusing everything that can be precomputed.
+
+    Parameters
+    ----------
+    plugin : str
+        Map plugin name (``"soccer_field"``, ``"aerial"``, ...).
+    camera : Camera, mapping, path or None, keyword-only
+        ``camera.json`` as a mapping or path; ``None`` takes the plugin's default camera.
+    optimiser : str, keyword-only
+        ``"pso"`` (default), ``"exhaustive"`` or any registered optimiser.
+    preset : str or None, keyword-only
+        A preset of the plugin (soccer_field: ``"default"`` or ``"paper"``); None takes the
+        plugin's first.
+    registry : PluginRegistry, optional, keyword-only
+        Where to find plugins (default: a fresh one from the installed entry points).
+    **options
+        Plugin options (soccer_field: ``field="spl"|"kidsize"``; aerial: ``map=...``).
+
+    Examples
+    --------
+    >>> loc = Locator("soccer_field", camera="camera.json")          # doctest: +SKIP
+    >>> r = loc.locate(image, heading_deg=40.0, rng=0)               # doctest: +SKIP
+    >>> r.x, r.y, r.heading_deg, r.score, r.evaluations              # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        plugin: str,
+        *,
+        camera: CameraLike | None = None,
+        optimiser: str = "pso",
+        preset: str | None = None,
+        registry: PluginRegistry | None = None,
+        **options: Any,
+    ) -> None:
+        self.registry = registry if registry is not None else make_registry()
+        self.plugin: MapPlugin = self.registry.map(plugin)
+        self.camera = self._camera(camera)
+        self.preset = preset if preset is not None else self.plugin.presets[0]
+        if self.preset not in self.plugin.presets:
+            raise PluginError(
+                f"unknown preset '{self.preset}' for plugin '{plugin}'; valid: {', '.join(self.plugin.presets)}"
+            )
+        self.registry.optimiser(optimiser)  # fail early, naming the valid ones
+        self.optimiser_name = optimiser
+        unknown = sorted(set(options) - set(self.plugin.options))
+        if unknown:
+            valid = ", ".join(self.plugin.options) or "none"
+            raise PluginError(f"plugin '{plugin}' has no option(s) {', '.join(unknown)}; valid: {valid}")
+
+        def make_optimiser(**kw: Any) -> Any:
+            return self.registry.optimiser(optimiser, **kw)
+
+        self.matcher: Matcher = self.plugin.matcher(
+            self.camera, preset=self.preset, optimiser=optimiser, make_optimiser=make_optimiser, **options
+        )
+
+    def _camera(self, camera: CameraLike | None) -> Camera:
+        if camera is not None:
+            return load_camera(camera)
+        if self.plugin.default_camera is None:
+            raise PluginError(f"plugin '{self.plugin.name}' needs a camera")
+        return self.plugin.default_camera()
+
+    @property
+    def grid(self):
+        """The map grid (built once)."""
+        return self.matcher.grid
+
+    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
+        """Locate the camera in one image.
+
+        Parameters
+        ----------
+        image : ndarray, shape (height, width, 3)
+            BGR uint8 camera image of the camera's size (not modified).
+        heading_deg : float, keyword-only
+            Compass prior, degrees counter-clockwise from the map's +x.
+        rng : int, Generator or None, keyword-only
+            Seed of the optimiser; the same seed gives the same answer.
+
+        Returns
+        -------
+        LocateResult
+            ``x, y`` (metres), ``heading_deg``, ``score`` (eq. 11), ``evaluations``, timings.
+        """
+        return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
+
+    def trace(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+              record: bool = True) -> tuple[LocateResult, Trace]:
+        """Like :meth:`locate`, also returning each stage's output (features, top view, swarm)."""
+        return self.matcher.run(image, heading_deg=heading_deg, rng=rng, record=record)

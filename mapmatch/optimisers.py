@@ -1,0 +1,282 @@
+"""Optimisers that maximise a vectorised objective ``f(X: (n, d)) -> (n,)`` over a box.
+
+* :class:`ParticleSwarm` — equations (6)–(7) of the paper (Kennedy & Eberhart's PSO with
+  inertia), with optional refinements that are off in the paper preset;
+* :class:`Exhaustive` — every lattice point of the box (the paper's 21 600-cell baseline),
+  by dense correlation when the objective offers it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from .errors import OptimiserError
+
+__all__ = ["OptimiseResult", "Optimiser", "ParticleSwarm", "Exhaustive", "check_bounds", "pattern_search"]
+
+Objective = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class OptimiseResult:
+    """What an optimiser found.
+
+    Attributes
+    ----------
+    x : ndarray, shape (d,)
+        Best position.
+    value : float
+        Objective at ``x``.
+    evaluations : int
+        Objective evaluations spent.
+    history : list of dict
+        Optional per-iteration record (``positions`` (n, d), ``best_x``, ``best_value``).
+    samples : tuple of ndarray or None
+        Optional ``(X (k, d), f (k,))`` of evaluated points worth keeping (good particles),
+        used for second-best hypotheses and confidence.
+    """
+
+    x: np.ndarray
+    value: float
+    evaluations: int
+    history: list[dict[str, Any]] = field(default_factory=list)
+    samples: tuple[np.ndarray, np.ndarray] | None = None
+
+
+@runtime_checkable
+class Optimiser(Protocol):
+    """Maximises a vectorised objective over a box."""
+
+    name: str
+
+    def maximise(
+        self,
+        f: Objective,
+        bounds: np.ndarray,
+        *,
+        rng: Any = None,
+        steps: np.ndarray | None = None,
+        record: bool = False,
+    ) -> OptimiseResult:
+        """Maximise ``f`` over ``bounds`` (shape (d, 2)).
+
+        ``steps`` (shape (d,)) is the lattice spacing of the problem (map cell, degree),
+        used by lattice-based optimisers; ``record`` asks for the per-iteration history.
+        """
+        ...
+
+
+def check_bounds(bounds: Any) -> np.ndarray:
+    """Validate a ``(d, 2)`` box of finite ``[low, high]`` rows with ``low ≤ high``."""
+    b = np.asarray(bounds, dtype=float)
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+        raise OptimiserError(f"bounds must have shape (d, 2), got {b.shape}")
+    if not np.isfinite(b).all():
+        raise OptimiserError("bounds must be finite")
+    if (b[:, 1] < b[:, 0]).any():
+        raise OptimiserError(f"bounds need low ≤ high in every row, got {b.tolist()}")
+    return b
+
+
+@dataclass
+class ParticleSwarm:
+    """Particle swarm optimisation, equations (6)–(7).
+
+    ``v ← ω v + c1 r1 (pBest − x) + c2 r2 (gBest − x)``, ``x ← x + v``, with ``r1, r2``
+    uniform in [0, 1) per particle and dimension and particles started uniformly in the box.
+
+    Parameters
+    ----------
+    particles : int
+        Swarm size (the paper: 50).
+    iterations : int
+        Evaluation rounds including the initial one (the paper: 40, i.e. 2000 evaluations).
+    inertia, c1, c2 : float
+        ω, c1 and c2 (the paper: 0.8, 2, 2).
+    velocity_clamp : float or None
+        If set, each velocity component is limited to this fraction of the box's width.
+    boundary : {"clip", "reflect"}
+        What a particle that leaves the box does: stop at the wall (velocity zeroed in that
+        dimension) or bounce back.
+    polish : int
+        Extra rounds of a local pattern search around gBest (0 = off), each costing ``2·d``
+        evaluations, with the step halving from one lattice step.
+    patience : int or None
+        Stop early after this many rounds without gBest improving (None = never).
+    """
+
+    particles: int = 50
+    iterations: int = 40
+    inertia: float = 0.8
+    c1: float = 2.0
+    c2: float = 2.0
+    velocity_clamp: float | None = None
+    boundary: str = "clip"
+    polish: int = 0
+    patience: int | None = None
+    name: str = "pso"
+
+    def __post_init__(self) -> None:
+        if self.particles < 1 or self.iterations < 1:
+            raise OptimiserError("PSO needs at least one particle and one iteration")
+        if self.boundary not in ("clip", "reflect"):
+            raise OptimiserError(f"boundary must be 'clip' or 'reflect', got {self.boundary!r}")
+
+    def maximise(
+        self,
+        f: Objective,
+        bounds: np.ndarray,
+        *,
+        rng: Any = None,
+        steps: np.ndarray | None = None,
+        record: bool = False,
+        x0: np.ndarray | None = None,
+    ) -> OptimiseResult:
+        """Maximise ``f`` over ``bounds``; ``x0`` (k, d) optionally seeds the first particles."""
+        b = check_bounds(bounds)
+        gen = np.random.default_rng(rng)
+        lo, hi = b[:, 0], b[:, 1]
+        width = hi - lo
+        d = len(b)
+        x = lo + gen.random((self.particles, d)) * width
+        if x0 is not None:
+            seed = np.clip(np.atleast_2d(np.asarray(x0, float)), lo, hi)[: self.particles]
+            x[: len(seed)] = seed
+        v = np.zeros_like(x)
+        fx = np.asarray(f(x), dtype=float)
+        evals = len(x)
+        pbest, pval = x.copy(), fx.copy()
+        g = int(np.argmax(pval))
+        gbest, gval = pbest[g].copy(), float(pval[g])
+        history = [self._snap(x, gbest, gval)] if record else []
+        vmax = None if self.velocity_clamp is None else self.velocity_clamp * width
+        stale = 0
+        for _ in range(self.iterations - 1):
+            r1 = gen.random(x.shape)
+            r2 = gen.random(x.shape)
+            v = self.inertia * v + self.c1 * r1 * (pbest - x) + self.c2 * r2 * (gbest - x)
+            if vmax is not None:
+                v = np.clip(v, -vmax, vmax)
+            x, v = self._move(x, v, lo, hi)
+            fx = np.asarray(f(x), dtype=float)
+            evals += len(x)
+            better = fx > pval
+            pbest[better], pval[better] = x[better], fx[better]
+            g = int(np.argmax(pval))
+            if pval[g] > gval:
+                gbest, gval, stale = pbest[g].copy(), float(pval[g]), 0
+            else:
+                stale += 1
+            if record:
+                history.append(self._snap(x, gbest, gval))
+            if self.patience is not None and stale >= self.patience:
+                break
+        if self.polish:
+            gbest, gval, extra = pattern_search(f, gbest, gval, lo, hi, steps, self.polish)
+            evals += extra
+        return OptimiseResult(gbest, gval, evals, history, samples=(pbest, pval))
+
+    def _move(self, x, v, lo, hi):
+        x = x + v
+        if self.boundary == "reflect":
+            over, under = x > hi, x < lo
+            x = np.where(over, 2 * hi - x, np.where(under, 2 * lo - x, x))
+            v = np.where(over | under, -v, v)
+            x = np.clip(x, lo, hi)  # a very fast particle may overshoot twice
+        else:
+            out = (x > hi) | (x < lo)
+            x = np.clip(x, lo, hi)
+            v = np.where(out, 0.0, v)
+        return x, v
+
+    @staticmethod
+    def _snap(x, gbest, gval):
+        return {"positions": x.copy(), "best_x": gbest.copy(), "best_value": gval}
+
+
+def pattern_search(f, x, fx, lo, hi, steps, rounds):
+    """Compass search around ``x``: try ±step along each axis, halve the step when stuck."""
+    d = len(x)
+    step = np.ones(d) if steps is None else np.asarray(steps, float).copy()
+    evals = 0
+    for _ in range(rounds):
+        cand = np.repeat(x[None, :], 2 * d, axis=0)
+        cand[np.arange(d), np.arange(d)] += step
+        cand[d + np.arange(d), np.arange(d)] -= step
+        cand = np.clip(cand, lo, hi)
+        fc = np.asarray(f(cand), dtype=float)
+        evals += len(cand)
+        k = int(np.argmax(fc))
+        if fc[k] > fx:
+            x, fx = cand[k].copy(), float(fc[k])
+        else:
+            step = step / 2
+    return x, fx, evals
+
+
+@dataclass
+class Exhaustive:
+    """Evaluate every lattice point of the box and keep the best (the paper's baseline).
+
+    The lattice is the map's cells for ``(x, y)`` (and ``steps`` for other dimensions).
+    When the objective has a ``dense()`` method (dense correlation of the whole map), that
+    is used for two-dimensional problems instead of evaluating point by point.
+
+    Parameters
+    ----------
+    chunk : int
+        Candidates evaluated per call of the objective when no dense path exists.
+    """
+
+    chunk: int = 4096
+    name: str = "exhaustive"
+
+    def maximise(
+        self,
+        f: Objective,
+        bounds: np.ndarray,
+        *,
+        rng: Any = None,
+        steps: np.ndarray | None = None,
+        record: bool = False,
+    ) -> OptimiseResult:
+        """Maximise ``f`` over the lattice of ``bounds`` with spacing ``steps``."""
+        b = check_bounds(bounds)
+        grid = getattr(f, "grid", None)
+        if len(b) == 2 and hasattr(f, "dense") and getattr(f, "mode", None) == "nearest":
+            return self._dense(f, b, grid)
+        if steps is None:
+            raise OptimiserError("the exhaustive optimiser needs lattice steps for this objective")
+        axes = [_lattice(lo, hi, s) for (lo, hi), s in zip(b, np.asarray(steps, float))]
+        mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(b))
+        vals = np.concatenate([np.asarray(f(mesh[i:i + self.chunk]), float)
+                               for i in range(0, len(mesh), self.chunk)])
+        k = int(np.argmax(vals))
+        return OptimiseResult(mesh[k].copy(), float(vals[k]), len(mesh), samples=(mesh, vals))
+
+    @staticmethod
+    def _dense(f, b, grid) -> OptimiseResult:
+        values = f.dense()
+        rows, cols = values.shape
+        centres = grid.cell_to_world(np.column_stack([np.arange(max(rows, cols))] * 2))
+        xs, ys = centres[:cols, 0], centres[:rows, 1]
+        cmask = (xs >= b[0, 0] - 1e-9) & (xs <= b[0, 1] + 1e-9)
+        rmask = (ys >= b[1, 0] - 1e-9) & (ys <= b[1, 1] + 1e-9)
+        if not cmask.any() or not rmask.any():
+            raise OptimiserError("the search box holds no map cell")
+        sub = values[np.ix_(rmask, cmask)]
+        r, c = np.unravel_index(int(np.argmax(sub)), sub.shape)
+        x = np.array([xs[cmask][c], ys[rmask][r]])
+        X = np.stack(np.meshgrid(xs[cmask], ys[rmask]), axis=-1).reshape(-1, 2)
+        return OptimiseResult(x, float(sub[r, c]), int(sub.size), samples=(X, sub.ravel()))
+
+
+def _lattice(lo: float, hi: float, step: float) -> np.ndarray:
+    if step <= 0 or hi - lo < step:
+        return np.array([(lo + hi) / 2])
+    n = int(np.floor((hi - lo) / step + 1e-9))
+    start = lo + ((hi - lo) - (n - 1) * step) / 2 if n > 0 else lo
+    return start + step * np.arange(max(n, 1))

@@ -1,0 +1,68 @@
+"""Records that plugins hand to the registry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["MapPlugin", "OptimiserPlugin", "SampleFrame"]
+
+
+@dataclass(frozen=True)
+class SampleFrame:
+    """A built-in frame with its truth, for demos: image, camera, true pose, compass prior."""
+
+    image: np.ndarray
+    camera: Any
+    x: float
+    y: float
+    heading_deg: float
+    prior_heading_deg: float
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MapPlugin:
+    """A kind of map mapmatch can locate a camera on.
+
+    Attributes
+    ----------
+    name : str
+        What ``--plugin`` and ``Locator(name, ...)`` call it.
+    summary : str
+        One line for ``mapmatch plugins``.
+    matcher : callable
+        ``matcher(camera, *, preset, make_optimiser, **options) -> Matcher``;
+        ``make_optimiser(**kwargs)`` builds the optimiser the user chose.
+    default_camera : callable or None
+        ``() -> Camera`` used when no camera is given.
+    render : callable or None
+        ``render(camera, *, x, y, heading_deg, rng, **options) -> ndarray`` (BGR image).
+    sample : callable or None
+        ``sample(*, rng, **options) -> SampleFrame``: the demo frame of ``mapmatch locate``
+        with no ``--image``.
+    presets : tuple of str
+        Preset names accepted by ``matcher``; the first is the default.
+    options : dict of str to str
+        Extra keyword options ``matcher`` accepts, with a one-line description each.
+    """
+
+    name: str
+    summary: str
+    matcher: Callable[..., Any]
+    default_camera: Callable[[], Any] | None = None
+    render: Callable[..., np.ndarray] | None = None
+    sample: Callable[..., SampleFrame] | None = None
+    presets: tuple[str, ...] = ("default",)
+    options: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class OptimiserPlugin:
+    """An optimiser: ``factory(**options) -> Optimiser``."""
+
+    name: str
+    summary: str
+    factory: Callable[..., Any]

@@ -1,0 +1,1 @@
+"""mapmatch plugin: locate an aircraft camera on a georeferenced orthophoto."""

@@ -1,0 +1,1 @@
+"""The ``aerial`` map plugin (registration; the matcher arrives with its own issue)."""

@@ -1,0 +1,121 @@
+"""The ``soccer_field`` map plugin: the paper's pipeline on a RoboCup field."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from mapmatch.camera import Camera, load_camera
+from mapmatch.errors import PluginError
+from mapmatch.heading import HoughHeading
+from mapmatch.matcher import Matcher, MatchSettings
+from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
+from mapmatch.rectify import GroundRectifier
+
+from .extract import LineExtractor
+from .field import field_model
+from .mapsource import FieldMap
+
+__all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
+
+# Each preset: map, rectifier, heading and search settings, and options per optimiser.
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {
+        "map": {"search_margin_m": 0.3},
+        "rectifier": {"min_range_m": 0.0},
+        "heading": {"fit": True},
+        "settings": {"mode": "nearest", "refine": True},
+        "optimisers": {},
+    },
+    "paper": {
+        "map": {"search_margin_m": 0.0},
+        "rectifier": {},
+        "heading": {},
+        "settings": {"mode": "nearest"},
+        "optimisers": {},
+    },
+}
+
+DEFAULT_CAMERA = {
+    "width": 640, "height": 480, "fx": 320.0, "fy": 320.0, "cx": 319.5, "cy": 239.5,
+    "dist": [0.0, 0.0, 0.0, 0.0, 0.0], "height_m": 0.60, "tilt_deg": 30.0, "roll_deg": 0.0,
+}
+
+
+def default_camera() -> Camera:
+    """The conventions' example camera: 640 × 480, fx = fy = 320, 0.6 m high, 30° tilt."""
+    return Camera.from_dict(DEFAULT_CAMERA)
+
+
+def build_matcher(
+    camera: Camera,
+    *,
+    preset: str = "default",
+    optimiser: str = "pso",
+    make_optimiser: Callable[..., Any],
+    field: str = "spl",
+) -> Matcher:
+    """A matcher for a soccer field.
+
+    Parameters
+    ----------
+    camera : Camera
+        The robot's camera.
+    preset : {"default", "paper"}, keyword-only
+        ``"paper"`` is §3 exactly; ``"default"`` adds the measured refinements.
+    optimiser : str, keyword-only
+        Name of the optimiser ``make_optimiser`` builds (selects the preset's options for it).
+    make_optimiser : callable, keyword-only
+        ``make_optimiser(**options) -> Optimiser``.
+    field : {"spl", "kidsize"}, keyword-only
+        Field model.
+    """
+    if preset not in PRESETS:
+        raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
+    p = PRESETS[preset]
+    model = field_model(field)
+    return Matcher(
+        camera=camera,
+        map_source=FieldMap(model, **p["map"]),
+        extractor=LineExtractor(),
+        rectifier=GroundRectifier(max_range_m=4.5, **p["rectifier"]),
+        heading=HoughHeading(**p["heading"]),
+        optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
+        settings=MatchSettings(**p["settings"]),
+    )
+
+
+def render(camera: Any, *, x: float, y: float, heading_deg: float, rng: Any = None,
+           field: str = "spl", **scene: Any) -> np.ndarray:
+    """Render a camera frame of the field (BGR uint8); ``scene`` options go to :class:`Scene`."""
+    from .render import Scene, render_frame
+
+    return render_frame(field_model(field), load_camera(camera), x=x, y=y, heading_deg=heading_deg,
+                        scene=Scene(**scene) if scene else None, rng=rng)
+
+
+SAMPLE_POSE = (1.85, -1.10, 35.0)
+SAMPLE_PRIOR_ERROR_DEG = 8.0
+
+
+def sample(*, rng: Any = 0, field: str = "spl") -> SampleFrame:
+    """The built-in demo frame: a fixed pose with a compass prior 8° off."""
+    cam = default_camera()
+    x, y, h = SAMPLE_POSE
+    img = render(cam, x=x, y=y, heading_deg=h, rng=rng, field=field)
+    return SampleFrame(img, cam, x, y, h, h + SAMPLE_PRIOR_ERROR_DEG, {"field": field})
+
+
+@hookimpl
+def mapmatch_maps():
+    yield MapPlugin(
+        name="soccer_field",
+        summary="RoboCup field lines (SPL / KidSize), the paper's method",
+        matcher=build_matcher,
+        default_camera=default_camera,
+        render=render,
+        sample=sample,
+        presets=tuple(PRESETS),
+        options={"field": "field model: spl (default) or kidsize"},
+    )

@@ -36,6 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plugins", help="list installed map plugins and optimisers")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plugins)
+    p = sub.add_parser("bench", help="benchmark a plugin (options: mapmatch bench --plugin NAME --help)",
+                       add_help=False)
+    p.add_argument("--plugin", default="soccer_field", help="map plugin (default: soccer_field)")
+    p.set_defaults(func=cmd_bench)
     return ap
 
 
@@ -57,6 +61,11 @@ def _locate_parser(sub: Any) -> None:
     p.add_argument("--preset", help="plugin preset (soccer_field: default or paper)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--geojson", action="store_true",
+                   help="print an RFC 7946 GeoJSON Feature (plugins that give lat/lon)")
+    p.add_argument("--prior-lat", type=float, help="prior latitude, degrees (aerial)")
+    p.add_argument("--prior-lon", type=float, help="prior longitude, degrees (aerial)")
+    p.add_argument("--prior-radius-m", type=float, help="prior window radius, metres (aerial)")
     p.set_defaults(func=cmd_locate)
 
 
@@ -78,6 +87,11 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         opts["map"] = args.map_path
     if getattr(args, "field", None):
         opts["field"] = args.field
+    for key in ("prior_lat", "prior_lon", "prior_radius_m"):
+        value = getattr(args, key, None)
+        if value is not None:
+            _finite("--" + key.replace("_", "-"), value)
+            opts[key] = value
     for item in args.option:
         key, sep, value = item.partition("=")
         if not sep or not key:
@@ -94,13 +108,25 @@ def _finite(name: str, v: float | None) -> None:
         raise MapmatchError(f"{name} must be a finite number, got {v}")
 
 
-def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: bool) -> None:
+def _geojson(d: dict[str, Any]) -> dict[str, Any]:
+    if "lat" not in d or "lon" not in d:
+        raise PluginError("--geojson needs a plugin that reports lat/lon (e.g. aerial)")
+    props = {k: v for k, v in d.items() if k not in ("lat", "lon")}
+    return {"type": "Feature", "geometry": {"type": "Point", "coordinates": [d["lon"], d["lat"]]},
+            "properties": props}
+
+
+def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: bool,
+                  as_geojson: bool = False) -> None:
     d = res.to_dict()
     if truth is not None:
         tx, ty, th = truth
         d["truth"] = {"x": tx, "y": ty, "heading_deg": th}
         d["position_error_m"] = round(math.hypot(res.x - tx, res.y - ty), 4)
         d["heading_error_deg"] = round(abs(float(angle_diff_deg(res.heading_deg, th))), 3)
+    if as_geojson:
+        print(json.dumps(_geojson(d)))
+        return
     if as_json:
         print(json.dumps(d))
         return
@@ -139,7 +165,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)
     res = loc.locate(image, heading_deg=heading, rng=args.seed)
-    _print_result(res, truth, args.json)
+    _print_result(res, truth, args.json, args.geojson)
     return 0
 
 
@@ -183,10 +209,22 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace, rest: list[str]) -> int:
+    """``mapmatch bench --plugin NAME ...``: the plugin parses and runs its own benchmark."""
+    plugin = make_registry().map(args.plugin)
+    if plugin.bench is None:
+        raise PluginError(f"plugin '{args.plugin}' has no benchmark")
+    return int(plugin.bench(rest) or 0)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``mapmatch`` command; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "bench":
+        args.func = lambda a: cmd_bench(a, rest)
+    elif rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         return int(args.func(args) or 0)
     except MapmatchError as exc:

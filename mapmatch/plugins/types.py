@@ -47,6 +47,9 @@ class MapPlugin:
         Preset names accepted by ``matcher``; the first is the default.
     options : dict of str to str
         Extra keyword options ``matcher`` accepts, with a one-line description each.
+    bench : callable or None
+        ``bench(argv: list[str]) -> int``: runs ``mapmatch bench --plugin NAME ARGV...``
+        (the plugin parses its own arguments) and returns the exit status.
     """
 
     name: str
@@ -57,6 +60,7 @@ class MapPlugin:
     sample: Callable[..., SampleFrame] | None = None
     presets: tuple[str, ...] = ("default",)
     options: dict[str, str] = field(default_factory=dict)
+    bench: Callable[[list[str]], int] | None = None
 
 
 @dataclass(frozen=True)

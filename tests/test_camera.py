@@ -1,0 +1,140 @@
+"""Projection and IPM against the worked values of conventions.md."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mapmatch.camera import Camera, load_camera, paper_ipm
+from mapmatch.errors import CameraError
+
+from .conftest import WORKED_CAMERA
+
+WORKED = [  # camera (x, y), heading, roll, ground point, pixel
+    ((0.0, 0.0), 0.0, 0.0, (1.03923, 0.0), (319.50, 239.50)),
+    ((0.0, 0.0), 0.0, 0.0, (2.0, 0.5), (240.76, 163.85)),
+    ((1.0, 2.0), -60.0, 0.0, (1.5, -1.0), (442.92, 134.89)),
+    ((1.0, 2.0), -60.0, 5.0, (1.5, -1.0), (433.33, 124.53)),
+]
+
+
+@pytest.mark.parametrize("c, heading, roll, ground, pixel", WORKED)
+def test_worked_values(camera, c, heading, roll, ground, pixel):
+    cam = camera.with_(roll_deg=roll)
+    uv, ok = cam.project(np.array([ground]), x=c[0], y=c[1], heading_deg=heading)
+    assert ok.all()
+    np.testing.assert_allclose(uv[0], pixel, atol=0.006)
+
+
+@pytest.mark.parametrize("c, heading, roll, ground, pixel", WORKED)
+def test_ipm_of_worked_pixel_is_the_ground_point(camera, c, heading, roll, ground, pixel):
+    cam = camera.with_(roll_deg=roll)
+    g, ok = cam.pixels_to_ground(np.array([pixel]), heading_deg=heading)
+    assert ok.all()
+    np.testing.assert_allclose(g[0] + c, ground, atol=2e-4)
+
+
+@pytest.mark.parametrize("dist", [None, (0.12, -0.05, 0.001, -0.002, 0.01)])
+@pytest.mark.parametrize("tilt, roll", [(30.0, 0.0), (55.0, -7.0), (-5.0, 3.0), (90.0, 0.0)])
+def test_ipm_inverts_projection(camera, dist, tilt, roll):
+    cam = camera.with_(tilt_deg=tilt, roll_deg=roll, dist=dist)
+    rng = np.random.default_rng(3)
+    # ground points in view: shoot rays through random pixels, then project back
+    uv = rng.uniform([20, 20], [620, 460], size=(400, 2))
+    g, ok = cam.pixels_to_ground(uv, heading_deg=25.0)
+    assert ok.sum() > 50
+    world = g[ok] + [1.5, -0.5]
+    uv2, front = cam.project(world, x=1.5, y=-0.5, heading_deg=25.0)
+    assert front.all()
+    np.testing.assert_allclose(uv2, uv[ok], atol=1e-6 if dist is None else 1e-3)
+
+
+def test_homography_matches_projection(camera):
+    H = camera.ground_homography(heading_deg=10.0)
+    pts = np.array([[2.0, 0.5], [1.2, -0.7], [3.0, 1.0]])
+    h = np.column_stack([pts, np.ones(3)]) @ H.T
+    uv, _ = camera.project(pts, heading_deg=10.0)
+    np.testing.assert_allclose(h[:, :2] / h[:, 2:], uv, atol=1e-9)
+
+
+def test_paper_equations_are_a_special_case(camera):
+    rng = np.random.default_rng(0)
+    uv = rng.uniform([0, 250], [639, 479], size=(200, 2))
+    g, ok = camera.pixels_to_ground(uv)
+    fwd, lat = paper_ipm(uv[:, 0] - camera.cx, camera.cy - uv[:, 1],
+                         f=camera.fx, height_m=camera.height_m, tilt_deg=camera.tilt_deg)
+    assert ok.all()
+    np.testing.assert_allclose(fwd, g[:, 0], rtol=1e-9)
+    np.testing.assert_allclose(-lat, g[:, 1], rtol=1e-9, atol=1e-12)
+
+
+def test_points_behind_camera_are_flagged(camera):
+    uv, ok = camera.project(np.array([[-1.0, 0.0], [1.0, 0.0]]))
+    assert ok.tolist() == [False, True]
+    assert np.isnan(uv[0]).all()
+
+
+def test_pixels_above_horizon_are_invalid(camera):
+    g, ok = camera.pixels_to_ground(np.array([[320.0, 0.0], [320.0, 479.0]]))
+    assert ok.tolist() == [False, True]
+
+
+def test_max_range(camera):
+    g, ok = camera.pixels_to_ground(np.array([[320.0, 240.0], [320.0, 180.0]]), max_range_m=1.5)
+    assert ok.tolist() == [True, False]
+
+
+def test_camera_file_round_trip(tmp_path, camera):
+    p = tmp_path / "camera.json"
+    p.write_text(json.dumps({**WORKED_CAMERA, "dist": [0, 0, 0, 0, 0], "roll_deg": 2.0}))
+    cam = load_camera(p)
+    assert cam.roll_deg == 2.0 and cam.width == 640 and not cam.has_distortion
+    assert Camera.from_dict(cam.to_dict()) == cam
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"fx": None}, "missing required key(s): fx"),
+        ({"zoom": 2}, "unknown key(s): zoom"),
+        ({"fx": float("nan")}, "'fx' must be finite"),
+        ({"height_m": float("inf")}, "'height_m' must be finite"),
+        ({"fx": "320"}, "'fx' must be a number"),
+        ({"width": 640.5}, "'width' must be a whole number"),
+        ({"height_m": -0.6}, "height_m must be positive"),
+        ({"fy": 0}, "fx and fy must be positive"),
+        ({"tilt_deg": -60.0}, "sees no ground"),
+        ({"dist": [1, 2]}, "'dist' must be a list"),
+    ],
+)
+def test_bad_camera(change, message):
+    d = dict(WORKED_CAMERA)
+    for k, v in change.items():
+        if v is None:
+            d.pop(k)
+        else:
+            d[k] = v
+    with pytest.raises(CameraError) as exc:
+        Camera.from_dict(d)
+    assert message in str(exc.value)
+
+
+def test_slightly_upward_camera_is_valid():
+    cam = Camera.from_dict({**WORKED_CAMERA, "tilt_deg": -10.0})
+    g, ok = cam.pixels_to_ground(np.array([[320.0, 479.0]]))
+    assert ok.all() and g[0, 0] > 0
+
+
+def test_camera_file_errors(tmp_path):
+    with pytest.raises(CameraError, match="not found"):
+        load_camera(tmp_path / "nope.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(CameraError, match="not valid JSON"):
+        load_camera(bad)
+    arr = tmp_path / "arr.json"
+    arr.write_text("[1, 2]")
+    with pytest.raises(CameraError, match="JSON object"):
+        load_camera(arr)

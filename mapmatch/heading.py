@@ -101,9 +101,9 @@ class HoughHeading:
         img[idx[keep, 1], idx[keep, 0]] = 255  # column = x (forward), row = y (left)
         segs = cv2.HoughLinesP(img, 1, math.pi / 180, self.threshold,
                                minLineLength=self.min_length_px, maxLineGap=self.max_gap_px)
-        if segs is None:
+        s = np.zeros((0, 4)) if segs is None else np.asarray(segs, dtype=float).reshape(-1, 4)
+        if len(s) == 0:  # OpenCV 4 returns None, 5 an empty array; rows are (n, 1, 4) or (n, 4)
             return None
-        s = segs[:, 0, :].astype(float)
         lengths = np.hypot(s[:, 2] - s[:, 0], s[:, 3] - s[:, 1])
         i = int(np.argmax(lengths))
         if lengths[i] < self.min_length_px:

@@ -1,0 +1,204 @@
+"""The orientation-aware fitness (equations 9–11 with direction) on one pyramid level.
+
+``f = Σ_k a_k · [w0(q_k) + cos 2φ_k · w1(q_k) + sin 2φ_k · w2(q_k)] / Σ_k a_k`` over the
+camera's edge points ``k`` placed on the map at cell ``q_k`` with map-frame direction
+``φ_k`` and weight ``a_k`` (see :func:`~mapmatch_aerial.features.orientation_weights`).
+With ``beta = 0`` this is exactly the paper's mean of ``w`` under the points.
+
+Two ways to evaluate it:
+
+* :meth:`OrientedFitness.__call__` — candidates ``(x, y[, heading[, scale]])``, bilinear
+  ``w`` at exact point positions (for PSO and local refinement);
+* :meth:`LevelMap.dense` — every cell at once for one heading, by correlating three
+  weight maps with three point rasters in the Fourier domain (the exhaustive scan).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from mapmatch.errors import NoFeaturesError
+
+from .features import OrientedWeights
+
+__all__ = ["LevelMap", "ViewPoints", "OrientedFitness"]
+
+
+@dataclass(frozen=True)
+class ViewPoints:
+    """Edge points of the camera's top view.
+
+    Attributes
+    ----------
+    xy : ndarray, shape (k, 2)
+        Ground offsets from the camera's ground point, camera frame (+x forward, +y left), metres.
+    theta : ndarray, shape (k,)
+        Edge direction (gradient) in the camera frame, radians modulo π.
+    weight : ndarray, shape (k,)
+        Point weights (positive).
+    """
+
+    xy: np.ndarray
+    theta: np.ndarray
+    weight: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+    def subsample(self, n: int) -> "ViewPoints":
+        """At most ``n`` points, evenly (deterministic)."""
+        if len(self) <= n:
+            return self
+        k = np.linspace(0, len(self) - 1, n).astype(np.int64)
+        return ViewPoints(self.xy[k], self.theta[k], self.weight[k])
+
+
+class LevelMap:
+    """One pyramid level of the map: the three oriented weight maps, padded for placements.
+
+    Parameters
+    ----------
+    weights : OrientedWeights
+        Rows grow with +y.
+    cell_m : float
+        Cell size, metres.
+    origin : tuple of float
+        Map ``(x, y)`` of the outer corner of cell (0, 0), metres.
+    pad : int
+        Cells of ``miss`` weight added on every side (views partly off the map).
+    miss : float
+        Weight outside the map.
+    """
+
+    def __init__(self, weights: OrientedWeights, *, cell_m: float, origin: tuple[float, float],
+                 pad: int, miss: float = -1.0) -> None:
+        self.cell_m = float(cell_m)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.pad = int(pad)
+        self.shape = weights.w0.shape
+        p = self.pad
+        stack = weights.stack()
+        self.padded = np.stack([
+            cv2.copyMakeBorder(stack[0], p, p, p, p, cv2.BORDER_CONSTANT, value=miss),
+            cv2.copyMakeBorder(stack[1], p, p, p, p, cv2.BORDER_CONSTANT, value=0.0),
+            cv2.copyMakeBorder(stack[2], p, p, p, p, cv2.BORDER_CONSTANT, value=0.0),
+        ]).astype(np.float32)
+        self.padded.setflags(write=False)
+        self.weights = weights
+        self._flat = self.padded.reshape(3, -1)
+
+    def world_to_padded(self, xy: np.ndarray) -> np.ndarray:
+        """Continuous ``(col, row)`` in the padded maps of world points, shape (..., 2)."""
+        return (np.asarray(xy, float) - self.origin) / self.cell_m - 0.5 + self.pad
+
+    def padded_to_world(self, cr: np.ndarray) -> np.ndarray:
+        """World ``(x, y)`` of padded ``(col, row)``, shape (..., 2)."""
+        return (np.asarray(cr, float) - self.pad + 0.5) * self.cell_m + np.asarray(self.origin)
+
+    # ------------------------------------------------------------ dense
+    def templates(self, view: ViewPoints, heading_deg: float, scale: float = 1.0):
+        """Point rasters for one heading: ``(T (3, h, w) float32, (dc0, dr0) int offsets)``."""
+        a = math.radians(heading_deg)
+        c, s = math.cos(a), math.sin(a)
+        p = view.xy * (scale / self.cell_m)
+        q = np.column_stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]])
+        qi = np.rint(q).astype(np.int64)
+        lo = qi.min(axis=0)
+        hw = qi.max(axis=0) - lo + 1
+        idx = (qi[:, 1] - lo[1]) * hw[0] + (qi[:, 0] - lo[0])
+        phi = 2 * (view.theta + a)
+        wt = view.weight / view.weight.sum()
+        n = int(hw[0] * hw[1])
+        T = np.stack([np.bincount(idx, wt, n), np.bincount(idx, wt * np.cos(phi), n),
+                      np.bincount(idx, wt * np.sin(phi), n)]).reshape(3, hw[1], hw[0]).astype(np.float32)
+        return T, (int(lo[0]), int(lo[1]))
+
+    def dense(self, view: ViewPoints, heading_deg: float, scale: float = 1.0) -> tuple[np.ndarray, tuple[int, int]]:
+        """Fitness for the camera at every padded cell where the whole template fits.
+
+        Returns
+        -------
+        f : ndarray of float32, shape (m, n)
+            ``f[i, j]`` is the fitness with the camera at padded cell ``(col, row) =
+            (j + off[0], i + off[1])``.
+        off : tuple of int
+            ``(−dc0, −dr0)``: add to result indices to get padded camera cells.
+        """
+        T, (dc0, dr0) = self.templates(view, heading_deg, scale)
+        if T.shape[1] > self.padded.shape[1] or T.shape[2] > self.padded.shape[2]:
+            raise NoFeaturesError("the camera's view is larger than the map")
+        f = None
+        for k in range(3):
+            r = cv2.matchTemplate(self.padded[k], T[k], cv2.TM_CCORR)
+            f = r if f is None else f + r
+        return f, (-dc0, -dr0)
+
+
+class OrientedFitness:
+    """Vectorised fitness of candidate poses on one level (bilinear weights).
+
+    Parameters
+    ----------
+    level : LevelMap
+    view : ViewPoints
+    heading_deg : float or None, keyword-only
+        Fixed heading (candidates ``(x, y)``) or None (candidates carry the heading).
+    scale : bool, keyword-only
+        Candidates carry a fourth column, a scale factor of the point offsets
+        (altitude error); needs ``heading_deg=None``.
+    """
+
+    def __init__(self, level: LevelMap, view: ViewPoints, *, heading_deg: float | None = None,
+                 scale: bool = False) -> None:
+        if len(view) == 0:
+            raise NoFeaturesError("no edge point to match")
+        self.level = level
+        self.grid = None
+        self.view = view
+        self.heading_deg = heading_deg
+        self.scale = bool(scale) and heading_deg is None
+        self._p = view.xy / level.cell_m
+        self._wt = (view.weight / view.weight.sum()).astype(np.float64)
+        self.evaluations = 0
+
+    @property
+    def dims(self) -> int:
+        """Columns of a candidate."""
+        return 2 if self.heading_deg is not None else (4 if self.scale else 3)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """Fitness of candidates ``X`` (n, dims): metres, degrees, scale; returns (n,)."""
+        X = np.atleast_2d(np.asarray(X, float))
+        self.evaluations += len(X)
+        h = np.full(len(X), self.heading_deg) if self.heading_deg is not None else X[:, 2]
+        k = X[:, 3] if self.scale else np.ones(len(X))
+        a = np.radians(h)[:, None]
+        c, s = np.cos(a), np.sin(a)
+        px, py = self._p[None, :, 0] * k[:, None], self._p[None, :, 1] * k[:, None]
+        base = self.level.world_to_padded(X[:, :2])
+        qx = base[:, 0:1] + c * px - s * py
+        qy = base[:, 1:2] + s * px + c * py
+        phi = 2 * (self.view.theta[None, :] + a)
+        w0, w1, w2 = self._bilinear(qx, qy)
+        vals = w0 + np.cos(phi) * w1 + np.sin(phi) * w2
+        return vals @ self._wt
+
+    def _bilinear(self, qx: np.ndarray, qy: np.ndarray):
+        _, h, w = self.level.padded.shape
+        qx = np.clip(qx, 0.0, w - 1.001)
+        qy = np.clip(qy, 0.0, h - 1.001)
+        x0 = qx.astype(np.int64)
+        y0 = qy.astype(np.int64)
+        fx = qx - x0
+        fy = qy - y0
+        i = y0 * w + x0
+        out = []
+        for F in self.level._flat:
+            top = F[i] * (1 - fx) + F[i + 1] * fx
+            bot = F[i + w] * (1 - fx) + F[i + w + 1] * fx
+            out.append(top * (1 - fy) + bot * fy)
+        return out

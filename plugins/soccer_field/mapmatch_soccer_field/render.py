@@ -1,0 +1,938 @@
+"""A simulated humanoid head camera on a RoboCup field: the project's own frame renderer.
+
+Every (super-sampled) pixel is a ray ``camera.pixel_rays(uv, heading_deg=heading)`` of
+``conventions.md`` from ``C = (x, y, height_m)``. Rays going down meet ``z = 0`` at
+``(x, y) + t·ray`` and take the colour of the field there: white paint where
+``field.distance_to_paint == 0``, green carpet over ``field.carpet``, grey floor beyond.
+Walls with boards and an audience close the room; goal posts, robots and a ball are
+ray-cast analytically, nearest hit first.
+
+Speed comes from two caches. Per camera (:func:`_ray_grid`): the rays at heading 0 and
+their ground offsets, which do not depend on the heading except for a rotation about z.
+Per field and venue (:func:`_ground_texture`, :func:`_room`): the carpet and its paint
+baked into a 5 mm texture (plus a 2 cm level for far rows, against aliasing). A frame is
+then one affine transform and one ``cv2.remap`` of that texture, a few ray casts inside
+the screen boxes of the objects in view, a downsample and the photometric chain.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, Iterable, Sequence
+
+import cv2
+import numpy as np
+from scipy.special import ndtri
+
+from mapmatch.camera import Camera
+
+from .field import FieldModel
+
+__all__ = ["Scene", "render_frame", "visible_line_points"]
+
+# Colours are BGR (OpenCV order), 8-bit.
+_CARPET_BGR = (52.0, 138.0, 44.0)
+_PAINT_BGR = (232.0, 238.0, 236.0)
+_FLOOR_BGR = (112, 110, 106)
+_CEILING_BGR = (58, 56, 54)
+_WHITE = (236.0, 238.0, 238.0)
+_GREY = (96.0, 98.0, 100.0)
+_LIGHT_GREY = (196.0, 198.0, 200.0)
+_NET_BGR = (225.0, 228.0, 228.0)
+
+_TEXEL = 0.005          # ground texture resolution, m (a 5 cm line is 10 texels wide)
+_COARSE = 4             # the far level is 4× coarser (2 cm)
+_COARSE_FOOTPRINT = 0.012  # rows whose median pixel footprint exceeds this (m) use it
+_MARGIN = 0.3           # texture margin of floor around the carpet, m
+_ROOM_GAP = 1.5         # floor between the carpet edge and the walls, m
+_WALL_HEIGHT = 3.2      # m; above it the ceiling
+_WALL_TEXEL = 0.01      # m
+_LIGHT = np.array([-0.35, 0.3, 0.89]) / np.linalg.norm([-0.35, 0.3, 0.89])
+_AMBIENT, _DIFFUSE = 0.62, 0.42
+_NET_ALPHA = 0.22
+_BALL_RADIUS = 0.05
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Every knob of a frame's difficulty; the defaults give a clean but believable frame.
+
+    Attributes
+    ----------
+    carpet_texture : float
+        Relative amplitude of the carpet's brightness variation (fibre grain, blotches,
+        mowing stripes); 0 gives a flat green.
+    noise_sigma : float
+        Sensor noise, standard deviation in 8-bit levels (per channel, per pixel).
+    brightness : float
+        Global lighting gain (1 = nominal exposure).
+    illumination_gradient : float
+        Peak-to-peak relative gain of a smooth lighting ramp across the image, in a
+        direction drawn from ``rng``.
+    vignetting : float
+        Relative darkening in the image corners.
+    white_balance : float
+        Standard deviation of random per-channel gains (colour cast), drawn from ``rng``.
+    robots : int
+        Number of white robots placed at random on the carpet (ignored when
+        ``obstacles`` are given to :func:`render_frame`); some may be in view.
+    ball : bool
+        Whether a ball (Ø 0.1 m, white with black patches) lies somewhere on the field.
+    line_wear : float
+        Fraction of the line paint missing in worn patches, 0..1.
+    blur_px : float
+        Motion blur length in pixels (direction drawn from ``rng``); 0 for none.
+    background : bool
+        Walls with advertising boards and an audience (with white-ish areas) around
+        the floor; ``False`` leaves a uniform grey beyond the carpet and above the horizon.
+    shadows : bool
+        Soft contact shadows under robots and the ball.
+    supersample : int
+        Anti-aliasing factor: ``supersample²`` rays per pixel, 1..4.
+    world_seed : int
+        Seed of the venue: carpet texture, worn patches and walls. They are properties of
+        the room, the same in every frame (and cached); everything that changes between
+        frames is drawn from ``rng``.
+    """
+
+    carpet_texture: float = 0.06
+    noise_sigma: float = 2.0
+    brightness: float = 1.0
+    illumination_gradient: float = 0.12
+    vignetting: float = 0.12
+    white_balance: float = 0.02
+    robots: int = 3
+    ball: bool = True
+    line_wear: float = 0.0
+    blur_px: float = 0.0
+    background: bool = True
+    shadows: bool = True
+    supersample: int = 2
+    world_seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "carpet_texture": 0 <= self.carpet_texture <= 1,
+            "noise_sigma": 0 <= self.noise_sigma <= 100,
+            "brightness": 0 < self.brightness <= 10,
+            "illumination_gradient": 0 <= self.illumination_gradient <= 1,
+            "vignetting": 0 <= self.vignetting <= 1,
+            "white_balance": 0 <= self.white_balance <= 0.5,
+            "robots": isinstance(self.robots, (int, np.integer)) and 0 <= self.robots <= 50,
+            "line_wear": 0 <= self.line_wear <= 1,
+            "blur_px": 0 <= self.blur_px <= 100,
+            "supersample": isinstance(self.supersample, (int, np.integer)) and 1 <= self.supersample <= 4,
+            "world_seed": isinstance(self.world_seed, (int, np.integer)) and self.world_seed >= 0,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"Scene: out-of-range value for {', '.join(bad)}")
+
+
+# ====================================================================== public API
+def render_frame(
+    field: FieldModel,
+    camera: Camera,
+    *,
+    x: float,
+    y: float,
+    heading_deg: float,
+    scene: Scene | None = None,
+    rng: Any = None,
+    obstacles: Iterable[Sequence[float]] | None = None,
+) -> np.ndarray:
+    """Render the camera's view of the field at a pose.
+
+    Parameters
+    ----------
+    field : FieldModel
+        Field geometry (lines, carpet, goals).
+    camera : Camera
+        Intrinsics, distortion, height, tilt and roll; the image size comes from it.
+    x, y : float, keyword-only
+        Ground point below the camera in the field frame, metres.
+    heading_deg : float, keyword-only
+        Heading of the optical axis, degrees counter-clockwise from +x.
+    scene : Scene, optional, keyword-only
+        Difficulty knobs; ``Scene()`` when omitted.
+    rng : optional, keyword-only
+        Anything ``numpy.random.default_rng`` accepts; same seed, same image.
+    obstacles : iterable of (x, y) or (x, y, yaw_deg), optional, keyword-only
+        Robot positions in the field frame (metres, yaw in degrees); given, they replace
+        the ``scene.robots`` random ones (an empty list means no robots).
+
+    Returns
+    -------
+    image : ndarray of uint8, shape (camera.height, camera.width, 3)
+        BGR image.
+    """
+    scene = scene or Scene()
+    rng = np.random.default_rng(rng)
+    x, y, heading = float(x), float(y), float(heading_deg)
+    grid = _ray_grid(camera, int(scene.supersample))
+    buf = np.empty((grid.rows, grid.cols, 4), np.uint8)
+    _draw_ground(buf, grid, _ground_texture(field, scene.carpet_texture, scene.line_wear,
+                                            scene.world_seed), x, y, heading)
+    if scene.background:
+        _draw_walls(buf, grid, _room(field, scene.world_seed), x, y, heading, camera.height_m)
+    groups = list(_goal_groups(field)) + _random_objects(field, scene, rng, x, y, obstacles)
+    _draw_objects(buf, grid, camera, groups, x, y, heading, shadows=scene.shadows)
+    if scene.supersample > 1:
+        buf = cv2.resize(buf, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+    return _photometric(buf[..., :3], scene, rng)
+
+
+def visible_line_points(
+    field: FieldModel,
+    camera: Camera,
+    *,
+    x: float,
+    y: float,
+    heading_deg: float,
+    spacing_m: float = 0.025,
+    max_range_m: float = 4.5,
+) -> np.ndarray:
+    """Ground-truth points on the painted line centres that the camera sees (occlusion ignored).
+
+    Parameters
+    ----------
+    field : FieldModel
+        Field geometry.
+    camera : Camera
+        The camera.
+    x, y, heading_deg : float, keyword-only
+        Camera pose (field frame, metres and degrees).
+    spacing_m : float, keyword-only
+        Sampling step along each line centre, metres.
+    max_range_m : float, keyword-only
+        Points farther than this from ``(x, y)`` are left out, metres.
+
+    Returns
+    -------
+    points : ndarray, shape (n, 2)
+        Exact line-centre points in the camera's ground frame (+x forward along the
+        heading, +y left, metres) that project inside the image
+        (``0 ≤ u ≤ width − 1``, ``0 ≤ v ≤ height − 1``).
+    """
+    if not spacing_m > 0:
+        raise ValueError(f"spacing_m must be positive, got {spacing_m}")
+    pts = _line_samples(field, float(spacing_m))
+    rel = pts - [x, y]
+    c, s = math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))
+    local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+    keep = (np.hypot(local[:, 0], local[:, 1]) <= max_range_m) & (local[:, 0] > 0)
+    pts, local = pts[keep], local[keep]
+    uv, front = camera.project(pts, x=x, y=y, heading_deg=heading_deg)
+    with np.errstate(invalid="ignore"):
+        inside = front & (uv[:, 0] >= 0) & (uv[:, 0] <= camera.width - 1) \
+            & (uv[:, 1] >= 0) & (uv[:, 1] <= camera.height - 1)
+    if camera.has_distortion and inside.any():
+        # A distortion polynomial can fold points from outside the field of view back
+        # into the image; keep only those whose pixel maps back to the same ground point.
+        idx = np.flatnonzero(inside)
+        back, ok = camera.pixels_to_ground(uv[idx], heading_deg=heading_deg)
+        err = np.hypot(*(back - rel[keep][idx]).T)
+        inside[idx] = ok & (err <= 1e-3 * (1 + np.hypot(*local[idx].T)))
+    return local[inside]
+
+
+@lru_cache(maxsize=8)
+def _line_samples(field: FieldModel, spacing: float) -> np.ndarray:
+    """Points along every line centre, about ``spacing`` apart, field frame, shape (n, 2)."""
+    out = []
+    for x0, y0, x1, y1 in field.segments():
+        n = max(1, math.ceil(math.hypot(x1 - x0, y1 - y0) / spacing))
+        f = np.linspace(0.0, 1.0, n + 1)[:, None]
+        out.append(np.array([x0, y0]) * (1 - f) + np.array([x1, y1]) * f)
+    for cx, cy, r in field.circles():
+        n = max(8, math.ceil(2 * math.pi * r / spacing))
+        a = np.arange(n) * (2 * math.pi / n)
+        out.append(np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)]))
+    pts = np.unique(np.round(np.vstack(out), 9), axis=0)  # shared segment ends once
+    pts.setflags(write=False)
+    return pts
+
+
+# ====================================================================== per-camera cache
+@dataclass(frozen=True)
+class _RayGrid:
+    """Rays of every sub-pixel at heading 0 and what follows from them (heading-free).
+
+    ``ray0`` (rows, cols, 3) world directions; ``t_ground`` (rows, cols) ray parameter of
+    the ground hit (inf when the ray does not go down); ``g0`` (rows, cols, 2) ground
+    offsets from the camera's ground point (a far sentinel when no hit); ``row_range_max``
+    (rows,) farthest ground range in each row (inf with an upward ray); ``bands`` runs of
+    rows ``(r0, r1, level)`` sharing a texture level (-1: no ground at all);
+    ``row_ny``, ``col_nx`` (rows, 2) / (cols, 2) ranges of the undistorted normalised image
+    coordinates per row / column, to find the sub-pixels an object can cover.
+    """
+
+    rows: int
+    cols: int
+    ray0: np.ndarray
+    t_ground: np.ndarray
+    g0: np.ndarray
+    row_range_max: np.ndarray
+    bands: tuple[tuple[int, int, int], ...]
+    row_ny: np.ndarray
+    col_nx: np.ndarray
+
+
+_FAR = 1.0e4  # m: ground offset standing for "no ground hit"; falls outside every texture
+
+
+@lru_cache(maxsize=4)
+def _ray_grid(camera: Camera, ss: int) -> _RayGrid:
+    rows, cols = camera.height * ss, camera.width * ss
+    # Sub-pixel centres: pixel (u, v) spans [u − ½, u + ½] (conventions: (0, 0) is a centre).
+    us = (np.arange(cols) + 0.5) / ss - 0.5
+    vs = (np.arange(rows) + 0.5) / ss - 0.5
+    uv = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
+    rays = camera.pixel_rays(uv, heading_deg=0.0)
+    n = rays @ camera.rotation(0.0)  # back to camera axes: (nx, ny, 1)
+    n = (n[:, :2] / n[:, 2:3]).reshape(rows, cols, 2)
+    down = -rays[:, 2]
+    with np.errstate(divide="ignore"):
+        t = np.where(down > 1e-9, camera.height_m / down, np.inf)
+    g0 = rays[:, :2] * np.where(np.isfinite(t), t, 0.0)[:, None]
+    rng_ = np.hypot(g0[:, 0], g0[:, 1])
+    far = ~np.isfinite(t) | (rng_ > _FAR)
+    g0[far] = _FAR
+    rng_[~np.isfinite(t)] = np.inf
+    g0 = g0.reshape(rows, cols, 2).astype(np.float32)
+    grid = _RayGrid(
+        rows=rows, cols=cols,
+        ray0=rays.reshape(rows, cols, 3).astype(np.float32),
+        t_ground=t.reshape(rows, cols).astype(np.float32),
+        g0=g0,
+        row_range_max=rng_.reshape(rows, cols).max(axis=1),
+        bands=_texture_bands(g0, far.reshape(rows, cols)),
+        row_ny=np.column_stack([n[..., 1].min(axis=1), n[..., 1].max(axis=1)]),
+        col_nx=np.column_stack([n[..., 0].min(axis=0), n[..., 0].max(axis=0)]),
+    )
+    for a in (grid.ray0, grid.t_ground, grid.g0):
+        a.setflags(write=False)
+    return grid
+
+
+def _texture_bands(g0: np.ndarray, far: np.ndarray) -> tuple[tuple[int, int, int], ...]:
+    """Runs of rows sharing a texture level, chosen by the median ground footprint per row."""
+    dv = np.hypot(*np.moveaxis(np.diff(g0, axis=0, append=g0[-1:] * 2 - g0[-2:-1]), -1, 0))
+    du = np.hypot(*np.moveaxis(np.diff(g0, axis=1, append=g0[:, -1:] * 2 - g0[:, -2:-1]), -1, 0))
+    foot = np.where(far, np.nan, np.maximum(du, dv))
+    level = np.full(len(g0), -1)
+    has = ~far.all(axis=1)
+    with np.errstate(invalid="ignore"):
+        med = np.nanmedian(foot[has], axis=1) if has.any() else np.array([])
+    level[has] = (med > _COARSE_FOOTPRINT).astype(int)
+    cuts = np.flatnonzero(np.diff(level)) + 1
+    starts = np.concatenate([[0], cuts])
+    ends = np.concatenate([cuts, [len(level)]])
+    return tuple((int(a), int(b), int(level[a])) for a, b in zip(starts, ends))
+
+
+# ====================================================================== venue caches
+@dataclass(frozen=True)
+class _GroundTexture:
+    """Carpet, paint and floor, BGRA uint8, rows along +y and columns along +x.
+
+    ``levels[k]`` has texels ``texels[k]`` metres wide; texel (i, j) of a level is centred
+    at ``origin + ((j + ½)·texel, (i + ½)·texel)``.
+    """
+
+    levels: tuple[np.ndarray, ...]
+    texels: tuple[float, ...]
+    origin: tuple[float, float]
+
+
+@lru_cache(maxsize=4)
+def _ground_texture(field: FieldModel, carpet_texture: float, line_wear: float,
+                    seed: int) -> _GroundTexture:
+    rng = np.random.default_rng([seed, 1])
+    (cx0, cx1), (cy0, cy1) = field.carpet
+    x0, y0 = cx0 - _MARGIN, cy0 - _MARGIN
+    step = _TEXEL * _COARSE  # sizes in whole coarse texels, so both levels align
+    nx = _COARSE * math.ceil((cx1 - cx0 + 2 * _MARGIN) / step)
+    ny = _COARSE * math.ceil((cy1 - cy0 + 2 * _MARGIN) / step)
+    xs = x0 + (np.arange(nx) + 0.5) * _TEXEL
+    ys = y0 + (np.arange(ny) + 0.5) * _TEXEL
+    cover = _paint_coverage(field, xs, ys)
+    if line_wear > 0:
+        cover *= _wear(rng, cover, line_wear)
+    col = _carpet(rng, xs, ys, carpet_texture)
+    paint = np.asarray(_PAINT_BGR, np.float32) * (1 + 0.02 * _smooth_noise(rng, cover.shape, 20))[..., None]
+    col += cover[..., None] * (paint - col)
+    on = ((xs >= cx0) & (xs <= cx1))[None, :] & ((ys >= cy0) & (ys <= cy1))[:, None]
+    col[~on] = _FLOOR_BGR
+    fine = np.dstack([np.clip(col + 0.5, 0, 255).astype(np.uint8), np.full(on.shape, 255, np.uint8)])
+    coarse = cv2.resize(fine, (nx // _COARSE, ny // _COARSE), interpolation=cv2.INTER_AREA)
+    for a in (fine, coarse):
+        a.setflags(write=False)
+    return _GroundTexture((fine, coarse), (_TEXEL, _TEXEL * _COARSE), (x0, y0))
+
+
+def _paint_coverage(field: FieldModel, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Fraction of each texel covered by paint, shape (len(ys), len(xs)), float32.
+
+    Paint is where ``field.distance_to_paint == 0``, i.e. within ``line_width / 2`` of a
+    line centre. The coverage is linear in that signed distance across one texel, so a
+    bilinear lookup puts the 50 % edge on the true edge to a small fraction of a texel.
+    Only texels near some line are evaluated (the exact distance is costly).
+    """
+    half = field.line_width / 2
+    reach = half + 2 * _TEXEL
+    near = np.zeros((len(ys), len(xs)), bool)
+    boxes = [(min(a, c), max(a, c), min(b, d), max(b, d)) for a, b, c, d in field.segments()]
+    boxes += [(cx - r, cx + r, cy - r, cy + r) for cx, cy, r in field.circles()]
+    for bx0, bx1, by0, by1 in boxes:
+        j0, j1 = np.searchsorted(xs, [bx0 - reach, bx1 + reach])
+        i0, i1 = np.searchsorted(ys, [by0 - reach, by1 + reach])
+        near[i0:i1, j0:j1] = True
+    ii, jj = np.nonzero(near)
+    d = field.distance_to_centrelines(np.column_stack([xs[jj], ys[ii]])) - half
+    cover = np.zeros(near.shape, np.float32)
+    cover[ii, jj] = np.clip(0.5 - d / _TEXEL, 0.0, 1.0)
+    return cover
+
+
+def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], cell: float) -> np.ndarray:
+    """Smooth random field with features about ``cell`` texels across, unit std, float32."""
+    small = rng.standard_normal((int(shape[0] / cell) + 3, int(shape[1] / cell) + 3)).astype(np.float32)
+    big = cv2.resize(small, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
+    return (big - big.mean()) / (big.std() + 1e-9)
+
+
+def _carpet(rng: np.random.Generator, xs: np.ndarray, ys: np.ndarray, amp: float) -> np.ndarray:
+    """Carpet colour per texel, float32 (ny, nx, 3): grain, blotches, patches and stripes."""
+    shape = (len(ys), len(xs))
+    base = np.asarray(_CARPET_BGR, np.float32)
+    if amp == 0:
+        return np.broadcast_to(base, shape + (3,)).copy()
+    grain = rng.standard_normal(shape).astype(np.float32)
+    grain = cv2.GaussianBlur(grain, (0, 0), sigmaX=1.6, sigmaY=0.6)  # fibres lean along x
+    grain /= grain.std() + 1e-9
+    blotch = _smooth_noise(rng, shape, 0.10 / _TEXEL)
+    patch = _smooth_noise(rng, shape, 0.8 / _TEXEL)
+    # Mowing / roll stripes: soft bands across one axis of the field.
+    width = rng.uniform(0.5, 1.0)
+    along_x = rng.random() < 0.5
+    coord = xs[None, :] if along_x else ys[:, None]
+    stripes = np.tanh(2.5 * np.sin(np.pi * (coord - coord.min()) / width)).astype(np.float32)
+    lum = 1 + amp * (0.45 * grain + 0.5 * blotch + 0.5 * patch + 0.7 * stripes)
+    hue = amp * _smooth_noise(rng, shape, 0.4 / _TEXEL)  # a little yellow/blue drift
+    col = base * lum[..., None]
+    col[..., 2] += 25 * hue
+    col[..., 0] -= 15 * hue
+    return col
+
+
+def _wear(rng: np.random.Generator, cover: np.ndarray, fraction: float) -> np.ndarray:
+    """Multiplier removing about ``fraction`` of the painted texels in blotchy patches."""
+    if fraction >= 1:
+        return np.zeros_like(cover)
+    n = 0.75 * _smooth_noise(rng, cover.shape, 0.06 / _TEXEL) \
+        + 0.25 * _smooth_noise(rng, cover.shape, 0.015 / _TEXEL)
+    painted = cover > 0.5
+    q = float(np.quantile(n[painted], fraction)) if painted.any() else 0.0
+    return np.clip((n - q) / 0.2 + 0.5, 0.0, 1.0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class _Room:
+    """Walls at ``x = ±rx``, ``y = ±ry``; ``tex`` BGRA unrolled along the perimeter.
+
+    Perimeter coordinate ``s`` runs anticlockwise (seen from above) from the corner
+    ``(rx, −ry)``; texture row 0 is the wall top ``height``.
+    """
+
+    rx: float
+    ry: float
+    height: float
+    tex: np.ndarray
+
+
+@lru_cache(maxsize=4)
+def _room(field: FieldModel, seed: int) -> _Room:
+    rx = float(field.carpet[0, 1]) + _ROOM_GAP
+    ry = float(field.carpet[1, 1]) + _ROOM_GAP
+    rng = np.random.default_rng([seed, 2])
+    w, h = math.ceil(4 * (rx + ry) / _WALL_TEXEL), math.ceil(_WALL_HEIGHT / _WALL_TEXEL)
+    tex = np.empty((h, w, 3), np.uint8)
+    tex[:] = (150, 160, 170)  # plain wall above the audience
+    _audience(tex, rng, z0=0.95, z1=2.5)
+    _boards(tex, rng, z0=0.05, z1=0.9)
+    tex[_zrows(0.0, 0.05, h)] = (30, 30, 30)  # skirting
+    tex[_zrows(0.9, 0.95, h)] = (40, 40, 40)  # top rail of the boards
+    tex = cv2.GaussianBlur(tex, (0, 0), 1.2)
+    out = np.dstack([tex, np.full((h, w), 255, np.uint8)])
+    out.setflags(write=False)
+    return _Room(rx, ry, _WALL_HEIGHT, out)
+
+
+def _zrows(z0: float, z1: float, h: int) -> slice:
+    """Texture rows of the heights [z0, z1) (row 0 is the wall top)."""
+    return slice(max(0, int((_WALL_HEIGHT - z1) / _WALL_TEXEL)), min(h, int((_WALL_HEIGHT - z0) / _WALL_TEXEL)))
+
+
+def _boards(tex: np.ndarray, rng: np.random.Generator, *, z0: float, z1: float) -> None:
+    """Advertising boards, a third of them white with dark lettering (line-like clutter)."""
+    palette = [(235, 235, 235), (235, 235, 235), (230, 232, 225), (160, 60, 20), (30, 30, 190),
+               (30, 30, 30), (120, 120, 120), (20, 160, 230), (40, 120, 40)]
+    rows = _zrows(z0, z1, tex.shape[0])
+    c = 0
+    while c < tex.shape[1]:
+        wd = int(rng.uniform(1.2, 3.5) / _WALL_TEXEL)
+        bg = palette[rng.integers(len(palette))]
+        tex[rows, c:c + wd] = bg
+        ink = (40, 40, 40) if sum(bg) > 500 else (235, 235, 235)
+        for _ in range(rng.integers(1, 5)):  # lettering blocks and stripes
+            lx, lw = c + int(rng.uniform(0, 0.7) * wd), int(rng.uniform(0.05, 0.4) * wd)
+            a, b = sorted(rng.uniform(rows.start, rows.stop, 2).astype(int))
+            tex[a:b + 3, lx:min(lx + lw, c + wd)] = ink
+        c += wd + int(rng.uniform(0.0, 0.1) / _WALL_TEXEL)
+
+
+def _audience(tex: np.ndarray, rng: np.random.Generator, *, z0: float, z1: float) -> None:
+    """Rows of spectators: dark stands, shirts of every colour (many white), heads."""
+    rows = _zrows(z0, z1, tex.shape[0])
+    tex[rows] = (45, 42, 40)
+    shirts = [(235, 235, 235), (240, 240, 240), (30, 30, 30), (150, 40, 20), (40, 40, 170),
+              (60, 140, 60), (40, 180, 220), (120, 120, 120), (200, 200, 205)]
+    skins = [(150, 180, 220), (110, 140, 190), (60, 90, 140), (90, 120, 160)]
+    n = int(tex.shape[1] * _WALL_TEXEL * rng.uniform(2.0, 4.0))
+    u = rng.uniform(0, tex.shape[1], n).astype(int)
+    zb = rng.uniform(z0, z1 - 0.5, n)
+    for ui, z in zip(u, zb):
+        r_body = int(rng.uniform(0.17, 0.24) / _WALL_TEXEL)
+        vb = int((_WALL_HEIGHT - z - 0.2) / _WALL_TEXEL)
+        cv2.ellipse(tex, (int(ui), vb), (r_body, int(0.22 / _WALL_TEXEL)), 0, 180, 360,
+                    shirts[rng.integers(len(shirts))], -1)
+        cv2.rectangle(tex, (int(ui) - r_body, vb), (int(ui) + r_body, vb + int(0.25 / _WALL_TEXEL)),
+                      shirts[rng.integers(len(shirts))], -1)
+        cv2.circle(tex, (int(ui), vb - int(0.3 / _WALL_TEXEL)), int(0.1 / _WALL_TEXEL),
+                   skins[rng.integers(len(skins))], -1)
+    tex[: rows.start] = (150, 160, 170)  # keep heads inside the stands band
+
+
+# ====================================================================== drawing stages
+def _draw_ground(buf: np.ndarray, grid: _RayGrid, tex: _GroundTexture, x: float, y: float,
+                 heading: float) -> None:
+    """Carpet/paint/floor for every sub-pixel: one affine map and a remap per row band."""
+    c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+    border = (*_FLOOR_BGR, 255)
+    for r0, r1, level in grid.bands:
+        if level < 0:
+            buf[r0:r1] = border
+            continue
+        img, res = tex.levels[level], tex.texels[level]
+        # world = (x, y) + Rz(heading)·g0, then to texel coordinates of this level
+        M = np.array([[c / res, -s / res, (x - tex.origin[0]) / res - 0.5],
+                      [s / res, c / res, (y - tex.origin[1]) / res - 0.5]])
+        maps = cv2.transform(grid.g0[r0:r1], M)
+        buf[r0:r1] = cv2.remap(img, maps, None, cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=border)
+
+
+def _draw_walls(buf: np.ndarray, grid: _RayGrid, room: _Room, x: float, y: float,
+                heading: float, h: float) -> None:
+    """Walls where they are nearer than the ground (only rows that can reach a wall)."""
+    d_min = min(room.rx - x, room.rx + x, room.ry - y, room.ry + y)
+    if d_min <= 0:  # camera outside the room: no walls to see
+        return
+    rows = np.flatnonzero(grid.row_range_max > d_min)
+    if not len(rows):
+        return
+    sl = slice(rows[0], rows[-1] + 1)
+    c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+    X, Y, Z = (grid.ray0[sl, :, k] for k in range(3))
+    dx, dy = c * X - s * Y, s * X + c * Y
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = (np.copysign(np.float32(room.rx), dx) - np.float32(x)) / dx
+        ty = (np.copysign(np.float32(room.ry), dy) - np.float32(y)) / dy
+    on_x = tx < ty
+    t = np.where(on_x, tx, ty)
+    seen = t < grid.t_ground[sl]
+    if not seen.any():
+        return
+    along = np.where(on_x, y + t * dy, x + t * dx)
+    # perimeter offset and direction of the four walls: +x, +y, −x, −y
+    wall = np.where(on_x, np.where(dx > 0, 0, 2), np.where(dy > 0, 1, 3))
+    off = np.array([room.ry, 2 * room.ry + room.rx, 3 * room.ry + 2 * room.rx,
+                    4 * room.ry + 3 * room.rx], np.float32)
+    sign = np.array([1, -1, -1, 1], np.float32)
+    mx = (off[wall] + sign[wall] * along) / _WALL_TEXEL - 0.5
+    my = (room.height - (h + t * Z)) / _WALL_TEXEL - 0.5
+    col = cv2.remap(room.tex, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=(*_CEILING_BGR, 255))
+    np.copyto(buf[sl], col, where=seen[..., None])
+
+
+# ====================================================================== objects
+class _Prim:
+    """A ray-castable solid: ``aabb`` (2, 3) world box, ``colour`` BGR, ``alpha`` (1 = opaque)."""
+
+    aabb: np.ndarray
+    colour: np.ndarray
+    alpha: float = 1.0
+
+    def intersect(self, o: np.ndarray, d: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple]:
+        """Ray parameter of the nearest hit (inf on a miss) and the unit normal there."""
+        raise NotImplementedError
+
+    def shade(self, n: tuple[np.ndarray, ...], hit: np.ndarray) -> np.ndarray:
+        """Colours (k, 3) float of the hit sub-pixels: base colour with Lambert shading."""
+        lam = n[0][hit] * _LIGHT[0] + n[1][hit] * _LIGHT[1] + n[2][hit] * _LIGHT[2]
+        return np.asarray(self.colour, np.float32) * (_AMBIENT + _DIFFUSE * np.maximum(lam, 0))[:, None]
+
+
+class _Cylinder(_Prim):
+    """Cylinder along world axis ``axis`` through ``centre``, between ``lo`` and ``hi`` on it."""
+
+    def __init__(self, axis: int, centre: Sequence[float], radius: float, lo: float, hi: float,
+                 colour: Sequence[float], cap: bool = False) -> None:
+        self.axis, self.c, self.r, self.lo, self.hi, self.cap = axis, np.asarray(centre, float), radius, lo, hi, cap
+        self.p, self.q = [k for k in range(3) if k != axis]
+        box = np.array([self.c - radius, self.c + radius])
+        box[:, axis] = lo, hi
+        self.aabb, self.colour = box, np.asarray(colour, float)
+
+    def intersect(self, o, d):
+        p, q, a_ = self.p, self.q, self.axis
+        op, oq = float(o[p] - self.c[p]), float(o[q] - self.c[q])
+        dp, dq = d[p], d[q]
+        a = dp * dp + dq * dq
+        b = dp * op + dq * oq
+        disc = b * b - a * (op * op + oq * oq - self.r ** 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = (-b - np.sqrt(disc)) / a
+            z = o[a_] + t * d[a_]
+            ok = (disc >= 0) & (t > 0) & (z >= self.lo) & (z <= self.hi)
+        t = np.where(ok, t, np.inf)
+        n = [None, None, None]
+        n[p], n[q], n[a_] = (op + t * dp) / self.r, (oq + t * dq) / self.r, np.zeros_like(t)
+        if self.cap and a_ == 2 and o[2] > self.hi:  # top disc, seen from above
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tc = (self.hi - o[2]) / d[2]
+            on = (tc > 0) & (tc < t) & ((op + tc * dp) ** 2 + (oq + tc * dq) ** 2 <= self.r ** 2)
+            t = np.where(on, tc, t)
+            n = [np.where(on, 0, n[0]), np.where(on, 0, n[1]), np.where(on, 1, n[2])]
+        return t, tuple(n)
+
+
+class _Box(_Prim):
+    """Box standing on its base: centre (cx, cy), half sizes (hx, hy), z in [z0, z1], yaw."""
+
+    def __init__(self, cx: float, cy: float, hx: float, hy: float, z0: float, z1: float,
+                 yaw: float, colour: Sequence[float]) -> None:
+        self.cx, self.cy, self.cs, self.sn = cx, cy, math.cos(yaw), math.sin(yaw)
+        self.lo, self.hi = (-hx, -hy, z0), (hx, hy, z1)
+        ext = abs(hx * self.cs) + abs(hy * self.sn), abs(hx * self.sn) + abs(hy * self.cs)
+        self.aabb = np.array([[cx - ext[0], cy - ext[1], z0], [cx + ext[0], cy + ext[1], z1]])
+        self.colour = np.asarray(colour, float)
+
+    def intersect(self, o, d):
+        c, s = self.cs, self.sn
+        ex, ey = float(o[0] - self.cx), float(o[1] - self.cy)
+        lo_ = (c * ex + s * ey, -s * ex + c * ey, float(o[2]))
+        ld = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            near, far = [], []
+            for k in range(3):
+                t1, t2 = (self.lo[k] - lo_[k]) / ld[k], (self.hi[k] - lo_[k]) / ld[k]
+                near.append(np.minimum(t1, t2))
+                far.append(np.maximum(t1, t2))
+            tn = np.maximum(np.maximum(near[0], near[1]), near[2])
+            ok = (tn <= np.minimum(np.minimum(far[0], far[1]), far[2])) & (tn > 0)
+        t = np.where(ok, tn, np.inf)
+        nl = [np.where(near[k] == tn, -np.sign(ld[k]), 0.0) for k in range(3)]
+        return t, (c * nl[0] - s * nl[1], s * nl[0] + c * nl[1], nl[2])
+
+
+class _Sphere(_Prim):
+    """Sphere; with ``rot`` (3, 3) it wears black pentagons (a soccer ball) in that orientation."""
+
+    def __init__(self, centre: Sequence[float], radius: float, colour: Sequence[float],
+                 rot: np.ndarray | None = None) -> None:
+        self.c, self.r, self.rot = np.asarray(centre, float), radius, rot
+        self.aabb, self.colour = np.array([self.c - radius, self.c + radius]), np.asarray(colour, float)
+
+    def intersect(self, o, d):
+        oc = o - self.c
+        a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        b = d[0] * oc[0] + d[1] * oc[1] + d[2] * oc[2]
+        disc = b * b - a * float(oc @ oc - self.r ** 2)
+        with np.errstate(invalid="ignore"):
+            t = (-b - np.sqrt(disc)) / a
+        t = np.where((disc >= 0) & (t > 0), t, np.inf)
+        return t, tuple((oc[k] + t * d[k]) / self.r for k in range(3))
+
+    def shade(self, n, hit):
+        col = super().shade(n, hit)
+        if self.rot is not None:
+            nb = np.column_stack([n[k][hit] for k in range(3)]) @ self.rot
+            col[(np.abs(nb) @ _PENTAGONS.T).max(axis=1) > 0.95] *= 0.12  # black patches
+        return col
+
+
+# The 12 vertex directions of an icosahedron (pentagon centres of a truncated icosahedron),
+# folded to one octant by |·|: enough to pattern the ball.
+_PHI = (1 + 5 ** 0.5) / 2
+_PENTAGONS = np.array([[0, 1, _PHI], [1, _PHI, 0], [_PHI, 0, 1]]) / math.sqrt(1 + _PHI ** 2)
+
+
+class _Plane(_Prim):
+    """Axis-aligned rectangle ``coord[axis] = value`` within ``box`` (a translucent net)."""
+
+    def __init__(self, axis: int, box: np.ndarray, colour: Sequence[float], alpha: float) -> None:
+        self.axis, self.aabb = axis, np.asarray(box, float)
+        self.value = float(self.aabb[0, axis])
+        self.colour, self.alpha = np.asarray(colour, float), alpha
+
+    def intersect(self, o, d):
+        k = self.axis
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (self.value - o[k]) / d[k]
+            ok = t > 0
+            for j in range(3):
+                if j != k:
+                    pj = o[j] + t * d[j]
+                    ok &= (pj >= self.aabb[0, j]) & (pj <= self.aabb[1, j])
+        t = np.where(ok, t, np.inf)
+        n = [np.zeros_like(t)] * 3
+        n[k] = np.full_like(t, -1.0 if o[k] > self.value else 1.0)
+        return t, tuple(n)
+
+
+@dataclass(frozen=True)
+class _Group:
+    """Primitives culled together; ``shadow`` = (x, y, radius, strength) on the ground or None."""
+
+    prims: tuple[_Prim, ...]
+    aabb: np.ndarray
+    shadow: tuple[float, float, float, float] | None = None
+
+
+def _group(prims: list[_Prim], shadow: tuple[float, float, float, float] | None = None) -> _Group:
+    boxes = np.array([p.aabb for p in prims])
+    return _Group(tuple(prims), np.array([boxes[:, 0].min(0), boxes[:, 1].max(0)]), shadow)
+
+
+@lru_cache(maxsize=8)
+def _goal_groups(field: FieldModel) -> tuple[_Group, ...]:
+    """Both goals: white posts and crossbar, thin frame bars and a translucent net."""
+    L, g, gh, dp = field.length / 2, field.goal_width / 2, field.goal_height, field.goal_depth
+    r, rf = field.post_diameter / 2, 0.02
+    out = []
+    for sx in (-1.0, 1.0):
+        xb = sx * (L + dp)
+        xa, xz = sorted((sx * L, xb))
+        prims: list[_Prim] = [_Cylinder(2, (sx * L, sy * g, 0), r, 0, gh, _WHITE, cap=True) for sy in (-1, 1)]
+        prims.append(_Cylinder(1, (sx * L, 0, gh - r), r, -g - r, g + r, _WHITE))
+        for sy in (-1, 1):
+            prims.append(_Cylinder(2, (xb, sy * g, 0), rf, 0, gh, _LIGHT_GREY, cap=True))
+            prims.append(_Cylinder(0, (0, sy * g, gh - rf), rf, xa, xz, _LIGHT_GREY))
+            prims.append(_Cylinder(0, (0, sy * g, rf), rf, xa, xz, _WHITE))
+        prims.append(_Cylinder(1, (xb, 0, gh - rf), rf, -g, g, _LIGHT_GREY))
+        prims.append(_Cylinder(1, (xb, 0, rf), rf, -g, g, _WHITE))
+        prims.append(_Plane(0, [[xb, -g, 0], [xb, g, gh]], _NET_BGR, _NET_ALPHA))
+        for sy in (-1, 1):
+            prims.append(_Plane(1, [[xa, sy * g, 0], [xz, sy * g, gh]], _NET_BGR, _NET_ALPHA))
+        prims.append(_Plane(2, [[xa, -g, gh], [xz, g, gh]], _NET_BGR, _NET_ALPHA))
+        out.append(_group(prims))
+    return tuple(out)
+
+
+# Humanoid robot parts in the robot's frame (x forward, y left): kind, lx, ly, dims, colour.
+# About 0.31 m across the arms and 0.555 m tall; white shells, grey joints.
+_ROBOT_PARTS = (
+    ("box", 0.02, 0.055, (0.08, 0.045, 0.0, 0.035), _LIGHT_GREY),     # feet
+    ("cyl", 0.0, 0.055, (0.040, 0.035, 0.15), _WHITE),                # shins
+    ("cyl", 0.0, 0.055, (0.043, 0.15, 0.19), _GREY),                  # knees
+    ("cyl", 0.0, 0.055, (0.045, 0.19, 0.29), _WHITE),                 # thighs
+    ("box", 0.0, 0.0, (0.05, 0.09, 0.29, 0.33), _GREY),               # hips
+    ("box", 0.0, 0.0, (0.06, 0.085, 0.33, 0.47), _WHITE),             # torso
+    ("cyl", 0.0, 0.125, (0.032, 0.37, 0.46), _WHITE),                 # upper arms
+    ("cyl", 0.01, 0.125, (0.030, 0.23, 0.37), _GREY),                 # forearms
+    ("cyl", 0.0, 0.0, (0.030, 0.46, 0.49), _GREY),                    # neck
+    ("sph", 0.0, 0.0, (0.055, 0.50), _WHITE),                         # head
+)
+
+
+def _robot(x: float, y: float, yaw_deg: float) -> _Group:
+    yaw = math.radians(yaw_deg)
+    c, s = math.cos(yaw), math.sin(yaw)
+    prims: list[_Prim] = []
+    for kind, lx, ly, dims, colour in _ROBOT_PARTS:
+        for side in ((1, -1) if ly else (1,)):
+            wx, wy = x + c * lx - s * ly * side, y + s * lx + c * ly * side
+            if kind == "box":
+                prims.append(_Box(wx, wy, dims[0], dims[1], dims[2], dims[3], yaw, colour))
+            elif kind == "cyl":
+                prims.append(_Cylinder(2, (wx, wy, 0), dims[0], dims[1], dims[2], colour, cap=True))
+            else:
+                prims.append(_Sphere((wx, wy, dims[1]), dims[0], colour))
+    return _group(prims, shadow=(x, y, 0.16, 0.45))
+
+
+def _random_objects(field: FieldModel, scene: Scene, rng: np.random.Generator, x: float, y: float,
+                    obstacles: Iterable[Sequence[float]] | None) -> list[_Group]:
+    """Robots (given, or at random on the carpet) and the ball, none on top of the camera."""
+    taken = [(x, y, 0.45)]  # keep-out discs: the camera's own robot
+    groups = []
+    if obstacles is not None:
+        for ob in obstacles:
+            ob = [float(v) for v in ob]
+            groups.append(_robot(ob[0], ob[1], ob[2] if len(ob) > 2 else 0.0))
+            taken.append((ob[0], ob[1], 0.3))
+    else:
+        (ax0, ax1), (ay0, ay1) = field.carpet - [[-0.2, 0.2]]
+        for _ in range(scene.robots):
+            px, py = _free_spot(rng, (ax0, ax1), (ay0, ay1), taken, 0.3)
+            groups.append(_robot(px, py, rng.uniform(-180, 180)))
+            taken.append((px, py, 0.3))
+    if scene.ball:
+        (bx0, bx1), (by0, by1) = field.bounds
+        px, py = _free_spot(rng, (bx0, bx1), (by0, by1), taken, 0.1)
+        q, _ = np.linalg.qr(rng.standard_normal((3, 3)))  # random orientation of the pattern
+        groups.append(_group([_Sphere((px, py, _BALL_RADIUS), _BALL_RADIUS, _WHITE, rot=q)],
+                             shadow=(px, py, 0.06, 0.5)))
+    return groups
+
+
+def _free_spot(rng: np.random.Generator, xr: tuple[float, float], yr: tuple[float, float],
+               taken: list[tuple[float, float, float]], radius: float) -> tuple[float, float]:
+    """A uniform random point in the box clear of the keep-out discs (last draw if none is)."""
+    for _ in range(50):
+        px, py = rng.uniform(*xr), rng.uniform(*yr)
+        if all(math.hypot(px - tx, py - ty) > r + radius for tx, ty, r in taken):
+            break
+    return float(px), float(py)
+
+
+_EDGES = np.array([(a, b) for a in range(8) for b in range(8) if a < b and bin(a ^ b).count("1") == 1])
+_CORNER_BITS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)])
+
+
+def _region(grid: _RayGrid, R: np.ndarray, C: np.ndarray, aabb: np.ndarray) -> tuple[slice, slice] | None:
+    """Sub-pixel rows and columns that can see a world box, or None if it is out of view.
+
+    The box is clipped against a near plane in camera coordinates, so boxes beside or
+    partly behind the camera still give a correct (conservative) screen rectangle.
+    """
+    corners = np.where(_CORNER_BITS, aabb[1], aabb[0])
+    pc = (corners - C) @ R
+    eps = 1e-3
+    a, b = pc[_EDGES[:, 0]], pc[_EDGES[:, 1]]
+    cross = (a[:, 2] > eps) != (b[:, 2] > eps)
+    f = (eps - a[cross, 2]) / (b[cross, 2] - a[cross, 2])
+    pts = np.vstack([pc[pc[:, 2] > eps], a[cross] + f[:, None] * (b[cross] - a[cross])])
+    if not len(pts):
+        return None
+    n = pts[:, :2] / pts[:, 2:3]
+    (nx0, ny0), (nx1, ny1) = n.min(axis=0), n.max(axis=0)
+    rows = np.flatnonzero((grid.row_ny[:, 1] >= ny0) & (grid.row_ny[:, 0] <= ny1))
+    cols = np.flatnonzero((grid.col_nx[:, 1] >= nx0) & (grid.col_nx[:, 0] <= nx1))
+    if not len(rows) or not len(cols):
+        return None
+    return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
+
+
+def _draw_objects(buf: np.ndarray, grid: _RayGrid, camera: Camera, groups: list[_Group],
+                  x: float, y: float, heading: float, *, shadows: bool) -> None:
+    """Shadows, then opaque parts nearest-first by depth test, then translucent nets."""
+    R = camera.rotation(heading)
+    C = np.array([x, y, camera.height_m])
+    seen = [g for g in groups if _region(grid, R, C, g.aabb) is not None]
+    if not seen:
+        return
+    c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+    if shadows:
+        for g in seen:
+            if g.shadow is not None:
+                _draw_shadow(buf, grid, R, C, g.shadow, c, s)
+    depth = grid.t_ground.copy()  # the ground hit is the first thing to beat
+    prims = [p for g in seen for p in g.prims]
+    for p in sorted(prims, key=lambda p: p.alpha < 1):  # opaque first, nets after
+        reg = _region(grid, R, C, p.aabb)
+        if reg is None:
+            continue
+        X, Y, Z = (grid.ray0[reg[0], reg[1], k] for k in range(3))
+        t, n = p.intersect(C, (c * X - s * Y, s * X + c * Y, Z))
+        dep = depth[reg]
+        hit = t < dep
+        if not hit.any():
+            continue
+        col = p.shade(n, hit)
+        sub = buf[reg]
+        if p.alpha < 1:
+            col = sub[hit, :3] * (1 - p.alpha) + col * p.alpha
+        else:
+            dep[hit] = t[hit]
+        sub[hit, :3] = np.clip(col + 0.5, 0, 255).astype(np.uint8)
+
+
+def _draw_shadow(buf: np.ndarray, grid: _RayGrid, R: np.ndarray, C: np.ndarray,
+                 shadow: tuple[float, float, float, float], c: float, s: float) -> None:
+    """Darken the ground around an object's foot (soft contact shadow of overhead lights)."""
+    sx, sy, rad, k = shadow
+    reg = _region(grid, R, C, np.array([[sx - rad, sy - rad, 0], [sx + rad, sy + rad, 0.001]]))
+    if reg is None:
+        return
+    g = grid.g0[reg]
+    ex = C[0] + c * g[..., 0] - s * g[..., 1] - sx
+    ey = C[1] + s * g[..., 0] + c * g[..., 1] - sy
+    f = 1 - k * np.exp(-(ex * ex + ey * ey) * (2.0 / rad ** 2))
+    sub = buf[reg]
+    sub[..., :3] = (sub[..., :3] * f[..., None]).astype(np.uint8)
+
+
+# ====================================================================== photometry
+def _photometric(img: np.ndarray, scene: Scene, rng: np.random.Generator) -> np.ndarray:
+    """Lighting gain and gradient, vignetting, colour cast, motion blur and sensor noise."""
+    H, W = img.shape[:2]
+    u = np.linspace(-1, 1, W, dtype=np.float32)
+    v = np.linspace(-1, 1, H, dtype=np.float32) * (H / W)
+    phi = rng.uniform(0, 2 * math.pi)
+    a = 0.5 * scene.illumination_gradient
+    gain = (1 + a * math.cos(phi) * u)[None, :] + (a * math.sin(phi) * v)[:, None]
+    r2 = ((u * u)[None, :] + (v * v)[:, None]) / (1 + (H / W) ** 2)  # 1 in the corners
+    gain *= 1 - scene.vignetting * r2
+    gain *= scene.brightness
+    wb = (1 + scene.white_balance * rng.standard_normal(3)).astype(np.float32)
+    out = img.astype(np.float32)
+    out *= gain[..., None]
+    out *= wb
+    if scene.blur_px > 0:
+        out = cv2.filter2D(out, -1, _line_kernel(scene.blur_px, rng.uniform(0, math.pi)),
+                           borderType=cv2.BORDER_REFLECT)
+    if scene.noise_sigma > 0:
+        # Gaussian noise by table lookup on random bytes: 10× cheaper than standard_normal.
+        idx = np.frombuffer(rng.bytes(out.size), np.uint8).reshape(out.shape)
+        out += _NOISE_TABLE[idx] * np.float32(scene.noise_sigma)
+    out += 0.5
+    np.clip(out, 0, 255, out=out)
+    return out.astype(np.uint8)
+
+
+def _noise_table() -> np.ndarray:
+    z = ndtri((np.arange(256) + 0.5) / 256)  # normal quantiles of 256 equal-probability bins
+    return (z / z.std()).astype(np.float32)
+
+
+_NOISE_TABLE = _noise_table()
+
+
+def _line_kernel(length: float, angle: float) -> np.ndarray:
+    """Normalised motion-blur kernel: a segment of ``length`` px at ``angle`` rad, splatted."""
+    k = 2 * math.ceil(length / 2) + 1
+    ker = np.zeros((k, k), np.float32)
+    f = np.linspace(-0.5, 0.5, max(2, int(length * 4) + 1)) * length
+    px, py = k // 2 + f * math.cos(angle), k // 2 + f * math.sin(angle)
+    x0, y0 = np.floor(px).astype(int), np.floor(py).astype(int)
+    wx, wy = px - x0, py - y0
+    for dx_, dy_, w in ((0, 0, (1 - wx) * (1 - wy)), (1, 0, wx * (1 - wy)),
+                        (0, 1, (1 - wx) * wy), (1, 1, wx * wy)):
+        np.add.at(ker, (np.clip(y0 + dy_, 0, k - 1), np.clip(x0 + dx_, 0, k - 1)), w)
+    return ker / ker.sum()

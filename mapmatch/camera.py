@@ -27,6 +27,7 @@ __all__ = [
     "CameraLike",
     "load_camera",
     "rotation_matrix",
+    "rotation_matrices",
     "paper_ipm",
 ]
 
@@ -48,6 +49,28 @@ def _ry(a: float) -> np.ndarray:
 def _rx(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rotation_matrices(heading_deg: np.ndarray, tilt_deg: np.ndarray, roll_deg: np.ndarray) -> np.ndarray:
+    """:func:`rotation_matrix` for many attitudes at once.
+
+    Parameters
+    ----------
+    heading_deg, tilt_deg, roll_deg : array_like, shape (n,)
+        Angles in degrees (broadcast together).
+
+    Returns
+    -------
+    R : ndarray, shape (n, 3, 3)
+    """
+    h, t, r = (np.radians(np.asarray(a, float)) for a in np.broadcast_arrays(heading_deg, tilt_deg, roll_deg))
+    n = h.shape
+    z, o = np.zeros(n), np.ones(n)
+    ch, sh, ct, st, cr, sr = np.cos(h), np.sin(h), np.cos(t), np.sin(t), np.cos(r), np.sin(r)
+    Rz = np.stack([ch, -sh, z, sh, ch, z, z, z, o], -1).reshape(*n, 3, 3)
+    Ry = np.stack([ct, z, st, z, o, z, -st, z, ct], -1).reshape(*n, 3, 3)
+    Rx = np.stack([o, z, z, z, cr, -sr, z, sr, cr], -1).reshape(*n, 3, 3)
+    return Rz @ Ry @ Rx @ _B
 
 
 def rotation_matrix(heading_deg: float, tilt_deg: float, roll_deg: float = 0.0) -> np.ndarray:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import cv2
 import numpy as np
@@ -23,7 +24,7 @@ import numpy as np
 from .errors import NoFeaturesError
 from .grid import MapGrid
 
-__all__ = ["SearchMatrix", "search_matrix", "Fitness"]
+__all__ = ["SearchMatrix", "search_matrix", "Fitness", "bilinear"]
 
 
 def _rotate(points: np.ndarray, heading_deg: float) -> np.ndarray:
@@ -54,13 +55,28 @@ class SearchMatrix:
         return np.column_stack([cols, rows]) - self.radius_cells
 
     @property
+    def values(self) -> np.ndarray:
+        """``p`` at :attr:`offsets`, shape (k,) (all 1 for the paper's binary ``p``)."""
+        return self.p[np.nonzero(self.p)].astype(np.float64)
+
+    @property
     def count(self) -> int:
-        """``ns`` of equation (10): the number of non-zero cells."""
+        """The number of non-zero cells."""
         return int(np.count_nonzero(self.p))
+
+    @property
+    def total(self) -> float:
+        """``ns`` of equation (10): ``Σ p``."""
+        return float(self.p.sum(dtype=np.float64))
 
 
 def search_matrix(
-    points: np.ndarray, *, cell_m: float, heading_deg: float, radius_m: float = 4.5
+    points: np.ndarray,
+    *,
+    cell_m: float,
+    heading_deg: float,
+    radius_m: float = 4.5,
+    weights: np.ndarray | None = None,
 ) -> SearchMatrix:
     """Rasterise top-view points into the paper's search matrix ``p``.
 
@@ -75,6 +91,9 @@ def search_matrix(
         Camera heading: rotates the points into the map frame.
     radius_m : float, keyword-only
         Half-size of ``p`` (the paper: 4.5 m, i.e. 180 × 180 cells at 5 cm).
+    weights : ndarray, shape (m,), optional, keyword-only
+        Per-point weights in (0, 1]; a cell takes the largest weight of its points.
+        ``None`` gives the paper's binary ``p``.
 
     Returns
     -------
@@ -84,8 +103,12 @@ def search_matrix(
     off = np.rint(_rotate(np.asarray(points, float).reshape(-1, 2), heading_deg) / cell_m)
     keep = (np.abs(off) <= R).all(axis=1)
     idx = off[keep].astype(np.int64) + R
-    p = np.zeros((2 * R + 1, 2 * R + 1), dtype=np.uint8)
-    p[idx[:, 1], idx[:, 0]] = 1
+    if weights is None:
+        p = np.zeros((2 * R + 1, 2 * R + 1), dtype=np.uint8)
+        p[idx[:, 1], idx[:, 0]] = 1
+    else:
+        p = np.zeros((2 * R + 1, 2 * R + 1), dtype=np.float32)
+        np.maximum.at(p, (idx[:, 1], idx[:, 0]), np.asarray(weights, np.float32)[keep])
     return SearchMatrix(p, R)
 
 
@@ -98,16 +121,17 @@ class Fitness:
         The map and its weight matrix ``w``.
     points : ndarray, shape (m, 2)
         Observed feature points in the camera's ground frame, metres.
-    heading_deg : float or None, keyword-only
-        A fixed heading (candidates are ``(x, y)``), or ``None`` so that candidates are
-        ``(x, y, heading_deg)``.
+    heading_deg : float, sequence of float, or None, keyword-only
+        A fixed heading (candidates are ``(x, y)``); several candidate headings
+        (``"nearest"`` mode: candidates are ``(x, y, heading)`` with the heading snapped to
+        the nearest candidate); or ``None`` (``"linear"`` mode: any heading).
     mode : {"nearest", "linear"}, keyword-only
-        ``"nearest"`` is the paper (binary ``p`` on map cells, placements on cells);
-        ``"linear"`` uses exact offsets and bilinear ``w``. A free heading needs ``"linear"``.
+        ``"nearest"`` is the paper (``p`` on map cells, placements on cells);
+        ``"linear"`` uses exact offsets and bilinear ``w``.
     radius_m : float, keyword-only
         Points farther than this from the camera are ignored (the paper: 4.5 m).
     point_weights : ndarray, shape (m,), optional, keyword-only
-        Weights of the points in ``"linear"`` mode (default: all 1).
+        Per-point weights (default: all 1, the paper's binary ``p``).
     scale : bool, keyword-only
         If true (``"linear"`` mode with free heading only), candidates carry a fourth
         column: a scale factor applied to the point offsets (altitude error).
@@ -123,7 +147,7 @@ class Fitness:
         grid: MapGrid,
         points: np.ndarray,
         *,
-        heading_deg: float | None,
+        heading_deg: float | Sequence[float] | None,
         mode: str = "nearest",
         radius_m: float = 4.5,
         point_weights: np.ndarray | None = None,
@@ -135,32 +159,46 @@ class Fitness:
             raise ValueError("a free heading needs mode='linear'")
         self.grid = grid
         self.mode = mode
-        self.heading_deg = heading_deg
         self.scale = bool(scale)
         self.radius_cells = int(math.ceil(radius_m / grid.cell_m))
         pts = np.asarray(points, float).reshape(-1, 2)
         near = np.hypot(pts[:, 0], pts[:, 1]) <= radius_m
-        pts = pts[near]
-        if len(pts) == 0:
+        if not near.any():
             raise NoFeaturesError(f"no feature point within {radius_m:g} m of the camera")
         wts = None if point_weights is None else np.asarray(point_weights, float).reshape(-1)[near]
+        pts = pts[near]
         self._pad = self.radius_cells + 2
-        self._w = np.pad(grid.weights, self._pad, constant_values=grid.outside).astype(np.float32)
+        self._w = grid.padded(self._pad)
         self._wflat = self._w.ravel()
+        self.headings = None if heading_deg is None else np.atleast_1d(np.asarray(heading_deg, float))
+        self.heading_deg = None if self.headings is None or len(self.headings) > 1 else float(self.headings[0])
         if mode == "nearest":
-            self.matrix = search_matrix(pts, cell_m=grid.cell_m, heading_deg=float(heading_deg),
-                                        radius_m=radius_m)
-            off = self.matrix.offsets
-            self._flat_off = off[:, 1] * self._w.shape[1] + off[:, 0]
-            self.n_points = self.matrix.count
+            self._init_nearest(pts, wts, radius_m)
         else:
-            self.matrix = None
-            self._pts = pts / grid.cell_m  # in cells, camera frame
-            self._pw = None if wts is None else wts / wts.sum()
-            if heading_deg is not None:
-                self._off = _rotate(self._pts, heading_deg)
-            self.n_points = len(pts)
+            self._init_linear(pts, wts)
         self.evaluations = 0
+
+    def _init_nearest(self, pts: np.ndarray, wts: np.ndarray | None, radius_m: float) -> None:
+        self.matrices = [search_matrix(pts, cell_m=self.grid.cell_m, heading_deg=float(h), radius_m=radius_m,
+                                       weights=wts) for h in self.headings]
+        self.matrix = self.matrices[0]
+        k = max(m.count for m in self.matrices)
+        row = self._w.shape[1]
+        self._flat_off = np.zeros((len(self.matrices), k), np.int64)
+        self._off_w = np.zeros((len(self.matrices), k))  # zero weight pads short rows
+        for i, m in enumerate(self.matrices):
+            off = m.offsets
+            self._flat_off[i, : len(off)] = off[:, 1] * row + off[:, 0]
+            self._off_w[i, : len(off)] = m.values / m.total
+        self.n_points = self.matrix.count
+
+    def _init_linear(self, pts: np.ndarray, wts: np.ndarray | None) -> None:
+        self.matrix = None
+        self._pts = pts / self.grid.cell_m  # in cells, camera frame
+        self._pw = None if wts is None else wts / wts.sum()
+        if self.heading_deg is not None:
+            self._off = _rotate(self._pts, self.heading_deg)
+        self.n_points = len(pts)
 
     @property
     def dims(self) -> int:
@@ -186,7 +224,7 @@ class Fitness:
         self.evaluations += len(X)
         cr = self.grid.world_to_cell(X[:, :2]) + self._pad
         if self.mode == "nearest":
-            return self._nearest(cr)
+            return self._nearest(cr, self._heading_index(X))
         if self.heading_deg is None:
             off = self._rotated(X)
         else:
@@ -194,13 +232,22 @@ class Fitness:
         return self._linear(cr[:, None, :] + off)
 
     # -------------------------------------------------------------- internals
-    def _nearest(self, cr: np.ndarray) -> np.ndarray:
+    def _heading_index(self, X: np.ndarray) -> np.ndarray:
+        if len(self.headings) == 1:
+            return np.zeros(len(X), np.int64)
+        d = np.abs(((X[:, 2:3] - self.headings[None, :]) + 180.0) % 360.0 - 180.0)
+        return np.argmin(d, axis=1)
+
+    def _nearest(self, cr: np.ndarray, hidx: np.ndarray) -> np.ndarray:
         h, w = self._w.shape
         c = np.clip(np.rint(cr[:, 0]), self._pad, w - 1 - self._pad).astype(np.int64)
         r = np.clip(np.rint(cr[:, 1]), self._pad, h - 1 - self._pad).astype(np.int64)
         base = r * w + c
-        vals = self._wflat[base[:, None] + self._flat_off[None, :]]
-        return vals.mean(axis=1, dtype=np.float64)
+        if len(self.matrices) == 1 and self._off_w[0].min() == self._off_w[0].max():
+            # the paper's binary p: a plain mean (the common, fastest case)
+            return self._wflat[base[:, None] + self._flat_off[0][None, :]].mean(axis=1, dtype=np.float64)
+        vals = self._wflat[base[:, None] + self._flat_off[hidx]]
+        return np.einsum("nk,nk->n", vals.astype(np.float64), self._off_w[hidx])
 
     def _rotated(self, X: np.ndarray) -> np.ndarray:
         a = np.radians(X[:, 2])
@@ -212,18 +259,7 @@ class Fitness:
         return np.stack([c * px - s * py, s * px + c * py], axis=-1)
 
     def _linear(self, q: np.ndarray) -> np.ndarray:
-        h, w = self._w.shape
-        qx = np.clip(q[..., 0], 0.0, w - 1.001)
-        qy = np.clip(q[..., 1], 0.0, h - 1.001)
-        x0 = qx.astype(np.int64)
-        y0 = qy.astype(np.int64)
-        fx = (qx - x0).astype(np.float32)
-        fy = (qy - y0).astype(np.float32)
-        i = y0 * w + x0
-        W = self._wflat
-        top = W[i] * (1 - fx) + W[i + 1] * fx
-        bot = W[i + w] * (1 - fx) + W[i + w + 1] * fx
-        vals = top * (1 - fy) + bot * fy
+        vals = bilinear(self._w, q)
         if self._pw is None:
             return vals.mean(axis=-1, dtype=np.float64)
         return vals.astype(np.float64) @ self._pw
@@ -235,14 +271,43 @@ class Fitness:
 
         Returns
         -------
-        f : ndarray of float64, shape (rows, cols)
-            ``f`` for the camera at each cell centre.
+        f : ndarray of float64, shape (rows, cols), or (headings, rows, cols)
+            ``f`` for the camera at each cell centre (per candidate heading when several).
         """
         if self.matrix is None:
             raise ValueError("dense() needs mode='nearest'")
         R = self.matrix.radius_cells
         extra = self._pad - R
         w = self._w[extra:-extra, extra:-extra] if extra else self._w
-        n = cv2.matchTemplate(w, self.matrix.p.astype(np.float32), cv2.TM_CCORR)
-        self.evaluations += n.size
-        return n.astype(np.float64) / self.matrix.count
+        out = np.stack([cv2.matchTemplate(w, m.p.astype(np.float32), cv2.TM_CCORR).astype(np.float64) / m.total
+                        for m in self.matrices])
+        self.evaluations += out.size
+        return out[0] if len(self.matrices) == 1 else out
+
+
+def bilinear(w: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a 2-D array at continuous ``(col, row)`` positions.
+
+    Parameters
+    ----------
+    w : ndarray, shape (rows, cols)
+        Values at integer positions (float32).
+    q : ndarray, shape (..., 2)
+        Positions; clamped to the array (callers pad it so that clamping is harmless).
+
+    Returns
+    -------
+    v : ndarray of float32, shape (...)
+    """
+    h, wd = w.shape
+    flat = w.ravel()
+    qx = np.clip(q[..., 0], 0.0, wd - 1.001)
+    qy = np.clip(q[..., 1], 0.0, h - 1.001)
+    x0 = qx.astype(np.int64)
+    y0 = qy.astype(np.int64)
+    fx = (qx - x0).astype(np.float32)
+    fy = (qy - y0).astype(np.float32)
+    i = y0 * wd + x0
+    top = flat[i] * (1 - fx) + flat[i + 1] * fx
+    bot = flat[i + wd] * (1 - fx) + flat[i + wd + 1] * fx
+    return top * (1 - fy) + bot * fy

@@ -131,6 +131,34 @@ class MapGrid:
         object.__setattr__(grid, "search_bounds", np.asarray(bounds, float).reshape(2, 2))
         return grid
 
+    def reweighted(self, *, max_d: float, power: float = 4.0) -> "MapGrid":
+        """The same map with ``w`` recomputed by equation (8) for another ``max_d`` (cached).
+
+        A larger ``max_d`` gives wider basins of attraction: a graduated, coarse version of
+        the fitness for the first iterations of an optimiser.
+        """
+        cache = self.__dict__.setdefault("_reweighted", {})
+        key = (float(max_d), float(power))
+        if key not in cache:
+            w = eq8_weights(distance_in_cells(self.features), max_d=max_d, power=power)
+            cache[key] = MapGrid(self.features, w, self.cell_m, self.origin, self.search_bounds,
+                                 self.outside, dict(self.meta))
+        return cache[key]
+
+    def padded(self, pad: int) -> np.ndarray:
+        """``weights`` padded by ``pad`` cells of ``outside`` on every side (cached, read-only).
+
+        Returns
+        -------
+        ndarray of float32, shape (rows + 2·pad, cols + 2·pad)
+        """
+        cache = self.__dict__.setdefault("_padded", {})
+        if pad not in cache:  # two threads may both build it: harmless, same result
+            a = np.pad(self.weights, pad, constant_values=self.outside).astype(np.float32)
+            a.setflags(write=False)
+            cache[pad] = a
+        return cache[pad]
+
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)`` of the grid."""

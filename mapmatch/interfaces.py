@@ -57,10 +57,14 @@ class TopView:
         direction), +y to the left.
     weights : ndarray of float, shape (m,) or None
         Optional per-point weights (``None``: all equal).
+    uv : ndarray of float, shape (m, 2) or None
+        The pixels the points came from (lets a matcher re-project them under another
+        camera attitude).
     """
 
     points: np.ndarray
     weights: np.ndarray | None = None
+    uv: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -20,7 +20,9 @@ from .grid import MapGrid
 from .heading import HeadingEstimate, wrap_deg
 from .imageio import check_image
 from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
-from .optimisers import OptimiseResult, Optimiser, pattern_search
+from .attitude import AttitudeFitness, tilt_sensitivity_m_per_deg
+from .coverage import Coverage, Footprint, Penalised
+from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
 from .result import Hypothesis, LocateResult
 
 __all__ = ["MatchSettings", "Matcher", "Trace"]
@@ -28,34 +30,74 @@ __all__ = ["MatchSettings", "Matcher", "Trace"]
 
 @dataclass(frozen=True)
 class MatchSettings:
-    """How the matcher searches.
+    """How the matcher searches (the defaults are the paper's method).
 
     Parameters
     ----------
     mode : {"nearest", "linear"}
-        Fitness evaluation: the paper's cell-rounded ``p`` or sub-cell bilinear ``w``.
+        Fitness of the global search: the paper's cell-rounded ``p`` or sub-cell ``w``.
     radius_m : float
         Feature points farther than this from the camera are ignored (paper: 4.5 m).
     max_points : int or None
         Evenly subsample the top view to at most this many points (speed; None = all).
+    heading_sweep_deg : float
+        When no line gives the heading, search headings within ± this of the prior
+        (0: trust the prior, as the paper does).
+    heading_step_deg : float
+        Spacing of the swept headings.
+    attitude_tolerance_m : float or None
+        Weight the global search's points by ``1 / (1 + (s / tol)²)``, with ``s`` the
+        ground displacement per degree of tilt error, so that far points (which an
+        unannounced tilt moves most) count less. None: all points weigh the same (paper).
+    hypotheses : int
+        How many separated peaks of the global search go on to the polish.
     refine : bool
-        After the optimiser, polish ``(x, y, heading)`` by a local pattern search on the
-        sub-cell fitness (heading within ±``refine_heading_deg``).
-    refine_heading_deg : float
-        Heading range of the polish, degrees.
+        Polish each hypothesis by a pattern search over (x, y, heading, Δtilt, Δroll,
+        height scale) on the sub-cell fitness of the re-projected pixels.
+    refine_heading_deg, refine_tilt_deg, refine_roll_deg, refine_scale : float
+        Ranges of that polish (±).
     refine_rounds : int
         Pattern-search rounds of the polish.
+    refine_position_m : float
+        Position range of the polish (±, metres).
+    refine_swarm : (int, int) or None
+        If set, ``(particles, iterations)`` of a local swarm run before the pattern search.
+    refine_points : int
+        Pixels used by the polish (evenly subsampled).
     separation_m : float
-        A second hypothesis must be at least this far from the best one.
+        Hypotheses (and the reported second-best) are at least this far apart.
+    coverage_weight : float
+        λ of the negative evidence (:mod:`mapmatch.coverage`): subtract λ × the share of
+        map features within ``coverage_range_m`` that the pose predicts but the frame
+        lacks (0: off, the paper).
+    coverage_range_m, coverage_spacing_m : float
+        Reach and lattice spacing of the footprint samples, metres.
+    coarse_max_d : float or None
+        Offer optimisers a smoother objective (eq. 8 with this ``max_d``, in cells) as
+        ``fitness.coarse`` for graduated optimisation (None: none).
     """
 
     mode: str = "nearest"
     radius_m: float = 4.5
     max_points: int | None = None
+    heading_sweep_deg: float = 0.0
+    heading_step_deg: float = 2.0
+    attitude_tolerance_m: float | None = None
+    hypotheses: int = 1
     refine: bool = False
-    refine_heading_deg: float = 3.0
-    refine_rounds: int = 10
+    refine_heading_deg: float = 4.0
+    refine_tilt_deg: float = 3.0
+    refine_roll_deg: float = 3.0
+    refine_scale: float = 0.06
+    refine_rounds: int = 14
+    refine_points: int = 400
+    refine_position_m: float = 0.6
+    refine_swarm: tuple[int, int] | None = None
     separation_m: float = 1.0
+    coverage_weight: float = 0.0
+    coverage_range_m: float = 3.5
+    coverage_spacing_m: float = 0.1
+    coarse_max_d: float | None = None
 
 
 @dataclass
@@ -91,6 +133,9 @@ class Matcher:
 
     def __post_init__(self) -> None:
         self.grid: MapGrid = self.map_source.grid()
+        s = self.settings
+        self.footprint = (Footprint.of(self.camera, range_m=s.coverage_range_m, spacing_m=s.coverage_spacing_m)
+                          if s.coverage_weight > 0 else None)
 
     def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run`."""
@@ -125,18 +170,17 @@ class Matcher:
         top = self._top_view(feats, rng)
         t.append(time.perf_counter())
         head = self.heading.estimate(top, prior)
+        headings = self._headings(head, prior)
         t.append(time.perf_counter())
-        fit = Fitness(self.grid, top.points, heading_deg=head.heading_deg, mode=self.settings.mode,
-                      radius_m=self.settings.radius_m, point_weights=top.weights)
-        steps = np.array([self.grid.cell_m, self.grid.cell_m])
-        opt = self.optimiser.maximise(fit, self.grid.search_bounds, rng=rng, steps=steps, record=record)
-        pose = np.array([opt.x[0], opt.x[1], head.heading_deg])
-        score, evals, source = opt.value, opt.evaluations, head.source
+        fit, opt, coverage = self._global(top, headings, rng, record)
+        hyps = self._hypotheses(opt, head.heading_deg)
+        evals = opt.evaluations
         if self.settings.refine:
-            pose, score, extra = self._refine(top, pose)
+            hyps, extra = self._refine_all(top, hyps, coverage)
             evals += extra
         t.append(time.perf_counter())
-        result = self._result(pose, score, evals, source, fit.n_points, opt, t)
+        source = head.source if len(headings) == 1 else "search"
+        result = self._result(hyps, evals, source, fit.n_points, t)
         return result, Trace(feats, top, head, fit, opt)
 
     # ------------------------------------------------------------ stages
@@ -148,47 +192,132 @@ class Matcher:
         cap = self.settings.max_points
         if cap is not None and len(pts) > cap:
             keep = np.linspace(0, len(pts) - 1, cap).astype(np.int64)  # even, deterministic
-            w = None if top.weights is None else top.weights[keep]
-            top = TopView(pts[keep], w)
+            top = TopView(pts[keep], None if top.weights is None else top.weights[keep],
+                          None if top.uv is None else top.uv[keep])
         return top
 
-    def _refine(self, top: TopView, pose: np.ndarray) -> tuple[np.ndarray, float, int]:
+    def _headings(self, head: HeadingEstimate, prior: float) -> np.ndarray:
         s = self.settings
-        fit = Fitness(self.grid, top.points, heading_deg=None, mode="linear",
-                      radius_m=s.radius_m, point_weights=top.weights)
-        lo = np.array([*self.grid.search_bounds[:, 0], pose[2] - s.refine_heading_deg])
-        hi = np.array([*self.grid.search_bounds[:, 1], pose[2] + s.refine_heading_deg])
-        f0 = float(fit(pose[None, :])[0])
-        steps = np.array([self.grid.cell_m, self.grid.cell_m, 1.0])
-        x, fx, n = pattern_search(fit, pose, f0, lo, hi, steps, s.refine_rounds)
-        return x, fx, n + 1
+        if head.source != "prior" or s.heading_sweep_deg <= 0:
+            return np.array([head.heading_deg])
+        n = int(np.floor(s.heading_sweep_deg / s.heading_step_deg))
+        return prior + s.heading_step_deg * np.arange(-n, n + 1)
 
-    def _result(self, pose, score, evals, source, n_points, opt, t) -> LocateResult:
+    def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool):
+        s = self.settings
+        weights = top.weights
+        if s.attitude_tolerance_m:
+            sens = tilt_sensitivity_m_per_deg(top.points, self.camera.height_m)
+            weights = 1.0 / (1.0 + (sens / s.attitude_tolerance_m) ** 2)
+        fit = Fitness(self.grid, top.points, heading_deg=headings if len(headings) > 1 else float(headings[0]),
+                      mode=s.mode if len(headings) == 1 else "nearest", radius_m=s.radius_m,
+                      point_weights=weights)
+        if s.coarse_max_d:
+            fit.coarse = Fitness(self.grid.reweighted(max_d=s.coarse_max_d), top.points,
+                                 heading_deg=fit.headings if len(headings) > 1 else float(headings[0]),
+                                 mode=fit.mode, radius_m=s.radius_m, point_weights=weights)
+        coverage = None
+        if self.footprint is not None:
+            coverage = Coverage(self.grid, self.footprint, top.points)
+            fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
+        bounds = self.grid.search_bounds
+        steps = [self.grid.cell_m, self.grid.cell_m]
+        if len(headings) > 1:
+            bounds = np.vstack([bounds, [headings.min(), headings.max()]])
+            steps.append(self.settings.heading_step_deg)
+        opt = self.optimiser.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record)
+        return fit, opt, coverage
+
+    def _hypotheses(self, opt: OptimiseResult, heading: float) -> list[np.ndarray]:
+        """The best pose and the next-best separated peaks, as (x, y, heading, score) rows."""
+        best = np.array([opt.x[0], opt.x[1], opt.x[2] if len(opt.x) > 2 else heading, opt.value])
+        if opt.samples is None:
+            return [best]
+        X, f = opt.samples
+        h = X[:, 2] if X.shape[1] > 2 else np.full(len(X), heading)
+        rows = np.column_stack([X[:, 0], X[:, 1], h, f])
+        return [best] + separated_peaks(rows, best, self.settings.hypotheses, self.settings.separation_m)
+
+    def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None
+                    ) -> tuple[list[np.ndarray], int]:
+        """Polish every hypothesis, best refined score first."""
+        s = self.settings
+        uv = top.uv if top.uv is not None else None
+        if uv is None:
+            return hyps, 0
+        keep = np.linspace(0, len(uv) - 1, min(len(uv), s.refine_points)).astype(np.int64)
+        fit: Any = AttitudeFitness(self.grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5)
+        if coverage is not None:
+            fit = Penalised(fit, coverage, s.coverage_weight, None)
+        out, evals = [], 0
+        n_refined = max(1, s.hypotheses)
+        for hyp in hyps[:n_refined]:
+            pose, score, n = self._refine(fit, hyp)
+            out.append(np.array([*pose[:3], score, *pose[3:]]))
+            evals += n
+        out.sort(key=lambda r: -r[3])
+        return out + hyps[n_refined:], evals
+
+    def _refine(self, fit: AttitudeFitness, hyp: np.ndarray) -> tuple[np.ndarray, float, int]:
+        s = self.settings
+        x0 = np.array([hyp[0], hyp[1], hyp[2], 0.0, 0.0, 1.0])
+        span = np.array([0.0, 0.0, s.refine_heading_deg, s.refine_tilt_deg, s.refine_roll_deg, s.refine_scale])
+        span[:2] = s.refine_position_m
+        lo, hi = x0 - span, x0 + span
+        steps = np.array([self.grid.cell_m, self.grid.cell_m, 1.0, 0.5, 0.5, 0.01])
+        n = 0
+        if s.refine_swarm:
+            local = ParticleSwarm(particles=s.refine_swarm[0], iterations=s.refine_swarm[1], inertia=0.6,
+                                  c1=1.5, c2=1.5, boundary="reflect")
+            r = local.maximise(fit, np.column_stack([lo, hi]), rng=0, x0=x0[None, :])
+            x0, f0, n = r.x, r.value, r.evaluations
+        else:
+            f0, n = float(fit(x0[None, :])[0]), 1
+        x, fx, m = pattern_search(fit, x0, f0, lo, hi, steps, s.refine_rounds)
+        return x, fx, n + m
+
+    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, t) -> LocateResult:
+        best = hyps[0]
         timings = {
             "extract": t[1] - t[0], "ipm": t[2] - t[1], "heading": t[3] - t[2],
             "optimise": t[4] - t[3], "total": t[4] - t[0],
         }
+        second = next((h for h in hyps[1:] if np.hypot(h[0] - best[0], h[1] - best[1]) >= self.settings.separation_m),
+                      None)
+        extra = {}
+        if len(best) > 4:
+            extra = {"tilt_correction_deg": float(best[4]), "roll_correction_deg": float(best[5]),
+                     "height_scale": float(best[6])}
         res = LocateResult(
-            x=float(pose[0]), y=float(pose[1]), heading_deg=float(wrap_deg(pose[2])),
-            score=float(score), evaluations=int(evals), heading_source=source,
+            x=float(best[0]), y=float(best[1]), heading_deg=float(wrap_deg(best[2])),
+            score=float(best[3]), evaluations=int(evals), heading_source=source,
             n_points=int(n_points), optimiser=getattr(self.optimiser, "name", ""),
             timings_ms={k: 1000.0 * v for k, v in timings.items()},
-            second=self._second(opt, pose),
+            second=None if second is None else Hypothesis(float(second[0]), float(second[1]),
+                                                          float(wrap_deg(second[2])), float(second[3])),
+            extra=extra,
         )
         if self.finish is not None:
-            res = LocateResult(**{**res.__dict__, "extra": self.finish(res)})
+            res = LocateResult(**{**res.__dict__, "extra": {**extra, **self.finish(res)}})
         return res
 
-    def _second(self, opt: OptimiseResult, pose: np.ndarray) -> Hypothesis | None:
-        if opt.samples is None:
-            return None
-        X, f = opt.samples
-        far = np.hypot(X[:, 0] - pose[0], X[:, 1] - pose[1]) >= self.settings.separation_m
-        if not far.any():
-            return None
-        k = int(np.flatnonzero(far)[np.argmax(f[far])])
-        h = float(X[k, 2]) if X.shape[1] > 2 else float(pose[2])
-        return Hypothesis(float(X[k, 0]), float(X[k, 1]), float(wrap_deg(h)), float(f[k]))
+
+def separated_peaks(rows: np.ndarray, best: np.ndarray, k: int, separation_m: float) -> list[np.ndarray]:
+    """Up to ``k`` rows of ``(x, y, heading, score)``, best score first, each ``separation_m``
+    away from ``best`` and from each other (greedy non-maximum suppression)."""
+    if k <= 0 or len(rows) == 0:
+        return []
+    order = np.argsort(-rows[:, 3])[: 4096]  # the peaks live among the best samples
+    cand = rows[order]
+    picked: list[np.ndarray] = []
+    centres = [best[:2]]
+    for r in cand:
+        if all(np.hypot(*(r[:2] - c)) >= separation_m for c in centres):
+            picked.append(r)
+            centres.append(r[:2])
+            if len(picked) >= k:
+                break
+    return picked
 
 
 def _finite_heading(h: Any) -> float:

@@ -106,6 +106,10 @@ class ParticleSwarm:
         evaluations, with the step halving from one lattice step.
     patience : int or None
         Stop early after this many rounds without gBest improving (None = never).
+    coarse_iterations : int
+        Graduated optimisation: when the objective has a ``coarse`` attribute (a smoother
+        version of itself), the first this-many rounds run on it; then every personal best
+        is re-scored on the real objective (one extra round of evaluations). 0 = off.
     """
 
     particles: int = 50
@@ -117,6 +121,7 @@ class ParticleSwarm:
     boundary: str = "clip"
     polish: int = 0
     patience: int | None = None
+    coarse_iterations: int = 0
     name: str = "pso"
 
     def __post_init__(self) -> None:
@@ -145,8 +150,10 @@ class ParticleSwarm:
         if x0 is not None:
             seed = np.clip(np.atleast_2d(np.asarray(x0, float)), lo, hi)[: self.particles]
             x[: len(seed)] = seed
+        coarse = getattr(f, "coarse", None) if self.coarse_iterations > 0 else None
+        obj = coarse if coarse is not None else f
         v = np.zeros_like(x)
-        fx = np.asarray(f(x), dtype=float)
+        fx = np.asarray(obj(x), dtype=float)
         evals = len(x)
         pbest, pval = x.copy(), fx.copy()
         g = int(np.argmax(pval))
@@ -154,14 +161,21 @@ class ParticleSwarm:
         history = [self._snap(x, gbest, gval)] if record else []
         vmax = None if self.velocity_clamp is None else self.velocity_clamp * width
         stale = 0
-        for _ in range(self.iterations - 1):
+        for it in range(1, self.iterations):
+            if coarse is not None and it == self.coarse_iterations:
+                # leave the smooth landscape: re-score what the swarm learnt on the real one
+                obj, coarse = f, None
+                pval = np.asarray(f(pbest), dtype=float)
+                evals += len(pbest)
+                g = int(np.argmax(pval))
+                gbest, gval = pbest[g].copy(), float(pval[g])
             r1 = gen.random(x.shape)
             r2 = gen.random(x.shape)
             v = self.inertia * v + self.c1 * r1 * (pbest - x) + self.c2 * r2 * (gbest - x)
             if vmax is not None:
                 v = np.clip(v, -vmax, vmax)
             x, v = self._move(x, v, lo, hi)
-            fx = np.asarray(f(x), dtype=float)
+            fx = np.asarray(obj(x), dtype=float)
             evals += len(x)
             better = fx > pval
             pbest[better], pval[better] = x[better], fx[better]
@@ -246,7 +260,7 @@ class Exhaustive:
         """Maximise ``f`` over the lattice of ``bounds`` with spacing ``steps``."""
         b = check_bounds(bounds)
         grid = getattr(f, "grid", None)
-        if len(b) == 2 and hasattr(f, "dense") and getattr(f, "mode", None) == "nearest":
+        if hasattr(f, "dense") and getattr(f, "mode", None) == "nearest" and len(b) in (2, 3):
             return self._dense(f, b, grid)
         if steps is None:
             raise OptimiserError("the exhaustive optimiser needs lattice steps for this objective")
@@ -259,19 +273,26 @@ class Exhaustive:
 
     @staticmethod
     def _dense(f, b, grid) -> OptimiseResult:
+        """Dense correlation over every cell (and every candidate heading in a 3-D box)."""
         values = f.dense()
-        rows, cols = values.shape
-        centres = grid.cell_to_world(np.column_stack([np.arange(max(rows, cols))] * 2))
-        xs, ys = centres[:cols, 0], centres[:rows, 1]
+        if values.ndim == 2:
+            values = values[None]
+        heads = np.asarray(getattr(f, "headings", None) if values.shape[0] > 1 else [0.0], float)
+        hmask = np.ones(len(heads), bool) if len(b) == 2 else (heads >= b[2, 0] - 1e-9) & (heads <= b[2, 1] + 1e-9)
+        rows, cols = values.shape[1:]
+        xs = grid.cell_to_world(np.column_stack([np.arange(cols), np.zeros(cols)]))[:, 0]
+        ys = grid.cell_to_world(np.column_stack([np.zeros(rows), np.arange(rows)]))[:, 1]
         cmask = (xs >= b[0, 0] - 1e-9) & (xs <= b[0, 1] + 1e-9)
         rmask = (ys >= b[1, 0] - 1e-9) & (ys <= b[1, 1] + 1e-9)
-        if not cmask.any() or not rmask.any():
+        if not cmask.any() or not rmask.any() or not hmask.any():
             raise OptimiserError("the search box holds no map cell")
-        sub = values[np.ix_(rmask, cmask)]
-        r, c = np.unravel_index(int(np.argmax(sub)), sub.shape)
-        x = np.array([xs[cmask][c], ys[rmask][r]])
-        X = np.stack(np.meshgrid(xs[cmask], ys[rmask]), axis=-1).reshape(-1, 2)
-        return OptimiseResult(x, float(sub[r, c]), int(sub.size), samples=(X, sub.ravel()))
+        sub = values[np.ix_(hmask, rmask, cmask)]
+        H, Y, Xs = np.meshgrid(heads[hmask], ys[rmask], xs[cmask], indexing="ij")
+        cols_ = [Xs.ravel(), Y.ravel()] + ([H.ravel()] if len(b) == 3 else [])
+        X = np.column_stack(cols_)
+        flat = sub.ravel()
+        k = int(np.argmax(flat))
+        return OptimiseResult(X[k].copy(), float(flat[k]), int(flat.size), samples=(X, flat))
 
 
 def _lattice(lo: float, hi: float, step: float) -> np.ndarray:

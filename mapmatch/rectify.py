@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from .camera import Camera
@@ -26,11 +27,19 @@ class GroundRectifier:
     dedupe_m : float or None
         If set, points are merged on a grid of this size (metres), keeping one per
         cell, so that the many pixels of a near line do not outweigh far lines.
+    max_feature_width_m : float or None
+        If set, drop points of solid top-view blobs wider than this: a white robot or a
+        goal post stands up, so its pixels project to a wide wedge on the ground, while a
+        painted line stays thin.
+    blob_cell_m : float
+        Raster cell of that blob test, metres.
     """
 
     max_range_m: float = 4.5
     min_range_m: float = 0.0
     dedupe_m: float | None = None
+    max_feature_width_m: float | None = None
+    blob_cell_m: float = 0.05
 
     def rectify(self, features: FeaturePixels, camera: Camera) -> TopView:
         """Top-view points of the feature pixels, shape (m, 2), metres (camera ground frame)."""
@@ -38,11 +47,29 @@ class GroundRectifier:
         if len(uv) == 0:
             return TopView(np.zeros((0, 2)))
         ground, valid = camera.pixels_to_ground(uv, max_range_m=self.max_range_m)
-        pts = ground[valid]
         if self.min_range_m > 0:
-            pts = pts[np.hypot(pts[:, 0], pts[:, 1]) >= self.min_range_m]
+            valid &= ~(np.hypot(ground[:, 0], ground[:, 1]) < self.min_range_m)
+        pts, uv = ground[valid], uv[valid]
+        if self.max_feature_width_m and len(pts):
+            keep = ~self._in_blobs(pts)
+            pts, uv = pts[keep], uv[keep]
         if self.dedupe_m:
             keys = np.floor(pts / self.dedupe_m).astype(np.int64)
             _, first = np.unique(keys, axis=0, return_index=True)
-            pts = pts[np.sort(first)]
-        return TopView(pts)
+            first = np.sort(first)
+            pts, uv = pts[first], uv[first]
+        return TopView(pts, uv=uv)
+
+    def _in_blobs(self, pts: np.ndarray) -> np.ndarray:
+        """Which points lie in (or next to) a solid region wider than ``max_feature_width_m``."""
+        cell = self.blob_cell_m
+        R = int(np.ceil(self.max_range_m / cell)) + 1
+        idx = np.clip(np.floor(pts / cell).astype(np.int64) + R, 0, 2 * R)
+        img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
+        img[idx[:, 1], idx[:, 0]] = 1
+        k = int(np.ceil(self.max_feature_width_m / cell)) + 1
+        blobs = cv2.morphologyEx(img, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+        if not blobs.any():
+            return np.zeros(len(pts), bool)
+        blobs = cv2.dilate(blobs, np.ones((5, 5), np.uint8))
+        return blobs[idx[:, 1], idx[:, 0]].astype(bool)

@@ -48,6 +48,19 @@ class EdgeField:
     theta: np.ndarray
     strength: np.ndarray
 
+    def straightness(self, sigma: float = 3.0) -> np.ndarray:
+        """How straight the edges are around each cell, in [0, 1], shape (rows, cols).
+
+        The mean doubled-angle direction vector of the edge cells within ``sigma`` cells:
+        1 on a straight road or field boundary, lower on a winding shoreline or in crop
+        texture (directions that disagree cancel).
+        """
+        m = self.mask.astype(np.float32)
+        c = cv2.GaussianBlur(m * np.cos(2 * self.theta), (0, 0), sigma)
+        s = cv2.GaussianBlur(m * np.sin(2 * self.theta), (0, 0), sigma)
+        n = cv2.GaussianBlur(m, (0, 0), sigma)
+        return np.clip(np.hypot(c, s) / np.maximum(n, 1e-6), 0.0, 1.0).astype(np.float32)
+
     def points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(col, row)`` (k, 2), direction (k,) and strength (k,) of the edge cells."""
         r, c = np.nonzero(self.mask)
@@ -75,15 +88,20 @@ class EdgeExtractor:
         Use one luminance channel instead of the colour tensor (the plain baseline).
     border : int
         Drop edges within this many cells of missing data (the data edge is not an edge).
+    normalise : float
+        Divide the strength by its local mean over a Gaussian window of this many cells
+        (0 = off), so a faint field boundary in a dull region competes with a bright
+        shoreline elsewhere: thresholds adapt locally, not just to the whole image.
     """
 
     sigma: float = 1.0
     integrate: float = 1.0
-    keep: float = 0.12
+    keep: float = 0.14
     low_ratio: float = 0.5
     log: bool = True
     luminance: bool = False
     border: int = 2
+    normalise: float = 8.0
 
     def extract(self, raster: np.ndarray, valid: np.ndarray | None = None) -> EdgeField:
         """Edges of a raster.
@@ -99,10 +117,15 @@ class EdgeExtractor:
         -------
         EdgeField
         """
-        img = np.asarray(raster, np.float32)
+        img = np.asarray(raster)
         if img.ndim == 2:
             img = img[..., None]
-        ok = np.isfinite(img).all(axis=2) if valid is None else np.asarray(valid, bool)
+        if valid is not None:
+            ok = np.asarray(valid, bool)
+        elif img.dtype.kind == "f":
+            ok = np.isfinite(img).all(axis=2)
+        else:
+            ok = np.ones(img.shape[:2], bool)
         chans = self._channels(img, ok)
         jxx, jxy, jyy = self._tensor(chans, ok)
         half_tr = (jxx + jyy) / 2
@@ -110,26 +133,28 @@ class EdgeExtractor:
         strength = np.sqrt(np.maximum(half_tr + disc, 0.0)).astype(np.float32)
         theta = (0.5 * np.arctan2(2 * jxy, jxx - jyy)) % math.pi
         inner = self._inner(ok)
-        mask = self._thin(strength, theta.astype(np.float32), inner)
+        score = self._local(strength, ok)
+        mask = self._thin(score, theta.astype(np.float32), inner)
         return EdgeField(mask, theta.astype(np.float32), strength)
 
     # -------------------------------------------------------------- stages
-    def _channels(self, img: np.ndarray, ok: np.ndarray) -> list[np.ndarray]:
-        x = np.where(ok[..., None], img, 0.0).astype(np.float32)
-        x = np.maximum(x, 0.0)
+    def _channels(self, img: np.ndarray, ok: np.ndarray):
+        """Each band as float32 in turn (never all bands as float at once)."""
         if self.luminance:
-            x = x.mean(axis=2, keepdims=True)
-        if self.log:
-            x = np.log1p(x)
-        else:
-            x = x / 255.0
+            yield self._prepare(img.astype(np.float32).mean(axis=2), ok)
+            return
+        for k in range(img.shape[2]):
+            yield self._prepare(img[..., k].astype(np.float32), ok)
+
+    def _prepare(self, x: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        x = np.maximum(np.where(ok, x, 0.0), 0.0)
+        x = np.log1p(x) if self.log else x / 255.0
         # fill missing cells with the mean so that blurring does not invent a data edge
         # (edges near the data border are dropped anyway)
-        fill = x[ok].mean(axis=0) if ok.any() else np.zeros(x.shape[2], np.float32)
-        x = np.where(ok[..., None], x, fill).astype(np.float32)
-        return [x[..., k] for k in range(x.shape[2])]
+        fill = float(x[ok].mean()) if ok.any() else 0.0
+        return np.where(ok, x, fill).astype(np.float32)
 
-    def _tensor(self, chans: list[np.ndarray], ok: np.ndarray):
+    def _tensor(self, chans, ok: np.ndarray):
         jxx = jxy = jyy = 0.0
         for c in chans:
             if self.sigma > 0:
@@ -140,6 +165,16 @@ class EdgeExtractor:
         if self.integrate > 0:
             jxx, jxy, jyy = (cv2.GaussianBlur(j, (0, 0), self.integrate) for j in (jxx, jxy, jyy))
         return jxx, jxy, jyy
+
+    def _local(self, strength: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        if self.normalise <= 0:
+            return strength
+        okf = ok.astype(np.float32)
+        num = cv2.GaussianBlur(np.where(ok, strength, 0).astype(np.float32), (0, 0), self.normalise)
+        den = cv2.GaussianBlur(okf, (0, 0), self.normalise)
+        local = num / np.maximum(den, 1e-3)
+        floor = 0.25 * float(strength[ok].mean()) if ok.any() else 1.0
+        return (strength / np.maximum(local, floor)).astype(np.float32)
 
     def _inner(self, ok: np.ndarray) -> np.ndarray:
         if self.border <= 0 or ok.all():
@@ -199,6 +234,7 @@ def orientation_weights(
     beta: float = 1.0,
     miss: float = -1.0,
     flip_rows: bool = True,
+    edge_weight: np.ndarray | None = None,
 ) -> OrientedWeights:
     """Equation (8) weights with the direction of the nearest map edge folded in.
 
@@ -214,6 +250,9 @@ def orientation_weights(
         Weight beyond ``max_d`` (the paper: −1).
     flip_rows : bool, keyword-only
         Flip rows so that they grow with +y (north-up rasters).
+    edge_weight : ndarray, shape (rows, cols), optional, keyword-only
+        A factor per map edge cell (e.g. its straightness): the positive weight near an
+        edge is multiplied by the factor of the nearest edge.
 
     Returns
     -------
@@ -223,6 +262,7 @@ def orientation_weights(
     if flip_rows:
         # rows now grow northwards; a direction measured towards +row flips its sign
         mask, theta = mask[::-1], (-theta[::-1]) % math.pi
+        edge_weight = None if edge_weight is None else edge_weight[::-1]
     src = np.where(mask, 0, 255).astype(np.uint8)
     if not mask.any():
         w = np.full(mask.shape, miss, np.float32)
@@ -234,6 +274,9 @@ def orientation_weights(
     near_th = th_of_label[labels].astype(np.float32)
     w = eq8_weights(d, max_d=max_d, power=power)
     w = np.where(w < 0, np.float32(miss), w).astype(np.float32)
+    if edge_weight is not None:
+        ew_of_label = np.concatenate([[1.0], edge_weight[mask]])
+        w = np.where(w > 0, w * ew_of_label[labels], w).astype(np.float32)
     pos = w > 0
     w0 = np.where(pos, w * (1 - beta / 2), w).astype(np.float32)
     half = np.where(pos, w * beta / 2, 0.0)

@@ -79,6 +79,7 @@ class LevelMap:
         self.cell_m = float(cell_m)
         self.origin = (float(origin[0]), float(origin[1]))
         self.pad = int(pad)
+        self.miss = float(miss)
         self.shape = weights.w0.shape
         p = self.pad
         stack = weights.stack()
@@ -117,25 +118,59 @@ class LevelMap:
                       np.bincount(idx, wt * np.sin(phi), n)]).reshape(3, hw[1], hw[0]).astype(np.float32)
         return T, (int(lo[0]), int(lo[1]))
 
-    def dense(self, view: ViewPoints, heading_deg: float, scale: float = 1.0) -> tuple[np.ndarray, tuple[int, int]]:
-        """Fitness for the camera at every padded cell where the whole template fits.
+    def dense(self, view: ViewPoints, heading_deg: float, box: tuple[int, int, int, int],
+              scale: float = 1.0) -> np.ndarray:
+        """Fitness with the camera at every cell of a box, for one heading (and scale).
+
+        Only the map under the box and the camera's footprint is touched, so the cost
+        follows the box, not the map (a prior window keeps it flat on large maps).
+
+        Parameters
+        ----------
+        view : ViewPoints
+        heading_deg : float
+        box : tuple of int
+            ``(col0, col1, row0, row1)``, inclusive, unpadded cells of the camera's ground point.
+        scale : float
 
         Returns
         -------
-        f : ndarray of float32, shape (m, n)
-            ``f[i, j]`` is the fitness with the camera at padded cell ``(col, row) =
-            (j + off[0], i + off[1])``.
-        off : tuple of int
-            ``(−dc0, −dr0)``: add to result indices to get padded camera cells.
+        f : ndarray of float32, shape (row1 − row0 + 1, col1 − col0 + 1)
         """
         T, (dc0, dr0) = self.templates(view, heading_deg, scale)
-        if T.shape[1] > self.padded.shape[1] or T.shape[2] > self.padded.shape[2]:
-            raise NoFeaturesError("the camera's view is larger than the map")
-        f = None
+        c0, c1, r0, r1 = box
+        th, tw = T.shape[1:]
+        p = self.pad
+        out = None
         for k in range(3):
-            r = cv2.matchTemplate(self.padded[k], T[k], cv2.TM_CCORR)
-            f = r if f is None else f + r
-        return f, (-dc0, -dr0)
+            crop = _crop(self.padded[k], r0 + dr0 + p, r1 + dr0 + th - 1 + p, c0 + dc0 + p,
+                         c1 + dc0 + tw - 1 + p, self.miss if k == 0 else 0.0)
+            r = cv2.matchTemplate(crop, T[k], cv2.TM_CCORR)
+            out = r if out is None else out + r
+        return out
+
+    def cell_box(self, bounds: np.ndarray) -> tuple[int, int, int, int]:
+        """Inclusive ``(col0, col1, row0, row1)`` of the cells whose centres lie in ``bounds`` (2, 2)."""
+        b = np.asarray(bounds, float)
+        lo = np.ceil((b[:, 0] - self.origin) / self.cell_m - 0.5 - 1e-9).astype(int)
+        hi = np.floor((b[:, 1] - self.origin) / self.cell_m - 0.5 + 1e-9).astype(int)
+        hi = np.maximum(hi, lo)
+        return int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1])
+
+    def cell_centre(self, col: np.ndarray | float, row: np.ndarray | float) -> np.ndarray:
+        """World ``(x, y)`` of unpadded cell centres, shape (..., 2)."""
+        return np.stack([self.origin[0] + (np.asarray(col, float) + 0.5) * self.cell_m,
+                         self.origin[1] + (np.asarray(row, float) + 0.5) * self.cell_m], axis=-1)
+
+
+def _crop(a: np.ndarray, r0: int, r1: int, c0: int, c1: int, fill: float) -> np.ndarray:
+    """``a[r0:r1+1, c0:c1+1]`` with ``fill`` where the range leaves ``a``."""
+    h, w = a.shape
+    out = np.full((r1 - r0 + 1, c1 - c0 + 1), fill, np.float32)
+    rr0, rr1, cc0, cc1 = max(r0, 0), min(r1, h - 1), max(c0, 0), min(c1, w - 1)
+    if rr0 <= rr1 and cc0 <= cc1:
+        out[rr0 - r0:rr1 - r0 + 1, cc0 - c0:cc1 - c0 + 1] = a[rr0:rr1 + 1, cc0:cc1 + 1]
+    return out
 
 
 class OrientedFitness:

@@ -63,8 +63,9 @@ class GeoRaster:
 
     Attributes
     ----------
-    data : ndarray of float32, shape (rows, cols, bands)
-        Band values (the file's units, e.g. 0–255); NaN where there is no data.
+    data : ndarray of uint8 or float32, shape (rows, cols, bands)
+        Band values (the file's units, e.g. 0–255); uint8 files stay uint8, others are
+        float32 with NaN where there is no data.
     valid : ndarray of bool, shape (rows, cols)
         Cells where every chosen band has data.
     cell_m : float
@@ -120,8 +121,10 @@ class GeoRaster:
         rows, cols = self.shape
         nr, nc = max(1, int(round(rows / f))), max(1, int(round(cols / f)))
         v = self.valid.astype(np.float32)
-        filled = np.where(self.valid[..., None], self.data, 0.0).astype(np.float32)
-        num = cv2.resize(filled, (nc, nr), interpolation=cv2.INTER_AREA).reshape(nr, nc, -1)
+        num = np.empty((nr, nc, self.data.shape[2]), np.float32)
+        for k in range(self.data.shape[2]):  # one band at a time: no full float copy
+            band = np.where(self.valid, self.data[..., k], 0).astype(np.float32)
+            num[..., k] = cv2.resize(band, (nc, nr), interpolation=cv2.INTER_AREA)
         den = cv2.resize(v, (nc, nr), interpolation=cv2.INTER_AREA)
         valid = den > 0.5
         data = np.where(valid[..., None], num / np.maximum(den, 1e-6)[..., None], np.nan).astype(np.float32)
@@ -196,14 +199,21 @@ def read_geotiff(
         if rows * cols > max_cells:
             raise MapError(f"map {path} at {cell:g} m is {cols}×{rows} cells; choose a coarser cell_m")
         dst_t = Affine(cell, 0.0, left, 0.0, -cell, top)
-        data = np.empty((rows, cols, len(band_list)), np.float32)
+        compact = all(ds.dtypes[b - 1] == "uint8" for b in band_list)
+        # uint8 bands stay uint8 (a quarter of float32); others become float32 with NaN
+        nodata = (ds.nodata if ds.nodata is not None else 0) if compact else np.nan
+        data = np.empty((rows, cols, len(band_list)), np.uint8 if compact else np.float32)
         for i, b in enumerate(band_list):
-            out = np.full((rows, cols), np.nan, np.float32)
+            out = np.full((rows, cols), nodata, data.dtype)
             reproject(rasterio.band(ds, b), out, src_nodata=ds.nodata, dst_transform=dst_t, dst_crs=crs,
-                      dst_nodata=np.nan, resampling=Resampling.average)
+                      dst_nodata=nodata, resampling=Resampling.average)
             data[..., i] = out
         src_crs = ds.crs.to_string()
-    valid = np.isfinite(data).all(axis=2)
+    if compact:
+        # a cell is missing when every band holds the no-data value (GDAL's per-pixel reading)
+        valid = (data != nodata).any(axis=2)
+    else:
+        valid = np.isfinite(data).all(axis=2)
     if not valid.any():
         raise MapError(f"map {path} holds no data in band(s) {band_list}")
     return GeoRaster(data, valid, cell, left, top, crs, src_crs, str(path),
@@ -282,7 +292,7 @@ def _native_metric_pixel(ds: Any, crs: Any) -> float:
 
     t = ds.transform
     cx, cy = ds.width / 2, ds.height / 2
-    pts = [t * (cx, cy), t * (cx + 1, cy), t * (cx, cy + 1)]
+    pts = [(t.c + t.a * c + t.b * r, t.f + t.d * c + t.e * r) for c, r in ((cx, cy), (cx + 1, cy), (cx, cy + 1))]
     xs, ys = transform(ds.crs, crs, [p[0] for p in pts], [p[1] for p in pts])
     dx = math.hypot(xs[1] - xs[0], ys[1] - ys[0])
     dy = math.hypot(xs[2] - xs[0], ys[2] - ys[0])

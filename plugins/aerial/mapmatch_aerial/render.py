@@ -96,14 +96,18 @@ def render_view(
     row = np.where(hit, row, -10.0).astype(np.float32)
     data = ortho.data
     rgb = data[..., :3] if data.shape[2] >= 3 else np.repeat(data[..., :1], 3, axis=2)
-    out = cv2.remap(np.ascontiguousarray(rgb), col, row, _INTERP[interpolation],
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan,) * 3)
-    missing = hit & ~np.isfinite(out).all(axis=2)
+    rgb = np.ascontiguousarray(rgb)
+    out = cv2.remap(rgb, col, row, _INTERP[interpolation], borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+    ok = cv2.remap(ortho.valid.astype(np.uint8), col, row, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                   borderValue=0) > 0
+    if out.dtype.kind == "f":
+        ok &= np.isfinite(out).all(axis=2)
+    missing = hit & ~ok
     if missing.any() and outside == "error":
         frac = missing.mean()
         raise MapError(f"the view at ({x:.1f}, {y:.1f}) leaves the map ({100 * frac:.1f}% of pixels off it)")
-    img = np.nan_to_num(out, nan=0.0)[..., ::-1]  # RGB → BGR
-    img = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+    out = np.where(ok[..., None], np.nan_to_num(out.astype(np.float32), nan=0.0), 0.0)
+    img = np.clip(out[..., ::-1] + 0.5, 0, 255).astype(np.uint8)  # RGB → BGR
     img[~hit] = sky
     return img
 

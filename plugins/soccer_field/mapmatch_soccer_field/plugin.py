@@ -23,10 +23,14 @@ __all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {
         "map": {"search_margin_m": 0.3},
-        "rectifier": {"min_range_m": 0.0},
-        "heading": {"fit": True},
-        "settings": {"mode": "nearest", "refine": True},
-        "optimisers": {},
+        "rectifier": {"max_feature_width_m": 0.15},
+        "heading": {"fit": True, "min_length_px": 20},
+        "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
+                     "attitude_tolerance_m": 0.15, "hypotheses": 3,
+                     "refine_swarm": (10, 8), "refine_heading_deg": 8.0, "refine_rounds": 10,
+                     "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
+                     "coarse_max_d": 30.0},
+        "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 15, "iterations": 39}},
     },
     "paper": {
         "map": {"search_margin_m": 0.0},

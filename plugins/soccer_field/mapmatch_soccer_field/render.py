@@ -20,11 +20,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from statistics import NormalDist
 from typing import Any, Iterable, Sequence
 
 import cv2
 import numpy as np
-from scipy.special import ndtri
 
 from mapmatch.camera import Camera
 
@@ -50,7 +50,7 @@ _ROOM_GAP = 1.5         # floor between the carpet edge and the walls, m
 _WALL_HEIGHT = 3.2      # m; above it the ceiling
 _WALL_TEXEL = 0.01      # m
 _LIGHT = np.array([-0.35, 0.3, 0.89]) / np.linalg.norm([-0.35, 0.3, 0.89])
-_AMBIENT, _DIFFUSE = 0.62, 0.42
+_AMBIENT, _DIFFUSE = 0.78, 0.3
 _NET_ALPHA = 0.22
 _BALL_RADIUS = 0.05
 
@@ -167,9 +167,17 @@ def render_frame(
     -------
     image : ndarray of uint8, shape (camera.height, camera.width, 3)
         BGR image.
+
+    Notes
+    -----
+    The first frame of a camera (about 1 s: its ray grid) and of a field and venue (under
+    1 s: the baked carpet) pay for caches that later frames reuse; a frame then takes a
+    few tens of milliseconds. Objects stand where they are in the field frame; occlusion
+    is resolved per sub-pixel, nearest hit first (ground, walls, posts, robots, ball).
     """
     scene = scene or Scene()
-    rng = np.random.default_rng(rng)
+    # Separate streams, so that e.g. adding the ball does not change the sensor noise.
+    objects_rng, photo_rng = np.random.default_rng(rng).spawn(2)
     x, y, heading = float(x), float(y), float(heading_deg)
     grid = _ray_grid(camera, int(scene.supersample))
     buf = np.empty((grid.rows, grid.cols, 4), np.uint8)
@@ -177,11 +185,11 @@ def render_frame(
                                             scene.world_seed), x, y, heading)
     if scene.background:
         _draw_walls(buf, grid, _room(field, scene.world_seed), x, y, heading, camera.height_m)
-    groups = list(_goal_groups(field)) + _random_objects(field, scene, rng, x, y, obstacles)
+    groups = list(_goal_groups(field)) + _random_objects(field, scene, objects_rng, x, y, obstacles)
     _draw_objects(buf, grid, camera, groups, x, y, heading, shadows=scene.shadows)
     if scene.supersample > 1:
         buf = cv2.resize(buf, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
-    return _photometric(buf[..., :3], scene, rng)
+    return _photometric(cv2.cvtColor(buf, cv2.COLOR_BGRA2BGR), scene, photo_rng)
 
 
 def visible_line_points(
@@ -271,6 +279,7 @@ class _RayGrid:
 
     rows: int
     cols: int
+    ss: int
     ray0: np.ndarray
     t_ground: np.ndarray
     g0: np.ndarray
@@ -291,7 +300,7 @@ def _ray_grid(camera: Camera, ss: int) -> _RayGrid:
     vs = (np.arange(rows) + 0.5) / ss - 0.5
     uv = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
     rays = camera.pixel_rays(uv, heading_deg=0.0)
-    n = rays @ camera.rotation(0.0)  # back to camera axes: (nx, ny, 1)
+    n = _mul(rays, camera.rotation(0.0).T)  # back to camera axes: (nx, ny, 1)
     n = (n[:, :2] / n[:, 2:3]).reshape(rows, cols, 2)
     down = -rays[:, 2]
     with np.errstate(divide="ignore"):
@@ -303,7 +312,7 @@ def _ray_grid(camera: Camera, ss: int) -> _RayGrid:
     rng_[~np.isfinite(t)] = np.inf
     g0 = g0.reshape(rows, cols, 2).astype(np.float32)
     grid = _RayGrid(
-        rows=rows, cols=cols,
+        rows=rows, cols=cols, ss=ss,
         ray0=rays.reshape(rows, cols, 3).astype(np.float32),
         t_ground=t.reshape(rows, cols).astype(np.float32),
         g0=g0,
@@ -315,6 +324,11 @@ def _ray_grid(camera: Camera, ss: int) -> _RayGrid:
     for a in (grid.ray0, grid.t_ground, grid.g0):
         a.setflags(write=False)
     return grid
+
+
+def _mul(v: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``v @ M.T`` for many 3-vectors without BLAS (whose threads crawl on a busy machine)."""
+    return v[:, 0:1] * M[:, 0] + v[:, 1:2] * M[:, 1] + v[:, 2:3] * M[:, 2]
 
 
 def _texture_bands(g0: np.ndarray, far: np.ndarray) -> tuple[tuple[int, int, int], ...]:
@@ -411,7 +425,7 @@ def _carpet(rng: np.random.Generator, xs: np.ndarray, ys: np.ndarray, amp: float
     if amp == 0:
         return np.broadcast_to(base, shape + (3,)).copy()
     grain = rng.standard_normal(shape).astype(np.float32)
-    grain = cv2.GaussianBlur(grain, (0, 0), sigmaX=1.6, sigmaY=0.6)  # fibres lean along x
+    grain = cv2.GaussianBlur(grain, (0, 0), sigmaX=0.9, sigmaY=0.7)  # fibre tufts, ~1 cm
     grain /= grain.std() + 1e-9
     blotch = _smooth_noise(rng, shape, 0.10 / _TEXEL)
     patch = _smooth_noise(rng, shape, 0.8 / _TEXEL)
@@ -478,8 +492,10 @@ def _zrows(z0: float, z1: float, h: int) -> slice:
 
 def _boards(tex: np.ndarray, rng: np.random.Generator, *, z0: float, z1: float) -> None:
     """Advertising boards, a third of them white with dark lettering (line-like clutter)."""
+    # No carpet-like greens: a green board above the field would merge with the carpet
+    # for any field-boundary detector, a harder case than these defaults are meant to be.
     palette = [(235, 235, 235), (235, 235, 235), (230, 232, 225), (160, 60, 20), (30, 30, 190),
-               (30, 30, 30), (120, 120, 120), (20, 160, 230), (40, 120, 40)]
+               (30, 30, 30), (120, 120, 120), (20, 160, 230), (120, 40, 110)]
     rows = _zrows(z0, z1, tex.shape[0])
     c = 0
     while c < tex.shape[1]:
@@ -499,9 +515,9 @@ def _audience(tex: np.ndarray, rng: np.random.Generator, *, z0: float, z1: float
     rows = _zrows(z0, z1, tex.shape[0])
     tex[rows] = (45, 42, 40)
     shirts = [(235, 235, 235), (240, 240, 240), (30, 30, 30), (150, 40, 20), (40, 40, 170),
-              (60, 140, 60), (40, 180, 220), (120, 120, 120), (200, 200, 205)]
+              (130, 60, 120), (40, 180, 220), (120, 120, 120), (200, 200, 205)]
     skins = [(150, 180, 220), (110, 140, 190), (60, 90, 140), (90, 120, 160)]
-    n = int(tex.shape[1] * _WALL_TEXEL * rng.uniform(2.0, 4.0))
+    n = int(tex.shape[1] * _WALL_TEXEL * rng.uniform(4.0, 7.0))  # spectators per metre
     u = rng.uniform(0, tex.shape[1], n).astype(int)
     zb = rng.uniform(z0, z1 - 0.5, n)
     for ui, z in zip(u, zb):
@@ -537,54 +553,85 @@ def _draw_ground(buf: np.ndarray, grid: _RayGrid, tex: _GroundTexture, x: float,
 
 def _draw_walls(buf: np.ndarray, grid: _RayGrid, room: _Room, x: float, y: float,
                 heading: float, h: float) -> None:
-    """Walls where they are nearer than the ground (only rows that can reach a wall)."""
+    """Walls where they are nearer than the ground, in the rows that can reach a wall.
+
+    Walls are far and soft, so they are cast once per output pixel (not per sub-pixel)
+    and spread over its sub-pixels; only the wall-or-ground test is per sub-pixel.
+    """
     d_min = min(room.rx - x, room.rx + x, room.ry - y, room.ry + y)
     if d_min <= 0:  # camera outside the room: no walls to see
         return
     rows = np.flatnonzero(grid.row_range_max > d_min)
     if not len(rows):
         return
-    sl = slice(rows[0], rows[-1] + 1)
+    ss = grid.ss
+    r0, r1 = rows[0] // ss * ss, -(-(rows[-1] + 1) // ss) * ss
+    ray = grid.ray0[r0 + ss // 2:r1:ss, ss // 2::ss]
+    t, col = _wall_cast(ray, room, x, y, heading, h)
+    size = (grid.cols, r1 - r0)
+    if ss > 1:
+        t = cv2.resize(t, size, interpolation=cv2.INTER_NEAREST)
+        col = cv2.resize(col, size, interpolation=cv2.INTER_NEAREST)
+    seen = t < grid.t_ground[r0:r1]
+    # one 32-bit word per BGRA pixel: a 2-D masked copy is much cheaper than a 3-D one
+    np.copyto(buf[r0:r1].view(np.uint32)[..., 0], col.view(np.uint32)[..., 0], where=seen)
+
+
+def _wall_cast(ray: np.ndarray, room: _Room, x: float, y: float, heading: float,
+               h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ray parameter (rows, cols) and BGRA colour (rows, cols, 4) of the wall hit of each ray."""
     c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
-    X, Y, Z = (grid.ray0[sl, :, k] for k in range(3))
+    X, Y, Z = ray[..., 0], ray[..., 1], ray[..., 2]
     dx, dy = c * X - s * Y, s * X + c * Y
     with np.errstate(divide="ignore", invalid="ignore"):
         tx = (np.copysign(np.float32(room.rx), dx) - np.float32(x)) / dx
         ty = (np.copysign(np.float32(room.ry), dy) - np.float32(y)) / dy
     on_x = tx < ty
     t = np.where(on_x, tx, ty)
-    seen = t < grid.t_ground[sl]
-    if not seen.any():
-        return
     along = np.where(on_x, y + t * dy, x + t * dx)
     # perimeter offset and direction of the four walls: +x, +y, −x, −y
     wall = np.where(on_x, np.where(dx > 0, 0, 2), np.where(dy > 0, 1, 3))
     off = np.array([room.ry, 2 * room.ry + room.rx, 3 * room.ry + 2 * room.rx,
                     4 * room.ry + 3 * room.rx], np.float32)
     sign = np.array([1, -1, -1, 1], np.float32)
-    mx = (off[wall] + sign[wall] * along) / _WALL_TEXEL - 0.5
-    my = (room.height - (h + t * Z)) / _WALL_TEXEL - 0.5
-    col = cv2.remap(room.tex, mx.astype(np.float32), my.astype(np.float32), cv2.INTER_LINEAR,
+    mx = (off[wall] + sign[wall] * along) / np.float32(_WALL_TEXEL) - np.float32(0.5)
+    my = (np.float32(room.height - h) - t * Z) / np.float32(_WALL_TEXEL) - np.float32(0.5)
+    col = cv2.remap(room.tex, mx, my, cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=(*_CEILING_BGR, 255))
-    np.copyto(buf[sl], col, where=seen[..., None])
+    return t, col
 
 
 # ====================================================================== objects
 class _Prim:
-    """A ray-castable solid: ``aabb`` (2, 3) world box, ``colour`` BGR, ``alpha`` (1 = opaque)."""
+    """A ray-castable solid: ``aabb`` (2, 3) world box, ``colour`` BGR, ``alpha`` (1 = opaque).
+
+    ``intersect`` runs on many rays (a whole screen box), so it returns only the ray
+    parameter; ``normal`` and ``shade`` are then evaluated at the hit points alone.
+    """
 
     aabb: np.ndarray
     colour: np.ndarray
     alpha: float = 1.0
+    bands: tuple[tuple[float, float, tuple[float, float, float]], ...] = ()  # (z0, z1, colour)
 
-    def intersect(self, o: np.ndarray, d: tuple[np.ndarray, ...]) -> tuple[np.ndarray, tuple]:
-        """Ray parameter of the nearest hit (inf on a miss) and the unit normal there."""
+    def intersect(self, o: np.ndarray, d: tuple[np.ndarray, ...]) -> np.ndarray:
+        """Ray parameter of the nearest hit of rays ``o + t·d`` (inf on a miss)."""
         raise NotImplementedError
 
-    def shade(self, n: tuple[np.ndarray, ...], hit: np.ndarray) -> np.ndarray:
-        """Colours (k, 3) float of the hit sub-pixels: base colour with Lambert shading."""
-        lam = n[0][hit] * _LIGHT[0] + n[1][hit] * _LIGHT[1] + n[2][hit] * _LIGHT[2]
-        return np.asarray(self.colour, np.float32) * (_AMBIENT + _DIFFUSE * np.maximum(lam, 0))[:, None]
+    def normal(self, p: np.ndarray) -> np.ndarray:
+        """Unit outward normals (k, 3) at surface points ``p`` (k, 3)."""
+        raise NotImplementedError
+
+    def shade(self, p: np.ndarray) -> np.ndarray:
+        """Colours (k, 3) at surface points ``p`` (k, 3): base colour (or that of the height
+        band the point is in) with Lambert shading."""
+        n = self.normal(p)
+        lam = np.maximum(n[:, 0] * _LIGHT[0] + n[:, 1] * _LIGHT[1] + n[:, 2] * _LIGHT[2], 0.0)
+        base = np.empty((len(p), 3), np.float32)
+        base[:] = self.colour
+        for z0, z1, col in self.bands:
+            base[(p[:, 2] >= z0) & (p[:, 2] < z1)] = col
+        return base * (_AMBIENT + _DIFFUSE * lam)[:, None].astype(np.float32)
 
 
 class _Cylinder(_Prim):
@@ -592,14 +639,15 @@ class _Cylinder(_Prim):
 
     def __init__(self, axis: int, centre: Sequence[float], radius: float, lo: float, hi: float,
                  colour: Sequence[float], cap: bool = False) -> None:
-        self.axis, self.c, self.r, self.lo, self.hi, self.cap = axis, np.asarray(centre, float), radius, lo, hi, cap
+        self.axis, self.c, self.r, self.lo, self.hi = axis, np.asarray(centre, float), radius, lo, hi
+        self.cap = cap and axis == 2  # a top disc, for solids seen from above
         self.p, self.q = [k for k in range(3) if k != axis]
         box = np.array([self.c - radius, self.c + radius])
         box[:, axis] = lo, hi
         self.aabb, self.colour = box, np.asarray(colour, float)
 
     def intersect(self, o, d):
-        p, q, a_ = self.p, self.q, self.axis
+        p, q, ax = self.p, self.q, self.axis
         op, oq = float(o[p] - self.c[p]), float(o[q] - self.c[q])
         dp, dq = d[p], d[q]
         a = dp * dp + dq * dq
@@ -607,18 +655,22 @@ class _Cylinder(_Prim):
         disc = b * b - a * (op * op + oq * oq - self.r ** 2)
         with np.errstate(invalid="ignore", divide="ignore"):
             t = (-b - np.sqrt(disc)) / a
-            z = o[a_] + t * d[a_]
-            ok = (disc >= 0) & (t > 0) & (z >= self.lo) & (z <= self.hi)
-        t = np.where(ok, t, np.inf)
-        n = [None, None, None]
-        n[p], n[q], n[a_] = (op + t * dp) / self.r, (oq + t * dq) / self.r, np.zeros_like(t)
-        if self.cap and a_ == 2 and o[2] > self.hi:  # top disc, seen from above
-            with np.errstate(divide="ignore", invalid="ignore"):
+            z = o[ax] + t * d[ax]
+            t[~((t > 0) & (z >= self.lo) & (z <= self.hi))] = np.inf  # NaN (no root) too
+            if self.cap and o[2] > self.hi:
                 tc = (self.hi - o[2]) / d[2]
-            on = (tc > 0) & (tc < t) & ((op + tc * dp) ** 2 + (oq + tc * dq) ** 2 <= self.r ** 2)
-            t = np.where(on, tc, t)
-            n = [np.where(on, 0, n[0]), np.where(on, 0, n[1]), np.where(on, 1, n[2])]
-        return t, tuple(n)
+                on = (tc > 0) & (tc < t) & ((op + tc * dp) ** 2 + (oq + tc * dq) ** 2 <= self.r ** 2)
+                t[on] = tc[on]
+        return t
+
+    def normal(self, p):
+        n = np.zeros_like(p)
+        n[:, self.p] = (p[:, self.p] - self.c[self.p]) / self.r
+        n[:, self.q] = (p[:, self.q] - self.c[self.q]) / self.r
+        if self.cap:
+            top = p[:, 2] >= self.hi - 1e-6
+            n[top] = (0.0, 0.0, 1.0)
+        return n
 
 
 class _Box(_Prim):
@@ -627,27 +679,37 @@ class _Box(_Prim):
     def __init__(self, cx: float, cy: float, hx: float, hy: float, z0: float, z1: float,
                  yaw: float, colour: Sequence[float]) -> None:
         self.cx, self.cy, self.cs, self.sn = cx, cy, math.cos(yaw), math.sin(yaw)
-        self.lo, self.hi = (-hx, -hy, z0), (hx, hy, z1)
+        self.lo, self.hi = np.array([-hx, -hy, z0]), np.array([hx, hy, z1])
         ext = abs(hx * self.cs) + abs(hy * self.sn), abs(hx * self.sn) + abs(hy * self.cs)
         self.aabb = np.array([[cx - ext[0], cy - ext[1], z0], [cx + ext[0], cy + ext[1], z1]])
         self.colour = np.asarray(colour, float)
 
+    def _local(self, x: Any, y: Any) -> tuple[Any, Any]:
+        return self.cs * x + self.sn * y, -self.sn * x + self.cs * y
+
     def intersect(self, o, d):
-        c, s = self.cs, self.sn
-        ex, ey = float(o[0] - self.cx), float(o[1] - self.cy)
-        lo_ = (c * ex + s * ey, -s * ex + c * ey, float(o[2]))
-        ld = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])
+        lo_ = (*self._local(float(o[0] - self.cx), float(o[1] - self.cy)), float(o[2]))
+        ld = (*self._local(d[0], d[1]), d[2])
         with np.errstate(divide="ignore", invalid="ignore"):
-            near, far = [], []
-            for k in range(3):
+            tn, tf = None, None
+            for k in range(3):  # slab method
                 t1, t2 = (self.lo[k] - lo_[k]) / ld[k], (self.hi[k] - lo_[k]) / ld[k]
-                near.append(np.minimum(t1, t2))
-                far.append(np.maximum(t1, t2))
-            tn = np.maximum(np.maximum(near[0], near[1]), near[2])
-            ok = (tn <= np.minimum(np.minimum(far[0], far[1]), far[2])) & (tn > 0)
-        t = np.where(ok, tn, np.inf)
-        nl = [np.where(near[k] == tn, -np.sign(ld[k]), 0.0) for k in range(3)]
-        return t, (c * nl[0] - s * nl[1], s * nl[0] + c * nl[1], nl[2])
+                n_, f_ = np.minimum(t1, t2), np.maximum(t1, t2)
+                tn = n_ if tn is None else np.maximum(tn, n_)
+                tf = f_ if tf is None else np.minimum(tf, f_)
+            tn[~((tn <= tf) & (tn > 0))] = np.inf
+        return tn
+
+    def normal(self, p):
+        lx, ly = self._local(p[:, 0] - self.cx, p[:, 1] - self.cy)
+        loc = np.column_stack([lx, ly, p[:, 2]])
+        mid, half = (self.lo + self.hi) / 2, (self.hi - self.lo) / 2
+        rel = (loc - mid) / half  # ±1 on the face that was hit
+        k = np.abs(rel).argmax(axis=1)
+        nl = np.zeros_like(p)
+        nl[np.arange(len(p)), k] = np.sign(rel[np.arange(len(p)), k])
+        return np.column_stack([self.cs * nl[:, 0] - self.sn * nl[:, 1],
+                                self.sn * nl[:, 0] + self.cs * nl[:, 1], nl[:, 2]])
 
 
 class _Sphere(_Prim):
@@ -665,14 +727,17 @@ class _Sphere(_Prim):
         disc = b * b - a * float(oc @ oc - self.r ** 2)
         with np.errstate(invalid="ignore"):
             t = (-b - np.sqrt(disc)) / a
-        t = np.where((disc >= 0) & (t > 0), t, np.inf)
-        return t, tuple((oc[k] + t * d[k]) / self.r for k in range(3))
+            t[~(t > 0)] = np.inf
+        return t
 
-    def shade(self, n, hit):
-        col = super().shade(n, hit)
+    def normal(self, p):
+        return (p - self.c) / self.r
+
+    def shade(self, p):
+        col = super().shade(p)
         if self.rot is not None:
-            nb = np.column_stack([n[k][hit] for k in range(3)]) @ self.rot
-            col[(np.abs(nb) @ _PENTAGONS.T).max(axis=1) > 0.95] *= 0.12  # black patches
+            nb = np.abs(self.normal(p) @ self.rot)
+            col[(nb @ _PENTAGONS.T).max(axis=1) > 0.95] *= 0.12  # black patches
         return col
 
 
@@ -685,7 +750,7 @@ _PENTAGONS = np.array([[0, 1, _PHI], [1, _PHI, 0], [_PHI, 0, 1]]) / math.sqrt(1 
 class _Plane(_Prim):
     """Axis-aligned rectangle ``coord[axis] = value`` within ``box`` (a translucent net)."""
 
-    def __init__(self, axis: int, box: np.ndarray, colour: Sequence[float], alpha: float) -> None:
+    def __init__(self, axis: int, box: Any, colour: Sequence[float], alpha: float) -> None:
         self.axis, self.aabb = axis, np.asarray(box, float)
         self.value = float(self.aabb[0, axis])
         self.colour, self.alpha = np.asarray(colour, float), alpha
@@ -699,10 +764,11 @@ class _Plane(_Prim):
                 if j != k:
                     pj = o[j] + t * d[j]
                     ok &= (pj >= self.aabb[0, j]) & (pj <= self.aabb[1, j])
-        t = np.where(ok, t, np.inf)
-        n = [np.zeros_like(t)] * 3
-        n[k] = np.full_like(t, -1.0 if o[k] > self.value else 1.0)
-        return t, tuple(n)
+        t[~ok] = np.inf
+        return t
+
+    def shade(self, p):
+        return np.broadcast_to(np.asarray(self.colour, np.float32), p.shape)  # unlit haze
 
 
 @dataclass(frozen=True)
@@ -711,12 +777,13 @@ class _Group:
 
     prims: tuple[_Prim, ...]
     aabb: np.ndarray
+    boxes: np.ndarray  # (k, 2, 3) the primitives' boxes
     shadow: tuple[float, float, float, float] | None = None
 
 
 def _group(prims: list[_Prim], shadow: tuple[float, float, float, float] | None = None) -> _Group:
     boxes = np.array([p.aabb for p in prims])
-    return _Group(tuple(prims), np.array([boxes[:, 0].min(0), boxes[:, 1].max(0)]), shadow)
+    return _Group(tuple(prims), np.array([boxes[:, 0].min(0), boxes[:, 1].max(0)]), boxes, shadow)
 
 
 @lru_cache(maxsize=8)
@@ -744,19 +811,16 @@ def _goal_groups(field: FieldModel) -> tuple[_Group, ...]:
     return tuple(out)
 
 
-# Humanoid robot parts in the robot's frame (x forward, y left): kind, lx, ly, dims, colour.
-# About 0.31 m across the arms and 0.555 m tall; white shells, grey joints.
+# Humanoid robot parts in the robot's frame (x forward, y left): kind, lx, ly, dims,
+# colour, grey height bands (joints). About 0.31 m across the arms and 0.555 m tall.
+# Few parts on purpose: each costs a fixed overhead per frame.
 _ROBOT_PARTS = (
-    ("box", 0.02, 0.055, (0.08, 0.045, 0.0, 0.035), _LIGHT_GREY),     # feet
-    ("cyl", 0.0, 0.055, (0.040, 0.035, 0.15), _WHITE),                # shins
-    ("cyl", 0.0, 0.055, (0.043, 0.15, 0.19), _GREY),                  # knees
-    ("cyl", 0.0, 0.055, (0.045, 0.19, 0.29), _WHITE),                 # thighs
-    ("box", 0.0, 0.0, (0.05, 0.09, 0.29, 0.33), _GREY),               # hips
-    ("box", 0.0, 0.0, (0.06, 0.085, 0.33, 0.47), _WHITE),             # torso
-    ("cyl", 0.0, 0.125, (0.032, 0.37, 0.46), _WHITE),                 # upper arms
-    ("cyl", 0.01, 0.125, (0.030, 0.23, 0.37), _GREY),                 # forearms
-    ("cyl", 0.0, 0.0, (0.030, 0.46, 0.49), _GREY),                    # neck
-    ("sph", 0.0, 0.0, (0.055, 0.50), _WHITE),                         # head
+    ("box", 0.02, 0.055, (0.08, 0.045, 0.0, 0.035), _LIGHT_GREY, ()),            # feet
+    ("cyl", 0.0, 0.055, (0.043, 0.035, 0.29), _WHITE, ((0.15, 0.19, _GREY),)),   # legs, knees
+    ("box", 0.0, 0.0, (0.06, 0.09, 0.29, 0.47), _WHITE, ((0.29, 0.33, _GREY),)), # hips, torso
+    ("cyl", 0.0, 0.125, (0.031, 0.23, 0.46), _WHITE, ((0.23, 0.37, _GREY),)),    # arms
+    ("cyl", 0.0, 0.0, (0.030, 0.46, 0.49), _GREY, ()),                           # neck
+    ("sph", 0.0, 0.0, (0.055, 0.50), _WHITE, ()),                                # head
 )
 
 
@@ -764,16 +828,18 @@ def _robot(x: float, y: float, yaw_deg: float) -> _Group:
     yaw = math.radians(yaw_deg)
     c, s = math.cos(yaw), math.sin(yaw)
     prims: list[_Prim] = []
-    for kind, lx, ly, dims, colour in _ROBOT_PARTS:
+    for kind, lx, ly, dims, colour, bands in _ROBOT_PARTS:
         for side in ((1, -1) if ly else (1,)):
             wx, wy = x + c * lx - s * ly * side, y + s * lx + c * ly * side
             if kind == "box":
-                prims.append(_Box(wx, wy, dims[0], dims[1], dims[2], dims[3], yaw, colour))
+                part: _Prim = _Box(wx, wy, dims[0], dims[1], dims[2], dims[3], yaw, colour)
             elif kind == "cyl":
-                prims.append(_Cylinder(2, (wx, wy, 0), dims[0], dims[1], dims[2], colour, cap=True))
+                part = _Cylinder(2, (wx, wy, 0), dims[0], dims[1], dims[2], colour, cap=True)
             else:
-                prims.append(_Sphere((wx, wy, dims[1]), dims[0], colour))
-    return _group(prims, shadow=(x, y, 0.16, 0.45))
+                part = _Sphere((wx, wy, dims[1]), dims[0], colour)
+            part.bands = bands
+            prims.append(part)
+    return _group(prims, shadow=(x, y, 0.24, 0.4))
 
 
 def _random_objects(field: FieldModel, scene: Scene, rng: np.random.Generator, x: float, y: float,
@@ -812,72 +878,165 @@ def _free_spot(rng: np.random.Generator, xr: tuple[float, float], yr: tuple[floa
 
 
 _EDGES = np.array([(a, b) for a in range(8) for b in range(8) if a < b and bin(a ^ b).count("1") == 1])
-_CORNER_BITS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)])
+_CORNER_BITS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], bool)
 
 
-def _region(grid: _RayGrid, R: np.ndarray, C: np.ndarray, aabb: np.ndarray) -> tuple[slice, slice] | None:
-    """Sub-pixel rows and columns that can see a world box, or None if it is out of view.
+def _regions(grid: _RayGrid, R: np.ndarray, C: np.ndarray,
+             boxes: np.ndarray) -> list[tuple[slice, slice] | None]:
+    """Sub-pixel rows and columns that can see each world box (k, 2, 3); None if out of view.
 
-    The box is clipped against a near plane in camera coordinates, so boxes beside or
-    partly behind the camera still give a correct (conservative) screen rectangle.
+    Each box is clipped against a near plane in camera coordinates, so boxes beside or
+    partly behind the camera still get a correct (conservative) screen rectangle.
     """
-    corners = np.where(_CORNER_BITS, aabb[1], aabb[0])
+    corners = np.where(_CORNER_BITS, boxes[:, 1:2], boxes[:, 0:1])  # (k, 8, 3)
     pc = (corners - C) @ R
     eps = 1e-3
-    a, b = pc[_EDGES[:, 0]], pc[_EDGES[:, 1]]
-    cross = (a[:, 2] > eps) != (b[:, 2] > eps)
-    f = (eps - a[cross, 2]) / (b[cross, 2] - a[cross, 2])
-    pts = np.vstack([pc[pc[:, 2] > eps], a[cross] + f[:, None] * (b[cross] - a[cross])])
-    if not len(pts):
-        return None
-    n = pts[:, :2] / pts[:, 2:3]
-    (nx0, ny0), (nx1, ny1) = n.min(axis=0), n.max(axis=0)
-    rows = np.flatnonzero((grid.row_ny[:, 1] >= ny0) & (grid.row_ny[:, 0] <= ny1))
-    cols = np.flatnonzero((grid.col_nx[:, 1] >= nx0) & (grid.col_nx[:, 0] <= nx1))
-    if not len(rows) or not len(cols):
-        return None
-    return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
+    a, b = pc[:, _EDGES[:, 0]], pc[:, _EDGES[:, 1]]  # (k, 12, 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = (eps - a[..., 2]) / (b[..., 2] - a[..., 2])
+        cut = a + f[..., None] * (b - a)  # where each edge crosses the near plane
+    cross = (a[..., 2] > eps) != (b[..., 2] > eps)
+    pts = np.concatenate([pc, cut], axis=1)
+    ok = np.concatenate([pc[..., 2] > eps, cross], axis=1)
+    z = np.where(ok, pts[..., 2], 1.0)
+    n = pts[..., :2] / z[..., None]
+    lo = np.where(ok[..., None], n, np.inf).min(axis=1)   # (k, 2)
+    hi = np.where(ok[..., None], n, -np.inf).max(axis=1)
+    rows = (grid.row_ny[None, :, 1] >= lo[:, 1:2]) & (grid.row_ny[None, :, 0] <= hi[:, 1:2])
+    cols = (grid.col_nx[None, :, 1] >= lo[:, 0:1]) & (grid.col_nx[None, :, 0] <= hi[:, 0:1])
+    out: list[tuple[slice, slice] | None] = []
+    ss = grid.ss
+    for r, c in zip(rows, cols):  # whole output pixels (blocks of ss × ss sub-pixels)
+        ri, ci = np.flatnonzero(r), np.flatnonzero(c)
+        out.append((slice(ri[0] // ss * ss, -(-(ri[-1] + 1) // ss) * ss),
+                    slice(ci[0] // ss * ss, -(-(ci[-1] + 1) // ss) * ss)) if len(ri) and len(ci) else None)
+    return out
 
 
 def _draw_objects(buf: np.ndarray, grid: _RayGrid, camera: Camera, groups: list[_Group],
                   x: float, y: float, heading: float, *, shadows: bool) -> None:
     """Shadows, then opaque parts nearest-first by depth test, then translucent nets."""
+    if not groups:
+        return
     R = camera.rotation(heading)
     C = np.array([x, y, camera.height_m])
-    seen = [g for g in groups if _region(grid, R, C, g.aabb) is not None]
+    greg = _regions(grid, R, C, np.array([g.aabb for g in groups]))
+    seen = [(g, r) for g, r in zip(groups, greg) if r is not None]
     if not seen:
         return
-    c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
     if shadows:
-        for g in seen:
+        for g, _ in seen:
             if g.shadow is not None:
-                _draw_shadow(buf, grid, R, C, g.shadow, c, s)
-    depth = grid.t_ground.copy()  # the ground hit is the first thing to beat
-    prims = [p for g in seen for p in g.prims]
-    for p in sorted(prims, key=lambda p: p.alpha < 1):  # opaque first, nets after
-        reg = _region(grid, R, C, p.aabb)
-        if reg is None:
-            continue
-        X, Y, Z = (grid.ray0[reg[0], reg[1], k] for k in range(3))
-        t, n = p.intersect(C, (c * X - s * Y, s * X + c * Y, Z))
-        dep = depth[reg]
-        hit = t < dep
+                _draw_shadow(buf, grid, R, C, g.shadow, heading)
+    caster = _Caster(grid, buf, C, heading)
+    jobs = [(p, reg) for g, _ in seen for p, reg in zip(g.prims, _regions(grid, R, C, g.boxes))
+            if reg is not None]
+    for p, reg in sorted(jobs, key=lambda j: j[0].alpha < 1):  # nets last, over what they veil
+        caster.cast(p, reg)
+
+
+class _Caster:
+    """Ray-casts primitives into the sub-pixel buffers with a depth test.
+
+    A primitive is cast once per output pixel (at one of its sub-pixels); pixels within
+    one pixel of its silhouette are cast again at every sub-pixel. Interior pixels copy
+    their sample to all their sub-pixels, which the final area downsample averages back.
+    (A bar narrower than a pixel is still hit by most per-pixel samples, and each hit
+    refines its neighbourhood, so thin goal-frame bars stay continuous.)
+    """
+
+    def __init__(self, grid: _RayGrid, buf: np.ndarray, C: np.ndarray, heading: float) -> None:
+        self.grid, self.buf, self.C, self.ss = grid, buf, C, grid.ss
+        self.cs, self.sn = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+        self.depth = grid.t_ground.copy()  # the ground hit is the first thing to beat
+        self.buf32 = buf.view(np.uint32)[..., 0]
+        self.flat = (buf.reshape(-1, 4), self.depth.reshape(-1), grid.ray0.reshape(-1, 3))
+
+    def _rot(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World ray directions at this heading from heading-0 ones (..., 3)."""
+        X, Y = r[..., 0], r[..., 1]
+        return self.cs * X - self.sn * Y, self.sn * X + self.cs * Y, r[..., 2]
+
+    def cast(self, p: _Prim, reg: tuple[slice, slice]) -> None:
+        rr, cc = reg
+        ss, o = self.ss, self.ss // 2
+        if ss == 1:
+            self._fine_box(p, rr, cc)
+            return
+        d = self._rot(self.grid.ray0[rr.start + o:rr.stop:ss, cc.start + o:cc.stop:ss])
+        t = p.intersect(self.C, d)
+        hit = np.isfinite(t)
         if not hit.any():
-            continue
-        col = p.shade(n, hit)
-        sub = buf[reg]
+            return
+        h, w = t.shape
+        D = self.depth[rr, cc]
+        B = self.buf32[rr, cc]  # one 32-bit word per BGRA sub-pixel: long 2-D inner loops
+        if p.alpha < 1:  # an unlit translucent net: blend in place, edges do not matter
+            near = _upsample(t, ss) < D
+            veiled = cv2.convertScaleAbs(self.buf[rr, cc], alpha=1 - p.alpha,
+                                         beta=p.alpha * float(np.mean(p.colour)))
+            np.copyto(B, veiled.view(np.uint32)[..., 0], where=near)
+            return
+        u8, k3 = hit.view(np.uint8), np.ones((3, 3), np.uint8)
+        inner = cv2.erode(u8, k3, borderType=cv2.BORDER_CONSTANT, borderValue=0).view(bool)
+        edge = cv2.dilate(u8, k3).view(bool) & ~inner
+        if inner.any():
+            ri, ci = np.nonzero(inner)
+            pts = self.C + t[ri, ci, None] * np.column_stack([a[ri, ci] for a in d])
+            col = np.zeros((h, w, 4), np.uint8)
+            col[ri, ci, :3] = np.clip(p.shade(pts) + 0.5, 0, 255).astype(np.uint8)
+            col[..., 3] = 255
+            tb = _upsample(np.where(inner, t, np.inf).astype(np.float32), ss)
+            near = tb < D
+            np.copyto(D, tb, where=near)
+            np.copyto(B, _upsample(col, ss).view(np.uint32)[..., 0], where=near)
+        if edge.any():
+            ri, ci = np.nonzero(edge)
+            sub = np.arange(ss)
+            rows = (rr.start + ri * ss)[:, None, None] + sub[None, :, None]
+            cols = (cc.start + ci * ss)[:, None, None] + sub[None, None, :]
+            self._fine(p, (rows * self.grid.cols + cols).reshape(-1))
+
+    def _fine_box(self, p: _Prim, rr: slice, cc: slice) -> None:
+        """Cast at every sub-pixel of a screen box."""
+        d = self._rot(self.grid.ray0[rr, cc])
+        t = p.intersect(self.C, d)
+        ri, ci = np.nonzero(t < self.depth[rr, cc])
+        if len(ri):
+            pts = self.C + t[ri, ci, None] * np.column_stack([a[ri, ci] for a in d])
+            self._write(p, (ri + rr.start) * self.grid.cols + (ci + cc.start), t[ri, ci], pts)
+
+    def _fine(self, p: _Prim, idx: np.ndarray) -> None:
+        """Cast at the sub-pixels with flat indices ``idx``."""
+        d = self._rot(self.flat[2][idx])
+        t = p.intersect(self.C, d)
+        ok = t < self.flat[1][idx]
+        if ok.any():
+            pts = self.C + t[ok, None] * np.column_stack([a[ok] for a in d])
+            self._write(p, idx[ok], t[ok], pts)
+
+    def _write(self, p: _Prim, idx: np.ndarray, t: np.ndarray, pts: np.ndarray) -> None:
+        """Shade depth-tested hits at flat sub-pixels ``idx`` and write colour and depth."""
+        colour, depth, _ = self.flat
+        col = p.shade(pts)
         if p.alpha < 1:
-            col = sub[hit, :3] * (1 - p.alpha) + col * p.alpha
+            col = colour[idx, :3] * np.float32(1 - p.alpha) + col * np.float32(p.alpha)
         else:
-            dep[hit] = t[hit]
-        sub[hit, :3] = np.clip(col + 0.5, 0, 255).astype(np.uint8)
+            depth[idx] = t
+        colour[idx, :3] = np.clip(col + 0.5, 0, 255).astype(np.uint8)
+
+
+def _upsample(a: np.ndarray, ss: int) -> np.ndarray:
+    """Each element of ``a`` (h, w[, c]) repeated over an ss × ss block."""
+    return cv2.resize(a, (a.shape[1] * ss, a.shape[0] * ss), interpolation=cv2.INTER_NEAREST)
 
 
 def _draw_shadow(buf: np.ndarray, grid: _RayGrid, R: np.ndarray, C: np.ndarray,
-                 shadow: tuple[float, float, float, float], c: float, s: float) -> None:
+                 shadow: tuple[float, float, float, float], heading: float) -> None:
     """Darken the ground around an object's foot (soft contact shadow of overhead lights)."""
     sx, sy, rad, k = shadow
-    reg = _region(grid, R, C, np.array([[sx - rad, sy - rad, 0], [sx + rad, sy + rad, 0.001]]))
+    c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+    reg = _regions(grid, R, C, np.array([[[sx - rad, sy - rad, 0], [sx + rad, sy + rad, 0.001]]]))[0]
     if reg is None:
         return
     g = grid.g0[reg]
@@ -898,26 +1057,25 @@ def _photometric(img: np.ndarray, scene: Scene, rng: np.random.Generator) -> np.
     a = 0.5 * scene.illumination_gradient
     gain = (1 + a * math.cos(phi) * u)[None, :] + (a * math.sin(phi) * v)[:, None]
     r2 = ((u * u)[None, :] + (v * v)[:, None]) / (1 + (H / W) ** 2)  # 1 in the corners
-    gain *= 1 - scene.vignetting * r2
-    gain *= scene.brightness
-    wb = (1 + scene.white_balance * rng.standard_normal(3)).astype(np.float32)
-    out = img.astype(np.float32)
-    out *= gain[..., None]
-    out *= wb
+    gain *= (1 - scene.vignetting * r2) * scene.brightness
+    wb = 1 + scene.white_balance * rng.standard_normal(3)
+    # cv2 element-wise ops on float32: several times faster than numpy's on one core
+    out = cv2.multiply(img.astype(np.float32), cv2.merge([gain * float(w) for w in wb]))
     if scene.blur_px > 0:
         out = cv2.filter2D(out, -1, _line_kernel(scene.blur_px, rng.uniform(0, math.pi)),
                            borderType=cv2.BORDER_REFLECT)
     if scene.noise_sigma > 0:
         # Gaussian noise by table lookup on random bytes: 10× cheaper than standard_normal.
         idx = np.frombuffer(rng.bytes(out.size), np.uint8).reshape(out.shape)
-        out += _NOISE_TABLE[idx] * np.float32(scene.noise_sigma)
-    out += 0.5
-    np.clip(out, 0, 255, out=out)
-    return out.astype(np.uint8)
+        noise = cv2.LUT(idx, _NOISE_TABLE * np.float32(scene.noise_sigma))
+    else:
+        noise = np.zeros_like(out)
+    return cv2.addWeighted(out, 1.0, noise, 1.0, 0.0, dtype=cv2.CV_8U)  # rounds, saturates
 
 
 def _noise_table() -> np.ndarray:
-    z = ndtri((np.arange(256) + 0.5) / 256)  # normal quantiles of 256 equal-probability bins
+    # normal quantiles of 256 equal-probability bins
+    z = np.array([NormalDist().inv_cdf((k + 0.5) / 256) for k in range(256)])
     return (z / z.std()).astype(np.float32)
 
 

@@ -1,0 +1,180 @@
+"""Negative evidence: map features a pose says the camera should see, but it does not.
+
+Equation (11) only asks whether the *seen* points fall on map features. A view of one
+straight line fits every placement along that line equally well; what tells them apart
+is the carpet the camera sees *without* lines. :class:`Coverage` samples the camera's
+ground footprint once, marks per frame which samples are far from every observed
+feature, and scores a pose by the share of its expected map features that went unseen::
+
+    missed(X) = Σ_k L(X ∘ F_k) · U_k / (Σ_k L(X ∘ F_k) + ε)
+
+with ``F_k`` the footprint samples, ``L`` the (slightly dilated) map feature raster and
+``U_k`` = 1 where nothing was observed near ``F_k``. Matchers subtract ``λ · missed``
+from equation (11); see :class:`Penalised`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .camera import Camera
+from .fitness import _rotate
+from .grid import MapGrid
+
+__all__ = ["Footprint", "Coverage", "Penalised"]
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """Ground samples the camera sees, in its ground frame (+x forward, +y left), metres.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (k, 2)
+        Lattice points on the ground whose pixels fall inside the image.
+    spacing_m : float
+        Lattice spacing.
+    """
+
+    samples: np.ndarray
+    spacing_m: float
+
+    @classmethod
+    def of(cls, camera: Camera, *, range_m: float = 3.5, spacing_m: float = 0.1,
+           margin_px: float = 4.0) -> "Footprint":
+        """The lattice of ground points within ``range_m`` that ``camera`` images."""
+        r = np.arange(-range_m, range_m + 1e-9, spacing_m)
+        g = np.stack(np.meshgrid(r, r), axis=-1).reshape(-1, 2)
+        g = g[np.hypot(g[:, 0], g[:, 1]) <= range_m]
+        uv, front = camera.project(g)
+        inside = front & (uv[:, 0] >= margin_px) & (uv[:, 0] <= camera.width - 1 - margin_px)
+        inside &= (uv[:, 1] >= margin_px) & (uv[:, 1] <= camera.height - 1 - margin_px)
+        return cls(g[inside], spacing_m)
+
+
+class Coverage:
+    """Share of expected map features that the frame did not show, for candidate poses.
+
+    Parameters
+    ----------
+    grid : MapGrid
+        The map (its ``features`` are dilated by ``dilate`` cells so that a lattice
+        coarser than a line still hits every line it crosses).
+    footprint : Footprint
+        The camera's ground samples.
+    points : ndarray, shape (m, 2)
+        Observed feature points of this frame (camera ground frame, metres).
+    tolerance_m : float, keyword-only
+        A sample counts as "seen" when an observed point lies within this distance
+        (plus ``slope`` × its range, for the larger errors of far points).
+    slope : float, keyword-only
+        Growth of the tolerance with range.
+    epsilon : float, keyword-only
+        Added to the expected count so that a handful of expected samples does not
+        decide a pose (in samples).
+    """
+
+    def __init__(self, grid: MapGrid, footprint: Footprint, points: np.ndarray, *, tolerance_m: float = 0.12,
+                 slope: float = 0.04, epsilon: float = 20.0, dilate: int = 1) -> None:
+        self.grid, self.footprint, self.epsilon = grid, footprint, epsilon
+        F = footprint.samples
+        self.unseen = self._unseen(F, np.asarray(points, float), tolerance_m, slope)
+        feats = grid.features.astype(np.uint8)
+        if dilate:
+            feats = cv2.dilate(feats, np.ones((2 * dilate + 1, 2 * dilate + 1), np.uint8))
+        reach = float(np.hypot(F[:, 0], F[:, 1]).max()) if len(F) else 0.0
+        self._pad = int(math.ceil(reach / grid.cell_m)) + 2
+        self._L = np.pad(feats.astype(np.float32), self._pad)  # nothing to see off the map
+        self.evaluations = 0
+
+    def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:
+        if len(F) == 0:
+            return np.zeros(0, bool)
+        cell = self.grid.cell_m
+        R = int(math.ceil(float(np.abs(F).max()) / cell)) + 1
+        img = np.full((2 * R + 1, 2 * R + 1), 255, np.uint8)
+        idx = np.rint(pts / cell).astype(np.int64) + R
+        ok = ((idx >= 0) & (idx <= 2 * R)).all(axis=1)
+        img[idx[ok, 1], idx[ok, 0]] = 0
+        d = cv2.distanceTransform(img, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
+        fi = np.rint(F / cell).astype(np.int64) + R
+        return d[fi[:, 1], fi[:, 0]] > tol + slope * np.hypot(F[:, 0], F[:, 1])
+
+    def missed(self, X: np.ndarray) -> np.ndarray:
+        """Share of expected features unseen for poses ``(x, y, heading, ...)``, shape (n,)."""
+        X = np.atleast_2d(np.asarray(X, float))
+        self.evaluations += len(X)
+        F = self.footprint.samples
+        a = np.radians(X[:, 2])
+        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+        wx = X[:, 0:1] + c * F[None, :, 0] - s * F[None, :, 1]
+        wy = X[:, 1:2] + s * F[None, :, 0] + c * F[None, :, 1]
+        cr = self.grid.world_to_cell(np.stack([wx, wy], axis=-1)) + self._pad
+        h, w = self._L.shape
+        col = np.clip(np.rint(cr[..., 0]), 0, w - 1).astype(np.int64)
+        row = np.clip(np.rint(cr[..., 1]), 0, h - 1).astype(np.int64)
+        e = self._L[row, col]
+        expected = e.sum(axis=1)
+        return (e @ self.unseen.astype(np.float32)) / (expected + self.epsilon)
+
+    def dense_missed(self, heading_deg: float) -> np.ndarray:
+        """:meth:`missed` at every cell of the grid for one heading, shape (rows, cols)."""
+        cell = self.grid.cell_m
+        off = np.rint(_rotate(self.footprint.samples, heading_deg) / cell).astype(np.int64)
+        R = self._pad - 2
+        all_t = np.zeros((2 * R + 1, 2 * R + 1), np.float32)
+        un_t = np.zeros_like(all_t)
+        np.add.at(all_t, (off[:, 1] + R, off[:, 0] + R), 1.0)
+        np.add.at(un_t, (off[:, 1] + R, off[:, 0] + R), self.unseen.astype(np.float32))
+        L = self._L[2:-2, 2:-2]
+        expected = cv2.matchTemplate(L, all_t, cv2.TM_CCORR)
+        missed = cv2.matchTemplate(L, un_t, cv2.TM_CCORR)
+        self.evaluations += expected.size
+        return (missed / (expected + self.epsilon)).astype(np.float64)
+
+
+class Penalised:
+    """``objective(X) − weight · coverage.missed(X)``, keeping the objective's interface.
+
+    Parameters
+    ----------
+    objective : callable
+        A fitness such as :class:`~mapmatch.fitness.Fitness` (its ``dense()`` is kept).
+    coverage : Coverage
+        The negative-evidence term.
+    weight : float
+        λ, in units of equation (11).
+    heading_deg : float or None
+        The fixed heading of a two-column objective (None when candidates carry it).
+    """
+
+    def __init__(self, objective: Any, coverage: Coverage, weight: float, heading_deg: float | None) -> None:
+        self.objective, self.coverage, self.weight, self.heading_deg = objective, coverage, weight, heading_deg
+        self.grid = getattr(objective, "grid", None)
+        self.mode = getattr(objective, "mode", None)
+        self.headings = getattr(objective, "headings", None)
+        self.n_points = getattr(objective, "n_points", 0)
+        self.matrix = getattr(objective, "matrix", None)
+        inner = getattr(objective, "coarse", None)
+        if inner is not None:
+            self.coarse = Penalised(inner, coverage, weight, heading_deg)
+
+    @property
+    def evaluations(self) -> int:
+        return self.objective.evaluations
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, float))
+        pose = X if X.shape[1] > 2 else np.column_stack([X, np.full(len(X), self.heading_deg)])
+        return self.objective(X) - self.weight * self.coverage.missed(pose)
+
+    def dense(self) -> np.ndarray:
+        base = self.objective.dense()
+        if base.ndim == 2:
+            return base - self.weight * self.coverage.dense_missed(float(self.heading_deg))
+        return base - self.weight * np.stack([self.coverage.dense_missed(float(h)) for h in self.headings])

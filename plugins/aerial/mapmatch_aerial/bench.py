@@ -1,0 +1,302 @@
+"""``mapmatch bench --plugin aerial``: cross-epoch success, errors, speed and scaling.
+
+Views are rendered from one epoch and located on the map of another (the honest test:
+seasons and land change). Each view: 640 × 480, fx = 500, altitude 600–1500 m, tilt
+60–90°, any heading, compass prior σ = 5°, no position prior; the renderer's
+interpolation and a photometric jitter (gain, gamma, noise) vary per frame so that the
+matcher cannot lean on one renderer's exact colours or resampling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mapmatch.camera import Camera
+from mapmatch.errors import MapmatchError
+from mapmatch.heading import angle_diff_deg
+from mapmatch.optimisers import Exhaustive, ParticleSwarm
+
+from .georef import GeoRaster, read_geotiff
+from .render import render_view, sample_pose
+
+__all__ = ["main", "make_frames", "run_pair"]
+
+SUCCESS_M = 25.0
+SUCCESS_DEG = 5.0
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
+    ap.add_argument("--map", nargs="+", help="map GeoTIFF(s) (several: a success matrix)")
+    ap.add_argument("--views-from", nargs="+", help="GeoTIFF(s) the views are rendered from (default: --map)")
+    ap.add_argument("--frames", type=int, default=30, help="views per pair (default 30)")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ap.add_argument("--optimiser", default="pso", choices=["pso", "exhaustive"], help="fine-level optimiser")
+    ap.add_argument("--scaling", action="store_true", help="also run the mosaic scaling test (first map/view)")
+    ap.add_argument("--scaling-frames", type=int, default=20, help="views per mosaic size (default 20)")
+    ap.add_argument("--prior-radius-m", type=float, default=1000.0, help="scaling run's prior window (default 1000)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="OpenCV threads (default 1: the per-frame times are one-core times)")
+    ap.add_argument("--out", help="directory for report.md and report.json")
+    ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
+    return ap
+
+
+def main(argv: list[str]) -> int:
+    """Run the benchmark; returns the exit status."""
+    args = _parser().parse_args(argv)
+    import cv2
+
+    cv2.setNumThreads(max(1, args.threads))  # this process is the benchmark: one core unless asked
+    if not args.map:
+        raise MapmatchError("bench needs --map A.tif [B.tif ...] (and optionally --views-from)")
+    opts = _options(args.option)
+    views = args.views_from or args.map
+    report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,
+                                           "threads": args.threads,
+                                           "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
+                                           "options": opts}, "pairs": []}
+    for m in args.map:
+        for v in views:
+            r = run_pair(m, v, frames=args.frames, seed=args.seed, optimiser=args.optimiser, options=opts)
+            report["pairs"].append(r)
+            print(_pair_line(r), file=sys.stderr)
+    if args.scaling:
+        report["scaling"] = run_scaling(args.map[0], views[0], frames=args.scaling_frames, seed=args.seed,
+                                        radius_m=args.prior_radius_m, optimiser=args.optimiser, options=opts)
+    md = markdown(report)
+    print(md)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report.md").write_text(md, encoding="utf-8")
+        (out / "report.json").write_text(json.dumps(report, indent=1), encoding="utf-8")
+    return 0
+
+
+# ------------------------------------------------------------------ frames
+def bench_camera(gen: np.random.Generator) -> Camera:
+    """640 × 480, fx = 500, altitude 600–1500 m, tilt 60–90°."""
+    return Camera(640, 480, 500.0, 500.0, 319.5, 239.5, float(gen.uniform(600, 1500)), float(gen.uniform(60, 90)))
+
+
+def jitter(img: np.ndarray, gen: np.random.Generator) -> np.ndarray:
+    """Photometric change: per-band gain, gamma and sensor noise (BGR uint8 in and out)."""
+    x = img.astype(np.float32) / 255.0
+    x = np.clip(x * gen.uniform(0.85, 1.15, 3), 0, 1) ** gen.uniform(0.8, 1.25)
+    x = x * 255.0 + gen.normal(0.0, 2.5, x.shape)
+    return np.clip(x + 0.5, 0, 255).astype(np.uint8)
+
+
+def make_frames(view_map: GeoRaster, n: int, *, rng: Any, also_on: GeoRaster | None = None,
+                region: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """``n`` views with their truth: image, camera, pose and compass prior.
+
+    ``also_on``: the pose must keep the view on this map's data too; ``region``
+    ``[[xmin, xmax], [ymin, ymax]]`` limits the footprint.
+    """
+    gen = np.random.default_rng(rng)
+    frames = []
+    while len(frames) < n:
+        cam = bench_camera(gen)
+        try:
+            x, y, h = sample_pose(view_map, cam, rng=gen)
+        except MapmatchError:
+            continue
+        if also_on is not None and not _inside(also_on, cam, x, y, h):
+            continue
+        interp = str(gen.choice(["linear", "cubic", "nearest"]))
+        img = jitter(render_view(view_map, cam, x=x, y=y, heading_deg=h, interpolation=interp), gen)
+        frames.append({"image": img, "camera": cam, "x": x, "y": y, "heading_deg": h,
+                       "prior_deg": h + float(gen.normal(0, 5.0)), "interp": interp})
+    return frames
+
+
+def _inside(ortho: GeoRaster, cam: Camera, x: float, y: float, h: float) -> bool:
+    from .render import _on_data, footprint
+
+    return _on_data(ortho, footprint(cam, x=x, y=y, heading_deg=h))
+
+
+# ------------------------------------------------------------------ runs
+def _make_optimiser(name: str, preset: dict[str, Any]):
+    if name == "exhaustive":
+        return lambda **kw: Exhaustive(**kw)
+    return lambda **kw: ParticleSwarm(**kw)
+
+
+def _matcher(ortho, cam, optimiser: str, options: dict[str, Any]):
+    from .plugin import PRESETS, build_matcher
+
+    mk = _make_optimiser(optimiser, PRESETS["default"])
+    return build_matcher(cam, optimiser=optimiser, make_optimiser=mk, ortho=ortho, **options)
+
+
+def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, options: dict[str, Any],
+                  seed: int, desc: str = "") -> list[dict[str, Any]]:
+    """Locate each frame; per-frame error, heading error, success and milliseconds."""
+    from tqdm import tqdm
+
+    rows = []
+    for i, fr in enumerate(tqdm(frames, desc=desc, disable=not sys.stderr.isatty(), leave=False)):
+        m = _matcher(ortho, fr["camera"], optimiser, options)
+        t0 = time.perf_counter()
+        res = m.locate(fr["image"], heading_deg=fr["prior_deg"], rng=seed + i)
+        ms = 1000.0 * (time.perf_counter() - t0)
+        err = math.hypot(res.x - fr["x"], res.y - fr["y"])
+        herr = abs(float(angle_diff_deg(res.heading_deg, fr["heading_deg"])))
+        rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "score": res.score,
+                     "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
+                     "altitude_m": fr["camera"].height_m, "tilt_deg": fr["camera"].tilt_deg})
+    return rows
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Success rate, mean/max error (successes and all), heading error, ms median."""
+    ok = [r for r in rows if r["ok"]]
+    errs = [r["error_m"] for r in rows]
+    return {
+        "frames": len(rows), "success": len(ok) / max(len(rows), 1),
+        "mean_error_m": statistics.fmean([r["error_m"] for r in ok]) if ok else None,
+        "max_error_m": max(r["error_m"] for r in ok) if ok else None,
+        "mean_heading_error_deg": statistics.fmean([r["heading_error_deg"] for r in ok]) if ok else None,
+        "median_error_all_m": statistics.median(errs) if errs else None,
+        "ms_median": statistics.median([r["ms"] for r in rows]) if rows else None,
+        "ms_p90": float(np.percentile([r["ms"] for r in rows], 90)) if rows else None,
+    }
+
+
+def run_pair(map_path: str, views_path: str, *, frames: int, seed: int, optimiser: str,
+             options: dict[str, Any]) -> dict[str, Any]:
+    """Views from ``views_path`` located on ``map_path``."""
+    from .plugin import make_ortho
+
+    ortho = make_ortho(map_path, **_map_opts(options))
+    view_map = read_geotiff(views_path)
+    fr = make_frames(view_map, frames, rng=[seed, _tag(views_path)], also_on=ortho.raster)
+    rows = locate_frames(ortho, fr, optimiser=optimiser, options=_search_opts(options), seed=seed,
+                         desc=f"{Path(views_path).stem} on {Path(map_path).stem}")
+    return {"map": str(map_path), "views": str(views_path), **summarise(rows), "rows": rows}
+
+
+def mosaic(r: GeoRaster, nx: int, ny: int) -> GeoRaster:
+    """The map tiled ``nx`` × ``ny`` times (its top-left copy at its own place)."""
+    data = np.tile(r.data, (ny, nx, 1))
+    valid = np.tile(r.valid, (ny, nx))
+    return GeoRaster(data, valid, r.cell_m, r.left, r.top, r.crs, r.source_crs, f"{r.name} x{nx * ny}", dict(r.meta))
+
+
+def run_scaling(map_path: str, views_path: str, *, frames: int, seed: int, radius_m: float, optimiser: str,
+                options: dict[str, Any]) -> list[dict[str, Any]]:
+    """The same views on mosaics of 1×–16× the map's area, with a fixed prior window."""
+    from .mapsource import OrthoMap
+    from .plugin import make_ortho
+
+    base = make_ortho(map_path, **_map_opts(options))
+    view_map = read_geotiff(views_path)
+    fr = make_frames(view_map, frames, rng=[seed, 99], also_on=base.raster)
+    gen = np.random.default_rng([seed, 7])
+    centres = [(f["x"] + gen.uniform(-0.3, 0.3) * radius_m, f["y"] + gen.uniform(-0.3, 0.3) * radius_m) for f in fr]
+    out = []
+    for nx, ny in [(1, 1), (2, 1), (2, 2), (4, 2), (4, 4)]:
+        ortho = OrthoMap(mosaic(base.raster, nx, ny), base.extractor, base.weights)
+        rows = []
+        for i, (f, (cx, cy)) in enumerate(zip(fr, centres)):
+            opts = {**_search_opts(options), "prior_x": cx, "prior_y": cy, "prior_radius_m": radius_m}
+            rows += locate_frames(ortho, [f], optimiser=optimiser, options=opts, seed=seed + i)
+        s = summarise(rows)
+        s.update({"tiles": nx * ny, "area_km2": ortho.describe()["area_km2"]})
+        out.append(s)
+        print(f"scaling x{nx * ny}: {s['ms_median']:.1f} ms median, success {100 * s['success']:.0f}%",
+              file=sys.stderr)
+    base_ms = out[0]["ms_median"]
+    for s in out:
+        s["ms_ratio"] = s["ms_median"] / base_ms
+    return out
+
+
+# ------------------------------------------------------------------ report
+def _pair_line(r: dict[str, Any]) -> str:
+    me = "-" if r["mean_error_m"] is None else f"{r['mean_error_m']:.1f}"
+    return (f"{Path(r['map']).stem} <- {Path(r['views']).stem}: {100 * r['success']:.0f}% "
+            f"mean {me} m, {r['ms_median']:.0f} ms")
+
+
+def _epoch(path: str) -> str:
+    stem = Path(path).stem
+    digits = stem.split("_")[-1]
+    return digits[:4] if digits.isdigit() and len(digits) == 8 else stem
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The report as Markdown: success matrix, errors, timings, scaling."""
+    pairs = report["pairs"]
+    maps = list(dict.fromkeys(p["map"] for p in pairs))
+    views = list(dict.fromkeys(p["views"] for p in pairs))
+    by = {(p["map"], p["views"]): p for p in pairs}
+    s = report["settings"]
+    lines = [f"Success ({s['success']}), {s['frames']} views per cell, seed {s['seed']}, "
+             f"fine optimiser {s['optimiser']}. Rows: map epoch; columns: view epoch.", "",
+             "| map \\ views | " + " | ".join(_epoch(v) for v in views) + " |",
+             "|---|" + "---|" * len(views)]
+    for m in maps:
+        cells = [f"{100 * by[(m, v)]['success']:.0f}%" if (m, v) in by else "" for v in views]
+        lines.append(f"| {_epoch(m)} | " + " | ".join(cells) + " |")
+    lines += ["", "| map | views | success | mean err (m) | max err (m) | mean heading err (°) | ms median | ms p90 |",
+              "|---|---|---|---|---|---|---|---|"]
+    f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+    for p in pairs:
+        lines.append(f"| {_epoch(p['map'])} | {_epoch(p['views'])} | {100 * p['success']:.0f}% | "
+                     f"{f(p['mean_error_m'])} | {f(p['max_error_m'])} | {f(p['mean_heading_error_deg'], 2)} | "
+                     f"{f(p['ms_median'])} | {f(p['ms_p90'])} |")
+    if pairs:
+        allms = [r["ms"] for p in pairs for r in p["rows"]]
+        lines += ["", f"All frames: median {statistics.median(allms):.1f} ms per frame (one process, one core)."]
+    if report.get("scaling"):
+        lines += ["", "Scaling (same views, mosaicked map, fixed prior window):", "",
+                  "| tiles | area (km²) | success | ms median | ratio to 1× |", "|---|---|---|---|---|"]
+        for r in report["scaling"]:
+            lines.append(f"| {r['tiles']} | {r['area_km2']:.1f} | {100 * r['success']:.0f}% | "
+                         f"{r['ms_median']:.1f} | {r['ms_ratio']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------ helpers
+_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "edge_keep", "map_straight")
+
+
+def _map_opts(options: dict[str, Any]) -> dict[str, Any]:
+    out = {k: v for k, v in options.items() if k in _MAP_KEYS}
+    if "map_straight" in out:
+        out["straight"] = out.pop("map_straight")
+    return out
+
+
+def _search_opts(options: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in options.items() if k not in _MAP_KEYS and k != "map"}
+
+
+def _options(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        k, sep, v = item.partition("=")
+        if not sep or not k:
+            raise MapmatchError(f"-O needs KEY=VALUE, got '{item}'")
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def _tag(path: str) -> int:
+    return sum(Path(path).name.encode()) % 100_000

@@ -1,0 +1,398 @@
+"""The aerial matcher: camera image → pose on an orthophoto, coarse to fine.
+
+1. The image is warped onto the ground at the fine cell (IPM, :class:`GroundWarp`) and
+   its edges found by the map's own extractor.
+2. **Coarse level** (fine edges pooled ×2–4): every cell of the search box (whole map or
+   prior window) for every heading of the prior's range (and every scale), by dense
+   correlation — the exhaustive scan; with ``optimiser="exhaustive"`` it goes through
+   the core :class:`~mapmatch.optimisers.Exhaustive` per heading. The best few distinct
+   peaks are kept.
+3. **Fine level**: around each peak the chosen optimiser (PSO by default, eq. 6–7)
+   searches ``(x, y, heading[, scale])`` on the sub-cell fitness, then a pattern search
+   polishes; the best fine score wins.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable
+
+import numpy as np
+
+from mapmatch.camera import Camera
+from mapmatch.errors import CameraError, MapError, NoFeaturesError
+from mapmatch.heading import HeadingEstimate, wrap_deg
+from mapmatch.imageio import check_image
+from mapmatch.interfaces import FeaturePixels, TopView
+from mapmatch.optimisers import OptimiseResult, pattern_search
+from mapmatch.result import Hypothesis, LocateResult
+
+from .fitness import LevelMap, OrientedFitness, ViewPoints
+from .mapsource import OrthoMap
+from .render import footprint
+from .topview import GroundWarp
+
+__all__ = ["SearchSettings", "AerialMatcher", "AerialTrace"]
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """How the aerial matcher searches.
+
+    Parameters
+    ----------
+    heading_range_deg : float
+        Headings within ± this of the prior are searched (180 = all).
+    heading_step_deg : float
+        Heading lattice of the coarse scan.
+    scale_range : float
+        Relative altitude error searched, e.g. 0.2 for ±20 % (0 = altitude trusted).
+    scale_step : float
+        Scale lattice of the coarse scan.
+    candidates : int
+        Distinct coarse peaks refined at the fine level.
+    candidate_ratio : float
+        Only peaks scoring at least this fraction of the best coarse score are refined.
+    separation_m : float
+        Coarse peaks closer than this are one peak.
+    max_points : int
+        Fine-level edge points used (evenly subsampled).
+    min_points : int
+        Fewer fine edge points than this is an image with no usable edges.
+    max_range_m : float or None
+        Ground seen farther than this is ignored (None: 3 × altitude).
+    bounds : ndarray or None
+        ``[[xmin, xmax], [ymin, ymax]]`` of the camera's ground point (a prior window),
+        metres; None = the whole map.
+    refine_rounds : int
+        Pattern-search rounds after the fine optimiser.
+    straight : float
+        Weight camera edge points by ``straight_floor + straightness ** straight``
+        (0 = all equal): straight roads and field boundaries outlast winding shorelines.
+    straight_floor : float
+        The weight of the least straight points.
+    """
+
+    heading_range_deg: float = 15.0
+    heading_step_deg: float = 3.0
+    scale_range: float = 0.0
+    scale_step: float = 0.05
+    candidates: int = 2
+    candidate_ratio: float = 0.85
+    separation_m: float = 150.0
+    max_points: int = 1000
+    min_points: int = 30
+    max_range_m: float | None = None
+    bounds: np.ndarray | None = None
+    refine_rounds: int = 8
+    straight: float = 2.0
+    straight_floor: float = 0.2
+
+
+@dataclass
+class AerialTrace:
+    """What one locate call saw and did."""
+
+    features: FeaturePixels | None = None
+    top: TopView | None = None
+    heading: HeadingEstimate | None = None
+    fitness: OrientedFitness | None = None
+    optimised: OptimiseResult | None = None
+    coarse: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+
+
+@dataclass
+class AerialMatcher:
+    """Locates one camera on one orthophoto; see the module docstring.
+
+    Parameters
+    ----------
+    camera : Camera
+        ``height_m`` = altitude above ground, ``tilt_deg`` from the attitude (90 = nadir).
+    ortho : OrthoMap
+        The map (may be shared by several matchers).
+    optimiser : Optimiser
+        Fine-level optimiser (``ParticleSwarm``, ``Exhaustive``, ...).
+    settings : SearchSettings
+    coarse_factor : int or None
+        Coarse cell in fine cells (None: from the camera's footprint).
+    finish : callable or None
+        Adds plugin extras (lat, lon, ...) to the result.
+    """
+
+    camera: Camera
+    ortho: OrthoMap
+    optimiser: Any
+    settings: SearchSettings = field(default_factory=SearchSettings)
+    coarse_factor: int | None = None
+    finish: Callable[[LocateResult], dict[str, Any]] | None = None
+
+    def __post_init__(self) -> None:
+        s = self.settings
+        rng_m = s.max_range_m if s.max_range_m is not None else 3.0 * self.camera.height_m
+        fp = footprint(self.camera, max_range_m=rng_m)
+        if len(fp) < 3:
+            raise CameraError("the camera looks above the horizon: its image border sees no ground")
+        size = fp.max(axis=0) - fp.min(axis=0)
+        ext = self.ortho.raster.bounds
+        if (size > (ext[:, 1] - ext[:, 0]) * 1.05).any():
+            raise MapError(f"the camera's view ({size[0]:.0f} × {size[1]:.0f} m) is larger than the map "
+                           f"({ext[0, 1] - ext[0, 0]:.0f} × {ext[1, 1] - ext[1, 0]:.0f} m)")
+        self.warp = GroundWarp(self.camera, self.ortho.cell_m, max_range_m=rng_m)
+        if self.coarse_factor is None:
+            self.coarse_factor = self.ortho.coarse_factor(float(min(size)))
+        self.coarse_warp = None
+        if not self.ortho.pool:
+            self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
+        self.grid = self.ortho.grid()
+        self.bounds = self._bounds()
+
+    def with_camera(self, camera: Camera) -> "AerialMatcher":
+        """The same map and settings for another camera (altitude or attitude changed)."""
+        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish)
+
+    # ------------------------------------------------------------------ API
+    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
+        """Locate the camera in one image; see :meth:`run`."""
+        return self.run(image, heading_deg=heading_deg, rng=rng)[0]
+
+    def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+            record: bool = False) -> tuple[LocateResult, AerialTrace]:
+        """Locate the camera in one image.
+
+        Parameters
+        ----------
+        image : ndarray, shape (height, width[, 3])
+            BGR uint8 camera image (pure black pixels count as no data).
+        heading_deg : float, keyword-only
+            Compass prior, degrees counter-clockwise from east (+x).
+        rng : seed or Generator, keyword-only
+            Randomness of the optimiser.
+        record : bool, keyword-only
+            Keep the optimiser's history in the trace.
+
+        Returns
+        -------
+        (LocateResult, AerialTrace)
+
+        Raises
+        ------
+        ImageError, NoFeaturesError
+        """
+        prior = _finite_heading(heading_deg)
+        gen = np.random.default_rng(rng)
+        t = [time.perf_counter()]
+        img = check_image(image, self.camera)
+        fine, coarse_pts = self._view_points(img)
+        t.append(time.perf_counter())
+        coarse, coarse_evals = self._coarse(coarse_pts, prior)
+        t.append(time.perf_counter())
+        best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        t.append(time.perf_counter())
+        res = self._result(best, evals + coarse_evals, fit.view, coarse, t)
+        head = HeadingEstimate(float(wrap_deg(best[2])), "search")
+        tv = TopView(fine.xy, fine.weight)
+        return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fit, opt, coarse)
+
+    # --------------------------------------------------------------- stages
+    def _bounds(self) -> np.ndarray:
+        ext = self.ortho.raster.bounds
+        if self.settings.bounds is None:
+            return ext.copy()
+        b = np.asarray(self.settings.bounds, float).reshape(2, 2)
+        lo, hi = np.maximum(b[:, 0], ext[:, 0]), np.minimum(b[:, 1], ext[:, 1])
+        if (hi < lo).any():
+            raise MapError("the prior window lies outside the map")
+        return np.column_stack([lo, hi])
+
+    def _view_points(self, img: np.ndarray) -> tuple[ViewPoints, ViewPoints]:
+        tv = self.warp.warp(img)
+        e = self.ortho.extractor.extract(tv.data, tv.valid)
+        pts, th, st = e.points()
+        if len(pts) < self.settings.min_points:
+            raise NoFeaturesError(f"the image has no usable edges ({len(pts)} edge cells on the ground; "
+                                  f"need {self.settings.min_points})")
+        xy = tv.cell_to_ground(pts)
+        wt = np.ones(len(xy))
+        if self.settings.straight > 0:
+            r, c = pts[:, 1].astype(int), pts[:, 0].astype(int)
+            wt = self.settings.straight_floor + e.straightness()[r, c].astype(np.float64) ** self.settings.straight
+        fine = ViewPoints(xy, th.astype(np.float64), wt)
+        # pool to the coarse cell: one point per coarse cell, the strongest (as the map)
+        cell = self.ortho.cell_m * self.coarse_factor
+        key = np.floor(xy / cell).astype(np.int64)
+        order = np.argsort(-st, kind="stable")
+        _, first = np.unique(key[order], axis=0, return_index=True)
+        sel = order[np.sort(first)]
+        if self.coarse_warp is not None:
+            return fine.subsample(self.settings.max_points), self._unpooled(img)
+        return fine.subsample(self.settings.max_points), ViewPoints(xy[sel], fine.theta[sel], wt[sel])
+
+    def _unpooled(self, img: np.ndarray) -> ViewPoints:
+        """Coarse points from edges of the image warped at the coarse cell (no pooling)."""
+        tv = self.coarse_warp.warp(img)
+        e = self.ortho.extractor.extract(tv.data, tv.valid)
+        pts, th, _ = e.points()
+        if len(pts) == 0:
+            raise NoFeaturesError("the image has no usable edges at the coarse level")
+        wt = np.ones(len(pts))
+        if self.settings.straight > 0:
+            r, c = pts[:, 1].astype(int), pts[:, 0].astype(int)
+            wt = self.settings.straight_floor + e.straightness()[r, c].astype(np.float64) ** self.settings.straight
+        return ViewPoints(tv.cell_to_ground(pts), th.astype(np.float64), wt)
+
+    def _headings(self, prior: float) -> np.ndarray:
+        s = self.settings
+        if s.heading_range_deg >= 180.0:
+            n = max(1, int(round(360.0 / s.heading_step_deg)))
+            return prior + np.arange(n) * (360.0 / n)
+        n = int(math.floor(s.heading_range_deg / s.heading_step_deg + 1e-9))
+        return prior + s.heading_step_deg * np.arange(-n, n + 1)
+
+    def _scales(self) -> np.ndarray:
+        s = self.settings
+        if s.scale_range <= 0:
+            return np.array([1.0])
+        n = int(math.floor(s.scale_range / s.scale_step + 1e-9))
+        return 1.0 + s.scale_step * np.arange(-n, n + 1)
+
+    def _coarse(self, view: ViewPoints, prior: float):
+        """Distinct best coarse peaks ``[(score, x, y, heading, scale), ...]`` and the evaluations spent."""
+        level = self.ortho.level(self.coarse_factor)
+        box = level.cell_box(self.bounds)
+        peaks: list[tuple[float, float, float, float, float]] = []
+        evals = 0
+        for k in self._scales():
+            for h in self._headings(prior):
+                f = self._dense(level, view, float(h), box, float(k))
+                evals += f.size
+                peaks.extend(_peaks(f, level, box, float(h), float(k), self.settings.candidates))
+        peaks.sort(key=lambda p: -p[0])
+        keep: list[tuple[float, float, float, float, float]] = []
+        for p in peaks:
+            if all(math.hypot(p[1] - q[1], p[2] - q[2]) > self.settings.separation_m for q in keep):
+                keep.append(p)
+            if len(keep) >= self.settings.candidates:
+                break
+        if not keep:
+            raise NoFeaturesError("no placement of the view matches the map")
+        return keep, evals
+
+    def _dense(self, level: LevelMap, view: ViewPoints, heading: float, box, scale: float) -> np.ndarray:
+        if getattr(self.optimiser, "name", "") != "exhaustive":
+            return level.dense(view, heading, box, scale)
+        # the core exhaustive optimiser, one heading at a time, through its dense path
+        obj = _DenseObjective(level, view, heading, box, scale)
+        res = self.optimiser.maximise(obj, obj.box_bounds(), steps=np.array([level.cell_m] * 2))
+        return obj.values if obj.values is not None else np.full((1, 1), res.value)
+
+    def _fine(self, view: ViewPoints, coarse, prior: float, gen: np.random.Generator, record: bool):
+        s = self.settings
+        level = self.ortho.level(1)
+        search_scale = s.scale_range > 0
+        fit = OrientedFitness(level, view, heading_deg=None, scale=search_scale)
+        cc = self.ortho.cell_m * self.coarse_factor
+        step = np.array([self.ortho.cell_m, self.ortho.cell_m, 0.25] + ([0.01] if search_scale else []))
+        best, best_opt, evals = None, None, 0
+        for score, x, y, h, k in coarse:
+            if score < s.candidate_ratio * coarse[0][0]:
+                continue  # a clearly weaker peak is not worth a fine search
+            centre = np.array([x, y, h] + ([k] if search_scale else []))
+            half = np.array([1.5 * cc, 1.5 * cc, s.heading_step_deg] + ([s.scale_step] if search_scale else []))
+            lo, hi = centre - half, centre + half
+            if search_scale:  # never beyond the altitude error the user allowed
+                lo[3], hi[3] = max(lo[3], 1.0 - s.scale_range), min(hi[3], 1.0 + s.scale_range)
+            box = np.column_stack([lo, hi])
+            opt = self._optimise(fit, box, centre, gen, record, step)
+            x1, f1, n = pattern_search(fit, opt.x, opt.value, lo, hi, step * 2, s.refine_rounds)
+            evals += opt.evaluations + n
+            if best is None or f1 > best[-1]:
+                best, best_opt = (*x1, f1), opt
+        return best, fit, best_opt, evals
+
+    def _optimise(self, fit, box, centre, gen, record, step) -> OptimiseResult:
+        name = getattr(self.optimiser, "name", "")
+        if name == "exhaustive":
+            # the reference: every lattice point of the local box (cell, 0.5°, 0.02)
+            lattice = np.concatenate([step[:2], [0.5], [0.02] * (len(step) - 3)])
+            return self.optimiser.maximise(fit, box, rng=gen, steps=lattice, record=record)
+        try:
+            return self.optimiser.maximise(fit, box, rng=gen, steps=step, record=record, x0=centre[None, :])
+        except TypeError:  # an optimiser without seeding
+            return self.optimiser.maximise(fit, box, rng=gen, steps=step, record=record)
+
+    def _result(self, best, evals: int, view: ViewPoints, coarse, t) -> LocateResult:
+        x, y, h = best[0], best[1], best[2]
+        k = best[3] if len(best) == 5 else 1.0
+        timings = {"extract": t[1] - t[0], "ipm": 0.0, "heading": 0.0, "optimise": t[3] - t[1],
+                   "coarse": t[2] - t[1], "fine": t[3] - t[2], "total": t[3] - t[0]}
+        second = None
+        if len(coarse) > 1:
+            s2 = coarse[1]
+            second = Hypothesis(float(s2[1]), float(s2[2]), float(wrap_deg(s2[3])), float(s2[0]))
+        res = LocateResult(
+            x=float(x), y=float(y), heading_deg=float(wrap_deg(h)), score=float(best[-1]),
+            evaluations=int(evals), heading_source="search",
+            n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
+            timings_ms={n: 1000.0 * v for n, v in timings.items()}, second=second,
+            extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k)},
+        )
+        if self.finish is not None:
+            res = replace(res, extra={**res.extra, **self.finish(res)})
+        return res
+
+
+class _DenseObjective:
+    """Adapter: one heading's coarse correlation as an objective with a ``dense()`` path."""
+
+    mode = "nearest"
+
+    def __init__(self, level: LevelMap, view: ViewPoints, heading: float, box, scale: float) -> None:
+        self.level, self.view, self.heading, self.box, self.scale = level, view, heading, box, scale
+        self.values: np.ndarray | None = None
+        self.grid = self  # Exhaustive asks f.grid.cell_to_world
+
+    def cell_to_world(self, cr: np.ndarray) -> np.ndarray:
+        cr = np.asarray(cr, float)
+        return self.level.cell_centre(cr[:, 0] + self.box[0], cr[:, 1] + self.box[2])
+
+    def box_bounds(self) -> np.ndarray:
+        c0, c1, r0, r1 = self.box
+        lo = self.level.cell_centre(c0, r0)
+        hi = self.level.cell_centre(c1, r1)
+        return np.column_stack([lo, hi])
+
+    def dense(self) -> np.ndarray:
+        self.values = self.level.dense(self.view, self.heading, self.box, self.scale)
+        return self.values.astype(np.float64)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:  # pragma: no cover - the dense path is used
+        return OrientedFitness(self.level, self.view, heading_deg=self.heading)(X)
+
+
+def _peaks(f: np.ndarray, level: LevelMap, box, heading: float, scale: float, n: int):
+    """The ``n`` best local maxima of a coarse score map as ``(score, x, y, heading, scale)``."""
+    import cv2
+
+    dil = cv2.dilate(f, np.ones((5, 5), np.uint8))
+    rr, cc = np.nonzero(f >= dil)
+    if len(rr) == 0:
+        return []
+    vals = f[rr, cc]
+    top = np.argsort(-vals, kind="stable")[:n]
+    xy = level.cell_centre(cc[top] + box[0], rr[top] + box[2])
+    return [(float(vals[i]), float(p[0]), float(p[1]), heading, scale) for i, p in zip(top, xy)]
+
+
+def _finite_heading(h: Any) -> float:
+    from mapmatch.errors import MapmatchError
+
+    try:
+        v = float(h)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"heading prior must be a number of degrees, got {h!r}") from None
+    if not math.isfinite(v):
+        raise MapmatchError(f"heading prior must be finite, got {h!r}")
+    return v

@@ -105,6 +105,9 @@ class Locator:
         return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
 
     def trace(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
-              record: bool = True) -> tuple[LocateResult, Trace]:
-        """Like :meth:`locate`, also returning each stage's output (features, top view, swarm)."""
-        return self.matcher.run(image, heading_deg=heading_deg, rng=rng, record=record)
+              record: bool = True, **search: Any) -> tuple[LocateResult, Trace]:
+        """Like :meth:`locate`, also returning each stage's output (features, top view, swarm).
+
+        ``search`` passes ``box``, ``optimiser`` and ``seeds`` to :meth:`Matcher.run`.
+        """
+        return self.matcher.run(image, heading_deg=heading_deg, rng=rng, record=record, **search)

@@ -14,7 +14,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .camera import Camera
-from .errors import NoFeaturesError
+from .errors import MapmatchError, NoFeaturesError
 from .fitness import Fitness
 from .grid import MapGrid
 from .heading import HeadingEstimate, wrap_deg
@@ -142,7 +142,15 @@ class Matcher:
         return self.run(image, heading_deg=heading_deg, rng=rng)[0]
 
     def run(
-        self, image: np.ndarray, *, heading_deg: float, rng: Any = None, record: bool = False
+        self,
+        image: np.ndarray,
+        *,
+        heading_deg: float,
+        rng: Any = None,
+        record: bool = False,
+        box: np.ndarray | None = None,
+        optimiser: Optimiser | None = None,
+        seeds: np.ndarray | None = None,
     ) -> tuple[LocateResult, Trace]:
         """Locate the camera in one image and return what each stage produced.
 
@@ -156,6 +164,13 @@ class Matcher:
             Randomness of the optimiser.
         record : bool, keyword-only
             Keep the optimiser's per-iteration history in the trace.
+        box : ndarray, shape (2, 2), optional, keyword-only
+            ``[[xmin, xmax], [ymin, ymax]]`` to search instead of the whole map (tracking:
+            a small box around the predicted pose); clipped to the map's search bounds.
+        optimiser : Optimiser, optional, keyword-only
+            Use this optimiser for this call instead of the matcher's (e.g. a small swarm).
+        seeds : ndarray, shape (k, 2), optional, keyword-only
+            Positions to start some particles at (optimisers that accept ``x0``).
 
         Raises
         ------
@@ -172,7 +187,7 @@ class Matcher:
         head = self.heading.estimate(top, prior)
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
-        fit, opt, coverage = self._global(top, headings, rng, record)
+        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds)
         hyps = self._hypotheses(opt, head.heading_deg)
         evals = opt.evaluations
         if self.settings.refine:
@@ -203,7 +218,8 @@ class Matcher:
         n = int(np.floor(s.heading_sweep_deg / s.heading_step_deg))
         return prior + s.heading_step_deg * np.arange(-n, n + 1)
 
-    def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool):
+    def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
+                optimiser: Optimiser | None, seeds: np.ndarray | None):
         s = self.settings
         weights = top.weights
         if s.attitude_tolerance_m:
@@ -220,13 +236,30 @@ class Matcher:
         if self.footprint is not None:
             coverage = Coverage(self.grid, self.footprint, top.points)
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
-        bounds = self.grid.search_bounds
+        bounds = self._bounds(box)
         steps = [self.grid.cell_m, self.grid.cell_m]
         if len(headings) > 1:
             bounds = np.vstack([bounds, [headings.min(), headings.max()]])
             steps.append(self.settings.heading_step_deg)
-        opt = self.optimiser.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record)
+        opti = optimiser if optimiser is not None else self.optimiser
+        kw: dict[str, Any] = {}
+        if seeds is not None:
+            x0 = np.atleast_2d(np.asarray(seeds, float))
+            if len(headings) > 1:
+                x0 = np.column_stack([x0[:, :2], np.full(len(x0), float(np.mean(headings)))])
+            kw["x0"] = x0[:, : len(bounds)]
+        opt = opti.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record, **kw)
         return fit, opt, coverage
+
+    def _bounds(self, box: np.ndarray | None) -> np.ndarray:
+        full = self.grid.search_bounds
+        if box is None:
+            return full
+        b = np.asarray(box, float).reshape(2, 2)
+        lo, hi = np.maximum(b[:, 0], full[:, 0]), np.minimum(b[:, 1], full[:, 1])
+        if not (np.isfinite(b).all() and (lo <= hi).all()):
+            raise MapmatchError(f"search box {b.tolist()} does not overlap the map's search bounds")
+        return np.column_stack([lo, hi])
 
     def _hypotheses(self, opt: OptimiseResult, heading: float) -> list[np.ndarray]:
         """The best pose and the next-best separated peaks, as (x, y, heading, score) rows."""
@@ -321,8 +354,6 @@ def separated_peaks(rows: np.ndarray, best: np.ndarray, k: int, separation_m: fl
 
 
 def _finite_heading(h: Any) -> float:
-    from .errors import MapmatchError
-
     try:
         v = float(h)
     except (TypeError, ValueError):

@@ -147,6 +147,7 @@ class AerialMatcher:
         if not self.ortho.pool:
             self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
         self.grid = self.ortho.grid()
+        self.ortho.level(self.coarse_factor)  # build the pyramid now, not in the first locate
         self.bounds = self._bounds()
 
     def with_camera(self, camera: Camera) -> "AerialMatcher":

@@ -1,0 +1,128 @@
+"""End to end: frames from the renderer are located (the paper's 30 cm / 15° criterion)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import ImageError, Locator, MapmatchError, NoFeaturesError
+from mapmatch.heading import angle_diff_deg
+from mapmatch_soccer_field import field_model
+from mapmatch_soccer_field.plugin import render
+
+from .plain_render import plain_frame
+
+
+def _poses(rng):
+    """24 poses on a grid over the field, facing the field's centre ± 60°."""
+    out = []
+    for x in (-3.5, -1.5, 0.5, 2.5):
+        for y in (-2.0, 0.0, 2.0):
+            for _ in range(2):
+                px, py = x + rng.uniform(-0.4, 0.4), y + rng.uniform(-0.4, 0.4)
+                h = math.degrees(math.atan2(-py, -px)) + rng.uniform(-60, 60)
+                out.append((px, py, float(angle_diff_deg(h, 0.0))))
+    return out
+
+
+@pytest.fixture(scope="module")
+def frames():
+    rng = np.random.default_rng(2024)
+    cam = Locator("soccer_field").camera
+    out = []
+    for i, (x, y, h) in enumerate(_poses(rng)):
+        prior = h + rng.uniform(-20, 20)  # compass off by up to 20°
+        out.append((x, y, h, prior, render(cam, x=x, y=y, heading_deg=h, rng=i)))
+    return out
+
+
+def _success(loc, frames):
+    ok, errors = 0, []
+    for i, (x, y, h, prior, img) in enumerate(frames):
+        r = loc.locate(img, heading_deg=prior, rng=i)
+        e, he = math.hypot(r.x - x, r.y - y), abs(angle_diff_deg(r.heading_deg, h))
+        ok += e <= 0.30 and he <= 15
+        errors.append(e)
+        assert -1.0 <= r.score <= 1.0 and r.evaluations > 0
+    return ok / len(frames), np.array(errors)
+
+
+@pytest.mark.parametrize("optimiser", ["pso", "exhaustive"])
+def test_default_preset_locates_rendered_frames(frames, optimiser):
+    rate, err = _success(Locator("soccer_field", optimiser=optimiser), frames)
+    assert rate >= 0.9, f"{optimiser}: success {rate:.0%}"
+    assert np.median(err) < 0.06
+
+
+def test_paper_preset_pso_and_exhaustive(frames):
+    pso, _ = _success(Locator("soccer_field", preset="paper"), frames)
+    exh, _ = _success(Locator("soccer_field", preset="paper", optimiser="exhaustive"), frames)
+    assert exh >= 0.75 and pso >= 0.6
+
+
+def test_paper_preset_spends_the_papers_budgets(frames):
+    x, y, h, prior, img = frames[0]
+    assert Locator("soccer_field", preset="paper").locate(img, heading_deg=prior, rng=0).evaluations == 2000
+    exh = Locator("soccer_field", preset="paper", optimiser="exhaustive").locate(img, heading_deg=prior)
+    assert exh.evaluations == 21600
+
+
+def test_default_pso_budget_is_2000_global_evaluations(frames):
+    loc = Locator("soccer_field")
+    _, img = frames[3][3], frames[3][4]
+    r, tr = loc.trace(img, heading_deg=frames[3][3], rng=0)
+    assert tr.optimised.evaluations == 2000
+
+
+def test_same_seed_same_answer(frames):
+    loc = Locator("soccer_field")
+    _, _, _, prior, img = frames[5]
+    a = loc.locate(img, heading_deg=prior, rng=11)
+    b = loc.locate(img, heading_deg=prior, rng=11)
+    assert (a.x, a.y, a.heading_deg, a.score) == (b.x, b.y, b.heading_deg, b.score)
+
+
+def test_independent_plain_renderer_is_located():
+    loc = Locator("soccer_field")
+    field = field_model("spl")
+    r = loc.locate(plain_frame(field, loc.camera, x=1.2, y=-0.7, heading_deg=150.0, rng=0), heading_deg=160.0, rng=0)
+    assert math.hypot(r.x - 1.2, r.y + 0.7) < 0.1 and abs(angle_diff_deg(r.heading_deg, 150.0)) < 3
+
+
+def test_kidsize_field():
+    loc = Locator("soccer_field", field="kidsize")
+    field = field_model("kidsize")
+    img = plain_frame(field, loc.camera, x=-2.0, y=1.0, heading_deg=-20.0, rng=1)
+    r = loc.locate(img, heading_deg=-12.0, rng=0)
+    assert math.hypot(r.x + 2.0, r.y - 1.0) < 0.3
+
+
+def test_input_image_is_not_modified(frames):
+    img = frames[0][4]
+    before = img.copy()
+    Locator("soccer_field").locate(img, heading_deg=frames[0][3], rng=0)
+    np.testing.assert_array_equal(img, before)
+
+
+@pytest.mark.parametrize(
+    "image, exc, needle",
+    [
+        (np.zeros((480, 640, 3), np.int32), ImageError, "unsupported dtype int32"),
+        (np.zeros((240, 320, 3), np.uint8), ImageError, "image is 320×240 but the camera is 640×480"),
+        (np.zeros((480, 640, 2), np.uint8), ImageError, "must have shape"),
+        (np.full((480, 640, 3), np.nan), ImageError, "NaN"),
+        ("frame.png", ImageError, "numpy array"),
+        (np.zeros((0, 640, 3), np.uint8), ImageError, "empty"),
+        (np.zeros((480, 640, 3), np.uint8), NoFeaturesError, "no green field"),
+    ],
+)
+def test_api_bad_images(image, exc, needle):
+    with pytest.raises(exc, match=needle):
+        Locator("soccer_field").locate(image, heading_deg=0.0)
+
+
+def test_api_bad_heading(frames):
+    with pytest.raises(MapmatchError, match="heading prior must be finite"):
+        Locator("soccer_field").locate(frames[0][4], heading_deg=float("inf"))

@@ -62,8 +62,8 @@ class AttitudeFitness:
         self.n_points = len(uv)
         self.evaluations = 0
 
-    def ground(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World ground points of the pixels under each pose, shape (n, m, 2), and validity (n, m)."""
+    def ground(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World ground points ``gx, gy`` (each (n, m), metres) of the pixels under each pose, and validity."""
         X = np.atleast_2d(np.asarray(X, float))
         c = self.camera
         R = rotation_matrices(X[:, 2], c.tilt_deg + X[:, 3], c.roll_deg + X[:, 4])
@@ -76,13 +76,14 @@ class AttitudeFitness:
         t = c.height_m * X[:, 5:6] / np.where(valid, down, 1.0)
         gx, gy = rx * t, ry * t
         valid &= gx * gx + gy * gy <= self.max_range_m**2
-        return np.stack([gx + X[:, 0:1], gy + X[:, 1:2]], axis=-1), valid
+        return gx + X[:, 0:1], gy + X[:, 1:2], valid
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Fitness of poses, shape (n, 6) → (n,), in [−1, 1]."""
         X = np.atleast_2d(np.asarray(X, float))
         self.evaluations += len(X)
-        g, valid = self.ground(X)
-        q = self.grid.world_to_cell(g) + self._pad
+        gx, gy, valid = self.ground(X)
+        cell, (x0, y0) = self.grid.cell_m, self.grid.origin
+        q = np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
         vals = np.where(valid, bilinear(self._w, q), self.grid.outside).astype(np.float64)
         return vals.mean(axis=1) if self._pw is None else vals @ self._pw

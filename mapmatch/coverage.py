@@ -90,6 +90,9 @@ class Coverage:
         reach = float(np.hypot(F[:, 0], F[:, 1]).max()) if len(F) else 0.0
         self._pad = int(math.ceil(reach / grid.cell_m)) + 2
         self._L = np.pad(feats.astype(np.float32), self._pad)  # nothing to see off the map
+        self._Lflat = self._L.ravel()
+        self._Fc = F / grid.cell_m
+        self._unseen_f = self.unseen.astype(np.float32)
         self.evaluations = 0
 
     def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:
@@ -109,18 +112,17 @@ class Coverage:
         """Share of expected features unseen for poses ``(x, y, heading, ...)``, shape (n,)."""
         X = np.atleast_2d(np.asarray(X, float))
         self.evaluations += len(X)
-        F = self.footprint.samples
         a = np.radians(X[:, 2])
         c, s = np.cos(a)[:, None], np.sin(a)[:, None]
-        wx = X[:, 0:1] + c * F[None, :, 0] - s * F[None, :, 1]
-        wy = X[:, 1:2] + s * F[None, :, 0] + c * F[None, :, 1]
-        cr = self.grid.world_to_cell(np.stack([wx, wy], axis=-1)) + self._pad
+        F = self._Fc  # footprint in cells
+        centre = self.grid.world_to_cell(X[:, :2]) + self._pad
+        col = np.rint(centre[:, 0:1] + c * F[:, 0] - s * F[:, 1]).astype(np.int64)
+        row = np.rint(centre[:, 1:2] + s * F[:, 0] + c * F[:, 1]).astype(np.int64)
         h, w = self._L.shape
-        col = np.clip(np.rint(cr[..., 0]), 0, w - 1).astype(np.int64)
-        row = np.clip(np.rint(cr[..., 1]), 0, h - 1).astype(np.int64)
-        e = self._L[row, col]
-        expected = e.sum(axis=1)
-        return (e @ self.unseen.astype(np.float32)) / (expected + self.epsilon)
+        np.clip(col, 0, w - 1, out=col)
+        np.clip(row, 0, h - 1, out=row)
+        e = self._Lflat[row * w + col]
+        return (e @ self._unseen_f) / (e.sum(axis=1) + self.epsilon)
 
     def dense_missed(self, heading_deg: float) -> np.ndarray:
         """:meth:`missed` at every cell of the grid for one heading, shape (rows, cols)."""

@@ -75,6 +75,12 @@ class MatchSettings:
     coarse_max_d : float or None
         Offer optimisers a smoother objective (eq. 8 with this ``max_d``, in cells) as
         ``fitness.coarse`` for graduated optimisation (None: none).
+    refine_cell_m : float or None
+        Cell size of the map used by the polish, when the map source can rasterise at
+        another resolution (``at_resolution``): finer cells resolve the paint's true
+        width. None: the global search's grid.
+    refine_tolerance_m : float or None
+        Like ``attitude_tolerance_m``, for the polish's points.
     """
 
     mode: str = "nearest"
@@ -98,6 +104,8 @@ class MatchSettings:
     coverage_range_m: float = 3.5
     coverage_spacing_m: float = 0.1
     coarse_max_d: float | None = None
+    refine_cell_m: float | None = None
+    refine_tolerance_m: float | None = None
 
 
 @dataclass
@@ -134,6 +142,8 @@ class Matcher:
     def __post_init__(self) -> None:
         self.grid: MapGrid = self.map_source.grid()
         s = self.settings
+        fine = getattr(self.map_source, "at_resolution", None)
+        self.fine_grid: MapGrid = fine(s.refine_cell_m).grid() if (s.refine_cell_m and fine) else self.grid
         self.footprint = (Footprint.of(self.camera, range_m=s.coverage_range_m, spacing_m=s.coverage_spacing_m)
                           if s.coverage_weight > 0 else None)
 
@@ -279,7 +289,12 @@ class Matcher:
         if uv is None:
             return hyps, 0
         keep = np.linspace(0, len(uv) - 1, min(len(uv), s.refine_points)).astype(np.int64)
-        fit: Any = AttitudeFitness(self.grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5)
+        weights = None
+        if s.refine_tolerance_m:
+            sens = tilt_sensitivity_m_per_deg(top.points[keep], self.camera.height_m)
+            weights = 1.0 / (1.0 + (sens / s.refine_tolerance_m) ** 2)
+        fit: Any = AttitudeFitness(self.fine_grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5,
+                                   point_weights=weights)
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
         out, evals = [], 0

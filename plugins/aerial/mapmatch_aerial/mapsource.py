@@ -145,7 +145,7 @@ class OrthoMap:
                                        **self.raster.meta})
         return self._grid
 
-    def coarse_factor(self, footprint_m: float, *, cells_across: float = 30.0, lo: int = 2, hi: int = 4) -> int:
+    def coarse_factor(self, footprint_m: float, *, cells_across: float = 45.0, lo: int = 2, hi: int = 4) -> int:
         """Coarse level factor so that the camera's footprint spans about ``cells_across`` cells."""
         f = int(round(footprint_m / (cells_across * self.cell_m)))
         return int(min(max(f, lo), hi))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -46,6 +46,10 @@ class FieldMap:
     def grid(self) -> MapGrid:
         """The map grid (computed once per instance)."""
         return self._grid
+
+    def at_resolution(self, cell_m: float) -> "FieldMap":
+        """The same map on another cell size, with ``max_d`` kept in metres."""
+        return replace(self, cell_m=cell_m, max_d=self.max_d * self.cell_m / cell_m)
 
     @cached_property
     def _grid(self) -> MapGrid:

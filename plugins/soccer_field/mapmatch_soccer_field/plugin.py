@@ -29,7 +29,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "attitude_tolerance_m": 0.15, "hypotheses": 3,
                      "refine_swarm": (10, 8), "refine_heading_deg": 8.0, "refine_rounds": 10,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
-                     "coarse_max_d": 30.0},
+                     "coarse_max_d": 30.0, "refine_cell_m": 0.01},
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 15, "iterations": 39}},
     },
     "paper": {

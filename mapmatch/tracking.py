@@ -1,0 +1,448 @@
+"""Frame-to-frame tracking: predict from odometry, search a small box, fall back to global.
+
+A navigation stack calls :meth:`Tracker.step` once per frame. The tracker keeps one or
+more pose hypotheses (the map's symmetric twins while nothing tells them apart), moves
+them by the odometry, and asks the matcher for the best pose in a small box around each
+prediction with a small swarm started at it. When the best tracked score drops, the pose
+jumps to the edge of its box or the heading leaves its window (a kidnap, a fall), it runs
+the locator's normal global search instead. ::
+
+    frame ─▶ predict (odometry) ─▶ local search per hypothesis ─▶ ok? ──yes──▶ TrackResult
+                                                                    │ no
+                                                                    └──▶ global search
+
+The tracker holds state, so one tracker serves one camera stream (one thread); the
+:class:`~mapmatch.locator.Locator` under it may be shared.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import MapmatchError
+from .grid import MapGrid
+from .heading import HeadingEstimate, angle_diff_deg, wrap_deg
+from .optimisers import ParticleSwarm
+from .result import Hypothesis, LocateResult
+
+__all__ = ["Tracker", "TrackResult", "Symmetry", "GatedHeading", "map_symmetries", "predict_pose"]
+
+
+@dataclass(frozen=True)
+class TrackResult(LocateResult):
+    """A :class:`~mapmatch.result.LocateResult` of one tracking step, plus the tracker's view.
+
+    Attributes
+    ----------
+    mode : {"track", "global"}
+        ``"track"``: found in the small box around the prediction; ``"global"``: the
+        locator's full search ran (start, lost track, kidnap).
+    reason : str
+        Why the global search ran (``"start"``, ``"score"``, ``"jump"``, ``"heading"``,
+        ``"no-box-search"``), empty when tracking.
+    hypotheses : tuple of Hypothesis
+        Every hypothesis still alive after this step, the reported one first (e.g. the
+        field's 180° twin while neither compass nor view has told them apart).
+    predicted : Hypothesis or None
+        The odometry prediction of the reported hypothesis (score ``nan``), None at start.
+    timestamp : float or None
+        The frame's timestamp as given, seconds.
+    frame : int
+        Index of the step, from 0.
+    """
+
+    mode: str = "global"
+    reason: str = ""
+    hypotheses: tuple[Hypothesis, ...] = ()
+    predicted: Hypothesis | None = None
+    timestamp: float | None = None
+    frame: int = 0
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """A rotation of the map onto itself: ``angle_deg`` about ``centre`` (map frame, metres).
+
+    A pose ``(x, y, h)`` and its twin ``(c + R(a)·((x, y) − c), h + a)`` see the same map.
+    """
+
+    angle_deg: float
+    centre: tuple[float, float]
+
+    def twin(self, pose: np.ndarray) -> np.ndarray:
+        """The twin of ``pose`` = ``(x, y, heading_deg)``, shape (3,)."""
+        a = math.radians(self.angle_deg)
+        c = np.asarray(self.centre, float)
+        d = np.asarray(pose[:2], float) - c
+        xy = c + np.array([math.cos(a) * d[0] - math.sin(a) * d[1], math.sin(a) * d[0] + math.cos(a) * d[1]])
+        return np.array([xy[0], xy[1], wrap_deg(float(pose[2]) + self.angle_deg)])
+
+
+def map_symmetries(grid: MapGrid, *, tolerance: float = 0.02, samples: int = 200) -> tuple[Symmetry, ...]:
+    """Rotations by 90°, 180° or 270° about the grid's centre that map ``w`` onto itself.
+
+    A soccer field gives its 180° rotation; an orthophoto gives none.
+
+    Parameters
+    ----------
+    grid : MapGrid
+        The map.
+    tolerance : float, keyword-only
+        Largest mean absolute difference of ``w`` (in [−1, 1] units) that still counts as
+        the same map.
+    samples : int, keyword-only
+        Cells tested per axis (a lattice, so that large maps stay cheap).
+    """
+    rows, cols = grid.shape
+    r = np.linspace(0, rows - 1, min(rows, samples)).astype(np.int64)
+    c = np.linspace(0, cols - 1, min(cols, samples)).astype(np.int64)
+    cc, rr = (a.ravel() for a in np.meshgrid(c, r))
+    xy = grid.cell_to_world(np.column_stack([cc, rr]))
+    ext = grid.extent
+    centre = np.array([ext[0].mean(), ext[1].mean()])
+    found = []
+    for angle in (180.0, 90.0, 270.0):
+        a = math.radians(angle)
+        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        idx = np.rint(grid.world_to_cell(centre + (xy - centre) @ rot.T)).astype(np.int64)
+        inside = (idx[:, 0] >= 0) & (idx[:, 0] < cols) & (idx[:, 1] >= 0) & (idx[:, 1] < rows)
+        if inside.mean() < 0.99:
+            continue  # the rotated grid does not cover itself (not square, for 90°)
+        moved = grid.weights[idx[inside, 1], idx[inside, 0]]
+        if float(np.mean(np.abs(moved - grid.weights[rr[inside], cc[inside]]))) <= tolerance:
+            found.append(Symmetry(angle, (float(centre[0]), float(centre[1]))))
+    return tuple(found)
+
+
+def predict_pose(pose: np.ndarray, odometry: Sequence[float] | None) -> np.ndarray:
+    """Move ``pose`` = ``(x, y, heading_deg)`` by ``odometry`` = ``(dx, dy, dtheta_deg)``.
+
+    The translation is in the robot frame of the previous pose (+x forward along the
+    heading, +y to its left, metres); ``dtheta_deg`` turns counter-clockwise.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+    """
+    p = np.asarray(pose, float)
+    if odometry is None:
+        return p.copy()
+    dx, dy, dth = _odometry(odometry)
+    h = math.radians(p[2])
+    return np.array([p[0] + dx * math.cos(h) - dy * math.sin(h),
+                     p[1] + dx * math.sin(h) + dy * math.cos(h),
+                     wrap_deg(p[2] + dth)])
+
+
+@dataclass(frozen=True)
+class GatedHeading:
+    """A heading estimator that trusts its inner one only near the prior.
+
+    While tracking, the odometry prediction is a better heading than a line seen in a
+    single frame (a centre-circle chord or a curve may snap the line heading 45° off);
+    a line heading within ``max_deg`` of the prior refines it, any other falls back to
+    the prior (the matcher then sweeps headings around it, if its settings say so).
+
+    Parameters
+    ----------
+    inner : object
+        ``inner.estimate(top, prior_deg) -> HeadingEstimate`` (e.g. ``HoughHeading``).
+    max_deg : float
+        Largest accepted difference from the prior, degrees.
+    """
+
+    inner: Any
+    max_deg: float = 12.0
+
+    def estimate(self, top: Any, prior_deg: float) -> HeadingEstimate:
+        """The inner estimate if it is within ``max_deg`` of ``prior_deg``, else the prior."""
+        est = self.inner.estimate(top, prior_deg)
+        if est.source != "prior" and abs(float(angle_diff_deg(est.heading_deg, prior_deg))) > self.max_deg:
+            return HeadingEstimate(float(wrap_deg(prior_deg)), "prior")
+        return est
+
+
+@dataclass
+class _Hyp:
+    pose: np.ndarray          # (3,) x, y metres, heading degrees
+    score: float
+
+
+@dataclass
+class Tracker:
+    """Track a camera frame to frame on a :class:`~mapmatch.locator.Locator`'s map.
+
+    Parameters
+    ----------
+    locator : Locator
+        Any plugin's locator; its matcher's ``run`` must accept ``box``, ``optimiser`` and
+        ``seeds`` for the local search (otherwise every step is a global search).
+    box_m : float, keyword-only
+        Half-size of the local search box around the prediction, metres.
+    heading_box_deg : float, keyword-only
+        A tracked heading farther than this from the predicted one counts as a jump.
+    lost_score : float, keyword-only
+        A tracked score (eq. 11) below this means the track is lost.
+    score_drop : float, keyword-only
+        A tracked score below this fraction of the running mean of recent tracked scores
+        also means lost (a kidnap onto similar lines keeps the absolute score up a while).
+    jump_m : float, keyword-only
+        A tracked pose farther than this from its prediction (the box edge) is a jump.
+    particles, iterations : int, keyword-only
+        Size of the local swarm (few evaluations).
+    heading_gate_deg : float, keyword-only
+        While tracking, a line heading farther than this from the predicted heading is
+        ignored in favour of the prediction (:class:`GatedHeading`).
+    compass_sigma_deg : float or None, keyword-only
+        1-σ error of the compass; a hypothesis more than 3 σ from a compass reading is
+        dropped (if another one agrees). None: the compass never decides between twins.
+    view_margin : float, keyword-only
+        A hypothesis scoring this much less than the best is dropped (the view told).
+    max_miss_growth_m : float, keyword-only
+        The box grows by ``box_m`` per frame without a fix, up to this much.
+    symmetries : sequence of Symmetry or None, keyword-only
+        The map's self-rotations (twins); None detects them from the grid
+        (:func:`map_symmetries`).
+    rng : seed or Generator, keyword-only
+        Default randomness for steps that pass no ``rng``.
+
+    Examples
+    --------
+    >>> tr = Tracker(Locator("soccer_field"), rng=0)                          # doctest: +SKIP
+    >>> r = tr.step(img, heading_deg=40.0, odometry=(0.1, 0.0, 2.0))         # doctest: +SKIP
+    >>> r.mode, r.x, r.y, r.heading_deg, r.evaluations                       # doctest: +SKIP
+    """
+
+    locator: Any
+    box_m: float = 0.6
+    heading_box_deg: float = 25.0
+    lost_score: float = 0.45
+    score_drop: float = 0.6
+    jump_m: float = 0.5
+    particles: int = 10
+    iterations: int = 5
+    heading_gate_deg: float = 12.0
+    compass_sigma_deg: float | None = 30.0
+    view_margin: float = 0.2
+    max_miss_growth_m: float = 1.8
+    symmetries: Sequence[Symmetry] | None = None
+    rng: Any = None
+    _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
+    _recent: list[float] = field(default_factory=list, init=False, repr=False)
+    _frame: int = field(default=0, init=False, repr=False)
+    _misses: int = field(default=0, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
+            raise MapmatchError("Tracker needs box_m > 0, jump_m > 0, particles ≥ 1 and iterations ≥ 1")
+        self._gen = np.random.default_rng(self.rng)
+        self.matcher = self.locator.matcher
+        self._tracking = _gated(self.matcher, self.heading_gate_deg)
+        self._local = ParticleSwarm(particles=self.particles, iterations=self.iterations, boundary="reflect")
+        self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
+        if self.symmetries is None:
+            grid = getattr(self.matcher, "grid", None)
+            self.symmetries = map_symmetries(grid) if isinstance(grid, MapGrid) else ()
+
+    # ------------------------------------------------------------------ API
+    def reset(self) -> None:
+        """Forget the track: the next step searches globally."""
+        self._hyps, self._recent, self._misses = [], [], 0
+
+    @property
+    def hypotheses(self) -> tuple[Hypothesis, ...]:
+        """Hypotheses alive now, best first."""
+        return tuple(_public(h) for h in self._hyps)
+
+    def step(
+        self,
+        image: np.ndarray,
+        *,
+        heading_deg: float | None,
+        odometry: Sequence[float] | None = None,
+        timestamp: float | None = None,
+        rng: Any = None,
+        heading_sigma_deg: float | None = None,
+    ) -> TrackResult:
+        """Locate the camera in the next frame.
+
+        Parameters
+        ----------
+        image : ndarray, shape (height, width[, 3])
+            The camera image (as :meth:`Locator.locate` accepts).
+        heading_deg : float or None, keyword-only
+            Compass reading, degrees counter-clockwise from the map's +x; None (or
+            non-finite) when there is none this frame. A global search needs one, or
+            falls back to the last tracked heading.
+        odometry : (dx, dy, dtheta_deg) or None, keyword-only
+            Motion since the previous frame in the previous robot frame (metres, degrees).
+        timestamp : float or None, keyword-only
+            Seconds; reported back, never used for motion.
+        rng : seed or Generator, keyword-only
+            Randomness of this step (default: drawn from the tracker's ``rng``).
+        heading_sigma_deg : float or None, keyword-only
+            This reading's 1-σ error (default ``compass_sigma_deg``).
+
+        Returns
+        -------
+        TrackResult
+
+        Raises
+        ------
+        MapmatchError
+            Bad odometry, or a global search with neither compass nor track; image and
+            feature errors of the matcher. On an error the hypotheses keep their
+            odometry prediction (dead reckoning) and the next box is larger.
+        """
+        t0 = time.perf_counter()
+        gen = np.random.default_rng(rng) if rng is not None else self._gen
+        compass = _compass(heading_deg)
+        frame, self._frame = self._frame, self._frame + 1
+        predicted = [predict_pose(h.pose, odometry) for h in self._hyps]
+        for h, p in zip(self._hyps, predicted):
+            h.pose = p  # dead reckoning survives a failed frame
+        self._misses += 1  # cleared below once this frame gives a fix
+        res, mode, reason, evals = self._search(image, compass, gen)
+        self._misses = 0
+        self._disambiguate(compass, heading_sigma_deg)
+        best = self._hyps[0]
+        pred = None
+        if predicted and mode == "track":
+            pred = _public(_Hyp(predicted[0], float("nan")))
+        timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
+        base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
+                "heading_deg": float(best.pose[2]), "score": float(best.score),
+                "evaluations": int(evals), "timings_ms": timings}
+        return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
+                           predicted=pred, timestamp=timestamp, frame=frame)
+
+    # --------------------------------------------------------------- stages
+    def _search(self, image: np.ndarray, compass: float | None, gen: np.random.Generator
+                ) -> tuple[LocateResult, str, str, int]:
+        """Local search when there is a track and it holds, else global."""
+        if not self._hyps or not self._can_box:
+            reason = "start" if not self._hyps else "no-box-search"
+            res, evals = self._global(image, compass, gen, None)
+            return res, "global", reason, evals
+        res, reason, evals = self._track(image, gen)
+        if reason:
+            g, more = self._global(image, compass, gen, res)
+            return g, "global", reason, evals + more
+        return res, "track", "", evals
+
+    def _track(self, image: np.ndarray, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
+        """Search a small box around every hypothesis; the reason to go global, if any."""
+        half = self.box_m + min(self.max_miss_growth_m, self.box_m * (self._misses - 1))
+        out: list[tuple[LocateResult, _Hyp]] = []
+        evals = 0
+        for h in self._hyps:
+            x, y, hd = h.pose
+            box = np.array([[x - half, x + half], [y - half, y + half]])
+            r, _ = self._tracking.run(image, heading_deg=float(hd), rng=_child(gen), box=box,
+                                    optimiser=self._local, seeds=np.array([[x, y]]))
+            evals += r.evaluations
+            out.append((r, h))
+        best_r, best_h = max(out, key=lambda o: o[0].score)
+        reason = self._lost(best_r, best_h, half)
+        if not reason:
+            self._hyps = [_Hyp(np.array([r.x, r.y, r.heading_deg]), r.score) for r, _ in out]
+            self._hyps.sort(key=lambda h: -h.score)
+            self._remember(best_r.score)
+        return best_r, reason, evals
+
+    def _lost(self, r: LocateResult, h: _Hyp, half: float) -> str:
+        if r.score < self.lost_score:
+            return "score"
+        if self._recent and r.score < self.score_drop * float(np.mean(self._recent)):
+            return "score"
+        if math.hypot(r.x - h.pose[0], r.y - h.pose[1]) > min(self.jump_m, half):
+            return "jump"
+        if abs(float(angle_diff_deg(r.heading_deg, h.pose[2]))) > self.heading_box_deg:
+            return "heading"
+        return ""
+
+    def _global(self, image: np.ndarray, compass: float | None, gen: np.random.Generator,
+                tracked: LocateResult | None) -> tuple[LocateResult, int]:
+        """The locator's full search; its pose and its twins replace the hypotheses."""
+        prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
+        if prior is None:
+            raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
+        res = self.matcher.locate(image, heading_deg=prior, rng=_child(gen))
+        evals = res.evaluations
+        if tracked is not None and tracked.score > res.score:
+            res = tracked  # the global search did no better: keep the local answer
+        pose = np.array([res.x, res.y, res.heading_deg])
+        self._hyps = [_Hyp(pose, res.score)] + [_Hyp(s.twin(pose), res.score) for s in self.symmetries or ()]
+        self._recent = [res.score]
+        return res, evals
+
+    def _disambiguate(self, compass: float | None, sigma: float | None) -> None:
+        """Drop hypotheses the compass or the view rules out (never all of them)."""
+        sigma = self.compass_sigma_deg if sigma is None else sigma
+        hyps = self._hyps
+        if compass is not None and sigma is not None and len(hyps) > 1:
+            ok = [h for h in hyps if abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma]
+            hyps = ok or hyps  # the compass disagrees with every one: do not trust it
+        top = max(h.score for h in hyps)
+        self._hyps = [h for h in hyps if h.score >= top - self.view_margin]
+
+    def _remember(self, score: float) -> None:
+        self._recent = (self._recent + [score])[-10:]
+
+
+# ------------------------------------------------------------------ helpers
+def _public(h: _Hyp) -> Hypothesis:
+    return Hypothesis(float(h.pose[0]), float(h.pose[1]), float(wrap_deg(h.pose[2])), float(h.score))
+
+
+def _child(gen: np.random.Generator) -> int:
+    """A seed for one matcher call, so that each call's stream is independent of the others'."""
+    return int(gen.integers(2**63 - 1))
+
+
+def _gated(matcher: Any, max_deg: float) -> Any:
+    """A shallow copy of ``matcher`` (same grid and caches, no rebuild) whose heading
+    estimator is gated by the prior; the matcher itself unchanged if it has none."""
+    inner = getattr(matcher, "heading", None)
+    if not hasattr(inner, "estimate"):
+        return matcher
+    view = copy.copy(matcher)
+    view.heading = GatedHeading(inner, max_deg)
+    return view
+
+
+def _accepts(fn: Any, names: tuple[str, ...]) -> bool:
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return True
+    return all(n in params for n in names)
+
+
+def _compass(h: Any) -> float | None:
+    if h is None:
+        return None
+    try:
+        v = float(h)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"heading_deg must be a number of degrees or None, got {h!r}") from None
+    return v if math.isfinite(v) else None
+
+
+def _odometry(odometry: Sequence[float]) -> tuple[float, float, float]:
+    try:
+        dx, dy, dth = (float(v) for v in odometry)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"odometry must be (dx, dy, dtheta_deg), got {odometry!r}") from None
+    if not all(math.isfinite(v) for v in (dx, dy, dth)):
+        raise MapmatchError(f"odometry must be finite, got {odometry!r}")
+    return dx, dy, dth

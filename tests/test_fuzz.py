@@ -1,0 +1,347 @@
+"""Property-based hardening: bad input raises mapmatch's own errors, never anything else.
+
+Each property is a plain ``check_*`` function plus a strategy, so that the default suite
+runs a few examples of each (fast), ``test_fuzz_10000`` (``-m slow``) runs a bounded
+10 000-example campaign, and ``benchmarks/fuzz.py`` runs that campaign and prints counts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from mapmatch import Locator, MapmatchError, load_camera
+from mapmatch.camera import Camera
+from mapmatch.grid import MapGrid
+from mapmatch.heading import HoughHeading
+from mapmatch.imageio import check_image, read_image
+from mapmatch.matcher import Matcher, MatchSettings
+from mapmatch.optimisers import ParticleSwarm
+from mapmatch.rectify import GroundRectifier
+from mapmatch.tracking import Tracker
+
+BASE_CAMERA = {"width": 64, "height": 48, "fx": 32.0, "fy": 32.0, "cx": 31.5, "cy": 23.5,
+               "height_m": 0.6, "tilt_deg": 30.0, "roll_deg": 0.0, "dist": [0.0] * 5}
+KEYS = list(BASE_CAMERA) + ["fov", "", "WIDTH", "k1"]
+
+# ------------------------------------------------------------------ strategies
+weird = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**12, 10**12), st.booleans(), st.none(),
+    st.text(max_size=5), st.lists(st.floats(allow_nan=True), max_size=15), st.dictionaries(st.text(max_size=2),
+                                                                                           st.integers(), max_size=2),
+)
+plausible = st.one_of(st.floats(-1e4, 1e4), st.integers(-10, 5000), st.sampled_from([0, 1, 2, 90, 90.0001, -90]))
+
+
+@st.composite
+def camera_dicts(draw) -> Any:
+    """Mostly near-valid camera dicts: keys dropped, added, or set to odd values."""
+    if draw(st.integers(0, 20)) == 0:
+        return draw(weird)  # not even a mapping
+    d: dict[Any, Any] = dict(BASE_CAMERA)
+    for k in draw(st.lists(st.sampled_from(KEYS), max_size=4)):
+        action = draw(st.integers(0, 3))
+        if action == 0:
+            d.pop(k, None)
+        elif action == 1:
+            d[k] = draw(weird)
+        else:
+            d[k] = draw(plausible)
+    return d
+
+
+@st.composite
+def image_bytes(draw) -> bytes:
+    """Random bytes, or a real PNG/JPEG truncated or with flipped bytes."""
+    kind = draw(st.integers(0, 2))
+    if kind == 0:
+        return draw(st.binary(max_size=2048))
+    h, w = draw(st.integers(1, 24)), draw(st.integers(1, 24))
+    img = np.asarray(draw(st.lists(st.integers(0, 255), min_size=h * w * 3, max_size=h * w * 3)), np.uint8)
+    ext = draw(st.sampled_from([".png", ".jpg", ".bmp", ".tif"]))
+    ok, buf = cv2.imencode(ext, img.reshape(h, w, 3))
+    data = bytearray(buf.tobytes())
+    if kind == 2 and data:
+        cut = draw(st.integers(0, len(data)))
+        data = data[:cut]
+        for _ in range(draw(st.integers(0, 8))):
+            if data:
+                i = draw(st.integers(0, len(data) - 1))
+                data[i] = draw(st.integers(0, 255))
+    return bytes(data)
+
+
+DTYPES = [np.uint8, np.uint16, np.int8, np.int32, np.int64, np.float16, np.float32, np.float64, np.bool_,
+          np.complex64]
+
+
+@st.composite
+def arrays(draw, shapes=None) -> Any:
+    """Arrays of many dtypes and shapes (and a few non-arrays)."""
+    if draw(st.integers(0, 15)) == 0:
+        return draw(st.one_of(weird, st.lists(st.lists(st.integers(0, 255), max_size=3), max_size=3)))
+    dtype = draw(st.sampled_from(DTYPES))
+    shape = draw(shapes if shapes is not None else hnp.array_shapes(min_dims=0, max_dims=4, min_side=0,
+                                                                        max_side=6))
+    return draw(hnp.arrays(dtype, shape))
+
+
+@st.composite
+def frames(draw) -> Any:
+    """Images for the 640 × 480 soccer camera: random, corrupted rendered, wrong shapes."""
+    kind = draw(st.integers(0, 3))
+    if kind == 0:
+        return draw(arrays())
+    if kind == 1:  # right size, odd dtype / constant content
+        dtype = draw(st.sampled_from([np.uint8, np.uint16, np.float32, np.float64, np.int16]))
+        value = draw(st.floats(allow_nan=True, allow_infinity=True, width=32))
+        chans = draw(st.sampled_from([(), (1,), (3,), (4,), (2,)]))
+        with np.errstate(invalid="ignore"):
+            return np.full((480, 640) + chans, value).astype(dtype)
+    img = sample_frame().copy()
+    gen = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    for _ in range(draw(st.integers(0, 4))):  # random blocks of noise, white or black
+        r, c = gen.integers(0, 480), gen.integers(0, 640)
+        img[r:r + gen.integers(1, 300), c:c + gen.integers(1, 300)] = gen.integers(0, 256, 3)
+    if kind == 3:
+        img = img[:, :, ::-1] if draw(st.booleans()) else cv2.flip(img, -1)
+    return np.ascontiguousarray(img)
+
+
+headings = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                     st.sampled_from([None, "40", "north", [1.0], np.float32("nan"), np.inf, 1e308]))
+
+
+@lru_cache(maxsize=1)
+def locator() -> Locator:
+    return Locator("soccer_field")
+
+
+@lru_cache(maxsize=1)
+def sample_frame() -> np.ndarray:
+    from mapmatch_soccer_field.plugin import default_camera, render
+
+    return render(default_camera(), x=1.0, y=-0.5, heading_deg=30.0, rng=0)
+
+
+# ------------------------------------------------------------------ properties
+def check_camera(d: Any) -> None:
+    """A camera dict either loads (and round-trips) or raises CameraError."""
+    try:
+        cam = load_camera(d)
+    except MapmatchError:
+        return
+    assert load_camera(cam.to_dict()) == cam
+    g, ok = cam.pixels_to_ground(np.array([[cam.cx, cam.height - 1.0]]), max_range_m=1e6)
+    assert g.shape == (1, 2) and ok.shape == (1,)
+
+
+def check_camera_file(text: str) -> None:
+    """Any ``camera.json`` text loads or raises CameraError."""
+    with tempfile.TemporaryDirectory() as tmp:
+        p = Path(tmp) / "camera.json"
+        p.write_text(text, encoding="utf-8", errors="surrogatepass")
+        try:
+            load_camera(p)
+        except MapmatchError:
+            pass
+
+
+def check_read_image(data: bytes, suffix: str) -> None:
+    """Any file content reads as BGR/grey uint8 or raises ImageError."""
+    with tempfile.TemporaryDirectory() as tmp:
+        p = Path(tmp) / f"frame{suffix}"
+        p.write_bytes(data)
+        try:
+            img = read_image(p)
+        except MapmatchError:
+            return
+    assert img.dtype == np.uint8 and img.ndim in (2, 3) and img.size > 0
+
+
+def check_check_image(a: Any) -> None:
+    """Any in-memory object becomes a BGR/grey uint8 image or raises ImageError, unmodified."""
+    before = a.copy() if isinstance(a, np.ndarray) else None
+    try:
+        out = check_image(a)
+    except MapmatchError:
+        return
+    finally:
+        if before is not None:
+            np.testing.assert_array_equal(a, before)  # never modified
+    assert out.dtype == np.uint8 and (out.ndim == 2 or (out.ndim == 3 and out.shape[2] == 3))
+
+
+def check_locate(image: Any, heading: Any, seed: int) -> None:
+    """Locator.locate gives a sane pose or raises a MapmatchError."""
+    try:
+        r = locator().locate(image, heading_deg=heading, rng=seed)
+    except MapmatchError:
+        return
+    assert math.isfinite(r.x) and math.isfinite(r.y) and -180.0 < r.heading_deg <= 180.0
+    assert -1.0 - 1e-9 <= r.score <= 1.0 + 1e-9 and r.evaluations > 0
+
+
+@dataclass(frozen=True)
+class _FixedMap:
+    grid_: MapGrid
+
+    def grid(self) -> MapGrid:
+        return self.grid_
+
+
+def check_map(features: np.ndarray, cell_m: float, origin: tuple, bounds: Any, max_d: float, power: float,
+              heading: float) -> None:
+    """Random small maps build (w in [−1, 1]) or raise MapError; locating on them never crashes."""
+    try:
+        grid = MapGrid.from_features(features, cell_m=cell_m, origin=origin, search_bounds=bounds,
+                                     max_d=max_d, power=power)
+    except MapmatchError:
+        return
+    w = grid.weights
+    assert w.shape == features.shape and np.isfinite(w).all() and w.min() >= -1 and w.max() <= 1
+    from mapmatch_soccer_field.extract import LineExtractor
+
+    try:
+        m = Matcher(Camera.from_dict(_SOCCER_CAMERA), _FixedMap(grid), LineExtractor(),
+                    GroundRectifier(max_range_m=4.5), HoughHeading(),
+                    ParticleSwarm(particles=6, iterations=3), MatchSettings(max_points=300))
+        r = m.locate(sample_frame(), heading_deg=heading, rng=0)
+    except MapmatchError:
+        return
+    assert math.isfinite(r.x) and math.isfinite(r.y) and math.isfinite(r.score)
+
+
+_SOCCER_CAMERA = {"width": 640, "height": 480, "fx": 320.0, "fy": 320.0, "cx": 319.5, "cy": 239.5,
+                  "height_m": 0.6, "tilt_deg": 30.0}
+
+
+def check_tracker(steps: list) -> None:
+    """A tracker fed odd headings, odometry and timestamps keeps raising only MapmatchError."""
+    tr = Tracker(locator(), rng=0, particles=4, iterations=2)
+    for heading, odometry, sigma in steps:
+        try:
+            r = tr.step(sample_frame(), heading_deg=heading, odometry=odometry, heading_sigma_deg=sigma)
+        except MapmatchError:
+            continue
+        assert r.mode in ("track", "global") and len(r.hypotheses) >= 1
+        assert math.isfinite(r.x) and math.isfinite(r.y)
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True)
+odometries = st.one_of(st.none(), st.tuples(finite_or_not, finite_or_not, finite_or_not),
+                       st.lists(st.floats(-1, 1), max_size=4), st.just("forward"))
+sigmas = st.one_of(st.none(), st.floats(0, 360), st.just(float("nan")))
+
+
+@dataclass
+class Property:
+    """A checked property: its strategies, default-run and campaign example counts."""
+
+    check: Callable[..., None]
+    strategies: tuple
+    quick: int
+    campaign: int
+    ran: list = field(default_factory=list)
+
+
+PROPERTIES: dict[str, Property] = {
+    "camera_dict": Property(check_camera, (camera_dicts(),), 60, 3000),
+    "camera_file": Property(check_camera_file, (st.one_of(
+        st.text(max_size=200), st.builds(json.dumps, camera_dicts()),
+        st.builds(lambda d: json.dumps(d)[:-3], camera_dicts())),), 20, 800),
+    "read_image": Property(check_read_image, (image_bytes(), st.sampled_from([".png", ".jpg", "", ".txt"])), 30,
+                           1600),
+    "check_image": Property(check_check_image, (arrays(),), 60, 2000),
+    "map_grid": Property(check_map, (
+        hnp.arrays(np.bool_, hnp.array_shapes(min_dims=1, max_dims=3, min_side=0, max_side=24)),
+        st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.05, 0.1, 0.5])),
+        st.tuples(st.one_of(finite_or_not, st.floats(-10, 10)), st.one_of(finite_or_not, st.floats(-10, 10))),
+        st.one_of(st.none(), hnp.arrays(np.float64, st.sampled_from([(2, 2), (4,), (2, 3)]),
+                                        elements=st.floats(-20, 20) | finite_or_not)),
+        st.one_of(st.sampled_from([10.0, 1.0]), finite_or_not),
+        st.one_of(st.sampled_from([4.0, 1.0]), finite_or_not),
+        st.floats(-720, 720)), 15, 1400),
+    "locate": Property(check_locate, (frames(), headings, st.integers(0, 2**31)), 12, 900),
+    "tracker": Property(check_tracker, (st.lists(st.tuples(headings, odometries, sigmas), min_size=1,
+                                                 max_size=3),), 4, 300),
+}
+
+
+def run_property(name: str, max_examples: int, *, seed: int = 0) -> int:
+    """Run one property for up to ``max_examples`` examples; returns how many ran.
+
+    Raises whatever the first (shrunk) failing example raised.
+    """
+    prop = PROPERTIES[name]
+    count = [0]
+
+    def body(args: tuple) -> None:
+        count[0] += 1
+        prop.check(*args)
+
+    test = settings(max_examples=max_examples, deadline=None, database=None, derandomize=False,
+                    suppress_health_check=list(HealthCheck), print_blob=True)(given(st.tuples(*prop.strategies))(body))
+    from hypothesis import seed as hseed
+
+    hseed(seed)(test)()
+    return count[0]
+
+
+@pytest.mark.parametrize("name", list(PROPERTIES))
+def test_property(name):
+    n = run_property(name, PROPERTIES[name].quick)
+    assert n >= 1
+
+
+def test_known_bad_inputs_raise_mapmatch_errors():
+    """Pinned examples of each kind (so a regression shows without hypothesis' luck)."""
+    for d in ({}, {**BASE_CAMERA, "width": float("nan")}, {**BASE_CAMERA, "fov": 60}, [], "camera",
+              {**BASE_CAMERA, "tilt_deg": -90}, {**BASE_CAMERA, "dist": [float("inf")] * 5}):
+        with pytest.raises(MapmatchError):
+            load_camera(d)
+    for a in (np.zeros((0, 3)), np.zeros((4, 4, 2)), np.full((4, 4), np.nan), np.zeros((4, 4), np.int32), None):
+        with pytest.raises(MapmatchError):
+            check_image(a)
+    for h in (float("nan"), float("inf"), "north", None):
+        with pytest.raises(MapmatchError):
+            locator().locate(sample_frame(), heading_deg=h, rng=0)
+    with pytest.raises(MapmatchError):
+        MapGrid.from_features(np.zeros((3, 3), bool), cell_m=0.1, origin=(0, 0))
+    with pytest.raises(MapmatchError):
+        MapGrid.from_features(np.ones((3, 3), bool), cell_m=float("nan"), origin=(0, 0))
+
+
+def fuzz_campaign(total: int = 10_000, *, seed: int = 0) -> dict[str, dict[str, Any]]:
+    """Run every property, its share of ``total`` examples; per property: examples, failure."""
+    weight = sum(p.campaign for p in PROPERTIES.values())
+    out: dict[str, dict[str, Any]] = {}
+    for name, prop in PROPERTIES.items():
+        n = max(1, round(total * prop.campaign / weight))
+        ran, failure = 0, None
+        try:
+            ran = run_property(name, n, seed=seed)
+        except Exception as exc:  # noqa: BLE001 - a campaign reports failures, it does not stop
+            failure = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
+        out[name] = {"planned": n, "examples": ran, "failure": failure}
+    return out
+
+
+@pytest.mark.slow
+def test_fuzz_10000():
+    res = fuzz_campaign(10_000)
+    failures = {k: v["failure"] for k, v in res.items() if v["failure"]}
+    assert not failures, failures
+    assert sum(v["examples"] for v in res.values()) >= 9_000  # hypothesis may stop a small space early

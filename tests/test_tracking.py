@@ -1,0 +1,162 @@
+"""Tracking on rendered soccer frames: a walk, a kidnap, twins, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator, MapmatchError, NoFeaturesError
+from mapmatch.grid import MapGrid
+from mapmatch.result import LocateResult
+from mapmatch.tracking import Symmetry, Tracker, map_symmetries, predict_pose
+from mapmatch_soccer_field.plugin import default_camera, render
+
+STEP = (0.15, 0.0, 3.0)  # odometry of the walk: 15 cm forward, 3° left per frame
+
+
+def _walk(start, n, odo):
+    poses = [np.asarray(start, float)]
+    for _ in range(n - 1):
+        poses.append(predict_pose(poses[-1], odo))
+    return poses
+
+
+@pytest.fixture(scope="module")
+def loc():
+    return Locator("soccer_field")
+
+
+@pytest.fixture(scope="module")
+def walk():
+    """10 frames of a walk, then a kidnap to the other half and 5 more frames."""
+    cam = default_camera()
+    poses = _walk((-1.5, 0.8, -20.0), 10, STEP) + _walk((2.5, -1.5, 120.0), 6, (0.1, 0.02, -2.0))
+    frames = [render(cam, x=p[0], y=p[1], heading_deg=p[2], rng=100 + i) for i, p in enumerate(poses)]
+    return poses, frames
+
+
+def _noisy(gen, odo):
+    return tuple(np.asarray(odo) + gen.normal(0, [0.02, 0.02, 1.0]))
+
+
+def _run(loc, poses, frames, *, seed=0, **opts):
+    gen = np.random.default_rng(seed)
+    tr = Tracker(loc, rng=seed, **opts)
+    out = []
+    for i, (p, img) in enumerate(zip(poses, frames)):
+        odo = None if i == 0 else _noisy(gen, STEP if i < 10 else (0.1, 0.02, -2.0))
+        out.append(tr.step(img, heading_deg=p[2] + gen.normal(0, 10), odometry=odo, timestamp=0.1 * i))
+    return out
+
+
+def _err(r, p):
+    return math.hypot(r.x - p[0], r.y - p[1])
+
+
+def test_predict_pose_robot_frame():
+    np.testing.assert_allclose(predict_pose([0.0, 0.0, 90.0], (1.0, 0.0, 0.0)), [0.0, 1.0, 90.0], atol=1e-12)
+    np.testing.assert_allclose(predict_pose([1.0, 2.0, 0.0], (0.5, 0.25, 190.0)), [1.5, 2.25, -170.0])
+    np.testing.assert_allclose(predict_pose([1.0, 2.0, 30.0], None), [1.0, 2.0, 30.0])
+    with pytest.raises(MapmatchError):
+        predict_pose([0, 0, 0], (1.0, float("nan"), 0.0))
+    with pytest.raises(MapmatchError):
+        predict_pose([0, 0, 0], (1.0, 2.0))
+
+
+def test_symmetries_soccer_and_none(loc):
+    syms = map_symmetries(loc.grid)
+    assert [s.angle_deg for s in syms] == [180.0]
+    np.testing.assert_allclose(syms[0].twin(np.array([1.0, -2.0, 30.0])), [-1.0, 2.0, -150.0], atol=1e-9)
+    feats = np.zeros((40, 60), bool)
+    feats[5, 3:20] = feats[10:30, 40] = True  # an L that no rotation maps onto itself
+    assert map_symmetries(MapGrid.from_features(feats, cell_m=0.1, origin=(0.0, 0.0))) == ()
+
+
+def test_walk_tracked_cheaply_then_kidnap_recovered(loc, walk):
+    poses, frames = walk
+    res = _run(loc, poses, frames)
+    errs = [_err(r, p) for r, p in zip(res, poses)]
+    # the walk: every frame within 30 cm, all but the first by the local search
+    assert max(errs[:10]) < 0.30, errs[:10]
+    assert [r.mode for r in res[:10]] == ["global"] + ["track"] * 9
+    glob = res[0].evaluations
+    track = [r.evaluations for r in res[1:10]]
+    assert max(track) * 5 < glob, (track, glob)
+    assert res[3].predicted is not None and res[3].timestamp == pytest.approx(0.3)
+    # the kidnap at frame 10: the local search fails, the global search recovers
+    recovered = next(k for k in range(10, 16) if errs[k] < 0.30)
+    assert recovered - 10 <= 5
+    assert res[10].mode == "global" and res[10].reason in ("score", "jump", "heading")
+    assert max(errs[recovered:]) < 0.30, errs[10:]
+    assert [r.frame for r in res] == list(range(16))
+
+
+def test_same_seed_same_track(loc, walk):
+    poses, frames = walk
+    a = _run(loc, poses[:4], frames[:4], seed=3)
+    b = _run(loc, poses[:4], frames[:4], seed=3)
+    key = [(r.x, r.y, r.heading_deg, r.score, r.evaluations, r.mode) for r in a]
+    assert key == [(r.x, r.y, r.heading_deg, r.score, r.evaluations, r.mode) for r in b]
+
+
+def test_twins_kept_until_compass_tells(loc, walk):
+    poses, frames = walk
+    tr = Tracker(loc, rng=1)
+    # an unreliable compass (σ = 180°) never decides between the field's two halves
+    for i in range(3):
+        r = tr.step(frames[i], heading_deg=poses[i][2], odometry=None if i == 0 else STEP,
+                    heading_sigma_deg=180.0)
+        assert len(r.hypotheses) == 2
+    a, b = r.hypotheses
+    assert math.hypot(a.x + b.x, a.y + b.y) < 0.3  # (x, y) and (−x, −y) ...
+    assert abs((a.heading_deg - b.heading_deg) % 360 - 180) < 10  # ... and h + 180°
+    assert _err(r, poses[2]) < 0.3
+    # a trusted reading (σ = 10°) keeps the one facing its way
+    r = tr.step(frames[3], heading_deg=poses[3][2] + 20, odometry=STEP, heading_sigma_deg=10.0)
+    assert len(r.hypotheses) == 1 and _err(r, poses[3]) < 0.3
+
+
+def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
+    poses, frames = walk
+    tr = Tracker(loc, rng=2)
+    with pytest.raises(MapmatchError):
+        tr.step(frames[0], heading_deg=None)  # a global search needs a compass
+    tr.step(frames[0], heading_deg=poses[0][2])
+    before = tr.hypotheses[0]
+    with pytest.raises(NoFeaturesError):
+        tr.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)
+    moved = tr.hypotheses[0]
+    expect = predict_pose([before.x, before.y, before.heading_deg], STEP)
+    np.testing.assert_allclose([moved.x, moved.y, moved.heading_deg], expect, atol=1e-9)
+    r = tr.step(frames[2], heading_deg=None, odometry=STEP)  # no compass: the track carries it
+    assert r.mode == "track" and _err(r, poses[2]) < 0.3
+
+
+class _NoBoxMatcher:
+    """A plugin matcher whose ``run`` has no local-search arguments."""
+
+    grid = None
+
+    def __init__(self):
+        self.calls = 0
+
+    def locate(self, image, *, heading_deg, rng=None):
+        self.calls += 1
+        return LocateResult(1.0, 2.0, float(heading_deg), 0.9, 100)
+
+    def run(self, image, *, heading_deg, rng=None, record=False):
+        return self.locate(image, heading_deg=heading_deg, rng=rng), None
+
+
+def test_matcher_without_box_search_goes_global_every_frame():
+    class Loc:
+        matcher = _NoBoxMatcher()
+
+    tr = Tracker(Loc(), symmetries=[Symmetry(180.0, (0.0, 0.0))], compass_sigma_deg=30.0)
+    r0 = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=10.0)
+    r1 = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=12.0, odometry=(0.1, 0, 0))
+    assert (r0.reason, r1.reason, r1.mode) == ("start", "no-box-search", "global")
+    assert Loc.matcher.calls == 2 and (r1.x, r1.y, r1.evaluations) == (1.0, 2.0, 100)
+    assert len(r1.hypotheses) == 1  # the twin at heading −168° disagrees with the compass

@@ -66,6 +66,10 @@ def _locate_parser(sub: Any) -> None:
     p.add_argument("--prior-lat", type=float, help="prior latitude, degrees (aerial)")
     p.add_argument("--prior-lon", type=float, help="prior longitude, degrees (aerial)")
     p.add_argument("--prior-radius-m", type=float, help="prior window radius, metres (aerial)")
+    p.add_argument("--images", metavar="DIR|GLOB|VIDEO",
+                   help="a stream of frames (a directory, a glob or a video file): one JSON line per frame")
+    p.add_argument("--track", action="store_true",
+                   help="with --images: track frame to frame (--heading-deg is the first frame's compass)")
     p.set_defaults(func=cmd_locate)
 
 
@@ -144,6 +148,8 @@ def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: b
 def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
     _finite("--heading-deg", args.heading_deg)
+    if args.images is not None or args.track:
+        return cmd_stream(args)
     registry = make_registry()
     plugin = registry.map(args.plugin)
     opts = _options(args)
@@ -167,6 +173,97 @@ def cmd_locate(args: argparse.Namespace) -> int:
     res = loc.locate(image, heading_deg=heading, rng=args.seed)
     _print_result(res, truth, args.json, args.geojson)
     return 0
+
+
+# ---------------------------------------------------------------- streaming
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
+
+
+def cmd_stream(args: argparse.Namespace) -> int:
+    """``mapmatch locate --images DIR|GLOB|VIDEO [--track]``: one JSON object per line, per frame.
+
+    A frame that cannot be read or located gives ``{"frame": i, "source": ..., "error": ...}``
+    and the stream goes on; the exit status is 0 once the stream has started.
+    """
+    if args.images is None:
+        raise MapmatchError("--track needs --images DIR|GLOB|VIDEO")
+    if args.image is not None:
+        raise MapmatchError("give either --image or --images, not both")
+    if args.heading_deg is None:
+        raise MapmatchError("--heading-deg (the compass prior) is required with --images")
+    frames = _frames(args.images)
+    loc = Locator(args.plugin, camera=args.camera, optimiser=args.optimiser, preset=args.preset,
+                  registry=make_registry(), **_options(args))
+    tracker = None
+    if args.track:
+        from .tracking import Tracker
+
+        tracker = Tracker(loc, rng=args.seed)
+    for i, (source, read) in enumerate(frames):
+        _emit(_stream_record(i, source, read, loc, tracker, args))
+    return 0
+
+
+def _stream_record(i: int, source: str, read: Any, loc: Locator, tracker: Any,
+                   args: argparse.Namespace) -> dict[str, Any]:
+    """One frame's JSON record: the result, or the error that frame raised."""
+    head: dict[str, Any] = {"frame": i, "source": source}
+    try:
+        image = read()
+        if tracker is None:
+            res = loc.locate(image, heading_deg=args.heading_deg, rng=(args.seed, i))
+        else:
+            # one compass reading for the whole stream: it seeds the track, then the track
+            # carries the heading (a constant reading would fight a turning robot)
+            compass = args.heading_deg if not tracker.hypotheses else None
+            res = tracker.step(image, heading_deg=compass)
+    except MapmatchError as exc:
+        return {**head, "error": str(exc)}
+    return {**head, **res.to_dict()}
+
+
+def _emit(record: dict[str, Any]) -> None:
+    print(json.dumps(record), flush=True)  # consumers read it as it comes
+
+
+def _frames(spec: str) -> Any:
+    """``(source, read)`` pairs for a directory, a glob or a video; ``read()`` gives the image."""
+    p = Path(spec)
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.is_file() and not f.name.startswith("."))
+    elif p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES:
+        return _video_frames(p)
+    elif p.is_file():
+        files = [p]
+    else:
+        import glob
+
+        files = sorted(Path(f) for f in glob.glob(spec) if Path(f).is_file())
+    if not files:
+        raise ImageError(f"--images {spec}: no frames found (a directory, a glob or a video file)")
+    return [(str(f), (lambda f=f: read_image(f))) for f in files]
+
+
+def _video_frames(path: Path) -> Any:
+    """Frames of a video, read one at a time (a long video is never held in memory)."""
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        cap.release()
+        raise ImageError(f"cannot open video {path}")
+
+    def frames():
+        try:
+            i = 0
+            while True:
+                ok, img = cap.read()
+                if not ok:
+                    return
+                yield f"{path}#{i}", (lambda img=img: img)
+                i += 1
+        finally:
+            cap.release()
+
+    return frames()
 
 
 def cmd_render(args: argparse.Namespace) -> int:

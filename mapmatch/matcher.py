@@ -21,6 +21,7 @@ from .heading import HeadingEstimate, wrap_deg
 from .imageio import check_image
 from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
 from .attitude import AttitudeFitness, tilt_sensitivity_m_per_deg
+from .confidence import Uncertainty, confidence_of, peak_covariance
 from .coverage import Coverage, Footprint, Penalised
 from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
 from .result import Hypothesis, LocateResult
@@ -200,12 +201,14 @@ class Matcher:
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds)
         hyps = self._hypotheses(opt, head.heading_deg)
         evals = opt.evaluations
+        polish = None
         if self.settings.refine:
-            hyps, extra = self._refine_all(top, hyps, coverage)
+            hyps, extra, polish = self._refine_all(top, hyps, coverage)
             evals += extra
         t.append(time.perf_counter())
         source = head.source if len(headings) == 1 else "search"
-        result = self._result(hyps, evals, source, fit.n_points, t)
+        unc = self._uncertainty(top, hyps, polish)
+        result = self._result(hyps, evals, source, fit.n_points, t, unc)
         return result, Trace(feats, top, head, fit, opt)
 
     # ------------------------------------------------------------ stages
@@ -282,12 +285,12 @@ class Matcher:
         return [best] + separated_peaks(rows, best, self.settings.hypotheses, self.settings.separation_m)
 
     def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None
-                    ) -> tuple[list[np.ndarray], int]:
+                    ) -> tuple[list[np.ndarray], int, Any]:
         """Polish every hypothesis, best refined score first."""
         s = self.settings
         uv = top.uv if top.uv is not None else None
         if uv is None:
-            return hyps, 0
+            return hyps, 0, None
         keep = np.linspace(0, len(uv) - 1, min(len(uv), s.refine_points)).astype(np.int64)
         weights = None
         if s.refine_tolerance_m:
@@ -304,7 +307,7 @@ class Matcher:
             out.append(np.array([*pose[:3], score, *pose[3:]]))
             evals += n
         out.sort(key=lambda r: -r[3])
-        return out + hyps[n_refined:], evals
+        return out + hyps[n_refined:], evals, fit
 
     def _refine(self, fit: AttitudeFitness, hyp: np.ndarray) -> tuple[np.ndarray, float, int]:
         s = self.settings
@@ -324,14 +327,32 @@ class Matcher:
         x, fx, m = pattern_search(fit, x0, f0, lo, hi, steps, s.refine_rounds)
         return x, fx, n + m
 
-    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, t) -> LocateResult:
+    def _uncertainty(self, top: TopView, hyps: list[np.ndarray], polish: Any) -> Uncertainty:
+        """Covariance from the curvature of the polish objective (or a sub-cell eq. 11)."""
+        best = hyps[0]
+        if polish is not None and len(best) > 4:
+            f, pose, n = polish, np.array([*best[:3], *best[4:7]]), min(len(top.points), self.settings.refine_points)
+        else:
+            f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
+            pose, n = np.asarray(best[:3], float), f.n_points
+        cov = peak_covariance(f, pose, n_points=n)
+        second = self._second(hyps)
+        conf = confidence_of(float(best[3]), None if second is None else float(second[3]))
+        return Uncertainty(cov, conf, conf >= 0.5)
+
+    def _second(self, hyps: list[np.ndarray]) -> np.ndarray | None:
+        best = hyps[0]
+        return next((h for h in hyps[1:] if np.hypot(h[0] - best[0], h[1] - best[1]) >= self.settings.separation_m),
+                    None)
+
+    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, t,
+                unc: Uncertainty) -> LocateResult:
         best = hyps[0]
         timings = {
             "extract": t[1] - t[0], "ipm": t[2] - t[1], "heading": t[3] - t[2],
             "optimise": t[4] - t[3], "total": t[4] - t[0],
         }
-        second = next((h for h in hyps[1:] if np.hypot(h[0] - best[0], h[1] - best[1]) >= self.settings.separation_m),
-                      None)
+        second = self._second(hyps)
         extra = {}
         if len(best) > 4:
             extra = {"tilt_correction_deg": float(best[4]), "roll_correction_deg": float(best[5]),
@@ -343,6 +364,7 @@ class Matcher:
             timings_ms={k: 1000.0 * v for k, v in timings.items()},
             second=None if second is None else Hypothesis(float(second[0]), float(second[1]),
                                                           float(wrap_deg(second[2])), float(second[3])),
+            confidence=unc.confidence, confident=bool(unc.confident), covariance=unc.covariance,
             extra=extra,
         )
         if self.finish is not None:

@@ -44,6 +44,12 @@ class LocateResult:
         Milliseconds per stage: ``extract``, ``ipm``, ``heading``, ``optimise``, ``total``.
     second : Hypothesis or None
         Best evaluated pose at least ``separation_m`` away from this one.
+    confidence : float or None
+        In [0, 1]: how likely the pose is right (peak height and margin over ``second``).
+    confident : bool or None
+        ``confidence ≥ 0.5``; False means "do not trust this pose".
+    covariance : ndarray, shape (3, 3), or None
+        Covariance of ``(x, y, heading_deg)`` in m², m·deg and deg², from the fitness peak.
     extra : dict
         Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps).
     """
@@ -58,6 +64,9 @@ class LocateResult:
     optimiser: str = ""
     timings_ms: dict[str, float] = field(default_factory=dict)
     second: Hypothesis | None = None
+    confidence: float | None = None
+    confident: bool | None = None
+    covariance: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:

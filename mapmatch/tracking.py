@@ -51,7 +51,8 @@ class TrackResult(LocateResult):
         Every hypothesis still alive after this step, the reported one first (e.g. the
         field's 180° twin while neither compass nor view has told them apart).
     predicted : Hypothesis or None
-        The odometry prediction of the reported hypothesis (score ``nan``), None at start.
+        The odometry prediction of the best hypothesis before the search (with its score of
+        the previous frame) when tracking; None after a global search.
     timestamp : float or None
         The frame's timestamp as given, seconds.
     frame : int
@@ -305,9 +306,9 @@ class Tracker:
         gen = np.random.default_rng(rng) if rng is not None else self._gen
         compass = _compass(heading_deg)
         frame, self._frame = self._frame, self._frame + 1
-        predicted = [predict_pose(h.pose, odometry) for h in self._hyps]
+        predicted = [_Hyp(predict_pose(h.pose, odometry), h.score) for h in self._hyps]
         for h, p in zip(self._hyps, predicted):
-            h.pose = p  # dead reckoning survives a failed frame
+            h.pose = p.pose.copy()  # dead reckoning survives a failed frame
         self._misses += 1  # cleared below once this frame gives a fix
         res, mode, reason, evals = self._search(image, compass, gen)
         self._misses = 0
@@ -315,7 +316,7 @@ class Tracker:
         best = self._hyps[0]
         pred = None
         if predicted and mode == "track":
-            pred = _public(_Hyp(predicted[0], float("nan")))
+            pred = _public(predicted[0])
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score),

@@ -294,9 +294,10 @@ def test_cli_render_writes_a_view(tmp_path):
 
 
 def test_bench_writes_reports(tmp_path, capsys):
-    m = str(need(NAIP_2016))
-    assert cli(["bench", "--plugin", "aerial", "--map", m, "--views-from", str(need(NAIP_2015)),
-                "--frames", "2", "--out", str(tmp_path)]) == 0
+    # no --map: the demo map, views from its next season (works without ../shared)
+    assert cli(["bench", "--plugin", "aerial", "--frames", "3", "--out", str(tmp_path)]) == 0
     rep = json.loads((tmp_path / "report.json").read_text())
-    assert rep["pairs"][0]["frames"] == 2 and 0.0 <= rep["pairs"][0]["success"] <= 1.0
+    pair = rep["pairs"][0]
+    assert pair["frames"] == 3 and pair["success"] >= 2 / 3
+    assert pair["cpu_ms_median"] > 0 and all("error_m" in r for r in pair["rows"])
     assert "| map \\ views |" in (tmp_path / "report.md").read_text()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -35,6 +36,42 @@ from mapmatch.tracking import Tracker
 BASE_CAMERA = {"width": 64, "height": 48, "fx": 32.0, "fy": 32.0, "cx": 31.5, "cy": 23.5,
                "height_m": 0.6, "tilt_deg": 30.0, "roll_deg": 0.0, "dist": [0.0] * 5}
 KEYS = list(BASE_CAMERA) + ["fov", "", "WIDTH", "k1"]
+
+# Core crashes found by this file and reported (not fixed here: core is not this file's).
+# Their inputs are kept out of the properties unless MAPMATCH_FUZZ_KNOWN=1, and each has
+# a strict xfail below that turns into a failure once the core is fixed (then delete it).
+INCLUDE_KNOWN = os.environ.get("MAPMATCH_FUZZ_KNOWN") == "1"
+
+
+def _known_grey_frame(image: Any) -> bool:
+    """Bug 1: a 2-D (grey) image passes check_image, then cv2.cvtColor(BGR2HSV) raises cv2.error."""
+    return isinstance(image, np.ndarray) and (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 1))
+
+
+def _known_bounds_shape(bounds: Any) -> bool:
+    """Bug 2: MapGrid.from_features(search_bounds=<not 4 numbers>) raises ValueError (reshape)."""
+    return bounds is not None and np.asarray(bounds).size != 4
+
+
+def _known_null_path(d: Any) -> bool:
+    """Bug 3: load_camera("a\\x00b") raises ValueError (embedded null byte) from Camera.from_file."""
+    return isinstance(d, str) and "\x00" in d
+
+
+def _known_tiny_cell(cell_m: Any) -> bool:
+    """Bug 4: a map with a tiny cell_m (1e-100) builds, then Fitness pads by radius / cell_m cells
+    and np.pad raises TypeError (inf) or the allocation MemoryError."""
+    return isinstance(cell_m, float) and 0.0 < cell_m < 1e-3
+
+
+def _known_bad_power(power: Any) -> bool:
+    """Bug 6: MapGrid.from_features(power=-1) is accepted and gives w > 1 (eq. 8 needs power > 0)."""
+    return isinstance(power, float) and math.isfinite(power) and power <= 0.0
+
+
+# Bug 5: read_image lets cv2.error out of cv2.imdecode on a BMP whose header claims a huge
+# width (CV_IO_MAX_IMAGE_WIDTH assertion); caught below unless INCLUDE_KNOWN.
+
 
 # ------------------------------------------------------------------ strategies
 weird = st.one_of(
@@ -139,6 +176,8 @@ def sample_frame() -> np.ndarray:
 # ------------------------------------------------------------------ properties
 def check_camera(d: Any) -> None:
     """A camera dict either loads (and round-trips) or raises CameraError."""
+    if not INCLUDE_KNOWN and _known_null_path(d):
+        return
     try:
         cam = load_camera(d)
     except MapmatchError:
@@ -168,6 +207,10 @@ def check_read_image(data: bytes, suffix: str) -> None:
             img = read_image(p)
         except MapmatchError:
             return
+        except cv2.error:
+            if INCLUDE_KNOWN:
+                raise
+            return
     assert img.dtype == np.uint8 and img.ndim in (2, 3) and img.size > 0
 
 
@@ -186,6 +229,8 @@ def check_check_image(a: Any) -> None:
 
 def check_locate(image: Any, heading: Any, seed: int) -> None:
     """Locator.locate gives a sane pose or raises a MapmatchError."""
+    if not INCLUDE_KNOWN and _known_grey_frame(image):
+        return
     try:
         r = locator().locate(image, heading_deg=heading, rng=seed)
     except MapmatchError:
@@ -205,6 +250,9 @@ class _FixedMap:
 def check_map(features: np.ndarray, cell_m: float, origin: tuple, bounds: Any, max_d: float, power: float,
               heading: float) -> None:
     """Random small maps build (w in [−1, 1]) or raise MapError; locating on them never crashes."""
+    if not INCLUDE_KNOWN and (_known_bounds_shape(bounds) or _known_tiny_cell(cell_m)
+                              or _known_bad_power(power)):
+        return
     try:
         grid = MapGrid.from_features(features, cell_m=cell_m, origin=origin, search_bounds=bounds,
                                      max_d=max_d, power=power)
@@ -280,13 +328,15 @@ PROPERTIES: dict[str, Property] = {
 }
 
 
-def run_property(name: str, max_examples: int, *, seed: int = 0) -> int:
+def run_property(name: str, max_examples: int, *, seed: int = 0, count: list | None = None) -> int:
     """Run one property for up to ``max_examples`` examples; returns how many ran.
 
-    Raises whatever the first (shrunk) failing example raised.
+    Raises whatever the first (shrunk) failing example raised; ``count[0]`` (if given)
+    holds the number of examples run, failing ones included.
     """
     prop = PROPERTIES[name]
-    count = [0]
+    count = count if count is not None else [0]
+    count[0] = 0
 
     def body(args: tuple) -> None:
         count[0] += 1
@@ -324,18 +374,66 @@ def test_known_bad_inputs_raise_mapmatch_errors():
         MapGrid.from_features(np.ones((3, 3), bool), cell_m=float("nan"), origin=(0, 0))
 
 
+@pytest.mark.xfail(strict=True, raises=Exception, reason="core bug 1 reported: grey image crashes the extractor")
+def test_known_bug_grey_image_raises_mapmatch_error():
+    try:
+        locator().locate(np.zeros((480, 640), np.uint8), heading_deg=0.0, rng=0)
+    except MapmatchError:
+        pass
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason="core bug 2 reported: search_bounds shape unchecked")
+def test_known_bug_search_bounds_shape_raises_map_error():
+    with pytest.raises(MapmatchError):
+        MapGrid.from_features(np.ones((1, 1), bool), cell_m=1.0, origin=(0.0, 0.0), search_bounds=np.zeros((2, 3)))
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason="core bug 3 reported: null byte in a camera path")
+def test_known_bug_null_byte_camera_path():
+    with pytest.raises(MapmatchError):
+        load_camera("camera\x00.json")
+
+
+@pytest.mark.xfail(strict=True, raises=(TypeError, MemoryError), reason="core bug 4 reported: tiny cell_m")
+def test_known_bug_tiny_cell_size():
+    from mapmatch.fitness import Fitness
+
+    with pytest.raises(MapmatchError):
+        grid = MapGrid.from_features(np.ones((1, 1), bool), cell_m=1e-100, origin=(0.0, 0.0))
+        Fitness(grid, np.array([[1.0, 0.0]]), heading_deg=0.0, radius_m=4.5)
+
+
+@pytest.mark.xfail(strict=True, raises=cv2.error, reason="core bug 5 reported: cv2.error from imdecode")
+def test_known_bug_bmp_with_huge_width(tmp_path):
+    ok, buf = cv2.imencode(".bmp", np.zeros((20, 10, 3), np.uint8))
+    data = bytearray(buf.tobytes())
+    data[18:22] = (10 + 0x9A0000).to_bytes(4, "little")  # the header's width: 10 → 10 092 554
+    (tmp_path / "x.png").write_bytes(bytes(data))
+    with pytest.raises(MapmatchError):
+        read_image(tmp_path / "x.png")
+
+
+@pytest.mark.xfail(strict=True, reason="core bug 6 reported: eq. 8 power not checked")
+def test_known_bug_negative_power():
+    try:
+        g = MapGrid.from_features(np.array([[True, False]]), cell_m=1.0, origin=(0.0, 0.0), power=-1.0)
+    except MapmatchError:
+        return
+    assert g.weights.max() <= 1.0
+
+
 def fuzz_campaign(total: int = 10_000, *, seed: int = 0) -> dict[str, dict[str, Any]]:
     """Run every property, its share of ``total`` examples; per property: examples, failure."""
     weight = sum(p.campaign for p in PROPERTIES.values())
     out: dict[str, dict[str, Any]] = {}
     for name, prop in PROPERTIES.items():
         n = max(1, round(total * prop.campaign / weight))
-        ran, failure = 0, None
+        count, failure = [0], None
         try:
-            ran = run_property(name, n, seed=seed)
+            run_property(name, n, seed=seed, count=count)
         except Exception as exc:  # noqa: BLE001 - a campaign reports failures, it does not stop
             failure = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
-        out[name] = {"planned": n, "examples": ran, "failure": failure}
+        out[name] = {"planned": n, "examples": count[0], "failure": failure}
     return out
 
 

@@ -57,12 +57,13 @@ def test_map_built_once_and_reused(frames, monkeypatch):
 
     monkeypatch.setattr(MapGrid, "from_features", classmethod(counting))
     loc = Locator("soccer_field")
-    assert len(builds) == 1
+    built = len(builds)  # the map (and any finer polish map) at construction
+    assert 1 <= built <= 3
     grid = loc.grid
     coarse = grid.reweighted(max_d=30.0)
     r1 = loc.locate(frames[0], heading_deg=-15.0, rng=0)
     r2 = loc.locate(frames[1], heading_deg=105.0, rng=0)
-    assert len(builds) == 1  # no locate rebuilt the map
+    assert len(builds) == built  # no locate built a map again
     assert loc.grid is grid and loc.matcher.grid is grid
     assert grid.reweighted(max_d=30.0) is coarse  # the graduated map is cached, too
     assert r1.evaluations > 0 and r2.evaluations > 0

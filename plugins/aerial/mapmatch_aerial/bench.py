@@ -36,8 +36,10 @@ SUCCESS_DEG = 5.0
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
-    ap.add_argument("--map", nargs="+", help="map GeoTIFF(s) (several: a success matrix)")
-    ap.add_argument("--views-from", nargs="+", help="GeoTIFF(s) the views are rendered from (default: --map)")
+    ap.add_argument("--map", nargs="+", default=["demo"],
+                    help="map GeoTIFF(s) (several: a success matrix; default: the built-in demo map)")
+    ap.add_argument("--views-from", nargs="+",
+                    help="GeoTIFF(s) the views are rendered from (default: --map; for the demo: its next season)")
     ap.add_argument("--frames", type=int, default=30, help="views per pair (default 30)")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     ap.add_argument("--optimiser", default="pso", choices=["pso", "exhaustive"], help="fine-level optimiser")
@@ -56,11 +58,17 @@ def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     import cv2
 
-    cv2.setNumThreads(max(1, args.threads))  # this process is the benchmark: one core unless asked
-    if not args.map:
-        raise MapmatchError("bench needs --map A.tif [B.tif ...] (and optionally --views-from)")
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(max(1, args.threads))  # one core unless asked; restored when done
+    try:
+        return _run(args)
+    finally:
+        cv2.setNumThreads(before)
+
+
+def _run(args: argparse.Namespace) -> int:
     opts = _options(args.option)
-    views = args.views_from or args.map
+    views = args.views_from or [("demo:1" if m == "demo" else m) for m in args.map]
     report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,
                                            "threads": args.threads,
                                            "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
@@ -149,12 +157,13 @@ def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, option
     rows = []
     for i, fr in enumerate(tqdm(frames, desc=desc, disable=not sys.stderr.isatty(), leave=False)):
         m = _matcher(ortho, fr["camera"], optimiser, options)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = m.locate(fr["image"], heading_deg=fr["prior_deg"], rng=seed + i)
         ms = 1000.0 * (time.perf_counter() - t0)
+        cpu_ms = 1000.0 * (time.process_time() - c0)  # immune to other jobs on a shared machine
         err = math.hypot(res.x - fr["x"], res.y - fr["y"])
         herr = abs(float(angle_diff_deg(res.heading_deg, fr["heading_deg"])))
-        rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "score": res.score,
+        rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu_ms, "score": res.score,
                      "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
                      "altitude_m": fr["camera"].height_m, "tilt_deg": fr["camera"].tilt_deg})
     return rows
@@ -172,6 +181,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "median_error_all_m": statistics.median(errs) if errs else None,
         "ms_median": statistics.median([r["ms"] for r in rows]) if rows else None,
         "ms_p90": float(np.percentile([r["ms"] for r in rows], 90)) if rows else None,
+        "cpu_ms_median": statistics.median([r["cpu_ms"] for r in rows]) if rows else None,
     }
 
 
@@ -181,7 +191,7 @@ def run_pair(map_path: str, views_path: str, *, frames: int, seed: int, optimise
     from .plugin import make_ortho
 
     ortho = make_ortho(map_path, **_map_opts(options))
-    view_map = read_geotiff(views_path)
+    view_map = _views(views_path)
     fr = make_frames(view_map, frames, rng=[seed, _tag(views_path)], also_on=ortho.raster)
     rows = locate_frames(ortho, fr, optimiser=optimiser, options=_search_opts(options), seed=seed,
                          desc=f"{Path(views_path).stem} on {Path(map_path).stem}")
@@ -202,7 +212,7 @@ def run_scaling(map_path: str, views_path: str, *, frames: int, seed: int, radiu
     from .plugin import make_ortho
 
     base = make_ortho(map_path, **_map_opts(options))
-    view_map = read_geotiff(views_path)
+    view_map = _views(views_path)
     fr = make_frames(view_map, frames, rng=[seed, 99], also_on=base.raster)
     gen = np.random.default_rng([seed, 7])
     centres = [(f["x"] + gen.uniform(-0.3, 0.3) * radius_m, f["y"] + gen.uniform(-0.3, 0.3) * radius_m) for f in fr]
@@ -216,11 +226,13 @@ def run_scaling(map_path: str, views_path: str, *, frames: int, seed: int, radiu
         s = summarise(rows)
         s.update({"tiles": nx * ny, "area_km2": ortho.describe()["area_km2"]})
         out.append(s)
-        print(f"scaling x{nx * ny}: {s['ms_median']:.1f} ms median, success {100 * s['success']:.0f}%",
+        print(f"scaling x{nx * ny}: {s['ms_median']:.1f} ms median ({s['cpu_ms_median']:.1f} CPU), "
+              f"success {100 * s['success']:.0f}%",
               file=sys.stderr)
-    base_ms = out[0]["ms_median"]
+    base_ms, base_cpu = out[0]["ms_median"], out[0]["cpu_ms_median"]
     for s in out:
         s["ms_ratio"] = s["ms_median"] / base_ms
+        s["cpu_ratio"] = s["cpu_ms_median"] / base_cpu
     return out
 
 
@@ -228,7 +240,7 @@ def run_scaling(map_path: str, views_path: str, *, frames: int, seed: int, radiu
 def _pair_line(r: dict[str, Any]) -> str:
     me = "-" if r["mean_error_m"] is None else f"{r['mean_error_m']:.1f}"
     return (f"{Path(r['map']).stem} <- {Path(r['views']).stem}: {100 * r['success']:.0f}% "
-            f"mean {me} m, {r['ms_median']:.0f} ms")
+            f"mean {me} m, {r['ms_median']:.0f} ms ({r['cpu_ms_median']:.0f} CPU)")
 
 
 def _epoch(path: str) -> str:
@@ -251,22 +263,25 @@ def markdown(report: dict[str, Any]) -> str:
     for m in maps:
         cells = [f"{100 * by[(m, v)]['success']:.0f}%" if (m, v) in by else "" for v in views]
         lines.append(f"| {_epoch(m)} | " + " | ".join(cells) + " |")
-    lines += ["", "| map | views | success | mean err (m) | max err (m) | mean heading err (°) | ms median | ms p90 |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "| map | views | success | mean err (m) | max err (m) | mean heading err (°) | ms median | ms p90 "
+              "| CPU ms median |", "|---|---|---|---|---|---|---|---|---|"]
     f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
     for p in pairs:
         lines.append(f"| {_epoch(p['map'])} | {_epoch(p['views'])} | {100 * p['success']:.0f}% | "
                      f"{f(p['mean_error_m'])} | {f(p['max_error_m'])} | {f(p['mean_heading_error_deg'], 2)} | "
-                     f"{f(p['ms_median'])} | {f(p['ms_p90'])} |")
+                     f"{f(p['ms_median'])} | {f(p['ms_p90'])} | {f(p['cpu_ms_median'])} |")
     if pairs:
         allms = [r["ms"] for p in pairs for r in p["rows"]]
-        lines += ["", f"All frames: median {statistics.median(allms):.1f} ms per frame (one process, one core)."]
+        allcpu = [r["cpu_ms"] for p in pairs for r in p["rows"]]
+        lines += ["", f"All frames: median {statistics.median(allms):.1f} ms wall, {statistics.median(allcpu):.1f} ms "
+                      f"CPU per frame ({s.get('threads', 1)} OpenCV thread)."]
     if report.get("scaling"):
         lines += ["", "Scaling (same views, mosaicked map, fixed prior window):", "",
-                  "| tiles | area (km²) | success | ms median | ratio to 1× |", "|---|---|---|---|---|"]
+                  "| tiles | area (km²) | success | ms median | CPU ms median | CPU ratio to 1× |",
+                  "|---|---|---|---|---|---|"]
         for r in report["scaling"]:
             lines.append(f"| {r['tiles']} | {r['area_km2']:.1f} | {100 * r['success']:.0f}% | "
-                         f"{r['ms_median']:.1f} | {r['ms_ratio']:.2f} |")
+                         f"{r['ms_median']:.1f} | {r['cpu_ms_median']:.1f} | {r['cpu_ratio']:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -296,6 +311,15 @@ def _options(items: list[str]) -> dict[str, Any]:
         except json.JSONDecodeError:
             out[k] = v
     return out
+
+
+def _views(path: str) -> GeoRaster:
+    """The raster views are rendered from: a GeoTIFF, or ``demo[:season]``."""
+    if path == "demo" or path.startswith("demo:"):
+        from .procedural import demo_map
+
+        return demo_map(season=int(path.partition(":")[2] or 0))
+    return read_geotiff(path)
 
 
 def _tag(path: str) -> int:

@@ -122,4 +122,5 @@ def mapmatch_maps():
         sample=sample,
         presets=tuple(PRESETS),
         options={"field": "field model: spl (default) or kidsize"},
+        bench=lambda argv: __import__("mapmatch_soccer_field.bench", fromlist=["main"]).main(argv),
     )

@@ -1,0 +1,119 @@
+"""How sure a located pose is: a covariance from the fitness peak and a calibrated confidence.
+
+* **Covariance** — the fitness near its peak behaves like a log-likelihood: its curvature
+  (the Hessian ``H`` of ``f`` in x, y, heading, by central finite differences in one
+  batched call) gives ``Σ = κ · (−H)⁻¹ / n``, with ``n`` the number of points and ``κ``
+  calibrated on the bench so that the 1-σ ellipse holds the truth in ≈ 68 % of frames.
+* **Confidence** — a logistic function of the peak's height and of its margin over the
+  best separated rival: one line seen (a flat ridge), a view over the border, or two
+  placements that fit alike all give a low confidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["Uncertainty", "peak_covariance", "confidence_of"]
+
+# Calibrated on the soccer bench (see docs/benchmarks.md): scale of the covariance and the
+# logistic of the confidence.
+KAPPA = 8.4
+_MARGIN_GAIN, _MARGIN_MID = 40.0, 0.06
+_SCORE_GAIN, _SCORE_MID = 12.0, 0.45
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1] and its flag."""
+
+    covariance: np.ndarray
+    confidence: float
+    confident: bool
+
+
+def peak_covariance(
+    f: Callable[[np.ndarray], np.ndarray],
+    pose: np.ndarray,
+    *,
+    n_points: int,
+    steps: tuple[float, float, float] = (0.02, 0.02, 0.5),
+    kappa: float = KAPPA,
+    floor: tuple[float, float, float] = (0.005, 0.005, 0.1),
+) -> np.ndarray:
+    """Covariance of ``(x, y, heading)`` from the curvature of ``f`` at ``pose``.
+
+    Parameters
+    ----------
+    f : callable
+        Objective of candidates ``(n, d)`` with ``d ≥ 3`` (x, y, heading, then any fixed
+        extra columns taken from ``pose``).
+    pose : ndarray, shape (d,)
+        The peak.
+    n_points : int, keyword-only
+        Number of feature points behind ``f`` (more points, sharper likelihood).
+    steps : tuple of float, keyword-only
+        Finite-difference steps in metres, metres and degrees.
+    kappa : float, keyword-only
+        Calibration scale.
+    floor : tuple of float, keyword-only
+        Smallest standard deviations reported (m, m, deg): the map's own resolution.
+
+    Returns
+    -------
+    cov : ndarray, shape (3, 3)
+        Symmetric positive definite.
+    """
+    pose = np.asarray(pose, float)
+    h = np.asarray(steps, float)
+    X, pairs = _stencil(pose, h)
+    v = np.asarray(f(X), float)
+    H = _hessian(v, pairs, h)
+    neg = -0.5 * (H + H.T)
+    w, V = np.linalg.eigh(neg)
+    # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
+    w = np.maximum(w, 1e-3)
+    cov = (V / w) @ V.T * kappa / max(n_points, 1)
+    cov += np.diag(np.asarray(floor, float) ** 2)
+    return 0.5 * (cov + cov.T)
+
+
+def confidence_of(score: float, second_score: float | None) -> float:
+    """Confidence in [0, 1] from the peak's score and the best separated rival's score."""
+    margin = 1.0 if second_score is None else score - second_score
+    a = 1.0 / (1.0 + math.exp(-_MARGIN_GAIN * (margin - _MARGIN_MID)))
+    b = 1.0 / (1.0 + math.exp(-_SCORE_GAIN * (score - _SCORE_MID)))
+    return float(a * b)
+
+
+def _stencil(pose: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+    """Centre, ±h_i, and the four corners of every (i, j) pair, as one batch of candidates."""
+    rows = [pose.copy()]
+    pairs: list[tuple[int, int, int]] = []
+    for i in range(3):
+        for s in (1, -1):
+            p = pose.copy()
+            p[i] += s * h[i]
+            rows.append(p)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            start = len(rows)
+            for si, sj in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                p = pose.copy()
+                p[i] += si * h[i]
+                p[j] += sj * h[j]
+                rows.append(p)
+            pairs.append((i, j, start))
+    return np.array(rows), pairs
+
+
+def _hessian(v: np.ndarray, pairs: list[tuple[int, int, int]], h: np.ndarray) -> np.ndarray:
+    H = np.zeros((3, 3))
+    for i in range(3):
+        H[i, i] = (v[1 + 2 * i] - 2 * v[0] + v[2 + 2 * i]) / h[i] ** 2
+    for i, j, k in pairs:
+        H[i, j] = H[j, i] = (v[k] - v[k + 1] - v[k + 2] + v[k + 3]) / (4 * h[i] * h[j])
+    return H

@@ -1,0 +1,122 @@
+"""The soccer-field bench: oracle, simulated match, jittered camera and a tiny end-to-end run."""
+
+from __future__ import annotations
+
+import json
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from mapmatch_soccer_field import FieldMap, field_model
+from mapmatch_soccer_field.bench import main, oracle
+from mapmatch_soccer_field.match import MatchScenario, simulate_match
+from mapmatch_soccer_field.plugin import default_camera
+from mapmatch_soccer_field.render import visible_line_points
+
+
+@pytest.fixture(scope="module")
+def spl():
+    return field_model("spl")
+
+
+@pytest.fixture(scope="module")
+def carpet_grid(spl):
+    return FieldMap(spl, search_margin_m=spl.border).grid()
+
+
+def test_oracle_solvable_corner(spl, carpet_grid):
+    # near a corner, looking into it: two lines at right angles pin the pose down
+    pose = dict(x=-3.6, y=-2.2, heading_deg=-135.0)
+    pts = visible_line_points(spl, default_camera(), **pose)
+    v = oracle(carpet_grid, pts, **pose)
+    assert v["solvable"] == 1.0 and v["error_m"] <= 0.1 and v["points"] > 50
+
+
+def test_oracle_unsolvable_single_straight_line(carpet_grid):
+    # one short straight piece of line ahead: it fits on every line of the field equally well,
+    # and the search's first best placement is far from a truth in the upper right
+    local = np.column_stack([np.full(21, 1.2), np.linspace(-0.5, 0.5, 21)])
+    v = oracle(carpet_grid, local, x=3.0, y=1.8, heading_deg=90.0)  # the line ahead is the touchline y = 3
+    assert v["solvable"] == 0.0 and v["error_m"] > 0.3
+    assert oracle(carpet_grid, np.zeros((0, 2)), x=0.0, y=0.0, heading_deg=0.0)["solvable"] == 0.0
+
+
+def test_match_stays_on_carpet_with_bounded_speed(spl):
+    sc = MatchScenario(kidnaps=2, falls_per_min=3.0)
+    frames = simulate_match(spl, default_camera(), frames=3000, scenario=sc, rng=7)
+    xy = np.array([(f.x, f.y) for f in frames])
+    (x0, x1), (y0, y1) = spl.carpet
+    k = sc.keepout_m
+    assert (xy[:, 0] >= x0 + k - 1e-9).all() and (xy[:, 0] <= x1 - k + 1e-9).all()
+    assert (xy[:, 1] >= y0 + k - 1e-9).all() and (xy[:, 1] <= y1 - k + 1e-9).all()
+    jumps = np.array([f.event != "" for f in frames[1:]])
+    speed = np.hypot(*np.diff(xy, axis=0).T) * sc.fps
+    assert speed[~jumps].max() <= max(sc.walk_speed_mps) + 1e-9
+    turn = np.abs([f.turn_dps for f in frames])
+    assert turn.max() <= max(sc.turn_rate_dps) + 1e-6
+    assert sum(f.event == "kidnap" for f in frames) == 2 and any(f.event == "fall" for f in frames)
+    assert frames[0].odometry is None and all(len(f.odometry) == 3 for f in frames[1:])
+    err = np.abs((np.array([f.prior_deg - f.heading_deg for f in frames]) + 180) % 360 - 180)
+    assert 5 < np.sqrt(np.mean(err ** 2)) < 30  # the compass is off by ~15° (correlated over ~2 s)
+    again = simulate_match(spl, default_camera(), frames=3000, scenario=sc, rng=7)
+    assert [(f.x, f.prior_deg, f.render_seed) for f in again] == [(f.x, f.prior_deg, f.render_seed) for f in frames]
+
+
+def test_jittered_camera_matches_a_real_render_of_the_jittered_camera(spl):
+    from mapmatch_soccer_field.render import Scene, render_frame
+    from mapmatch_soccer_field.simcamera import JitteredCamera
+
+    cam = default_camera()
+    jc = JitteredCamera(spl, cam)
+    sc = Scene(noise_sigma=0, robots=0, ball=False, illumination_gradient=0, vignetting=0, white_balance=0,
+               background=False)
+    pose = dict(x=-1.0, y=0.5, heading_deg=20.0)
+    a = jc.render(**pose, tilt_deg=31.0, roll_deg=-1.0, height_m=0.61, scene=sc, rng=1)
+    b = render_frame(spl, cam.with_(tilt_deg=31.0, roll_deg=-1.0, height_m=0.61), **pose, scene=sc, rng=1)
+    assert a.shape == b.shape
+    assert np.abs(a.astype(int) - b.astype(int))[80:].mean() < 2.0  # resampling only, no misplacement
+
+
+def test_bad_arguments_one_line_exit_2(capsys):
+    assert main(["--frames", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--frames" in err
+    assert main(["--optimiser", "nope"]) == 2
+
+
+def test_track_without_tracking_module_is_a_clear_error(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "mapmatch.tracking", None)  # import fails
+    assert main(["--track", "--frames", "2", "--out", str(tmp_path)]) == 2
+    assert "tracking is not available" in capsys.readouterr().err
+
+
+def test_tiny_end_to_end_bench(tmp_path):
+    out = tmp_path / "b"
+    assert main(["--frames", "6", "--workers", "1", "--out", str(out), "--preset", "paper", "--seed", "3"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["settings"]["frames"] == 6 and rep["optimisers"]["pso"]["all"]["frames"] == 6
+    md = (out / "report.md").read_text()
+    assert "Table 1" in md and "Table 2" in md and "52827" in md
+    for png in ("fig9_fitness_surface.png", "fig10_swarm.png", "fig11_12_errors_per_round.png",
+                "fig_error_histograms.png"):
+        assert (out / png).stat().st_size > 1000
+    assert len((out / "frames.csv").read_text().splitlines()) == 7
+
+
+def test_track_mode_runs_against_the_tracker_interface(monkeypatch, tmp_path):
+    # a stand-in with the Tracker interface (the real one lives in mapmatch.tracking)
+    class Stub:
+        def __init__(self, locator, **kw):
+            self.locator = locator
+
+        def step(self, image, *, heading_deg, odometry=None, timestamp=None, rng=None):
+            return self.locator.locate(image, heading_deg=heading_deg, rng=rng)
+
+    monkeypatch.setitem(sys.modules, "mapmatch.tracking", types.SimpleNamespace(Tracker=Stub))
+    out = tmp_path / "t"
+    assert main(["--track", "--frames", "5", "--kidnaps", "1", "--preset", "paper", "--out", str(out)]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert len(rep["kidnaps"]["frames"]) == 1 and rep["step_ms"]["n"] == 5
+    assert (out / "fig_track_errors.png").exists()

@@ -1,0 +1,93 @@
+"""``mapmatch locate --images ... [--track]``: JSON lines, one per frame, errors in-stream."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import cv2
+import pytest
+
+from mapmatch.cli import main
+from mapmatch.tracking import predict_pose
+from mapmatch_soccer_field.plugin import default_camera, render
+
+START = (-1.5, 0.8, -20.0)
+STEP = (0.15, 0.0, 3.0)
+
+
+@pytest.fixture(scope="module")
+def stream_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("frames")
+    pose, poses = START, []
+    for i in range(3):
+        poses.append(pose)
+        img = render(default_camera(), x=pose[0], y=pose[1], heading_deg=pose[2], rng=i)
+        cv2.imwrite(str(d / f"f{i}.png"), img)
+        pose = tuple(predict_pose(pose, STEP))
+    (d / "f1_corrupt.png").write_bytes(b"\x89PNG\r\n\x1a\n not really a png")
+    return d, poses
+
+
+def _lines(capsys):
+    out = capsys.readouterr().out
+    return [json.loads(ln) for ln in out.splitlines() if ln.strip()]
+
+
+def _close(rec, pose):
+    return math.hypot(rec["x"] - pose[0], rec["y"] - pose[1]) < 0.3
+
+
+def test_directory_stream_with_a_corrupt_file(stream_dir, capsys):
+    d, poses = stream_dir
+    assert main(["locate", "--images", str(d), "--heading-deg", "-15", "--seed", "1"]) == 0
+    recs = _lines(capsys)
+    assert len(recs) == 4 and [r["frame"] for r in recs] == [0, 1, 2, 3]
+    bad = [r for r in recs if "error" in r]
+    assert len(bad) == 1 and bad[0]["source"].endswith("f1_corrupt.png") and "decode" in bad[0]["error"]
+    good = [r for r in recs if "error" not in r]
+    assert [r["source"].rsplit("/", 1)[1] for r in good] == ["f0.png", "f1.png", "f2.png"]
+    assert all(-1 <= r["score"] <= 1 and r["evaluations"] > 0 for r in good)
+    assert _close(good[0], poses[0])  # the compass prior only fits frame 0 well
+
+
+def test_glob_stream(stream_dir, capsys):
+    d, poses = stream_dir
+    assert main(["locate", "--images", str(d / "f[02].png"), "--heading-deg", "-15"]) == 0
+    recs = _lines(capsys)
+    assert [r["source"].rsplit("/", 1)[1] for r in recs] == ["f0.png", "f2.png"]
+    assert "error" not in recs[0] and _close(recs[0], poses[0])
+
+
+def test_track_stream_uses_the_tracker(stream_dir, capsys):
+    d, poses = stream_dir
+    assert main(["locate", "--images", str(d / "f?.png"), "--heading-deg", "-15", "--track"]) == 0
+    recs = _lines(capsys)
+    assert [r["mode"] for r in recs] == ["global", "track", "track"]
+    assert all(_close(r, p) for r, p in zip(recs, poses)), recs
+    assert recs[1]["evaluations"] * 5 < recs[0]["evaluations"]
+    assert isinstance(recs[1]["hypotheses"], list) and recs[1]["hypotheses"][0]["x"] == recs[1]["x"]
+
+
+def test_stream_errors_before_the_stream_exit_2(tmp_path, capsys):
+    assert main(["locate", "--images", str(tmp_path / "none*.png"), "--heading-deg", "0"]) == 2
+    assert "no frames found" in capsys.readouterr().err
+    assert main(["locate", "--track", "--heading-deg", "0"]) == 2
+    assert "--track needs --images" in capsys.readouterr().err
+    assert main(["locate", "--images", str(tmp_path)]) == 2  # empty directory, no compass
+    assert "--heading-deg" in capsys.readouterr().err
+
+
+def test_video_stream(stream_dir, tmp_path, capsys):
+    d, poses = stream_dir
+    path = tmp_path / "walk.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10, (640, 480))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write mp4")
+    for i in range(3):
+        writer.write(cv2.imread(str(d / f"f{i}.png")))
+    writer.release()
+    assert main(["locate", "--images", str(path), "--heading-deg", "-15", "--track"]) == 0
+    recs = _lines(capsys)
+    assert [r["source"].rsplit("#", 1)[1] for r in recs] == ["0", "1", "2"]
+    assert "error" not in recs[0] and _close(recs[0], poses[0])

@@ -292,8 +292,10 @@ class Camera:
     def pixel_rays(self, uv: np.ndarray, *, heading_deg: float = 0.0) -> np.ndarray:
         """World directions of the rays through pixels, shape (n, 3) (not normalised)."""
         n = self.undistort_pixels(uv)
-        rc = np.column_stack([n, np.ones(len(n))])
-        return rc @ self.rotation(heading_deg).T
+        R = self.rotation(heading_deg)
+        # written out instead of ``rc @ R.T``: a multi-threaded BLAS call costs more than the
+        # arithmetic at these sizes on a busy machine
+        return np.column_stack([R[i, 0] * n[:, 0] + R[i, 1] * n[:, 1] + R[i, 2] for i in range(3)])
 
     def ground_homography(self, *, heading_deg: float = 0.0) -> np.ndarray:
         """Homography from ground offsets (metres, camera ground frame) to undistorted pixels.

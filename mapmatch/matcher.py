@@ -201,13 +201,14 @@ class Matcher:
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds)
         hyps = self._hypotheses(opt, head.heading_deg)
         evals = opt.evaluations
+        t.append(time.perf_counter())
         polish = None
         if self.settings.refine:
             hyps, extra, polish = self._refine_all(top, hyps, coverage)
             evals += extra
-        t.append(time.perf_counter())
         source = head.source if len(headings) == 1 else "search"
         unc = self._uncertainty(top, hyps, polish)
+        t.append(time.perf_counter())
         result = self._result(hyps, evals, source, fit.n_points, t, unc)
         return result, Trace(feats, top, head, fit, opt)
 
@@ -350,7 +351,7 @@ class Matcher:
         best = hyps[0]
         timings = {
             "extract": t[1] - t[0], "ipm": t[2] - t[1], "heading": t[3] - t[2],
-            "optimise": t[4] - t[3], "total": t[4] - t[0],
+            "optimise": t[4] - t[3], "refine": t[5] - t[4], "total": t[5] - t[0],
         }
         second = self._second(hyps)
         extra = {}

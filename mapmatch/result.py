@@ -41,7 +41,8 @@ class LocateResult:
     optimiser : str
         Name of the optimiser that ran.
     timings_ms : dict of str to float
-        Milliseconds per stage: ``extract``, ``ipm``, ``heading``, ``optimise``, ``total``.
+        Milliseconds per stage: ``extract``, ``ipm``, ``heading``, ``optimise`` (the
+        optimiser's global search), ``refine`` (polish and uncertainty), ``total``.
     second : Hypothesis or None
         Best evaluated pose at least ``separation_m`` away from this one.
     confidence : float or None

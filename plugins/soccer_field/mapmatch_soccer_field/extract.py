@@ -53,32 +53,34 @@ class LineExtractor:
         NoFeaturesError
             When no green field or no line pixel is in view.
         """
+        if image.ndim == 2:
+            image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        h, s, v = cv2.split(hsv)
-        green = ((h >= self.green_hue[0]) & (h <= self.green_hue[1])
-                 & (s >= self.green_min_sat) & (v >= 25))
-        if green.mean() < self.min_green_fraction:
+        # cv2.inRange and friends: one C pass each, far cheaper than numpy boolean algebra
+        green = cv2.inRange(hsv, (self.green_hue[0], self.green_min_sat, 25), (self.green_hue[1], 255, 255))
+        small = green[::4, ::4]
+        if cv2.countNonZero(small) < self.min_green_fraction * small.size:
             raise NoFeaturesError("no green field in view: cannot find line pixels")
         field = self._field_mask(green)
-        carpet_v = float(np.median(v[green]))
-        white = (s <= self.white_max_sat) & (v >= min(carpet_v + self.white_delta, 250)) & field
-        white = white.astype(np.uint8)
+        carpet_v = float(np.median(hsv[::4, ::4, 2][small > 0]))  # a 1/16 sample is plenty
+        white = cv2.inRange(hsv, (0, 0, int(min(carpet_v + self.white_delta, 250))), (180, self.white_max_sat, 255))
+        white = cv2.bitwise_and(white, field)
         if self.open_px > 1:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
-        rows, cols = np.nonzero(white)
-        if len(rows) == 0:
+        pts = cv2.findNonZero(white)
+        if pts is None:
             raise NoFeaturesError("no line pixels found in the image")
-        return FeaturePixels(np.column_stack([cols, rows]).astype(float), white.astype(bool))
+        return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0)
 
     @staticmethod
     def _field_mask(green: np.ndarray) -> np.ndarray:
-        """Convex hull of the green region (found on a 4× smaller mask for speed)."""
-        small = cv2.resize(green.astype(np.uint8), None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
+        """Convex hull of the green region (found on a 4× smaller mask for speed), as a 0/255 mask."""
+        small = cv2.resize(green, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
         small = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         pts = cv2.findNonZero(small)
         mask = np.zeros(green.shape, np.uint8)
         if pts is None:
-            return mask.astype(bool)
+            return mask
         hull = cv2.convexHull(pts.reshape(-1, 2) * 4 + 2)
-        cv2.fillConvexPoly(mask, hull.astype(np.int32), 1)
-        return mask.astype(bool) | green
+        cv2.fillConvexPoly(mask, hull.astype(np.int32), 255)
+        return cv2.bitwise_or(mask, green)

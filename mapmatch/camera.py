@@ -165,8 +165,8 @@ class Camera:
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise CameraError(f"camera file not found: {p}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise CameraError(f"cannot read camera file {p}: {exc}") from None
+        except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL in the path
+            raise CameraError(f"cannot read camera file {p!r}: {exc}") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

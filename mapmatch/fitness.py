@@ -21,7 +21,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from .errors import NoFeaturesError
+from .errors import MapError, NoFeaturesError
 from .grid import MapGrid
 
 __all__ = ["SearchMatrix", "search_matrix", "Fitness", "bilinear"]
@@ -160,6 +160,8 @@ class Fitness:
         self.grid = grid
         self.mode = mode
         self.scale = bool(scale)
+        if not (np.isfinite(radius_m) and radius_m > 0) or radius_m / grid.cell_m > 20000:
+            raise MapError(f"search radius {radius_m} is not a positive size of at most 20 000 cells")
         self.radius_cells = int(math.ceil(radius_m / grid.cell_m))
         pts = np.asarray(points, float).reshape(-1, 2)
         near = np.hypot(pts[:, 0], pts[:, 1]) <= radius_m

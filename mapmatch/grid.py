@@ -101,8 +101,8 @@ class MapGrid:
             raise MapError("map grid is empty")
         if not np.isfinite(self.weights).all():
             raise MapError("map weights must be finite")
-        if not (np.isfinite(self.cell_m) and self.cell_m > 0):
-            raise MapError(f"cell size must be positive, got {self.cell_m}")
+        if not (np.isfinite(self.cell_m) and 1e-6 <= self.cell_m <= 1e7):
+            raise MapError(f"cell size must be between 1e-6 and 1e7 (in map units), got {self.cell_m}")
         for a in (self.features, self.weights):
             a.setflags(write=False)  # shared by threads: nobody may change it
 
@@ -124,6 +124,12 @@ class MapGrid:
             raise MapError(f"feature raster must be a non-empty 2-D array, got shape {feats.shape}")
         if not feats.any():
             raise MapError("feature raster has no feature cell")
+        if not (np.isfinite(max_d) and max_d > 0 and np.isfinite(power) and power > 0):
+            raise MapError(f"eq. 8 needs max_d > 0 and power > 0, got max_d={max_d}, power={power}")
+        if search_bounds is not None:
+            sb = np.asarray(search_bounds, dtype=float)
+            if sb.size != 4 or not np.isfinite(sb).all():
+                raise MapError(f"search_bounds must be [[xmin, xmax], [ymin, ymax]], got shape {sb.shape}")
         w = eq8_weights(distance_in_cells(feats), max_d=max_d, power=power)
         grid = cls(feats, w, float(cell_m), (float(origin[0]), float(origin[1])),
                    np.zeros((2, 2)), meta=dict(meta or {}))

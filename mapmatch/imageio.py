@@ -15,7 +15,7 @@ __all__ = ["read_image", "check_image"]
 
 
 def read_image(path: str | PathLike[str]) -> np.ndarray:
-    """Read an image file as BGR uint8 (or grey), shape (height, width[, 3]).
+    """Read an image file as BGR uint8 (grey files are expanded to three channels), shape (height, width, 3).
 
     Raises
     ------
@@ -23,6 +23,8 @@ def read_image(path: str | PathLike[str]) -> np.ndarray:
         If the file is missing, empty, not an image, or cannot be decoded.
     """
     p = Path(path)
+    if "\x00" in str(p):
+        raise ImageError(f"image path holds a NUL character: {str(p)!r}")
     if not p.exists():
         raise ImageError(f"image file not found: {p}")
     if p.is_dir():
@@ -33,7 +35,10 @@ def read_image(path: str | PathLike[str]) -> np.ndarray:
         raise ImageError(f"cannot read image {p}: {exc.strerror or exc}") from None
     if not data:
         raise ImageError(f"image file is empty: {p}")
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error:  # e.g. a header announcing an absurd size
+        img = None
     if img is None or img.size == 0:
         raise ImageError(f"cannot decode image {p}: corrupt or unsupported format")
     return _to_uint8_bgr(img, str(p))
@@ -86,4 +91,6 @@ def _to_uint8_bgr(img: np.ndarray, what: str) -> np.ndarray:
         raise ImageError(f"{what} has unsupported dtype {img.dtype}")
     if img.ndim == 3 and img.shape[2] == 4:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    elif img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
     return img

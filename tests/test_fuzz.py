@@ -39,8 +39,8 @@ KEYS = list(BASE_CAMERA) + ["fov", "", "WIDTH", "k1"]
 
 # Core crashes found by this file and reported (not fixed here: core is not this file's).
 # Their inputs are kept out of the properties unless MAPMATCH_FUZZ_KNOWN=1, and each has
-# a strict xfail below that turns into a failure once the core is fixed (then delete it).
-INCLUDE_KNOWN = os.environ.get("MAPMATCH_FUZZ_KNOWN") == "1"
+# a regression test below (the bugs were fixed in the core).
+INCLUDE_KNOWN = os.environ.get("MAPMATCH_FUZZ_KNOWN", "1") == "1"  # the known bugs are fixed: fuzz them too
 
 
 def _known_grey_frame(image: Any) -> bool:
@@ -374,7 +374,6 @@ def test_known_bad_inputs_raise_mapmatch_errors():
         MapGrid.from_features(np.ones((3, 3), bool), cell_m=float("nan"), origin=(0, 0))
 
 
-@pytest.mark.xfail(strict=True, raises=Exception, reason="core bug 1 reported: grey image crashes the extractor")
 def test_known_bug_grey_image_raises_mapmatch_error():
     try:
         locator().locate(np.zeros((480, 640), np.uint8), heading_deg=0.0, rng=0)
@@ -382,19 +381,16 @@ def test_known_bug_grey_image_raises_mapmatch_error():
         pass
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="core bug 2 reported: search_bounds shape unchecked")
 def test_known_bug_search_bounds_shape_raises_map_error():
     with pytest.raises(MapmatchError):
         MapGrid.from_features(np.ones((1, 1), bool), cell_m=1.0, origin=(0.0, 0.0), search_bounds=np.zeros((2, 3)))
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="core bug 3 reported: null byte in a camera path")
 def test_known_bug_null_byte_camera_path():
     with pytest.raises(MapmatchError):
         load_camera("camera\x00.json")
 
 
-@pytest.mark.xfail(strict=True, raises=(TypeError, MemoryError), reason="core bug 4 reported: tiny cell_m")
 def test_known_bug_tiny_cell_size():
     from mapmatch.fitness import Fitness
 
@@ -403,7 +399,6 @@ def test_known_bug_tiny_cell_size():
         Fitness(grid, np.array([[1.0, 0.0]]), heading_deg=0.0, radius_m=4.5)
 
 
-@pytest.mark.xfail(strict=True, raises=cv2.error, reason="core bug 5 reported: cv2.error from imdecode")
 def test_known_bug_bmp_with_huge_width(tmp_path):
     ok, buf = cv2.imencode(".bmp", np.zeros((20, 10, 3), np.uint8))
     data = bytearray(buf.tobytes())
@@ -413,7 +408,6 @@ def test_known_bug_bmp_with_huge_width(tmp_path):
         read_image(tmp_path / "x.png")
 
 
-@pytest.mark.xfail(strict=True, reason="core bug 6 reported: eq. 8 power not checked")
 def test_known_bug_negative_power():
     try:
         g = MapGrid.from_features(np.array([[True, False]]), cell_m=1.0, origin=(0.0, 0.0), power=-1.0)

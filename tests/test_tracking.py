@@ -112,7 +112,8 @@ def test_twins_kept_until_compass_tells(loc, walk):
     a, b = r.hypotheses
     assert math.hypot(a.x + b.x, a.y + b.y) < 0.3  # (x, y) and (−x, −y) ...
     assert abs((a.heading_deg - b.heading_deg) % 360 - 180) < 10  # ... and h + 180°
-    assert _err(r, poses[2]) < 0.3
+    # the compass cannot say which twin is right: one of them must be the truth
+    assert min(math.hypot(h.x - poses[2][0], h.y - poses[2][1]) for h in r.hypotheses) < 0.3
     # a trusted reading (σ = 10°) keeps the one facing its way
     r = tr.step(frames[3], heading_deg=poses[3][2] + 20, odometry=STEP, heading_sigma_deg=10.0)
     assert len(r.hypotheses) == 1 and _err(r, poses[3]) < 0.3

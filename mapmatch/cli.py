@@ -120,6 +120,11 @@ def _geojson(d: dict[str, Any]) -> dict[str, Any]:
             "properties": props}
 
 
+def _distance(metres: float) -> str:
+    """A distance in the unit a reader expects: cm on a field, m from the air."""
+    return f"{100 * metres:.1f} cm" if metres < 1.0 else f"{metres:.2f} m"
+
+
 def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: bool,
                   as_geojson: bool = False) -> None:
     d = res.to_dict()
@@ -141,7 +146,7 @@ def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: b
             print(f"{k} = {d[k]:.7f}")
     if truth is not None:
         print(f"truth: x = {truth[0]:.3f} m   y = {truth[1]:.3f} m   heading = {truth[2]:.2f} deg   "
-              f"error: {100 * d['position_error_m']:.1f} cm, {d['heading_error_deg']:.2f} deg")
+              f"error: {_distance(d['position_error_m'])}, {d['heading_error_deg']:.2f} deg")
 
 
 # ----------------------------------------------------------------- commands

@@ -160,7 +160,8 @@ class AerialMatcher:
         return self.run(image, heading_deg=heading_deg, rng=rng)[0]
 
     def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
-            record: bool = False) -> tuple[LocateResult, AerialTrace]:
+            record: bool = False, box: np.ndarray | None = None, optimiser: Any = None,
+            seeds: np.ndarray | None = None) -> tuple[LocateResult, AerialTrace]:
         """Locate the camera in one image.
 
         Parameters
@@ -173,6 +174,12 @@ class AerialMatcher:
             Randomness of the optimiser.
         record : bool, keyword-only
             Keep the optimiser's history in the trace.
+        box : ndarray, shape (2, 2), optional, keyword-only
+            ``[[xmin, xmax], [ymin, ymax]]`` (map units) to search this call instead of the
+            prior window / whole map (tracking); clipped to the map.
+        optimiser, seeds : optional, keyword-only
+            Accepted for the tracker's interface; the aerial search seeds its fine stage
+            from its own coarse peaks, so they are not used.
 
         Returns
         -------
@@ -188,7 +195,7 @@ class AerialMatcher:
         img = check_image(image, self.camera)
         fine, coarse_pts = self._view_points(img)
         t.append(time.perf_counter())
-        coarse, coarse_evals = self._coarse(coarse_pts, prior)
+        coarse, coarse_evals = self._coarse(coarse_pts, prior, self.bounds if box is None else self._clip(box))
         t.append(time.perf_counter())
         best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
         t.append(time.perf_counter())
@@ -259,10 +266,17 @@ class AerialMatcher:
         n = int(math.floor(s.scale_range / s.scale_step + 1e-9))
         return 1.0 + s.scale_step * np.arange(-n, n + 1)
 
-    def _coarse(self, view: ViewPoints, prior: float):
+    def _clip(self, box: np.ndarray) -> np.ndarray:
+        b = np.asarray(box, float).reshape(2, 2)
+        lo, hi = np.maximum(b[:, 0], self.bounds[:, 0]), np.minimum(b[:, 1], self.bounds[:, 1])
+        if not np.isfinite(b).all() or (hi < lo).any():
+            raise MapError(f"search box {b.tolist()} lies outside the map")
+        return np.column_stack([lo, hi])
+
+    def _coarse(self, view: ViewPoints, prior: float, bounds: np.ndarray):
         """Distinct best coarse peaks ``[(score, x, y, heading, scale), ...]`` and the evaluations spent."""
         level = self.ortho.level(self.coarse_factor)
-        box = level.cell_box(self.bounds)
+        box = level.cell_box(bounds)
         peaks: list[tuple[float, float, float, float, float]] = []
         evals = 0
         for k in self._scales():

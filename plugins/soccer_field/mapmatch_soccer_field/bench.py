@@ -46,7 +46,7 @@ PAPER = {"frames": 56558, "successes": 52827, "rate": 52827 / 56558, "position_c
          "evaluations_exhaustive": 21600, "evaluations_pso_max": 2000}
 TARGETS = {"success_rate": 0.98, "position_cm_mean": 3.0, "heading_deg_mean": 1.0, "pso_vs_exhaustive": 0.99,
            "evaluations_max": 2000, "optimise_ratio": 0.5, "total_ms_median": 10.0}
-STAGES = ("extract", "ipm", "heading", "optimise", "total")
+STAGES = ("extract", "ipm", "heading", "optimise", "refine", "total")
 N_ROUNDS = 20
 ORACLE_SPACING_M = 0.025
 
@@ -269,9 +269,14 @@ def locate_record(loc: Any, img: np.ndarray, *, prior_deg: float, rng: int) -> d
 def result_record(r: Any, *, wall_ms: float) -> dict[str, Any]:
     """The columns of a :class:`~mapmatch.result.LocateResult`."""
     extra = getattr(r, "extra", {}) or {}
+    confident = getattr(r, "confident", None)
+    cov = getattr(r, "covariance", None)
     return {"x": r.x, "y": r.y, "h": r.heading_deg, "score": r.score, "evaluations": r.evaluations,
             "source": r.heading_source, "points": r.n_points, "timings": dict(r.timings_ms), "wall_ms": wall_ms,
-            "confident": extra.get("confident"), "second_score": None if r.second is None else r.second.score,
+            "confident": extra.get("confident") if confident is None else bool(confident),
+            "confidence": getattr(r, "confidence", None),
+            "cov_xy": None if cov is None else np.asarray(cov, float)[:2, :2].tolist(),
+            "second_score": None if r.second is None else r.second.score,
             "mode": getattr(r, "mode", None), "error": ""}
 
 
@@ -417,7 +422,26 @@ def _confidence(records: list[dict[str, Any]], name: str, solv: np.ndarray, ok: 
     out = {"available": True, "claimed_on_unsolvable": int((c & ~solv).sum()), "unsolvable": int((~solv).sum()),
            "flag_vs_failure": precision_recall(~c, ~ok)}
     out["claimed_on_unsolvable_rate"] = out["claimed_on_unsolvable"] / out["unsolvable"] if out["unsolvable"] else float("nan")
+    out["ellipse_1sigma"] = _ellipse_coverage(records, name, ok)
     return out
+
+
+def _ellipse_coverage(records: list[dict[str, Any]], name: str, ok: np.ndarray) -> dict[str, float]:
+    """Share of successful frames whose truth lies in the reported 1-σ position ellipse.
+
+    For a calibrated 2-D Gaussian that share is 68.3 % (Mahalanobis² ≤ 2.30).
+    """
+    d2 = []
+    for r, good in zip(records, ok):
+        cov = r[name].get("cov_xy")
+        if not good or cov is None:
+            continue
+        d = np.array([r[name]["x"] - r["x"], r[name]["y"] - r["y"]])
+        d2.append(float(d @ np.linalg.solve(np.asarray(cov, float), d)))
+    if not d2:
+        return {"frames": 0, "inside": float("nan")}
+    d2a = np.array(d2)
+    return {"frames": len(d2a), "inside": float(np.mean(d2a <= 2.30)), "median_mahalanobis2": float(np.median(d2a))}
 
 
 def _comparison(opt: dict[str, Any]) -> dict[str, float]:
@@ -587,7 +611,8 @@ def markdown(s: dict[str, Any]) -> str:
           "cannot be located from one image by any method (one straight line or none in view, a view out over the "
           "border, the symmetric twin fits as well).", ""]
     L += [md_table(["optimiser", "claimed confidence on unsolvable frames", "'not confident' precision",
-                    "'not confident' recall"], [_conf_row(n, s["optimisers"][n]["confidence"]) for n in opts]), ""]
+                    "'not confident' recall", "truth inside the 1-σ ellipse (successful frames; 68 % if calibrated)"],
+                   [_conf_row(n, s["optimisers"][n]["confidence"]) for n in opts]), ""]
     if "comparison" in s:
         c = s["comparison"]
         L += ["## PSO vs exhaustive (same frames)", "",
@@ -618,10 +643,12 @@ def _stage_table(s: dict[str, Any]) -> str:
 
 def _conf_row(name: str, c: dict[str, Any]) -> list[Any]:
     if not c.get("available"):
-        return [name, "n/a (no `confident` flag in results)", "n/a", "n/a"]
+        return [name, "n/a (no `confident` flag in results)", "n/a", "n/a", "n/a"]
     pr = c["flag_vs_failure"]
+    el = c.get("ellipse_1sigma", {})
+    inside = "n/a" if not el.get("frames") else f"{fmt(100 * el['inside'], 1)} % of {el['frames']}"
     return [name, f"{c['claimed_on_unsolvable']} of {c['unsolvable']} ({fmt(100 * c['claimed_on_unsolvable_rate'], 1)} %)",
-            pr["precision"], pr["recall"]]
+            pr["precision"], pr["recall"], inside]
 
 
 def _failure_table(s: dict[str, Any]) -> str:

@@ -81,11 +81,27 @@ def peak_covariance(
     return 0.5 * (cov + cov.T)
 
 
-def confidence_of(score: float, second_score: float | None) -> float:
-    """Confidence in [0, 1] from the peak's score and the best separated rival's score."""
+def confidence_of(
+    score: float,
+    second_score: float | None,
+    *,
+    margin_mid: float = _MARGIN_MID,
+    margin_gain: float = _MARGIN_GAIN,
+    score_mid: float = _SCORE_MID,
+    score_gain: float = _SCORE_GAIN,
+    relative: bool = False,
+) -> float:
+    """Confidence in [0, 1] from the peak's score and the best separated rival's score.
+
+    ``logistic(margin_gain · (margin − margin_mid)) · logistic(score_gain · (score − score_mid))``
+    with ``margin = score − second_score`` (divided by ``score`` when ``relative``); the
+    defaults are calibrated on the soccer bench.
+    """
     margin = 1.0 if second_score is None else score - second_score
-    a = 1.0 / (1.0 + math.exp(-_MARGIN_GAIN * (margin - _MARGIN_MID)))
-    b = 1.0 / (1.0 + math.exp(-_SCORE_GAIN * (score - _SCORE_MID)))
+    if relative and second_score is not None:
+        margin /= max(abs(score), 1e-9)
+    a = 1.0 / (1.0 + math.exp(-margin_gain * (margin - margin_mid)))
+    b = 1.0 / (1.0 + math.exp(-score_gain * (score - score_mid)))
     return float(a * b)
 
 

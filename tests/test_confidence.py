@@ -62,3 +62,16 @@ def test_located_result_carries_uncertainty():
     assert 0.0 <= r.confidence <= 1.0 and r.confident == (r.confidence >= 0.5)
     d = r.to_dict()
     assert len(d["covariance"]) == 3 and isinstance(d["confident"], bool)
+
+
+def test_aerial_result_carries_uncertainty():
+    from mapmatch import Locator
+    from mapmatch_aerial.plugin import sample
+
+    s = sample(rng=1)
+    r = Locator("aerial", camera=s.camera, **s.options).locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    assert np.hypot(r.x - s.x, r.y - s.y) < 25
+    assert r.confident and 0.5 <= r.confidence <= 1.0
+    C = r.covariance
+    assert C.shape == (3, 3) and np.all(np.linalg.eigvalsh(C) > 0)
+    assert np.sqrt(C[0, 0]) < 30  # metres: a few cells, not the map

@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mapmatch.camera import Camera
+from mapmatch.confidence import confidence_of, peak_covariance
 from mapmatch.errors import CameraError, MapError, NoFeaturesError
 from mapmatch.heading import HeadingEstimate, wrap_deg
 from mapmatch.imageio import check_image
@@ -199,7 +200,7 @@ class AerialMatcher:
         t.append(time.perf_counter())
         best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
         t.append(time.perf_counter())
-        res = self._result(best, evals + coarse_evals, fit.view, coarse, t)
+        res = self._result(best, evals + coarse_evals, fit.view, coarse, t, fit)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fit, opt, coarse)
@@ -338,7 +339,22 @@ class AerialMatcher:
         except TypeError:  # an optimiser without seeding
             return self.optimiser.maximise(fit, box, rng=gen, steps=step, record=record)
 
-    def _result(self, best, evals: int, view: ViewPoints, coarse, t) -> LocateResult:
+    def _uncertainty(self, fit: Any, best, coarse) -> tuple[np.ndarray, float]:
+        """Covariance from the fine fitness's curvature; confidence from the coarse peaks' margin.
+
+        Both coarse scores come from the same level, so their margin is comparable (the fine
+        score of the best is not comparable to a rival's coarse score).
+        """
+        cell = self.ortho.cell_m
+        cov = peak_covariance(fit, np.asarray(best[:-1], float), n_points=len(fit.view),
+                              steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1))
+        rival = coarse[1][0] if len(coarse) > 1 else None
+        # measured on NAIP cross-epoch views: right answers lead their rival by 10–35 %
+        conf = confidence_of(float(coarse[0][0]), None if rival is None else float(rival), relative=True,
+                             margin_mid=0.05, margin_gain=60.0, score_mid=0.15, score_gain=20.0)
+        return cov, conf
+
+    def _result(self, best, evals: int, view: ViewPoints, coarse, t, fit: Any) -> LocateResult:
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
         timings = {"extract": t[1] - t[0], "ipm": 0.0, "heading": 0.0, "optimise": t[3] - t[1],
@@ -347,8 +363,10 @@ class AerialMatcher:
         if len(coarse) > 1:
             s2 = coarse[1]
             second = Hypothesis(float(s2[1]), float(s2[2]), float(wrap_deg(s2[3])), float(s2[0]))
+        cov, conf = self._uncertainty(fit, best, coarse)
         res = LocateResult(
             x=float(x), y=float(y), heading_deg=float(wrap_deg(h)), score=float(best[-1]),
+            confidence=conf, confident=conf >= 0.5, covariance=cov,
             evaluations=int(evals), heading_source="search",
             n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
             timings_ms={n: 1000.0 * v for n, v in timings.items()}, second=second,

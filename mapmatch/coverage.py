@@ -168,14 +168,17 @@ class Penalised:
 
     @property
     def evaluations(self) -> int:
+        """Evaluations of the wrapped objective."""
         return self.objective.evaluations
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
+        """``objective(X) − λ · missed(X)`` for candidates of shape (n, d), → (n,)."""
         X = np.atleast_2d(np.asarray(X, float))
         pose = X if X.shape[1] > 2 else np.column_stack([X, np.full(len(X), self.heading_deg)])
         return self.objective(X) - self.weight * self.coverage.missed(pose)
 
     def dense(self) -> np.ndarray:
+        """The penalised objective at every cell (and candidate heading), by dense correlation."""
         base = self.objective.dense()
         if base.ndim == 2:
             return base - self.weight * self.coverage.dense_missed(float(self.heading_deg))

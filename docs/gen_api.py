@@ -1,0 +1,64 @@
+"""Write docs/api.md, the API reference, from the numpydoc docstrings of the public modules.
+
+Run ``python docs/gen_api.py``; ``tests/test_docs.py`` fails when docs/api.md is stale.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import sys
+from pathlib import Path
+
+MODULES = [
+    "mapmatch", "mapmatch.camera", "mapmatch.grid", "mapmatch.fitness", "mapmatch.optimisers",
+    "mapmatch.interfaces", "mapmatch.rectify", "mapmatch.heading", "mapmatch.matcher", "mapmatch.coverage",
+    "mapmatch.attitude", "mapmatch.confidence", "mapmatch.locator", "mapmatch.result", "mapmatch.tracking",
+    "mapmatch.imageio", "mapmatch.errors", "mapmatch.plugins",
+]
+
+
+def _doc(obj: object) -> str:
+    return inspect.cleandoc(obj.__doc__ or "(no docstring)")
+
+
+def _signature(obj: object) -> str:
+    try:
+        return str(inspect.signature(obj))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return ""
+
+
+def module_section(name: str) -> list[str]:
+    mod = importlib.import_module(name)
+    out = [f"## `{name}`", "", _doc(mod), ""]
+    for attr in getattr(mod, "__all__", []):
+        obj = getattr(mod, attr)
+        if getattr(obj, "__module__", name) != name and name != "mapmatch":
+            continue  # documented where it is defined
+        if name == "mapmatch":
+            out.append(f"- `{attr}` (from `{getattr(obj, '__module__', name)}`)")
+            continue
+        kind = "class" if inspect.isclass(obj) else "function" if callable(obj) else "value"
+        out += [f"### {kind} `{attr}{_signature(obj) if kind != 'value' else ''}`", "", _doc(obj), ""]
+        if inspect.isclass(obj):
+            for meth, fn in inspect.getmembers(obj, inspect.isfunction):
+                if not meth.startswith("_") and fn.__qualname__.startswith(obj.__name__ + "."):
+                    out += [f"#### `{attr}.{meth}{_signature(fn)}`", "", _doc(fn), ""]
+    return out + [""]
+
+
+def render() -> str:
+    lines = ["# API reference", "", "Generated from the numpydoc docstrings by `docs/gen_api.py`; do not edit.", ""]
+    for m in MODULES:
+        lines += module_section(m)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def main() -> int:
+    Path(__file__).with_name("api.md").write_text(render(), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

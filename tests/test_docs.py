@@ -1,0 +1,22 @@
+"""The API reference is generated from the docstrings and must be current."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def test_api_reference_is_current():
+    spec = importlib.util.spec_from_file_location("gen_api", DOCS / "gen_api.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert (DOCS / "api.md").read_text(encoding="utf-8") == mod.render(), "run: python docs/gen_api.py"
+
+
+def test_public_functions_have_docstrings():
+    spec = importlib.util.spec_from_file_location("gen_api", DOCS / "gen_api.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert "(no docstring)" not in mod.render()

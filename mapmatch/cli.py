@@ -23,7 +23,7 @@ from .imageio import read_image
 from .locator import Locator
 from .plugins import make_registry
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "parse_key_values"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,15 +96,28 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         if value is not None:
             _finite("--" + key.replace("_", "-"), value)
             opts[key] = value
-    for item in args.option:
+    opts.update(parse_key_values(args.option, flag="--option"))
+    return opts
+
+
+def parse_key_values(items: Sequence[str], *, flag: str = "--option") -> dict[str, Any]:
+    """``KEY=VALUE`` strings to a dict; VALUE is parsed as JSON when it can be.
+
+    Raises
+    ------
+    PluginError
+        For an item without ``=`` or without a key.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise PluginError(f"--option needs KEY=VALUE, got '{item}'")
+            raise PluginError(f"{flag} needs KEY=VALUE, got '{item}'")
         try:
-            opts[key] = json.loads(value)
+            out[key] = json.loads(value)
         except json.JSONDecodeError:
-            opts[key] = value
-    return opts
+            out[key] = value
+    return out
 
 
 def _finite(name: str, v: float | None) -> None:

@@ -17,7 +17,7 @@ from .camera import Camera
 from .errors import MapmatchError, NoFeaturesError
 from .fitness import Fitness
 from .grid import MapGrid
-from .heading import HeadingEstimate, wrap_deg
+from .heading import HeadingEstimate, finite_heading, wrap_deg
 from .imageio import check_image
 from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
 from .attitude import AttitudeFitness, tilt_sensitivity_m_per_deg
@@ -188,7 +188,7 @@ class Matcher:
         ImageError, NoFeaturesError
             On a bad image or one without usable features.
         """
-        prior = _finite_heading(heading_deg)
+        prior = finite_heading(heading_deg)
         t = [time.perf_counter()]
         img = check_image(image, self.camera)
         feats = self.extractor.extract(img)
@@ -389,13 +389,3 @@ def separated_peaks(rows: np.ndarray, best: np.ndarray, k: int, separation_m: fl
             if len(picked) >= k:
                 break
     return picked
-
-
-def _finite_heading(h: Any) -> float:
-    try:
-        v = float(h)
-    except (TypeError, ValueError):
-        raise MapmatchError(f"heading prior must be a number of degrees, got {h!r}") from None
-    if not np.isfinite(v):
-        raise MapmatchError(f"heading prior must be finite, got {h!r}")
-    return v

@@ -301,16 +301,9 @@ def _search_opts(options: dict[str, Any]) -> dict[str, Any]:
 
 
 def _options(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        k, sep, v = item.partition("=")
-        if not sep or not k:
-            raise MapmatchError(f"-O needs KEY=VALUE, got '{item}'")
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
+    from mapmatch.cli import parse_key_values
+
+    return parse_key_values(items, flag="-O")
 
 
 def _views(path: str) -> GeoRaster:

@@ -24,7 +24,7 @@ import numpy as np
 from mapmatch.camera import Camera
 from mapmatch.confidence import confidence_of, peak_covariance
 from mapmatch.errors import CameraError, MapError, NoFeaturesError
-from mapmatch.heading import HeadingEstimate, wrap_deg
+from mapmatch.heading import HeadingEstimate, finite_heading, wrap_deg
 from mapmatch.imageio import check_image
 from mapmatch.interfaces import FeaturePixels, TopView
 from mapmatch.optimisers import OptimiseResult, pattern_search
@@ -190,7 +190,7 @@ class AerialMatcher:
         ------
         ImageError, NoFeaturesError
         """
-        prior = _finite_heading(heading_deg)
+        prior = finite_heading(heading_deg)
         gen = np.random.default_rng(rng)
         t = [time.perf_counter()]
         img = check_image(image, self.camera)
@@ -417,15 +417,3 @@ def _peaks(f: np.ndarray, level: LevelMap, box, heading: float, scale: float, n:
     top = np.argsort(-vals, kind="stable")[:n]
     xy = level.cell_centre(cc[top] + box[0], rr[top] + box[2])
     return [(float(vals[i]), float(p[0]), float(p[1]), heading, scale) for i, p in zip(top, xy)]
-
-
-def _finite_heading(h: Any) -> float:
-    from mapmatch.errors import MapmatchError
-
-    try:
-        v = float(h)
-    except (TypeError, ValueError):
-        raise MapmatchError(f"heading prior must be a number of degrees, got {h!r}") from None
-    if not math.isfinite(v):
-        raise MapmatchError(f"heading prior must be finite, got {h!r}")
-    return v

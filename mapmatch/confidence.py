@@ -19,9 +19,10 @@ import numpy as np
 
 __all__ = ["Uncertainty", "peak_covariance", "confidence_of"]
 
-# Calibrated on the soccer bench (see docs/benchmarks.md): scale of the covariance and the
+# Calibrated on the soccer bench (`mapmatch bench --plugin soccer_field --frames 2000`, see
+# docs/benchmarks.md): scale of the covariance and the
 # logistic of the confidence.
-KAPPA = 8.4
+KAPPA = 25.0
 _MARGIN_GAIN, _MARGIN_MID = 40.0, 0.06
 _SCORE_GAIN, _SCORE_MID = 12.0, 0.45
 

@@ -213,6 +213,12 @@ class Tracker:
         (:func:`map_symmetries`).
     rng : seed or Generator, keyword-only
         Default randomness for steps that pass no ``rng``.
+    recheck_every : int or None, keyword-only
+        Every this many tracked frames, also run a global search (with the compass) and
+        switch to it when it fits clearly better (``switch_margin``) somewhere else: the
+        cure for a track that locked onto a wrong place. None: never.
+    switch_margin : float, keyword-only
+        How much higher (eq. 11) the global answer must score to replace the track.
 
     Examples
     --------
@@ -235,7 +241,10 @@ class Tracker:
     max_miss_growth_m: float = 1.8
     symmetries: Sequence[Symmetry] | None = None
     rng: Any = None
+    recheck_every: int | None = 8
+    switch_margin: float = 0.05
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
+    _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
     _frame: int = field(default=0, init=False, repr=False)
     _misses: int = field(default=0, init=False, repr=False)
@@ -255,7 +264,7 @@ class Tracker:
     # ------------------------------------------------------------------ API
     def reset(self) -> None:
         """Forget the track: the next step searches globally."""
-        self._hyps, self._recent, self._misses = [], [], 0
+        self._hyps, self._recent, self._misses, self._since_global = [], [], 0, 0
 
     @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
@@ -336,7 +345,24 @@ class Tracker:
         if reason:
             g, more = self._global(image, compass, gen, res)
             return g, "global", reason, evals + more
+        self._since_global += 1
+        if self.recheck_every and self._since_global >= self.recheck_every and compass is not None:
+            return self._recheck(image, compass, gen, res, evals)
         return res, "track", "", evals
+
+    def _recheck(self, image: np.ndarray, compass: float, gen: np.random.Generator, tracked: LocateResult,
+                 evals: int) -> tuple[LocateResult, str, str, int]:
+        """A periodic global search: a track that locked onto a wrong place (a kidnap that the
+        local score did not notice) gives way to a clearly better fit elsewhere."""
+        self._since_global = 0
+        g = self.matcher.locate(image, heading_deg=compass, rng=_child(gen))
+        far = math.hypot(g.x - tracked.x, g.y - tracked.y) > self.jump_m
+        if far and g.score > tracked.score + self.switch_margin:
+            pose = np.array([g.x, g.y, g.heading_deg])
+            self._hyps = [_Hyp(pose, g.score)] + [_Hyp(s.twin(pose), g.score) for s in self.symmetries or ()]
+            self._recent = [g.score]
+            return g, "global", "recheck", evals + g.evaluations
+        return tracked, "track", "", evals + g.evaluations
 
     def _track(self, image: np.ndarray, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
         """Search a small box around every hypothesis; the reason to go global, if any."""
@@ -382,6 +408,7 @@ class Tracker:
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = [_Hyp(pose, res.score)] + [_Hyp(s.twin(pose), res.score) for s in self.symmetries or ()]
         self._recent = [res.score]
+        self._since_global = 0
         return res, evals
 
     def _disambiguate(self, compass: float | None, sigma: float | None) -> None:

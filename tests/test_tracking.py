@@ -83,12 +83,14 @@ def test_walk_tracked_cheaply_then_kidnap_recovered(loc, walk):
     assert [r.mode for r in res[:10]] == ["global"] + ["track"] * 9
     glob = res[0].evaluations
     track = [r.evaluations for r in res[1:10]]
-    assert max(track) * 5 < glob, (track, glob)
+    # a tracked step is cheap; every 8th also re-checks globally (the kidnap guard)
+    assert float(np.median(track)) * 5 < glob, (track, glob)
+    assert sum(t > glob for t in track) <= 2
     assert res[3].predicted is not None and res[3].timestamp == pytest.approx(0.3)
     # the kidnap at frame 10: the local search fails, the global search recovers
     recovered = next(k for k in range(10, 16) if errs[k] < 0.30)
     assert recovered - 10 <= 5
-    assert res[10].mode == "global" and res[10].reason in ("score", "jump", "heading")
+    assert res[10].mode == "global" and res[10].reason in ("score", "jump", "heading", "recheck")
     assert max(errs[recovered:]) < 0.30, errs[10:]
     assert [r.frame for r in res] == list(range(16))
 

@@ -40,7 +40,10 @@ def module_section(name: str) -> list[str]:
             out.append(f"- `{attr}` (from `{getattr(obj, '__module__', name)}`)")
             continue
         kind = "class" if inspect.isclass(obj) else "function" if callable(obj) else "value"
-        out += [f"### {kind} `{attr}{_signature(obj) if kind != 'value' else ''}`", "", _doc(obj), ""]
+        if kind == "value":  # a constant: its value, not its type's docstring
+            out += [f"### value `{attr} = {obj!r}`", ""]
+            continue
+        out += [f"### {kind} `{attr}{_signature(obj)}`", "", _doc(obj), ""]
         if inspect.isclass(obj):
             for meth, fn in inspect.getmembers(obj, inspect.isfunction):
                 if not meth.startswith("_") and fn.__qualname__.startswith(obj.__name__ + "."):

@@ -18,6 +18,7 @@ The tracker holds state, so one tracker serves one camera stream (one thread); t
 from __future__ import annotations
 
 import copy
+import dataclasses
 import inspect
 import math
 import time
@@ -443,6 +444,11 @@ def _gated(matcher: Any, max_deg: float) -> Any:
         return matcher
     view = copy.copy(matcher)
     view.heading = GatedHeading(inner, max_deg)
+    settings = getattr(matcher, "settings", None)
+    if dataclasses.is_dataclass(settings) and hasattr(settings, "refine_swarm"):
+        # the prediction already is a good start: one hypothesis, a short polish, no sweep
+        view.settings = dataclasses.replace(settings, hypotheses=1, refine_swarm=None, refine_rounds=6,
+                                            heading_sweep_deg=0.0)
     return view
 
 

@@ -111,6 +111,13 @@ def sample(*, rng: Any = 0, field: str = "spl") -> SampleFrame:
     return SampleFrame(img, cam, x, y, h, h + SAMPLE_PRIOR_ERROR_DEG, {"field": field})
 
 
+def _bench(argv: list[str]) -> int:
+    """``mapmatch bench --plugin soccer_field ARGV``; imported only when a bench runs."""
+    from .bench import main
+
+    return main(argv)
+
+
 @hookimpl
 def mapmatch_maps():
     yield MapPlugin(
@@ -122,5 +129,5 @@ def mapmatch_maps():
         sample=sample,
         presets=tuple(PRESETS),
         options={"field": "field model: spl (default) or kidsize"},
-        bench=lambda argv: __import__("mapmatch_soccer_field.bench", fromlist=["main"]).main(argv),
+        bench=_bench,
     )

@@ -242,8 +242,8 @@ class Tracker:
     max_miss_growth_m: float = 1.8
     symmetries: Sequence[Symmetry] | None = None
     rng: Any = None
-    recheck_every: int | None = 8
-    switch_margin: float = 0.05
+    recheck_every: int | None = 4
+    switch_margin: float = 0.02
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)

@@ -91,6 +91,20 @@ def test_independent_plain_renderer_is_located():
     assert math.hypot(r.x - 1.2, r.y + 0.7) < 0.1 and abs(angle_diff_deg(r.heading_deg, 150.0)) < 3
 
 
+@pytest.mark.parametrize(
+    "carpet, paint, background",
+    [((70, 190, 80), (215, 215, 215), (40, 40, 40)),     # bright carpet, light-grey paint
+     ((30, 110, 30), (255, 255, 255), (90, 90, 90)),     # dark carpet
+     ((0, 128, 0), (255, 255, 255), (0, 0, 0))],         # flat colours
+)
+def test_other_renderers_colours(carpet, paint, background):
+    loc = Locator("soccer_field")
+    img = plain_frame(field_model("spl"), loc.camera, x=-1.0, y=0.8, heading_deg=-40.0, rng=3,
+                      carpet=carpet, paint=paint, background=background)
+    r = loc.locate(img, heading_deg=-30.0, rng=0)
+    assert math.hypot(r.x + 1.0, r.y - 0.8) < 0.1 and abs(angle_diff_deg(r.heading_deg, -40.0)) < 3
+
+
 def test_kidsize_field():
     loc = Locator("soccer_field", field="kidsize")
     field = field_model("kidsize")

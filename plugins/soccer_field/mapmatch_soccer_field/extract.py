@@ -31,7 +31,8 @@ class LineExtractor:
     white_max_sat : int
         Largest saturation of line pixels (0–255).
     white_delta : int
-        How much brighter (V, 0–255) than the carpet's median a line pixel must be.
+        At most how much brighter (V, 0–255) than the carpet's median a line pixel must be;
+        the margin used is 35 % of the room between the carpet and 255, within [15, this].
     min_green_fraction : float
         Fewer green pixels than this fraction of the image means no field in view.
     open_px : int
@@ -63,7 +64,10 @@ class LineExtractor:
             raise NoFeaturesError("no green field in view: cannot find line pixels")
         field = self._field_mask(green)
         carpet_v = float(np.median(hsv[::4, ::4, 2][small > 0]))  # a 1/16 sample is plenty
-        white = cv2.inRange(hsv, (0, 0, int(min(carpet_v + self.white_delta, 250))), (180, self.white_max_sat, 255))
+        # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
+        # brighter (a bright carpet leaves little room below 255 for light-grey paint)
+        delta = float(np.clip(0.35 * (255.0 - carpet_v), 15.0, self.white_delta))
+        white = cv2.inRange(hsv, (0, 0, int(min(carpet_v + delta, 250))), (180, self.white_max_sat, 255))
         white = cv2.bitwise_and(white, field)
         if self.open_px > 1:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import cv2
-import numpy as np
 
 from . import __version__
 from .errors import ImageError, MapmatchError, PluginError

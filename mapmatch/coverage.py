@@ -157,19 +157,15 @@ class Penalised:
 
     def __init__(self, objective: Any, coverage: Coverage, weight: float, heading_deg: float | None) -> None:
         self.objective, self.coverage, self.weight, self.heading_deg = objective, coverage, weight, heading_deg
-        self.grid = getattr(objective, "grid", None)
-        self.mode = getattr(objective, "mode", None)
-        self.headings = getattr(objective, "headings", None)
-        self.n_points = getattr(objective, "n_points", 0)
-        self.matrix = getattr(objective, "matrix", None)
         inner = getattr(objective, "coarse", None)
         if inner is not None:
             self.coarse = Penalised(inner, coverage, weight, heading_deg)
 
-    @property
-    def evaluations(self) -> int:
-        """Evaluations of the wrapped objective."""
-        return self.objective.evaluations
+    def __getattr__(self, name: str) -> Any:
+        # grid, mode, headings, n_points, matrix, ...: whatever the wrapped objective has
+        if name == "objective":
+            raise AttributeError(name)
+        return getattr(self.objective, name)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """``objective(X) − λ · missed(X)`` for candidates of shape (n, d), → (n,)."""

@@ -120,9 +120,6 @@ class Trace:
     optimised: OptimiseResult | None = None
 
 
-HeadingFn = Callable[[TopView, float], HeadingEstimate]
-
-
 @dataclass
 class Matcher:
     """Composes a map source, feature extractor, rectifier, heading estimator and optimiser.
@@ -193,7 +190,7 @@ class Matcher:
         img = check_image(image, self.camera)
         feats = self.extractor.extract(img)
         t.append(time.perf_counter())
-        top = self._top_view(feats, rng)
+        top = self._top_view(feats)
         t.append(time.perf_counter())
         head = self.heading.estimate(top, prior)
         headings = self._headings(head, prior)
@@ -213,7 +210,7 @@ class Matcher:
         return result, Trace(feats, top, head, fit, opt)
 
     # ------------------------------------------------------------ stages
-    def _top_view(self, feats: FeaturePixels, rng: Any) -> TopView:
+    def _top_view(self, feats: FeaturePixels) -> TopView:
         top = self.rectifier.rectify(feats, self.camera)
         pts = top.points
         if len(pts) == 0:

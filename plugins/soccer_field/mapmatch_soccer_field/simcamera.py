@@ -16,7 +16,6 @@ Sensor noise is added after the warp (interpolating noise would smooth it).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from statistics import NormalDist

@@ -2,15 +2,98 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
+from mapmatch.camera import Camera
 from mapmatch.errors import NoFeaturesError
 from mapmatch.interfaces import FeaturePixels
 
-__all__ = ["LineExtractor"]
+__all__ = ["LineExtractor", "RunLimits", "line_run_limits"]
+
+
+@dataclass(frozen=True)
+class RunLimits:
+    """Longest run of non-green pixels a painted line can make, per image row.
+
+    Built by :func:`line_run_limits` from the camera. The runs are measured on a
+    ``step``-times subsampled mask of rows ``row0`` and below.
+
+    Attributes
+    ----------
+    row0 : int
+        First full-resolution row tested (rows above see the ground beyond range, or sky).
+    step : int
+        Subsampling of the run test (pixels).
+    vertical, horizontal : ndarray of int16, shape (rows,)
+        Longest vertical / horizontal run (subsampled pixels) per subsampled row from ``row0``.
+    """
+
+    row0: int
+    step: int
+    vertical: np.ndarray = field(repr=False, compare=False)
+    horizontal: np.ndarray = field(repr=False, compare=False)
+
+
+def line_run_limits(camera: Camera, *, line_width_m: float = 0.05, factor: float = 2.0, slack_px: float = 3.0,
+                    max_range_m: float = 5.0, step: int = 2) -> RunLimits:
+    """Per-row limits of the "white between green" test for ``camera``.
+
+    A painted line of width ``line_width_m`` lying on the ground, seen by the nominal
+    camera at row ``v``, spans at most ``line_width_m / m`` pixels across, where ``m`` is the
+    ground distance between neighbouring pixels of that row (horizontally or vertically).
+    A run of non-green pixels longer than ``factor`` times that (plus ``slack_px`` for blur)
+    in *both* directions is not a line: a robot, a goal post, a wall, the audience.
+
+    Parameters
+    ----------
+    camera : Camera
+        The nominal camera.
+    line_width_m : float, keyword-only
+        Width of the paint, metres.
+    factor : float, keyword-only
+        Allowance for lines seen at an angle and unannounced tilt (the run across a line at
+        angle α to a scan direction is 1/cos α times its width; one of the two scans is
+        within 45°, so 1.41 would do without tilt).
+    slack_px : float, keyword-only
+        Added pixels (blur, anti-aliasing).
+    max_range_m : float, keyword-only
+        Rows whose nearest ground point is farther than this are not tested (no line there
+        is used anyway).
+    step : int, keyword-only
+        Subsampling of the test; 2 keeps it near 1 ms on a 640 × 480 frame.
+
+    Returns
+    -------
+    RunLimits
+    """
+    H, W = camera.height, camera.width
+    v = np.arange(H, dtype=float)
+    cols = np.array([0.0, camera.cx, W - 1.0])
+    dist = np.full(H, np.inf)
+    m_h = np.full(H, np.inf)
+    m_v = np.full(H, np.inf)
+    for u in cols:
+        here, ok = camera.pixels_to_ground(np.column_stack([np.full(H, u), v]))
+        nxt = u + 1.0 if u < W - 1 else u - 1.0
+        right, ok_r = camera.pixels_to_ground(np.column_stack([np.full(H, nxt), v]))
+        below, ok_b = camera.pixels_to_ground(np.column_stack([np.full(H, u), v + 1]))
+        good = ok & ok_r & ok_b
+        d = np.where(good, np.hypot(here[:, 0], here[:, 1]), np.inf)
+        dist = np.minimum(dist, d)
+        m_h = np.minimum(m_h, np.where(good, np.hypot(*(right - here).T), np.inf))
+        m_v = np.minimum(m_v, np.where(good, np.hypot(*(below - here).T), np.inf))
+    near = np.nonzero(dist <= max_range_m)[0]
+    row0 = int(near[0]) if len(near) else H
+    rows = np.arange(row0, H, step)
+
+    def limit(m: np.ndarray) -> np.ndarray:
+        px = factor * line_width_m / m[rows] + slack_px
+        return np.ceil(px / step).astype(np.int16)
+
+    return RunLimits(row0, step, limit(m_v), limit(m_h))
 
 
 @dataclass(frozen=True)
@@ -37,6 +120,19 @@ class LineExtractor:
         Fewer green pixels than this fraction of the image means no field in view.
     open_px : int
         Side of the square opening applied to the white mask (0 = none).
+    white_test : {"hsv", "min_channel"}
+        ``"hsv"``: low saturation and brighter than the carpet (the paper's colour test).
+        ``"min_channel"``: the darkest of B, G, R brighter than the carpet's by
+        ``min_channel_margin`` of the room up to 255: white paint is bright in every
+        channel, green carpet is dark in two, and a far line thinner than a pixel, blended
+        with the carpet, keeps half its contrast here while its saturation fails the HSV test.
+    min_channel_margin : float
+        Fraction of ``255 − carpet`` a ``"min_channel"`` line pixel must exceed the carpet by.
+    runs : RunLimits or None
+        If set, keep only white pixels that lie in a run of non-green pixels no longer
+        than a painted line can be, vertically or horizontally (:func:`line_run_limits`):
+        lines are white *between green*; robots, posts, walls and ad boards are not.
+        None: the paper's colour test alone.
     """
 
     green_hue: tuple[int, int] = (30, 95)
@@ -45,6 +141,20 @@ class LineExtractor:
     white_delta: int = 45
     min_green_fraction: float = 0.01
     open_px: int = 2
+    white_test: str = "hsv"
+    min_channel_margin: float = 0.2
+    runs: RunLimits | None = None
+
+    def __post_init__(self) -> None:
+        if self.white_test not in ("hsv", "min_channel"):
+            raise ValueError(f"white_test must be 'hsv' or 'min_channel', got {self.white_test!r}")
+
+    @classmethod
+    def for_camera(cls, camera: Camera, *, white_test: str = "min_channel", open_px: int = 0,
+                   **limits: float) -> "LineExtractor":
+        """An extractor with the "white between green" test for ``camera`` (see :func:`line_run_limits`),
+        the min-channel white test and no opening (which would erase far lines one pixel thick)."""
+        return cls(runs=line_run_limits(camera, **limits), white_test=white_test, open_px=open_px)
 
     def extract(self, image: np.ndarray) -> FeaturePixels:
         """Line pixels of a BGR image, shape (height, width, 3), uint8.
@@ -63,18 +173,44 @@ class LineExtractor:
         if cv2.countNonZero(small) < self.min_green_fraction * small.size:
             raise NoFeaturesError("no green field in view: cannot find line pixels")
         field = self._field_mask(green)
-        carpet_v = float(np.median(hsv[::4, ::4, 2][small > 0]))  # a 1/16 sample is plenty
-        # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
-        # brighter (a bright carpet leaves little room below 255 for light-grey paint)
-        delta = float(np.clip(0.35 * (255.0 - carpet_v), 15.0, self.white_delta))
-        white = cv2.inRange(hsv, (0, 0, int(min(carpet_v + delta, 250))), (180, self.white_max_sat, 255))
+        white = self._white(image, hsv, small > 0)
         white = cv2.bitwise_and(white, field)
+        if self.runs is not None:
+            white = self._between_green(green, white, self.runs)
         if self.open_px > 1:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
         pts = cv2.findNonZero(white)
         if pts is None:
             raise NoFeaturesError("no line pixels found in the image")
         return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0)
+
+    def _white(self, image: np.ndarray, hsv: np.ndarray, carpet: np.ndarray) -> np.ndarray:
+        """0/255 mask of paint-coloured pixels; ``carpet`` marks green pixels of the 1/16 sample."""
+        if self.white_test == "min_channel":
+            m = cv2.min(cv2.min(image[:, :, 0], image[:, :, 1]), image[:, :, 2])
+            carpet_m = float(np.median(m[::4, ::4][carpet]))
+            level = carpet_m + max(15.0, self.min_channel_margin * (255.0 - carpet_m))
+            return cv2.inRange(m, int(min(level, 250)), 255)
+        carpet_v = float(np.median(hsv[::4, ::4, 2][carpet]))  # a 1/16 sample is plenty
+        # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
+        # brighter (a bright carpet leaves little room below 255 for light-grey paint)
+        delta = float(np.clip(0.35 * (255.0 - carpet_v), 15.0, self.white_delta))
+        return cv2.inRange(hsv, (0, 0, int(min(carpet_v + delta, 250))), (180, self.white_max_sat, 255))
+
+    @staticmethod
+    def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits) -> np.ndarray:
+        """``white`` without the pixels whose non-green run is too long both ways."""
+        H, W = green.shape
+        if runs.row0 >= H:
+            return np.zeros_like(white)
+        k = runs.step
+        g = green[runs.row0::k, ::k] > 0
+        ok = (_runs(g, 0) <= runs.vertical[:, None]) | (_runs(g, 1) <= runs.horizontal[:, None])
+        keep = np.zeros((H, W), np.uint8)
+        # each subsampled verdict covers its k × k block of the full-resolution mask
+        block = np.repeat(np.repeat(ok.astype(np.uint8) * 255, k, axis=0), k, axis=1)
+        keep[runs.row0:] = block[: H - runs.row0, :W]
+        return cv2.bitwise_and(white, keep)
 
     @staticmethod
     def _field_mask(green: np.ndarray) -> np.ndarray:
@@ -88,3 +224,17 @@ class LineExtractor:
         hull = cv2.convexHull(pts.reshape(-1, 2) * 4 + 2)
         cv2.fillConvexPoly(mask, hull.astype(np.int32), 255)
         return cv2.bitwise_or(mask, green)
+
+
+def _runs(green: np.ndarray, axis: int) -> np.ndarray:
+    """Length of the run of non-green pixels through each pixel along ``axis`` (−1 on green).
+
+    The image border counts as green: a line leaving the picture is not a blob.
+    """
+    n = green.shape[axis]
+    idx = np.arange(n, dtype=np.int16).reshape((-1, 1) if axis == 0 else (1, -1))
+    before = np.where(green, idx, np.int16(-1))
+    np.maximum.accumulate(before, axis=axis, out=before)
+    after = np.flip(np.where(green, idx, np.int16(n)), axis=axis)
+    after = np.flip(np.minimum.accumulate(after, axis=axis), axis=axis)
+    return after - before - 1

@@ -23,6 +23,7 @@ __all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {
         "map": {"search_margin_m": 0.3},
+        "extractor": {"between_green": True},
         "rectifier": {"max_feature_width_m": 0.15},
         "heading": {"fit": True, "min_length_px": 20},
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
@@ -34,6 +35,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
     "paper": {
         "map": {"search_margin_m": 0.0},
+        "extractor": {},
         "rectifier": {},
         "heading": {},
         "settings": {"mode": "nearest"},
@@ -82,7 +84,8 @@ def build_matcher(
     return Matcher(
         camera=camera,
         map_source=FieldMap(model, **p["map"]),
-        extractor=LineExtractor(),
+        extractor=(LineExtractor.for_camera(camera) if p["extractor"].get("between_green")
+                   else LineExtractor()),
         rectifier=GroundRectifier(max_range_m=4.5, **p["rectifier"]),
         heading=HoughHeading(**p["heading"]),
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),

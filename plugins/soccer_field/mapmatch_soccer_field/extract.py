@@ -199,17 +199,25 @@ class LineExtractor:
 
     @staticmethod
     def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits) -> np.ndarray:
-        """``white`` without the pixels whose non-green run is too long both ways."""
+        """``white`` without the pixels that are not on a short white run between green.
+
+        Tested on ``k × k`` blocks (``k = runs.step``): a block is white (green) when any of
+        its pixels is. A white block passes when, vertically or horizontally, its run of
+        white blocks is no longer than a line can be at that row and both blocks that end
+        the run hold carpet (or lie beyond the image): a robot's leg ends at a grey joint,
+        an ad's shape at the board's colour.
+        """
         H, W = green.shape
-        if runs.row0 >= H:
+        k, r0 = runs.step, runs.row0
+        if r0 >= H:
             return np.zeros_like(white)
-        k = runs.step
-        g = green[runs.row0::k, ::k] > 0
-        ok = (_runs(g, 0) <= runs.vertical[:, None]) | (_runs(g, 1) <= runs.horizontal[:, None])
+        w, g = _pool(white[r0:], k), _pool(green[r0:], k)
+        ok = (_bounded_run(w, g, 0, runs.vertical[: len(w), None])
+              | _bounded_run(w, g, 1, runs.horizontal[: len(w), None]))
         keep = np.zeros((H, W), np.uint8)
-        # each subsampled verdict covers its k × k block of the full-resolution mask
+        # each block's verdict covers its k × k pixels of the full-resolution mask
         block = np.repeat(np.repeat(ok.astype(np.uint8) * 255, k, axis=0), k, axis=1)
-        keep[runs.row0:] = block[: H - runs.row0, :W]
+        keep[r0:] = block[: H - r0, :W]
         return cv2.bitwise_and(white, keep)
 
     @staticmethod
@@ -224,6 +232,28 @@ class LineExtractor:
         hull = cv2.convexHull(pts.reshape(-1, 2) * 4 + 2)
         cv2.fillConvexPoly(mask, hull.astype(np.int32), 255)
         return cv2.bitwise_or(mask, green)
+
+
+def _pool(mask: np.ndarray, k: int) -> np.ndarray:
+    """Whether any pixel of each ``k × k`` block of a 0/255 mask is set, shape (⌈h/k⌉, ⌈w/k⌉)."""
+    # a k × k dilation anchored at the block's first pixel, read every k-th pixel: the block's max
+    return cv2.dilate(mask, np.ones((k, k), np.uint8), anchor=(0, 0))[::k, ::k] > 0
+
+
+def _bounded_run(white: np.ndarray, green: np.ndarray, axis: int, limit: np.ndarray) -> np.ndarray:
+    """White cells on a run along ``axis`` of at most ``limit`` white cells whose two end
+    cells are green (the image border counts as green)."""
+    n = white.shape[axis]
+    idx = np.arange(n, dtype=np.int16).reshape((-1, 1) if axis == 0 else (1, -1))
+    # non-white cells carry 2·index + green; a running max (min) over the axis then gives, for
+    # every cell, the index and the greenness of the nearest non-white cell before (after) it
+    code = 2 * idx + green.astype(np.int16)
+    before = np.where(white, np.int16(-1), code)
+    np.maximum.accumulate(before, axis=axis, out=before)
+    after = np.flip(np.where(white, np.int16(2 * n + 1), code), axis=axis)
+    after = np.flip(np.minimum.accumulate(after, axis=axis), axis=axis)
+    length = (after >> 1) - (before >> 1) - 1
+    return white & (length <= limit) & ((before & 1) == 1) & ((after & 1) == 1)
 
 
 def _runs(green: np.ndarray, axis: int) -> np.ndarray:

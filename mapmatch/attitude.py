@@ -18,7 +18,7 @@ from .errors import NoFeaturesError
 from .fitness import bilinear
 from .grid import MapGrid
 
-__all__ = ["AttitudeFitness", "tilt_sensitivity_m_per_deg"]
+__all__ = ["AttitudeFitness", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
 
 
 def tilt_sensitivity_m_per_deg(points: np.ndarray, height_m: float) -> np.ndarray:
@@ -87,3 +87,110 @@ class AttitudeFitness:
         q = np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
         vals = np.where(valid, bilinear(self._w, q), self.grid.outside).astype(np.float64)
         return vals.mean(axis=1) if self._pw is None else vals @ self._pw
+
+
+# finite-difference steps of (x m, y m, heading °, Δtilt °, Δroll °, height scale)
+_EPS = np.array([0.003, 0.003, 0.05, 0.03, 0.03, 0.001])
+
+
+def refine_least_squares(
+    fit: AttitudeFitness,
+    x0: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    *,
+    iterations: int = 10,
+    scale_m: float | tuple[float, ...] = 0.04,
+    attitude_sigma: tuple[float, float, float] = (1.5, 1.5, 0.03),
+) -> tuple[np.ndarray, int]:
+    """Polish a full pose by robust Gauss–Newton on the points' distances to the map lines.
+
+    Each feature pixel is re-projected under the pose ``(x, y, heading, Δtilt, Δroll,
+    height scale)``; its residual is the distance (metres, bilinear on the map's distance
+    field) from its ground point to the nearest feature cell. Levenberg–Marquardt steps
+    minimise the Cauchy loss of those residuals (scale ``scale_m``: points a robot or a
+    misdetection put far from any line barely pull) plus Gaussian priors on the attitude
+    corrections. Where eq. (11) only says "on a line or not", the distances say by how much
+    and in which direction, so a few steps reach the centre of the basin that the pattern
+    search approaches in many.
+
+    Parameters
+    ----------
+    fit : AttitudeFitness
+        The pixels, camera and map (its grid's distance field is used).
+    x0 : ndarray, shape (6,)
+        Start pose.
+    lo, hi : ndarray, shape (6,)
+        Box the pose stays in.
+    iterations : int, keyword-only
+        Largest number of accepted or rejected steps.
+    scale_m : float or tuple of float, keyword-only
+        Scale of the Cauchy loss, metres; a decreasing sequence runs ``iterations`` steps
+        at each (graduated: a wide loss first pulls in a pose a few degrees off, then the
+        narrow one ignores the outliers).
+    attitude_sigma : (float, float, float), keyword-only
+        1-σ priors of Δtilt (°), Δroll (°) and the height scale around (0, 0, 1).
+
+    Returns
+    -------
+    pose : ndarray, shape (6,)
+    evaluations : int
+        Poses re-projected (each costs one fitness evaluation's work).
+    """
+    x = np.clip(np.asarray(x0, float), lo, hi)
+    evals = 0
+    for scale in np.atleast_1d(np.asarray(scale_m, float)):
+        x, n = _gauss_newton(fit, x, lo, hi, iterations, float(scale), attitude_sigma)
+        evals += n
+    return x, evals
+
+
+def _gauss_newton(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int,
+                  scale_m: float, attitude_sigma: tuple[float, float, float]) -> tuple[np.ndarray, int]:
+    """Levenberg–Marquardt on the Cauchy loss at one scale (see :func:`refine_least_squares`)."""
+    pad = fit._pad
+    dist = fit.grid.distance_padded(pad)
+    cell, (ox, oy) = fit.grid.cell_m, fit.grid.origin
+    prior_mu = np.array([0.0, 0.0, 1.0])
+    prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
+    c2 = scale_m**2
+
+    def residuals(X: np.ndarray) -> np.ndarray:
+        gx, gy, valid = fit.ground(X)
+        q = np.stack([(gx - ox) / cell - 0.5 + pad, (gy - oy) / cell - 0.5 + pad], axis=-1)
+        r = bilinear(dist, q).astype(np.float64)
+        return np.where(valid, r, 10.0 * scale_m)  # off the map: a constant, no pull
+
+    def cost(r: np.ndarray, x: np.ndarray) -> float:
+        # both terms dimensionless: residuals in units of the loss scale, priors in σ
+        return float(0.5 * np.log1p(r * r / c2).sum() + 0.5 * (prior_w * (x[3:] - prior_mu) ** 2).sum())
+
+    r = residuals(x[None, :])[0]
+    f = cost(r, x)
+    lam, evals = 1e-3, 1
+    for _ in range(iterations):
+        X = np.repeat(x[None, :], 6, axis=0) + np.diag(_EPS)
+        J = (residuals(X) - r[None, :]).T / _EPS  # (m, 6)
+        evals += 6
+        w = 1.0 / (1.0 + r * r / c2) / c2  # IRLS weights of the Cauchy loss, per m²
+        A = (J * w[:, None]).T @ J
+        g = (J * w[:, None]).T @ r
+        A[3:, 3:] += np.diag(prior_w)
+        g[3:] += prior_w * (x[3:] - prior_mu)
+        # damping values tried at once (one batched re-projection instead of a retry loop)
+        lams = lam * 10.0 ** np.arange(-1, 6)  # up to 10⁵ × λ: a near gradient step
+        D = np.diag(np.diag(A) + 1e-12)
+        steps = np.stack([np.linalg.solve(A + lm * D, -g) for lm in lams])
+        Xn = np.clip(x[None, :] + steps, lo, hi)
+        Rn = residuals(Xn)
+        evals += len(Xn)
+        costs = [cost(rn, xn) for rn, xn in zip(Rn, Xn)]
+        k = int(np.argmin(costs))
+        if costs[k] >= f:
+            break
+        # converged when the step is below a third of the difference steps in every axis
+        converged = bool(np.all(np.abs(Xn[k] - x) < 0.3 * _EPS))
+        x, r, f, lam = Xn[k], Rn[k], costs[k], float(np.clip(lams[k], 1e-5, 1e3))
+        if converged:
+            break
+    return x, evals

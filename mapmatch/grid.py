@@ -165,6 +165,29 @@ class MapGrid:
             cache[pad] = a
         return cache[pad]
 
+    def distance_padded(self, pad: int) -> np.ndarray:
+        """Distance from every cell to the nearest cell of the features' centre lines,
+        metres, padded by ``pad`` cells on every side (cached, read-only).
+
+        The centre lines are the features' skeleton (``skimage.morphology.skeletonize``):
+        on a painted line 5 cm wide every pose that keeps the points inside the paint is
+        equally good by the distance to the paint, while the distance to its centre line has
+        one minimum, with the paint's pixels spread evenly around it.
+
+        Returns
+        -------
+        ndarray of float32, shape (rows + 2·pad, cols + 2·pad)
+        """
+        cache = self.__dict__.setdefault("_distance", {})
+        if pad not in cache:
+            from skimage.morphology import skeletonize
+
+            feats = np.pad(skeletonize(self.features.copy()), pad, constant_values=False)
+            a = (distance_in_cells(feats) * self.cell_m).astype(np.float32)
+            a.setflags(write=False)
+            cache[pad] = a
+        return cache[pad]
+
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)`` of the grid."""

@@ -20,10 +20,11 @@ from .grid import MapGrid
 from .heading import HeadingEstimate, finite_heading, wrap_deg
 from .imageio import check_image
 from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
-from .attitude import AttitudeFitness, tilt_sensitivity_m_per_deg
+from .attitude import AttitudeFitness, refine_least_squares, tilt_sensitivity_m_per_deg
 from .confidence import Uncertainty, confidence_of, peak_covariance
 from .coverage import Coverage, Footprint, Penalised
 from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
+from .prior import PositionPrior
 from .result import Hypothesis, LocateResult
 
 __all__ = ["MatchSettings", "Matcher", "Trace"]
@@ -82,6 +83,15 @@ class MatchSettings:
         width. None: the global search's grid.
     refine_tolerance_m : float or None
         Like ``attitude_tolerance_m``, for the polish's points.
+    refine_method : {"pattern", "least_squares"}
+        The polish's last stage: a compass pattern search on eq. (11), or robust
+        Gauss–Newton on the points' distances to the lines
+        (:func:`~mapmatch.attitude.refine_least_squares`), then scored by eq. (11).
+    refine_scales_m : tuple of float
+        Scales of the least-squares polish's robust loss, metres, widest first.
+    prior_weight : float
+        Weight of a call's ``position_prior`` (:class:`~mapmatch.prior.PositionPrior`):
+        a 1-σ offset from it costs half this (eq. 11 units).
     """
 
     mode: str = "nearest"
@@ -107,6 +117,9 @@ class MatchSettings:
     coarse_max_d: float | None = None
     refine_cell_m: float | None = None
     refine_tolerance_m: float | None = None
+    refine_method: str = "pattern"
+    refine_scales_m: tuple[float, ...] = (0.04,)
+    prior_weight: float = 0.05
 
 
 @dataclass
@@ -159,6 +172,7 @@ class Matcher:
         box: np.ndarray | None = None,
         optimiser: Optimiser | None = None,
         seeds: np.ndarray | None = None,
+        position_prior: tuple[float, float, float] | None = None,
     ) -> tuple[LocateResult, Trace]:
         """Locate the camera in one image and return what each stage produced.
 
@@ -179,6 +193,10 @@ class Matcher:
             Use this optimiser for this call instead of the matcher's (e.g. a small swarm).
         seeds : ndarray, shape (k, 2), optional, keyword-only
             Positions to start some particles at (optimisers that accept ``x0``).
+        position_prior : (x, y, sigma_m), optional, keyword-only
+            A predicted position and its 1-σ (metres): the search and the polish maximise
+            the fit minus a Gaussian penalty for leaving it (tracking); reported scores stay
+            the plain fit.
 
         Raises
         ------
@@ -195,13 +213,13 @@ class Matcher:
         head = self.heading.estimate(top, prior)
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
-        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds)
+        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior)
         hyps = self._hypotheses(opt, head.heading_deg)
         evals = opt.evaluations
         t.append(time.perf_counter())
         polish = None
         if self.settings.refine:
-            hyps, extra, polish = self._refine_all(top, hyps, coverage)
+            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior)
             evals += extra
         source = head.source if len(headings) == 1 else "search"
         unc = self._uncertainty(top, hyps, polish)
@@ -230,7 +248,7 @@ class Matcher:
         return prior + s.heading_step_deg * np.arange(-n, n + 1)
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
-                optimiser: Optimiser | None, seeds: np.ndarray | None):
+                optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, float, float] | None):
         s = self.settings
         weights = top.weights
         if s.attitude_tolerance_m:
@@ -247,6 +265,8 @@ class Matcher:
         if self.footprint is not None:
             coverage = Coverage(self.grid, self.footprint, top.points)
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
+        if position_prior is not None:
+            fit = PositionPrior(fit, position_prior[:2], position_prior[2], s.prior_weight)
         bounds = self._bounds(box)
         steps = [self.grid.cell_m, self.grid.cell_m]
         if len(headings) > 1:
@@ -282,8 +302,8 @@ class Matcher:
         rows = np.column_stack([X[:, 0], X[:, 1], h, f])
         return [best] + separated_peaks(rows, best, self.settings.hypotheses, self.settings.separation_m)
 
-    def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None
-                    ) -> tuple[list[np.ndarray], int, Any]:
+    def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None,
+                    prior: tuple[float, float, float] | None = None) -> tuple[list[np.ndarray], int, Any]:
         """Polish every hypothesis, best refined score first."""
         s = self.settings
         uv = top.uv if top.uv is not None else None
@@ -294,20 +314,24 @@ class Matcher:
         if s.refine_tolerance_m:
             sens = tilt_sensitivity_m_per_deg(top.points[keep], self.camera.height_m)
             weights = 1.0 / (1.0 + (sens / s.refine_tolerance_m) ** 2)
-        fit: Any = AttitudeFitness(self.fine_grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5,
-                                   point_weights=weights)
+        att = AttitudeFitness(self.fine_grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5,
+                              point_weights=weights)
+        fit: Any = att
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
+        search = fit if prior is None else PositionPrior(fit, prior[:2], prior[2], s.prior_weight)
         out, evals = [], 0
         n_refined = max(1, s.hypotheses)
         for hyp in hyps[:n_refined]:
-            pose, score, n = self._refine(fit, hyp)
+            pose, score, n = self._refine(search, hyp, att)
+            if prior is not None:
+                score, n = float(fit(pose[None, :])[0]), n + 1  # report the fit, not the posterior
             out.append(np.array([*pose[:3], score, *pose[3:]]))
             evals += n
         out.sort(key=lambda r: -r[3])
         return out + hyps[n_refined:], evals, fit
 
-    def _refine(self, fit: AttitudeFitness, hyp: np.ndarray) -> tuple[np.ndarray, float, int]:
+    def _refine(self, fit: Any, hyp: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, float, int]:
         s = self.settings
         x0 = np.array([hyp[0], hyp[1], hyp[2], 0.0, 0.0, 1.0])
         span = np.array([0.0, 0.0, s.refine_heading_deg, s.refine_tilt_deg, s.refine_roll_deg, s.refine_scale])
@@ -322,6 +346,12 @@ class Matcher:
             x0, f0, n = r.x, r.value, r.evaluations
         else:
             f0, n = float(fit(x0[None, :])[0]), 1
+        if s.refine_method == "least_squares":
+            x, m = refine_least_squares(att, x0, lo, hi, iterations=s.refine_rounds, scale_m=s.refine_scales_m)
+            fx = float(fit(x[None, :])[0])
+            if fx < f0:  # the distances' optimum scores worse on eq. (11): keep the swarm's
+                x, fx = x0, f0
+            return x, fx, n + m + 1
         x, fx, m = pattern_search(fit, x0, f0, lo, hi, steps, s.refine_rounds)
         return x, fx, n + m
 

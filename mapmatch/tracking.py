@@ -175,6 +175,11 @@ class GatedHeading:
 class _Hyp:
     pose: np.ndarray          # (3,) x, y metres, heading degrees
     score: float
+    ema: float = float("nan")  # running mean of the scores along this track (NaN: new)
+
+    def update(self, score: float, alpha: float) -> None:
+        self.score = float(score)
+        self.ema = self.score if not np.isfinite(self.ema) else (1 - alpha) * self.ema + alpha * self.score
 
 
 @dataclass
@@ -219,7 +224,18 @@ class Tracker:
         switch to it when it fits clearly better (``switch_margin``) somewhere else: the
         cure for a track that locked onto a wrong place. None: never.
     switch_margin : float, keyword-only
-        How much higher (eq. 11) the global answer must score to replace the track.
+        How much higher (eq. 11) the global answer must score to become a rival track.
+        A rival is tracked like the others and reported once its running score (``alpha``)
+        beats the current track's: one frame that fits a wrong place better does not move
+        the pose, a kidnap (the old track's score falls) does within a frame or two.
+    alpha : float, keyword-only
+        Weight of the newest frame in each hypothesis's running score.
+    prior_sigma_m : float or None, keyword-only
+        1-σ of the odometry prediction, metres: the local search maximises the fit minus a
+        Gaussian penalty for leaving the prediction (:class:`~mapmatch.prior.PositionPrior`),
+        so a lone line does not let the pose slide. None: no prior (pure box search).
+    max_hypotheses : int, keyword-only
+        Most hypotheses (twins and rivals) kept; the lowest running scores go first.
 
     Examples
     --------
@@ -244,6 +260,9 @@ class Tracker:
     rng: Any = None
     recheck_every: int | None = 4
     switch_margin: float = 0.02
+    alpha: float = 0.5
+    prior_sigma_m: float | None = 0.15
+    max_hypotheses: int = 4
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -258,6 +277,7 @@ class Tracker:
         self._tracking = _gated(self.matcher, self.heading_gate_deg)
         self._local = ParticleSwarm(particles=self.particles, iterations=self.iterations, boundary="reflect")
         self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
+        self._can_prior = _accepts(self.matcher.run, ("position_prior",))
         if self.symmetries is None:
             grid = getattr(self.matcher, "grid", None)
             self.symmetries = map_symmetries(grid) if isinstance(grid, MapGrid) else ()
@@ -357,12 +377,14 @@ class Tracker:
         local score did not notice) gives way to a clearly better fit elsewhere."""
         self._since_global = 0
         g = self.matcher.locate(image, heading_deg=compass, rng=_child(gen))
-        far = math.hypot(g.x - tracked.x, g.y - tracked.y) > self.jump_m
+        far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         if far and g.score > tracked.score + self.switch_margin:
-            pose = np.array([g.x, g.y, g.heading_deg])
-            self._hyps = [_Hyp(pose, g.score)] + [_Hyp(s.twin(pose), g.score) for s in self.symmetries or ()]
-            self._recent = [g.score]
-            return g, "global", "recheck", evals + g.evaluations
+            # a rival: it has to keep fitting better over the next frames to be reported
+            rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score)
+            rival.update(g.score, 1.0)
+            self._hyps = (self._hyps + [rival])
+            self._hyps.sort(key=lambda h: -h.ema)
+            self._hyps = self._hyps[: self.max_hypotheses]
         return tracked, "track", "", evals + g.evaluations
 
     def _track(self, image: np.ndarray, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
@@ -370,18 +392,24 @@ class Tracker:
         half = self.box_m + min(self.max_miss_growth_m, self.box_m * (self._misses - 1))
         out: list[tuple[LocateResult, _Hyp]] = []
         evals = 0
+        kw: dict[str, Any] = {}
         for h in self._hyps:
             x, y, hd = h.pose
             box = np.array([[x - half, x + half], [y - half, y + half]])
+            if self.prior_sigma_m and self._can_prior:
+                kw["position_prior"] = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
             r, _ = self._tracking.run(image, heading_deg=float(hd), rng=_child(gen), box=box,
-                                    optimiser=self._local, seeds=np.array([[x, y]]))
+                                    optimiser=self._local, seeds=np.array([[x, y]]), **kw)
             evals += r.evaluations
             out.append((r, h))
-        best_r, best_h = max(out, key=lambda o: o[0].score)
+        ranked = sorted(out, key=lambda o: -_running(o[1], o[0].score, self.alpha))
+        best_r, best_h = ranked[0]
         reason = self._lost(best_r, best_h, half)
         if not reason:
-            self._hyps = [_Hyp(np.array([r.x, r.y, r.heading_deg]), r.score) for r, _ in out]
-            self._hyps.sort(key=lambda h: -h.score)
+            for r, h in out:
+                h.pose = np.array([r.x, r.y, r.heading_deg])
+                h.update(r.score, self.alpha)
+            self._hyps = [h for _, h in ranked][: self.max_hypotheses]
             self._remember(best_r.score)
         return best_r, reason, evals
 
@@ -408,6 +436,8 @@ class Tracker:
             res = tracked  # the global search did no better: keep the local answer
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = [_Hyp(pose, res.score)] + [_Hyp(s.twin(pose), res.score) for s in self.symmetries or ()]
+        for h in self._hyps:
+            h.update(res.score, 1.0)
         self._recent = [res.score]
         self._since_global = 0
         return res, evals
@@ -427,6 +457,11 @@ class Tracker:
 
 
 # ------------------------------------------------------------------ helpers
+def _running(h: _Hyp, score: float, alpha: float) -> float:
+    """``h``'s running score once this frame's ``score`` is added."""
+    return score if not np.isfinite(h.ema) else (1 - alpha) * h.ema + alpha * score
+
+
 def _public(h: _Hyp) -> Hypothesis:
     return Hypothesis(float(h.pose[0]), float(h.pose[1]), float(wrap_deg(h.pose[2])), float(h.score))
 

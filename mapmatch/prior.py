@@ -1,0 +1,63 @@
+"""A position prior for the search: the tracker's odometry prediction as a soft constraint."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["PositionPrior"]
+
+
+class PositionPrior:
+    """``objective(X) − weight · ½ · (d / sigma)²``, with ``d`` the distance of a candidate's
+    ``(x, y)`` from ``centre``; keeps the objective's interface.
+
+    A tracked frame is searched in a small box around the odometry prediction. Without a
+    prior, any place in the box that fits slightly better wins, so the pose drifts along a
+    lone line and locks onto a near twin of the view; the prior makes the search the
+    maximum a posteriori of a Gaussian motion model.
+
+    Parameters
+    ----------
+    objective : callable
+        A fitness (:class:`~mapmatch.fitness.Fitness`, an attitude fitness, a penalised
+        one); candidates of shape (n, d ≥ 2) with ``x, y`` first.
+    centre : (float, float)
+        The predicted position, metres.
+    sigma_m : float
+        1-σ of the prediction, metres.
+    weight : float
+        Score (eq. 11 units) of a 1-σ offset is ``weight / 2``.
+    """
+
+    def __init__(self, objective: Any, centre: tuple[float, float], sigma_m: float, weight: float) -> None:
+        self.objective = objective
+        self.centre = (float(centre[0]), float(centre[1]))
+        self.sigma_m, self.weight = float(sigma_m), float(weight)
+        inner = getattr(objective, "coarse", None)
+        if inner is not None:
+            self.coarse = PositionPrior(inner, centre, sigma_m, weight)
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "objective":
+            raise AttributeError(name)
+        return getattr(self.objective, name)
+
+    def penalty(self, xy: np.ndarray) -> np.ndarray:
+        """The subtracted term for positions of shape (n, 2), → (n,)."""
+        d2 = (xy[:, 0] - self.centre[0]) ** 2 + (xy[:, 1] - self.centre[1]) ** 2
+        return 0.5 * self.weight * d2 / self.sigma_m**2
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """The penalised objective for candidates of shape (n, d), → (n,)."""
+        X = np.atleast_2d(np.asarray(X, float))
+        return self.objective(X) - self.penalty(X[:, :2])
+
+    def dense(self) -> np.ndarray:
+        """The penalised objective at every cell (and candidate heading)."""
+        base = self.objective.dense()
+        rows, cols = base.shape[-2:]
+        cc, rr = np.meshgrid(np.arange(cols), np.arange(rows))
+        xy = self.grid.cell_to_world(np.column_stack([cc.ravel(), rr.ravel()]))
+        return base - self.penalty(xy).reshape(rows, cols)

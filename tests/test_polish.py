@@ -1,0 +1,103 @@
+"""The least-squares attitude polish and the tracking position prior."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch.attitude import AttitudeFitness, refine_least_squares
+from mapmatch.camera import Camera
+from mapmatch.grid import MapGrid
+from mapmatch.prior import PositionPrior
+from mapmatch_soccer_field.field import field_model
+from mapmatch_soccer_field.mapsource import FieldMap
+from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
+from mapmatch_soccer_field.render import visible_line_points
+
+CAM = Camera.from_dict(DEFAULT_CAMERA)
+FIELD = field_model("spl")
+
+
+@pytest.fixture(scope="module")
+def fine_grid() -> MapGrid:
+    return FieldMap(FIELD, search_margin_m=0.3).at_resolution(0.01).grid()
+
+
+def _pixels(pose, *, tilt=0.0, roll=0.0, height_scale=1.0):
+    """Pixels of the line points a camera at ``pose`` with this attitude error sees."""
+    x, y, h = pose
+    actual = CAM.with_(tilt_deg=CAM.tilt_deg + tilt, roll_deg=CAM.roll_deg + roll,
+                       height_m=CAM.height_m * height_scale)
+    local = visible_line_points(FIELD, actual, x=x, y=y, heading_deg=h, spacing_m=0.03, max_range_m=4.0)
+    uv, _ = actual.project(local)  # ground points in the camera's ground frame: pose (0, 0, 0)
+    return uv
+
+
+@pytest.mark.parametrize("pose, tilt, roll, scale", [
+    ((1.2, -0.8, 35.0), 0.6, -0.4, 1.005),
+    ((-2.9, 1.4, -120.0), -0.7, 0.3, 0.995),
+    ((3.4, 2.1, 170.0), 0.4, 0.6, 1.0),
+])
+def test_least_squares_recovers_pose_and_attitude(fine_grid, pose, tilt, roll, scale):
+    uv = _pixels(pose, tilt=tilt, roll=roll, height_scale=scale)
+    assert len(uv) > 50
+    fit = AttitudeFitness(fine_grid, CAM, uv, max_range_m=6.0)
+    truth = np.array([*pose, tilt, roll, scale])
+    start = truth + np.array([0.04, -0.03, 1.0, -tilt, -roll, 1.0 - scale])  # nominal attitude, 5 cm / 1° off
+    span = np.array([0.6, 0.6, 8.0, 3.0, 3.0, 0.06])
+    x, evals = refine_least_squares(fit, start, start - span, start + span, iterations=10, scale_m=(0.15, 0.04))
+    assert math.hypot(x[0] - pose[0], x[1] - pose[1]) < 0.015
+    assert abs(x[2] - pose[2]) < 0.3
+    assert evals < 300
+    # it lands where eq. (11) is at least as good as at the truth (within a hair)
+    assert fit(x[None])[0] >= fit(truth[None])[0] - 0.01
+
+
+def test_least_squares_stays_in_its_box(fine_grid):
+    uv = _pixels((0.5, 0.5, 10.0))
+    fit = AttitudeFitness(fine_grid, CAM, uv, max_range_m=6.0)
+    start = np.array([0.9, 0.1, 20.0, 0.0, 0.0, 1.0])
+    lo, hi = start - [0.05, 0.05, 1.0, 0.5, 0.5, 0.01], start + [0.05, 0.05, 1.0, 0.5, 0.5, 0.01]
+    x, _ = refine_least_squares(fit, start, lo, hi)
+    assert np.all(x >= lo - 1e-12) and np.all(x <= hi + 1e-12)
+
+
+def test_distance_field_is_metric_padded_and_measured_to_the_centre_line():
+    feats = np.zeros((20, 30), bool)
+    feats[9:12, 5:25] = True  # a line three cells thick along the rows; its centre is row 10
+    g = MapGrid.from_features(feats, cell_m=0.05, origin=(0.0, 0.0))
+    d = g.distance_padded(4)
+    assert d.shape == (28, 38)
+    assert d[14, 19] == 0.0
+    assert d[13, 19] == pytest.approx(0.05, abs=1e-6)   # the paint's edge is not its centre
+    assert d[14 + 3, 19] == pytest.approx(0.15, abs=1e-6)
+    assert d[0, 19] == pytest.approx(0.70, abs=1e-6)    # in the padding too
+    assert g.distance_padded(4) is d  # cached
+
+
+class _Flat:
+    """An objective of value 1 everywhere, with a dense form, on a grid."""
+
+    def __init__(self, grid):
+        self.grid = grid
+
+    def __call__(self, X):
+        return np.ones(len(np.atleast_2d(X)))
+
+    def dense(self):
+        return np.ones(self.grid.shape)
+
+
+def test_position_prior_penalty_values_and_dense():
+    g = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
+    p = PositionPrior(_Flat(g), (1.0, 0.5), 0.2, 0.04)
+    X = np.array([[1.0, 0.5], [1.2, 0.5], [1.0, 0.9, 30.0]], dtype=object)
+    vals = [float(p(np.array(x, float)[None])[0]) for x in X]
+    # 1 − w/2 · (d/σ)²: 0, 1 σ, 2 σ
+    assert vals == pytest.approx([1.0, 1.0 - 0.02, 1.0 - 0.08])
+    dense = p.dense()
+    r, c = 4, 9  # cell centre (0.95, 0.45)
+    assert dense[r, c] == pytest.approx(1.0 - 0.5 * 0.04 * (0.05**2 + 0.05**2) / 0.04)
+    assert p.grid is g  # the wrapped objective's attributes show through

@@ -22,7 +22,7 @@ __all__ = ["Uncertainty", "peak_covariance", "confidence_of"]
 # Calibrated on the soccer bench (`mapmatch bench --plugin soccer_field --frames 2000`, see
 # docs/benchmarks.md): scale of the covariance and the
 # logistic of the confidence.
-KAPPA = 25.0
+KAPPA = 1.4
 _MARGIN_GAIN, _MARGIN_MID = 40.0, 0.06
 _SCORE_GAIN, _SCORE_MID = 12.0, 0.45
 

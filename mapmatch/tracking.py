@@ -381,7 +381,8 @@ class Tracker:
         if far and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
             rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score)
-            rival.update(g.score, 1.0)
+            # it starts just below the current track and overtakes only by fitting better later
+            rival.ema = min(float(g.score), self._hyps[0].ema - 1e-6)
             self._hyps = (self._hyps + [rival])
             self._hyps.sort(key=lambda h: -h.ema)
             self._hyps = self._hyps[: self.max_hypotheses]

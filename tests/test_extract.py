@@ -8,7 +8,7 @@ import pytest
 
 from mapmatch.camera import Camera
 from mapmatch.errors import NoFeaturesError
-from mapmatch_soccer_field.extract import LineExtractor, _runs, line_run_limits
+from mapmatch_soccer_field.extract import LineExtractor, _run_test, line_run_limits
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
 
 CAM = Camera.from_dict(DEFAULT_CAMERA)
@@ -16,13 +16,38 @@ GREEN = (40, 140, 40)   # BGR carpet
 PAINT = (235, 235, 235)
 
 
-def test_runs_count_non_green_pixels_through_each_pixel():
-    g = np.ones((1, 10), bool)
-    g[0, 3:6] = False          # a run of 3
-    g[0, 8:] = False           # a run of 2 touching the border (border counts as green)
-    r = _runs(g, 1)[0]
-    assert r.tolist() == [-1, -1, -1, 3, 3, 3, -1, -1, 2, 2]
-    assert _runs(g.T, 0)[:, 0].tolist() == r.tolist()
+def _brute_run_test(white, green, limit):
+    """Along rows: run length ≤ limit, and both cells ending the run green (border green)."""
+    short = np.zeros_like(white)
+    ends = np.zeros_like(white)
+    for i in range(white.shape[0]):
+        for j in range(white.shape[1]):
+            if not white[i, j]:
+                continue
+            a = j
+            while a - 1 >= 0 and white[i, a - 1]:
+                a -= 1
+            b = j
+            while b + 1 < white.shape[1] and white[i, b + 1]:
+                b += 1
+            short[i, j] = b - a + 1 <= limit
+            ends[i, j] = (a == 0 or green[i, a - 1]) and (b == white.shape[1] - 1 or green[i, b + 1])
+    return short, ends
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_run_test_equals_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    white = rng.random((9, 13)) < 0.55
+    green = (rng.random((9, 13)) < 0.6) & ~white
+    lim = np.full((9, 1), 2, np.int16)
+    for axis in (1, 0):
+        w, g = (white, green) if axis == 1 else (white.T, green.T)
+        short, ends = _run_test(white, green, axis, lim if axis == 1 else np.full((1, 13), 2, np.int16))
+        bs, be = _brute_run_test(w, g, 2)
+        if axis == 0:
+            bs, be = bs.T, be.T
+        assert (short[white] == bs[white]).all() and (ends[white] == be[white]).all()
 
 
 def test_run_limits_follow_the_ground_scale():
@@ -52,6 +77,9 @@ def _frame() -> np.ndarray:
     cv2.rectangle(img, (200, 10), (300, 50), PAINT, -1)       # a white ad on the wall
     cv2.line(img, (0, 300), (639, 300), PAINT, 8)              # a painted line across the view
     cv2.rectangle(img, (450, 150), (520, 290), PAINT, -1)      # a white robot body on the carpet
+    cv2.rectangle(img, (560, 170), (574, 199), (70, 70, 70), -1)  # a grey knee ...
+    cv2.rectangle(img, (560, 200), (574, 289), PAINT, -1)        # ... on a thin white shin
+    cv2.line(img, (100, 479), (200, 320), PAINT, 6)              # a line running away from the camera
     return img
 
 
@@ -63,10 +91,16 @@ def test_between_green_keeps_lines_and_drops_blobs_and_walls():
     line[296:305] = True
     robot = np.zeros_like(plain)
     robot[150:291, 450:521] = True
+    leg = np.zeros_like(plain)
+    leg[200:290, 560:575] = True
     # the colour test alone takes the robot (and, through the field hull, nothing of the wall here)
     assert plain[robot].mean() > 0.9
     assert runs[robot & ~line].mean() < 0.05
+    assert runs[leg].mean() < 0.1  # a block row at its foot may pass
     assert runs[line].mean() > 0.9
+    along = np.zeros_like(plain)
+    cv2.line(along.view(np.uint8), (100, 479), (200, 320), 1, 2)
+    assert runs[along.astype(bool)].mean() > 0.9
     assert not runs[:60].any()
 
 

@@ -163,3 +163,57 @@ def test_matcher_without_box_search_goes_global_every_frame():
     assert (r0.reason, r1.reason, r1.mode) == ("start", "no-box-search", "global")
     assert Loc.matcher.calls == 2 and (r1.x, r1.y, r1.evaluations) == (1.0, 2.0, 100)
     assert len(r1.hypotheses) == 1  # the twin at heading −168° disagrees with the compass
+
+
+class _ScriptedMatcher:
+    """Global answers and local scores by script: place ``"A"`` at x = 0, ``"B"`` at x = 3."""
+
+    grid = None
+    PLACES = {"A": (0.0, 0.0), "B": (3.0, 0.0)}
+
+    def __init__(self, global_answers, local_scores):
+        self.global_answers, self.local_scores = list(global_answers), local_scores
+        self.frame = 0
+        self.priors = []
+
+    def locate(self, image, *, heading_deg, rng=None):
+        name, score = self.global_answers.pop(0)
+        x, y = self.PLACES[name]
+        return LocateResult(x, y, 0.0, score, 1000)
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None, optimiser=None, seeds=None,
+            position_prior=None):
+        x, y = np.asarray(seeds, float)[0]
+        name = min(self.PLACES, key=lambda k: math.hypot(x - self.PLACES[k][0], y - self.PLACES[k][1]))
+        self.priors.append(position_prior)
+        score = self.local_scores[int(image[0, 0, 0])][name]
+        return LocateResult(x, y, float(heading_deg), score, 10), None
+
+
+def _scripted(local_scores, recheck_answer):
+    m = _ScriptedMatcher([("A", 0.9), recheck_answer], local_scores)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=4, switch_margin=0.02, alpha=0.5)
+    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(len(local_scores))]
+    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    return out, m
+
+
+def test_one_better_global_answer_elsewhere_becomes_a_rival_not_the_pose():
+    steady = {"A": 0.9, "B": 0.6}
+    out, m = _scripted([steady] * 4 + [{"A": 0.9, "B": 0.6}] * 3, ("B", 0.95))
+    assert [r.x for r in out] == [0.0] * 7          # never reported B
+    assert len(out[4].hypotheses) == 2               # the rival was tracked ...
+    assert len(out[-1].hypotheses) == 1              # ... and dropped when it stopped fitting
+    assert m.priors[0] is not None and m.priors[0][:2] == (0.0, 0.0)  # local search under the prediction's prior
+
+
+def test_a_rival_that_keeps_fitting_better_takes_over_within_two_frames():
+    """A kidnap onto lines that still fit a bit at the old place: the old track's score sags."""
+    out, _ = _scripted([{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.65, "B": 0.95}] * 3, ("B", 0.95))
+    assert [r.x for r in out[:4]] == [0.0] * 4
+    assert out[4].x == 0.0 or out[5].x == 3.0
+    assert out[5].x == 3.0 and out[6].x == 3.0

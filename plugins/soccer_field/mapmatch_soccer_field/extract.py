@@ -202,18 +202,23 @@ class LineExtractor:
         """``white`` without the pixels that are not on a short white run between green.
 
         Tested on ``k × k`` blocks (``k = runs.step``): a block is white (green) when any of
-        its pixels is. A white block passes when, vertically or horizontally, its run of
-        white blocks is no longer than a line can be at that row and both blocks that end
-        the run hold carpet (or lie beyond the image): a robot's leg ends at a grey joint,
-        an ad's shape at the board's colour.
+        its pixels is. A white block passes when its vertical run of white blocks is no
+        longer than a line can be at that row and both blocks that end the run hold carpet
+        (or lie beyond the image), or when that holds for its horizontal run and its
+        vertical run, however long, ends in carpet both ways: an ad's shape ends at the
+        board's colour, a robot's leg at a grey joint.
         """
         H, W = green.shape
         k, r0 = runs.step, runs.row0
         if r0 >= H:
             return np.zeros_like(white)
         w, g = _pool(white[r0:], k), _pool(green[r0:], k)
-        ok = (_bounded_run(w, g, 0, runs.vertical[: len(w), None])
-              | _bounded_run(w, g, 1, runs.horizontal[: len(w), None]))
+        short_v, ends_v = _run_test(w, g, 0, runs.vertical[: len(w), None])
+        short_h, ends_h = _run_test(w, g, 1, runs.horizontal[: len(w), None])
+        # a line across the view is a short vertical run; a line along it (upright in the
+        # image) a short horizontal run whose long vertical run still ends in carpet, where
+        # a robot's leg, as upright and as thin, ends at a grey knee or foot
+        ok = w & ((short_v & ends_v) | (short_h & ends_h & ends_v))
         keep = np.zeros((H, W), np.uint8)
         # each block's verdict covers its k × k pixels of the full-resolution mask
         block = np.repeat(np.repeat(ok.astype(np.uint8) * 255, k, axis=0), k, axis=1)
@@ -240,9 +245,9 @@ def _pool(mask: np.ndarray, k: int) -> np.ndarray:
     return cv2.dilate(mask, np.ones((k, k), np.uint8), anchor=(0, 0))[::k, ::k] > 0
 
 
-def _bounded_run(white: np.ndarray, green: np.ndarray, axis: int, limit: np.ndarray) -> np.ndarray:
-    """White cells on a run along ``axis`` of at most ``limit`` white cells whose two end
-    cells are green (the image border counts as green)."""
+def _run_test(white: np.ndarray, green: np.ndarray, axis: int, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each cell, along ``axis``: is its run of white cells at most ``limit`` long, and
+    are the two cells that end the run green (the image border counts as green)?"""
     n = white.shape[axis]
     idx = np.arange(n, dtype=np.int16).reshape((-1, 1) if axis == 0 else (1, -1))
     # non-white cells carry 2·index + green; a running max (min) over the axis then gives, for
@@ -253,18 +258,4 @@ def _bounded_run(white: np.ndarray, green: np.ndarray, axis: int, limit: np.ndar
     after = np.flip(np.where(white, np.int16(2 * n + 1), code), axis=axis)
     after = np.flip(np.minimum.accumulate(after, axis=axis), axis=axis)
     length = (after >> 1) - (before >> 1) - 1
-    return white & (length <= limit) & ((before & 1) == 1) & ((after & 1) == 1)
-
-
-def _runs(green: np.ndarray, axis: int) -> np.ndarray:
-    """Length of the run of non-green pixels through each pixel along ``axis`` (−1 on green).
-
-    The image border counts as green: a line leaving the picture is not a blob.
-    """
-    n = green.shape[axis]
-    idx = np.arange(n, dtype=np.int16).reshape((-1, 1) if axis == 0 else (1, -1))
-    before = np.where(green, idx, np.int16(-1))
-    np.maximum.accumulate(before, axis=axis, out=before)
-    after = np.flip(np.where(green, idx, np.int16(n)), axis=axis)
-    after = np.flip(np.minimum.accumulate(after, axis=axis), axis=axis)
-    return after - before - 1
+    return length <= limit, ((before & 1) == 1) & ((after & 1) == 1)

@@ -27,7 +27,7 @@ from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
 from .prior import PositionPrior
 from .result import Hypothesis, LocateResult
 
-__all__ = ["MatchSettings", "Matcher", "Trace"]
+__all__ = ["MatchSettings", "Matcher", "Observation", "Trace"]
 
 
 @dataclass(frozen=True)
@@ -122,6 +122,20 @@ class MatchSettings:
     prior_weight: float = 0.05
 
 
+@dataclass(frozen=True)
+class Observation:
+    """What one image shows, before any search: its feature pixels and their top view.
+
+    :meth:`Matcher.observe` makes it; :meth:`Matcher.run` takes it instead of the image
+    when several searches look at the same frame (a tracker's hypotheses).
+    """
+
+    features: FeaturePixels
+    top: TopView
+    extract_ms: float
+    ipm_ms: float
+
+
 @dataclass
 class Trace:
     """What one locate call saw and did (for figures and debugging)."""
@@ -173,6 +187,7 @@ class Matcher:
         optimiser: Optimiser | None = None,
         seeds: np.ndarray | None = None,
         position_prior: tuple[float, float, float] | None = None,
+        observed: Observation | None = None,
     ) -> tuple[LocateResult, Trace]:
         """Locate the camera in one image and return what each stage produced.
 
@@ -197,6 +212,8 @@ class Matcher:
             A predicted position and its 1-σ (metres): the search and the polish maximise
             the fit minus a Gaussian penalty for leaving it (tracking); reported scores stay
             the plain fit.
+        observed : Observation, optional, keyword-only
+            The frame as :meth:`observe` saw it (then ``image`` is not looked at again).
 
         Raises
         ------
@@ -204,12 +221,11 @@ class Matcher:
             On a bad image or one without usable features.
         """
         prior = finite_heading(heading_deg)
-        t = [time.perf_counter()]
-        img = check_image(image, self.camera)
-        feats = self.extractor.extract(img)
-        t.append(time.perf_counter())
-        top = self._top_view(feats)
-        t.append(time.perf_counter())
+        obs = observed if observed is not None else self.observe(image)
+        feats, top = obs.features, obs.top
+        now = time.perf_counter()
+        # stage clock: the observation's stages as measured when it was made
+        t = [now - (obs.extract_ms + obs.ipm_ms) / 1000.0, now - obs.ipm_ms / 1000.0, now]
         head = self.heading.estimate(top, prior)
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
@@ -226,6 +242,22 @@ class Matcher:
         t.append(time.perf_counter())
         result = self._result(hyps, evals, source, fit.n_points, t, unc)
         return result, Trace(feats, top, head, fit, opt)
+
+    def observe(self, image: np.ndarray) -> Observation:
+        """Check ``image``, extract its feature pixels and project them to the top view.
+
+        Raises
+        ------
+        ImageError, NoFeaturesError
+            On a bad image or one without usable features.
+        """
+        t0 = time.perf_counter()
+        img = check_image(image, self.camera)
+        feats = self.extractor.extract(img)
+        t1 = time.perf_counter()
+        top = self._top_view(feats)
+        t2 = time.perf_counter()
+        return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1))
 
     # ------------------------------------------------------------ stages
     def _top_view(self, feats: FeaturePixels) -> TopView:

@@ -268,6 +268,7 @@ class Tracker:
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
     _frame: int = field(default=0, init=False, repr=False)
     _misses: int = field(default=0, init=False, repr=False)
+    _obs: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
@@ -278,6 +279,7 @@ class Tracker:
         self._local = ParticleSwarm(particles=self.particles, iterations=self.iterations, boundary="reflect")
         self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
         self._can_prior = _accepts(self.matcher.run, ("position_prior",))
+        self._can_observe = hasattr(self.matcher, "observe") and _accepts(self.matcher.run, ("observed",))
         if self.symmetries is None:
             grid = getattr(self.matcher, "grid", None)
             self.symmetries = map_symmetries(grid) if isinstance(grid, MapGrid) else ()
@@ -340,7 +342,10 @@ class Tracker:
         for h, p in zip(self._hyps, predicted):
             h.pose = p.pose.copy()  # dead reckoning survives a failed frame
         self._misses += 1  # cleared below once this frame gives a fix
+        # the frame's features, once for every search of this step
+        self._obs = self.matcher.observe(image) if self._can_observe else None
         res, mode, reason, evals = self._search(image, compass, gen)
+        self._obs = None
         self._misses = 0
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
@@ -376,7 +381,7 @@ class Tracker:
         """A periodic global search: a track that locked onto a wrong place (a kidnap that the
         local score did not notice) gives way to a clearly better fit elsewhere."""
         self._since_global = 0
-        g = self.matcher.locate(image, heading_deg=compass, rng=_child(gen))
+        g = self._locate(image, compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         if far and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
@@ -394,6 +399,8 @@ class Tracker:
         out: list[tuple[LocateResult, _Hyp]] = []
         evals = 0
         kw: dict[str, Any] = {}
+        if self._obs is not None:
+            kw["observed"] = self._obs  # one extraction for every hypothesis
         for h in self._hyps:
             x, y, hd = h.pose
             box = np.array([[x - half, x + half], [y - half, y + half]])
@@ -410,7 +417,7 @@ class Tracker:
             for r, h in out:
                 h.pose = np.array([r.x, r.y, r.heading_deg])
                 h.update(r.score, self.alpha)
-            self._hyps = [h for _, h in ranked][: self.max_hypotheses]
+            self._hyps = _merge([h for _, h in ranked])[: self.max_hypotheses]
             self._remember(best_r.score)
         return best_r, reason, evals
 
@@ -431,7 +438,7 @@ class Tracker:
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
         if prior is None:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
-        res = self.matcher.locate(image, heading_deg=prior, rng=_child(gen))
+        res = self._locate(image, prior, gen)
         evals = res.evaluations
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
@@ -442,6 +449,12 @@ class Tracker:
         self._recent = [res.score]
         self._since_global = 0
         return res, evals
+
+    def _locate(self, image: np.ndarray, heading: float, gen: np.random.Generator) -> LocateResult:
+        """The matcher's global search (on this step's observation when there is one)."""
+        if self._obs is not None:
+            return self.matcher.run(image, heading_deg=heading, rng=_child(gen), observed=self._obs)[0]
+        return self.matcher.locate(image, heading_deg=heading, rng=_child(gen))
 
     def _disambiguate(self, compass: float | None, sigma: float | None) -> None:
         """Drop hypotheses the compass or the view rules out (never all of them)."""
@@ -458,6 +471,16 @@ class Tracker:
 
 
 # ------------------------------------------------------------------ helpers
+def _merge(hyps: list[_Hyp], *, near_m: float = 0.15, near_deg: float = 10.0) -> list[_Hyp]:
+    """Hypotheses best first, without those that converged onto a better one."""
+    kept: list[_Hyp] = []
+    for h in hyps:
+        if not any(math.hypot(h.pose[0] - k.pose[0], h.pose[1] - k.pose[1]) < near_m
+                   and abs(float(angle_diff_deg(h.pose[2], k.pose[2]))) < near_deg for k in kept):
+            kept.append(h)
+    return kept
+
+
 def _running(h: _Hyp, score: float, alpha: float) -> float:
     """``h``'s running score once this frame's ``score`` is added."""
     return score if not np.isfinite(h.ema) else (1 - alpha) * h.ema + alpha * score
@@ -481,10 +504,10 @@ def _gated(matcher: Any, max_deg: float) -> Any:
     view = copy.copy(matcher)
     view.heading = GatedHeading(inner, max_deg)
     settings = getattr(matcher, "settings", None)
-    if dataclasses.is_dataclass(settings) and hasattr(settings, "refine_swarm"):
+    if dataclasses.is_dataclass(settings) and hasattr(settings, "refine_scales_m"):
         # the prediction already is a good start: one hypothesis, a short polish, no sweep
-        view.settings = dataclasses.replace(settings, hypotheses=1, refine_swarm=None, refine_rounds=6,
-                                            heading_sweep_deg=0.0)
+        view.settings = dataclasses.replace(settings, hypotheses=1, refine_swarm=None, refine_rounds=4,
+                                            heading_sweep_deg=0.0, refine_scales_m=settings.refine_scales_m[-1:])
     return view
 
 

@@ -128,6 +128,9 @@ class LineExtractor:
         with the carpet, keeps half its contrast here while its saturation fails the HSV test.
     min_channel_margin : float
         Fraction of ``255 − carpet`` a ``"min_channel"`` line pixel must exceed the carpet by.
+    field_hull : bool
+        Keep only white pixels inside the convex hull of the green region (the paper's
+        field mask); a white spot on green-looking ground beyond the carpet stays out.
     runs : RunLimits or None
         If set, keep only white pixels that lie in a run of non-green pixels no longer
         than a painted line can be, vertically or horizontally (:func:`line_run_limits`):
@@ -143,6 +146,7 @@ class LineExtractor:
     open_px: int = 2
     white_test: str = "hsv"
     min_channel_margin: float = 0.2
+    field_hull: bool = True
     runs: RunLimits | None = None
 
     def __post_init__(self) -> None:
@@ -172,9 +176,9 @@ class LineExtractor:
         small = green[::4, ::4]
         if cv2.countNonZero(small) < self.min_green_fraction * small.size:
             raise NoFeaturesError("no green field in view: cannot find line pixels")
-        field = self._field_mask(green)
         white = self._white(image, hsv, small > 0)
-        white = cv2.bitwise_and(white, field)
+        if self.field_hull:
+            white = cv2.bitwise_and(white, self._field_mask(green))
         if self.runs is not None:
             white = self._between_green(green, white, self.runs)
         if self.open_px > 1:
@@ -230,11 +234,12 @@ class LineExtractor:
         """Convex hull of the green region (found on a 4× smaller mask for speed), as a 0/255 mask."""
         small = cv2.resize(green, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
         small = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        pts = cv2.findNonZero(small)
+        # the hull of a region is the hull of its outer boundary: far fewer points than its pixels
+        contours, _ = cv2.findContours(small, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         mask = np.zeros(green.shape, np.uint8)
-        if pts is None:
+        if not contours:
             return mask
-        hull = cv2.convexHull(pts.reshape(-1, 2) * 4 + 2)
+        hull = cv2.convexHull(np.concatenate([c.reshape(-1, 2) for c in contours]) * 4 + 2)
         cv2.fillConvexPoly(mask, hull.astype(np.int32), 255)
         return cv2.bitwise_or(mask, green)
 

@@ -69,11 +69,15 @@ def test_paper_preset_spends_the_papers_budgets(frames):
     assert exh.evaluations == 21600
 
 
-def test_default_pso_budget_is_2000_global_evaluations(frames):
+def test_default_pso_budget_fits_2000_evaluations_with_the_polish(frames):
+    """50 particles × 30 rounds for the global search; the polish of three hypotheses
+    stays within the rest of the paper's 2000 evaluations."""
     loc = Locator("soccer_field")
-    _, img = frames[3][3], frames[3][4]
-    r, tr = loc.trace(img, heading_deg=frames[3][3], rng=0)
-    assert tr.optimised.evaluations == 2000
+    for k in (1, 3, 5):
+        img, prior = frames[k][4], frames[k][3]
+        r, tr = loc.trace(img, heading_deg=prior, rng=0)
+        assert tr.optimised.evaluations == 1500
+        assert 1500 < r.evaluations <= 2000
 
 
 def test_same_seed_same_answer(frames):

@@ -18,7 +18,12 @@ from .errors import NoFeaturesError
 from .fitness import bilinear
 from .grid import MapGrid
 
-__all__ = ["AttitudeFitness", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
+__all__ = ["AttitudeFitness", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
+
+
+def padding_cells(grid: MapGrid, max_range_m: float) -> int:
+    """Cells of padding an :class:`AttitudeFitness` with this reach uses on ``grid``."""
+    return int(math.ceil(max_range_m / grid.cell_m)) + 2
 
 
 def tilt_sensitivity_m_per_deg(points: np.ndarray, height_m: float) -> np.ndarray:
@@ -56,7 +61,7 @@ class AttitudeFitness:
         self._rays_c = np.column_stack([n, np.ones(len(n))])  # camera-frame ray directions
         self.grid, self.camera = grid, camera
         self.max_range_m = max_range_m
-        self._pad = int(math.ceil(max_range_m / grid.cell_m)) + 2
+        self._pad = padding_cells(grid, max_range_m)
         self._w = grid.padded(self._pad)
         self._pw = None if point_weights is None else np.asarray(point_weights, float) / np.sum(point_weights)
         self.n_points = len(uv)

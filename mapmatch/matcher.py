@@ -20,7 +20,7 @@ from .grid import MapGrid
 from .heading import HeadingEstimate, finite_heading, wrap_deg
 from .imageio import check_image
 from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
-from .attitude import AttitudeFitness, refine_least_squares, tilt_sensitivity_m_per_deg
+from .attitude import AttitudeFitness, padding_cells, refine_least_squares, tilt_sensitivity_m_per_deg
 from .confidence import Uncertainty, confidence_of, peak_covariance
 from .coverage import Coverage, Footprint, Penalised
 from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
@@ -121,6 +121,15 @@ class MatchSettings:
     refine_scales_m: tuple[float, ...] = (0.04,)
     prior_weight: float = 0.05
 
+    def __post_init__(self) -> None:
+        if self.refine_method not in ("pattern", "least_squares"):
+            raise MapmatchError(f"refine_method must be 'pattern' or 'least_squares', got {self.refine_method!r}")
+        scales = tuple(self.refine_scales_m)
+        if not scales or not all(np.isfinite(v) and v > 0 for v in scales):
+            raise MapmatchError(f"refine_scales_m must be positive metres, got {self.refine_scales_m!r}")
+        if not (np.isfinite(self.prior_weight) and self.prior_weight >= 0):
+            raise MapmatchError(f"prior_weight must be a non-negative number, got {self.prior_weight!r}")
+
 
 @dataclass(frozen=True)
 class Observation:
@@ -171,6 +180,9 @@ class Matcher:
         self.fine_grid: MapGrid = fine(s.refine_cell_m).grid() if (s.refine_cell_m and fine) else self.grid
         self.footprint = (Footprint.of(self.camera, range_m=s.coverage_range_m, spacing_m=s.coverage_spacing_m)
                           if s.coverage_weight > 0 else None)
+        if s.refine and s.refine_method == "least_squares":
+            # built now, not on the first call: the polish's distance field (read-only, shared)
+            self.fine_grid.distance_padded(padding_cells(self.fine_grid, s.radius_m + 1.5))
 
     def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run`."""

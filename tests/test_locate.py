@@ -144,3 +144,17 @@ def test_api_bad_images(image, exc, needle):
 def test_api_bad_heading(frames):
     with pytest.raises(MapmatchError, match="heading prior must be finite"):
         Locator("soccer_field").locate(frames[0][4], heading_deg=float("inf"))
+
+
+def test_observation_reused_gives_the_same_answer(frames):
+    """``Matcher.observe`` once, ``run(observed=)`` twice: the image is not looked at again and
+    the answer equals a plain ``run`` on the image."""
+    loc = Locator("soccer_field")
+    m = loc.matcher
+    x, y, h, prior, img = frames[4]
+    plain = m.run(img, heading_deg=prior, rng=3)[0]
+    obs = m.observe(img)
+    again = m.run(np.zeros(1), heading_deg=prior, rng=3, observed=obs)[0]  # the image is not used
+    assert (again.x, again.y, again.heading_deg, again.score) == (plain.x, plain.y, plain.heading_deg, plain.score)
+    assert obs.top.points.shape[1] == 2 and obs.extract_ms > 0
+    assert again.timings_ms["extract"] == pytest.approx(obs.extract_ms)

@@ -101,3 +101,17 @@ def test_position_prior_penalty_values_and_dense():
     r, c = 4, 9  # cell centre (0.95, 0.45)
     assert dense[r, c] == pytest.approx(1.0 - 0.5 * 0.04 * (0.05**2 + 0.05**2) / 0.04)
     assert p.grid is g  # the wrapped objective's attributes show through
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"refine_method": "newton"}, "refine_method"),
+    ({"refine_scales_m": ()}, "refine_scales_m"),
+    ({"refine_scales_m": (0.1, -0.04)}, "refine_scales_m"),
+    ({"prior_weight": float("nan")}, "prior_weight"),
+])
+def test_match_settings_reject_bad_polish_options(kw, needle):
+    from mapmatch.errors import MapmatchError
+    from mapmatch.matcher import MatchSettings
+
+    with pytest.raises(MapmatchError, match=needle):
+        MatchSettings(**kw)

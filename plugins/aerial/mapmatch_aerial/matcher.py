@@ -346,8 +346,10 @@ class AerialMatcher:
         score of the best is not comparable to a rival's coarse score).
         """
         cell = self.ortho.cell_m
+        # kappa 25: the scale first calibrated on the soccer bench, kept here (not yet
+        # calibrated on aerial views; the soccer polish's own scale changed with its method)
         cov = peak_covariance(fit, np.asarray(best[:-1], float), n_points=len(fit.view),
-                              steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1))
+                              steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1), kappa=25.0)
         rival = coarse[1][0] if len(coarse) > 1 else None
         # measured on NAIP cross-epoch views: right answers lead their rival by 10–35 %
         conf = confidence_of(float(coarse[0][0]), None if rival is None else float(rival), relative=True,

@@ -236,6 +236,9 @@ class Tracker:
         so a lone line does not let the pose slide. None: no prior (pure box search).
     max_hypotheses : int, keyword-only
         Most hypotheses (twins and rivals) kept; the lowest running scores go first.
+    rival_margin : float, keyword-only
+        A result is flagged not ``confident`` while another hypothesis's running score is
+        within this of the reported one's.
 
     Examples
     --------
@@ -263,6 +266,7 @@ class Tracker:
     alpha: float = 0.5
     prior_sigma_m: float | None = 0.15
     max_hypotheses: int = 4
+    rival_margin: float = 0.05
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -355,7 +359,8 @@ class Tracker:
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score),
-                "evaluations": int(evals), "timings_ms": timings}
+                "evaluations": int(evals), "timings_ms": timings,
+                "confident": False if self._contested() else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
                            predicted=pred, timestamp=timestamp, frame=frame)
 
@@ -465,6 +470,12 @@ class Tracker:
             hyps = ok or hyps  # the compass disagrees with every one: do not trust it
         top = max(h.score for h in hyps)
         self._hyps = [h for h in hyps if h.score >= top - self.view_margin]
+
+    def _contested(self) -> bool:
+        """Another live hypothesis (a twin the compass has not ruled out, a rival) runs within
+        ``rival_margin`` of the reported one: the track is not sure which place it is."""
+        best = self._hyps[0]
+        return any(np.isfinite(h.ema) and h.ema >= best.ema - self.rival_margin for h in self._hyps[1:])
 
     def _remember(self, score: float) -> None:
         self._recent = (self._recent + [score])[-10:]

@@ -217,3 +217,9 @@ def test_a_rival_that_keeps_fitting_better_takes_over_within_two_frames():
     assert [r.x for r in out[:4]] == [0.0] * 4
     assert out[4].x == 0.0 or out[5].x == 3.0
     assert out[5].x == 3.0 and out[6].x == 3.0
+
+
+def test_contested_track_is_flagged_not_confident():
+    out, _ = _scripted([{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.9, "B": 0.6}] * 3, ("B", 0.95))
+    assert out[3].confident is None and out[4].confident is False  # the rival runs level with the track
+    assert out[-1].confident is None                   # ... until it stops fitting (None: the matcher has no flag)

@@ -88,10 +88,32 @@ class AttitudeFitness:
         X = np.atleast_2d(np.asarray(X, float))
         self.evaluations += len(X)
         gx, gy, valid = self.ground(X)
-        cell, (x0, y0) = self.grid.cell_m, self.grid.origin
-        q = np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
-        vals = np.where(valid, bilinear(self._w, q), self.grid.outside).astype(np.float64)
+        vals = np.where(valid, bilinear(self._w, self._cells(gx, gy)), self.grid.outside).astype(np.float64)
         return vals.mean(axis=1) if self._pw is None else vals @ self._pw
+
+    def distances(self, X: np.ndarray, *, off_map_m: float) -> np.ndarray:
+        """Distance of each pixel's ground point from the map's nearest centre-line cell.
+
+        Parameters
+        ----------
+        X : ndarray, shape (n, 6)
+            Poses.
+        off_map_m : float, keyword-only
+            Value for points whose ray misses the ground or reaches beyond range.
+
+        Returns
+        -------
+        ndarray, shape (n, m)
+            Metres (bilinear on :meth:`~mapmatch.grid.MapGrid.distance_padded`).
+        """
+        gx, gy, valid = self.ground(np.atleast_2d(np.asarray(X, float)))
+        d = bilinear(self.grid.distance_padded(self._pad), self._cells(gx, gy)).astype(np.float64)
+        return np.where(valid, d, off_map_m)
+
+    def _cells(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+        """Continuous (col, row) of world points in the padded rasters, shape (..., 2)."""
+        cell, (x0, y0) = self.grid.cell_m, self.grid.origin
+        return np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
 
 
 # finite-difference steps of (x m, y m, heading °, Δtilt °, Δroll °, height scale)
@@ -153,25 +175,20 @@ def refine_least_squares(
 def _gauss_newton(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int,
                   scale_m: float, attitude_sigma: tuple[float, float, float]) -> tuple[np.ndarray, int]:
     """Levenberg–Marquardt on the Cauchy loss at one scale (see :func:`refine_least_squares`)."""
-    pad = fit._pad
-    dist = fit.grid.distance_padded(pad)
-    cell, (ox, oy) = fit.grid.cell_m, fit.grid.origin
     prior_mu = np.array([0.0, 0.0, 1.0])
     prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
     c2 = scale_m**2
 
     def residuals(X: np.ndarray) -> np.ndarray:
-        gx, gy, valid = fit.ground(X)
-        q = np.stack([(gx - ox) / cell - 0.5 + pad, (gy - oy) / cell - 0.5 + pad], axis=-1)
-        r = bilinear(dist, q).astype(np.float64)
-        return np.where(valid, r, 10.0 * scale_m)  # off the map: a constant, no pull
+        return fit.distances(X, off_map_m=10.0 * scale_m)  # off the map: a constant, no pull
 
-    def cost(r: np.ndarray, x: np.ndarray) -> float:
-        # both terms dimensionless: residuals in units of the loss scale, priors in σ
-        return float(0.5 * np.log1p(r * r / c2).sum() + 0.5 * (prior_w * (x[3:] - prior_mu) ** 2).sum())
+    def costs(R: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Cost of each pose (rows of ``X``) with its residuals (rows of ``R``); both terms
+        dimensionless: residuals in units of the loss scale, priors in σ."""
+        return 0.5 * np.log1p(R * R / c2).sum(axis=1) + 0.5 * (prior_w * (X[:, 3:] - prior_mu) ** 2).sum(axis=1)
 
     r = residuals(x[None, :])[0]
-    f = cost(r, x)
+    f = float(costs(r[None, :], x[None, :])[0])
     lam, evals = 1e-3, 1
     for _ in range(iterations):
         X = np.repeat(x[None, :], 6, axis=0) + np.diag(_EPS)
@@ -185,17 +202,17 @@ def _gauss_newton(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.nd
         # damping values tried at once (one batched re-projection instead of a retry loop)
         lams = lam * 10.0 ** np.arange(-1, 6)  # up to 10⁵ × λ: a near gradient step
         D = np.diag(np.diag(A) + 1e-12)
-        steps = np.stack([np.linalg.solve(A + lm * D, -g) for lm in lams])
+        steps = np.linalg.solve(A[None] + lams[:, None, None] * D[None], -g[None, :, None])[..., 0]
         Xn = np.clip(x[None, :] + steps, lo, hi)
         Rn = residuals(Xn)
         evals += len(Xn)
-        costs = [cost(rn, xn) for rn, xn in zip(Rn, Xn)]
-        k = int(np.argmin(costs))
-        if costs[k] >= f:
+        fn = costs(Rn, Xn)
+        k = int(np.argmin(fn))
+        if fn[k] >= f:
             break
         # converged when the step is below a third of the difference steps in every axis
         converged = bool(np.all(np.abs(Xn[k] - x) < 0.3 * _EPS))
-        x, r, f, lam = Xn[k], Rn[k], costs[k], float(np.clip(lams[k], 1e-5, 1e3))
+        x, r, f, lam = Xn[k], Rn[k], float(fn[k]), float(np.clip(lams[k], 1e-5, 1e3))
         if converged:
             break
     return x, evals

@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from .camera import Camera
-from .fitness import _rotate
+from .fitness import PenalisedObjective, _rotate
 from .grid import MapGrid
 
 __all__ = ["Footprint", "Coverage", "Penalised"]
@@ -140,7 +140,7 @@ class Coverage:
         return (missed / (expected + self.epsilon)).astype(np.float64)
 
 
-class Penalised:
+class Penalised(PenalisedObjective):
     """``objective(X) − weight · coverage.missed(X)``, keeping the objective's interface.
 
     Parameters
@@ -156,26 +156,16 @@ class Penalised:
     """
 
     def __init__(self, objective: Any, coverage: Coverage, weight: float, heading_deg: float | None) -> None:
-        self.objective, self.coverage, self.weight, self.heading_deg = objective, coverage, weight, heading_deg
-        inner = getattr(objective, "coarse", None)
-        if inner is not None:
-            self.coarse = Penalised(inner, coverage, weight, heading_deg)
+        self.coverage, self.weight, self.heading_deg = coverage, weight, heading_deg
+        super().__init__(objective)
 
-    def __getattr__(self, name: str) -> Any:
-        # grid, mode, headings, n_points, matrix, ...: whatever the wrapped objective has
-        if name == "objective":
-            raise AttributeError(name)
-        return getattr(self.objective, name)
-
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        """``objective(X) − λ · missed(X)`` for candidates of shape (n, d), → (n,)."""
-        X = np.atleast_2d(np.asarray(X, float))
+    def penalty(self, X: np.ndarray) -> np.ndarray:
+        """``λ · missed`` for candidates of shape (n, d), → (n,)."""
         pose = X if X.shape[1] > 2 else np.column_stack([X, np.full(len(X), self.heading_deg)])
-        return self.objective(X) - self.weight * self.coverage.missed(pose)
+        return self.weight * self.coverage.missed(pose)
 
-    def dense(self) -> np.ndarray:
-        """The penalised objective at every cell (and candidate heading), by dense correlation."""
-        base = self.objective.dense()
+    def dense_penalty(self, base: np.ndarray) -> np.ndarray:
+        """``λ · missed`` at every cell (and candidate heading), by dense correlation."""
         if base.ndim == 2:
-            return base - self.weight * self.coverage.dense_missed(float(self.heading_deg))
-        return base - self.weight * np.stack([self.coverage.dense_missed(float(h)) for h in self.headings])
+            return self.weight * self.coverage.dense_missed(float(self.heading_deg))
+        return self.weight * np.stack([self.coverage.dense_missed(float(h)) for h in self.headings])

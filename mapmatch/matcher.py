@@ -235,9 +235,7 @@ class Matcher:
         prior = finite_heading(heading_deg)
         obs = observed if observed is not None else self.observe(image)
         feats, top = obs.features, obs.top
-        now = time.perf_counter()
-        # stage clock: the observation's stages as measured when it was made
-        t = [now - (obs.extract_ms + obs.ipm_ms) / 1000.0, now - obs.ipm_ms / 1000.0, now]
+        t = [time.perf_counter()]
         head = self.heading.estimate(top, prior)
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
@@ -252,7 +250,7 @@ class Matcher:
         source = head.source if len(headings) == 1 else "search"
         unc = self._uncertainty(top, hyps, polish)
         t.append(time.perf_counter())
-        result = self._result(hyps, evals, source, fit.n_points, t, unc)
+        result = self._result(hyps, evals, source, fit.n_points, obs, t, unc)
         return result, Trace(feats, top, head, fit, opt)
 
     def observe(self, image: np.ndarray) -> Observation:
@@ -417,13 +415,13 @@ class Matcher:
         return next((h for h in hyps[1:] if np.hypot(h[0] - best[0], h[1] - best[1]) >= self.settings.separation_m),
                     None)
 
-    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, t,
+    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, obs: Observation, t,
                 unc: Uncertainty) -> LocateResult:
         best = hyps[0]
-        timings = {
-            "extract": t[1] - t[0], "ipm": t[2] - t[1], "heading": t[3] - t[2],
-            "optimise": t[4] - t[3], "refine": t[5] - t[4], "total": t[5] - t[0],
-        }
+        # milliseconds; the observation's stages as measured when it was made
+        timings = {"extract": obs.extract_ms, "ipm": obs.ipm_ms, "heading": 1000.0 * (t[1] - t[0]),
+                   "optimise": 1000.0 * (t[2] - t[1]), "refine": 1000.0 * (t[3] - t[2])}
+        timings["total"] = sum(timings.values())
         second = self._second(hyps)
         extra = {}
         if len(best) > 4:
@@ -433,7 +431,7 @@ class Matcher:
             x=float(best[0]), y=float(best[1]), heading_deg=float(wrap_deg(best[2])),
             score=float(best[3]), evaluations=int(evals), heading_source=source,
             n_points=int(n_points), optimiser=getattr(self.optimiser, "name", ""),
-            timings_ms={k: 1000.0 * v for k, v in timings.items()},
+            timings_ms=timings,
             second=None if second is None else Hypothesis(float(second[0]), float(second[1]),
                                                           float(wrap_deg(second[2])), float(second[3])),
             confidence=unc.confidence, confident=bool(unc.confident), covariance=unc.covariance,

@@ -6,10 +6,12 @@ from typing import Any
 
 import numpy as np
 
+from .fitness import PenalisedObjective
+
 __all__ = ["PositionPrior"]
 
 
-class PositionPrior:
+class PositionPrior(PenalisedObjective):
     """``objective(X) − weight · ½ · (d / sigma)²``, with ``d`` the distance of a candidate's
     ``(x, y)`` from ``centre``; keeps the objective's interface.
 
@@ -32,32 +34,18 @@ class PositionPrior:
     """
 
     def __init__(self, objective: Any, centre: tuple[float, float], sigma_m: float, weight: float) -> None:
-        self.objective = objective
         self.centre = (float(centre[0]), float(centre[1]))
         self.sigma_m, self.weight = float(sigma_m), float(weight)
-        inner = getattr(objective, "coarse", None)
-        if inner is not None:
-            self.coarse = PositionPrior(inner, centre, sigma_m, weight)
+        super().__init__(objective)
 
-    def __getattr__(self, name: str) -> Any:
-        if name == "objective":
-            raise AttributeError(name)
-        return getattr(self.objective, name)
-
-    def penalty(self, xy: np.ndarray) -> np.ndarray:
-        """The subtracted term for positions of shape (n, 2), → (n,)."""
-        d2 = (xy[:, 0] - self.centre[0]) ** 2 + (xy[:, 1] - self.centre[1]) ** 2
+    def penalty(self, X: np.ndarray) -> np.ndarray:
+        """The subtracted term for candidates of shape (n, d ≥ 2), → (n,)."""
+        d2 = (X[:, 0] - self.centre[0]) ** 2 + (X[:, 1] - self.centre[1]) ** 2
         return 0.5 * self.weight * d2 / self.sigma_m**2
 
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        """The penalised objective for candidates of shape (n, d), → (n,)."""
-        X = np.atleast_2d(np.asarray(X, float))
-        return self.objective(X) - self.penalty(X[:, :2])
-
-    def dense(self) -> np.ndarray:
-        """The penalised objective at every cell (and candidate heading)."""
-        base = self.objective.dense()
+    def dense_penalty(self, base: np.ndarray) -> np.ndarray:
+        """The subtracted term at every cell of the grid, shape (rows, cols)."""
         rows, cols = base.shape[-2:]
         cc, rr = np.meshgrid(np.arange(cols), np.arange(rows))
         xy = self.grid.cell_to_world(np.column_stack([cc.ravel(), rr.ravel()]))
-        return base - self.penalty(xy).reshape(rows, cols)
+        return self.penalty(xy).reshape(rows, cols)

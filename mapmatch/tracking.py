@@ -177,9 +177,26 @@ class _Hyp:
     score: float
     ema: float = float("nan")  # running mean of the scores along this track (NaN: new)
 
+    def running(self, score: float, alpha: float) -> float:
+        """The running score once this frame's ``score`` is added."""
+        return float(score) if not np.isfinite(self.ema) else (1 - alpha) * self.ema + alpha * float(score)
+
     def update(self, score: float, alpha: float) -> None:
-        self.score = float(score)
-        self.ema = self.score if not np.isfinite(self.ema) else (1 - alpha) * self.ema + alpha * self.score
+        self.ema, self.score = self.running(score, alpha), float(score)
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """One step's image and, when the matcher can make one, its observation (extracted once
+    for every search of the step)."""
+
+    image: np.ndarray
+    observed: Any = None
+
+    def run(self, matcher: Any, **kw: Any) -> LocateResult:
+        if self.observed is not None:
+            kw["observed"] = self.observed
+        return matcher.run(self.image, **kw)[0]
 
 
 @dataclass
@@ -272,7 +289,6 @@ class Tracker:
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
     _frame: int = field(default=0, init=False, repr=False)
     _misses: int = field(default=0, init=False, repr=False)
-    _obs: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
@@ -347,9 +363,8 @@ class Tracker:
             h.pose = p.pose.copy()  # dead reckoning survives a failed frame
         self._misses += 1  # cleared below once this frame gives a fix
         # the frame's features, once for every search of this step
-        self._obs = self.matcher.observe(image) if self._can_observe else None
-        res, mode, reason, evals = self._search(image, compass, gen)
-        self._obs = None
+        view = _Frame(image, self.matcher.observe(image) if self._can_observe else None)
+        res, mode, reason, evals = self._search(view, compass, gen)
         self._misses = 0
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
@@ -365,28 +380,28 @@ class Tracker:
                            predicted=pred, timestamp=timestamp, frame=frame)
 
     # --------------------------------------------------------------- stages
-    def _search(self, image: np.ndarray, compass: float | None, gen: np.random.Generator
+    def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
                 ) -> tuple[LocateResult, str, str, int]:
         """Local search when there is a track and it holds, else global."""
         if not self._hyps or not self._can_box:
             reason = "start" if not self._hyps else "no-box-search"
-            res, evals = self._global(image, compass, gen, None)
+            res, evals = self._global(view, compass, gen, None)
             return res, "global", reason, evals
-        res, reason, evals = self._track(image, gen)
+        res, reason, evals = self._track(view, gen)
         if reason:
-            g, more = self._global(image, compass, gen, res)
+            g, more = self._global(view, compass, gen, res)
             return g, "global", reason, evals + more
         self._since_global += 1
         if self.recheck_every and self._since_global >= self.recheck_every and compass is not None:
-            return self._recheck(image, compass, gen, res, evals)
+            return self._recheck(view, compass, gen, res, evals)
         return res, "track", "", evals
 
-    def _recheck(self, image: np.ndarray, compass: float, gen: np.random.Generator, tracked: LocateResult,
+    def _recheck(self, view: _Frame, compass: float, gen: np.random.Generator, tracked: LocateResult,
                  evals: int) -> tuple[LocateResult, str, str, int]:
         """A periodic global search: a track that locked onto a wrong place (a kidnap that the
         local score did not notice) gives way to a clearly better fit elsewhere."""
         self._since_global = 0
-        g = self._locate(image, compass, gen)
+        g = self._locate(view, compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         if far and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
@@ -398,24 +413,22 @@ class Tracker:
             self._hyps = self._hyps[: self.max_hypotheses]
         return tracked, "track", "", evals + g.evaluations
 
-    def _track(self, image: np.ndarray, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
+    def _track(self, view: _Frame, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
         """Search a small box around every hypothesis; the reason to go global, if any."""
         half = self.box_m + min(self.max_miss_growth_m, self.box_m * (self._misses - 1))
         out: list[tuple[LocateResult, _Hyp]] = []
         evals = 0
         kw: dict[str, Any] = {}
-        if self._obs is not None:
-            kw["observed"] = self._obs  # one extraction for every hypothesis
         for h in self._hyps:
             x, y, hd = h.pose
             box = np.array([[x - half, x + half], [y - half, y + half]])
             if self.prior_sigma_m and self._can_prior:
                 kw["position_prior"] = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
-            r, _ = self._tracking.run(image, heading_deg=float(hd), rng=_child(gen), box=box,
-                                    optimiser=self._local, seeds=np.array([[x, y]]), **kw)
+            r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
+                          optimiser=self._local, seeds=np.array([[x, y]]), **kw)
             evals += r.evaluations
             out.append((r, h))
-        ranked = sorted(out, key=lambda o: -_running(o[1], o[0].score, self.alpha))
+        ranked = sorted(out, key=lambda o: -o[1].running(o[0].score, self.alpha))
         best_r, best_h = ranked[0]
         reason = self._lost(best_r, best_h, half)
         if not reason:
@@ -437,13 +450,13 @@ class Tracker:
             return "heading"
         return ""
 
-    def _global(self, image: np.ndarray, compass: float | None, gen: np.random.Generator,
+    def _global(self, view: _Frame, compass: float | None, gen: np.random.Generator,
                 tracked: LocateResult | None) -> tuple[LocateResult, int]:
         """The locator's full search; its pose and its twins replace the hypotheses."""
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
         if prior is None:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
-        res = self._locate(image, prior, gen)
+        res = self._locate(view, prior, gen)
         evals = res.evaluations
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
@@ -455,11 +468,11 @@ class Tracker:
         self._since_global = 0
         return res, evals
 
-    def _locate(self, image: np.ndarray, heading: float, gen: np.random.Generator) -> LocateResult:
+    def _locate(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """The matcher's global search (on this step's observation when there is one)."""
-        if self._obs is not None:
-            return self.matcher.run(image, heading_deg=heading, rng=_child(gen), observed=self._obs)[0]
-        return self.matcher.locate(image, heading_deg=heading, rng=_child(gen))
+        if view.observed is None:
+            return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen))
+        return view.run(self.matcher, heading_deg=heading, rng=_child(gen))
 
     def _disambiguate(self, compass: float | None, sigma: float | None) -> None:
         """Drop hypotheses the compass or the view rules out (never all of them)."""
@@ -490,11 +503,6 @@ def _merge(hyps: list[_Hyp], *, near_m: float = 0.15, near_deg: float = 10.0) ->
                    and abs(float(angle_diff_deg(h.pose[2], k.pose[2]))) < near_deg for k in kept):
             kept.append(h)
     return kept
-
-
-def _running(h: _Hyp, score: float, alpha: float) -> float:
-    """``h``'s running score once this frame's ``score`` is added."""
-    return score if not np.isfinite(h.ema) else (1 - alpha) * h.ema + alpha * score
 
 
 def _public(h: _Hyp) -> Hypothesis:

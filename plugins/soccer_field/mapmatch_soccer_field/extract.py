@@ -16,7 +16,7 @@ __all__ = ["LineExtractor", "RunLimits", "line_run_limits"]
 
 @dataclass(frozen=True)
 class RunLimits:
-    """Longest run of non-green pixels a painted line can make, per image row.
+    """Longest run of white pixels a painted line can make across itself, per image row.
 
     Built by :func:`line_run_limits` from the camera. The runs are measured on a
     ``step``-times subsampled mask of rows ``row0`` and below.
@@ -44,7 +44,7 @@ def line_run_limits(camera: Camera, *, line_width_m: float = 0.05, factor: float
     A painted line of width ``line_width_m`` lying on the ground, seen by the nominal
     camera at row ``v``, spans at most ``line_width_m / m`` pixels across, where ``m`` is the
     ground distance between neighbouring pixels of that row (horizontally or vertically).
-    A run of non-green pixels longer than ``factor`` times that (plus ``slack_px`` for blur)
+    A run of white pixels longer than ``factor`` times that (plus ``slack_px`` for blur)
     in *both* directions is not a line: a robot, a goal post, a wall, the audience.
 
     Parameters
@@ -132,9 +132,10 @@ class LineExtractor:
         Keep only white pixels inside the convex hull of the green region (the paper's
         field mask); a white spot on green-looking ground beyond the carpet stays out.
     runs : RunLimits or None
-        If set, keep only white pixels that lie in a run of non-green pixels no longer
-        than a painted line can be, vertically or horizontally (:func:`line_run_limits`):
-        lines are white *between green*; robots, posts, walls and ad boards are not.
+        If set, keep only white pixels on a run of white no longer than a painted line
+        can be, vertically or horizontally, that ends in carpet (:func:`line_run_limits`,
+        :meth:`_between_green`): lines are white *between green*; robots, posts, walls
+        and ad boards are not.
         None: the paper's colour test alone.
     """
 

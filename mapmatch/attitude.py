@@ -15,7 +15,7 @@ import numpy as np
 
 from .camera import Camera, rotation_matrices
 from .errors import NoFeaturesError
-from .fitness import bilinear
+from .fitness import bilinear, bilinear_with_gradient
 from .grid import MapGrid
 
 __all__ = ["AttitudeFitness", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
@@ -70,18 +70,28 @@ class AttitudeFitness:
     def ground(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World ground points ``gx, gy`` (each (n, m), metres) of the pixels under each pose, and validity."""
         X = np.atleast_2d(np.asarray(X, float))
+        rays = self._rays(X)
+        ox, oy, valid, _ = self._offsets(X, rays)
+        return ox + X[:, 0:1], oy + X[:, 1:2], valid
+
+    def _rays(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World-frame ray directions ``(rx, ry, rz)`` of the pixels under each pose, each (n, m)."""
         c = self.camera
         R = rotation_matrices(X[:, 2], c.tilt_deg + X[:, 3], c.roll_deg + X[:, 4])
         # rays = R · rc for every pose and pixel, written out: (n, m) multiply-adds beat
         # einsum / BLAS at these sizes
         rc = self._rays_c
-        rx, ry, rz = ((R[:, i, 0:1] * rc[:, 0] + R[:, i, 1:2] * rc[:, 1] + R[:, i, 2:3] * rc[:, 2]) for i in range(3))
+        return tuple(R[:, i, 0:1] * rc[:, 0] + R[:, i, 1:2] * rc[:, 1] + R[:, i, 2:3] * rc[:, 2] for i in range(3))
+
+    def _offsets(self, X: np.ndarray, rays) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Ground offsets from the camera ``(ox, oy)``, validity, and the ray length to the ground."""
+        rx, ry, rz = rays
         down = -rz
         valid = down > 1e-6
-        t = c.height_m * X[:, 5:6] / np.where(valid, down, 1.0)
-        gx, gy = rx * t, ry * t
-        valid &= gx * gx + gy * gy <= self.max_range_m**2
-        return gx + X[:, 0:1], gy + X[:, 1:2], valid
+        t = self.camera.height_m * X[:, 5:6] / np.where(valid, down, 1.0)
+        ox, oy = rx * t, ry * t
+        valid &= ox * ox + oy * oy <= self.max_range_m**2
+        return ox, oy, valid, t
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Fitness of poses, shape (n, 6) → (n,), in [−1, 1]."""
@@ -110,14 +120,63 @@ class AttitudeFitness:
         d = bilinear(self.grid.distance_padded(self._pad), self._cells(gx, gy)).astype(np.float64)
         return np.where(valid, d, off_map_m)
 
+    def distances_with_jacobian(self, X: np.ndarray, *, off_map_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`distances` and their exact derivatives with respect to the pose.
+
+        The ray of a pixel turns about a world axis ``u`` when an angle of the pose
+        changes (``∂ray = u × ray``: ``u`` is z for the heading, the camera's pitch axis for
+        the tilt, its optical axis for the roll); its ground point moves by
+        ``t · (∂ray_xy + ray_xy · ∂ray_z / down)``; the height scale stretches the offset.
+        The distance field's gradient is that of its bilinear interpolant.
+
+        Parameters
+        ----------
+        X : ndarray, shape (n, 6)
+            Poses.
+        off_map_m : float, keyword-only
+            Value for points whose ray misses the ground or reaches beyond range (their
+            derivatives are 0).
+
+        Returns
+        -------
+        d : ndarray, shape (n, m)
+            Metres.
+        J : ndarray, shape (n, m, 6)
+            ``∂d/∂pose``: per metre (x, y), per degree (heading, Δtilt, Δroll), per unit
+            height scale.
+        """
+        X = np.atleast_2d(np.asarray(X, float))
+        rays = self._rays(X)
+        rx, ry, rz = rays
+        ox, oy, valid, t = self._offsets(X, rays)
+        d, dc, dr = bilinear_with_gradient(self.grid.distance_padded(self._pad),
+                                           self._cells(ox + X[:, 0:1], oy + X[:, 1:2]))
+        gx = np.where(valid, dc / self.grid.cell_m, 0.0)  # ∂d/∂(world x, y), per metre
+        gy = np.where(valid, dr / self.grid.cell_m, 0.0)
+        down = np.where(valid, -rz, 1.0)
+        deg = math.pi / 180.0
+        h = np.radians(X[:, 2:3])
+        a = np.radians(self.camera.tilt_deg + X[:, 3:4])
+        J = np.empty((*d.shape, 6))
+        J[..., 0], J[..., 1] = gx, gy
+        J[..., 2] = (gy * ox - gx * oy) * deg  # u = z: the offset turns in the ground plane
+        for col, u in ((3, (-np.sin(h), np.cos(h), 0.0)),  # tilt: about the camera's pitch axis
+                       (4, (np.cos(h) * np.cos(a), np.sin(h) * np.cos(a), -np.sin(a)))):  # roll: optical axis
+            dx = u[1] * rz - u[2] * ry
+            dy = u[2] * rx - u[0] * rz
+            dz = u[0] * ry - u[1] * rx
+            J[..., col] = t * (gx * (dx + rx * dz / down) + gy * (dy + ry * dz / down)) * deg
+        J[..., 5] = (gx * ox + gy * oy) / X[:, 5:6]
+        return np.where(valid, d, off_map_m), J
+
     def _cells(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
         """Continuous (col, row) of world points in the padded rasters, shape (..., 2)."""
         cell, (x0, y0) = self.grid.cell_m, self.grid.origin
         return np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
 
 
-# finite-difference steps of (x m, y m, heading °, Δtilt °, Δroll °, height scale)
-_EPS = np.array([0.003, 0.003, 0.05, 0.03, 0.03, 0.001])
+# a step smaller than this in every axis (m, m, °, °, °, scale) ends the iterations
+_CONVERGED = np.array([0.001, 0.001, 0.015, 0.01, 0.01, 0.0003])
 
 
 def refine_least_squares(
@@ -130,27 +189,29 @@ def refine_least_squares(
     scale_m: float | tuple[float, ...] = 0.04,
     attitude_sigma: tuple[float, float, float] = (1.5, 1.5, 0.03),
 ) -> tuple[np.ndarray, int]:
-    """Polish a full pose by robust Gauss–Newton on the points' distances to the map lines.
+    """Polish full poses by robust Gauss–Newton on the points' distances to the map lines.
 
     Each feature pixel is re-projected under the pose ``(x, y, heading, Δtilt, Δroll,
     height scale)``; its residual is the distance (metres, bilinear on the map's distance
-    field) from its ground point to the nearest feature cell. Levenberg–Marquardt steps
-    minimise the Cauchy loss of those residuals (scale ``scale_m``: points a robot or a
-    misdetection put far from any line barely pull) plus Gaussian priors on the attitude
-    corrections. Where eq. (11) only says "on a line or not", the distances say by how much
-    and in which direction, so a few steps reach the centre of the basin that the pattern
-    search approaches in many.
+    field) from its ground point to the nearest feature cell, and its exact Jacobian
+    comes with it (:meth:`AttitudeFitness.distances_with_jacobian`). Levenberg–Marquardt
+    steps minimise the Cauchy loss of those residuals (scale ``scale_m``: points a robot
+    or a misdetection put far from any line barely pull) plus Gaussian priors on the
+    attitude corrections. Where eq. (11) only says "on a line or not", the distances say
+    by how much and in which direction, so a few steps reach the centre of the basin that
+    a pattern search approaches in many. Several start poses are polished together, in
+    one batched re-projection per step.
 
     Parameters
     ----------
     fit : AttitudeFitness
         The pixels, camera and map (its grid's distance field is used).
-    x0 : ndarray, shape (6,)
-        Start pose.
-    lo, hi : ndarray, shape (6,)
-        Box the pose stays in.
+    x0 : ndarray, shape (6,) or (k, 6)
+        Start pose(s).
+    lo, hi : ndarray, shape (6,) or (k, 6)
+        Box each pose stays in.
     iterations : int, keyword-only
-        Largest number of accepted or rejected steps.
+        Largest number of steps per scale.
     scale_m : float or tuple of float, keyword-only
         Scale of the Cauchy loss, metres; a decreasing sequence runs ``iterations`` steps
         at each (graduated: a wide loss first pulls in a pose a few degrees off, then the
@@ -160,59 +221,82 @@ def refine_least_squares(
 
     Returns
     -------
-    pose : ndarray, shape (6,)
+    pose : ndarray, shape of ``x0``
     evaluations : int
         Poses re-projected (each costs one fitness evaluation's work).
     """
-    x = np.clip(np.asarray(x0, float), lo, hi)
+    x0 = np.asarray(x0, float)
+    x = np.atleast_2d(x0)
+    lo, hi = np.broadcast_to(lo, x.shape), np.broadcast_to(hi, x.shape)
+    x = np.clip(x, lo, hi)
     evals = 0
     for scale in np.atleast_1d(np.asarray(scale_m, float)):
-        x, n = _gauss_newton(fit, x, lo, hi, iterations, float(scale), attitude_sigma)
+        x, n = _levenberg_marquardt(fit, x, lo, hi, iterations, float(scale), attitude_sigma)
         evals += n
-    return x, evals
+    return x.reshape(x0.shape), evals
 
 
-def _gauss_newton(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int,
-                  scale_m: float, attitude_sigma: tuple[float, float, float]) -> tuple[np.ndarray, int]:
-    """Levenberg–Marquardt on the Cauchy loss at one scale (see :func:`refine_least_squares`)."""
-    prior_mu = np.array([0.0, 0.0, 1.0])
-    prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
-    c2 = scale_m**2
+class _CauchyProblem:
+    """Cost, residuals and normal equations of the polish at one loss scale."""
 
-    def residuals(X: np.ndarray) -> np.ndarray:
-        return fit.distances(X, off_map_m=10.0 * scale_m)  # off the map: a constant, no pull
+    def __init__(self, fit: AttitudeFitness, scale_m: float, attitude_sigma: tuple[float, float, float]) -> None:
+        self.fit, self.scale_m, self.c2 = fit, scale_m, scale_m**2
+        self.prior_mu = np.array([0.0, 0.0, 1.0])
+        self.prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
 
-    def costs(R: np.ndarray, X: np.ndarray) -> np.ndarray:
+    def residuals(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # off the map: a constant, no pull
+        return self.fit.distances_with_jacobian(X, off_map_m=10.0 * self.scale_m)
+
+    def costs(self, R: np.ndarray, X: np.ndarray) -> np.ndarray:
         """Cost of each pose (rows of ``X``) with its residuals (rows of ``R``); both terms
         dimensionless: residuals in units of the loss scale, priors in σ."""
-        return 0.5 * np.log1p(R * R / c2).sum(axis=1) + 0.5 * (prior_w * (X[:, 3:] - prior_mu) ** 2).sum(axis=1)
+        prior = 0.5 * (self.prior_w * (X[..., 3:] - self.prior_mu) ** 2).sum(axis=-1)
+        return 0.5 * np.log1p(R * R / self.c2).sum(axis=-1) + prior
 
-    r = residuals(x[None, :])[0]
-    f = float(costs(r[None, :], x[None, :])[0])
-    lam, evals = 1e-3, 1
+    def normal_equations(self, x: np.ndarray, r: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """IRLS normal matrix (k, 6, 6) and gradient (k, 6) of the Cauchy loss plus priors."""
+        w = 1.0 / (1.0 + r * r / self.c2) / self.c2  # IRLS weights, per m²
+        Jw = J * w[..., None]
+        A = np.einsum("kmi,kmj->kij", Jw, J)
+        g = np.einsum("kmi,km->ki", Jw, r)
+        A[:, 3:, 3:] += np.diag(self.prior_w)
+        g[:, 3:] += self.prior_w * (x[:, 3:] - self.prior_mu)
+        return A, g
+
+
+def _levenberg_marquardt(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int,
+                         scale_m: float, attitude_sigma: tuple[float, float, float]) -> tuple[np.ndarray, int]:
+    """Levenberg–Marquardt on the Cauchy loss at one scale, for k poses (k, 6) at once."""
+    prob = _CauchyProblem(fit, scale_m, attitude_sigma)
+    x = x.copy()
+    r, J = prob.residuals(x)
+    f = prob.costs(r, x)
+    lam = np.full(len(x), 1e-3)
+    active = np.ones(len(x), bool)
+    evals = len(x)
+    ladder = 10.0 ** np.arange(-1, 6)  # up to 10⁵ × λ: a near gradient step
     for _ in range(iterations):
-        X = np.repeat(x[None, :], 6, axis=0) + np.diag(_EPS)
-        J = (residuals(X) - r[None, :]).T / _EPS  # (m, 6)
-        evals += 6
-        w = 1.0 / (1.0 + r * r / c2) / c2  # IRLS weights of the Cauchy loss, per m²
-        A = (J * w[:, None]).T @ J
-        g = (J * w[:, None]).T @ r
-        A[3:, 3:] += np.diag(prior_w)
-        g[3:] += prior_w * (x[3:] - prior_mu)
-        # damping values tried at once (one batched re-projection instead of a retry loop)
-        lams = lam * 10.0 ** np.arange(-1, 6)  # up to 10⁵ × λ: a near gradient step
-        D = np.diag(np.diag(A) + 1e-12)
-        steps = np.linalg.solve(A[None] + lams[:, None, None] * D[None], -g[None, :, None])[..., 0]
-        Xn = np.clip(x[None, :] + steps, lo, hi)
-        Rn = residuals(Xn)
-        evals += len(Xn)
-        fn = costs(Rn, Xn)
-        k = int(np.argmin(fn))
-        if fn[k] >= f:
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
             break
-        # converged when the step is below a third of the difference steps in every axis
-        converged = bool(np.all(np.abs(Xn[k] - x) < 0.3 * _EPS))
-        x, r, f, lam = Xn[k], Rn[k], float(fn[k]), float(np.clip(lams[k], 1e-5, 1e3))
-        if converged:
-            break
+        A, g = prob.normal_equations(x[idx], r[idx], J[idx])
+        # the damping values are tried at once: one batched re-projection, not a retry loop
+        lams = lam[idx, None] * ladder[None, :]  # (k, L)
+        D = np.einsum("kii->ki", A) + 1e-12
+        M = A[:, None] + lams[..., None, None] * (D[:, None, :, None] * np.eye(6))
+        steps = np.linalg.solve(M, -np.broadcast_to(g[:, None, :, None], (*lams.shape, 6, 1)))[..., 0]
+        Xn = np.clip(x[idx, None] + steps, lo[idx, None], hi[idx, None])  # (k, L, 6)
+        Rn, Jn = prob.residuals(Xn.reshape(-1, 6))
+        evals += Rn.shape[0]
+        Rn, Jn = Rn.reshape(*Xn.shape[:2], -1), Jn.reshape(*Xn.shape[:2], -1, 6)
+        fn = prob.costs(Rn, Xn)
+        k = np.argmin(fn, axis=1)
+        rows = np.arange(len(idx))
+        better = fn[rows, k] < f[idx]
+        converged = np.all(np.abs(Xn[rows, k] - x[idx]) < _CONVERGED, axis=1)
+        up = idx[better]
+        x[up], r[up], J[up], f[up] = Xn[rows, k][better], Rn[rows, k][better], Jn[rows, k][better], fn[rows, k][better]
+        lam[up] = np.clip(lams[rows, k][better], 1e-5, 1e3)
+        active[idx[~better | converged]] = False
     return x, evals

@@ -124,6 +124,30 @@ class Coverage:
         e = self._Lflat[row * w + col]
         return (e @ self._unseen_f) / (e.sum(axis=1) + self.epsilon)
 
+    def missed_at(self, X: np.ndarray, heading_deg: float) -> np.ndarray:
+        """:meth:`missed` of positions ``(x, y)`` (n, 2) at one heading, on the map's cells.
+
+        The rotated footprint is rounded to cells once per heading and each position to
+        its cell, as equation (11)'s ``"nearest"`` mode does: one gather per candidate.
+        """
+        X = np.atleast_2d(np.asarray(X, float))
+        self.evaluations += len(X)
+        off = self._flat_offsets(float(heading_deg))
+        h, w = self._L.shape
+        cr = np.rint(self.grid.world_to_cell(X[:, :2])).astype(np.int64) + self._pad
+        # a centre inside the padding keeps every rotated sample inside the raster
+        np.clip(cr[:, 0], self._pad, w - 1 - self._pad, out=cr[:, 0])
+        np.clip(cr[:, 1], self._pad, h - 1 - self._pad, out=cr[:, 1])
+        e = self._Lflat[(cr[:, 1] * w + cr[:, 0])[:, None] + off[None, :]]
+        return (e @ self._unseen_f) / (e.sum(axis=1) + self.epsilon)
+
+    def _flat_offsets(self, heading_deg: float) -> np.ndarray:
+        cache = self.__dict__.setdefault("_offsets", {})
+        if heading_deg not in cache:
+            off = np.rint(_rotate(self.footprint.samples, heading_deg) / self.grid.cell_m).astype(np.int64)
+            cache[heading_deg] = off[:, 1] * self._L.shape[1] + off[:, 0]
+        return cache[heading_deg]
+
     def dense_missed(self, heading_deg: float) -> np.ndarray:
         """:meth:`missed` at every cell of the grid for one heading, shape (rows, cols)."""
         cell = self.grid.cell_m
@@ -161,8 +185,9 @@ class Penalised(PenalisedObjective):
 
     def penalty(self, X: np.ndarray) -> np.ndarray:
         """``λ · missed`` for candidates of shape (n, d), → (n,)."""
-        pose = X if X.shape[1] > 2 else np.column_stack([X, np.full(len(X), self.heading_deg)])
-        return self.weight * self.coverage.missed(pose)
+        if X.shape[1] == 2:
+            return self.weight * self.coverage.missed_at(X, float(self.heading_deg))
+        return self.weight * self.coverage.missed(X)
 
     def dense_penalty(self, base: np.ndarray) -> np.ndarray:
         """``λ · missed`` at every cell (and candidate heading), by dense correlation."""

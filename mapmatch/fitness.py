@@ -25,7 +25,7 @@ import numpy as np
 from .errors import MapError, NoFeaturesError
 from .grid import MapGrid
 
-__all__ = ["SearchMatrix", "search_matrix", "Fitness", "PenalisedObjective", "bilinear"]
+__all__ = ["SearchMatrix", "search_matrix", "Fitness", "PenalisedObjective", "bilinear", "bilinear_with_gradient"]
 
 
 def _rotate(points: np.ndarray, heading_deg: float) -> np.ndarray:
@@ -302,6 +302,29 @@ def bilinear(w: np.ndarray, q: np.ndarray) -> np.ndarray:
     -------
     v : ndarray of float32, shape (...)
     """
+    v00, v01, v10, v11, fx, fy = _corners(w, q)
+    top = v00 * (1 - fx) + v01 * fx
+    bot = v10 * (1 - fx) + v11 * fx
+    return top * (1 - fy) + bot * fy
+
+
+def bilinear_with_gradient(w: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`bilinear` and its exact derivatives along columns and rows.
+
+    Returns
+    -------
+    v, dv_dcol, dv_drow : ndarray of float32, each of shape (...)
+        The interpolant and its partial derivatives (per cell) at ``q``.
+    """
+    v00, v01, v10, v11, fx, fy = _corners(w, q)
+    top = v00 * (1 - fx) + v01 * fx
+    bot = v10 * (1 - fx) + v11 * fx
+    d_col = (v01 - v00) * (1 - fy) + (v11 - v10) * fy
+    return top * (1 - fy) + bot * fy, d_col, bot - top
+
+
+def _corners(w: np.ndarray, q: np.ndarray):
+    """The four neighbours of each position and its fractional offsets (float32)."""
     h, wd = w.shape
     flat = w.ravel()
     qx = np.clip(q[..., 0], 0.0, wd - 1.001)
@@ -311,9 +334,7 @@ def bilinear(w: np.ndarray, q: np.ndarray) -> np.ndarray:
     fx = (qx - x0).astype(np.float32)
     fy = (qy - y0).astype(np.float32)
     i = y0 * wd + x0
-    top = flat[i] * (1 - fx) + flat[i + 1] * fx
-    bot = flat[i + wd] * (1 - fx) + flat[i + wd + 1] * fx
-    return top * (1 - fy) + bot * fy
+    return flat[i], flat[i + 1], flat[i + wd], flat[i + wd + 1], fx, fy
 
 
 class PenalisedObjective:

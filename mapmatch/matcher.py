@@ -362,23 +362,45 @@ class Matcher:
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
         search = fit if prior is None else PositionPrior(fit, prior[:2], prior[2], s.prior_weight)
-        out, evals = [], 0
         n_refined = max(1, s.hypotheses)
-        for hyp in hyps[:n_refined]:
-            pose, score, n = self._refine(search, hyp, att)
-            if prior is not None:
-                score, n = float(fit(pose[None, :])[0]), n + 1  # report the fit, not the posterior
-            out.append(np.array([*pose[:3], score, *pose[3:]]))
-            evals += n
+        X0 = np.array([[h[0], h[1], h[2], 0.0, 0.0, 1.0] for h in hyps[:n_refined]])
+        if s.refine_method == "least_squares" and not s.refine_swarm:
+            poses, scores, evals = self._refine_batch(search, X0, att)
+        else:
+            done = [self._refine(search, x0, att) for x0 in X0]
+            poses, scores = np.array([d[0] for d in done]), np.array([d[1] for d in done])
+            evals = sum(d[2] for d in done)
+        if prior is not None:
+            scores, evals = np.asarray(fit(poses), float), evals + len(poses)  # the fit, not the posterior
+        out = [np.array([*pose[:3], score, *pose[3:]]) for pose, score in zip(poses, scores)]
         out.sort(key=lambda r: -r[3])
         return out + hyps[n_refined:], evals, fit
 
-    def _refine(self, fit: Any, hyp: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, float, int]:
+    def _polish_box(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s = self.settings
-        x0 = np.array([hyp[0], hyp[1], hyp[2], 0.0, 0.0, 1.0])
-        span = np.array([0.0, 0.0, s.refine_heading_deg, s.refine_tilt_deg, s.refine_roll_deg, s.refine_scale])
-        span[:2] = s.refine_position_m
-        lo, hi = x0 - span, x0 + span
+        span = np.array([s.refine_position_m, s.refine_position_m, s.refine_heading_deg, s.refine_tilt_deg,
+                         s.refine_roll_deg, s.refine_scale])
+        return x0 - span, x0 + span
+
+    def _refine_batch(self, fit: Any, X0: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, np.ndarray, int]:
+        """Least-squares polish of all hypotheses at once; each keeps its start if that scores better."""
+        s = self.settings
+        lo, hi = self._polish_box(X0)
+        best, fbest = X0.copy(), np.asarray(fit(X0), float)
+        X, evals = X0, len(X0)
+        for scale in s.refine_scales_m:
+            X, m = refine_least_squares(att, X, lo, hi, iterations=s.refine_rounds, scale_m=scale)
+            fx = np.asarray(fit(X), float)
+            # the distances know nothing of unseen lines: a narrower loss may slide a pose
+            # along a line to where eq. (11) with the negative evidence is worse; keep the best
+            better = fx > fbest
+            best[better], fbest[better] = X[better], fx[better]
+            evals += m + len(X)
+        return best, fbest, evals
+
+    def _refine(self, fit: Any, x0: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, float, int]:
+        s = self.settings
+        lo, hi = self._polish_box(x0)
         steps = np.array([self.grid.cell_m, self.grid.cell_m, 1.0, 0.5, 0.5, 0.01])
         n = 0
         if s.refine_swarm:

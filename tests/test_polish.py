@@ -55,6 +55,38 @@ def test_least_squares_recovers_pose_and_attitude(fine_grid, pose, tilt, roll, s
     assert fit(x[None])[0] >= fit(truth[None])[0] - 0.01
 
 
+def test_distance_jacobian_matches_central_differences(fine_grid):
+    uv = _pixels((1.2, -0.8, 35.0), tilt=0.6, roll=-0.4, height_scale=1.005)
+    fit = AttitudeFitness(fine_grid, CAM, uv, max_range_m=6.0)
+    X = np.array([[1.23, -0.82, 36.0, 0.3, -0.2, 1.01], [-1.0, 0.5, 100.0, -0.5, 0.4, 0.99]])
+    d, J = fit.distances_with_jacobian(X, off_map_m=1.0)
+    np.testing.assert_allclose(d, fit.distances(X, off_map_m=1.0), rtol=1e-6)
+    assert J.shape == (*d.shape, 6)
+    for k, eps in enumerate([1e-4, 1e-4, 1e-3, 1e-3, 1e-3, 1e-4]):
+        step = eps * np.eye(6)[k]
+        fd = (fit.distances(X + step, off_map_m=1.0) - fit.distances(X - step, off_map_m=1.0)) / (2 * eps)
+        close = np.abs(fd - J[..., k]) <= 1e-2 * np.maximum(1.0, np.abs(fd))
+        # the bilinear interpolant's gradient jumps at cell edges: a few differences straddle one
+        assert close.mean() > 0.98, k
+    # a point off the map has a constant residual: no pull
+    far = fit.distances_with_jacobian(np.array([[1.2, -0.8, 35.0, -25.0, 0.0, 1.0]]), off_map_m=1.0)
+    off = far[0] == 1.0
+    assert off.any() and np.all(far[1][off] == 0.0)
+
+
+def test_least_squares_polishes_several_poses_as_if_one_by_one(fine_grid):
+    pose = (1.2, -0.8, 35.0)
+    fit = AttitudeFitness(fine_grid, CAM, _pixels(pose, tilt=0.5), max_range_m=6.0)
+    starts = np.array([[1.25, -0.78, 36.0, 0.0, 0.0, 1.0], [1.15, -0.85, 34.0, 0.0, 0.0, 1.0],
+                       [-2.0, 1.0, 35.0, 0.0, 0.0, 1.0]])
+    span = np.array([0.6, 0.6, 8.0, 3.0, 3.0, 0.06])
+    together, _ = refine_least_squares(fit, starts, starts - span, starts + span, scale_m=(0.15, 0.04))
+    for x0, x in zip(starts, together):
+        alone, _ = refine_least_squares(fit, x0, x0 - span, x0 + span, scale_m=(0.15, 0.04))
+        np.testing.assert_allclose(x, alone, atol=1e-9)
+    assert np.hypot(*(together[0, :2] - pose[:2])) < 0.015
+
+
 def test_least_squares_stays_in_its_box(fine_grid):
     uv = _pixels((0.5, 0.5, 10.0))
     fit = AttitudeFitness(fine_grid, CAM, uv, max_range_m=6.0)

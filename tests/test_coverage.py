@@ -1,0 +1,92 @@
+"""Negative evidence (mapmatch.coverage): values, the fixed-heading gather and the dense form agree."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mapmatch.camera import Camera
+from mapmatch.coverage import Coverage, Footprint, Penalised
+from mapmatch.fitness import Fitness
+from mapmatch_soccer_field.field import field_model
+from mapmatch_soccer_field.mapsource import FieldMap
+from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
+from mapmatch_soccer_field.render import visible_line_points
+
+CAM = Camera.from_dict(DEFAULT_CAMERA)
+FIELD = field_model("spl")
+POSE = (1.85, -1.10, 35.0)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    grid = FieldMap(FIELD, search_margin_m=0.3).grid()
+    foot = Footprint.of(CAM, range_m=3.5, spacing_m=0.15)
+    pts = visible_line_points(FIELD, CAM, x=POSE[0], y=POSE[1], heading_deg=POSE[2], spacing_m=0.02,
+                              max_range_m=4.5)
+    return grid, foot, pts
+
+
+def test_footprint_samples_are_in_range_and_in_the_image(setup):
+    _, foot, _ = setup
+    F = foot.samples
+    assert len(F) > 100
+    assert np.hypot(F[:, 0], F[:, 1]).max() <= 3.5 + 1e-9
+    uv, front = CAM.project(F)
+    assert front.all()
+    assert (uv[:, 0] >= 4).all() and (uv[:, 0] <= CAM.width - 5).all()
+    assert (F[:, 0] > 0).all()  # a camera looking forward sees nothing behind it
+
+
+def test_missed_is_zero_at_the_truth_and_high_elsewhere(setup):
+    grid, foot, pts = setup
+    cov = Coverage(grid, foot, pts)
+    at_truth = cov.missed(np.array([POSE]))[0]
+    assert at_truth < 0.05
+    # nothing observed: every expected sample is unseen, so missed = E / (E + ε)
+    blind = Coverage(grid, foot, np.array([[50.0, 50.0]]))
+    assert blind.unseen.all()
+    X = np.array([POSE])
+    centre = grid.world_to_cell(X[:, :2]) + blind._pad
+    a = np.radians(POSE[2])
+    F = foot.samples / grid.cell_m
+    col = np.rint(centre[0, 0] + np.cos(a) * F[:, 0] - np.sin(a) * F[:, 1]).astype(int)
+    row = np.rint(centre[0, 1] + np.sin(a) * F[:, 0] + np.cos(a) * F[:, 1]).astype(int)
+    expected = blind._L[row, col].sum()
+    assert expected > 20
+    assert blind.missed(X)[0] == pytest.approx(expected / (expected + blind.epsilon), rel=1e-6)
+
+
+def test_fixed_heading_gather_equals_the_general_one_at_cell_centres(setup):
+    grid, foot, pts = setup
+    cov = Coverage(grid, foot, pts)
+    rng = np.random.default_rng(3)
+    cells = np.column_stack([rng.integers(20, grid.shape[1] - 20, 40), rng.integers(20, grid.shape[0] - 20, 40)])
+    XY = grid.cell_to_world(cells.astype(float))
+    for heading in (POSE[2], -97.0, 180.0):
+        general = cov.missed(np.column_stack([XY, np.full(len(XY), heading)]))
+        fast = cov.missed_at(XY, heading)
+        np.testing.assert_allclose(fast, general, rtol=1e-6, atol=1e-7)
+
+
+def test_dense_missed_equals_the_gather_on_every_cell(setup):
+    grid, foot, pts = setup
+    cov = Coverage(grid, foot, pts)
+    dense = cov.dense_missed(POSE[2])
+    assert dense.shape == grid.shape
+    rng = np.random.default_rng(4)
+    rows, cols = rng.integers(0, grid.shape[0], 60), rng.integers(0, grid.shape[1], 60)
+    XY = grid.cell_to_world(np.column_stack([cols, rows]).astype(float))
+    np.testing.assert_allclose(dense[rows, cols], cov.missed_at(XY, POSE[2]), rtol=1e-4, atol=1e-5)
+
+
+def test_penalised_subtracts_lambda_times_missed(setup):
+    grid, foot, pts = setup
+    cov = Coverage(grid, foot, pts)
+    fit = Fitness(grid, pts, heading_deg=POSE[2])
+    pen = Penalised(fit, cov, 0.5, POSE[2])
+    XY = np.array([[POSE[0], POSE[1]], [0.0, 0.0], [-2.0, 1.5]])
+    np.testing.assert_allclose(pen(XY), fit(XY) - 0.5 * cov.missed_at(XY, POSE[2]))
+    assert pen.grid is grid and pen.n_points == fit.n_points
+    dense = pen.dense()
+    np.testing.assert_allclose(dense, fit.dense() - 0.5 * cov.dense_missed(POSE[2]))

@@ -9,8 +9,10 @@ feature, and scores a pose by the share of its expected map features that went u
     missed(X) = Σ_k L(X ∘ F_k) · U_k / (Σ_k L(X ∘ F_k) + ε)
 
 with ``F_k`` the footprint samples, ``L`` the (slightly dilated) map feature raster and
-``U_k`` = 1 where nothing was observed near ``F_k``. Matchers subtract ``λ · missed``
-from equation (11); see :class:`Penalised`.
+``U_k`` = 1 where nothing was observed near ``F_k``. A sample whose pixel does not show
+the ground (a robot or a goal stands in front of it: ``FeaturePixels.visible``) is left
+out of both sums: what the camera could not see is no evidence. Matchers subtract
+``λ · missed`` from equation (11); see :class:`Penalised`.
 """
 
 from __future__ import annotations
@@ -39,10 +41,22 @@ class Footprint:
         Lattice points on the ground whose pixels fall inside the image.
     spacing_m : float
         Lattice spacing.
+    uv : ndarray of int, shape (k, 2), or None
+        The samples' pixels (column, row) in the nominal camera.
     """
 
     samples: np.ndarray
     spacing_m: float
+    uv: np.ndarray | None = None
+
+    def visible(self, mask: np.ndarray | None) -> np.ndarray:
+        """Which samples a visibility mask (``FeaturePixels.visible``) shows, shape (k,), bool."""
+        if mask is None or self.uv is None:
+            return np.ones(len(self.samples), bool)
+        mask = np.asarray(mask, bool)
+        u = np.clip(self.uv[:, 0], 0, mask.shape[1] - 1)
+        v = np.clip(self.uv[:, 1], 0, mask.shape[0] - 1)
+        return mask[v, u]
 
     @classmethod
     def of(cls, camera: Camera, *, range_m: float = 3.5, spacing_m: float = 0.1,
@@ -54,7 +68,7 @@ class Footprint:
         uv, front = camera.project(g)
         inside = front & (uv[:, 0] >= margin_px) & (uv[:, 0] <= camera.width - 1 - margin_px)
         inside &= (uv[:, 1] >= margin_px) & (uv[:, 1] <= camera.height - 1 - margin_px)
-        return cls(g[inside], spacing_m)
+        return cls(g[inside], spacing_m, np.rint(uv[inside]).astype(np.int64))
 
 
 class Coverage:
@@ -77,10 +91,18 @@ class Coverage:
     epsilon : float, keyword-only
         Added to the expected count so that a handful of expected samples does not
         decide a pose (in samples).
+    pad : int, optional, keyword-only
+        Pad the feature raster by at least this many cells: with a
+        :class:`~mapmatch.fitness.Fitness`'s padding the two read the same cell indices
+        (:meth:`missed_cells`).
+    visible : ndarray of bool, shape (k,), optional, keyword-only
+        Which footprint samples the frame shows (:meth:`Footprint.visible`); the others
+        count neither as expected nor as missed. Default: all.
     """
 
     def __init__(self, grid: MapGrid, footprint: Footprint, points: np.ndarray, *, tolerance_m: float = 0.12,
-                 slope: float = 0.04, epsilon: float = 20.0, dilate: int = 1) -> None:
+                 slope: float = 0.04, epsilon: float = 20.0, dilate: int = 1, pad: int | None = None,
+                 visible: np.ndarray | None = None) -> None:
         self.grid, self.footprint, self.epsilon = grid, footprint, epsilon
         F = footprint.samples
         self.unseen = self._unseen(F, np.asarray(points, float), tolerance_m, slope)
@@ -88,11 +110,17 @@ class Coverage:
         if dilate:
             feats = cv2.dilate(feats, np.ones((2 * dilate + 1, 2 * dilate + 1), np.uint8))
         reach = float(np.hypot(F[:, 0], F[:, 1]).max()) if len(F) else 0.0
-        self._pad = int(math.ceil(reach / grid.cell_m)) + 2
+        self._reach = int(math.ceil(reach / grid.cell_m))
+        self._pad = max(self._reach + 2, 0 if pad is None else int(pad))
         self._L = np.pad(feats.astype(np.float32), self._pad)  # nothing to see off the map
         self._Lflat = self._L.ravel()
         self._Fc = F / grid.cell_m
-        self._unseen_f = self.unseen.astype(np.float32)
+        vis = np.ones(len(F), np.float32) if visible is None else np.asarray(visible, bool).astype(np.float32)
+        if vis.shape != (len(F),):
+            raise ValueError(f"visible must have one flag per footprint sample ({len(F)}), got shape {vis.shape}")
+        self._visible_f = vis
+        self._unseen_f = self.unseen.astype(np.float32) * vis  # an unseen sample counts only if visible
+        self._unseen_total = np.column_stack([self._unseen_f, vis])
         self.evaluations = 0
 
     def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:
@@ -121,8 +149,8 @@ class Coverage:
         h, w = self._L.shape
         np.clip(col, 0, w - 1, out=col)
         np.clip(row, 0, h - 1, out=row)
-        e = self._Lflat[row * w + col]
-        return (e @ self._unseen_f) / (e.sum(axis=1) + self.epsilon)
+        both = self._Lflat[row * w + col] @ self._unseen_total
+        return both[:, 0] / (both[:, 1] + self.epsilon)
 
     def missed_at(self, X: np.ndarray, heading_deg: float) -> np.ndarray:
         """:meth:`missed` of positions ``(x, y)`` (n, 2) at one heading, on the map's cells.
@@ -131,15 +159,25 @@ class Coverage:
         its cell, as equation (11)'s ``"nearest"`` mode does: one gather per candidate.
         """
         X = np.atleast_2d(np.asarray(X, float))
-        self.evaluations += len(X)
-        off = self._flat_offsets(float(heading_deg))
         h, w = self._L.shape
         cr = np.rint(self.grid.world_to_cell(X[:, :2])).astype(np.int64) + self._pad
         # a centre inside the padding keeps every rotated sample inside the raster
         np.clip(cr[:, 0], self._pad, w - 1 - self._pad, out=cr[:, 0])
         np.clip(cr[:, 1], self._pad, h - 1 - self._pad, out=cr[:, 1])
-        e = self._Lflat[(cr[:, 1] * w + cr[:, 0])[:, None] + off[None, :]]
-        return (e @ self._unseen_f) / (e.sum(axis=1) + self.epsilon)
+        return self.missed_cells(cr[:, 1] * w + cr[:, 0], heading_deg)
+
+    @property
+    def padded_shape(self) -> tuple[int, int]:
+        """Shape of the padded feature raster that :meth:`missed_cells` indexes."""
+        return self._L.shape  # type: ignore[return-value]
+
+    def missed_cells(self, base: np.ndarray, heading_deg: float) -> np.ndarray:
+        """:meth:`missed_at` with the camera on flat cell indices of :attr:`padded_shape`
+        (each at least the footprint's reach inside the raster), shape (n,)."""
+        self.evaluations += len(base)
+        e = self._Lflat[base[:, None] + self._flat_offsets(float(heading_deg))[None, :]]
+        both = e @ self._unseen_total  # (n, 2): unseen expected samples, all expected samples
+        return both[:, 0] / (both[:, 1] + self.epsilon)
 
     def _flat_offsets(self, heading_deg: float) -> np.ndarray:
         cache = self.__dict__.setdefault("_offsets", {})
@@ -152,12 +190,13 @@ class Coverage:
         """:meth:`missed` at every cell of the grid for one heading, shape (rows, cols)."""
         cell = self.grid.cell_m
         off = np.rint(_rotate(self.footprint.samples, heading_deg) / cell).astype(np.int64)
-        R = self._pad - 2
+        R = self._reach
         all_t = np.zeros((2 * R + 1, 2 * R + 1), np.float32)
         un_t = np.zeros_like(all_t)
-        np.add.at(all_t, (off[:, 1] + R, off[:, 0] + R), 1.0)
-        np.add.at(un_t, (off[:, 1] + R, off[:, 0] + R), self.unseen.astype(np.float32))
-        L = self._L[2:-2, 2:-2]
+        np.add.at(all_t, (off[:, 1] + R, off[:, 0] + R), self._visible_f)
+        np.add.at(un_t, (off[:, 1] + R, off[:, 0] + R), self._unseen_f)
+        k = self._pad - R
+        L = self._L[k:-k, k:-k]
         expected = cv2.matchTemplate(L, all_t, cv2.TM_CCORR)
         missed = cv2.matchTemplate(L, un_t, cv2.TM_CCORR)
         self.evaluations += expected.size
@@ -182,6 +221,18 @@ class Penalised(PenalisedObjective):
     def __init__(self, objective: Any, coverage: Coverage, weight: float, heading_deg: float | None) -> None:
         self.coverage, self.weight, self.heading_deg = coverage, weight, heading_deg
         super().__init__(objective)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """The penalised objective for candidates of shape (n, d), → (n,)."""
+        X = np.atleast_2d(np.asarray(X, float))
+        obj = self.objective
+        if (X.shape[1] == 2 and getattr(obj, "mode", None) == "nearest" and len(obj.matrices) == 1
+                and obj.padded_shape == self.coverage.padded_shape):
+            # both read the same cells: round and clip the candidates once (the swarm's hot path)
+            base = obj.flat_cells(X)
+            obj.evaluations += len(X)
+            return obj.score_cells(base) - self.weight * self.coverage.missed_cells(base, float(self.heading_deg))
+        return obj(X) - self.penalty(X)
 
     def penalty(self, X: np.ndarray) -> np.ndarray:
         """``λ · missed`` for candidates of shape (n, d), → (n,)."""

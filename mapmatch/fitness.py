@@ -190,10 +190,13 @@ class Fitness:
         self._flat_off = np.zeros((len(self.matrices), k), np.int64)
         self._off_w = np.zeros((len(self.matrices), k))  # zero weight pads short rows
         for i, m in enumerate(self.matrices):
-            off = m.offsets
-            self._flat_off[i, : len(off)] = off[:, 1] * row + off[:, 0]
-            self._off_w[i, : len(off)] = m.values / m.total
+            rows, cols = np.nonzero(m.p)
+            R = m.radius_cells
+            self._flat_off[i, : len(rows)] = (rows - R) * row + (cols - R)
+            self._off_w[i, : len(rows)] = m.p[rows, cols] / m.total
         self.n_points = self.matrix.count
+        self._uniform = len(self.matrices) == 1 and self._off_w[0].min() == self._off_w[0].max()
+        self._off_w32 = self._off_w.astype(np.float32)
 
     def _init_linear(self, pts: np.ndarray, wts: np.ndarray | None) -> None:
         self.matrix = None
@@ -202,6 +205,31 @@ class Fitness:
         if self.heading_deg is not None:
             self._off = _rotate(self._pts, self.heading_deg)
         self.n_points = len(pts)
+
+    def on(self, grid: MapGrid, *, stride: int = 1) -> "Fitness":
+        """The same points and placements scored on another ``w`` of the same geometry.
+
+        The search matrices are shared, not rebuilt: e.g. eq. (8) with a larger ``max_d``
+        (:meth:`~mapmatch.grid.MapGrid.reweighted`) as a smoother version of this fitness.
+
+        Raises
+        ------
+        MapError
+            When ``grid`` has another cell size, origin or shape.
+        """
+        if (grid.cell_m, tuple(grid.origin), grid.shape) != (self.grid.cell_m, tuple(self.grid.origin), self.grid.shape):
+            raise MapError("Fitness.on needs a grid with the same cells, origin and shape")
+        other = copy.copy(self)
+        other.grid = grid
+        other._w = grid.padded(self._pad)
+        other._wflat = other._w.ravel()
+        other.evaluations = 0
+        if stride > 1 and self.mode == "nearest":
+            other._flat_off = self._flat_off[:, ::stride]
+            w = self._off_w[:, ::stride]
+            other._off_w = w / w.sum(axis=1, keepdims=True)
+            other._off_w32 = other._off_w.astype(np.float32)
+        return other
 
     @property
     def dims(self) -> int:
@@ -242,15 +270,49 @@ class Fitness:
         return np.argmin(d, axis=1)
 
     def _nearest(self, cr: np.ndarray, hidx: np.ndarray) -> np.ndarray:
+        return self.score_cells(self._flat(cr), hidx)
+
+    @property
+    def padded_shape(self) -> tuple[int, int]:
+        """Shape of the padded ``w`` that :meth:`flat_cells` indexes."""
+        return self._w.shape  # type: ignore[return-value]
+
+    def flat_cells(self, X: np.ndarray) -> np.ndarray:
+        """Flat indices into the padded ``w`` of the cells holding candidates ``(x, y, ...)``.
+
+        Candidates off the search area are moved to the nearest cell whose whole search
+        matrix lies inside the padding. Rasters of :attr:`padded_shape` (the negative
+        evidence's) can be read at the same indices.
+
+        Returns
+        -------
+        ndarray of int64, shape (n,)
+        """
+        return self._flat(self.grid.world_to_cell(np.atleast_2d(X)[:, :2]) + self._pad)
+
+    def _flat(self, cr: np.ndarray) -> np.ndarray:
         h, w = self._w.shape
         c = np.clip(np.rint(cr[:, 0]), self._pad, w - 1 - self._pad).astype(np.int64)
         r = np.clip(np.rint(cr[:, 1]), self._pad, h - 1 - self._pad).astype(np.int64)
-        base = r * w + c
-        if len(self.matrices) == 1 and self._off_w[0].min() == self._off_w[0].max():
-            # the paper's binary p: a plain mean (the common, fastest case)
-            return self._wflat[base[:, None] + self._flat_off[0][None, :]].mean(axis=1, dtype=np.float64)
+        return r * w + c
+
+    def score_cells(self, base: np.ndarray, hidx: np.ndarray | None = None) -> np.ndarray:
+        """Equation (11) (``"nearest"`` mode) with the camera on the cells :meth:`flat_cells` gave.
+
+        Parameters
+        ----------
+        base : ndarray of int64, shape (n,)
+            Flat cell indices.
+        hidx : ndarray of int, shape (n,), optional
+            Index of each candidate's heading in :attr:`headings` (default: the first).
+        """
+        if len(self.matrices) == 1 or hidx is None:
+            vals = self._wflat[base[:, None] + self._flat_off[0][None, :]]
+            if self._uniform:  # the paper's binary p: a plain mean
+                return vals.mean(axis=1, dtype=np.float64)
+            return (vals @ self._off_w32[0]).astype(np.float64)  # float32 sums: ample for [−1, 1]
         vals = self._wflat[base[:, None] + self._flat_off[hidx]]
-        return np.einsum("nk,nk->n", vals.astype(np.float64), self._off_w[hidx])
+        return np.einsum("nk,nk->n", vals, self._off_w32[hidx]).astype(np.float64)
 
     def _rotated(self, X: np.ndarray) -> np.ndarray:
         a = np.radians(X[:, 2])

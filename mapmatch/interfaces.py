@@ -40,10 +40,16 @@ class FeaturePixels:
         Pixel coordinates (column, row) of feature pixels.
     mask : ndarray of bool, shape (height, width) or None
         The feature mask they came from (for display and debugging).
+    visible : ndarray of bool, shape (height, width) or None
+        Pixels that show the mapped ground: where a map feature, had there been one,
+        would have been found (carpet or paint; not a robot, a goal or the stands).
+        Negative evidence (:mod:`mapmatch.coverage`) only counts what was visible.
+        ``None``: the whole image.
     """
 
     uv: np.ndarray
     mask: np.ndarray | None = None
+    visible: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

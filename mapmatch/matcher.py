@@ -115,6 +115,8 @@ class MatchSettings:
     coverage_range_m: float = 3.5
     coverage_spacing_m: float = 0.1
     coarse_max_d: float | None = None
+    coarse_stride: int = 1
+    search_stride: int = 1
     refine_cell_m: float | None = None
     refine_tolerance_m: float | None = None
     refine_method: str = "pattern"
@@ -239,7 +241,8 @@ class Matcher:
         head = self.heading.estimate(top, prior)
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
-        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior)
+        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
+                                          visible=feats.visible)
         hyps = self._hypotheses(opt, head.heading_deg)
         evals = opt.evaluations
         t.append(time.perf_counter())
@@ -290,7 +293,8 @@ class Matcher:
         return prior + s.heading_step_deg * np.arange(-n, n + 1)
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
-                optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, float, float] | None):
+                optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, float, float] | None,
+                *, visible: np.ndarray | None = None):
         s = self.settings
         weights = top.weights
         if s.attitude_tolerance_m:
@@ -299,13 +303,14 @@ class Matcher:
         fit = Fitness(self.grid, top.points, heading_deg=headings if len(headings) > 1 else float(headings[0]),
                       mode=s.mode if len(headings) == 1 else "nearest", radius_m=s.radius_m,
                       point_weights=weights)
+        if s.search_stride > 1:
+            fit = fit.on(self.grid, stride=s.search_stride)
         if s.coarse_max_d:
-            fit.coarse = Fitness(self.grid.reweighted(max_d=s.coarse_max_d), top.points,
-                                 heading_deg=fit.headings if len(headings) > 1 else float(headings[0]),
-                                 mode=fit.mode, radius_m=s.radius_m, point_weights=weights)
+            fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d), stride=s.coarse_stride)
         coverage = None
         if self.footprint is not None:
-            coverage = Coverage(self.grid, self.footprint, top.points)
+            coverage = Coverage(self.grid, self.footprint, top.points, pad=getattr(fit, "_pad", None),
+                                visible=self.footprint.visible(visible))
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
         if position_prior is not None:
             fit = PositionPrior(fit, position_prior[:2], position_prior[2], s.prior_weight)

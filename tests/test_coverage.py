@@ -90,3 +90,28 @@ def test_penalised_subtracts_lambda_times_missed(setup):
     assert pen.grid is grid and pen.n_points == fit.n_points
     dense = pen.dense()
     np.testing.assert_allclose(dense, fit.dense() - 0.5 * cov.dense_missed(POSE[2]))
+
+
+def test_hidden_samples_are_neither_expected_nor_missed(setup):
+    grid, foot, pts = setup
+    blind_all = Coverage(grid, foot, np.array([[50.0, 50.0]]), visible=np.zeros(len(foot.samples), bool))
+    assert blind_all.missed(np.array([POSE]))[0] == 0.0  # nothing visible: no evidence either way
+    # hide the right half of the image: only the left half's samples count
+    mask = np.ones((CAM.height, CAM.width), bool)
+    mask[:, CAM.width // 2:] = False
+    vis = foot.visible(mask)
+    assert 0 < vis.sum() < len(vis)
+    assert np.array_equal(vis, foot.uv[:, 0] < CAM.width // 2)
+    half = Coverage(grid, foot, np.array([[50.0, 50.0]]), visible=vis)
+    full = Coverage(grid, foot, np.array([[50.0, 50.0]]))
+    X = np.array([POSE])
+    e_half = half.missed(X)[0] * half.epsilon / (1 - half.missed(X)[0])  # missed = E/(E+ε) when all unseen
+    e_full = full.missed(X)[0] * full.epsilon / (1 - full.missed(X)[0])
+    assert 0 < e_half < e_full
+    c, r = np.rint(grid.world_to_cell(X[:, :2])[0]).astype(int)
+    XY = grid.cell_to_world(np.array([[c, r]], float))  # the pose's cell centre
+    np.testing.assert_allclose(half.missed_at(XY, POSE[2]), half.missed(np.column_stack([XY, [POSE[2]]])),
+                               rtol=1e-6)
+    np.testing.assert_allclose(half.dense_missed(POSE[2])[r, c], half.missed_at(XY, POSE[2]), rtol=1e-4)
+    with pytest.raises(ValueError, match="visible"):
+        Coverage(grid, foot, pts, visible=np.ones(3, bool))

@@ -122,3 +122,36 @@ def test_min_channel_test_finds_a_thin_far_line_the_hsv_test_misses():
 def test_unknown_white_test_is_rejected():
     with pytest.raises(ValueError, match="white_test"):
         LineExtractor(white_test="bright")
+
+
+def test_halo_drops_the_short_corners_of_a_robot_and_keeps_lines_away_from_it():
+    img = np.zeros((480, 640, 3), np.uint8)
+    img[:] = GREEN
+    cv2.line(img, (0, 300), (639, 300), PAINT, 8)  # a line, far from the robot
+    foot = np.array([[380, 380], [520, 350], [580, 450], [420, 475]], np.int32)
+    cv2.fillConvexPoly(img, foot, PAINT)  # a robot's foot, seen from above at an angle
+    body = np.zeros(img.shape[:2], bool)
+    cv2.fillConvexPoly(body.view(np.uint8), foot, 1)
+    near_body = cv2.dilate(body.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    line = np.zeros_like(body)
+    line[296:305] = True
+    bare = LineExtractor.for_camera(CAM, halo_blocks=0).extract(img).mask
+    halo = LineExtractor.for_camera(CAM, halo_blocks=3).extract(img).mask
+    # the foot's pointed corners pass as short white runs; the halo takes off the rims that
+    # touch the rejected body (a corner wider than the halo keeps its tip)
+    assert bare[near_body].sum() > 1000
+    assert halo[near_body].sum() < 0.5 * bare[near_body].sum()
+    assert not (halo & ~bare).any()
+    assert halo[line].mean() > 0.9 and halo[line].sum() == bare[line].sum()
+
+
+def test_visible_ground_is_carpet_and_paint_not_robots():
+    img = _frame()
+    feats = LineExtractor.for_camera(CAM).extract(img)
+    vis = feats.visible
+    assert vis is not None and vis.shape == img.shape[:2]
+    assert vis[400:470, 300:400].all()          # bare carpet
+    assert vis[296:305, 0:440].all()            # paint
+    assert not vis[170:270, 465:505].any()      # inside the robot's body
+    assert not vis[5:55].any()                  # the wall
+    assert LineExtractor().extract(img).visible is None  # the paper's extractor reports none

@@ -137,6 +137,14 @@ class LineExtractor:
         :meth:`_between_green`): lines are white *between green*; robots, posts, walls
         and ad boards are not.
         None: the paper's colour test alone.
+    halo_blocks : int
+        With ``runs``: also drop white blocks within this many blocks of a white block that
+        failed the test. A robot's outline has corners where its runs are short: they
+        would pass as paint, right beside the body that did not.
+    visible_grow_px : int or None
+        If set, report which pixels show the field's ground (``FeaturePixels.visible``:
+        carpet or accepted paint, dilated by this many pixels), so that the negative
+        evidence ignores what robots and goals hide. None: not reported (the paper).
     """
 
     green_hue: tuple[int, int] = (30, 95)
@@ -149,6 +157,8 @@ class LineExtractor:
     min_channel_margin: float = 0.2
     field_hull: bool = True
     runs: RunLimits | None = None
+    halo_blocks: int = 0
+    visible_grow_px: int | None = None
 
     def __post_init__(self) -> None:
         if self.white_test not in ("hsv", "min_channel"):
@@ -156,10 +166,12 @@ class LineExtractor:
 
     @classmethod
     def for_camera(cls, camera: Camera, *, white_test: str = "min_channel", open_px: int = 0,
-                   **limits: float) -> "LineExtractor":
+                   halo_blocks: int = 3, visible_grow_px: int | None = 3, **limits: float) -> "LineExtractor":
         """An extractor with the "white between green" test for ``camera`` (see :func:`line_run_limits`),
-        the min-channel white test and no opening (which would erase far lines one pixel thick)."""
-        return cls(runs=line_run_limits(camera, **limits), white_test=white_test, open_px=open_px)
+        the min-channel white test, no opening (which would erase far lines one pixel thick) and
+        a halo of ``halo_blocks`` around what the test rejects, and the visible ground reported."""
+        return cls(runs=line_run_limits(camera, **limits), white_test=white_test, open_px=open_px,
+                   halo_blocks=halo_blocks, visible_grow_px=visible_grow_px)
 
     def extract(self, image: np.ndarray) -> FeaturePixels:
         """Line pixels of a BGR image, shape (height, width, 3), uint8.
@@ -181,13 +193,24 @@ class LineExtractor:
         if self.field_hull:
             white = cv2.bitwise_and(white, self._field_mask(green))
         if self.runs is not None:
-            white = self._between_green(green, white, self.runs)
+            white = self._between_green(green, white, self.runs, self.halo_blocks)
         if self.open_px > 1:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
         pts = cv2.findNonZero(white)
         if pts is None:
             raise NoFeaturesError("no line pixels found in the image")
-        return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0)
+        return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0, self._visible(green, white))
+
+    def _visible(self, green: np.ndarray, lines: np.ndarray) -> np.ndarray | None:
+        """Pixels showing the field's ground: carpet or paint, grown by ``visible_grow_px``
+        to take in the blurred rims of the lines (None when the option is off)."""
+        if self.visible_grow_px is None:
+            return None
+        ground = cv2.bitwise_or(green, lines)
+        if self.visible_grow_px > 0:
+            k = 2 * self.visible_grow_px + 1
+            ground = cv2.dilate(ground, np.ones((k, k), np.uint8))
+        return ground > 0
 
     def _white(self, image: np.ndarray, hsv: np.ndarray, carpet: np.ndarray) -> np.ndarray:
         """0/255 mask of paint-coloured pixels; ``carpet`` marks green pixels of the 1/16 sample."""
@@ -203,7 +226,7 @@ class LineExtractor:
         return cv2.inRange(hsv, (0, 0, int(min(carpet_v + delta, 250))), (180, self.white_max_sat, 255))
 
     @staticmethod
-    def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits) -> np.ndarray:
+    def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0) -> np.ndarray:
         """``white`` without the pixels that are not on a short white run between green.
 
         Tested on ``k × k`` blocks (``k = runs.step``): a block is white (green) when any of
@@ -211,7 +234,8 @@ class LineExtractor:
         longer than a line can be at that row and both blocks that end the run hold carpet
         (or lie beyond the image), or when that holds for its horizontal run and its
         vertical run, however long, ends in carpet both ways: an ad's shape ends at the
-        board's colour, a robot's leg at a grey joint.
+        board's colour, a robot's leg at a grey joint. Blocks within ``halo`` blocks of a
+        rejected white block are dropped too.
         """
         H, W = green.shape
         k, r0 = runs.step, runs.row0
@@ -224,6 +248,9 @@ class LineExtractor:
         # image) a short horizontal run whose long vertical run still ends in carpet, where
         # a robot's leg, as upright and as thin, ends at a grey knee or foot
         ok = w & ((short_v & ends_v) | (short_h & ends_h & ends_v))
+        if halo > 0:
+            rejected = (w & ~ok).astype(np.uint8)
+            ok &= cv2.dilate(rejected, np.ones((2 * halo + 1, 2 * halo + 1), np.uint8)) == 0
         keep = np.zeros((H, W), np.uint8)
         # each block's verdict covers its k × k pixels of the full-resolution mask
         block = np.repeat(np.repeat(ok.astype(np.uint8) * 255, k, axis=0), k, axis=1)

@@ -175,6 +175,8 @@ class AttitudeFitness:
         return np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
 
 
+# damping factors tried at once, × the current λ (up to 10³ × λ: near a gradient step)
+_LADDER = 10.0 ** np.array([-1.0, 1.0, 3.0])
 # a step smaller than this in every axis (m, m, °, °, °, scale) ends the iterations
 _CONVERGED = np.array([0.001, 0.001, 0.015, 0.01, 0.01, 0.0003])
 
@@ -275,7 +277,7 @@ def _levenberg_marquardt(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi
     lam = np.full(len(x), 1e-3)
     active = np.ones(len(x), bool)
     evals = len(x)
-    ladder = 10.0 ** np.arange(-1, 6)  # up to 10⁵ × λ: a near gradient step
+    ladder = _LADDER
     for _ in range(iterations):
         idx = np.flatnonzero(active)
         if len(idx) == 0:

@@ -110,6 +110,10 @@ class ParticleSwarm:
         Graduated optimisation: when the objective has a ``coarse`` attribute (a smoother
         version of itself), the first this-many rounds run on it; then every personal best
         is re-scored on the real objective (one extra round of evaluations). 0 = off.
+    neighbours : int or None
+        None: every particle follows the swarm's best (the paper's gBest). An integer k:
+        each follows the best of its ring neighbourhood (k particles either side, lBest),
+        so that separate groups explore separate peaks for longer.
     """
 
     particles: int = 50
@@ -122,6 +126,7 @@ class ParticleSwarm:
     polish: int = 0
     patience: int | None = None
     coarse_iterations: int = 0
+    neighbours: int | None = None
     name: str = "pso"
 
     def __post_init__(self) -> None:
@@ -129,6 +134,8 @@ class ParticleSwarm:
             raise OptimiserError("PSO needs at least one particle and one iteration")
         if self.boundary not in ("clip", "reflect"):
             raise OptimiserError(f"boundary must be 'clip' or 'reflect', got {self.boundary!r}")
+        if self.neighbours is not None and not (isinstance(self.neighbours, (int, np.integer)) and self.neighbours >= 1):
+            raise OptimiserError(f"neighbours must be None or a positive integer, got {self.neighbours!r}")
 
     def maximise(
         self,
@@ -171,7 +178,8 @@ class ParticleSwarm:
                 gbest, gval = pbest[g].copy(), float(pval[g])
             r1 = gen.random(x.shape)
             r2 = gen.random(x.shape)
-            v = self.inertia * v + self.c1 * r1 * (pbest - x) + self.c2 * r2 * (gbest - x)
+            guide = gbest if self.neighbours is None else self._local_best(pbest, pval)
+            v = self.inertia * v + self.c1 * r1 * (pbest - x) + self.c2 * r2 * (guide - x)
             if vmax is not None:
                 v = np.clip(v, -vmax, vmax)
             x, v = self._move(x, v, lo, hi)
@@ -205,6 +213,12 @@ class ParticleSwarm:
             x = np.clip(x, lo, hi)
             v = np.where(out, 0.0, v)
         return x, v
+
+    def _local_best(self, pbest: np.ndarray, pval: np.ndarray) -> np.ndarray:
+        """Each particle's best neighbour on a ring (itself and ``neighbours`` either side), (n, d)."""
+        n, k = len(pval), int(self.neighbours)
+        ring = (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n
+        return pbest[ring[np.arange(n), np.argmax(pval[ring], axis=1)]]
 
     @staticmethod
     def _snap(x, gbest, gval):

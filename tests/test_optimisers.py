@@ -46,6 +46,29 @@ def test_pso_finds_known_optima(fn, box, optimum, tol):
     assert hits >= 4
 
 
+@pytest.mark.parametrize("fn, box, optimum, tol", [(sphere, 5.12, [0.0, 0.0], 1e-3), (rastrigin, 5.12, [0.0, 0.0], 1e-2)])
+def test_ring_pso_finds_known_optima(fn, box, optimum, tol):
+    pso = ParticleSwarm(particles=50, iterations=200, inertia=0.72, c1=1.49, c2=1.49, neighbours=5)
+    bounds = np.array([[-box, box], [-box, box]])
+    hits = sum(np.linalg.norm(pso.maximise(lambda X: -fn(X), bounds, rng=seed).x - optimum) < tol for seed in range(5))
+    assert hits >= 4
+
+
+def test_ring_neighbourhoods_keep_several_himmelblau_minima():
+    """lBest: after a short run the personal bests still sit on more minima than gBest's."""
+    b = np.array([[-5.0, 5.0], [-5.0, 5.0]])
+
+    def minima_held(pso, seed):
+        pbest, pval = pso.maximise(lambda X: -himmelblau(X), b, rng=seed).samples
+        near = np.linalg.norm(pbest[:, None, :] - HIMMELBLAU_MINIMA[None], axis=2) < 0.3
+        return int(near.any(axis=0).sum())
+
+    ring = [minima_held(ParticleSwarm(iterations=30, neighbours=2), s) for s in range(5)]
+    star = [minima_held(ParticleSwarm(iterations=30), s) for s in range(5)]
+    assert np.mean(ring) > np.mean(star)
+    assert min(ring) >= 2
+
+
 def test_pso_finds_a_himmelblau_minimum():
     pso = ParticleSwarm(particles=50, iterations=150, inertia=0.72, c1=1.49, c2=1.49)
     for seed in range(5):
@@ -110,3 +133,5 @@ def test_bad_options():
         ParticleSwarm(particles=0)
     with pytest.raises(OptimiserError):
         ParticleSwarm(boundary="wrap")
+    with pytest.raises(OptimiserError, match="neighbours"):
+        ParticleSwarm(neighbours=0)

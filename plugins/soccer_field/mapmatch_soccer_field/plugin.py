@@ -32,7 +32,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "refine_heading_deg": 8.0, "refine_rounds": 6,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01},
-        "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29}},
+        "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5}},
     },
     "paper": {
         "map": {"search_margin_m": 0.0},

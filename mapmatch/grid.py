@@ -82,6 +82,11 @@ class MapGrid:
         Weight seen by points that fall outside the grid (−1 in the paper).
     meta : dict
         Free-form description (map name, CRS, ...).
+    optional : ndarray of bool, shape (rows, cols), or None
+        Features that may or may not be there (a goal's ground frame): points on them fit
+        as well as on ``features`` (``w`` and the polish's distances count them), but a
+        frame that does not show them is not penalised (negative evidence only expects
+        ``features``).
     """
 
     features: np.ndarray
@@ -91,6 +96,7 @@ class MapGrid:
     search_bounds: np.ndarray
     outside: float = -1.0
     meta: dict[str, Any] = field(default_factory=dict)
+    optional: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.weights.ndim != 2 or self.weights.shape != self.features.shape:
@@ -103,8 +109,16 @@ class MapGrid:
             raise MapError("map weights must be finite")
         if not (np.isfinite(self.cell_m) and 1e-6 <= self.cell_m <= 1e7):
             raise MapError(f"cell size must be between 1e-6 and 1e7 (in map units), got {self.cell_m}")
-        for a in (self.features, self.weights):
-            a.setflags(write=False)  # shared by threads: nobody may change it
+        if self.optional is not None and self.optional.shape != self.features.shape:
+            raise MapError(f"optional features {self.optional.shape} must match features {self.features.shape}")
+        for a in (self.features, self.weights, self.optional):
+            if a is not None:
+                a.setflags(write=False)  # shared by threads: nobody may change it
+
+    @property
+    def support(self) -> np.ndarray:
+        """``features`` and ``optional`` together: where a point fits, shape (rows, cols), bool."""
+        return self.features if self.optional is None else self.features | self.optional
 
     @classmethod
     def from_features(
@@ -117,9 +131,12 @@ class MapGrid:
         max_d: float = 10.0,
         power: float = 4.0,
         meta: dict[str, Any] | None = None,
+        optional: np.ndarray | None = None,
     ) -> "MapGrid":
-        """Build ``w`` from a binary feature raster by equation (8)."""
+        """Build ``w`` from a binary feature raster by equation (8) (distances to ``features``
+        or ``optional``, see :class:`MapGrid`)."""
         feats = np.ascontiguousarray(features, dtype=bool)
+        opt = None if optional is None else np.ascontiguousarray(optional, dtype=bool)
         if feats.ndim != 2 or feats.size == 0:
             raise MapError(f"feature raster must be a non-empty 2-D array, got shape {feats.shape}")
         if not feats.any():
@@ -130,9 +147,12 @@ class MapGrid:
             sb = np.asarray(search_bounds, dtype=float)
             if sb.size != 4 or not np.isfinite(sb).all():
                 raise MapError(f"search_bounds must be [[xmin, xmax], [ymin, ymax]], got shape {sb.shape}")
-        w = eq8_weights(distance_in_cells(feats), max_d=max_d, power=power)
+        if opt is not None and opt.shape != feats.shape:
+            raise MapError(f"optional features {opt.shape} must match features {feats.shape}")
+        support = feats if opt is None else feats | opt
+        w = eq8_weights(distance_in_cells(support), max_d=max_d, power=power)
         grid = cls(feats, w, float(cell_m), (float(origin[0]), float(origin[1])),
-                   np.zeros((2, 2)), meta=dict(meta or {}))
+                   np.zeros((2, 2)), meta=dict(meta or {}), optional=opt)
         bounds = grid.extent if search_bounds is None else np.asarray(search_bounds, float)
         object.__setattr__(grid, "search_bounds", np.asarray(bounds, float).reshape(2, 2))
         return grid
@@ -146,9 +166,9 @@ class MapGrid:
         cache = self.__dict__.setdefault("_reweighted", {})
         key = (float(max_d), float(power))
         if key not in cache:
-            w = eq8_weights(distance_in_cells(self.features), max_d=max_d, power=power)
+            w = eq8_weights(distance_in_cells(self.support), max_d=max_d, power=power)
             cache[key] = MapGrid(self.features, w, self.cell_m, self.origin, self.search_bounds,
-                                 self.outside, dict(self.meta))
+                                 self.outside, dict(self.meta), self.optional)
         return cache[key]
 
     def padded(self, pad: int) -> np.ndarray:
@@ -182,7 +202,7 @@ class MapGrid:
         if pad not in cache:
             from skimage.morphology import skeletonize
 
-            feats = np.pad(skeletonize(self.features.copy()), pad, constant_values=False)
+            feats = np.pad(skeletonize(self.support.copy()), pad, constant_values=False)
             a = (distance_in_cells(feats) * self.cell_m).astype(np.float32)
             a.setflags(write=False)
             cache[pad] = a

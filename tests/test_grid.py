@@ -74,3 +74,35 @@ def test_grid_is_read_only():
     g = FieldMap(field_model("spl")).grid()
     with pytest.raises(ValueError):
         g.weights[0, 0] = 5.0
+
+
+def test_optional_features_fit_but_are_not_required():
+    feats = np.zeros((31, 31), bool)
+    feats[15, 5] = True
+    opt = np.zeros_like(feats)
+    opt[15, 25] = True
+    g = MapGrid.from_features(feats, cell_m=0.05, origin=(0.0, 0.0), optional=opt)
+    assert g.weights[15, 25] == pytest.approx(1.0)                   # w counts them
+    assert g.weights[15, 22] == pytest.approx(0.7**4, abs=1e-6)
+    assert not g.features[15, 25] and g.support[15, 25]              # coverage expects only features
+    assert g.distance_padded(2)[17, 27] == 0.0                       # the polish pulls to them
+    assert g.reweighted(max_d=20.0).weights[15, 25] == pytest.approx(1.0)
+    with pytest.raises(MapError, match="optional"):
+        MapGrid.from_features(feats, cell_m=0.05, origin=(0.0, 0.0), optional=np.zeros((3, 3), bool))
+
+
+def test_goal_frame_bars_are_optional_cells_behind_the_goal_lines():
+    spl = field_model("spl")
+    plain = FieldMap(spl).grid()
+    g = FieldMap(spl, goal_frame=True).grid()
+    assert plain.optional is None
+    np.testing.assert_array_equal(g.features, plain.features)
+    bars = g.optional & ~g.features
+    xy = g.cell_to_world(np.argwhere(bars)[:, ::-1].astype(float))
+    # back bars at |x| = 4.5 + 0.5 between the posts, side bars at |y| = 0.8 behind the goal line
+    assert np.all(np.abs(xy[:, 0]) >= 4.5) and np.all(np.abs(xy[:, 0]) <= 5.05)
+    assert np.all(np.abs(xy[:, 1]) <= 0.8 + 0.05)
+    back = np.abs(np.abs(xy[:, 0]) - 5.0) < 0.03
+    assert back.sum() >= 2 * 2 * 30  # two cells thick, 1.6 m long, both goals
+    assert g.weights[bars].min() == pytest.approx(1.0)
+    assert plain.weights[bars].max() < 1.0

@@ -42,7 +42,10 @@ class FieldModel:
     goal_width : float
         Distance between the goal posts' centres.
     post_diameter, goal_height, goal_depth : float
-        Goal posts and net frame (for rendering only).
+        Goal posts and net frame.
+    goal_bar_diameter : float
+        Diameter of the goal frame's bars; the white ones lying on the ground behind the
+        goal line (:meth:`goal_frame_segments`) look like paint to a camera.
     """
 
     name: str
@@ -61,6 +64,7 @@ class FieldModel:
     post_diameter: float = 0.1
     goal_height: float = 0.8
     goal_depth: float = 0.5
+    goal_bar_diameter: float = 0.04
 
     def __post_init__(self) -> None:
         for k in ("length", "width", "line_width", "circle_diameter"):
@@ -92,6 +96,17 @@ class FieldModel:
         L = self.length / 2
         x0, x1, hw = sx * L, sx * (L - depth), width / 2
         return [[x1, -hw, x1, hw], [x0, -hw, x1, -hw], [x0, hw, x1, hw]]
+
+    def goal_frame_segments(self) -> np.ndarray:
+        """The goals' ground bars (back and sides, behind each goal line) as segments
+        ``[[x0, y0, x1, y1], ...]``, shape (6, 4), metres. Not paint: not every field's goals
+        have them, so maps use them as optional features."""
+        L, g, dp = self.length / 2, self.goal_width / 2, self.goal_depth
+        s = []
+        for sx in (-1.0, 1.0):
+            xb = sx * (L + dp)
+            s += [[xb, -g, xb, g], [sx * L, -g, xb, -g], [sx * L, g, xb, g]]
+        return np.array(s, dtype=float)
 
     def circles(self) -> np.ndarray:
         """Circles as ``[[cx, cy, radius], ...]``, shape (k, 3), metres."""

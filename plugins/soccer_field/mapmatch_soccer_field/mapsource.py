@@ -35,6 +35,10 @@ class FieldMap:
     search_margin_m : float
         How far beyond the outer lines the camera may stand (the paper: 0, i.e. the
         180 × 120 = 21 600 field cells).
+    goal_frame : bool
+        Add the goals' ground bars (:meth:`FieldModel.goal_frame_segments`) as optional
+        features (:attr:`~mapmatch.grid.MapGrid.optional`): white bars that fit where
+        they are, and are not missed where a field has none.
     """
 
     field: FieldModel
@@ -42,6 +46,7 @@ class FieldMap:
     max_d: float = 10.0
     power: float = 4.0
     search_margin_m: float = 0.0
+    goal_frame: bool = False
 
     def grid(self) -> MapGrid:
         """The map grid (computed once per instance)."""
@@ -62,10 +67,24 @@ class FieldMap:
         centres = np.stack(np.meshgrid(xs, ys), axis=-1)  # (rows, cols, 2)
         # 1e-6 m of slack: centres exactly on the paint's edge count as paint
         lines = self.field.distance_to_centrelines(centres) <= self.field.line_width / 2 + 1e-6
+        bars = None
+        if self.goal_frame:
+            bars = _near_segments(centres, self.field.goal_frame_segments(),
+                                  max(self.field.goal_bar_diameter / 2, self.cell_m / 2) + 1e-6)
         m = self.search_margin_m
         bounds = self.field.bounds + np.array([[-m, m], [-m, m]])
         return MapGrid.from_features(
             lines, cell_m=self.cell_m, origin=origin, search_bounds=bounds,
             max_d=self.max_d, power=self.power,
-            meta={"map": "soccer_field", "field": self.field.name},
+            meta={"map": "soccer_field", "field": self.field.name}, optional=bars,
         )
+
+
+def _near_segments(p: np.ndarray, segments: np.ndarray, radius: float) -> np.ndarray:
+    """Whether points ``p`` (..., 2) lie within ``radius`` of any of the segments (k, 4)."""
+    from .field import _segment_distance
+
+    near = np.zeros(p.shape[:-1], bool)
+    for x0, y0, x1, y1 in segments:
+        near |= _segment_distance(p, x0, y0, x1, y1) <= radius
+    return near

@@ -22,7 +22,7 @@ __all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
 # Each preset: map, rectifier, heading and search settings, and options per optimiser.
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {
-        "map": {"search_margin_m": 0.3},
+        "map": {"search_margin_m": 0.3, "goal_frame": True},
         "extractor": {"between_green": True},
         "rectifier": {"max_feature_width_m": 0.15},
         "heading": {"fit": True, "min_length_px": 20},

@@ -790,7 +790,7 @@ def _group(prims: list[_Prim], shadow: tuple[float, float, float, float] | None 
 def _goal_groups(field: FieldModel) -> tuple[_Group, ...]:
     """Both goals: white posts and crossbar, thin frame bars and a translucent net."""
     L, g, gh, dp = field.length / 2, field.goal_width / 2, field.goal_height, field.goal_depth
-    r, rf = field.post_diameter / 2, 0.02
+    r, rf = field.post_diameter / 2, field.goal_bar_diameter / 2
     out = []
     for sx in (-1.0, 1.0):
         xb = sx * (L + dp)

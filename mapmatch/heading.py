@@ -146,7 +146,10 @@ class HoughHeading:
         near = (across <= 1.5) & (along >= -2) & (along <= L + 2)
         if near.sum() < 5:
             return angle
-        vx, vy, _, _ = cv2.fitLine(p[near].astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+        q = p[near]
+        if len(q) > 400:  # the robust fit iterates over every point: an even subset fits as well
+            q = q[np.linspace(0, len(q) - 1, 400).astype(np.int64)]
+        vx, vy, _, _ = cv2.fitLine(q.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
         fitted = math.degrees(math.atan2(vy, vx)) % 180.0
         # keep the fit only when it agrees with Hough (it may lock onto a crossing line)
         return fitted if abs(angle_diff_deg(2 * fitted, 2 * angle)) / 2 < 3.0 else angle

@@ -115,6 +115,28 @@ def test_run_pool_in_process_and_in_workers():
         list(run_pool(_square_factory, [], workers=0))
 
 
+def _logging_factory(path):
+    def fn(x):
+        with open(path, "a") as fh:
+            fh.write(f"{x}\n")
+        return x * x
+    return fn
+
+
+def test_run_pool_in_blocks_waits_for_the_caller(tmp_path):
+    import functools
+    import time
+
+    log = tmp_path / "done.txt"
+    it = run_pool(functools.partial(_logging_factory, str(log)), range(10), workers=2, chunksize=1, block=4)
+    first = next(it)
+    time.sleep(0.5)  # free-running workers would have finished all ten by now
+    assert first == 0
+    assert len(log.read_text().split()) == 4
+    assert [first, *it] == [x * x for x in range(10)]
+    assert sorted(map(int, log.read_text().split())) == list(range(10))
+
+
 def test_argument_errors_are_one_line_exit_2(capsys):
     ap = BenchArgumentParser(prog="bench")
     ap.add_argument("--frames", type=int)

@@ -8,6 +8,7 @@ A bench frame is cheap to describe (a pose and a few knobs) but expensive to pro
 from __future__ import annotations
 
 import contextlib
+import itertools
 import multiprocessing as mp
 import os
 from typing import Any, Callable, Iterable, Iterator, Sequence
@@ -57,7 +58,7 @@ def _env(values: dict[str, str]) -> Iterator[None]:
 
 
 def run_pool(factory: Factory, items: Sequence[Any] | Iterable[Any], *, workers: int = 1,
-             chunksize: int = 4) -> Iterator[Any]:
+             chunksize: int = 4, block: int | None = None) -> Iterator[Any]:
     """Yield ``factory()(item)`` for every item, in item order.
 
     Parameters
@@ -71,6 +72,10 @@ def run_pool(factory: Factory, items: Sequence[Any] | Iterable[Any], *, workers:
         Worker processes; 1 runs in this process (no pickling, easy debugging).
     chunksize : int, keyword-only
         Items sent to a worker at a time.
+    block : int or None, keyword-only
+        If set, the workers compute ``block`` items at a time and then wait until the
+        caller has taken all of them: a caller that times its own work on each result (a
+        tracker) then has the cores to itself. None: the workers run ahead freely.
 
     Yields
     ------
@@ -94,7 +99,13 @@ def run_pool(factory: Factory, items: Sequence[Any] | Iterable[Any], *, workers:
     with _env(ONE_THREAD_ENV):
         pool = ctx.Pool(workers, initializer=_init, initargs=(factory,))
     try:
-        yield from pool.imap(_call, items, chunksize=max(1, int(chunksize)))
+        if block is None:
+            yield from pool.imap(_call, items, chunksize=max(1, int(chunksize)))
+        else:
+            it = iter(items)
+            while chunk := list(itertools.islice(it, max(1, int(block)))):
+                # a generator resumes only when the caller asks: the pool is idle meanwhile
+                yield from pool.map(_call, chunk, chunksize=max(1, int(chunksize)))
         pool.close()
     finally:
         pool.terminate()

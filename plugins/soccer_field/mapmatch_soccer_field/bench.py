@@ -49,6 +49,7 @@ TARGETS = {"success_rate": 0.98, "position_cm_mean": 3.0, "heading_deg_mean": 1.
 STAGES = ("extract", "ipm", "heading", "optimise", "refine", "total")
 N_ROUNDS = 20
 ORACLE_SPACING_M = 0.025
+TRACK_BLOCK = 128  # frames rendered ahead of the tracker in sequence mode (about 120 MB)
 
 
 @dataclass(frozen=True)
@@ -677,7 +678,9 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
     tracker = Tracker(loc, rng=cfg.seed)
     factory = functools.partial(_worker_factory, cfg, False)
     records = []
-    for f, rec in zip(match, progress(run_pool(factory, match, workers=cfg.workers, chunksize=4),
+    # rendered in blocks: the workers wait while the tracker runs, so its step times are its own
+    frames = run_pool(factory, match, workers=cfg.workers, chunksize=4, block=TRACK_BLOCK)
+    for f, rec in zip(match, progress(frames,
                                       total=len(match), desc="track")):
         img = rec.pop("image")
         t = time.perf_counter()

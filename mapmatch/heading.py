@@ -147,8 +147,8 @@ class HoughHeading:
         if near.sum() < 5:
             return angle
         q = p[near]
-        if len(q) > 400:  # the robust fit iterates over every point: an even subset fits as well
-            q = q[np.linspace(0, len(q) - 1, 400).astype(np.int64)]
+        if len(q) > 1500:  # the robust fit iterates over every point: an even subset fits as well
+            q = q[np.linspace(0, len(q) - 1, 1500).astype(np.int64)]
         vx, vy, _, _ = cv2.fitLine(q.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
         fitted = math.degrees(math.atan2(vy, vx)) % 180.0
         # keep the fit only when it agrees with Hough (it may lock onto a crossing line)

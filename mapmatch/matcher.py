@@ -92,6 +92,9 @@ class MatchSettings:
     prior_weight : float
         Weight of a call's ``position_prior`` (:class:`~mapmatch.prior.PositionPrior`):
         a 1-σ offset from it costs half this (eq. 11 units).
+    refine_drop : float
+        Least-squares polish: after each loss scale, hypotheses scoring more than this
+        below the best are not polished further (inf: all are).
     """
 
     mode: str = "nearest"
@@ -122,6 +125,7 @@ class MatchSettings:
     refine_method: str = "pattern"
     refine_scales_m: tuple[float, ...] = (0.04,)
     prior_weight: float = 0.05
+    refine_drop: float = float("inf")
 
     def __post_init__(self) -> None:
         if self.refine_method not in ("pattern", "least_squares"):
@@ -131,6 +135,8 @@ class MatchSettings:
             raise MapmatchError(f"refine_scales_m must be positive metres, got {self.refine_scales_m!r}")
         if not (np.isfinite(self.prior_weight) and self.prior_weight >= 0):
             raise MapmatchError(f"prior_weight must be a non-negative number, got {self.prior_weight!r}")
+        if not self.refine_drop >= 0:  # NaN fails too
+            raise MapmatchError(f"refine_drop must be a non-negative number, got {self.refine_drop!r}")
 
 
 @dataclass(frozen=True)
@@ -392,15 +398,20 @@ class Matcher:
         s = self.settings
         lo, hi = self._polish_box(X0)
         best, fbest = X0.copy(), np.asarray(fit(X0), float)
-        X, evals = X0, len(X0)
-        for scale in s.refine_scales_m:
-            X, m = refine_least_squares(att, X, lo, hi, iterations=s.refine_rounds, scale_m=scale)
-            fx = np.asarray(fit(X), float)
+        X, evals = X0.copy(), len(X0)
+        live = np.arange(len(X0))
+        for k, scale in enumerate(s.refine_scales_m):
+            if k > 0:  # hypotheses far behind the best after a scale are not worth another
+                live = live[fbest[live] >= fbest.max() - s.refine_drop]
+            Xl, m = refine_least_squares(att, X[live], lo[live], hi[live], iterations=s.refine_rounds,
+                                         scale_m=scale)
+            fx = np.asarray(fit(Xl), float)
+            X[live] = Xl
             # the distances know nothing of unseen lines: a narrower loss may slide a pose
             # along a line to where eq. (11) with the negative evidence is worse; keep the best
-            better = fx > fbest
-            best[better], fbest[better] = X[better], fx[better]
-            evals += m + len(X)
+            better = fx > fbest[live]
+            best[live[better]], fbest[live[better]] = Xl[better], fx[better]
+            evals += m + len(live)
         return best, fbest, evals
 
     def _refine(self, fit: Any, x0: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, float, int]:

@@ -140,6 +140,8 @@ def test_position_prior_penalty_values_and_dense():
     ({"refine_scales_m": ()}, "refine_scales_m"),
     ({"refine_scales_m": (0.1, -0.04)}, "refine_scales_m"),
     ({"prior_weight": float("nan")}, "prior_weight"),
+    ({"refine_drop": -0.1}, "refine_drop"),
+    ({"refine_drop": float("nan")}, "refine_drop"),
 ])
 def test_match_settings_reject_bad_polish_options(kw, needle):
     from mapmatch.errors import MapmatchError

@@ -29,7 +29,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
                      "attitude_tolerance_m": 0.15, "hypotheses": 3,
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
-                     "refine_heading_deg": 8.0, "refine_rounds": 6,
+                     "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01},
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5}},

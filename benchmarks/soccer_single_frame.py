@@ -5,7 +5,9 @@ Uniformly random poses over the field (x ∈ [−4.5, 4.5], y ∈ [−3, 3], any
 roll, and a compass prior with σ = 10°. Frames come from the project's renderer
 (``--renderer render``: robots, ball, texture, noise) or from the deliberately plain
 second renderer of the test suite (``--renderer plain``). Success is the paper's
-criterion: ≤ 30 cm and ≤ 15°.
+criterion: ≤ 30 cm and ≤ 15°. Each frame is also judged by the bench's oracle (exact
+visible line points of the actual camera, exact heading, exhaustive search): success is
+printed over all frames and over the solvable ones.
 
 Usage::
 
@@ -29,7 +31,9 @@ import numpy as np  # noqa: E402
 from mapmatch import Locator, MapmatchError  # noqa: E402
 from mapmatch.heading import angle_diff_deg  # noqa: E402
 from mapmatch_soccer_field import field_model  # noqa: E402
-from mapmatch_soccer_field.render import render_frame  # noqa: E402
+from mapmatch_soccer_field.bench import ORACLE_SPACING_M, oracle  # noqa: E402
+from mapmatch_soccer_field.mapsource import FieldMap  # noqa: E402
+from mapmatch_soccer_field.render import render_frame, visible_line_points  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.plain_render import plain_frame  # noqa: E402
@@ -58,10 +62,14 @@ def main(argv: list[str] | None = None) -> int:
     cv2.setNumThreads(1)
     field = field_model("spl")
     loc = Locator("soccer_field", preset=a.preset, optimiser=a.optimiser)
-    ok, errs, herrs, ms = 0, [], [], []
+    oracle_grid = FieldMap(field, search_margin_m=field.border).grid()
+    ok, ok_solvable, solvable, errs, herrs, ms = 0, 0, 0, [], [], []
     t0 = time.perf_counter()
     for i, x, y, h, jit, prior in cases(a.frames, jitter_deg=a.jitter_deg, compass_deg=a.compass_deg, seed=a.seed):
         cam = loc.camera.with_(**jit)
+        pts = visible_line_points(field, cam, x=x, y=y, heading_deg=h, spacing_m=ORACLE_SPACING_M, max_range_m=4.5)
+        is_solvable = oracle(oracle_grid, pts, x=x, y=y, heading_deg=h)["solvable"] > 0
+        solvable += is_solvable
         draw = render_frame if a.renderer == "render" else plain_frame
         img = draw(field, cam, x=x, y=y, heading_deg=h, rng=i)
         try:
@@ -72,8 +80,11 @@ def main(argv: list[str] | None = None) -> int:
         ms.append(r.timings_ms["total"])
         if e <= 0.30 and he <= 15:
             ok, errs, herrs = ok + 1, errs + [e], herrs + [he]
+            ok_solvable += is_solvable
     print(f"{a.renderer} {a.preset}/{a.optimiser} jitter {a.jitter_deg}° compass {a.compass_deg}°: "
-          f"success {ok}/{a.frames} = {ok / a.frames:.1%}, mean error {100 * np.mean(errs):.1f} cm, "
+          f"success {ok}/{a.frames} = {ok / a.frames:.1%} "
+          f"(solvable frames: {ok_solvable}/{solvable} = {ok_solvable / max(solvable, 1):.1%}), "
+          f"mean error {100 * np.mean(errs):.1f} cm, "
           f"mean heading error {np.mean(herrs):.2f}°, median {np.median(ms):.1f} ms/frame "
           f"(wall {time.perf_counter() - t0:.0f} s)")
     return 0

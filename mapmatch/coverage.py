@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from .camera import Camera
+from .errors import MapmatchError
 from .fitness import PenalisedObjective, _rotate
 from .grid import MapGrid
 
@@ -117,7 +118,7 @@ class Coverage:
         self._Fc = F / grid.cell_m
         vis = np.ones(len(F), np.float32) if visible is None else np.asarray(visible, bool).astype(np.float32)
         if vis.shape != (len(F),):
-            raise ValueError(f"visible must have one flag per footprint sample ({len(F)}), got shape {vis.shape}")
+            raise MapmatchError(f"visible must have one flag per footprint sample ({len(F)}), got shape {vis.shape}")
         self._visible_f = vis
         self._unseen_f = self.unseen.astype(np.float32) * vis  # an unseen sample counts only if visible
         self._unseen_total = np.column_stack([self._unseen_f, vis])

@@ -206,7 +206,7 @@ class Fitness:
             self._off = _rotate(self._pts, self.heading_deg)
         self.n_points = len(pts)
 
-    def on(self, grid: MapGrid, *, stride: int = 1) -> "Fitness":
+    def on(self, grid: MapGrid) -> "Fitness":
         """The same points and placements scored on another ``w`` of the same geometry.
 
         The search matrices are shared, not rebuilt: e.g. eq. (8) with a larger ``max_d``
@@ -224,11 +224,6 @@ class Fitness:
         other._w = grid.padded(self._pad)
         other._wflat = other._w.ravel()
         other.evaluations = 0
-        if stride > 1 and self.mode == "nearest":
-            other._flat_off = self._flat_off[:, ::stride]
-            w = self._off_w[:, ::stride]
-            other._off_w = w / w.sum(axis=1, keepdims=True)
-            other._off_w32 = other._off_w.astype(np.float32)
         return other
 
     @property

@@ -118,8 +118,6 @@ class MatchSettings:
     coverage_range_m: float = 3.5
     coverage_spacing_m: float = 0.1
     coarse_max_d: float | None = None
-    coarse_stride: int = 1
-    search_stride: int = 1
     refine_cell_m: float | None = None
     refine_tolerance_m: float | None = None
     refine_method: str = "pattern"
@@ -206,7 +204,7 @@ class Matcher:
         box: np.ndarray | None = None,
         optimiser: Optimiser | None = None,
         seeds: np.ndarray | None = None,
-        position_prior: tuple[float, float, float] | None = None,
+        position_prior: tuple[float, ...] | None = None,
         observed: Observation | None = None,
     ) -> tuple[LocateResult, Trace]:
         """Locate the camera in one image and return what each stage produced.
@@ -228,10 +226,10 @@ class Matcher:
             Use this optimiser for this call instead of the matcher's (e.g. a small swarm).
         seeds : ndarray, shape (k, 2), optional, keyword-only
             Positions to start some particles at (optimisers that accept ``x0``).
-        position_prior : (x, y, sigma_m), optional, keyword-only
-            A predicted position and its 1-σ (metres): the search and the polish maximise
-            the fit minus a Gaussian penalty for leaving it (tracking); reported scores stay
-            the plain fit.
+        position_prior : (x, y, sigma_m) or (x, y, sigma_m, heading_deg, sigma_deg), optional, keyword-only
+            A predicted position and its 1-σ (metres), optionally a predicted heading and
+            its 1-σ (degrees): the search and the polish maximise the fit minus a Gaussian
+            penalty for leaving them (tracking); reported scores stay the plain fit.
         observed : Observation, optional, keyword-only
             The frame as :meth:`observe` saw it (then ``image`` is not looked at again).
 
@@ -299,7 +297,7 @@ class Matcher:
         return prior + s.heading_step_deg * np.arange(-n, n + 1)
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
-                optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, float, float] | None,
+                optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,
                 *, visible: np.ndarray | None = None):
         s = self.settings
         weights = top.weights
@@ -309,17 +307,15 @@ class Matcher:
         fit = Fitness(self.grid, top.points, heading_deg=headings if len(headings) > 1 else float(headings[0]),
                       mode=s.mode if len(headings) == 1 else "nearest", radius_m=s.radius_m,
                       point_weights=weights)
-        if s.search_stride > 1:
-            fit = fit.on(self.grid, stride=s.search_stride)
         if s.coarse_max_d:
-            fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d), stride=s.coarse_stride)
+            fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d))
         coverage = None
         if self.footprint is not None:
             coverage = Coverage(self.grid, self.footprint, top.points, pad=getattr(fit, "_pad", None),
                                 visible=self.footprint.visible(visible))
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
         if position_prior is not None:
-            fit = PositionPrior(fit, position_prior[:2], position_prior[2], s.prior_weight)
+            fit = _prior(fit, position_prior, s.prior_weight)
         bounds = self._bounds(box)
         steps = [self.grid.cell_m, self.grid.cell_m]
         if len(headings) > 1:
@@ -372,7 +368,7 @@ class Matcher:
         fit: Any = att
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
-        search = fit if prior is None else PositionPrior(fit, prior[:2], prior[2], s.prior_weight)
+        search = fit if prior is None else _prior(fit, prior, s.prior_weight)
         n_refined = max(1, s.hypotheses)
         X0 = np.array([[h[0], h[1], h[2], 0.0, 0.0, 1.0] for h in hyps[:n_refined]])
         if s.refine_method == "least_squares" and not s.refine_swarm:
@@ -478,6 +474,12 @@ class Matcher:
         if self.finish is not None:
             res = LocateResult(**{**res.__dict__, "extra": {**extra, **self.finish(res)}})
         return res
+
+
+def _prior(fit: Any, prior: tuple[float, ...], weight: float) -> PositionPrior:
+    """``fit`` with a call's ``position_prior`` (3 or 5 numbers, see :meth:`Matcher.run`)."""
+    heading = (prior[3], prior[4]) if len(prior) >= 5 else (None, None)
+    return PositionPrior(fit, prior[:2], prior[2], weight, heading_deg=heading[0], sigma_deg=heading[1])
 
 
 def separated_peaks(rows: np.ndarray, best: np.ndarray, k: int, separation_m: float) -> list[np.ndarray]:

@@ -31,17 +31,26 @@ class PositionPrior(PenalisedObjective):
         1-σ of the prediction, metres.
     weight : float
         Score (eq. 11 units) of a 1-σ offset is ``weight / 2``.
+    heading_deg, sigma_deg : float or None, keyword-only
+        A predicted heading and its 1-σ, degrees: candidates that carry a heading (third
+        column) pay the same kind of penalty for turning away from it. None: position only.
     """
 
-    def __init__(self, objective: Any, centre: tuple[float, float], sigma_m: float, weight: float) -> None:
+    def __init__(self, objective: Any, centre: tuple[float, float], sigma_m: float, weight: float, *,
+                 heading_deg: float | None = None, sigma_deg: float | None = None) -> None:
         self.centre = (float(centre[0]), float(centre[1]))
         self.sigma_m, self.weight = float(sigma_m), float(weight)
+        self.heading_deg = None if heading_deg is None or sigma_deg is None else float(heading_deg)
+        self.sigma_deg = None if self.heading_deg is None else float(sigma_deg)
         super().__init__(objective)
 
     def penalty(self, X: np.ndarray) -> np.ndarray:
         """The subtracted term for candidates of shape (n, d ≥ 2), → (n,)."""
-        d2 = (X[:, 0] - self.centre[0]) ** 2 + (X[:, 1] - self.centre[1]) ** 2
-        return 0.5 * self.weight * d2 / self.sigma_m**2
+        d2 = ((X[:, 0] - self.centre[0]) ** 2 + (X[:, 1] - self.centre[1]) ** 2) / self.sigma_m**2
+        if self.heading_deg is not None and X.shape[1] >= 3:
+            dh = (X[:, 2] - self.heading_deg + 180.0) % 360.0 - 180.0
+            d2 = d2 + (dh / self.sigma_deg) ** 2
+        return 0.5 * self.weight * d2
 
     def dense_penalty(self, base: np.ndarray) -> np.ndarray:
         """The subtracted term at every cell of the grid, shape (rows, cols)."""

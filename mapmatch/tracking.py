@@ -251,6 +251,9 @@ class Tracker:
         1-σ of the odometry prediction, metres: the local search maximises the fit minus a
         Gaussian penalty for leaving the prediction (:class:`~mapmatch.prior.PositionPrior`),
         so a lone line does not let the pose slide. None: no prior (pure box search).
+    prior_sigma_deg : float or None, keyword-only
+        1-σ of the predicted heading, degrees: the polish pays for turning away from it too
+        (a view of the centre circle says little about the heading). None: no heading prior.
     max_hypotheses : int, keyword-only
         Most hypotheses (twins and rivals) kept; the lowest running scores go first.
     rival_margin : float, keyword-only
@@ -282,6 +285,7 @@ class Tracker:
     switch_margin: float = 0.02
     alpha: float = 0.5
     prior_sigma_m: float | None = 0.15
+    prior_sigma_deg: float | None = 4.0
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
@@ -423,7 +427,10 @@ class Tracker:
             x, y, hd = h.pose
             box = np.array([[x - half, x + half], [y - half, y + half]])
             if self.prior_sigma_m and self._can_prior:
-                kw["position_prior"] = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
+                prior = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
+                if self.prior_sigma_deg:
+                    prior += (float(hd), float(self.prior_sigma_deg))
+                kw["position_prior"] = prior
             r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
                           optimiser=self._local, seeds=np.array([[x, y]]), **kw)
             evals += r.evaluations

@@ -7,6 +7,7 @@ import pytest
 
 from mapmatch.camera import Camera
 from mapmatch.coverage import Coverage, Footprint, Penalised
+from mapmatch.errors import MapmatchError
 from mapmatch.fitness import Fitness
 from mapmatch_soccer_field.field import field_model
 from mapmatch_soccer_field.mapsource import FieldMap
@@ -113,5 +114,5 @@ def test_hidden_samples_are_neither_expected_nor_missed(setup):
     np.testing.assert_allclose(half.missed_at(XY, POSE[2]), half.missed(np.column_stack([XY, [POSE[2]]])),
                                rtol=1e-6)
     np.testing.assert_allclose(half.dense_missed(POSE[2])[r, c], half.missed_at(XY, POSE[2]), rtol=1e-4)
-    with pytest.raises(ValueError, match="visible"):
+    with pytest.raises(MapmatchError, match="visible"):
         Coverage(grid, foot, pts, visible=np.ones(3, bool))

@@ -135,6 +135,15 @@ def test_position_prior_penalty_values_and_dense():
     assert p.grid is g  # the wrapped objective's attributes show through
 
 
+def test_position_prior_with_a_heading_penalises_turning_away():
+    g = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
+    p = PositionPrior(_Flat(g), (1.0, 0.5), 0.2, 0.04, heading_deg=170.0, sigma_deg=4.0)
+    X = np.array([[1.0, 0.5, 170.0], [1.0, 0.5, 178.0], [1.0, 0.5, -178.0], [1.2, 0.5, 166.0]])
+    # ½ · w · ((d/σ)² + (Δh/σh)²); −178° is 12° from 170° across ±180°
+    np.testing.assert_allclose(p(X), [1.0, 1.0 - 0.02 * 4, 1.0 - 0.02 * 9, 1.0 - 0.02 * (1 + 1)])
+    assert p(np.array([[1.0, 0.5]]))[0] == pytest.approx(1.0)  # no heading column: position only
+
+
 @pytest.mark.parametrize("kw, needle", [
     ({"refine_method": "newton"}, "refine_method"),
     ({"refine_scales_m": ()}, "refine_scales_m"),

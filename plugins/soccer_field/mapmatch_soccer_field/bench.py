@@ -230,7 +230,7 @@ class FrameWorker:
 
         cam = self.jcam.actual(tilt_deg=f.tilt_deg, roll_deg=f.roll_deg, height_m=f.height_m)
         pts = visible_line_points(self.field, cam, x=f.x, y=f.y, heading_deg=f.heading_deg,
-                                  spacing_m=ORACLE_SPACING_M, max_range_m=4.5)
+                                  spacing_m=ORACLE_SPACING_M, max_range_m=4.5, occluders=f.obstacles)
         return oracle(self.oracle_grid, pts, x=f.x, y=f.y, heading_deg=f.heading_deg)
 
     def __call__(self, f: MatchFrame) -> dict[str, Any]:

@@ -253,7 +253,7 @@ class LineExtractor:
             ok &= cv2.dilate(rejected, np.ones((2 * halo + 1, 2 * halo + 1), np.uint8)) == 0
         keep = np.zeros((H, W), np.uint8)
         # each block's verdict covers its k × k pixels of the full-resolution mask
-        block = np.repeat(np.repeat(ok.astype(np.uint8) * 255, k, axis=0), k, axis=1)
+        block = cv2.resize(ok.astype(np.uint8) * 255, None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
         keep[r0:] = block[: H - r0, :W]
         return cv2.bitwise_and(white, keep)
 

@@ -201,8 +201,9 @@ def visible_line_points(
     heading_deg: float,
     spacing_m: float = 0.025,
     max_range_m: float = 4.5,
+    occluders: Iterable[Sequence[float]] | None = None,
 ) -> np.ndarray:
-    """Ground-truth points on the painted line centres that the camera sees (occlusion ignored).
+    """Ground-truth points on the painted line centres that the camera sees.
 
     Parameters
     ----------
@@ -216,6 +217,9 @@ def visible_line_points(
         Sampling step along each line centre, metres.
     max_range_m : float, keyword-only
         Points farther than this from ``(x, y)`` are left out, metres.
+    occluders : iterable of (x, y) or (x, y, yaw_deg), optional, keyword-only
+        Robots standing on the field (as :func:`render_frame`'s ``obstacles``): points whose
+        line of sight one of them blocks are left out. None: occlusion ignored.
 
     Returns
     -------
@@ -243,7 +247,22 @@ def visible_line_points(
         back, ok = camera.pixels_to_ground(uv[idx], heading_deg=heading_deg)
         err = np.hypot(*(back - rel[keep][idx]).T)
         inside[idx] = ok & (err <= 1e-3 * (1 + np.hypot(*local[idx].T)))
+    if occluders is not None and inside.any():
+        idx = np.flatnonzero(inside)
+        inside[idx[_hidden(pts[idx], (x, y, camera.height_m), occluders)]] = False
     return local[inside]
+
+
+def _hidden(ground: np.ndarray, eye: tuple[float, float, float], robots: Iterable[Sequence[float]]) -> np.ndarray:
+    """Which ground points (k, 2) a robot's solids hide from ``eye`` (x, y, z), shape (k,), bool."""
+    o = np.asarray(eye, float)
+    d = (ground[:, 0] - o[0], ground[:, 1] - o[1], np.full(len(ground), -o[2]))
+    hidden = np.zeros(len(ground), bool)
+    for ob in robots:
+        ob = [float(v) for v in ob]
+        for prim in _robot(ob[0], ob[1], ob[2] if len(ob) > 2 else 0.0).prims:
+            hidden |= prim.intersect(o, d) < 1.0 - 1e-9  # t = 1 is the ground point itself
+    return hidden
 
 
 @lru_cache(maxsize=8)

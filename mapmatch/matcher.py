@@ -67,7 +67,11 @@ class MatchSettings:
     refine_points : int
         Pixels used by the polish (evenly subsampled).
     separation_m : float
-        Hypotheses (and the reported second-best) are at least this far apart.
+        The reported second-best hypothesis is at least this far from the best (and so
+        are the polished hypotheses, unless ``hypothesis_separation_m`` is set).
+    hypothesis_separation_m : float or None
+        Polished hypotheses are at least this far apart: closer than ``separation_m``, a
+        second start near the swarm's best covers a true peak it just missed.
     coverage_weight : float
         λ of the negative evidence (:mod:`mapmatch.coverage`): subtract λ × the share of
         map features within ``coverage_range_m`` that the pose predicts but the frame
@@ -114,6 +118,7 @@ class MatchSettings:
     refine_position_m: float = 0.6
     refine_swarm: tuple[int, int] | None = None
     separation_m: float = 1.0
+    hypothesis_separation_m: float | None = None
     coverage_weight: float = 0.0
     coverage_range_m: float = 3.5
     coverage_spacing_m: float = 0.1
@@ -133,6 +138,9 @@ class MatchSettings:
             raise MapmatchError(f"refine_scales_m must be positive metres, got {self.refine_scales_m!r}")
         if not (np.isfinite(self.prior_weight) and self.prior_weight >= 0):
             raise MapmatchError(f"prior_weight must be a non-negative number, got {self.prior_weight!r}")
+        sep = self.hypothesis_separation_m
+        if sep is not None and not (np.isfinite(sep) and sep > 0):
+            raise MapmatchError(f"hypothesis_separation_m must be None or positive metres, got {sep!r}")
         if not self.refine_drop >= 0:  # NaN fails too
             raise MapmatchError(f"refine_drop must be a non-negative number, got {self.refine_drop!r}")
 
@@ -349,7 +357,9 @@ class Matcher:
         X, f = opt.samples
         h = X[:, 2] if X.shape[1] > 2 else np.full(len(X), heading)
         rows = np.column_stack([X[:, 0], X[:, 1], h, f])
-        return [best] + separated_peaks(rows, best, self.settings.hypotheses, self.settings.separation_m)
+        s = self.settings
+        sep = s.separation_m if s.hypothesis_separation_m is None else s.hypothesis_separation_m
+        return [best] + separated_peaks(rows, best, s.hypotheses, sep)
 
     def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None,
                     prior: tuple[float, float, float] | None = None) -> tuple[list[np.ndarray], int, Any]:

@@ -150,6 +150,7 @@ def test_position_prior_with_a_heading_penalises_turning_away():
     ({"refine_scales_m": (0.1, -0.04)}, "refine_scales_m"),
     ({"prior_weight": float("nan")}, "prior_weight"),
     ({"refine_drop": -0.1}, "refine_drop"),
+    ({"hypothesis_separation_m": 0.0}, "hypothesis_separation_m"),
     ({"refine_drop": float("nan")}, "refine_drop"),
 ])
 def test_match_settings_reject_bad_polish_options(kw, needle):
@@ -158,3 +159,20 @@ def test_match_settings_reject_bad_polish_options(kw, needle):
 
     with pytest.raises(MapmatchError, match=needle):
         MatchSettings(**kw)
+
+
+def test_separated_peaks_are_best_first_and_apart():
+    from mapmatch.matcher import separated_peaks
+
+    best = np.array([0.0, 0.0, 10.0, 0.9])
+    rows = np.array([[0.1, 0.0, 10.0, 0.89],   # too close to the best at any separation here
+                     [0.6, 0.0, 10.0, 0.80],   # 0.6 m from the best
+                     [0.8, 0.0, 10.0, 0.85],   # 0.8 m
+                     [2.0, 0.0, 10.0, 0.70],
+                     [2.3, 0.0, 10.0, 0.60]])
+    wide = separated_peaks(rows, best, 3, 1.0)
+    assert [r[0] for r in wide] == [2.0]        # 2.3 is within 1 m of 2.0
+    narrow = separated_peaks(rows, best, 3, 0.5)
+    assert [r[0] for r in narrow] == [0.8, 2.0]  # 0.6 is within 0.5 m of 0.8; 2.3 of 2.0
+    assert separated_peaks(rows, best, 1, 0.5)[0][0] == 0.8
+    assert separated_peaks(rows, best, 0, 0.5) == []

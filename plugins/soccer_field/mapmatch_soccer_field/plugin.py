@@ -27,7 +27,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "rectifier": {"max_feature_width_m": 0.15},
         "heading": {"fit": True, "min_length_px": 20},
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
-                     "attitude_tolerance_m": 0.15, "hypotheses": 3,
+                     "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
                      "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,

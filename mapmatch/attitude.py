@@ -277,14 +277,13 @@ def _levenberg_marquardt(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi
     lam = np.full(len(x), 1e-3)
     active = np.ones(len(x), bool)
     evals = len(x)
-    ladder = _LADDER
     for _ in range(iterations):
         idx = np.flatnonzero(active)
         if len(idx) == 0:
             break
         A, g = prob.normal_equations(x[idx], r[idx], J[idx])
         # the damping values are tried at once: one batched re-projection, not a retry loop
-        lams = lam[idx, None] * ladder[None, :]  # (k, L)
+        lams = lam[idx, None] * _LADDER[None, :]  # (k, L)
         D = np.einsum("kii->ki", A) + 1e-12
         M = A[:, None] + lams[..., None, None] * (D[:, None, :, None] * np.eye(6))
         steps = np.linalg.solve(M, -np.broadcast_to(g[:, None, :, None], (*lams.shape, 6, 1)))[..., 0]

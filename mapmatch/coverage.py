@@ -122,6 +122,7 @@ class Coverage:
         self._visible_f = vis
         self._unseen_f = self.unseen.astype(np.float32) * vis  # an unseen sample counts only if visible
         self._unseen_total = np.column_stack([self._unseen_f, vis])
+        self._offsets: dict[float, np.ndarray] = {}  # flat footprint offsets per heading
         self.evaluations = 0
 
     def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:
@@ -160,12 +161,8 @@ class Coverage:
         its cell, as equation (11)'s ``"nearest"`` mode does: one gather per candidate.
         """
         X = np.atleast_2d(np.asarray(X, float))
-        h, w = self._L.shape
-        cr = np.rint(self.grid.world_to_cell(X[:, :2])).astype(np.int64) + self._pad
         # a centre inside the padding keeps every rotated sample inside the raster
-        np.clip(cr[:, 0], self._pad, w - 1 - self._pad, out=cr[:, 0])
-        np.clip(cr[:, 1], self._pad, h - 1 - self._pad, out=cr[:, 1])
-        return self.missed_cells(cr[:, 1] * w + cr[:, 0], heading_deg)
+        return self.missed_cells(self.grid.flat_index(X[:, :2], pad=self._pad), heading_deg)
 
     @property
     def padded_shape(self) -> tuple[int, int]:
@@ -181,11 +178,10 @@ class Coverage:
         return both[:, 0] / (both[:, 1] + self.epsilon)
 
     def _flat_offsets(self, heading_deg: float) -> np.ndarray:
-        cache = self.__dict__.setdefault("_offsets", {})
-        if heading_deg not in cache:
+        if heading_deg not in self._offsets:
             off = np.rint(_rotate(self.footprint.samples, heading_deg) / self.grid.cell_m).astype(np.int64)
-            cache[heading_deg] = off[:, 1] * self._L.shape[1] + off[:, 0]
-        return cache[heading_deg]
+            self._offsets[heading_deg] = off[:, 1] * self._L.shape[1] + off[:, 0]
+        return self._offsets[heading_deg]
 
     def dense_missed(self, heading_deg: float) -> np.ndarray:
         """:meth:`missed` at every cell of the grid for one heading, shape (rows, cols)."""

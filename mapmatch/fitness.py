@@ -248,9 +248,9 @@ class Fitness:
         """
         X = np.atleast_2d(np.asarray(X, float))
         self.evaluations += len(X)
-        cr = self.grid.world_to_cell(X[:, :2]) + self._pad
         if self.mode == "nearest":
-            return self._nearest(cr, self._heading_index(X))
+            return self.score_cells(self.flat_cells(X), self._heading_index(X))
+        cr = self.grid.world_to_cell(X[:, :2]) + self._pad
         if self.heading_deg is None:
             off = self._rotated(X)
         else:
@@ -263,9 +263,6 @@ class Fitness:
             return np.zeros(len(X), np.int64)
         d = np.abs(((X[:, 2:3] - self.headings[None, :]) + 180.0) % 360.0 - 180.0)
         return np.argmin(d, axis=1)
-
-    def _nearest(self, cr: np.ndarray, hidx: np.ndarray) -> np.ndarray:
-        return self.score_cells(self._flat(cr), hidx)
 
     @property
     def padded_shape(self) -> tuple[int, int]:
@@ -283,13 +280,7 @@ class Fitness:
         -------
         ndarray of int64, shape (n,)
         """
-        return self._flat(self.grid.world_to_cell(np.atleast_2d(X)[:, :2]) + self._pad)
-
-    def _flat(self, cr: np.ndarray) -> np.ndarray:
-        h, w = self._w.shape
-        c = np.clip(np.rint(cr[:, 0]), self._pad, w - 1 - self._pad).astype(np.int64)
-        r = np.clip(np.rint(cr[:, 1]), self._pad, h - 1 - self._pad).astype(np.int64)
-        return r * w + c
+        return self.grid.flat_index(np.atleast_2d(X)[:, :2], pad=self._pad)
 
     def score_cells(self, base: np.ndarray, hidx: np.ndarray | None = None) -> np.ndarray:
         """Equation (11) (``"nearest"`` mode) with the camera on the cells :meth:`flat_cells` gave.

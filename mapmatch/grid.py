@@ -208,6 +208,31 @@ class MapGrid:
             cache[pad] = a
         return cache[pad]
 
+    def flat_index(self, xy: np.ndarray, *, pad: int) -> np.ndarray:
+        """Flat indices of the cells holding world points in a raster padded by ``pad`` cells.
+
+        Points are rounded to the nearest cell, then moved to the nearest cell at least
+        ``pad`` cells inside the padded raster, so that an offset of up to ``pad`` cells from
+        it stays inside (candidates on the map are never moved).
+
+        Parameters
+        ----------
+        xy : ndarray, shape (n, 2)
+            World points, metres.
+        pad : int, keyword-only
+            Padding of the raster (shape ``(rows + 2·pad, cols + 2·pad)``).
+
+        Returns
+        -------
+        ndarray of int64, shape (n,)
+        """
+        rows, cols = self.shape
+        w = cols + 2 * pad
+        cr = np.rint(self.world_to_cell(xy)).astype(np.int64) + pad
+        c = np.clip(cr[:, 0], pad, cols + pad - 1)
+        r = np.clip(cr[:, 1], pad, rows + pad - 1)
+        return r * w + c
+
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)`` of the grid."""

@@ -143,16 +143,26 @@ class FieldModel:
         d : ndarray, shape (...)
         """
         p = np.asarray(xy, dtype=float)
-        best = np.full(p.shape[:-1], np.inf)
-        for x0, y0, x1, y1 in self.segments():
-            best = np.minimum(best, _segment_distance(p, x0, y0, x1, y1))
+        best = _distance_to_segments(p, self.segments())
         for cx, cy, r in self.circles():
             best = np.minimum(best, np.abs(np.hypot(p[..., 0] - cx, p[..., 1] - cy) - r))
         return best
 
+    def distance_to_goal_frame(self, xy: np.ndarray) -> np.ndarray:
+        """Distance from ground points to the nearest goal ground bar's centre line
+        (:meth:`goal_frame_segments`), metres, shape (...)."""
+        return _distance_to_segments(np.asarray(xy, dtype=float), self.goal_frame_segments())
+
     def distance_to_paint(self, xy: np.ndarray) -> np.ndarray:
         """Distance from ground points to the nearest painted line (0 on the paint), metres."""
         return np.maximum(self.distance_to_centrelines(xy) - self.line_width / 2, 0.0)
+
+
+def _distance_to_segments(p: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    best = np.full(p.shape[:-1], np.inf)
+    for x0, y0, x1, y1 in segments:
+        best = np.minimum(best, _segment_distance(p, x0, y0, x1, y1))
+    return best
 
 
 def _segment_distance(p: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:

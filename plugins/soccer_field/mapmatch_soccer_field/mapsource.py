@@ -69,8 +69,8 @@ class FieldMap:
         lines = self.field.distance_to_centrelines(centres) <= self.field.line_width / 2 + 1e-6
         bars = None
         if self.goal_frame:
-            bars = _near_segments(centres, self.field.goal_frame_segments(),
-                                  max(self.field.goal_bar_diameter / 2, self.cell_m / 2) + 1e-6)
+            reach = max(self.field.goal_bar_diameter / 2, self.cell_m / 2) + 1e-6
+            bars = self.field.distance_to_goal_frame(centres) <= reach
         m = self.search_margin_m
         bounds = self.field.bounds + np.array([[-m, m], [-m, m]])
         return MapGrid.from_features(
@@ -79,12 +79,3 @@ class FieldMap:
             meta={"map": "soccer_field", "field": self.field.name}, optional=bars,
         )
 
-
-def _near_segments(p: np.ndarray, segments: np.ndarray, radius: float) -> np.ndarray:
-    """Whether points ``p`` (..., 2) lie within ``radius`` of any of the segments (k, 4)."""
-    from .field import _segment_distance
-
-    near = np.zeros(p.shape[:-1], bool)
-    for x0, y0, x1, y1 in segments:
-        near |= _segment_distance(p, x0, y0, x1, y1) <= radius
-    return near

@@ -106,3 +106,13 @@ def test_goal_frame_bars_are_optional_cells_behind_the_goal_lines():
     assert back.sum() >= 2 * 2 * 30  # two cells thick, 1.6 m long, both goals
     assert g.weights[bars].min() == pytest.approx(1.0)
     assert plain.weights[bars].max() < 1.0
+
+
+def test_flat_index_rounds_to_cells_and_keeps_a_margin_inside_the_padding():
+    g = MapGrid.from_features(np.eye(10, 20, dtype=bool), cell_m=0.5, origin=(0.0, 0.0))  # 10 rows, 20 cols
+    pad, width = 3, 20 + 2 * 3
+    xy = np.array([[0.25, 0.25], [2.6, 1.4], [-50.0, 2.25], [9.9, 99.0]])
+    idx = g.flat_index(xy, pad=pad)
+    # cell (col 0, row 0); (5, 2) by rounding; far left → col 0; far up → the last row
+    assert idx.tolist() == [(0 + pad) * width + 0 + pad, (2 + pad) * width + 5 + pad,
+                            (4 + pad) * width + 0 + pad, (9 + pad) * width + 19 + pad]

@@ -28,7 +28,8 @@ def padding_cells(grid: MapGrid, max_range_m: float) -> int:
 
 def tilt_sensitivity_m_per_deg(points: np.ndarray, height_m: float) -> np.ndarray:
     """Ground displacement of points per degree of tilt error, metres, shape (m,)."""
-    d2 = (np.asarray(points, float) ** 2).sum(axis=1)
+    p = np.asarray(points, float).reshape(-1, 2)
+    d2 = p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]  # not .sum(axis=1): 10× slower on two columns
     return (height_m**2 + d2) / height_m * (math.pi / 180.0)
 
 
@@ -58,7 +59,7 @@ class AttitudeFitness:
         if len(uv) == 0:
             raise NoFeaturesError("no feature pixel to re-project")
         n = camera.undistort_pixels(uv)
-        self._rays_c = np.column_stack([n, np.ones(len(n))])  # camera-frame ray directions
+        self._rays_ct = np.vstack([n.T, np.ones(len(n))])  # camera-frame ray directions, (3, m)
         self.grid, self.camera = grid, camera
         self.max_range_m = max_range_m
         self._pad = padding_cells(grid, max_range_m)
@@ -78,10 +79,8 @@ class AttitudeFitness:
         """World-frame ray directions ``(rx, ry, rz)`` of the pixels under each pose, each (n, m)."""
         c = self.camera
         R = rotation_matrices(X[:, 2], c.tilt_deg + X[:, 3], c.roll_deg + X[:, 4])
-        # rays = R · rc for every pose and pixel, written out: (n, m) multiply-adds beat
-        # einsum / BLAS at these sizes
-        rc = self._rays_c
-        return tuple(R[:, i, 0:1] * rc[:, 0] + R[:, i, 1:2] * rc[:, 1] + R[:, i, 2:3] * rc[:, 2] for i in range(3))
+        rays = R @ self._rays_ct  # (n, 3, m): one batched matmul (10× the written-out sums)
+        return rays[:, 0], rays[:, 1], rays[:, 2]
 
     def _offsets(self, X: np.ndarray, rays) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Ground offsets from the camera ``(ox, oy)``, validity, and the ray length to the ground."""
@@ -145,29 +144,39 @@ class AttitudeFitness:
             ``∂d/∂pose``: per metre (x, y), per degree (heading, Δtilt, Δroll), per unit
             height scale.
         """
+        d, Jt = self._distances_with_jacobian_t(X, off_map_m=off_map_m)
+        return d, Jt.transpose(0, 2, 1)
+
+    def _distances_with_jacobian_t(self, X: np.ndarray, *, off_map_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`distances_with_jacobian` with the Jacobian laid out (n, 6, m): each
+        derivative is one contiguous row, as the normal equations read it."""
         X = np.atleast_2d(np.asarray(X, float))
         rays = self._rays(X)
         rx, ry, rz = rays
         ox, oy, valid, t = self._offsets(X, rays)
         d, dc, dr = bilinear_with_gradient(self.grid.distance_padded(self._pad),
                                            self._cells(ox + X[:, 0:1], oy + X[:, 1:2]))
-        gx = np.where(valid, dc / self.grid.cell_m, 0.0)  # ∂d/∂(world x, y), per metre
-        gy = np.where(valid, dr / self.grid.cell_m, 0.0)
-        down = np.where(valid, -rz, 1.0)
+        inv_cell = np.where(valid, 1.0 / self.grid.cell_m, 0.0)
+        gx, gy = dc * inv_cell, dr * inv_cell  # ∂d/∂(world x, y), per metre
         deg = math.pi / 180.0
         h = np.radians(X[:, 2:3])
         a = np.radians(self.camera.tilt_deg + X[:, 3:4])
-        J = np.empty((*d.shape, 6))
-        J[..., 0], J[..., 1] = gx, gy
-        J[..., 2] = (gy * ox - gx * oy) * deg  # u = z: the offset turns in the ground plane
-        for col, u in ((3, (-np.sin(h), np.cos(h), 0.0)),  # tilt: about the camera's pitch axis
-                       (4, (np.cos(h) * np.cos(a), np.sin(h) * np.cos(a), -np.sin(a)))):  # roll: optical axis
-            dx = u[1] * rz - u[2] * ry
-            dy = u[2] * rx - u[0] * rz
-            dz = u[0] * ry - u[1] * rx
-            J[..., col] = t * (gx * (dx + rx * dz / down) + gy * (dy + ry * dz / down)) * deg
-        J[..., 5] = (gx * ox + gy * oy) / X[:, 5:6]
-        return np.where(valid, d, off_map_m), J
+        ch, sh, ca, sa = np.cos(h), np.sin(h), np.cos(a), np.sin(a)
+        # a ray turning by (dx, dy, dz) moves its ground point by t · (dx, dy) + t · ray_xy · dz / down:
+        # ∂d = tx · dx + ty · dy + tz · dz with these three shared factors
+        tg = t * deg
+        tx, ty = gx * tg, gy * tg
+        tz = (tx * rx + ty * ry) / np.where(valid, -rz, 1.0)
+        Jt = np.empty((len(X), 6, d.shape[1]))
+        Jt[:, 0], Jt[:, 1] = gx, gy
+        Jt[:, 2] = (gy * ox - gx * oy) * deg  # u = z: the offset turns in the ground plane
+        # tilt: u = (−sin h, cos h, 0), the camera's pitch axis; ∂ray = u × ray
+        Jt[:, 3] = tx * (ch * rz) + ty * (sh * rz) - tz * (sh * ry + ch * rx)
+        # roll: u = (cos h cos a, sin h cos a, −sin a), the optical axis
+        cc, sc = ch * ca, sh * ca
+        Jt[:, 4] = tx * (sc * rz + sa * ry) - ty * (sa * rx + cc * rz) + tz * (cc * ry - sc * rx)
+        Jt[:, 5] = (gx * ox + gy * oy) / X[:, 5:6]
+        return np.where(valid, d, off_map_m), Jt
 
     def _cells(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
         """Continuous (col, row) of world points in the padded rasters, shape (..., 2)."""
@@ -248,7 +257,7 @@ class _CauchyProblem:
 
     def residuals(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # off the map: a constant, no pull
-        return self.fit.distances_with_jacobian(X, off_map_m=10.0 * self.scale_m)
+        return self.fit._distances_with_jacobian_t(X, off_map_m=10.0 * self.scale_m)
 
     def costs(self, R: np.ndarray, X: np.ndarray) -> np.ndarray:
         """Cost of each pose (rows of ``X``) with its residuals (rows of ``R``); both terms
@@ -256,12 +265,13 @@ class _CauchyProblem:
         prior = 0.5 * (self.prior_w * (X[..., 3:] - self.prior_mu) ** 2).sum(axis=-1)
         return 0.5 * np.log1p(R * R / self.c2).sum(axis=-1) + prior
 
-    def normal_equations(self, x: np.ndarray, r: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """IRLS normal matrix (k, 6, 6) and gradient (k, 6) of the Cauchy loss plus priors."""
+    def normal_equations(self, x: np.ndarray, r: np.ndarray, Jt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """IRLS normal matrix (k, 6, 6) and gradient (k, 6) of the Cauchy loss plus priors,
+        from residuals (k, m) and the Jacobian laid out (k, 6, m)."""
         w = 1.0 / (1.0 + r * r / self.c2) / self.c2  # IRLS weights, per m²
-        Jw = J * w[..., None]
-        A = np.einsum("kmi,kmj->kij", Jw, J)
-        g = np.einsum("kmi,km->ki", Jw, r)
+        Jw = Jt * w[:, None, :]
+        A = Jw @ Jt.transpose(0, 2, 1)
+        g = (Jw @ r[..., None])[..., 0]
         A[:, 3:, 3:] += np.diag(self.prior_w)
         g[:, 3:] += self.prior_w * (x[:, 3:] - self.prior_mu)
         return A, g
@@ -290,7 +300,7 @@ def _levenberg_marquardt(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi
         Xn = np.clip(x[idx, None] + steps, lo[idx, None], hi[idx, None])  # (k, L, 6)
         Rn, Jn = prob.residuals(Xn.reshape(-1, 6))
         evals += Rn.shape[0]
-        Rn, Jn = Rn.reshape(*Xn.shape[:2], -1), Jn.reshape(*Xn.shape[:2], -1, 6)
+        Rn, Jn = Rn.reshape(*Xn.shape[:2], -1), Jn.reshape(*Xn.shape[:2], 6, -1)
         fn = prob.costs(Rn, Xn)
         k = np.argmin(fn, axis=1)
         rows = np.arange(len(idx))

@@ -64,13 +64,14 @@ def rotation_matrices(heading_deg: np.ndarray, tilt_deg: np.ndarray, roll_deg: n
     R : ndarray, shape (n, 3, 3)
     """
     h, t, r = (np.radians(np.asarray(a, float)) for a in np.broadcast_arrays(heading_deg, tilt_deg, roll_deg))
-    n = h.shape
-    z, o = np.zeros(n), np.ones(n)
     ch, sh, ct, st, cr, sr = np.cos(h), np.sin(h), np.cos(t), np.sin(t), np.cos(r), np.sin(r)
-    Rz = np.stack([ch, -sh, z, sh, ch, z, z, z, o], -1).reshape(*n, 3, 3)
-    Ry = np.stack([ct, z, st, z, o, z, -st, z, ct], -1).reshape(*n, 3, 3)
-    Rx = np.stack([o, z, z, z, cr, -sr, z, sr, cr], -1).reshape(*n, 3, 3)
-    return Rz @ Ry @ Rx @ _B
+    a, b = ch * st, sh * st
+    # Rz · Ry · Rx · B written out (the polish builds these for every step): B's columns
+    # pick −(column 1), −(column 2) and column 0 of Rz · Ry · Rx
+    R = np.stack([sh * cr - a * sr, -sh * sr - a * cr, ch * ct,
+                  -ch * cr - b * sr, ch * sr - b * cr, sh * ct,
+                  -ct * sr, -ct * cr, -st], -1)
+    return R.reshape(*h.shape, 3, 3)
 
 
 def rotation_matrix(heading_deg: float, tilt_deg: float, roll_deg: float = 0.0) -> np.ndarray:
@@ -280,13 +281,14 @@ class Camera:
         rays = self.pixel_rays(uv, heading_deg=heading_deg)
         down = -rays[:, 2]
         valid = down > 1e-9
-        ground = np.full((len(rays), 2), np.nan)
-        t = self.height_m / down[valid]
-        ground[valid] = rays[valid, :2] * t[:, None]
+        # whole-array arithmetic, no boolean row indexing (slow on (n, 2) arrays): NaN rides
+        # along for the rays that miss the ground
+        t = np.where(valid, self.height_m / np.where(valid, down, 1.0), np.nan)
+        ground = rays[:, :2] * t[:, None]
         if max_range_m is not None:
-            far = np.hypot(ground[:, 0], ground[:, 1]) > max_range_m
+            far = ground[:, 0] * ground[:, 0] + ground[:, 1] * ground[:, 1] > max_range_m * max_range_m
             valid &= ~far
-            ground[far] = np.nan
+            ground = np.where(far[:, None], np.nan, ground)
         return ground, valid
 
     def pixel_rays(self, uv: np.ndarray, *, heading_deg: float = 0.0) -> np.ndarray:

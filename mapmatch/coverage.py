@@ -107,13 +107,10 @@ class Coverage:
         self.grid, self.footprint, self.epsilon = grid, footprint, epsilon
         F = footprint.samples
         self.unseen = self._unseen(F, np.asarray(points, float), tolerance_m, slope)
-        feats = grid.features.astype(np.uint8)
-        if dilate:
-            feats = cv2.dilate(feats, np.ones((2 * dilate + 1, 2 * dilate + 1), np.uint8))
         reach = float(np.hypot(F[:, 0], F[:, 1]).max()) if len(F) else 0.0
         self._reach = int(math.ceil(reach / grid.cell_m))
         self._pad = max(self._reach + 2, 0 if pad is None else int(pad))
-        self._L = np.pad(feats.astype(np.float32), self._pad)  # nothing to see off the map
+        self._L = grid.features_padded(self._pad, dilate=dilate)  # built once per map
         self._Lflat = self._L.ravel()
         self._Fc = F / grid.cell_m
         vis = np.ones(len(F), np.float32) if visible is None else np.asarray(visible, bool).astype(np.float32)
@@ -132,8 +129,8 @@ class Coverage:
         R = int(math.ceil(float(np.abs(F).max()) / cell)) + 1
         img = np.full((2 * R + 1, 2 * R + 1), 255, np.uint8)
         idx = np.rint(pts / cell).astype(np.int64) + R
-        ok = ((idx >= 0) & (idx <= 2 * R)).all(axis=1)
-        img[idx[ok, 1], idx[ok, 0]] = 0
+        ok = (idx[:, 0] >= 0) & (idx[:, 0] <= 2 * R) & (idx[:, 1] >= 0) & (idx[:, 1] <= 2 * R)
+        img.reshape(-1)[(idx[:, 1] * (2 * R + 1) + idx[:, 0])[ok]] = 0  # flat: mixed boolean indexing is slow
         d = cv2.distanceTransform(img, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
         fi = np.rint(F / cell).astype(np.int64) + R
         return d[fi[:, 1], fi[:, 0]] > tol + slope * np.hypot(F[:, 0], F[:, 1])

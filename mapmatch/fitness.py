@@ -102,15 +102,28 @@ def search_matrix(
     """
     R = int(round(radius_m / cell_m))
     off = np.rint(_rotate(np.asarray(points, float).reshape(-1, 2), heading_deg) / cell_m)
-    keep = (np.abs(off) <= R).all(axis=1)
-    idx = off[keep].astype(np.int64) + R
+    # column by column and flat indices: reductions over, and boolean indexing of, rows of
+    # two are ~10× slower, and ufunc.at has a fast path for one flat index array
+    keep = (np.abs(off[:, 0]) <= R) & (np.abs(off[:, 1]) <= R)
+    flat = ((off[:, 1] + R) * (2 * R + 1) + (off[:, 0] + R)).astype(np.int64)[keep]
     if weights is None:
-        p = np.zeros((2 * R + 1, 2 * R + 1), dtype=np.uint8)
-        p[idx[:, 1], idx[:, 0]] = 1
+        p = np.zeros((2 * R + 1) ** 2, dtype=np.uint8)
+        p[flat] = 1
     else:
-        p = np.zeros((2 * R + 1, 2 * R + 1), dtype=np.float32)
-        np.maximum.at(p, (idx[:, 1], idx[:, 0]), np.asarray(weights, np.float32)[keep])
-    return SearchMatrix(p, R)
+        p = np.zeros((2 * R + 1) ** 2, dtype=np.float32)
+        np.maximum.at(p, flat, np.asarray(weights, np.float32)[keep])
+    return SearchMatrix(p.reshape(2 * R + 1, 2 * R + 1), R)
+
+
+def _thinned(m: SearchMatrix, max_cells: int | None) -> SearchMatrix:
+    """``m`` with at most ``max_cells`` of its non-zero cells, evenly spread in row-major order."""
+    if max_cells is None or m.count <= max_cells:
+        return m
+    flat = np.flatnonzero(m.p)
+    keep = flat[np.linspace(0, len(flat) - 1, max_cells).astype(np.int64)]
+    p = np.zeros_like(m.p).reshape(-1)
+    p[keep] = m.p.reshape(-1)[keep]
+    return SearchMatrix(p.reshape(m.p.shape), m.radius_cells)
 
 
 class Fitness:
@@ -136,6 +149,10 @@ class Fitness:
     scale : bool, keyword-only
         If true (``"linear"`` mode with free heading only), candidates carry a fourth
         column: a scale factor applied to the point offsets (altitude error).
+    max_cells : int, optional, keyword-only
+        ``"nearest"`` mode: keep at most this many cells of each search matrix, evenly
+        spread over its rows (each evaluation reads one map cell per kept cell, so this
+        bounds its cost). ``None`` keeps all (the paper).
 
     Raises
     ------
@@ -153,6 +170,7 @@ class Fitness:
         radius_m: float = 4.5,
         point_weights: np.ndarray | None = None,
         scale: bool = False,
+        max_cells: int | None = None,
     ) -> None:
         if mode not in ("nearest", "linear"):
             raise ValueError(f"mode must be 'nearest' or 'linear', got {mode!r}")
@@ -165,25 +183,27 @@ class Fitness:
             raise MapError(f"search radius {radius_m} is not a positive size of at most 20 000 cells")
         self.radius_cells = int(math.ceil(radius_m / grid.cell_m))
         pts = np.asarray(points, float).reshape(-1, 2)
-        near = np.hypot(pts[:, 0], pts[:, 1]) <= radius_m
+        near = pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1] <= radius_m * radius_m
         if not near.any():
             raise NoFeaturesError(f"no feature point within {radius_m:g} m of the camera")
         wts = None if point_weights is None else np.asarray(point_weights, float).reshape(-1)[near]
-        pts = pts[near]
+        pts = np.compress(near, pts, axis=0)  # boolean row indexing is ~10× slower
         self._pad = self.radius_cells + 2
         self._w = grid.padded(self._pad)
         self._wflat = self._w.ravel()
         self.headings = None if heading_deg is None else np.atleast_1d(np.asarray(heading_deg, float))
         self.heading_deg = None if self.headings is None or len(self.headings) > 1 else float(self.headings[0])
+        if max_cells is not None and not (isinstance(max_cells, (int, np.integer)) and max_cells >= 1):
+            raise ValueError(f"max_cells must be None or a positive integer, got {max_cells!r}")
         if mode == "nearest":
-            self._init_nearest(pts, wts, radius_m)
+            self._init_nearest(pts, wts, radius_m, max_cells)
         else:
             self._init_linear(pts, wts)
         self.evaluations = 0
 
-    def _init_nearest(self, pts: np.ndarray, wts: np.ndarray | None, radius_m: float) -> None:
-        self.matrices = [search_matrix(pts, cell_m=self.grid.cell_m, heading_deg=float(h), radius_m=radius_m,
-                                       weights=wts) for h in self.headings]
+    def _init_nearest(self, pts: np.ndarray, wts: np.ndarray | None, radius_m: float, max_cells: int | None) -> None:
+        self.matrices = [_thinned(search_matrix(pts, cell_m=self.grid.cell_m, heading_deg=float(h),
+                                                radius_m=radius_m, weights=wts), max_cells) for h in self.headings]
         self.matrix = self.matrices[0]
         k = max(m.count for m in self.matrices)
         row = self._w.shape[1]
@@ -375,8 +395,8 @@ def _corners(w: np.ndarray, q: np.ndarray):
     """The four neighbours of each position and its fractional offsets (float32)."""
     h, wd = w.shape
     flat = w.ravel()
-    qx = np.clip(q[..., 0], 0.0, wd - 1.001)
-    qy = np.clip(q[..., 1], 0.0, h - 1.001)
+    qx = np.minimum(np.maximum(q[..., 0], 0.0), wd - 1.001)  # np.clip's result, less overhead
+    qy = np.minimum(np.maximum(q[..., 1], 0.0), h - 1.001)
     x0 = qx.astype(np.int64)
     y0 = qy.astype(np.int64)
     fx = (qx - x0).astype(np.float32)

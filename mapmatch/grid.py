@@ -185,6 +185,25 @@ class MapGrid:
             cache[pad] = a
         return cache[pad]
 
+    def features_padded(self, pad: int, *, dilate: int = 0) -> np.ndarray:
+        """``features`` (0 / 1) dilated by ``dilate`` cells and padded by ``pad`` cells of 0
+        (nothing to see off the map); cached, read-only.
+
+        Returns
+        -------
+        ndarray of float32, shape (rows + 2·pad, cols + 2·pad)
+        """
+        cache = self.__dict__.setdefault("_features_padded", {})
+        key = (int(pad), int(dilate))
+        if key not in cache:
+            feats = self.features.astype(np.uint8)
+            if dilate:
+                feats = cv2.dilate(feats, np.ones((2 * dilate + 1, 2 * dilate + 1), np.uint8))
+            a = np.pad(feats.astype(np.float32), pad)
+            a.setflags(write=False)
+            cache[key] = a
+        return cache[key]
+
     def distance_padded(self, pad: int) -> np.ndarray:
         """Distance from every cell to the nearest cell of the features' centre lines,
         metres, padded by ``pad`` cells on every side (cached, read-only).
@@ -227,11 +246,10 @@ class MapGrid:
         ndarray of int64, shape (n,)
         """
         rows, cols = self.shape
-        w = cols + 2 * pad
-        cr = np.rint(self.world_to_cell(xy)).astype(np.int64) + pad
-        c = np.clip(cr[:, 0], pad, cols + pad - 1)
-        r = np.clip(cr[:, 1], pad, rows + pad - 1)
-        return r * w + c
+        cr = np.rint(self.world_to_cell(xy)).astype(np.int64)
+        # np.minimum / np.maximum on both columns at once: this runs once per swarm iteration
+        cr = np.minimum(np.maximum(cr, 0), (cols - 1, rows - 1)) + pad
+        return cr[:, 1] * (cols + 2 * pad) + cr[:, 0]
 
     @property
     def shape(self) -> tuple[int, int]:

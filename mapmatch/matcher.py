@@ -42,6 +42,13 @@ class MatchSettings:
         Feature points farther than this from the camera are ignored (paper: 4.5 m).
     max_points : int or None
         Evenly subsample the top view to at most this many points (speed; None = all).
+    pixel_stride : int
+        Keep the feature pixels on every ``k``-th image diagonal (``(u + v) mod k = 0``)
+        before the inverse perspective map: a line's cells are still hit, at 1/k of the
+        cost of every per-point stage (1: all pixels, the paper).
+    max_cells : int or None
+        The global search reads at most this many cells of its search matrix ``p``
+        (evenly thinned: an evaluation costs one read per cell; None = all, the paper).
     heading_sweep_deg : float
         When no line gives the heading, search headings within ± this of the prior
         (0: trust the prior, as the paper does).
@@ -104,6 +111,8 @@ class MatchSettings:
     mode: str = "nearest"
     radius_m: float = 4.5
     max_points: int | None = None
+    pixel_stride: int = 1
+    max_cells: int | None = None
     heading_sweep_deg: float = 0.0
     heading_step_deg: float = 2.0
     attitude_tolerance_m: float | None = None
@@ -141,6 +150,8 @@ class MatchSettings:
         sep = self.hypothesis_separation_m
         if sep is not None and not (np.isfinite(sep) and sep > 0):
             raise MapmatchError(f"hypothesis_separation_m must be None or positive metres, got {sep!r}")
+        if not (isinstance(self.pixel_stride, (int, np.integer)) and self.pixel_stride >= 1):
+            raise MapmatchError(f"pixel_stride must be a positive integer, got {self.pixel_stride!r}")
         if not self.refine_drop >= 0:  # NaN fails too
             raise MapmatchError(f"refine_drop must be a non-negative number, got {self.refine_drop!r}")
 
@@ -286,6 +297,11 @@ class Matcher:
 
     # ------------------------------------------------------------ stages
     def _top_view(self, feats: FeaturePixels) -> TopView:
+        k = self.settings.pixel_stride
+        if k > 1:
+            uv = np.asarray(feats.uv, float).reshape(-1, 2)
+            on = (np.rint(uv[:, 0]).astype(np.int64) + np.rint(uv[:, 1]).astype(np.int64)) % k == 0
+            feats = FeaturePixels(uv[on], feats.mask, feats.visible)
         top = self.rectifier.rectify(feats, self.camera)
         pts = top.points
         if len(pts) == 0:
@@ -314,7 +330,7 @@ class Matcher:
             weights = 1.0 / (1.0 + (sens / s.attitude_tolerance_m) ** 2)
         fit = Fitness(self.grid, top.points, heading_deg=headings if len(headings) > 1 else float(headings[0]),
                       mode=s.mode if len(headings) == 1 else "nearest", radius_m=s.radius_m,
-                      point_weights=weights)
+                      point_weights=weights, max_cells=s.max_cells)
         if s.coarse_max_d:
             fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d))
         coverage = None
@@ -497,14 +513,16 @@ def separated_peaks(rows: np.ndarray, best: np.ndarray, k: int, separation_m: fl
     away from ``best`` and from each other (greedy non-maximum suppression)."""
     if k <= 0 or len(rows) == 0:
         return []
-    order = np.argsort(-rows[:, 3])[: 4096]  # the peaks live among the best samples
+    neg = -rows[:, 3]
+    # the peaks live among the best samples: sort only the best 4096
+    top = np.argpartition(neg, 4095)[:4096] if len(rows) > 4096 else np.arange(len(rows))
+    order = top[np.argsort(neg[top])]
     cand = rows[order]
+    # greedy in score order, vectorised: after each pick, drop what lies near it
+    ok = np.hypot(cand[:, 0] - best[0], cand[:, 1] - best[1]) >= separation_m
     picked: list[np.ndarray] = []
-    centres = [best[:2]]
-    for r in cand:
-        if all(np.hypot(*(r[:2] - c)) >= separation_m for c in centres):
-            picked.append(r)
-            centres.append(r[:2])
-            if len(picked) >= k:
-                break
+    while len(picked) < k and ok.any():
+        r = cand[int(np.argmax(ok))]  # the best candidate still allowed
+        picked.append(r)
+        ok &= np.hypot(cand[:, 0] - r[0], cand[:, 1] - r[1]) >= separation_m
     return picked

@@ -167,6 +167,8 @@ class ParticleSwarm:
         gbest, gval = pbest[g].copy(), float(pval[g])
         history = [self._snap(x, gbest, gval)] if record else []
         vmax = None if self.velocity_clamp is None else self.velocity_clamp * width
+        ring = None if self.neighbours is None else self._ring(len(x))
+        rows = np.arange(len(x))
         stale = 0
         for it in range(1, self.iterations):
             if coarse is not None and it == self.coarse_iterations:
@@ -176,10 +178,9 @@ class ParticleSwarm:
                 evals += len(pbest)
                 g = int(np.argmax(pval))
                 gbest, gval = pbest[g].copy(), float(pval[g])
-            r1 = gen.random(x.shape)
-            r2 = gen.random(x.shape)
-            guide = gbest if self.neighbours is None else self._local_best(pbest, pval)
-            v = self.inertia * v + self.c1 * r1 * (pbest - x) + self.c2 * r2 * (guide - x)
+            r = gen.random((2, *x.shape))  # the same stream as two draws of x.shape
+            guide = gbest if ring is None else pbest[ring[rows, np.argmax(pval[ring], axis=1)]]
+            v = self.inertia * v + self.c1 * r[0] * (pbest - x) + self.c2 * r[1] * (guide - x)
             if vmax is not None:
                 v = np.clip(v, -vmax, vmax)
             x, v = self._move(x, v, lo, hi)
@@ -202,23 +203,21 @@ class ParticleSwarm:
         return OptimiseResult(gbest, gval, evals, history, samples=(pbest, pval))
 
     def _move(self, x, v, lo, hi):
+        # np.minimum / np.maximum, not np.clip: the same values, less overhead per call
         x = x + v
+        over, under = x > hi, x < lo
         if self.boundary == "reflect":
-            over, under = x > hi, x < lo
             x = np.where(over, 2 * hi - x, np.where(under, 2 * lo - x, x))
             v = np.where(over | under, -v, v)
-            x = np.clip(x, lo, hi)  # a very fast particle may overshoot twice
         else:
-            out = (x > hi) | (x < lo)
-            x = np.clip(x, lo, hi)
-            v = np.where(out, 0.0, v)
-        return x, v
+            v = np.where(over | under, 0.0, v)
+        # after a reflection: a very fast particle may overshoot twice
+        return np.minimum(np.maximum(x, lo), hi), v
 
-    def _local_best(self, pbest: np.ndarray, pval: np.ndarray) -> np.ndarray:
-        """Each particle's best neighbour on a ring (itself and ``neighbours`` either side), (n, d)."""
-        n, k = len(pval), int(self.neighbours)
-        ring = (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n
-        return pbest[ring[np.arange(n), np.argmax(pval[ring], axis=1)]]
+    def _ring(self, n: int) -> np.ndarray:
+        """Indices of each particle's ring neighbourhood (itself and ``neighbours`` either side), (n, 2k + 1)."""
+        k = int(self.neighbours)
+        return (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n
 
     @staticmethod
     def _snap(x, gbest, gval):

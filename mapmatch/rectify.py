@@ -49,10 +49,11 @@ class GroundRectifier:
         ground, valid = camera.pixels_to_ground(uv, max_range_m=self.max_range_m)
         if self.min_range_m > 0:
             valid &= ~(np.hypot(ground[:, 0], ground[:, 1]) < self.min_range_m)
-        pts, uv = ground[valid], uv[valid]
+        # np.compress: boolean row indexing of (n, 2) arrays is ~10× slower
+        pts, uv = np.compress(valid, ground, axis=0), np.compress(valid, uv, axis=0)
         if self.max_feature_width_m and len(pts):
             keep = ~self._in_blobs(pts)
-            pts, uv = pts[keep], uv[keep]
+            pts, uv = np.compress(keep, pts, axis=0), np.compress(keep, uv, axis=0)
         if self.dedupe_m:
             keys = np.floor(pts / self.dedupe_m).astype(np.int64)
             _, first = np.unique(keys, axis=0, return_index=True)

@@ -152,6 +152,8 @@ class MatchSettings:
             raise MapmatchError(f"hypothesis_separation_m must be None or positive metres, got {sep!r}")
         if not (isinstance(self.pixel_stride, (int, np.integer)) and self.pixel_stride >= 1):
             raise MapmatchError(f"pixel_stride must be a positive integer, got {self.pixel_stride!r}")
+        if self.max_cells is not None and not (isinstance(self.max_cells, (int, np.integer)) and self.max_cells >= 1):
+            raise MapmatchError(f"max_cells must be None or a positive integer, got {self.max_cells!r}")
         if not self.refine_drop >= 0:  # NaN fails too
             raise MapmatchError(f"refine_drop must be a non-negative number, got {self.refine_drop!r}")
 

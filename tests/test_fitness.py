@@ -43,6 +43,33 @@ def test_nearest_fitness_equals_brute_force_including_border():
         assert f[k] == pytest.approx(_brute(grid, fit.matrix.p, R, r, c), abs=1e-6)
 
 
+def test_max_cells_thins_p_evenly_and_scores_what_it_keeps():
+    rng = np.random.default_rng(8)
+    grid = _grid(rng)
+    pts = rng.uniform(-0.6, 0.6, size=(150, 2))
+    full = Fitness(grid, pts, heading_deg=37.0, radius_m=0.6)
+    thin = Fitness(grid, pts, heading_deg=37.0, radius_m=0.6, max_cells=40)
+    assert full.matrix.count > 40 and thin.matrix.count == 40
+    kept = np.flatnonzero(thin.matrix.p)
+    assert set(kept) <= set(np.flatnonzero(full.matrix.p))
+    # evenly spread in row-major order: the first and last cells of p are kept
+    assert kept[0] == np.flatnonzero(full.matrix.p)[0] and kept[-1] == np.flatnonzero(full.matrix.p)[-1]
+    R = thin.matrix.radius_cells
+    cells = [(0, 0), (39, 59), (20, 30), (7, 44)]
+    X = grid.cell_to_world(np.array([[c, r] for r, c in cells], float))
+    f = thin(X)
+    for k, (r, c) in enumerate(cells):
+        assert f[k] == pytest.approx(_brute(grid, thin.matrix.p, R, r, c), abs=1e-6)
+    rows, cols = grid.shape
+    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    np.testing.assert_allclose(thin.dense().ravel(),
+                               thin(grid.cell_to_world(np.column_stack([cc.ravel(), rr.ravel()]).astype(float))),
+                               atol=1e-5)
+    assert Fitness(grid, pts, heading_deg=37.0, radius_m=0.6, max_cells=10**6).matrix.count == full.matrix.count
+    with pytest.raises(ValueError, match="max_cells"):
+        Fitness(grid, pts, heading_deg=37.0, radius_m=0.6, max_cells=0)
+
+
 def test_search_matrix_rotation_and_count():
     sm = search_matrix(np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.5]]), cell_m=0.05, heading_deg=90.0,
                        radius_m=4.5)

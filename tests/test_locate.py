@@ -158,3 +158,24 @@ def test_observation_reused_gives_the_same_answer(frames):
     assert (again.x, again.y, again.heading_deg, again.score) == (plain.x, plain.y, plain.heading_deg, plain.score)
     assert obs.top.points.shape[1] == 2 and obs.extract_ms > 0
     assert again.timings_ms["extract"] == pytest.approx(obs.extract_ms)
+
+
+def test_pixel_stride_keeps_every_kth_image_diagonal(frames):
+    """``pixel_stride = 2``: the top view is that of the pixels with ``u + v`` even, and the
+    frame is still located."""
+    import copy
+    import dataclasses
+
+    m = Locator("soccer_field").matcher
+    thin = copy.copy(m)
+    thin.settings = dataclasses.replace(m.settings, pixel_stride=2)
+    x, y, h, prior, img = frames[4]
+    feats = m.extractor.extract(img)
+    uv = feats.uv
+    even = uv[(uv[:, 0].astype(int) + uv[:, 1].astype(int)) % 2 == 0]
+    expect = m.rectifier.rectify(type(feats)(even, feats.mask, feats.visible), m.camera).points
+    got = thin.observe(img).top.points
+    np.testing.assert_array_equal(got, expect)
+    assert 0.4 < len(got) / len(m.observe(img).top.points) < 0.6
+    r = thin.locate(img, heading_deg=prior, rng=0)
+    assert math.hypot(r.x - x, r.y - y) <= 0.1 and abs(angle_diff_deg(r.heading_deg, h)) <= 3

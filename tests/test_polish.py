@@ -152,6 +152,9 @@ def test_position_prior_with_a_heading_penalises_turning_away():
     ({"refine_drop": -0.1}, "refine_drop"),
     ({"hypothesis_separation_m": 0.0}, "hypothesis_separation_m"),
     ({"refine_drop": float("nan")}, "refine_drop"),
+    ({"pixel_stride": 0}, "pixel_stride"),
+    ({"pixel_stride": 1.5}, "pixel_stride"),
+    ({"max_cells": 0}, "max_cells"),
 ])
 def test_match_settings_reject_bad_polish_options(kw, needle):
     from mapmatch.errors import MapmatchError

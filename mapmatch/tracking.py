@@ -259,6 +259,11 @@ class Tracker:
     rival_margin : float, keyword-only
         A result is flagged not ``confident`` while another hypothesis's running score is
         within this of the reported one's.
+    confirm_frames : int, keyword-only
+        After a global search moved a lost track (a kidnap, a fall) farther than
+        ``jump_m`` from where odometry put it, this many results (that one and the
+        following) are flagged not ``confident``: one frame's fix from a view that just
+        lost the track is a guess until tracking confirms it. 0: trust it at once.
 
     Examples
     --------
@@ -288,15 +293,19 @@ class Tracker:
     prior_sigma_deg: float | None = 4.0
     max_hypotheses: int = 4
     rival_margin: float = 0.05
+    confirm_frames: int = 3
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
     _frame: int = field(default=0, init=False, repr=False)
     _misses: int = field(default=0, init=False, repr=False)
+    _unconfirmed: int = field(default=0, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
             raise MapmatchError("Tracker needs box_m > 0, jump_m > 0, particles ≥ 1 and iterations ≥ 1")
+        if not (isinstance(self.confirm_frames, (int, np.integer)) and self.confirm_frames >= 0):
+            raise MapmatchError(f"confirm_frames must be a non-negative integer, got {self.confirm_frames!r}")
         self._gen = np.random.default_rng(self.rng)
         self.matcher = self.locator.matcher
         self._tracking = _gated(self.matcher, self.heading_gate_deg)
@@ -312,6 +321,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget the track: the next step searches globally."""
         self._hyps, self._recent, self._misses, self._since_global = [], [], 0, 0
+        self._unconfirmed = 0
 
     @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
@@ -372,6 +382,7 @@ class Tracker:
         self._misses = 0
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
+        self._confirm(mode, predicted, best)
         pred = None
         if predicted and mode == "track":
             pred = _public(predicted[0])
@@ -379,7 +390,7 @@ class Tracker:
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score),
                 "evaluations": int(evals), "timings_ms": timings,
-                "confident": False if self._contested() else res.confident}
+                "confident": False if (self._contested() or self._unconfirmed > 0) else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
                            predicted=pred, timestamp=timestamp, frame=frame)
 
@@ -490,6 +501,14 @@ class Tracker:
             hyps = ok or hyps  # the compass disagrees with every one: do not trust it
         top = max(h.score for h in hyps)
         self._hyps = [h for h in hyps if h.score >= top - self.view_margin]
+
+    def _confirm(self, mode: str, predicted: list[_Hyp], best: _Hyp) -> None:
+        """Count down the results that wait for tracking to confirm a relocalisation."""
+        if self._unconfirmed > 0:
+            self._unconfirmed -= 1
+        if mode == "global" and predicted and all(
+                math.hypot(best.pose[0] - p.pose[0], best.pose[1] - p.pose[1]) > self.jump_m for p in predicted):
+            self._unconfirmed = self.confirm_frames
 
     def _contested(self) -> bool:
         """Another live hypothesis (a twin the compass has not ruled out, a rival) runs within

@@ -223,3 +223,19 @@ def test_contested_track_is_flagged_not_confident():
     out, _ = _scripted([{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.9, "B": 0.6}] * 3, ("B", 0.95))
     assert out[3].confident is None and out[4].confident is False  # the rival runs level with the track
     assert out[-1].confident is None                   # ... until it stops fitting (None: the matcher has no flag)
+
+
+def test_relocalised_pose_waits_for_confirmation(loc, walk):
+    """The kidnap at frame 10 moves the track: that result and the next two are flagged not
+    confident (``confirm_frames = 3``), then the flag is the single-frame one again; with
+    ``confirm_frames = 0`` the relocalised result keeps its own confidence."""
+    poses, frames = walk
+    res = _run(loc, poses, frames)
+    assert res[10].mode == "global"
+    assert [r.confident for r in res[10:13]] == [False, False, False]
+    assert all(r.confident for r in res[13:16]), [r.confidence for r in res[13:16]]
+    assert all(r.confident for r in res[1:10])  # a walk that never relocalised: no waiting
+    plain = _run(loc, poses[:13], frames[:13], confirm_frames=0)
+    assert [r.confident for r in plain[10:13]] == [True, True, True]
+    with pytest.raises(MapmatchError, match="confirm_frames"):
+        Tracker(loc, confirm_frames=-1)

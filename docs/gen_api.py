@@ -12,7 +12,7 @@ from pathlib import Path
 
 MODULES = [
     "mapmatch", "mapmatch.camera", "mapmatch.grid", "mapmatch.fitness", "mapmatch.optimisers",
-    "mapmatch.interfaces", "mapmatch.rectify", "mapmatch.heading", "mapmatch.matcher", "mapmatch.coverage",
+    "mapmatch.interfaces", "mapmatch.rectify", "mapmatch.levelling", "mapmatch.heading", "mapmatch.matcher", "mapmatch.coverage",
     "mapmatch.attitude", "mapmatch.prior", "mapmatch.confidence", "mapmatch.locator", "mapmatch.result", "mapmatch.tracking",
     "mapmatch.imageio", "mapmatch.errors", "mapmatch.plugins",
 ]

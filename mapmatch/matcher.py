@@ -163,13 +163,16 @@ class Observation:
     """What one image shows, before any search: its feature pixels and their top view.
 
     :meth:`Matcher.observe` makes it; :meth:`Matcher.run` takes it instead of the image
-    when several searches look at the same frame (a tracker's hypotheses).
+    when several searches look at the same frame (a tracker's hypotheses). ``attitude`` is
+    the ``(Δtilt, Δroll)`` (degrees) the matcher's levelling found and ``top`` was
+    rectified with (``(0, 0)`` without levelling).
     """
 
     features: FeaturePixels
     top: TopView
     extract_ms: float
     ipm_ms: float
+    attitude: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -188,7 +191,9 @@ class Matcher:
     """Composes a map source, feature extractor, rectifier, heading estimator and optimiser.
 
     The map grid is built once, at construction; :meth:`locate` keeps no state between
-    calls, so one matcher may serve many threads.
+    calls, so one matcher may serve many threads. With a ``levelling`` estimator
+    (:class:`~mapmatch.levelling.LineLevelling`), each frame is rectified with the camera
+    tilt and roll that square up its lines, and the polish starts from them.
     """
 
     camera: Camera
@@ -199,6 +204,7 @@ class Matcher:
     optimiser: Optimiser
     settings: MatchSettings = field(default_factory=MatchSettings)
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
+    levelling: Any = None  # has .estimate(top, camera) -> (dtilt_deg, droll_deg), e.g. LineLevelling
 
     def __post_init__(self) -> None:
         self.grid: MapGrid = self.map_source.grid()
@@ -273,7 +279,7 @@ class Matcher:
         t.append(time.perf_counter())
         polish = None
         if self.settings.refine:
-            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior)
+            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior, obs.attitude)
             evals += extra
         source = head.source if len(headings) == 1 else "search"
         unc = self._uncertainty(top, hyps, polish)
@@ -293,18 +299,25 @@ class Matcher:
         img = check_image(image, self.camera)
         feats = self.extractor.extract(img)
         t1 = time.perf_counter()
-        top = self._top_view(feats)
-        t2 = time.perf_counter()
-        return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1))
+        top = self._top_view(feats, self.camera)
+        attitude = (0.0, 0.0)
+        if self.levelling is not None:
+            attitude = tuple(float(a) for a in self.levelling.estimate(top, self.camera))
+            if attitude != (0.0, 0.0):  # the whole frame again, with the levelled camera
+                c = self.camera
+                top = self._top_view(feats, c.with_(tilt_deg=c.tilt_deg + attitude[0],
+                                                    roll_deg=c.roll_deg + attitude[1]))
+        t2 = time.perf_counter()  # "ipm" includes the levelling
+        return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1), attitude)
 
     # ------------------------------------------------------------ stages
-    def _top_view(self, feats: FeaturePixels) -> TopView:
+    def _top_view(self, feats: FeaturePixels, camera: Camera) -> TopView:
         k = self.settings.pixel_stride
         if k > 1:
             uv = np.asarray(feats.uv, float).reshape(-1, 2)
             on = (np.rint(uv[:, 0]).astype(np.int64) + np.rint(uv[:, 1]).astype(np.int64)) % k == 0
             feats = FeaturePixels(uv[on], feats.mask, feats.visible)
-        top = self.rectifier.rectify(feats, self.camera)
+        top = self.rectifier.rectify(feats, camera)
         pts = top.points
         if len(pts) == 0:
             raise NoFeaturesError("no feature pixel projects onto the ground within range")
@@ -380,8 +393,9 @@ class Matcher:
         return [best] + separated_peaks(rows, best, s.hypotheses, sep)
 
     def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None,
-                    prior: tuple[float, float, float] | None = None) -> tuple[list[np.ndarray], int, Any]:
-        """Polish every hypothesis, best refined score first."""
+                    prior: tuple[float, ...] | None = None,
+                    attitude: tuple[float, float] = (0.0, 0.0)) -> tuple[list[np.ndarray], int, Any]:
+        """Polish every hypothesis from the frame's levelled ``attitude``, best refined score first."""
         s = self.settings
         uv = top.uv if top.uv is not None else None
         if uv is None:
@@ -398,7 +412,7 @@ class Matcher:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
         search = fit if prior is None else _prior(fit, prior, s.prior_weight)
         n_refined = max(1, s.hypotheses)
-        X0 = np.array([[h[0], h[1], h[2], 0.0, 0.0, 1.0] for h in hyps[:n_refined]])
+        X0 = np.array([[h[0], h[1], h[2], attitude[0], attitude[1], 1.0] for h in hyps[:n_refined]])
         if s.refine_method == "least_squares" and not s.refine_swarm:
             poses, scores, evals = self._refine_batch(search, X0, att)
         else:

@@ -166,7 +166,8 @@ def test_pixel_stride_keeps_every_kth_image_diagonal(frames):
     import copy
     import dataclasses
 
-    m = Locator("soccer_field").matcher
+    m = copy.copy(Locator("soccer_field").matcher)
+    m.levelling = None  # the nominal camera's top view, to compare with the rectifier's
     thin = copy.copy(m)
     thin.settings = dataclasses.replace(m.settings, pixel_stride=2)
     x, y, h, prior, img = frames[4]

@@ -9,6 +9,7 @@ import numpy as np
 from mapmatch.camera import Camera, load_camera
 from mapmatch.errors import PluginError
 from mapmatch.heading import HoughHeading
+from mapmatch.levelling import LineLevelling
 from mapmatch.matcher import Matcher, MatchSettings
 from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
 from mapmatch.rectify import GroundRectifier
@@ -26,6 +27,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "extractor": {"between_green": True},
         "rectifier": {"max_feature_width_m": 0.15},
         "heading": {"fit": True, "min_length_px": 20},
+        "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
                      "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
@@ -39,6 +41,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "extractor": {},
         "rectifier": {},
         "heading": {},
+        "levelling": None,
         "settings": {"mode": "nearest"},
         "optimisers": {},
     },
@@ -91,6 +94,7 @@ def build_matcher(
         heading=HoughHeading(**p["heading"]),
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
         settings=MatchSettings(**p["settings"]),
+        levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),
     )
 
 

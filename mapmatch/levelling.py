@@ -1,0 +1,202 @@
+"""Camera tilt and roll from the top view's lines: a level camera sees right angles.
+
+A humanoid's head camera sways: its real tilt and roll are a degree or two off what its
+``camera.json`` says, and the inverse perspective map of a tilted camera bends the
+ground's geometry. Two lines 3 m ahead that run along the view move apart or together
+(a 2° tilt error turns each by about 2.5°), so the global search, which trusts the
+nominal camera, matches a stretched top view and lands 0.5 m off or at another place.
+
+Most man-made ground markings (a soccer field's lines, a car park, a floor plan) run in
+two perpendicular directions. :class:`LineLevelling` re-projects the endpoints of the
+top view's straight segments under candidate tilt and roll corrections and keeps the
+correction under which the segments are closest to parallel or perpendicular to each
+other — no map needed, a few hundred re-projections. The matcher then rectifies the
+frame with the corrected camera (:class:`~mapmatch.matcher.Matcher`'s ``levelling``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .camera import Camera, rotation_matrices
+from .interfaces import TopView
+
+__all__ = ["LineLevelling"]
+
+
+@dataclass(frozen=True)
+class LineLevelling:
+    """Tilt and roll corrections that square up the top view's straight lines.
+
+    Segments are found by a probabilistic Hough transform on the top view rasterised at
+    ``cell_m``; each is refined by a robust line fit of its pixels in the image (where a
+    straight ground line stays straight under any attitude), so its endpoints carry
+    sub-pixel precision. A correction ``(Δtilt, Δroll)`` re-projects the endpoints; its
+    cost is the length-weighted robust mean of ``sin² 2(θᵢ − θ₀)`` over the segments'
+    ground directions ``θᵢ`` (``θ₀``: their dominant direction modulo 90°), plus
+    ``prior_weight · (Δtilt² + Δroll²)``. A coarse lattice, then a fine one around its
+    best, is searched.
+
+    Parameters
+    ----------
+    span_deg : float
+        Largest correction searched, degrees (±, both angles).
+    step_deg, fine_step_deg : float
+        Spacing of the coarse lattice, and of the fine one around its best (spanning
+        ±0.75 coarse steps).
+    prior_weight : float
+        Cost per squared degree of correction: with few or short lines the nominal
+        attitude wins.
+    min_segments : int
+        Fewer refined segments than this: no correction (one line tells nothing).
+    cell_m : float
+        Raster cell of the Hough transform, metres.
+    radius_m : float
+        Half-size of that raster, metres.
+    min_length_m : float
+        Shortest segment used, metres.
+    inlier_m : float
+        Points within this distance of a Hough segment are its pixels.
+    robust : float
+        Scale of the robust loss on ``sin 2(θ − θ₀)`` (a centre circle's chords and a
+        diagonal line are outliers, not evidence).
+    max_fit_points : int
+        Pixels per segment's line fit (evenly subsampled): least squares, trimmed once.
+    max_search_points : int
+        Top-view points searched for the segments' pixels (evenly subsampled).
+    min_correction_deg : float
+        A correction whose larger angle is below this is not applied (a dead band: on a
+        level camera the estimate's own noise should not move the top view).
+    """
+
+    span_deg: float = 3.0
+    step_deg: float = 1.0
+    fine_step_deg: float = 0.25
+    prior_weight: float = 0.005
+    min_segments: int = 2
+    cell_m: float = 0.05
+    radius_m: float = 4.5
+    min_length_m: float = 0.8
+    inlier_m: float = 0.1
+    robust: float = 0.15
+    max_fit_points: int = 300
+    max_search_points: int = 2000
+    min_correction_deg: float = 0.75
+
+    def estimate(self, top: TopView, camera: Camera) -> tuple[float, float]:
+        """``(Δtilt, Δroll)`` in degrees to add to ``camera``'s attitude; ``(0, 0)`` when
+        the view has too few lines (or ``top`` carries no pixels).
+
+        Parameters
+        ----------
+        top : TopView
+            The frame's top view under ``camera`` (its ``uv`` are used).
+        camera : Camera
+            The nominal camera that made ``top``.
+        """
+        if top.uv is None or len(top.points) < 2:
+            return 0.0, 0.0
+        ends = self.pixel_segments(top)
+        if len(ends) < self.min_segments:
+            return 0.0, 0.0
+        rays = self._rays(ends, camera)
+        best = np.zeros(2)
+        for step, span in ((self.step_deg, self.span_deg), (self.fine_step_deg, 0.75 * self.step_deg)):
+            cand = _lattice(best, span, step, self.span_deg)
+            best = cand[int(np.argmin(self.costs(cand, rays, camera)))]
+        if np.abs(best).max() < self.min_correction_deg:  # within the estimate's own noise
+            return 0.0, 0.0
+        return float(best[0]), float(best[1])
+
+    def pixel_segments(self, top: TopView) -> np.ndarray:
+        """Straight segments of the top view, refined in the image: pixel endpoints
+        ``(u0, v0, u1, v1)``, shape (k, 4)."""
+        segs = self._hough(top.points)
+        pts, uv = np.asarray(top.points, float), np.asarray(top.uv, float)
+        step = -(-len(pts) // self.max_search_points)  # an even subset finds each segment's pixels
+        pts, uv = pts[::step], uv[::step]
+        out = []
+        for x0, y0, x1, y1 in segs:
+            d = np.array([x1 - x0, y1 - y0])
+            length = math.hypot(d[0], d[1])
+            d /= length
+            rx, ry = pts[:, 0] - x0, pts[:, 1] - y0
+            along = rx * d[0] + ry * d[1]
+            near = (np.abs(ry * d[0] - rx * d[1]) < self.inlier_m) & (along > -self.cell_m)
+            near &= along < length + self.cell_m
+            if np.count_nonzero(near) < 10:
+                continue
+            q = np.compress(near, uv, axis=0)
+            if len(q) > self.max_fit_points:  # an even subset fits as well
+                q = q[np.linspace(0, len(q) - 1, self.max_fit_points).astype(np.int64)]
+            out.append(_fit_segment(q))
+        return np.array(out, float).reshape(-1, 4)
+
+    def costs(self, corrections: np.ndarray, rays: np.ndarray, camera: Camera) -> np.ndarray:
+        """Squareness cost of each correction ``(Δtilt, Δroll)`` (n, 2), shape (n,).
+
+        ``rays`` are the endpoints' camera-frame rays, shape (3, 2k) (:meth:`_rays`).
+        """
+        c = np.atleast_2d(np.asarray(corrections, float))
+        R = rotation_matrices(np.zeros(len(c)), camera.tilt_deg + c[:, 0], camera.roll_deg + c[:, 1])
+        w = R @ rays  # (n, 3, 2k): world directions; heading 0 (relative angles do not care)
+        down = -w[:, 2]
+        ok = down > 1e-6
+        t = np.where(ok, camera.height_m / np.where(ok, down, 1.0), np.nan)
+        gx, gy = w[:, 0] * t, w[:, 1] * t
+        dx, dy = gx[:, 1::2] - gx[:, 0::2], gy[:, 1::2] - gy[:, 0::2]
+        good = np.isfinite(dx) & np.isfinite(dy)
+        L = np.where(good, np.hypot(np.where(good, dx, 0.0), np.where(good, dy, 0.0)), 0.0)
+        th = np.arctan2(np.where(good, dy, 0.0), np.where(good, dx, 1.0))
+        ref = np.angle((L * np.exp(4j * th)).sum(axis=1)) / 4.0  # dominant direction mod 90°
+        r = np.sin(2.0 * (th - ref[:, None]))
+        loss = (L * r * r / (r * r + self.robust**2)).sum(axis=1) / np.maximum(L.sum(axis=1), 1e-9)
+        return loss + self.prior_weight * (c * c).sum(axis=1)
+
+    def _hough(self, points: np.ndarray) -> np.ndarray:
+        """Hough segments of the rasterised top view, metres ``(x0, y0, x1, y1)``, (s, 4)."""
+        R = int(round(self.radius_m / self.cell_m))
+        idx = np.rint(np.asarray(points, float) / self.cell_m).astype(np.int64) + R
+        keep = (idx[:, 0] >= 0) & (idx[:, 0] <= 2 * R) & (idx[:, 1] >= 0) & (idx[:, 1] <= 2 * R)
+        img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
+        img.reshape(-1)[(idx[:, 1] * (2 * R + 1) + idx[:, 0])[keep]] = 255
+        min_len = max(2, int(round(self.min_length_m / self.cell_m)))
+        segs = cv2.HoughLinesP(img, 1, math.pi / 360, 20, minLineLength=min_len, maxLineGap=4)
+        if segs is None:
+            return np.zeros((0, 4))
+        return (np.asarray(segs, float).reshape(-1, 4) - R) * self.cell_m
+
+    @staticmethod
+    def _rays(ends: np.ndarray, camera: Camera) -> np.ndarray:
+        n = camera.undistort_pixels(ends.reshape(-1, 2))
+        return np.vstack([n.T, np.ones(len(n))])
+
+
+def _fit_segment(q: np.ndarray) -> list[float]:
+    """Least-squares line through pixels (n, 2), trimmed once of its worst residuals;
+    the extreme pixels' feet on it, ``[u0, v0, u1, v1]``."""
+    u, v = q[:, 0], q[:, 1]
+    w = np.ones(len(q))
+    for _ in range(2):
+        n = float(w.sum())
+        cu, cv = float(w @ u) / n, float(w @ v) / n
+        du, dv = u - cu, v - cv
+        a = 0.5 * math.atan2(2.0 * float((w * du) @ dv), float((w * du) @ du - (w * dv) @ dv))
+        vx, vy = math.cos(a), math.sin(a)  # the principal direction (closed form)
+        r = du * vy - dv * vx
+        # the second pass leaves out what lies far off the first line (a foot, a crossing)
+        w = (np.abs(r) <= max(2.5 * math.sqrt(float((w * r) @ r) / n), 1.0)).astype(float)
+    t = np.compress(w > 0, du * vx + dv * vy)
+    return [cu + vx * t.min(), cv + vy * t.min(), cu + vx * t.max(), cv + vy * t.max()]
+
+
+def _lattice(centre: np.ndarray, span: float, step: float, limit: float) -> np.ndarray:
+    """A square lattice of corrections around ``centre``, within ±``limit``, shape (n, 2)."""
+    g = np.arange(-span, span + 1e-9, step)
+    a, b = np.meshgrid(centre[0] + g, centre[1] + g, indexing="ij")
+    cand = np.column_stack([a.ravel(), b.ravel()])
+    return cand[(np.abs(cand) <= limit + 1e-9).all(axis=1)]

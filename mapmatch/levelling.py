@@ -71,6 +71,9 @@ class LineLevelling:
     min_correction_deg : float
         A correction whose larger angle is below this is not applied (a dead band: on a
         level camera the estimate's own noise should not move the top view).
+    same_line_px : float
+        Refined segments parallel within 2° whose midpoints lie within this many pixels
+        of each other's line are one painted line (its two edges), counted once.
     """
 
     span_deg: float = 3.0
@@ -86,6 +89,7 @@ class LineLevelling:
     max_fit_points: int = 300
     max_search_points: int = 2000
     min_correction_deg: float = 0.75
+    same_line_px: float = 4.0
 
     def estimate(self, top: TopView, camera: Camera) -> tuple[float, float]:
         """``(Δtilt, Δroll)`` in degrees to add to ``camera``'s attitude; ``(0, 0)`` when
@@ -134,7 +138,7 @@ class LineLevelling:
             if len(q) > self.max_fit_points:  # an even subset fits as well
                 q = q[np.linspace(0, len(q) - 1, self.max_fit_points).astype(np.int64)]
             out.append(_fit_segment(q))
-        return np.array(out, float).reshape(-1, 4)
+        return _distinct(np.array(out, float).reshape(-1, 4), self.same_line_px)
 
     def costs(self, corrections: np.ndarray, rays: np.ndarray, camera: Camera) -> np.ndarray:
         """Squareness cost of each correction ``(Δtilt, Δroll)`` (n, 2), shape (n,).
@@ -192,6 +196,28 @@ def _fit_segment(q: np.ndarray) -> list[float]:
         w = (np.abs(r) <= max(2.5 * math.sqrt(float((w * r) @ r) / n), 1.0)).astype(float)
     t = np.compress(w > 0, du * vx + dv * vy)
     return [cu + vx * t.min(), cv + vy * t.min(), cu + vx * t.max(), cv + vy * t.max()]
+
+
+def _distinct(segs: np.ndarray, tol_px: float) -> np.ndarray:
+    """Segments (k, 4) without repeats of one painted line, longest first: Hough often
+    finds both edges of a thick line, and their refined fits coincide (they share the
+    pixels). A segment repeats a kept one when it is parallel to it within 2° and its
+    midpoint lies within ``tol_px`` of it."""
+    d = segs[:, 2:] - segs[:, :2]
+    length = np.hypot(d[:, 0], d[:, 1])
+    kept: list[int] = []
+    for i in np.argsort(-length, kind="stable"):
+        mid = (segs[i, :2] + segs[i, 2:]) / 2
+        same = False
+        for j in kept:
+            cross = abs(d[i, 0] * d[j, 1] - d[i, 1] * d[j, 0]) / (length[i] * length[j])
+            off = abs((mid[0] - segs[j, 0]) * d[j, 1] - (mid[1] - segs[j, 1]) * d[j, 0]) / length[j]
+            if cross < math.sin(math.radians(2.0)) and off < tol_px:
+                same = True
+                break
+        if not same and length[i] > 0:
+            kept.append(int(i))
+    return segs[sorted(kept)]
 
 
 def _lattice(centre: np.ndarray, span: float, step: float, limit: float) -> np.ndarray:

@@ -58,11 +58,23 @@ def test_the_true_correction_costs_least():
     lev = LineLevelling(prior_weight=0.0)
     top = _top_view(actual, cam)
     ends = lev.pixel_segments(top)
-    assert len(ends) >= 4
+    assert len(ends) >= 3
     c = lev.costs(np.array([[2.0, -1.5], [0.0, 0.0], [-2.0, 1.5], [2.0, 1.5]]), lev._rays(ends, cam), cam)
     assert np.argmin(c) == 0 and c[0] < 0.2 * c[1]
     # at the right attitude the painted lines are square: the loss is nearly 0
     assert c[0] < 0.01
+
+
+def test_a_thick_line_is_one_segment():
+    """Hough finds both edges of a near 5 cm line; the refined segments coincide and count once."""
+    cam = default_camera()
+    uv, front = cam.project(_painted([(0.8, -0.3, 2.5, -0.3)], width=0.05))
+    uv = np.unique(np.rint(uv[front]), axis=0)
+    ground, valid = cam.pixels_to_ground(uv, max_range_m=4.5)
+    top = TopView(ground[valid], uv=uv[valid])
+    lev = LineLevelling()
+    assert len(lev._hough(top.points)) >= 2  # the raw Hough repeats it
+    assert len(lev.pixel_segments(top)) == 1
 
 
 def test_one_line_or_no_pixels_gives_no_correction():

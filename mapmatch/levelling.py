@@ -33,9 +33,9 @@ class LineLevelling:
     """Tilt and roll corrections that square up the top view's straight lines.
 
     Segments are found by a probabilistic Hough transform on the top view rasterised at
-    ``cell_m``; each is refined by a robust line fit of its pixels in the image (where a
-    straight ground line stays straight under any attitude), so its endpoints carry
-    sub-pixel precision. A correction ``(Δtilt, Δroll)`` re-projects the endpoints; its
+    ``cell_m``; each is refined by a trimmed least-squares fit of its pixels in the image
+    (where a straight ground line stays straight under any attitude), so its endpoints
+    carry sub-pixel precision. A correction ``(Δtilt, Δroll)`` re-projects the endpoints; its
     cost is the length-weighted robust mean of ``sin² 2(θᵢ − θ₀)`` over the segments'
     ground directions ``θᵢ`` (``θ₀``: their dominant direction modulo 90°), plus
     ``prior_weight · (Δtilt² + Δroll²)``. A coarse lattice, then a fine one around its
@@ -101,6 +101,11 @@ class LineLevelling:
             The frame's top view under ``camera`` (its ``uv`` are used).
         camera : Camera
             The nominal camera that made ``top``.
+
+        Returns
+        -------
+        (float, float)
+            Δtilt and Δroll, degrees, each within ±``span_deg``.
         """
         if top.uv is None or len(top.points) < 2:
             return 0.0, 0.0

@@ -18,7 +18,13 @@ from .errors import NoFeaturesError
 from .fitness import bilinear, bilinear_with_gradient
 from .grid import MapGrid
 
-__all__ = ["AttitudeFitness", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
+__all__ = ["AttitudeFitness", "camera_rays", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
+
+
+def camera_rays(camera: Camera, uv: np.ndarray) -> np.ndarray:
+    """Camera-frame directions (x right, y down, z forward = 1) of pixels, shape (3, m)."""
+    n = camera.undistort_pixels(uv)
+    return np.vstack([n.T, np.ones(len(n))])
 
 
 def padding_cells(grid: MapGrid, max_range_m: float) -> int:
@@ -58,8 +64,7 @@ class AttitudeFitness:
         uv = np.asarray(uv, float).reshape(-1, 2)
         if len(uv) == 0:
             raise NoFeaturesError("no feature pixel to re-project")
-        n = camera.undistort_pixels(uv)
-        self._rays_ct = np.vstack([n.T, np.ones(len(n))])  # camera-frame ray directions, (3, m)
+        self._rays_ct = camera_rays(camera, uv)
         self.grid, self.camera = grid, camera
         self.max_range_m = max_range_m
         self._pad = padding_cells(grid, max_range_m)

@@ -27,7 +27,7 @@ import numpy as np
 from .camera import Camera
 from .errors import MapmatchError
 from .fitness import PenalisedObjective, _rotate
-from .grid import MapGrid
+from .grid import MapGrid, point_raster
 
 __all__ = ["Footprint", "Coverage", "Penalised"]
 
@@ -127,10 +127,7 @@ class Coverage:
             return np.zeros(0, bool)
         cell = self.grid.cell_m
         R = int(math.ceil(float(np.abs(F).max()) / cell)) + 1
-        img = np.full((2 * R + 1, 2 * R + 1), 255, np.uint8)
-        idx = np.rint(pts / cell).astype(np.int64) + R
-        ok = (idx[:, 0] >= 0) & (idx[:, 0] <= 2 * R) & (idx[:, 1] >= 0) & (idx[:, 1] <= 2 * R)
-        img.reshape(-1)[(idx[:, 1] * (2 * R + 1) + idx[:, 0])[ok]] = 0  # flat: mixed boolean indexing is slow
+        img = 255 - point_raster(pts, cell_m=cell, radius_cells=R)[0]  # 0 on the points: distances to them
         d = cv2.distanceTransform(img, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
         fi = np.rint(F / cell).astype(np.int64) + R
         return d[fi[:, 1], fi[:, 0]] > tol + slope * np.hypot(F[:, 0], F[:, 1])

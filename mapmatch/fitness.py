@@ -49,16 +49,20 @@ class SearchMatrix:
     p: np.ndarray
     radius_cells: int
 
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`offsets` and :attr:`values` from one scan of ``p``."""
+        rows, cols = np.nonzero(self.p)
+        return np.column_stack([cols, rows]) - self.radius_cells, self.p[rows, cols].astype(np.float64)
+
     @property
     def offsets(self) -> np.ndarray:
         """``(dcol, drow)`` of the non-zero cells relative to the centre, shape (k, 2), int."""
-        rows, cols = np.nonzero(self.p)
-        return np.column_stack([cols, rows]) - self.radius_cells
+        return self.cells()[0]
 
     @property
     def values(self) -> np.ndarray:
         """``p`` at :attr:`offsets`, shape (k,) (all 1 for the paper's binary ``p``)."""
-        return self.p[np.nonzero(self.p)].astype(np.float64)
+        return self.cells()[1]
 
     @property
     def count(self) -> int:
@@ -210,10 +214,9 @@ class Fitness:
         self._flat_off = np.zeros((len(self.matrices), k), np.int64)
         self._off_w = np.zeros((len(self.matrices), k))  # zero weight pads short rows
         for i, m in enumerate(self.matrices):
-            rows, cols = np.nonzero(m.p)
-            R = m.radius_cells
-            self._flat_off[i, : len(rows)] = (rows - R) * row + (cols - R)
-            self._off_w[i, : len(rows)] = m.p[rows, cols] / m.total
+            off, val = m.cells()
+            self._flat_off[i, : len(off)] = off[:, 1] * row + off[:, 0]
+            self._off_w[i, : len(off)] = val / m.total
         self.n_points = self.matrix.count
         self._uniform = len(self.matrices) == 1 and self._off_w[0].min() == self._off_w[0].max()
         self._off_w32 = self._off_w.astype(np.float32)
@@ -283,6 +286,11 @@ class Fitness:
             return np.zeros(len(X), np.int64)
         d = np.abs(((X[:, 2:3] - self.headings[None, :]) + 180.0) % 360.0 - 180.0)
         return np.argmin(d, axis=1)
+
+    @property
+    def pad(self) -> int:
+        """Cells of padding around the grid in the ``w`` that :meth:`flat_cells` indexes."""
+        return self._pad
 
     @property
     def padded_shape(self) -> tuple[int, int]:

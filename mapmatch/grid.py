@@ -10,7 +10,35 @@ import numpy as np
 
 from .errors import MapError
 
-__all__ = ["MapGrid", "eq8_weights", "distance_in_cells"]
+__all__ = ["MapGrid", "eq8_weights", "distance_in_cells", "point_raster"]
+
+
+def point_raster(points: np.ndarray, *, cell_m: float, radius_cells: int) -> tuple[np.ndarray, int]:
+    """Top-view points rounded onto a raster centred on the camera.
+
+    Parameters
+    ----------
+    points : ndarray, shape (m, 2)
+        Ground points in the camera's ground frame, metres.
+    cell_m : float, keyword-only
+        Cell size, metres.
+    radius_cells : int, keyword-only
+        ``R``: the raster covers ±R cells (column = x forward, row = y left).
+
+    Returns
+    -------
+    img : ndarray of uint8, shape (2R + 1, 2R + 1)
+        255 on cells holding a point, 0 elsewhere.
+    inside : int
+        How many points fell on the raster.
+    """
+    R = int(radius_cells)
+    idx = np.rint(np.asarray(points, float).reshape(-1, 2) / cell_m).astype(np.int64) + R
+    keep = (idx[:, 0] >= 0) & (idx[:, 0] <= 2 * R) & (idx[:, 1] >= 0) & (idx[:, 1] <= 2 * R)
+    img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
+    # flat indices: mixed boolean indexing (idx[keep, 1]) is several times slower
+    img.reshape(-1)[(idx[:, 1] * (2 * R + 1) + idx[:, 0])[keep]] = 255
+    return img, int(np.count_nonzero(keep))
 
 
 def distance_in_cells(features: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from .errors import MapmatchError
+from .grid import point_raster
 from .interfaces import TopView
 
 __all__ = ["HeadingEstimate", "HoughHeading", "wrap_deg", "angle_diff_deg", "finite_heading"]
@@ -110,14 +111,9 @@ class HoughHeading:
 
     def longest_line(self, points: np.ndarray) -> tuple[float, float] | None:
         """Angle (degrees in [0, 180), camera ground frame) and length (cells) of the longest line."""
-        R = int(round(self.radius_m / self.cell_m))
-        idx = np.rint(np.asarray(points, float).reshape(-1, 2) / self.cell_m).astype(np.int64) + R
-        keep = (idx[:, 0] >= 0) & (idx[:, 0] <= 2 * R) & (idx[:, 1] >= 0) & (idx[:, 1] <= 2 * R)
-        if keep.sum() < 2:
+        img, inside = point_raster(points, cell_m=self.cell_m, radius_cells=int(round(self.radius_m / self.cell_m)))
+        if inside < 2:
             return None
-        img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
-        # column = x (forward), row = y (left); flat indices: mixed boolean indexing is slow
-        img.reshape(-1)[(idx[:, 1] * (2 * R + 1) + idx[:, 0])[keep]] = 255
         segs = cv2.HoughLinesP(img, 1, math.pi / 180, self.threshold,
                                minLineLength=self.min_length_px, maxLineGap=self.max_gap_px)
         s = np.zeros((0, 4)) if segs is None else np.asarray(segs, dtype=float).reshape(-1, 4)

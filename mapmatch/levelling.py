@@ -22,7 +22,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .attitude import camera_rays
 from .camera import Camera, rotation_matrices
+from .grid import point_raster
 from .interfaces import TopView
 
 __all__ = ["LineLevelling"]
@@ -169,10 +171,7 @@ class LineLevelling:
     def _hough(self, points: np.ndarray) -> np.ndarray:
         """Hough segments of the rasterised top view, metres ``(x0, y0, x1, y1)``, (s, 4)."""
         R = int(round(self.radius_m / self.cell_m))
-        idx = np.rint(np.asarray(points, float) / self.cell_m).astype(np.int64) + R
-        keep = (idx[:, 0] >= 0) & (idx[:, 0] <= 2 * R) & (idx[:, 1] >= 0) & (idx[:, 1] <= 2 * R)
-        img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
-        img.reshape(-1)[(idx[:, 1] * (2 * R + 1) + idx[:, 0])[keep]] = 255
+        img, _ = point_raster(points, cell_m=self.cell_m, radius_cells=R)
         min_len = max(2, int(round(self.min_length_m / self.cell_m)))
         segs = cv2.HoughLinesP(img, 1, math.pi / 360, 20, minLineLength=min_len, maxLineGap=4)
         if segs is None:
@@ -181,8 +180,7 @@ class LineLevelling:
 
     @staticmethod
     def _rays(ends: np.ndarray, camera: Camera) -> np.ndarray:
-        n = camera.undistort_pixels(ends.reshape(-1, 2))
-        return np.vstack([n.T, np.ones(len(n))])
+        return camera_rays(camera, ends.reshape(-1, 2))
 
 
 def _fit_segment(q: np.ndarray) -> list[float]:

@@ -297,7 +297,7 @@ class Matcher:
         """
         t0 = time.perf_counter()
         img = check_image(image, self.camera)
-        feats = self.extractor.extract(img)
+        feats = self._thinned(self.extractor.extract(img))
         t1 = time.perf_counter()
         top = self._top_view(feats, self.camera)
         attitude = (0.0, 0.0)
@@ -311,12 +311,16 @@ class Matcher:
         return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1), attitude)
 
     # ------------------------------------------------------------ stages
-    def _top_view(self, feats: FeaturePixels, camera: Camera) -> TopView:
+    def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
+        """The feature pixels on every ``pixel_stride``-th image diagonal."""
         k = self.settings.pixel_stride
-        if k > 1:
-            uv = np.asarray(feats.uv, float).reshape(-1, 2)
-            on = (np.rint(uv[:, 0]).astype(np.int64) + np.rint(uv[:, 1]).astype(np.int64)) % k == 0
-            feats = FeaturePixels(uv[on], feats.mask, feats.visible)
+        if k == 1:
+            return feats
+        uv = np.asarray(feats.uv, float).reshape(-1, 2)
+        on = (np.rint(uv[:, 0]).astype(np.int64) + np.rint(uv[:, 1]).astype(np.int64)) % k == 0
+        return FeaturePixels(uv[on], feats.mask, feats.visible)
+
+    def _top_view(self, feats: FeaturePixels, camera: Camera) -> TopView:
         top = self.rectifier.rectify(feats, camera)
         pts = top.points
         if len(pts) == 0:
@@ -350,7 +354,7 @@ class Matcher:
             fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d))
         coverage = None
         if self.footprint is not None:
-            coverage = Coverage(self.grid, self.footprint, top.points, pad=getattr(fit, "_pad", None),
+            coverage = Coverage(self.grid, self.footprint, top.points, pad=getattr(fit, "pad", None),
                                 visible=self.footprint.visible(visible))
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
         if position_prior is not None:
@@ -397,7 +401,7 @@ class Matcher:
                     attitude: tuple[float, float] = (0.0, 0.0)) -> tuple[list[np.ndarray], int, Any]:
         """Polish every hypothesis from the frame's levelled ``attitude``, best refined score first."""
         s = self.settings
-        uv = top.uv if top.uv is not None else None
+        uv = top.uv
         if uv is None:
             return hyps, 0, None
         keep = np.linspace(0, len(uv) - 1, min(len(uv), s.refine_points)).astype(np.int64)

@@ -287,18 +287,35 @@ class Matcher:
         result = self._result(hyps, evals, source, fit.n_points, obs, t, unc)
         return result, Trace(feats, top, head, fit, opt)
 
-    def observe(self, image: np.ndarray) -> Observation:
+    def observe(self, image: np.ndarray, *, attitude: tuple[float, float] | None = None) -> Observation:
         """Check ``image``, extract its feature pixels and project them to the top view.
+
+        Parameters
+        ----------
+        image : ndarray, shape (height, width[, 3])
+            The camera image.
+        attitude : (float, float) or None, keyword-only
+            ``(Δtilt, Δroll)`` in degrees to rectify with instead of the levelling's
+            estimate (a tracker's last fix: the camera's wobble is slow next to the frame
+            rate). None: the matcher's levelling, if it has one.
 
         Raises
         ------
         ImageError, NoFeaturesError
             On a bad image or one without usable features.
+        MapmatchError
+            On an ``attitude`` that is not two finite numbers of degrees.
         """
+        given = None if attitude is None else _attitude(attitude)
         t0 = time.perf_counter()
         img = check_image(image, self.camera)
         feats = self._thinned(self.extractor.extract(img))
         t1 = time.perf_counter()
+        if given is not None:
+            c = self.camera
+            cam = c if given == (0.0, 0.0) else c.with_(tilt_deg=c.tilt_deg + given[0], roll_deg=c.roll_deg + given[1])
+            top = self._top_view(feats, cam)
+            return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (time.perf_counter() - t1), given)
         top = self._top_view(feats, self.camera)
         attitude = (0.0, 0.0)
         if self.levelling is not None:
@@ -309,6 +326,65 @@ class Matcher:
                                                     roll_deg=c.roll_deg + attitude[1]))
         t2 = time.perf_counter()  # "ipm" includes the levelling
         return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1), attitude)
+
+    def polish(
+        self,
+        image: np.ndarray,
+        *,
+        pose: tuple[float, float, float],
+        position_prior: tuple[float, ...] | None = None,
+        observed: Observation | None = None,
+    ) -> LocateResult:
+        """Polish a given pose on one image: no heading estimate, no search (tracking).
+
+        A tracker's odometry prediction already lies in the basin of the true pose, a few
+        centimetres off; the polish of :meth:`run` (least squares on the line distances,
+        with the frame's attitude) pulls it in by itself, and its score (eq. 11 with the
+        negative evidence) tells whether the track still holds.
+
+        Parameters
+        ----------
+        image : ndarray, shape (height, width[, 3])
+            The camera image (not looked at when ``observed`` is given).
+        pose : (x, y, heading_deg), keyword-only
+            Start of the polish: metres and degrees, map frame.
+        position_prior : tuple, optional, keyword-only
+            As in :meth:`run`: the polish pays for leaving the prediction.
+        observed : Observation, optional, keyword-only
+            The frame as :meth:`observe` saw it.
+
+        Returns
+        -------
+        LocateResult
+            ``heading_source`` is ``"prior"``; ``evaluations`` counts the polish's poses.
+
+        Raises
+        ------
+        MapmatchError
+            When the settings do not refine, or ``pose`` is not three finite numbers.
+        ImageError, NoFeaturesError
+            On a bad image or one without usable features.
+        """
+        if not self.settings.refine:
+            raise MapmatchError("polish needs settings that refine (MatchSettings(refine=True))")
+        start = np.asarray(pose, float) if np.ndim(pose) == 1 else np.full(0, np.nan)
+        if start.shape != (3,) or not np.isfinite(start).all():
+            raise MapmatchError(f"pose must be three finite numbers (x, y, heading_deg), got {pose!r}")
+        obs = observed if observed is not None else self.observe(image)
+        top = obs.top
+        if top.uv is None:
+            raise MapmatchError("polish needs a rectifier that keeps the pixels of the top view (TopView.uv)")
+        t = [time.perf_counter()] * 2
+        coverage = None
+        if self.footprint is not None:
+            coverage = Coverage(self.grid, self.footprint, top.points,
+                                visible=self.footprint.visible(obs.features.visible))
+        t.append(time.perf_counter())
+        hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior,
+                                            obs.attitude)
+        unc = self._uncertainty(top, hyps, fit)
+        t.append(time.perf_counter())
+        return self._result(hyps, evals, "prior", len(top.points), obs, t, unc)
 
     # ------------------------------------------------------------ stages
     def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
@@ -418,13 +494,13 @@ class Matcher:
         n_refined = max(1, s.hypotheses)
         X0 = np.array([[h[0], h[1], h[2], attitude[0], attitude[1], 1.0] for h in hyps[:n_refined]])
         if s.refine_method == "least_squares" and not s.refine_swarm:
-            poses, scores, evals = self._refine_batch(search, X0, att)
+            poses, scores, evals = self._refine_batch(fit, X0, att, None if prior is None else search.penalty)
         else:
             done = [self._refine(search, x0, att) for x0 in X0]
             poses, scores = np.array([d[0] for d in done]), np.array([d[1] for d in done])
             evals = sum(d[2] for d in done)
-        if prior is not None:
-            scores, evals = np.asarray(fit(poses), float), evals + len(poses)  # the fit, not the posterior
+            if prior is not None:
+                scores, evals = np.asarray(fit(poses), float), evals + len(poses)  # the fit, not the posterior
         out = [np.array([*pose[:3], score, *pose[3:]]) for pose, score in zip(poses, scores)]
         out.sort(key=lambda r: -r[3])
         return out + hyps[n_refined:], evals, fit
@@ -435,26 +511,44 @@ class Matcher:
                          s.refine_roll_deg, s.refine_scale])
         return x0 - span, x0 + span
 
-    def _refine_batch(self, fit: Any, X0: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, np.ndarray, int]:
-        """Least-squares polish of all hypotheses at once; each keeps its start if that scores better."""
+    def _refine_batch(self, fit: Any, X0: np.ndarray, att: AttitudeFitness,
+                      penalty: Callable[[np.ndarray], np.ndarray] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Least-squares polish of all hypotheses at once; each keeps its start if that scores better.
+
+        The polish maximises ``fit − penalty`` (a position prior, when given); the scores
+        returned are ``fit``'s. Each pose is scored once: the starts with the first scale's
+        results, in one call.
+        """
         s = self.settings
         lo, hi = self._polish_box(X0)
-        best, fbest = X0.copy(), np.asarray(fit(X0), float)
-        X, evals = X0.copy(), len(X0)
+
+        def scored(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            plain = np.asarray(fit(X), float)
+            return plain, plain if penalty is None else plain - np.asarray(penalty(X), float)
+
+        best, X, evals = X0.copy(), X0.copy(), 0
+        fbest = pbest = np.full(len(X0), -np.inf)  # posterior and plain scores of ``best``
         live = np.arange(len(X0))
         for k, scale in enumerate(s.refine_scales_m):
             if k > 0:  # hypotheses far behind the best after a scale are not worth another
                 live = live[fbest[live] >= fbest.max() - s.refine_drop]
             Xl, m = refine_least_squares(att, X[live], lo[live], hi[live], iterations=s.refine_rounds,
                                          scale_m=scale)
-            fx = np.asarray(fit(Xl), float)
             X[live] = Xl
+            if k == 0:
+                p, f = scored(np.vstack([X0, Xl]))
+                pbest, fbest = p[: len(X0)].copy(), f[: len(X0)].copy()
+                p, f, evals = p[len(X0):], f[len(X0):], evals + len(X0)
+            else:
+                p, f = scored(Xl)
             # the distances know nothing of unseen lines: a narrower loss may slide a pose
             # along a line to where eq. (11) with the negative evidence is worse; keep the best
-            better = fx > fbest[live]
-            best[live[better]], fbest[live[better]] = Xl[better], fx[better]
+            better = f > fbest[live]
+            up = live[better]
+            best[up], fbest[up], pbest[up] = Xl[better], f[better], p[better]
             evals += m + len(live)
-        return best, fbest, evals
+        return best, pbest, evals
 
     def _refine(self, fit: Any, x0: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, float, int]:
         s = self.settings
@@ -520,6 +614,16 @@ class Matcher:
         if self.finish is not None:
             res = LocateResult(**{**res.__dict__, "extra": {**extra, **self.finish(res)}})
         return res
+
+
+def _attitude(attitude: Any) -> tuple[float, float]:
+    try:
+        a = tuple(float(v) for v in attitude)
+    except (TypeError, ValueError):
+        a = ()
+    if len(a) != 2 or not all(np.isfinite(a)):
+        raise MapmatchError(f"attitude must be (dtilt_deg, droll_deg), two finite numbers, got {attitude!r}")
+    return a  # type: ignore[return-value]
 
 
 def _prior(fit: Any, prior: tuple[float, ...], weight: float) -> PositionPrior:

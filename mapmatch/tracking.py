@@ -192,6 +192,7 @@ class _Frame:
 
     image: np.ndarray
     observed: Any = None
+    carried: bool = False  # rectified with the last fix's attitude, not levelled
 
     def run(self, matcher: Any, **kw: Any) -> LocateResult:
         if self.observed is not None:
@@ -264,6 +265,18 @@ class Tracker:
         ``jump_m`` from where odometry put it, this many results (that one and the
         following) are flagged not ``confident``: one frame's fix from a view that just
         lost the track is a guess until tracking confirms it. 0: trust it at once.
+    local_search : {"polish", "swarm"}, keyword-only
+        How a tracked frame is searched. ``"polish"``: the matcher's polish alone, started
+        at the prediction (:meth:`~mapmatch.matcher.Matcher.polish`; no line heading, no
+        swarm: the prediction is a few centimetres off, inside the polish's basin).
+        ``"swarm"``: a small swarm (``particles`` × ``iterations``) in the box, the line
+        heading gated by ``heading_gate_deg``, then the polish. Matchers without a polish
+        always use the swarm.
+    carry_attitude : float, keyword-only
+        While tracking, rectify each frame with this fraction of the camera tilt and roll
+        that the last confident tracked fix found, instead of estimating them from the
+        frame's lines: the camera wobbles slowly next to the frame rate, a wobble regresses
+        towards level, and the polish corrects the rest. 0: level the frame every time.
 
     Examples
     --------
@@ -294,18 +307,25 @@ class Tracker:
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     confirm_frames: int = 3
+    local_search: str = "polish"
+    carry_attitude: float = 0.8
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
     _frame: int = field(default=0, init=False, repr=False)
     _misses: int = field(default=0, init=False, repr=False)
     _unconfirmed: int = field(default=0, init=False, repr=False)
+    _attitude: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
             raise MapmatchError("Tracker needs box_m > 0, jump_m > 0, particles ≥ 1 and iterations ≥ 1")
         if not (isinstance(self.confirm_frames, (int, np.integer)) and self.confirm_frames >= 0):
             raise MapmatchError(f"confirm_frames must be a non-negative integer, got {self.confirm_frames!r}")
+        if not (isinstance(self.carry_attitude, (int, float)) and 0.0 <= self.carry_attitude <= 1.0):
+            raise MapmatchError(f"carry_attitude must be a fraction in [0, 1], got {self.carry_attitude!r}")
+        if self.local_search not in ("polish", "swarm"):
+            raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)
         self.matcher = self.locator.matcher
         self._tracking = _gated(self.matcher, self.heading_gate_deg)
@@ -313,6 +333,9 @@ class Tracker:
         self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
         self._can_prior = _accepts(self.matcher.run, ("position_prior",))
         self._can_observe = hasattr(self.matcher, "observe") and _accepts(self.matcher.run, ("observed",))
+        self._can_carry = self._can_observe and _accepts(self.matcher.observe, ("attitude",))
+        self._can_polish = (self.local_search == "polish" and self._can_observe and hasattr(self.matcher, "polish")
+                            and bool(getattr(getattr(self.matcher, "settings", None), "refine", False)))
         if self.symmetries is None:
             grid = getattr(self.matcher, "grid", None)
             self.symmetries = map_symmetries(grid) if isinstance(grid, MapGrid) else ()
@@ -321,7 +344,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget the track: the next step searches globally."""
         self._hyps, self._recent, self._misses, self._since_global = [], [], 0, 0
-        self._unconfirmed = 0
+        self._unconfirmed, self._attitude = 0, None
 
     @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
@@ -377,9 +400,10 @@ class Tracker:
             h.pose = p.pose.copy()  # dead reckoning survives a failed frame
         self._misses += 1  # cleared below once this frame gives a fix
         # the frame's features, once for every search of this step
-        view = _Frame(image, self.matcher.observe(image) if self._can_observe else None)
+        view = self._observe(image)
         res, mode, reason, evals = self._search(view, compass, gen)
         self._misses = 0
+        self._remember_attitude(res, mode)
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
         self._confirm(mode, predicted, best)
@@ -395,6 +419,25 @@ class Tracker:
                            predicted=pred, timestamp=timestamp, frame=frame)
 
     # --------------------------------------------------------------- stages
+    def _observe(self, image: np.ndarray) -> _Frame:
+        """The frame's features, once for every search of this step (with the last fix's
+        attitude while tracking, when ``carry_attitude``)."""
+        if not self._can_observe:
+            return _Frame(image)
+        if self.carry_attitude > 0 and self._can_carry and self._hyps and self._attitude is not None:
+            return _Frame(image, self.matcher.observe(image, attitude=self._attitude), carried=True)
+        return _Frame(image, self.matcher.observe(image))
+
+    def _remember_attitude(self, res: LocateResult, mode: str) -> None:
+        """Keep the fix's attitude for the next frame only from a confident tracked fix: the
+        attitude polished at a wrong pose (a view that lost the track) would bend the next
+        frames' top views."""
+        extra = getattr(res, "extra", None) or {}
+        a = (extra.get("tilt_correction_deg"), extra.get("roll_correction_deg"))
+        ok = mode == "track" and bool(res.confident) and all(isinstance(v, float) and math.isfinite(v) for v in a)
+        k = float(self.carry_attitude)
+        self._attitude = (k * float(a[0]), k * float(a[1])) if ok else None  # type: ignore[arg-type]
+
     def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
                 ) -> tuple[LocateResult, str, str, int]:
         """Local search when there is a track and it holds, else global."""
@@ -404,6 +447,8 @@ class Tracker:
             return res, "global", reason, evals
         res, reason, evals = self._track(view, gen)
         if reason:
+            if view.carried:  # the global search levels the frame itself
+                view = _Frame(view.image, self.matcher.observe(view.image))
             g, more = self._global(view, compass, gen, res)
             return g, "global", reason, evals + more
         self._since_global += 1
@@ -442,8 +487,12 @@ class Tracker:
                 if self.prior_sigma_deg:
                     prior += (float(hd), float(self.prior_sigma_deg))
                 kw["position_prior"] = prior
-            r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
-                          optimiser=self._local, seeds=np.array([[x, y]]), **kw)
+            if self._can_polish:
+                r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)),
+                                          observed=view.observed, **kw)
+            else:
+                r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
+                             optimiser=self._local, seeds=np.array([[x, y]]), **kw)
             evals += r.evaluations
             out.append((r, h))
         ranked = sorted(out, key=lambda o: -o[1].running(o[0].score, self.alpha))

@@ -215,11 +215,11 @@ class LineExtractor:
     def _white(self, image: np.ndarray, hsv: np.ndarray, carpet: np.ndarray) -> np.ndarray:
         """0/255 mask of paint-coloured pixels; ``carpet`` marks green pixels of the 1/16 sample."""
         if self.white_test == "min_channel":
-            m = cv2.min(cv2.min(image[:, :, 0], image[:, :, 1]), image[:, :, 2])
-            carpet_m = float(np.median(m[::4, ::4][carpet]))
+            m = _min_channel(image)
+            carpet_m = _median_u8(m[::4, ::4][carpet])
             level = carpet_m + max(15.0, self.min_channel_margin * (255.0 - carpet_m))
             return cv2.inRange(m, int(min(level, 250)), 255)
-        carpet_v = float(np.median(hsv[::4, ::4, 2][carpet]))  # a 1/16 sample is plenty
+        carpet_v = _median_u8(hsv[::4, ::4, 2][carpet])  # a 1/16 sample is plenty
         # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
         # brighter (a bright carpet leaves little room below 255 for light-grey paint)
         delta = float(np.clip(0.35 * (255.0 - carpet_v), 15.0, self.white_delta))
@@ -272,6 +272,25 @@ class LineExtractor:
         return cv2.bitwise_or(mask, green)
 
 
+def _min_channel(image: np.ndarray) -> np.ndarray:
+    """The darkest of the three channels of each pixel, shape (height, width), uint8."""
+    h, w = image.shape[:2]
+    # an erosion by 1 × 3 over the interleaved channels: its value at channel 1 of each pixel is
+    # the min of B, G, R (one contiguous pass, ~10× cv2.min of the strided channel views)
+    rows = np.ascontiguousarray(image).reshape(h, 3 * w)
+    return np.ascontiguousarray(cv2.erode(rows, np.ones((1, 3), np.uint8))[:, 1::3])
+
+
+def _median_u8(values: np.ndarray) -> float:
+    """``np.median`` of uint8 values, from their histogram (nan when empty)."""
+    n = len(values)
+    if n == 0:
+        return float("nan")
+    cum = np.cumsum(np.bincount(values, minlength=256))
+    lo, hi = np.searchsorted(cum, [(n - 1) // 2 + 1, n // 2 + 1])
+    return 0.5 * (float(lo) + float(hi))
+
+
 def _pool(mask: np.ndarray, k: int) -> np.ndarray:
     """Whether any pixel of each ``k × k`` block of a 0/255 mask is set, shape (⌈h/k⌉, ⌈w/k⌉)."""
     # a k × k dilation anchored at the block's first pixel, read every k-th pixel: the block's max
@@ -279,16 +298,30 @@ def _pool(mask: np.ndarray, k: int) -> np.ndarray:
 
 
 def _run_test(white: np.ndarray, green: np.ndarray, axis: int, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each cell, along ``axis``: is its run of white cells at most ``limit`` long, and
-    are the two cells that end the run green (the image border counts as green)?"""
-    n = white.shape[axis]
-    idx = np.arange(n, dtype=np.int16).reshape((-1, 1) if axis == 0 else (1, -1))
-    # non-white cells carry 2·index + green; a running max (min) over the axis then gives, for
-    # every cell, the index and the greenness of the nearest non-white cell before (after) it
-    code = 2 * idx + green.astype(np.int16)
-    before = np.where(white, np.int16(-1), code)
-    np.maximum.accumulate(before, axis=axis, out=before)
-    after = np.flip(np.where(white, np.int16(2 * n + 1), code), axis=axis)
-    after = np.flip(np.minimum.accumulate(after, axis=axis), axis=axis)
-    length = (after >> 1) - (before >> 1) - 1
-    return length <= limit, ((before & 1) == 1) & ((after & 1) == 1)
+    """For each white cell, along ``axis``: is its run of white cells at most ``limit`` long,
+    and are the two cells that end the run green (the image border counts as green)?
+
+    Run-length coded: each line (a column for ``axis`` 0, a row for 1) is padded with one
+    non-white, green cell at both ends, the runs' starts and ends are where the flattened
+    mask changes, and each run's length and end test are written back to its cells by a
+    cumulative sum (numpy's running max along an axis, the obvious way, is 2.3× slower).
+    Non-white cells get arbitrary verdicts.
+    """
+    W, G = (white.T, green.T) if axis == 0 else (white, green)
+    lines, n = W.shape
+    wp = np.zeros((lines, n + 2), np.int8)
+    wp[:, 1:-1] = W
+    gp = np.ones((lines, n + 2), bool)
+    gp[:, 1:-1] = G
+    flat, gf = wp.ravel(), gp.ravel()
+    d = np.diff(flat)
+    start = np.flatnonzero(d == 1) + 1  # first white cell of each run (flat, padded)
+    end = np.flatnonzero(d == -1)  # its last white cell
+    code = 2 * (end - start + 1) + (gf[start - 1] & gf[end + 1])
+    delta = np.zeros(flat.size + 1, np.int32)
+    delta[start] = code
+    delta[end + 1] -= code
+    per = np.cumsum(delta[:-1], dtype=np.int32).reshape(lines, n + 2)[:, 1:-1]
+    if axis == 0:
+        per = per.T
+    return (per >> 1) <= limit, (per & 1) == 1

@@ -189,6 +189,26 @@ class Camera:
         """A copy with some attributes changed (validated again)."""
         return replace(self, **changes)
 
+    def scaled(self, factor: int) -> "Camera":
+        """The camera of its images shrunk ``factor`` times in each direction.
+
+        Pixel ``(u, v)`` of the small image covers ``(factor·(u + 0.5) − 0.5, factor·(v +
+        0.5) − 0.5)`` of the full one (pixel centres, as the conventions count them); the
+        distortion, in normalised coordinates, stays.
+
+        Raises
+        ------
+        CameraError
+            When ``factor`` is not a positive integer that divides width and height.
+        """
+        if not (isinstance(factor, (int, np.integer)) and factor >= 1
+                and self.width % factor == 0 and self.height % factor == 0):
+            raise CameraError(f"scale factor must be a positive integer dividing {self.width} × {self.height}, "
+                              f"got {factor!r}")
+        f = float(factor)
+        return replace(self, width=self.width // factor, height=self.height // factor, fx=self.fx / f,
+                       fy=self.fy / f, cx=(self.cx + 0.5) / f - 0.5, cy=(self.cy + 0.5) / f - 0.5)
+
     # ------------------------------------------------------------ geometry
     @property
     def K(self) -> np.ndarray:

@@ -193,7 +193,9 @@ class Matcher:
     The map grid is built once, at construction; :meth:`locate` keeps no state between
     calls, so one matcher may serve many threads. With a ``levelling`` estimator
     (:class:`~mapmatch.levelling.LineLevelling`), each frame is rectified with the camera
-    tilt and roll that square up its lines, and the polish starts from them.
+    tilt and roll that square up its lines, and the polish starts from them. A
+    ``tracking_extractor`` (e.g. :class:`~mapmatch.downsampling.Downsampled`) is what
+    :meth:`observe` uses for frames whose pose a tracker predicts (``tracking=True``).
     """
 
     camera: Camera
@@ -205,6 +207,7 @@ class Matcher:
     settings: MatchSettings = field(default_factory=MatchSettings)
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
     levelling: Any = None  # has .estimate(top, camera) -> (dtilt_deg, droll_deg), e.g. LineLevelling
+    tracking_extractor: FeatureExtractor | None = None  # cheaper look at tracked frames, e.g. Downsampled
 
     def __post_init__(self) -> None:
         self.grid: MapGrid = self.map_source.grid()
@@ -287,7 +290,8 @@ class Matcher:
         result = self._result(hyps, evals, source, fit.n_points, obs, t, unc)
         return result, Trace(feats, top, head, fit, opt)
 
-    def observe(self, image: np.ndarray, *, attitude: tuple[float, float] | None = None) -> Observation:
+    def observe(self, image: np.ndarray, *, attitude: tuple[float, float] | None = None,
+                tracking: bool = False) -> Observation:
         """Check ``image``, extract its feature pixels and project them to the top view.
 
         Parameters
@@ -298,6 +302,9 @@ class Matcher:
             ``(Δtilt, Δroll)`` in degrees to rectify with instead of the levelling's
             estimate (a tracker's last fix: the camera's wobble is slow next to the frame
             rate). None: the matcher's levelling, if it has one.
+        tracking : bool, keyword-only
+            The pose is predicted (a tracker's frame): extract with ``tracking_extractor``
+            when the matcher has one.
 
         Raises
         ------
@@ -309,7 +316,8 @@ class Matcher:
         given = None if attitude is None else _attitude(attitude)
         t0 = time.perf_counter()
         img = check_image(image, self.camera)
-        feats = self._thinned(self.extractor.extract(img))
+        extractor = self.tracking_extractor if (tracking and self.tracking_extractor is not None) else self.extractor
+        feats = self._thinned(extractor.extract(img))
         t1 = time.perf_counter()
         if given is not None:
             c = self.camera

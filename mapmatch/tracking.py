@@ -192,7 +192,7 @@ class _Frame:
 
     image: np.ndarray
     observed: Any = None
-    carried: bool = False  # rectified with the last fix's attitude, not levelled
+    tracked: bool = False  # the tracking look (cheaper extractor, the last fix's attitude)
 
     def run(self, matcher: Any, **kw: Any) -> LocateResult:
         if self.observed is not None:
@@ -334,6 +334,7 @@ class Tracker:
         self._can_prior = _accepts(self.matcher.run, ("position_prior",))
         self._can_observe = hasattr(self.matcher, "observe") and _accepts(self.matcher.run, ("observed",))
         self._can_carry = self._can_observe and _accepts(self.matcher.observe, ("attitude",))
+        self._can_look = self._can_observe and _accepts(self.matcher.observe, ("tracking",))
         self._can_polish = (self.local_search == "polish" and self._can_observe and hasattr(self.matcher, "polish")
                             and bool(getattr(getattr(self.matcher, "settings", None), "refine", False)))
         if self.symmetries is None:
@@ -424,9 +425,12 @@ class Tracker:
         attitude while tracking, when ``carry_attitude``)."""
         if not self._can_observe:
             return _Frame(image)
+        kw: dict[str, Any] = {}
+        if self._hyps and self._can_look:
+            kw["tracking"] = True  # the matcher's cheaper look, if it has one
         if self.carry_attitude > 0 and self._can_carry and self._hyps and self._attitude is not None:
-            return _Frame(image, self.matcher.observe(image, attitude=self._attitude), carried=True)
-        return _Frame(image, self.matcher.observe(image))
+            kw["attitude"] = self._attitude
+        return _Frame(image, self.matcher.observe(image, **kw), tracked=bool(kw))
 
     def _remember_attitude(self, res: LocateResult, mode: str) -> None:
         """Keep the fix's attitude for the next frame only from a confident tracked fix: the
@@ -447,7 +451,7 @@ class Tracker:
             return res, "global", reason, evals
         res, reason, evals = self._track(view, gen)
         if reason:
-            if view.carried:  # the global search levels the frame itself
+            if view.tracked:  # the global search takes its own full look, levelled
                 view = _Frame(view.image, self.matcher.observe(view.image))
             g, more = self._global(view, compass, gen, res)
             return g, "global", reason, evals + more

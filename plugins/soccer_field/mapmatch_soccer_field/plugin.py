@@ -7,6 +7,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mapmatch.camera import Camera, load_camera
+from mapmatch.downsampling import Downsampled
 from mapmatch.errors import PluginError
 from mapmatch.heading import HoughHeading
 from mapmatch.levelling import LineLevelling
@@ -28,6 +29,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "rectifier": {"max_feature_width_m": 0.15},
         "heading": {"fit": True, "min_length_px": 20},
         "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
+        "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
                      "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
@@ -42,6 +44,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "rectifier": {},
         "heading": {},
         "levelling": None,
+        "tracking_downsample": None,
         "settings": {"mode": "nearest"},
         "optimisers": {},
     },
@@ -88,14 +91,27 @@ def build_matcher(
     return Matcher(
         camera=camera,
         map_source=FieldMap(model, **p["map"]),
-        extractor=(LineExtractor.for_camera(camera) if p["extractor"].get("between_green")
-                   else LineExtractor()),
+        extractor=_extractor(camera, p),
+        tracking_extractor=_tracking_extractor(camera, p),
         rectifier=GroundRectifier(max_range_m=4.5, **p["rectifier"]),
         heading=HoughHeading(**p["heading"]),
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
         settings=MatchSettings(**p["settings"]),
         levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),
     )
+
+
+def _extractor(camera: Camera, preset: dict[str, Any]) -> LineExtractor:
+    return LineExtractor.for_camera(camera) if preset["extractor"].get("between_green") else LineExtractor()
+
+
+def _tracking_extractor(camera: Camera, preset: dict[str, Any]) -> Downsampled | None:
+    """The preset's extractor on the shrunk image for tracked frames (None when the preset
+    has none or the image size is not a multiple of the factor)."""
+    k = preset.get("tracking_downsample")
+    if not k or camera.width % k or camera.height % k:
+        return None
+    return Downsampled(_extractor(camera.scaled(k), preset), factor=k)
 
 
 def render(camera: Any, *, x: float, y: float, heading_deg: float, rng: Any = None,

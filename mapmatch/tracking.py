@@ -262,9 +262,14 @@ class Tracker:
         within this of the reported one's.
     confirm_frames : int, keyword-only
         After a global search moved a lost track (a kidnap, a fall) farther than
-        ``jump_m`` from where odometry put it, this many results (that one and the
-        following) are flagged not ``confident``: one frame's fix from a view that just
-        lost the track is a guess until tracking confirms it. 0: trust it at once.
+        ``jump_m`` from where odometry put it, or a rival hypothesis overtook the reported
+        one, this many results (that one and the following) are flagged not
+        ``confident``: one frame's fix from a view that just lost the track is a guess
+        until tracking confirms it. 0: trust it at once.
+    takeover_margin : float, keyword-only
+        Another hypothesis (a rival, a twin) is reported instead of the current one only
+        once its running score is this much higher (eq. 11 units): on a view that fits two
+        places alike (one line, a corner), the place odometry has followed stays.
     local_search : {"polish", "swarm"}, keyword-only
         How a tracked frame is searched. ``"polish"``: the matcher's polish alone, started
         at the prediction (:meth:`~mapmatch.matcher.Matcher.polish`; no line heading, no
@@ -307,6 +312,7 @@ class Tracker:
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     confirm_frames: int = 3
+    takeover_margin: float = 0.03
     local_search: str = "polish"
     carry_attitude: float = 0.8
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
@@ -472,9 +478,9 @@ class Tracker:
             rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score)
             # it starts just below the current track and overtakes only by fitting better later
             rival.ema = min(float(g.score), self._hyps[0].ema - 1e-6)
-            self._hyps = (self._hyps + [rival])
-            self._hyps.sort(key=lambda h: -h.ema)
-            self._hyps = self._hyps[: self.max_hypotheses]
+            # the reported track stays first (it is overtaken in _track, by its margin)
+            rest = sorted(self._hyps[1:] + [rival], key=lambda h: -h.ema)
+            self._hyps = ([self._hyps[0]] + rest)[: self.max_hypotheses]
         return tracked, "track", "", evals + g.evaluations
 
     def _track(self, view: _Frame, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
@@ -499,7 +505,7 @@ class Tracker:
                              optimiser=self._local, seeds=np.array([[x, y]]), **kw)
             evals += r.evaluations
             out.append((r, h))
-        ranked = sorted(out, key=lambda o: -o[1].running(o[0].score, self.alpha))
+        ranked = self._ranked(out)
         best_r, best_h = ranked[0]
         reason = self._lost(best_r, best_h, half)
         if not reason:
@@ -509,6 +515,16 @@ class Tracker:
             self._hyps = _merge([h for _, h in ranked])[: self.max_hypotheses]
             self._remember(best_r.score)
         return best_r, reason, evals
+
+    def _ranked(self, out: list[tuple[LocateResult, _Hyp]]) -> list[tuple[LocateResult, _Hyp]]:
+        """This step's results by running score, best first; the reported hypothesis (first in
+        ``out``) keeps its place unless another runs ``takeover_margin`` ahead of it."""
+        run = [h.running(r.score, self.alpha) for r, h in out]
+        order = sorted(range(len(out)), key=lambda i: -run[i])
+        if order[0] != 0 and run[order[0]] < run[0] + self.takeover_margin:
+            order.remove(0)
+            order.insert(0, 0)
+        return [out[i] for i in order]
 
     def _lost(self, r: LocateResult, h: _Hyp, half: float) -> str:
         if r.score < self.lost_score:
@@ -559,8 +575,11 @@ class Tracker:
         """Count down the results that wait for tracking to confirm a relocalisation."""
         if self._unconfirmed > 0:
             self._unconfirmed -= 1
-        if mode == "global" and predicted and all(
-                math.hypot(best.pose[0] - p.pose[0], best.pose[1] - p.pose[1]) > self.jump_m for p in predicted):
+        if not predicted:
+            return
+        far = [math.hypot(best.pose[0] - p.pose[0], best.pose[1] - p.pose[1]) > self.jump_m for p in predicted]
+        # a global search that moved the track, or a rival that overtook the reported track
+        if (mode == "global" and all(far)) or (mode == "track" and far[0]):
             self._unconfirmed = self.confirm_frames
 
     def _contested(self) -> bool:

@@ -190,13 +190,13 @@ class _ScriptedMatcher:
         return LocateResult(x, y, float(heading_deg), score, 10), None
 
 
-def _scripted(local_scores, recheck_answer):
+def _scripted(local_scores, recheck_answer, **opts):
     m = _ScriptedMatcher([("A", 0.9), recheck_answer], local_scores)
 
     class Loc:
         matcher = m
 
-    tr = Tracker(Loc(), symmetries=[], recheck_every=4, switch_margin=0.02, alpha=0.5)
+    tr = Tracker(Loc(), symmetries=[], recheck_every=4, switch_margin=0.02, alpha=0.5, **opts)
     frames = [np.full((2, 2, 3), i, np.uint8) for i in range(len(local_scores))]
     out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
     return out, m
@@ -217,6 +217,9 @@ def test_a_rival_that_keeps_fitting_better_takes_over_within_two_frames():
     assert [r.x for r in out[:4]] == [0.0] * 4
     assert out[4].x == 0.0 or out[5].x == 3.0
     assert out[5].x == 3.0 and out[6].x == 3.0
+    # the rival that took over moved the reported pose 3 m: it waits for confirmation
+    first = next(k for k in (4, 5) if out[k].x == 3.0)
+    assert all(r.confident is False for r in out[first:first + 3])
 
 
 def test_contested_track_is_flagged_not_confident():
@@ -239,3 +242,14 @@ def test_relocalised_pose_waits_for_confirmation(loc, walk):
     assert [r.confident for r in plain[10:13]] == [True, True, True]
     with pytest.raises(MapmatchError, match="confirm_frames"):
         Tracker(loc, confirm_frames=-1)
+
+
+def test_a_rival_that_fits_only_a_little_better_does_not_take_over():
+    """Two places that fit alike (one line in view): the place odometry followed stays
+    reported unless the other runs ``takeover_margin`` ahead."""
+    alike = [{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.9, "B": 0.915}] * 3
+    out, _ = _scripted(alike, ("B", 0.95))
+    assert [r.x for r in out] == [0.0] * 7
+    assert all(r.confident is False for r in out[4:])  # contested all along
+    eager, _ = _scripted(alike, ("B", 0.95), takeover_margin=0.0)
+    assert eager[-1].x == 3.0

@@ -1,0 +1,128 @@
+"""The tracker's cheap look at a frame: the half-size extractor, a carried attitude, the
+polish from a predicted pose."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator, MapmatchError
+from mapmatch.camera import Camera
+from mapmatch.downsampling import Downsampled
+from mapmatch.errors import CameraError, ImageError
+from mapmatch.tracking import Tracker
+from mapmatch_soccer_field.extract import LineExtractor
+from mapmatch_soccer_field.plugin import DEFAULT_CAMERA, render
+
+CAM = Camera.from_dict(DEFAULT_CAMERA)
+POSE = (1.3, -0.9, 35.0)
+
+
+@pytest.fixture(scope="module")
+def loc():
+    return Locator("soccer_field")
+
+
+@pytest.fixture(scope="module")
+def frame():
+    return render(CAM, x=POSE[0], y=POSE[1], heading_deg=POSE[2], rng=7)
+
+
+def test_scaled_camera_pinned_and_sees_the_same_ground():
+    small = CAM.scaled(2)
+    assert (small.width, small.height, small.fx, small.fy, small.cx, small.cy) == (320, 240, 160.0, 160.0,
+                                                                                   159.5, 119.5)
+    assert (small.height_m, small.tilt_deg, small.roll_deg) == (CAM.height_m, CAM.tilt_deg, CAM.roll_deg)
+    uv = np.array([[10.0, 150.0], [159.5, 200.0], [300.0, 239.0]])
+    full = 2.0 * (uv + 0.5) - 0.5  # the small pixel's centre in full-image pixels
+    g_small, ok_s = small.pixels_to_ground(uv)
+    g_full, ok_f = CAM.pixels_to_ground(full)
+    assert ok_s.all() and ok_f.all()
+    np.testing.assert_allclose(g_small, g_full, atol=1e-9)
+    assert CAM.scaled(1) == CAM
+    for bad in (0, 3, 2.0, -2):  # 640 is not a multiple of 3
+        with pytest.raises(CameraError, match="scale factor"):
+            CAM.scaled(bad)
+
+
+def test_downsampled_pixels_lie_on_the_full_size_ones(frame):
+    full = LineExtractor.for_camera(CAM).extract(frame)
+    half = Downsampled(LineExtractor.for_camera(CAM.scaled(2)), factor=2).extract(frame)
+    assert half.mask.shape == frame.shape[:2] and half.visible.shape == frame.shape[:2]
+    # a quarter of the pixels, give or take the thin far lines that half size blurs away
+    assert 0.1 * len(full.uv) < len(half.uv) < 0.5 * len(full.uv)
+    # every half-size line pixel covers a 2 × 2 block with full-size line pixels in or beside it
+    near = np.zeros(frame.shape[:2], bool)
+    u, v = np.rint(full.uv).astype(int).T
+    for du in (-2, -1, 0, 1, 2):
+        for dv in (-2, -1, 0, 1, 2):
+            near[np.clip(v + dv, 0, 479), np.clip(u + du, 0, 639)] = True
+    hu, hv = np.rint(half.uv).astype(int).T
+    assert near[hv, hu].mean() > 0.9  # the coordinates unscaled or off by a block: far below
+    assert np.all(half.uv % 2 == 0.5)  # block centres: 2·(u + 0.5) − 0.5 = 2u + 0.5
+    with pytest.raises(ImageError, match="multiple of 2"):
+        Downsampled(LineExtractor()).extract(frame[:479])
+    with pytest.raises(ValueError):
+        Downsampled(LineExtractor(), factor=0)
+
+
+def test_observe_with_a_given_attitude_skips_the_levelling(loc, frame):
+    m = loc.matcher
+    obs = m.observe(frame, attitude=(0.8, -0.5))
+    assert obs.attitude == (0.8, -0.5)
+    expect = m.rectifier.rectify(obs.features, CAM.with_(tilt_deg=30.8, roll_deg=-0.5))
+    np.testing.assert_array_equal(obs.top.points, expect.points)
+    level = m.observe(frame, attitude=(0.0, 0.0))
+    np.testing.assert_array_equal(level.top.points, m.rectifier.rectify(level.features, CAM).points)
+    small = m.observe(frame, tracking=True)
+    assert len(small.features.uv) < 0.5 * len(obs.features.uv)  # the half-size look
+    for bad in ((1.0,), (float("nan"), 0.0), "up", object()):
+        with pytest.raises(MapmatchError, match="attitude"):
+            m.observe(frame, attitude=bad)
+
+
+def test_polish_from_a_prediction_reaches_the_pose(loc, frame):
+    m = loc.matcher
+    r = m.polish(frame, pose=(POSE[0] + 0.06, POSE[1] - 0.05, POSE[2] + 3.0))
+    assert math.hypot(r.x - POSE[0], r.y - POSE[1]) < 0.03, (r.x, r.y)
+    assert abs(r.heading_deg - POSE[2]) < 1.0
+    assert r.heading_source == "prior" and r.score > 0.7 and r.covariance.shape == (3, 3)
+    # with a prior the score is still the plain fit: equal to the polish's own fitness there
+    p = m.polish(frame, pose=POSE, position_prior=(POSE[0], POSE[1], 0.15, POSE[2], 4.0))
+    assert math.hypot(p.x - POSE[0], p.y - POSE[1]) < 0.03
+    for bad in ((1.0, 2.0), (1.0, float("inf"), 3.0), "pose"):
+        with pytest.raises(MapmatchError, match="pose"):
+            m.polish(frame, pose=bad)
+    plain = Locator("soccer_field", preset="paper").matcher
+    with pytest.raises(MapmatchError, match="refine"):
+        plain.polish(frame, pose=POSE)
+
+
+def test_tracker_options_are_checked(loc):
+    with pytest.raises(MapmatchError, match="local_search"):
+        Tracker(loc, local_search="grid")
+    for bad in (-0.1, 1.5, "yes"):
+        with pytest.raises(MapmatchError, match="carry_attitude"):
+            Tracker(loc, carry_attitude=bad)
+
+
+def test_tracker_carries_the_attitude_only_from_a_confident_track(loc):
+    """A walk seen by a camera tilted 1.5° more than announced: after the first (global,
+    levelled) frame the tracker rectifies with the attitude the polish found."""
+    cam = CAM.with_(tilt_deg=31.5)
+    poses = [(-1.5 + 0.1 * i, 0.8, -20.0) for i in range(5)]
+    frames = [render(cam, x=p[0], y=p[1], heading_deg=p[2], rng=20 + i) for i, p in enumerate(poses)]
+    tr = Tracker(loc, rng=0, recheck_every=None)
+    carried = []
+    for i, (p, img) in enumerate(zip(poses, frames)):
+        r = tr.step(img, heading_deg=p[2] + 5.0, odometry=None if i == 0 else (0.1 * math.cos(math.radians(20)),
+                                                                                0.1 * math.sin(math.radians(20)), 0.0))
+        assert math.hypot(r.x - p[0], r.y - p[1]) < 0.05, (i, r.x, r.y)
+        carried.append(tr._attitude)
+    assert [r is None for r in carried[:1]] == [True]  # a global fix is not carried
+    tilts = [a[0] for a in carried[1:] if a is not None]
+    assert len(tilts) >= 3 and all(0.6 < t < 1.6 for t in tilts), carried  # 0.8 × (about 1.5°)
+    tr.reset()
+    assert tr._attitude is None

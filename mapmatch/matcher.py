@@ -340,6 +340,7 @@ class Matcher:
         image: np.ndarray,
         *,
         pose: tuple[float, float, float],
+        attitude: tuple[float, float] | None = None,
         position_prior: tuple[float, ...] | None = None,
         observed: Observation | None = None,
     ) -> LocateResult:
@@ -356,6 +357,9 @@ class Matcher:
             The camera image (not looked at when ``observed`` is given).
         pose : (x, y, heading_deg), keyword-only
             Start of the polish: metres and degrees, map frame.
+        attitude : (float, float) or None, keyword-only
+            Start ``(Δtilt, Δroll)`` of the polish, degrees (e.g. what this hypothesis's
+            last fix found); None: the attitude the frame was rectified with.
         position_prior : tuple, optional, keyword-only
             As in :meth:`run`: the polish pays for leaving the prediction.
         observed : Observation, optional, keyword-only
@@ -388,8 +392,8 @@ class Matcher:
             coverage = Coverage(self.grid, self.footprint, top.points,
                                 visible=self.footprint.visible(obs.features.visible))
         t.append(time.perf_counter())
-        hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior,
-                                            obs.attitude)
+        first = obs.attitude if attitude is None else _attitude(attitude)
+        hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first)
         unc = self._uncertainty(top, hyps, fit)
         t.append(time.perf_counter())
         return self._result(hyps, evals, "prior", len(top.points), obs, t, unc)

@@ -176,6 +176,9 @@ class _Hyp:
     pose: np.ndarray          # (3,) x, y metres, heading degrees
     score: float
     ema: float = float("nan")  # running mean of the scores along this track (NaN: new)
+    lead: float = 0.0  # summed score lead over the reported hypothesis, less the drift (not reported)
+    rival: bool = False  # found by a recheck elsewhere (not a twin of the track)
+    attitude: tuple[float, float] | None = None  # (Δtilt, Δroll) of its last fix, degrees
 
     def running(self, score: float, alpha: float) -> float:
         """The running score once this frame's ``score`` is added."""
@@ -268,8 +271,14 @@ class Tracker:
         until tracking confirms it. 0: trust it at once.
     takeover_margin : float, keyword-only
         Another hypothesis (a rival, a twin) is reported instead of the current one only
-        once its running score is this much higher (eq. 11 units): on a view that fits two
-        places alike (one line, a corner), the place odometry has followed stays.
+        once its lead, the sum over frames of how much better it fits less
+        ``rival_drift``, passes this (eq. 11 units): on a view that fits two places alike
+        (one line, a corner), the place odometry has followed stays; a kidnap that leaves
+        the old place fitting worse hands over within a frame or two.
+    rival_drift : float, keyword-only
+        What a hypothesis other than the reported one pays per frame in its lead.
+    rival_drop : float, keyword-only
+        A rival from a recheck whose lead falls below minus this is dropped.
     local_search : {"polish", "swarm"}, keyword-only
         How a tracked frame is searched. ``"polish"``: the matcher's polish alone, started
         at the prediction (:meth:`~mapmatch.matcher.Matcher.polish`; no line heading, no
@@ -312,7 +321,9 @@ class Tracker:
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     confirm_frames: int = 3
-    takeover_margin: float = 0.03
+    takeover_margin: float = 0.1
+    rival_drift: float = 0.01
+    rival_drop: float = 0.15
     local_search: str = "polish"
     carry_attitude: float = 0.8
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
@@ -442,11 +453,10 @@ class Tracker:
         """Keep the fix's attitude for the next frame only from a confident tracked fix: the
         attitude polished at a wrong pose (a view that lost the track) would bend the next
         frames' top views."""
-        extra = getattr(res, "extra", None) or {}
-        a = (extra.get("tilt_correction_deg"), extra.get("roll_correction_deg"))
-        ok = mode == "track" and bool(res.confident) and all(isinstance(v, float) and math.isfinite(v) for v in a)
+        a = _fix_attitude(res)
+        ok = mode == "track" and bool(res.confident) and a is not None
         k = float(self.carry_attitude)
-        self._attitude = (k * float(a[0]), k * float(a[1])) if ok else None  # type: ignore[arg-type]
+        self._attitude = (k * a[0], k * a[1]) if ok else None  # type: ignore[index]
 
     def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
                 ) -> tuple[LocateResult, str, str, int]:
@@ -475,7 +485,7 @@ class Tracker:
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         if far and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
-            rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score)
+            rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score, rival=True, attitude=_fix_attitude(g))
             # it starts just below the current track and overtakes only by fitting better later
             rival.ema = min(float(g.score), self._hyps[0].ema - 1e-6)
             # the reported track stays first (it is overtaken in _track, by its margin)
@@ -498,7 +508,8 @@ class Tracker:
                     prior += (float(hd), float(self.prior_sigma_deg))
                 kw["position_prior"] = prior
             if self._can_polish:
-                r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)),
+                start = None if h.attitude is None else tuple(self.carry_attitude * a for a in h.attitude)
+                r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)), attitude=start,
                                           observed=view.observed, **kw)
             else:
                 r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
@@ -512,19 +523,30 @@ class Tracker:
             for r, h in out:
                 h.pose = np.array([r.x, r.y, r.heading_deg])
                 h.update(r.score, self.alpha)
-            self._hyps = _merge([h for _, h in ranked])[: self.max_hypotheses]
+                h.attitude = _fix_attitude(r)
+            kept = [h for _, h in ranked if not (h.rival and h.lead < -self.rival_drop)]
+            self._hyps = _merge(kept)[: self.max_hypotheses]
             self._remember(best_r.score)
         return best_r, reason, evals
 
     def _ranked(self, out: list[tuple[LocateResult, _Hyp]]) -> list[tuple[LocateResult, _Hyp]]:
-        """This step's results by running score, best first; the reported hypothesis (first in
-        ``out``) keeps its place unless another runs ``takeover_margin`` ahead of it."""
-        run = [h.running(r.score, self.alpha) for r, h in out]
-        order = sorted(range(len(out)), key=lambda i: -run[i])
-        if order[0] != 0 and run[order[0]] < run[0] + self.takeover_margin:
-            order.remove(0)
-            order.insert(0, 0)
-        return [out[i] for i in order]
+        """This step's results, the reported hypothesis first, the others by their lead.
+
+        Each other hypothesis sums how much better than the reported one it fits, frame
+        by frame, less ``rival_drift`` (a sequential test: a place odometry has not
+        followed has to keep fitting better). It is reported once that lead passes
+        ``takeover_margin``; a rival whose lead falls below ``−rival_drop`` is dropped, a
+        twin's lead stops there (only the compass or the view tells twins apart).
+        """
+        reported = out[0][0].score
+        for r, h in out[1:]:
+            h.lead = max(h.lead + float(r.score) - float(reported) - self.rival_drift, -self.rival_drop - 1e-9)
+        rest = sorted(range(1, len(out)), key=lambda i: -out[i][1].lead)
+        if rest and out[rest[0]][1].lead > self.takeover_margin:
+            new, old = out[rest[0]][1], out[0][1]
+            new.lead, old.lead = 0.0, 0.0
+            return [out[rest[0]], out[0]] + [out[i] for i in rest[1:]]
+        return [out[0]] + [out[i] for i in rest]
 
     def _lost(self, r: LocateResult, h: _Hyp, half: float) -> str:
         if r.score < self.lost_score:
@@ -548,7 +570,9 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         pose = np.array([res.x, res.y, res.heading_deg])
-        self._hyps = [_Hyp(pose, res.score)] + [_Hyp(s.twin(pose), res.score) for s in self.symmetries or ()]
+        att = _fix_attitude(res)
+        self._hyps = [_Hyp(pose, res.score, attitude=att)] + [_Hyp(s.twin(pose), res.score, attitude=att)
+                                                               for s in self.symmetries or ()]
         for h in self._hyps:
             h.update(res.score, 1.0)
         self._recent = [res.score]
@@ -601,6 +625,15 @@ def _merge(hyps: list[_Hyp], *, near_m: float = 0.15, near_deg: float = 10.0) ->
                    and abs(float(angle_diff_deg(h.pose[2], k.pose[2]))) < near_deg for k in kept):
             kept.append(h)
     return kept
+
+
+def _fix_attitude(res: Any) -> tuple[float, float] | None:
+    """``(Δtilt, Δroll)`` a result's polish found, degrees (None when it has none)."""
+    extra = getattr(res, "extra", None) or {}
+    a = (extra.get("tilt_correction_deg"), extra.get("roll_correction_deg"))
+    if all(isinstance(v, float) and math.isfinite(v) for v in a):
+        return float(a[0]), float(a[1])  # type: ignore[arg-type]
+    return None
 
 
 def _public(h: _Hyp) -> Hypothesis:

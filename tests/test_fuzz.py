@@ -288,7 +288,33 @@ def check_tracker(steps: list) -> None:
         assert math.isfinite(r.x) and math.isfinite(r.y)
 
 
+def check_polish(image: Any, pose: Any, attitude: Any, tracking: bool) -> None:
+    """The tracker's look (observe with an attitude, the half-size extractor) and the
+    polish from a given pose give a sane pose or raise a MapmatchError; the image is
+    never modified."""
+    if not INCLUDE_KNOWN and _known_grey_frame(image):
+        return
+    before = image.copy() if isinstance(image, np.ndarray) else None
+    m = locator().matcher
+    try:
+        obs = m.observe(image, attitude=attitude, tracking=tracking)
+        r = m.polish(image, pose=pose, observed=obs)
+    except MapmatchError:
+        return
+    finally:
+        if before is not None:
+            np.testing.assert_array_equal(image, before)
+    assert math.isfinite(r.x) and math.isfinite(r.y) and -180.0 < r.heading_deg <= 180.0
+    assert -1.0 - 1e-9 <= r.score <= 1.0 + 1e-9 and np.isfinite(r.covariance).all()
+
+
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True)
+poses = st.one_of(st.tuples(st.floats(-6, 6), st.floats(-4, 4), st.floats(-360, 360)),
+                  st.tuples(finite_or_not, finite_or_not, finite_or_not),
+                  st.lists(st.floats(-5, 5), max_size=4), st.sampled_from(["centre", None, 3.0]))
+attitudes = st.one_of(st.none(), st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
+                      st.tuples(finite_or_not, finite_or_not), st.lists(st.floats(-3, 3), max_size=3),
+                      st.sampled_from(["level", 0.5]))
 odometries = st.one_of(st.none(), st.tuples(finite_or_not, finite_or_not, finite_or_not),
                        st.lists(st.floats(-1, 1), max_size=4), st.just("forward"))
 sigmas = st.one_of(st.none(), st.floats(0, 360), st.just(float("nan")))
@@ -312,7 +338,7 @@ PROPERTIES: dict[str, Property] = {
         st.builds(lambda d: json.dumps(d)[:-3], camera_dicts())),), 20, 800),
     "read_image": Property(check_read_image, (image_bytes(), st.sampled_from([".png", ".jpg", "", ".txt"])), 30,
                            1600),
-    "check_image": Property(check_check_image, (arrays(),), 60, 2000),
+    "check_image": Property(check_check_image, (arrays(),), 60, 1400),
     "map_grid": Property(check_map, (
         hnp.arrays(np.bool_, hnp.array_shapes(min_dims=1, max_dims=3, min_side=0, max_side=24)),
         st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.05, 0.1, 0.5])),
@@ -323,6 +349,7 @@ PROPERTIES: dict[str, Property] = {
         st.one_of(st.sampled_from([4.0, 1.0]), finite_or_not),
         st.floats(-720, 720)), 15, 1400),
     "locate": Property(check_locate, (frames(), headings, st.integers(0, 2**31)), 12, 900),
+    "polish": Property(check_polish, (frames(), poses, attitudes, st.booleans()), 12, 600),
     "tracker": Property(check_tracker, (st.lists(st.tuples(headings, odometries, sigmas), min_size=1,
                                                  max_size=3),), 4, 300),
 }

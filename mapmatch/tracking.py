@@ -258,6 +258,12 @@ class Tracker:
     prior_sigma_deg : float or None, keyword-only
         1-σ of the predicted heading, degrees: the polish pays for turning away from it too
         (a view of the centre circle says little about the heading). None: no heading prior.
+    prior_weight : float or None, keyword-only
+        Weight of that prior in the tracked search and polish (a 1-σ offset costs half
+        this, eq. 11 units), heavier than a single frame's (``MatchSettings.prior_weight``):
+        along a lone line or over a view with few lines the fit is flat up to its noise, and
+        a light prior lets that noise walk the pose away from the odometry. None: the
+        matcher's.
     max_hypotheses : int, keyword-only
         Most hypotheses (twins and rivals) kept; the lowest running scores go first.
     rival_margin : float, keyword-only
@@ -318,6 +324,7 @@ class Tracker:
     alpha: float = 0.5
     prior_sigma_m: float | None = 0.15
     prior_sigma_deg: float | None = 4.0
+    prior_weight: float | None = 0.2
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     confirm_frames: int = 3
@@ -341,11 +348,14 @@ class Tracker:
             raise MapmatchError(f"confirm_frames must be a non-negative integer, got {self.confirm_frames!r}")
         if not (isinstance(self.carry_attitude, (int, float)) and 0.0 <= self.carry_attitude <= 1.0):
             raise MapmatchError(f"carry_attitude must be a fraction in [0, 1], got {self.carry_attitude!r}")
+        if self.prior_weight is not None and not (isinstance(self.prior_weight, (int, float))
+                                                  and math.isfinite(self.prior_weight) and self.prior_weight >= 0):
+            raise MapmatchError(f"prior_weight must be None or a non-negative number, got {self.prior_weight!r}")
         if self.local_search not in ("polish", "swarm"):
             raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)
         self.matcher = self.locator.matcher
-        self._tracking = _gated(self.matcher, self.heading_gate_deg)
+        self._tracking = _gated(self.matcher, self.heading_gate_deg, self.prior_weight)
         self._local = ParticleSwarm(particles=self.particles, iterations=self.iterations, boundary="reflect")
         self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
         self._can_prior = _accepts(self.matcher.run, ("position_prior",))
@@ -481,6 +491,8 @@ class Tracker:
         """A periodic global search: a track that locked onto a wrong place (a kidnap that the
         local score did not notice) gives way to a clearly better fit elsewhere."""
         self._since_global = 0
+        if view.tracked:  # the global search needs the full look (far lines, levelled)
+            view = _Frame(view.image, self.matcher.observe(view.image))
         g = self._locate(view, compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         if far and g.score > tracked.score + self.switch_margin:
@@ -645,7 +657,7 @@ def _child(gen: np.random.Generator) -> int:
     return int(gen.integers(2**63 - 1))
 
 
-def _gated(matcher: Any, max_deg: float) -> Any:
+def _gated(matcher: Any, max_deg: float, prior_weight: float | None = None) -> Any:
     """A shallow copy of ``matcher`` (same grid and caches, no rebuild) whose heading
     estimator is gated by the prior; the matcher itself unchanged if it has none."""
     inner = getattr(matcher, "heading", None)
@@ -658,6 +670,8 @@ def _gated(matcher: Any, max_deg: float) -> Any:
         # the prediction already is a good start: one hypothesis, a short polish, no sweep
         view.settings = dataclasses.replace(settings, hypotheses=1, refine_swarm=None, refine_rounds=4,
                                             heading_sweep_deg=0.0, refine_scales_m=settings.refine_scales_m[-1:])
+        if prior_weight is not None and hasattr(settings, "prior_weight"):
+            view.settings = dataclasses.replace(view.settings, prior_weight=float(prior_weight))
     return view
 
 

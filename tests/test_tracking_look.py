@@ -106,6 +106,11 @@ def test_tracker_options_are_checked(loc):
     for bad in (-0.1, 1.5, "yes"):
         with pytest.raises(MapmatchError, match="carry_attitude"):
             Tracker(loc, carry_attitude=bad)
+    for bad in (-1.0, float("nan"), "heavy"):
+        with pytest.raises(MapmatchError, match="prior_weight"):
+            Tracker(loc, prior_weight=bad)
+    assert Tracker(loc, prior_weight=0.3)._tracking.settings.prior_weight == 0.3
+    assert Tracker(loc, prior_weight=None)._tracking.settings.prior_weight == loc.matcher.settings.prior_weight
 
 
 def test_tracker_carries_the_attitude_only_from_a_confident_track(loc):

@@ -85,6 +85,11 @@ def test_precision_recall_and_recovery():
     ok = np.array([1, 1, 0, 0, 0, 1, 1, 0, 1, 1], bool)
     assert recovery_frames(ok, [2, 7]) == [3, 1]
     assert recovery_frames(ok, [2], horizon=2) == [None]
+    # a kidnap into a view nothing locates: counted from the first frame that can be located
+    ready = np.ones(len(ok), bool)
+    ready[2:4] = False
+    assert recovery_frames(ok, [2, 7], ready=ready) == [1, 1]
+    assert recovery_frames(ok, [2], ready=np.zeros(len(ok), bool)) == [None]
 
 
 def test_report_files_and_strict_json(tmp_path):

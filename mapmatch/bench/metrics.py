@@ -191,7 +191,8 @@ def precision_recall(flagged: np.ndarray, failed: np.ndarray) -> dict[str, float
             "flagged": nf, "failed": ny, "both": both}
 
 
-def recovery_frames(ok: np.ndarray, events: Sequence[int], *, horizon: int | None = None) -> list[int | None]:
+def recovery_frames(ok: np.ndarray, events: Sequence[int], *, horizon: int | None = None,
+                    ready: np.ndarray | None = None) -> list[int | None]:
     """Frames until the first success at or after each event (0: the event frame itself succeeded).
 
     Parameters
@@ -202,6 +203,11 @@ def recovery_frames(ok: np.ndarray, events: Sequence[int], *, horizon: int | Non
         Frame indices of the events (kidnaps).
     horizon : int, optional, keyword-only
         Look no further than this many frames (default: to the next event or the end).
+    ready : array_like of bool, shape (n,), optional, keyword-only
+        Frames on which a success is possible at all (e.g. the oracle's solvable ones):
+        the count starts at the first ready frame at or after the event (a kidnap into a
+        view nothing can locate is not held against the locator while it lasts). None
+        when no ready frame comes before the next event.
 
     Returns
     -------
@@ -209,12 +215,18 @@ def recovery_frames(ok: np.ndarray, events: Sequence[int], *, horizon: int | Non
         One entry per event; None when no success follows before the horizon.
     """
     ok = np.asarray(ok, bool)
+    go = np.ones(len(ok), bool) if ready is None else np.asarray(ready, bool)
     ev = sorted(int(e) for e in events)
     out: list[int | None] = []
     for i, e in enumerate(ev):
         stop = ev[i + 1] if i + 1 < len(ev) else len(ok)
+        first = np.flatnonzero(go[e:stop])
+        if len(first) == 0:
+            out.append(None)
+            continue
+        start = e + int(first[0])
         if horizon is not None:
-            stop = min(stop, e + horizon + 1)
-        hits = np.flatnonzero(ok[e:stop])
+            stop = min(stop, start + horizon + 1)
+        hits = np.flatnonzero(ok[start:stop])
         out.append(int(hits[0]) if len(hits) else None)
     return out

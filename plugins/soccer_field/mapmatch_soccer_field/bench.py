@@ -713,9 +713,10 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
     if any(c is not None for c in conf):
         flag = {"available": True, **precision_recall(np.array([c is False for c in conf]), ~ok)}
     rec = recovery_frames(ok, kid)
+    rec_solvable = recovery_frames(ok, kid, ready=solv)
     return {"settings": _settings(cfg, wall_s, len(records)),
             "all": error_summary(pe, he), "solvable": error_summary(pe, he, mask=solv),
-            "kidnaps": {"frames": kid, "recovery_frames": rec,
+            "kidnaps": {"frames": kid, "recovery_frames": rec, "recovery_from_solvable": rec_solvable,
                         "max_recovery": max((r for r in rec if r is not None), default=None),
                         "unrecovered": sum(r is None for r in rec)},
             "falls": {"frames": falls, "recovery_frames": recovery_frames(ok, falls)},
@@ -727,6 +728,10 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
                         {"target": "recovery after a kidnap (frames)",
                          "measured": max((r for r in rec if r is not None), default=float("nan")), "goal": "<= 5",
                          "met": bool(rec) and all(r is not None and r <= 5 for r in rec)},
+                        {"target": "recovery after a kidnap, from the first solvable frame (frames)",
+                         "measured": max((r for r in rec_solvable if r is not None), default=float("nan")),
+                         "goal": "<= 5", "met": bool(rec_solvable) and all(r is not None and r <= 5
+                                                                            for r in rec_solvable)},
                         {"target": "tracking step median (ms)",
                          "measured": percentile([r["track"]["wall_ms"] for r in records], 50), "goal": "<= 3",
                          "met": percentile([r["track"]["wall_ms"] for r in records], 50) <= 3.0}]}
@@ -744,7 +749,8 @@ def track_markdown(s: dict[str, Any]) -> str:
                    ["mean position error (cm)", a["position_cm"]["mean"], so["position_cm"]["mean"]],
                    ["mean heading error (°)", a["heading_deg"]["mean"], so["heading_deg"]["mean"]]]), "",
          f"Kidnaps at frames {k['frames']}: frames to recover {k['recovery_frames']} "
-         f"(None: not recovered before the next event).", "",
+         f"(None: not recovered before the next event); counted from the first solvable frame after "
+         f"the kidnap: {k.get('recovery_from_solvable')}.", "",
          f"Tracking step: median {fmt(s['step_ms']['median'])} ms, p90 {fmt(s['step_ms']['p90'])} ms; "
          f"{s['global_searches']} global searches.", "",
          ("'not confident' flag vs failures: " + (f"precision {fmt(fl['precision'], 3)}, recall {fmt(fl['recall'], 3)} "

@@ -119,4 +119,8 @@ def test_track_mode_runs_against_the_tracker_interface(monkeypatch, tmp_path):
     assert main(["--track", "--frames", "5", "--kidnaps", "1", "--preset", "paper", "--out", str(out)]) == 0
     rep = json.loads((out / "report.json").read_text())
     assert len(rep["kidnaps"]["frames"]) == 1 and rep["step_ms"]["n"] == 5
+    assert len(rep["kidnaps"]["recovery_from_solvable"]) == 1
+    el = rep["ellipse_1sigma"]  # the stand-in's results carry the locator's covariance
+    assert el["frames"] == 0 or 0.0 <= el["inside"] <= 1.0
+    assert "1-σ position ellipse" in (out / "report.md").read_text() or el["frames"] == 0
     assert (out / "fig_track_errors.png").exists()

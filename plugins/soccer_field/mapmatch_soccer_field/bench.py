@@ -445,6 +445,14 @@ def _ellipse_coverage(records: list[dict[str, Any]], name: str, ok: np.ndarray) 
     return {"frames": len(d2a), "inside": float(np.mean(d2a <= 2.30)), "median_mahalanobis2": float(np.median(d2a))}
 
 
+def _ellipse_line(el: dict[str, float]) -> str:
+    if not el.get("frames"):
+        return "1-σ ellipse: n/a (no covariance in results)"
+    return (f"Truth inside the reported 1-σ position ellipse: {100 * el['inside']:.1f} % of {el['frames']} "
+            f"successful frames (68 % if calibrated; the covariance is the fit's curvature, without the "
+            f"odometry prior).")
+
+
 def _comparison(opt: dict[str, Any]) -> dict[str, float]:
     p, e = opt["pso"], opt["exhaustive"]
 
@@ -723,6 +731,7 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
             "step_ms": stage_summary([{"wall": r["track"]["wall_ms"]} for r in records])["wall"],
             "global_searches": sum(r["track"].get("mode") == "global" for r in records),
             "not_confident_flag": flag,
+            "ellipse_1sigma": _ellipse_coverage(records, "track", ok),
             "targets": [{"target": "frames within 30 cm / 15°", "measured": float(ok.mean()), "goal": ">= 0.995",
                          "met": bool(ok.mean() >= 0.995)},
                         {"target": "recovery after a kidnap (frames)",
@@ -756,6 +765,7 @@ def track_markdown(s: dict[str, Any]) -> str:
          ("'not confident' flag vs failures: " + (f"precision {fmt(fl['precision'], 3)}, recall {fmt(fl['recall'], 3)} "
                                                   f"({fl['flagged']} flagged, {fl['failed']} failed)"
                                                   if fl.get("available") else "n/a (no flag in results)")), "",
+         _ellipse_line(s.get("ellipse_1sigma", {})), "",
          "## Targets (issue 5)", "",
          md_table(["target", "measured", "goal", "met"],
                   [[t["target"], t["measured"], t["goal"], t["met"]] for t in s["targets"]], digits=3)]

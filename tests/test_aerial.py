@@ -301,3 +301,26 @@ def test_bench_writes_reports(tmp_path, capsys):
     assert pair["frames"] == 3 and pair["success"] >= 2 / 3
     assert pair["cpu_ms_median"] > 0 and all("error_m" in r for r in pair["rows"])
     assert "| map \\ views |" in (tmp_path / "report.md").read_text()
+
+
+def test_tracker_follows_a_flight_over_the_demo_map():
+    """The Tracker works on the aerial plugin too (its matcher searches a box; it has no
+    polish or tracking look, so the tracker falls back to the small swarm)."""
+    from mapmatch.tracking import Tracker
+    from mapmatch_aerial.plugin import render
+
+    s = sample(rng=0)
+    loc = Locator("aerial", camera=s.camera, **s.options)
+    tr = Tracker(loc, rng=0, box_m=60.0, jump_m=80.0, prior_sigma_m=20.0, symmetries=())
+    assert not tr._can_polish  # the aerial matcher has no Matcher.polish
+    step = 30.0  # metres per frame along the heading
+    h = math.radians(s.heading_deg)
+    out = []
+    for i in range(4):
+        x, y = s.x + i * step * math.cos(h), s.y + i * step * math.sin(h)
+        img = render(s.camera, x=x, y=y, heading_deg=s.heading_deg, season=1)
+        r = tr.step(img, heading_deg=s.prior_heading_deg, odometry=None if i == 0 else (step, 0.0, 0.0))
+        out.append((r, x, y))
+    assert [r.mode for r, _, _ in out] == ["global", "track", "track", "track"]
+    assert all(math.hypot(r.x - x, r.y - y) < 25.0 for r, x, y in out), [(r.x - x, r.y - y) for r, x, y in out]
+    assert max(r.evaluations for r, _, _ in out[1:]) * 4 < out[0][0].evaluations

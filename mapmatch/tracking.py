@@ -1,15 +1,16 @@
-"""Frame-to-frame tracking: predict from odometry, search a small box, fall back to global.
+"""Frame-to-frame tracking: predict from odometry, polish the prediction, fall back to global.
 
 A navigation stack calls :meth:`Tracker.step` once per frame. The tracker keeps one or
-more pose hypotheses (the map's symmetric twins while nothing tells them apart), moves
-them by the odometry, and asks the matcher for the best pose in a small box around each
-prediction with a small swarm started at it. When the best tracked score drops, the pose
-jumps to the edge of its box or the heading leaves its window (a kidnap, a fall), it runs
-the locator's normal global search instead. ::
+more pose hypotheses (the map's symmetric twins while nothing tells them apart, rivals a
+periodic global search found), moves them by the odometry, takes a cheap look at the frame
+(the matcher's tracking extractor, the last fix's camera attitude) and polishes each
+prediction under an odometry prior (matchers without a polish: a small swarm in a box
+around it). When the best tracked score drops, the pose jumps or the heading leaves its
+window (a kidnap, a fall), it runs the locator's normal global search instead. ::
 
-    frame ─▶ predict (odometry) ─▶ local search per hypothesis ─▶ ok? ──yes──▶ TrackResult
-                                                                    │ no
-                                                                    └──▶ global search
+    frame ─▶ predict (odometry) ─▶ polish per hypothesis ─▶ ok? ──yes──▶ TrackResult
+                                                              │ no
+                                                              └──▶ global search
 
 The tracker holds state, so one tracker serves one camera stream (one thread); the
 :class:`~mapmatch.locator.Locator` under it may be shared.
@@ -351,6 +352,10 @@ class Tracker:
         if self.prior_weight is not None and not (isinstance(self.prior_weight, (int, float))
                                                   and math.isfinite(self.prior_weight) and self.prior_weight >= 0):
             raise MapmatchError(f"prior_weight must be None or a non-negative number, got {self.prior_weight!r}")
+        for name in ("takeover_margin", "rival_drift", "rival_drop"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise MapmatchError(f"{name} must be a non-negative number, got {v!r}")
         if self.local_search not in ("polish", "swarm"):
             raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)

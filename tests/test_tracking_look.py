@@ -109,6 +109,9 @@ def test_tracker_options_are_checked(loc):
     for bad in (-1.0, float("nan"), "heavy"):
         with pytest.raises(MapmatchError, match="prior_weight"):
             Tracker(loc, prior_weight=bad)
+    for name in ("takeover_margin", "rival_drift", "rival_drop"):
+        with pytest.raises(MapmatchError, match=name):
+            Tracker(loc, **{name: -0.1})
     assert Tracker(loc, prior_weight=0.3)._tracking.settings.prior_weight == 0.3
     assert Tracker(loc, prior_weight=None)._tracking.settings.prior_weight == loc.matcher.settings.prior_weight
 

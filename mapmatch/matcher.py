@@ -379,7 +379,10 @@ class Matcher:
         """
         if not self.settings.refine:
             raise MapmatchError("polish needs settings that refine (MatchSettings(refine=True))")
-        start = np.asarray(pose, float) if np.ndim(pose) == 1 else np.full(0, np.nan)
+        try:
+            start = np.asarray(pose, float) if np.ndim(pose) == 1 else np.full(0, np.nan)
+        except (TypeError, ValueError):
+            start = np.full(0, np.nan)
         if start.shape != (3,) or not np.isfinite(start).all():
             raise MapmatchError(f"pose must be three finite numbers (x, y, heading_deg), got {pose!r}")
         obs = observed if observed is not None else self.observe(image)

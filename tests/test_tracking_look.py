@@ -92,7 +92,7 @@ def test_polish_from_a_prediction_reaches_the_pose(loc, frame):
     # with a prior the score is still the plain fit: equal to the polish's own fitness there
     p = m.polish(frame, pose=POSE, position_prior=(POSE[0], POSE[1], 0.15, POSE[2], 4.0))
     assert math.hypot(p.x - POSE[0], p.y - POSE[1]) < 0.03
-    for bad in ((1.0, 2.0), (1.0, float("inf"), 3.0), "pose"):
+    for bad in ((1.0, 2.0), (1.0, float("inf"), 3.0), "pose", [1.0, "north", 3.0], [[1.0, 2.0, 3.0]]):
         with pytest.raises(MapmatchError, match="pose"):
             m.polish(frame, pose=bad)
     plain = Locator("soccer_field", preset="paper").matcher

@@ -373,7 +373,8 @@ class Matcher:
         Raises
         ------
         MapmatchError
-            When the settings do not refine, or ``pose`` is not three finite numbers.
+            When the settings do not refine, ``pose`` is not three finite numbers, or it
+            lies farther off the map than the camera sees.
         ImageError, NoFeaturesError
             On a bad image or one without usable features.
         """
@@ -385,6 +386,12 @@ class Matcher:
             start = np.full(0, np.nan)
         if start.shape != (3,) or not np.isfinite(start).all():
             raise MapmatchError(f"pose must be three finite numbers (x, y, heading_deg), got {pose!r}")
+        # a camera farther off the map than it can see sees nothing of it (and far-off
+        # numbers would overflow the cell arithmetic)
+        reach = self.settings.radius_m + self.settings.refine_position_m + 1.5
+        ext = self.grid.extent
+        if not (ext[0, 0] - reach <= start[0] <= ext[0, 1] + reach and ext[1, 0] - reach <= start[1] <= ext[1, 1] + reach):
+            raise MapmatchError(f"pose ({start[0]:.6g}, {start[1]:.6g}) is farther off the map than the camera sees")
         obs = observed if observed is not None else self.observe(image)
         top = obs.top
         if top.uv is None:

@@ -311,7 +311,8 @@ def check_polish(image: Any, pose: Any, attitude: Any, tracking: bool) -> None:
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True)
 poses = st.one_of(st.tuples(st.floats(-6, 6), st.floats(-4, 4), st.floats(-360, 360)),
                   st.tuples(finite_or_not, finite_or_not, finite_or_not),
-                  st.lists(st.floats(-5, 5), max_size=4), st.sampled_from(["centre", None, 3.0]))
+                  st.lists(st.one_of(st.floats(-5, 5), st.text(max_size=3), st.none()), max_size=4),
+                  st.sampled_from(["centre", None, 3.0]))
 attitudes = st.one_of(st.none(), st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
                       st.tuples(finite_or_not, finite_or_not), st.lists(st.floats(-3, 3), max_size=3),
                       st.sampled_from(["level", 0.5]))

@@ -95,6 +95,8 @@ def test_polish_from_a_prediction_reaches_the_pose(loc, frame):
     for bad in ((1.0, 2.0), (1.0, float("inf"), 3.0), "pose", [1.0, "north", 3.0], [[1.0, 2.0, 3.0]]):
         with pytest.raises(MapmatchError, match="pose"):
             m.polish(frame, pose=bad)
+    with pytest.raises(MapmatchError, match="off the map"):
+        m.polish(frame, pose=(1e300, 0.0, 0.0))
     plain = Locator("soccer_field", preset="paper").matcher
     with pytest.raises(MapmatchError, match="refine"):
         plain.polish(frame, pose=POSE)

@@ -398,7 +398,7 @@ class Matcher:
             raise MapmatchError("polish needs a rectifier that keeps the pixels of the top view (TopView.uv)")
         t = [time.perf_counter()] * 2
         coverage = None
-        if self.footprint is not None:
+        if self.footprint is not None and self.settings.coverage_weight > 0:
             coverage = Coverage(self.grid, self.footprint, top.points,
                                 visible=self.footprint.visible(obs.features.visible))
         t.append(time.perf_counter())

@@ -114,7 +114,7 @@ class LineLevelling:
         ends = self.pixel_segments(top)
         if len(ends) < self.min_segments:
             return 0.0, 0.0
-        rays = self._rays(ends, camera)
+        rays = camera_rays(camera, ends.reshape(-1, 2))  # the endpoints', (3, 2k)
         best = np.zeros(2)
         for step, span in ((self.step_deg, self.span_deg), (self.fine_step_deg, 0.75 * self.step_deg)):
             cand = _lattice(best, span, step, self.span_deg)
@@ -150,7 +150,8 @@ class LineLevelling:
     def costs(self, corrections: np.ndarray, rays: np.ndarray, camera: Camera) -> np.ndarray:
         """Squareness cost of each correction ``(Δtilt, Δroll)`` (n, 2), shape (n,).
 
-        ``rays`` are the endpoints' camera-frame rays, shape (3, 2k) (:meth:`_rays`).
+        ``rays`` are the endpoints' camera-frame rays, shape (3, 2k)
+        (:func:`~mapmatch.attitude.camera_rays`).
         """
         c = np.atleast_2d(np.asarray(corrections, float))
         R = rotation_matrices(np.zeros(len(c)), camera.tilt_deg + c[:, 0], camera.roll_deg + c[:, 1])
@@ -177,10 +178,6 @@ class LineLevelling:
         if segs is None:
             return np.zeros((0, 4))
         return (np.asarray(segs, float).reshape(-1, 4) - R) * self.cell_m
-
-    @staticmethod
-    def _rays(ends: np.ndarray, camera: Camera) -> np.ndarray:
-        return camera_rays(camera, ends.reshape(-1, 2))
 
 
 def _fit_segment(q: np.ndarray) -> list[float]:

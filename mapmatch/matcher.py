@@ -320,18 +320,15 @@ class Matcher:
         feats = self._thinned(extractor.extract(img))
         t1 = time.perf_counter()
         if given is not None:
-            c = self.camera
-            cam = c if given == (0.0, 0.0) else c.with_(tilt_deg=c.tilt_deg + given[0], roll_deg=c.roll_deg + given[1])
-            top = self._top_view(feats, cam)
-            return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (time.perf_counter() - t1), given)
-        top = self._top_view(feats, self.camera)
-        attitude = (0.0, 0.0)
-        if self.levelling is not None:
-            attitude = tuple(float(a) for a in self.levelling.estimate(top, self.camera))
-            if attitude != (0.0, 0.0):  # the whole frame again, with the levelled camera
-                c = self.camera
-                top = self._top_view(feats, c.with_(tilt_deg=c.tilt_deg + attitude[0],
-                                                    roll_deg=c.roll_deg + attitude[1]))
+            attitude = given
+            top = self._top_view(feats, _tilted(self.camera, given))
+        else:
+            top = self._top_view(feats, self.camera)
+            attitude = (0.0, 0.0)
+            if self.levelling is not None:
+                attitude = tuple(float(a) for a in self.levelling.estimate(top, self.camera))
+                if attitude != (0.0, 0.0):  # the whole frame again, with the levelled camera
+                    top = self._top_view(feats, _tilted(self.camera, attitude))
         t2 = time.perf_counter()  # "ipm" includes the levelling
         return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1), attitude)
 
@@ -397,10 +394,7 @@ class Matcher:
         if top.uv is None:
             raise MapmatchError("polish needs a rectifier that keeps the pixels of the top view (TopView.uv)")
         t = [time.perf_counter()] * 2
-        coverage = None
-        if self.footprint is not None and self.settings.coverage_weight > 0:
-            coverage = Coverage(self.grid, self.footprint, top.points,
-                                visible=self.footprint.visible(obs.features.visible))
+        coverage = self._coverage(top, obs.features.visible)
         t.append(time.perf_counter())
         first = obs.attitude if attitude is None else _attitude(attitude)
         hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first)
@@ -450,10 +444,8 @@ class Matcher:
                       point_weights=weights, max_cells=s.max_cells)
         if s.coarse_max_d:
             fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d))
-        coverage = None
-        if self.footprint is not None:
-            coverage = Coverage(self.grid, self.footprint, top.points, pad=getattr(fit, "pad", None),
-                                visible=self.footprint.visible(visible))
+        coverage = self._coverage(top, visible, pad=getattr(fit, "pad", None))
+        if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
         if position_prior is not None:
             fit = _prior(fit, position_prior, s.prior_weight)
@@ -471,6 +463,12 @@ class Matcher:
             kw["x0"] = x0[:, : len(bounds)]
         opt = opti.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record, **kw)
         return fit, opt, coverage
+
+    def _coverage(self, top: TopView, visible: np.ndarray | None, *, pad: int | None = None) -> Coverage | None:
+        """The frame's negative evidence (None when the settings give it no weight)."""
+        if self.footprint is None or self.settings.coverage_weight <= 0:
+            return None
+        return Coverage(self.grid, self.footprint, top.points, pad=pad, visible=self.footprint.visible(visible))
 
     def _bounds(self, box: np.ndarray | None) -> np.ndarray:
         full = self.grid.search_bounds
@@ -636,6 +634,13 @@ class Matcher:
         if self.finish is not None:
             res = LocateResult(**{**res.__dict__, "extra": {**extra, **self.finish(res)}})
         return res
+
+
+def _tilted(camera: Camera, attitude: tuple[float, float]) -> Camera:
+    """``camera`` with ``(Δtilt, Δroll)`` degrees added (itself for no correction)."""
+    if attitude == (0.0, 0.0):
+        return camera
+    return camera.with_(tilt_deg=camera.tilt_deg + attitude[0], roll_deg=camera.roll_deg + attitude[1])
 
 
 def _attitude(attitude: Any) -> tuple[float, float]:

@@ -464,14 +464,23 @@ class Tracker:
             kw["attitude"] = self._attitude
         return _Frame(image, self.matcher.observe(image, **kw), tracked=bool(kw))
 
+    def _full_look(self, view: _Frame) -> _Frame:
+        """The frame as a global search needs it: full size and levelled (far lines count)."""
+        return _Frame(view.image, self.matcher.observe(view.image)) if view.tracked else view
+
+    def _carried(self, attitude: tuple[float, float] | None) -> tuple[float, float] | None:
+        """``carry_attitude`` × a fix's ``(Δtilt, Δroll)``: the next frame's expected attitude."""
+        if attitude is None:
+            return None
+        k = float(self.carry_attitude)
+        return k * attitude[0], k * attitude[1]
+
     def _remember_attitude(self, res: LocateResult, mode: str) -> None:
         """Keep the fix's attitude for the next frame only from a confident tracked fix: the
         attitude polished at a wrong pose (a view that lost the track) would bend the next
         frames' top views."""
-        a = _fix_attitude(res)
-        ok = mode == "track" and bool(res.confident) and a is not None
-        k = float(self.carry_attitude)
-        self._attitude = (k * a[0], k * a[1]) if ok else None  # type: ignore[index]
+        ok = mode == "track" and bool(res.confident)
+        self._attitude = self._carried(_fix_attitude(res)) if ok else None
 
     def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
                 ) -> tuple[LocateResult, str, str, int]:
@@ -482,9 +491,7 @@ class Tracker:
             return res, "global", reason, evals
         res, reason, evals = self._track(view, gen)
         if reason:
-            if view.tracked:  # the global search takes its own full look, levelled
-                view = _Frame(view.image, self.matcher.observe(view.image))
-            g, more = self._global(view, compass, gen, res)
+            g, more = self._global(self._full_look(view), compass, gen, res)
             return g, "global", reason, evals + more
         self._since_global += 1
         if self.recheck_every and self._since_global >= self.recheck_every and compass is not None:
@@ -496,9 +503,7 @@ class Tracker:
         """A periodic global search: a track that locked onto a wrong place (a kidnap that the
         local score did not notice) gives way to a clearly better fit elsewhere."""
         self._since_global = 0
-        if view.tracked:  # the global search needs the full look (far lines, levelled)
-            view = _Frame(view.image, self.matcher.observe(view.image))
-        g = self._locate(view, compass, gen)
+        g = self._locate(self._full_look(view), compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         if far and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
@@ -525,8 +530,8 @@ class Tracker:
                     prior += (float(hd), float(self.prior_sigma_deg))
                 kw["position_prior"] = prior
             if self._can_polish:
-                start = None if h.attitude is None else tuple(self.carry_attitude * a for a in h.attitude)
-                r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)), attitude=start,
+                r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)),
+                                          attitude=self._carried(h.attitude),
                                           observed=view.observed, **kw)
             else:
                 r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,

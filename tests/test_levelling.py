@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mapmatch import Locator
+from mapmatch.attitude import camera_rays
 from mapmatch.interfaces import TopView
 from mapmatch.levelling import LineLevelling
 from mapmatch_soccer_field.plugin import default_camera, render
@@ -59,7 +60,7 @@ def test_the_true_correction_costs_least():
     top = _top_view(actual, cam)
     ends = lev.pixel_segments(top)
     assert len(ends) >= 3
-    c = lev.costs(np.array([[2.0, -1.5], [0.0, 0.0], [-2.0, 1.5], [2.0, 1.5]]), lev._rays(ends, cam), cam)
+    c = lev.costs(np.array([[2.0, -1.5], [0.0, 0.0], [-2.0, 1.5], [2.0, 1.5]]), camera_rays(cam, ends.reshape(-1, 2)), cam)
     assert np.argmin(c) == 0 and c[0] < 0.2 * c[1]
     # at the right attitude the painted lines are square: the loss is nearly 0
     assert c[0] < 0.01

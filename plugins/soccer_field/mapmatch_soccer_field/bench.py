@@ -734,16 +734,19 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
             "ellipse_1sigma": _ellipse_coverage(records, "track", ok),
             "targets": [{"target": "frames within 30 cm / 15°", "measured": float(ok.mean()), "goal": ">= 0.995",
                          "met": bool(ok.mean() >= 0.995)},
-                        {"target": "recovery after a kidnap (frames)",
-                         "measured": max((r for r in rec if r is not None), default=float("nan")), "goal": "<= 5",
-                         "met": bool(rec) and all(r is not None and r <= 5 for r in rec)},
-                        {"target": "recovery after a kidnap, from the first solvable frame (frames)",
-                         "measured": max((r for r in rec_solvable if r is not None), default=float("nan")),
-                         "goal": "<= 5", "met": bool(rec_solvable) and all(r is not None and r <= 5
-                                                                            for r in rec_solvable)},
+                        _recovery_target("recovery after a kidnap (frames)", rec),
+                        _recovery_target("recovery after a kidnap, from the first solvable frame (frames)",
+                                         rec_solvable),
                         {"target": "tracking step median (ms)",
                          "measured": percentile([r["track"]["wall_ms"] for r in records], 50), "goal": "<= 3",
                          "met": percentile([r["track"]["wall_ms"] for r in records], 50) <= 3.0}]}
+
+
+def _recovery_target(label: str, rec: list[int | None]) -> dict[str, Any]:
+    """The "≤ 5 frames after every kidnap" target row of recovery counts (None: never)."""
+    worst = max((r for r in rec if r is not None), default=float("nan"))
+    return {"target": label, "measured": worst, "goal": "<= 5",
+            "met": bool(rec) and all(r is not None and r <= 5 for r in rec)}
 
 
 def track_markdown(s: dict[str, Any]) -> str:

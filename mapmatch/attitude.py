@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from .camera import Camera, rotation_matrices
+from . import kernels
+from .camera import Camera
 from .errors import NoFeaturesError
-from .fitness import bilinear, bilinear_with_gradient
 from .grid import MapGrid
 
 __all__ = ["AttitudeFitness", "camera_rays", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
@@ -72,38 +72,17 @@ class AttitudeFitness:
         self._pw = None if point_weights is None else np.asarray(point_weights, float) / np.sum(point_weights)
         self.n_points = len(uv)
         self.evaluations = 0
-
-    def ground(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World ground points ``gx, gy`` (each (n, m), metres) of the pixels under each pose, and validity."""
-        X = np.atleast_2d(np.asarray(X, float))
-        rays = self._rays(X)
-        ox, oy, valid, _ = self._offsets(X, rays)
-        return ox + X[:, 0:1], oy + X[:, 1:2], valid
-
-    def _rays(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World-frame ray directions ``(rx, ry, rz)`` of the pixels under each pose, each (n, m)."""
-        c = self.camera
-        R = rotation_matrices(X[:, 2], c.tilt_deg + X[:, 3], c.roll_deg + X[:, 4])
-        rays = R @ self._rays_ct  # (n, 3, m): one batched matmul (10× the written-out sums)
-        return rays[:, 0], rays[:, 1], rays[:, 2]
-
-    def _offsets(self, X: np.ndarray, rays) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Ground offsets from the camera ``(ox, oy)``, validity, and the ray length to the ground."""
-        rx, ry, rz = rays
-        down = -rz
-        valid = down > 1e-6
-        t = self.camera.height_m * X[:, 5:6] / np.where(valid, down, 1.0)
-        ox, oy = rx * t, ry * t
-        valid &= ox * ox + oy * oy <= self.max_range_m**2
-        return ox, oy, valid, t
+        # what the compiled loops (:mod:`mapmatch.kernels`) take: camera and grid as numbers
+        self._cam = np.array([camera.tilt_deg, camera.roll_deg, camera.height_m, max_range_m], float)
+        self._geo = np.array([*grid.origin, grid.cell_m, self._pad], float)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Fitness of poses, shape (n, 6) → (n,), in [−1, 1]."""
-        X = np.atleast_2d(np.asarray(X, float))
+        X = _poses(X)
         self.evaluations += len(X)
-        gx, gy, valid = self.ground(X)
-        vals = np.where(valid, bilinear(self._w, self._cells(gx, gy)), self.grid.outside).astype(np.float64)
-        return vals.mean(axis=1) if self._pw is None else vals @ self._pw
+        weights = np.empty(0) if self._pw is None else self._pw
+        return kernels.attitude_scores(self._rays_ct, X, self._cam, self._w, self._geo, float(self.grid.outside),
+                                       weights)
 
     def distances(self, X: np.ndarray, *, off_map_m: float) -> np.ndarray:
         """Distance of each pixel's ground point from the map's nearest centre-line cell.
@@ -120,9 +99,7 @@ class AttitudeFitness:
         ndarray, shape (n, m)
             Metres (bilinear on :meth:`~mapmatch.grid.MapGrid.distance_padded`).
         """
-        gx, gy, valid = self.ground(np.atleast_2d(np.asarray(X, float)))
-        d = bilinear(self.grid.distance_padded(self._pad), self._cells(gx, gy)).astype(np.float64)
-        return np.where(valid, d, off_map_m)
+        return self.distances_with_jacobian(X, off_map_m=off_map_m)[0]
 
     def distances_with_jacobian(self, X: np.ndarray, *, off_map_m: float) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`distances` and their exact derivatives with respect to the pose.
@@ -149,44 +126,14 @@ class AttitudeFitness:
             ``∂d/∂pose``: per metre (x, y), per degree (heading, Δtilt, Δroll), per unit
             height scale.
         """
-        d, Jt = self._distances_with_jacobian_t(X, off_map_m=off_map_m)
+        d, Jt = kernels.distances_jacobian(self._rays_ct, _poses(X), self._cam, self.distance_field, self._geo,
+                                           float(off_map_m))
         return d, Jt.transpose(0, 2, 1)
 
-    def _distances_with_jacobian_t(self, X: np.ndarray, *, off_map_m: float) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`distances_with_jacobian` with the Jacobian laid out (n, 6, m): each
-        derivative is one contiguous row, as the normal equations read it."""
-        X = np.atleast_2d(np.asarray(X, float))
-        rays = self._rays(X)
-        rx, ry, rz = rays
-        ox, oy, valid, t = self._offsets(X, rays)
-        d, dc, dr = bilinear_with_gradient(self.grid.distance_padded(self._pad),
-                                           self._cells(ox + X[:, 0:1], oy + X[:, 1:2]))
-        inv_cell = np.where(valid, 1.0 / self.grid.cell_m, 0.0)
-        gx, gy = dc * inv_cell, dr * inv_cell  # ∂d/∂(world x, y), per metre
-        deg = math.pi / 180.0
-        h = np.radians(X[:, 2:3])
-        a = np.radians(self.camera.tilt_deg + X[:, 3:4])
-        ch, sh, ca, sa = np.cos(h), np.sin(h), np.cos(a), np.sin(a)
-        # a ray turning by (dx, dy, dz) moves its ground point by t · (dx, dy) + t · ray_xy · dz / down:
-        # ∂d = tx · dx + ty · dy + tz · dz with these three shared factors
-        tg = t * deg
-        tx, ty = gx * tg, gy * tg
-        tz = (tx * rx + ty * ry) / np.where(valid, -rz, 1.0)
-        Jt = np.empty((len(X), 6, d.shape[1]))
-        Jt[:, 0], Jt[:, 1] = gx, gy
-        Jt[:, 2] = (gy * ox - gx * oy) * deg  # u = z: the offset turns in the ground plane
-        # tilt: u = (−sin h, cos h, 0), the camera's pitch axis; ∂ray = u × ray
-        Jt[:, 3] = tx * (ch * rz) + ty * (sh * rz) - tz * (sh * ry + ch * rx)
-        # roll: u = (cos h cos a, sin h cos a, −sin a), the optical axis
-        cc, sc = ch * ca, sh * ca
-        Jt[:, 4] = tx * (sc * rz + sa * ry) - ty * (sa * rx + cc * rz) + tz * (cc * ry - sc * rx)
-        Jt[:, 5] = (gx * ox + gy * oy) / X[:, 5:6]
-        return np.where(valid, d, off_map_m), Jt
-
-    def _cells(self, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-        """Continuous (col, row) of world points in the padded rasters, shape (..., 2)."""
-        cell, (x0, y0) = self.grid.cell_m, self.grid.origin
-        return np.stack([(gx - x0) / cell - 0.5 + self._pad, (gy - y0) / cell - 0.5 + self._pad], axis=-1)
+    @property
+    def distance_field(self) -> np.ndarray:
+        """The grid's padded distance field the polish reads, metres (float32, read-only)."""
+        return self.grid.distance_padded(self._pad)
 
 
 # damping factors tried at once, × the current λ (up to 10³ × λ: near a gradient step)
@@ -252,67 +199,15 @@ def refine_least_squares(
     return x.reshape(x0.shape), evals
 
 
-class _CauchyProblem:
-    """Cost, residuals and normal equations of the polish at one loss scale."""
-
-    def __init__(self, fit: AttitudeFitness, scale_m: float, attitude_sigma: tuple[float, float, float]) -> None:
-        self.fit, self.scale_m, self.c2 = fit, scale_m, scale_m**2
-        self.prior_mu = np.array([0.0, 0.0, 1.0])
-        self.prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
-
-    def residuals(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # off the map: a constant, no pull
-        return self.fit._distances_with_jacobian_t(X, off_map_m=10.0 * self.scale_m)
-
-    def costs(self, R: np.ndarray, X: np.ndarray) -> np.ndarray:
-        """Cost of each pose (rows of ``X``) with its residuals (rows of ``R``); both terms
-        dimensionless: residuals in units of the loss scale, priors in σ."""
-        prior = 0.5 * (self.prior_w * (X[..., 3:] - self.prior_mu) ** 2).sum(axis=-1)
-        return 0.5 * np.log1p(R * R / self.c2).sum(axis=-1) + prior
-
-    def normal_equations(self, x: np.ndarray, r: np.ndarray, Jt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """IRLS normal matrix (k, 6, 6) and gradient (k, 6) of the Cauchy loss plus priors,
-        from residuals (k, m) and the Jacobian laid out (k, 6, m)."""
-        w = 1.0 / (1.0 + r * r / self.c2) / self.c2  # IRLS weights, per m²
-        Jw = Jt * w[:, None, :]
-        A = Jw @ Jt.transpose(0, 2, 1)
-        g = (Jw @ r[..., None])[..., 0]
-        A[:, 3:, 3:] += np.diag(self.prior_w)
-        g[:, 3:] += self.prior_w * (x[:, 3:] - self.prior_mu)
-        return A, g
-
-
 def _levenberg_marquardt(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int,
                          scale_m: float, attitude_sigma: tuple[float, float, float]) -> tuple[np.ndarray, int]:
-    """Levenberg–Marquardt on the Cauchy loss at one scale, for k poses (k, 6) at once."""
-    prob = _CauchyProblem(fit, scale_m, attitude_sigma)
-    x = x.copy()
-    r, J = prob.residuals(x)
-    f = prob.costs(r, x)
-    lam = np.full(len(x), 1e-3)
-    active = np.ones(len(x), bool)
-    evals = len(x)
-    for _ in range(iterations):
-        idx = np.flatnonzero(active)
-        if len(idx) == 0:
-            break
-        A, g = prob.normal_equations(x[idx], r[idx], J[idx])
-        # the damping values are tried at once: one batched re-projection, not a retry loop
-        lams = lam[idx, None] * _LADDER[None, :]  # (k, L)
-        D = np.einsum("kii->ki", A) + 1e-12
-        M = A[:, None] + lams[..., None, None] * (D[:, None, :, None] * np.eye(6))
-        steps = np.linalg.solve(M, -np.broadcast_to(g[:, None, :, None], (*lams.shape, 6, 1)))[..., 0]
-        Xn = np.clip(x[idx, None] + steps, lo[idx, None], hi[idx, None])  # (k, L, 6)
-        Rn, Jn = prob.residuals(Xn.reshape(-1, 6))
-        evals += Rn.shape[0]
-        Rn, Jn = Rn.reshape(*Xn.shape[:2], -1), Jn.reshape(*Xn.shape[:2], 6, -1)
-        fn = prob.costs(Rn, Xn)
-        k = np.argmin(fn, axis=1)
-        rows = np.arange(len(idx))
-        better = fn[rows, k] < f[idx]
-        converged = np.all(np.abs(Xn[rows, k] - x[idx]) < _CONVERGED, axis=1)
-        up = idx[better]
-        x[up], r[up], J[up], f[up] = Xn[rows, k][better], Rn[rows, k][better], Jn[rows, k][better], fn[rows, k][better]
-        lam[up] = np.clip(lams[rows, k][better], 1e-5, 1e3)
-        active[idx[~better | converged]] = False
-    return x, evals
+    """Levenberg–Marquardt on the Cauchy loss at one scale, for k poses (k, 6) (compiled)."""
+    prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
+    return kernels.levenberg_marquardt(fit._rays_ct, np.ascontiguousarray(x, float), np.ascontiguousarray(lo, float),
+                                       np.ascontiguousarray(hi, float), fit._cam, fit.distance_field, fit._geo,
+                                       int(iterations), float(scale_m), prior_w, _LADDER, _CONVERGED)
+
+
+def _poses(X: np.ndarray) -> np.ndarray:
+    """Poses as a C-contiguous float64 array of shape (n, 6)."""
+    return np.ascontiguousarray(np.atleast_2d(np.asarray(X, float)))

@@ -25,7 +25,7 @@ import numpy as np
 from .errors import MapError, NoFeaturesError
 from .grid import MapGrid
 
-__all__ = ["SearchMatrix", "search_matrix", "Fitness", "PenalisedObjective", "bilinear", "bilinear_with_gradient"]
+__all__ = ["SearchMatrix", "search_matrix", "Fitness", "PenalisedObjective", "bilinear"]
 
 
 def _rotate(points: np.ndarray, heading_deg: float) -> np.ndarray:
@@ -382,21 +382,6 @@ def bilinear(w: np.ndarray, q: np.ndarray) -> np.ndarray:
     top = v00 * (1 - fx) + v01 * fx
     bot = v10 * (1 - fx) + v11 * fx
     return top * (1 - fy) + bot * fy
-
-
-def bilinear_with_gradient(w: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`bilinear` and its exact derivatives along columns and rows.
-
-    Returns
-    -------
-    v, dv_dcol, dv_drow : ndarray of float32, each of shape (...)
-        The interpolant and its partial derivatives (per cell) at ``q``.
-    """
-    v00, v01, v10, v11, fx, fy = _corners(w, q)
-    top = v00 * (1 - fx) + v01 * fx
-    bot = v10 * (1 - fx) + v11 * fx
-    d_col = (v01 - v00) * (1 - fy) + (v11 - v10) * fy
-    return top * (1 - fy) + bot * fy, d_col, bot - top
 
 
 def _corners(w: np.ndarray, q: np.ndarray):

@@ -24,6 +24,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from . import kernels
 from .camera import Camera
 from .errors import MapmatchError
 from .fitness import PenalisedObjective, _rotate
@@ -119,6 +120,9 @@ class Coverage:
         self._visible_f = vis
         self._unseen_f = self.unseen.astype(np.float32) * vis  # an unseen sample counts only if visible
         self._unseen_total = np.column_stack([self._unseen_f, vis])
+        self._shown = np.flatnonzero(vis)  # the samples that count at all
+        self._unseen_shown = self._unseen_f[self._shown].astype(np.float64)
+        self._reach_flat = self._reach * (self._L.shape[1] + 1)  # farthest flat offset of a sample
         self._offsets: dict[float, np.ndarray] = {}  # flat footprint offsets per heading
         self.evaluations = 0
 
@@ -167,13 +171,21 @@ class Coverage:
         """:meth:`missed_at` with the camera on flat cell indices of :attr:`padded_shape`
         (each at least the footprint's reach inside the raster), shape (n,)."""
         self.evaluations += len(base)
-        e = self._Lflat[base[:, None] + self._flat_offsets(float(heading_deg))[None, :]]
-        both = e @ self._unseen_total  # (n, 2): unseen expected samples, all expected samples
-        return both[:, 0] / (both[:, 1] + self.epsilon)
+        base = np.asarray(base, np.int64).reshape(-1)
+        if base.size and not (self._reach_flat <= base.min() and base.max() < self._Lflat.size - self._reach_flat):
+            raise MapmatchError("missed_cells: a base cell lies closer to the raster's edge than the footprint's reach")
+        return kernels.missed_shares(self._Lflat, base, self._flat_offsets(float(heading_deg)), self._unseen_shown,
+                                     float(self.epsilon))
+
+    def _cell_terms(self, heading_deg: float) -> tuple:
+        """What :func:`~mapmatch.kernels.penalised_cells` reads of the negative evidence."""
+        return self._Lflat, self._flat_offsets(heading_deg), self._unseen_shown, float(self.epsilon)
 
     def _flat_offsets(self, heading_deg: float) -> np.ndarray:
+        """Flat raster offsets of the shown samples, rotated to ``heading_deg`` (cached)."""
         if heading_deg not in self._offsets:
-            off = np.rint(_rotate(self.footprint.samples, heading_deg) / self.grid.cell_m).astype(np.int64)
+            samples = self.footprint.samples[self._shown]
+            off = np.rint(_rotate(samples, heading_deg) / self.grid.cell_m).astype(np.int64)
             self._offsets[heading_deg] = off[:, 1] * self._L.shape[1] + off[:, 0]
         return self._offsets[heading_deg]
 
@@ -219,10 +231,11 @@ class Penalised(PenalisedObjective):
         obj = self.objective
         if (X.shape[1] == 2 and getattr(obj, "mode", None) == "nearest" and len(obj.matrices) == 1
                 and obj.padded_shape == self.coverage.padded_shape):
-            # both read the same cells: round and clip the candidates once (the swarm's hot path)
-            base = obj.flat_cells(X)
+            # both read the same cells: one compiled pass per candidate (the swarm's hot path)
             obj.evaluations += len(X)
-            return obj.score_cells(base) - self.weight * self.coverage.missed_cells(base, float(self.heading_deg))
+            self.coverage.evaluations += len(X)
+            return kernels.penalised_cells(np.ascontiguousarray(X), *obj._cell_terms(),
+                                           *self.coverage._cell_terms(float(self.heading_deg)), float(self.weight))
         return obj(X) - self.penalty(X)
 
     def penalty(self, X: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
+from . import kernels
 from .errors import MapError, NoFeaturesError
 from .grid import MapGrid
 
@@ -219,7 +220,8 @@ class Fitness:
             self._off_w[i, : len(off)] = val / m.total
         self.n_points = self.matrix.count
         self._uniform = len(self.matrices) == 1 and self._off_w[0].min() == self._off_w[0].max()
-        self._off_w32 = self._off_w.astype(np.float32)
+        # the cells a candidate's base cell may be for every read to stay inside ``w``
+        self._base_range = (-int(self._flat_off.min()), self._wflat.size - 1 - int(self._flat_off.max()))
 
     def _init_linear(self, pts: np.ndarray, wts: np.ndarray | None) -> None:
         self.matrix = None
@@ -320,13 +322,20 @@ class Fitness:
         hidx : ndarray of int, shape (n,), optional
             Index of each candidate's heading in :attr:`headings` (default: the first).
         """
+        base = np.asarray(base, np.int64).reshape(-1)
+        if base.size and not (self._base_range[0] <= base.min() and base.max() <= self._base_range[1]):
+            raise MapError("score_cells: a base cell's search matrix reaches outside the padded map")
         if len(self.matrices) == 1 or hidx is None:
-            vals = self._wflat[base[:, None] + self._flat_off[0][None, :]]
-            if self._uniform:  # the paper's binary p: a plain mean
-                return vals.mean(axis=1, dtype=np.float64)
-            return (vals @ self._off_w32[0]).astype(np.float64)  # float32 sums: ample for [−1, 1]
-        vals = self._wflat[base[:, None] + self._flat_off[hidx]]
-        return np.einsum("nk,nk->n", vals, self._off_w32[hidx]).astype(np.float64)
+            hidx = np.zeros(len(base), np.int64)
+        return kernels.cell_scores(self._wflat, base, self._flat_off, self._off_w, np.asarray(hidx, np.int64),
+                                   self._uniform)
+
+    def _cell_terms(self) -> tuple:
+        """What :func:`~mapmatch.kernels.penalised_cells` reads of a one-heading ``"nearest"``
+        fitness: the grid's geometry, ``w`` and the search matrix's offsets and weights."""
+        g = self.grid
+        geo = np.array([g.origin[0], g.origin[1], g.cell_m, g.shape[0], g.shape[1], self._pad], float)
+        return geo, self._wflat, self._flat_off[0], self._off_w[0], self._uniform
 
     def _rotated(self, X: np.ndarray) -> np.ndarray:
         a = np.radians(X[:, 2])

@@ -20,7 +20,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "distances_jacobian", "levenberg_marquardt"]
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares", "penalised_cells", "swarm_move"]
 
 _DEG = math.pi / 180.0
 _JIT = {"cache": True, "nogil": True}
@@ -61,9 +61,9 @@ def _bilinear(a, qc, qr):
 
 
 @nb.njit(**_JIT)
-def _residuals(rays, pose, cam, dist, geo, off_map, r, Jt):
-    """Distances ``r`` (m,) of one pose's ground points from the centre lines and their
-    derivatives ``Jt`` (6, m); see :func:`distances_jacobian`."""
+def _residuals(rays, pose, cam, dist, geo, off_map, r, Jt, jacobian):
+    """Distances ``r`` (m,) of one pose's ground points from the centre lines and, when
+    ``jacobian``, their derivatives ``Jt`` (6, m); see :func:`distances_jacobian`."""
     tilt0, roll0, height, max_range = cam[0], cam[1], cam[2], cam[3]
     x0, y0, cell, pad = geo[0], geo[1], geo[2], geo[3]
     R, ch, sh, ct, st = _rotation(pose[2], tilt0 + pose[3], roll0 + pose[4])
@@ -80,11 +80,14 @@ def _residuals(rays, pose, cam, dist, geo, off_map, r, Jt):
         ox, oy = rx * t, ry * t
         if not (down > 1e-6 and ox * ox + oy * oy <= max_range * max_range):
             r[j] = off_map
-            for q in range(6):
-                Jt[q, j] = 0.0
+            if jacobian:
+                for q in range(6):
+                    Jt[q, j] = 0.0
             continue
         d, dc, dr = _bilinear(dist, (ox + pose[0] - x0) * inv - 0.5 + pad, (oy + pose[1] - y0) * inv - 0.5 + pad)
         r[j] = d
+        if not jacobian:
+            continue
         gx, gy = dc * inv, dr * inv  # ∂d/∂(world x, y), per metre
         # a ray turning by (dx, dy, dz) moves its ground point by t · (dx, dy) + t · ray_xy · dz / down
         tx, ty = gx * t * _DEG, gy * t * _DEG
@@ -130,7 +133,7 @@ def distances_jacobian(rays, X, cam, dist, geo, off_map):
     d = np.empty((n, m))
     Jt = np.empty((n, 6, m))
     for k in range(n):
-        _residuals(rays, X[k], cam, dist, geo, off_map, d[k], Jt[k])
+        _residuals(rays, X[k], cam, dist, geo, off_map, d[k], Jt[k], True)
     return d, Jt
 
 
@@ -166,16 +169,26 @@ def attitude_scores(rays, X, cam, w, geo, outside, weights):
 
 
 @nb.njit(**_JIT)
-def _normal(x, r, Jt, c2, prior_w, A, g):
-    """Cauchy cost of one pose and its IRLS normal matrix ``A`` (6, 6) and gradient ``g`` (6,),
-    with Gaussian priors (σ⁻² ``prior_w``) on Δtilt, Δroll and the height scale around (0, 0, 1)."""
-    A[:] = 0.0
-    g[:] = 0.0
+def _cost(x, r, c2, prior_w):
+    """Cauchy cost of one pose's residuals ``r`` (m,) plus Gaussian priors (σ⁻² ``prior_w``)
+    on Δtilt, Δroll and the height scale around (0, 0, 1); dimensionless."""
     cost = 0.0
     for j in range(r.shape[0]):
-        rr = r[j] * r[j] / c2
-        cost += 0.5 * math.log1p(rr)
-        wj = 1.0 / (1.0 + rr) / c2
+        cost += 0.5 * math.log1p(r[j] * r[j] / c2)
+    mu = (0.0, 0.0, 1.0)
+    for q in range(3):
+        e = x[3 + q] - mu[q]
+        cost += 0.5 * prior_w[q] * e * e
+    return cost
+
+
+@nb.njit(**_JIT)
+def _normal(x, r, Jt, c2, prior_w, A, g):
+    """IRLS normal matrix ``A`` (6, 6) and gradient ``g`` (6,) of :func:`_cost` at one pose."""
+    A[:] = 0.0
+    g[:] = 0.0
+    for j in range(r.shape[0]):
+        wj = 1.0 / (1.0 + r[j] * r[j] / c2) / c2
         for a in range(6):
             ja = Jt[a, j] * wj
             if ja == 0.0:
@@ -188,11 +201,8 @@ def _normal(x, r, Jt, c2, prior_w, A, g):
             A[a, b] = A[b, a]
     mu = (0.0, 0.0, 1.0)
     for q in range(3):
-        e = x[3 + q] - mu[q]
-        cost += 0.5 * prior_w[q] * e * e
         A[3 + q, 3 + q] += prior_w[q]
-        g[3 + q] += prior_w[q] * e
-    return cost
+        g[3 + q] += prior_w[q] * (x[3 + q] - mu[q])
 
 
 @nb.njit(**_JIT)
@@ -260,16 +270,15 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
     c2 = scale * scale
     off_map = 10.0 * scale
     X = X0.copy()
-    r, Jt = np.empty(m), np.empty((6, m))
-    rn, Jn = np.empty(m), np.empty((6, m))
-    A, g, An, gn = np.empty((6, 6)), np.empty(6), np.empty((6, 6)), np.empty(6)
-    Ab, gb = np.empty((6, 6)), np.empty(6)
+    r, Jt, rn = np.empty(m), np.empty((6, m)), np.empty(m)
+    A, g = np.empty((6, 6)), np.empty(6)
     M, b, step, xn, xb = np.empty((6, 6)), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
     evals = 0
     for k in range(k_n):
         x = X[k]
-        _residuals(rays, x, cam, dist, geo, off_map, r, Jt)
-        f = _normal(x, r, Jt, c2, prior_w, A, g)
+        _residuals(rays, x, cam, dist, geo, off_map, r, Jt, True)
+        f = _cost(x, r, c2, prior_w)
+        _normal(x, r, Jt, c2, prior_w, A, g)
         evals += 1
         lam = 1e-3
         for _ in range(iterations):
@@ -284,13 +293,13 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
                 _solve(M, b, step)
                 for a in range(6):
                     xn[a] = min(max(x[a] + step[a], lo[k, a]), hi[k, a])
-                _residuals(rays, xn, cam, dist, geo, off_map, rn, Jn)
-                fn = _normal(xn, rn, Jn, c2, prior_w, An, gn)
+                # the cost decides; only the pose taken needs its Jacobian
+                _residuals(rays, xn, cam, dist, geo, off_map, rn, Jt, False)
+                fn = _cost(xn, rn, c2, prior_w)
                 evals += 1
                 if fn < fb:  # the first of equal costs, as argmin
                     fb, lb = fn, li
                     xb[:] = xn
-                    Ab[:], gb[:] = An, gn
             small = True
             for a in range(6):
                 if abs(xb[a] - x[a]) >= converged[a]:
@@ -298,9 +307,150 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
             if not fb < f:
                 break
             x[:] = xb
-            A[:], g[:] = Ab, gb
             f = fb
             lam = min(max(lb, 1e-5), 1e3)
             if small:
                 break
+            _residuals(rays, x, cam, dist, geo, off_map, r, Jt, True)
+            _normal(x, r, Jt, c2, prior_w, A, g)
     return X, evals
+
+
+@nb.njit(**_JIT)
+def cell_scores(wflat, base, off, weights, hidx, uniform):
+    """Equation (11) on map cells: ``Σ_j weights[h, j] · wflat[base + off[h, j]]`` per candidate.
+
+    Parameters
+    ----------
+    wflat : ndarray of float32, shape (cells,)
+        The padded ``w``, flattened.
+    base : ndarray of int64, shape (n,)
+        Flat cell of each candidate.
+    off, weights : ndarray, shape (H, k)
+        Flat offsets of each heading's search-matrix cells and their weights (``p / Σ p``;
+        0 pads short rows).
+    hidx : ndarray of int64, shape (n,)
+        Heading row of each candidate.
+    uniform : bool
+        All weights of the single row equal (the paper's binary ``p``): a plain mean.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    n, k = base.shape[0], off.shape[1]
+    out = np.empty(n)
+    for i in range(n):
+        b, h = base[i], hidx[i]
+        out[i] = _gather_sum(wflat, b, off[h]) / k if uniform else _gather_dot(wflat, b, off[h], weights[h])
+    return out
+
+
+@nb.njit(**_JIT)
+def missed_shares(lflat, base, off, unseen, epsilon):
+    """Negative evidence on map cells: ``Σ unseen · L / (Σ L + ε)`` over the footprint
+    samples at flat offsets ``off`` (k,) from each candidate's cell ``base`` (n,)."""
+    out = np.empty(base.shape[0])
+    for i in range(base.shape[0]):
+        out[i] = _gather_dot(lflat, base[i], off, unseen) / (_gather_sum(lflat, base[i], off) + epsilon)
+    return out
+
+
+@nb.njit(**_JIT)
+def swarm_move(x, v, pbest, pval, gbest, r, inertia, c1, c2, lo, hi, vmax, neighbours, reflect):
+    """One move of a particle swarm, equations (6)–(7), in place on ``x`` and ``v`` (n, d).
+
+    ``v ← ω v + c1 r[0] (pBest − x) + c2 r[1] (guide − x)`` with the guide ``gbest`` (d,)
+    or, for ``neighbours`` = k > 0, the best personal best (first of equals, in ring order
+    ``i − k … i + k``) of each particle's ring; ``v`` clamped to ±``vmax`` (d,) unless that
+    is empty; then ``x ← x + v``, and a particle leaving the box ``[lo, hi]`` bounces
+    back (``reflect``: position mirrored, velocity reversed) or stops at the wall
+    (velocity 0), and is clamped inside. The arithmetic is numpy's, operation by operation.
+    """
+    n, d = x.shape
+    for i in range(n):
+        g = (i - neighbours) % n
+        for o in range(1 - neighbours, neighbours + 1):
+            j = (i + o) % n
+            if pval[j] > pval[g]:
+                g = j
+        for a in range(d):
+            guide = gbest[a] if neighbours == 0 else pbest[g, a]
+            va = inertia * v[i, a] + c1 * r[0, i, a] * (pbest[i, a] - x[i, a]) + c2 * r[1, i, a] * (guide - x[i, a])
+            if vmax.shape[0] > 0:
+                va = min(max(va, -vmax[a]), vmax[a])
+            xa = x[i, a] + va
+            if xa > hi[a] or xa < lo[a]:
+                if reflect:
+                    xa = 2 * hi[a] - xa if xa > hi[a] else 2 * lo[a] - xa
+                    va = -va
+                else:
+                    va = 0.0
+            x[i, a] = min(max(xa, lo[a]), hi[a])
+            v[i, a] = va
+
+
+@nb.njit(**_JIT)
+def penalised_cells(X, geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight):
+    """Equation (11) minus ``weight`` × the negative evidence, for positions on map cells.
+
+    Each candidate ``(x, y)`` (rows of ``X``) is rounded to its cell (half to even, as
+    ``np.rint``) and clamped onto the grid; ``geo`` = (x0, y0, cell, rows, cols, pad) of a
+    raster padded by ``pad`` ≥ every offset's reach, so every read stays inside. Then
+    :func:`cell_scores` (one heading row ``off``, ``weights`` of shape (k,)) minus
+    ``weight`` × :func:`missed_shares` (``lflat``, ``foff``, ``unseen``, ``epsilon``).
+    """
+    x0, y0, cell, rows, cols, pad = geo[0], geo[1], geo[2], int(geo[3]), int(geo[4]), int(geo[5])
+    width = cols + 2 * pad
+    n, k = X.shape[0], off.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        c = np.rint((X[i, 0] - x0) / cell - 0.5)
+        r = np.rint((X[i, 1] - y0) / cell - 0.5)
+        c = min(max(c, 0.0), cols - 1.0) if c == c else 0.0  # NaN: the first cell
+        r = min(max(r, 0.0), rows - 1.0) if r == r else 0.0
+        b = (int(r) + pad) * width + int(c) + pad
+        s = _gather_sum(wflat, b, off) / k if uniform else _gather_dot(wflat, b, off, weights)
+        expected = _gather_sum(lflat, b, foff)
+        missed = _gather_dot(lflat, b, foff, unseen)
+        out[i] = s - weight * (missed / (expected + epsilon))
+    return out
+
+
+# Four running sums, not one: a single sum waits for each addition to finish before the
+# next (the adds' latency, not the reads, bounded these loops); the order is fixed, so the
+# result is the same on every machine.
+@nb.njit(inline="always", **_JIT)
+def _gather_sum(a, b, off):
+    """``Σ_j a[b + off[j]]``."""
+    s0 = s1 = s2 = s3 = 0.0
+    k = off.shape[0]
+    j = 0
+    while j + 4 <= k:
+        s0 += a[b + off[j]]
+        s1 += a[b + off[j + 1]]
+        s2 += a[b + off[j + 2]]
+        s3 += a[b + off[j + 3]]
+        j += 4
+    while j < k:
+        s0 += a[b + off[j]]
+        j += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@nb.njit(inline="always", **_JIT)
+def _gather_dot(a, b, off, weights):
+    """``Σ_j a[b + off[j]] · weights[j]``."""
+    s0 = s1 = s2 = s3 = 0.0
+    k = off.shape[0]
+    j = 0
+    while j + 4 <= k:
+        s0 += a[b + off[j]] * weights[j]
+        s1 += a[b + off[j + 1]] * weights[j + 1]
+        s2 += a[b + off[j + 2]] * weights[j + 2]
+        s3 += a[b + off[j + 3]] * weights[j + 3]
+        j += 4
+    while j < k:
+        s0 += a[b + off[j]] * weights[j]
+        j += 1
+    return (s0 + s1) + (s2 + s3)

@@ -13,6 +13,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from . import kernels
 from .errors import OptimiserError
 
 __all__ = ["OptimiseResult", "Optimiser", "ParticleSwarm", "Exhaustive", "check_bounds", "pattern_search"]
@@ -166,9 +167,7 @@ class ParticleSwarm:
         g = int(np.argmax(pval))
         gbest, gval = pbest[g].copy(), float(pval[g])
         history = [self._snap(x, gbest, gval)] if record else []
-        vmax = None if self.velocity_clamp is None else self.velocity_clamp * width
-        ring = None if self.neighbours is None else self._ring(len(x))
-        rows = np.arange(len(x))
+        vmax = np.empty(0) if self.velocity_clamp is None else self.velocity_clamp * width
         stale = 0
         for it in range(1, self.iterations):
             if coarse is not None and it == self.coarse_iterations:
@@ -179,11 +178,8 @@ class ParticleSwarm:
                 g = int(np.argmax(pval))
                 gbest, gval = pbest[g].copy(), float(pval[g])
             r = gen.random((2, *x.shape))  # the same stream as two draws of x.shape
-            guide = gbest if ring is None else pbest[ring[rows, np.argmax(pval[ring], axis=1)]]
-            v = self.inertia * v + self.c1 * r[0] * (pbest - x) + self.c2 * r[1] * (guide - x)
-            if vmax is not None:
-                v = np.clip(v, -vmax, vmax)
-            x, v = self._move(x, v, lo, hi)
+            kernels.swarm_move(x, v, pbest, pval, gbest, r, float(self.inertia), float(self.c1), float(self.c2), lo, hi,
+                               vmax, int(self.neighbours or 0), self.boundary == "reflect")
             fx = np.asarray(obj(x), dtype=float)
             evals += len(x)
             better = fx > pval
@@ -201,23 +197,6 @@ class ParticleSwarm:
             gbest, gval, extra = pattern_search(f, gbest, gval, lo, hi, steps, self.polish)
             evals += extra
         return OptimiseResult(gbest, gval, evals, history, samples=(pbest, pval))
-
-    def _move(self, x, v, lo, hi):
-        # np.minimum / np.maximum, not np.clip: the same values, less overhead per call
-        x = x + v
-        over, under = x > hi, x < lo
-        if self.boundary == "reflect":
-            x = np.where(over, 2 * hi - x, np.where(under, 2 * lo - x, x))
-            v = np.where(over | under, -v, v)
-        else:
-            v = np.where(over | under, 0.0, v)
-        # after a reflection: a very fast particle may overshoot twice
-        return np.minimum(np.maximum(x, lo), hi), v
-
-    def _ring(self, n: int) -> np.ndarray:
-        """Indices of each particle's ring neighbourhood (itself and ``neighbours`` either side), (n, 2k + 1)."""
-        k = int(self.neighbours)
-        return (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n
 
     @staticmethod
     def _snap(x, gbest, gval):

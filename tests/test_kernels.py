@@ -74,3 +74,71 @@ def test_wild_poses_read_inside_the_rasters(grid, pixels):
     assert fit(wild).shape == (4,)
     d, J = fit.distances_with_jacobian(wild, off_map_m=0.7)
     assert d.shape == (4, len(pixels)) and J.shape == (4, len(pixels), 6)
+
+
+def test_the_swarms_fused_path_equals_fitness_minus_penalty():
+    from mapmatch.coverage import Coverage, Footprint, Penalised
+    from mapmatch.fitness import Fitness
+    from mapmatch_soccer_field.render import visible_line_points
+
+    grid = FieldMap(field_model("spl"), search_margin_m=0.3).grid()
+    pose = (1.85, -1.10, 35.0)
+    pts = visible_line_points(field_model("spl"), CAM, x=pose[0], y=pose[1], heading_deg=pose[2], spacing_m=0.02,
+                              max_range_m=4.5)
+    foot = Footprint.of(CAM, range_m=3.5, spacing_m=0.15)
+    rng = np.random.default_rng(0)
+    XY = np.vstack([[pose[:2]], rng.uniform(-7, 7, (60, 2)), [[1e6, -1e6], [-1e6, 1e6]]])
+    for weights in (None, rng.uniform(0.2, 1.0, len(pts))):
+        fit = Fitness(grid, pts, heading_deg=pose[2], point_weights=weights)
+        visible = rng.random(len(foot.samples)) < 0.8
+        cov = Coverage(grid, foot, pts, pad=fit.pad, visible=visible)
+        assert cov.padded_shape == fit.padded_shape  # the fused path's condition
+        fused = Penalised(fit, cov, 0.5, pose[2])(XY)
+        base = fit.flat_cells(XY)
+        np.testing.assert_array_equal(fused, fit.score_cells(base) - 0.5 * cov.missed_cells(base, pose[2]))
+        # and the gathers against numpy
+        off, val = fit.matrix.cells()
+        w = grid.padded(fit.pad).ravel()
+        flat_off = off[:, 1] * fit.padded_shape[1] + off[:, 0]
+        ref = (w[base[:, None] + flat_off[None, :]].astype(float) @ (val / val.sum()))
+        np.testing.assert_allclose(fit.score_cells(base), ref, atol=1e-6)
+
+
+def _numpy_move(x, v, pbest, pval, gbest, r, inertia, c1, c2, lo, hi, vmax, k, reflect):
+    """The swarm's move written with whole-array numpy (the reference)."""
+    n = len(x)
+    if k:
+        ring = (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n
+        guide = pbest[ring[np.arange(n), np.argmax(pval[ring], axis=1)]]
+    else:
+        guide = gbest
+    v = inertia * v + c1 * r[0] * (pbest - x) + c2 * r[1] * (guide - x)
+    if len(vmax):
+        v = np.clip(v, -vmax, vmax)
+    x = x + v
+    over, under = x > hi, x < lo
+    if reflect:
+        x = np.where(over, 2 * hi - x, np.where(under, 2 * lo - x, x))
+        v = np.where(over | under, -v, v)
+    else:
+        v = np.where(over | under, 0.0, v)
+    return np.minimum(np.maximum(x, lo), hi), v
+
+
+@pytest.mark.parametrize("k, reflect, clamp", [(0, False, False), (0, True, False), (3, True, True), (5, False, True)])
+def test_swarm_move_is_numpys_arithmetic(k, reflect, clamp):
+    from mapmatch import kernels
+
+    rng = np.random.default_rng(k)
+    lo, hi = np.array([-1.0, 0.0, -10.0]), np.array([1.0, 2.0, 10.0])
+    x = lo + rng.random((40, 3)) * (hi - lo)
+    v = rng.normal(0, 3.0, (40, 3))
+    pbest, pval = x + rng.normal(0, 0.1, x.shape), rng.random(40)
+    pval[7] = pval[8] = 2.0  # ties: the first in ring order wins
+    gbest, r = pbest[3].copy(), rng.random((2, 40, 3))
+    vmax = 0.2 * (hi - lo) if clamp else np.empty(0)
+    want = _numpy_move(x, v, pbest, pval, gbest, r, 0.8, 2.0, 2.0, lo, hi, vmax, k, reflect)
+    kernels.swarm_move(x, v, pbest, pval, gbest, r, 0.8, 2.0, 2.0, lo, hi, vmax, k, reflect)
+    np.testing.assert_array_equal(x, want[0])
+    np.testing.assert_array_equal(v, want[1])
+    assert np.all((x >= lo) & (x <= hi))

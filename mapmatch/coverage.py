@@ -28,7 +28,7 @@ from . import kernels
 from .camera import Camera
 from .errors import MapmatchError
 from .fitness import PenalisedObjective, _rotate
-from .grid import MapGrid, point_raster
+from .grid import MapGrid
 
 __all__ = ["Footprint", "Coverage", "Penalised"]
 
@@ -127,14 +127,10 @@ class Coverage:
         self.evaluations = 0
 
     def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:
-        if len(F) == 0:
-            return np.zeros(0, bool)
-        cell = self.grid.cell_m
-        R = int(math.ceil(float(np.abs(F).max()) / cell)) + 1
-        img = 255 - point_raster(pts, cell_m=cell, radius_cells=R)[0]  # 0 on the points: distances to them
-        d = cv2.distanceTransform(img, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
-        fi = np.rint(F / cell).astype(np.int64) + R
-        return d[fi[:, 1], fi[:, 0]] > tol + slope * np.hypot(F[:, 0], F[:, 1])
+        """Samples with no observed point (both on the map's cells) within ``tol + slope × range``."""
+        tolerance = tol + slope * np.hypot(F[:, 0], F[:, 1])
+        return kernels.unseen_samples(np.ascontiguousarray(pts.reshape(-1, 2)), float(self.grid.cell_m),
+                                      np.ascontiguousarray(F, float), tolerance)
 
     def missed(self, X: np.ndarray) -> np.ndarray:
         """Share of expected features unseen for poses ``(x, y, heading, ...)``, shape (n,)."""

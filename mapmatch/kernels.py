@@ -20,7 +20,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares", "penalised_cells", "swarm_move"]
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares", "penalised_cells", "swarm_move", "unseen_samples"]
 
 _DEG = math.pi / 180.0
 _JIT = {"cache": True, "nogil": True}
@@ -454,3 +454,56 @@ def _gather_dot(a, b, off, weights):
         s0 += a[b + off[j]] * weights[j]
         j += 1
     return (s0 + s1) + (s2 + s3)
+
+
+@nb.njit(**_JIT)
+def unseen_samples(points, cell, samples, tolerance):
+    """Which footprint samples have no observed point within their tolerance.
+
+    Points and samples are rounded to cells of ``cell`` metres (half to even, as
+    ``np.rint``); a sample is seen when a point's cell centre lies within
+    ``tolerance`` (metres, per sample) of its cell centre.
+
+    Parameters
+    ----------
+    points : ndarray, shape (m, 2)
+        Observed points, camera ground frame, metres.
+    cell : float
+        Raster cell, metres.
+    samples : ndarray, shape (k, 2)
+        Footprint samples, same frame, metres.
+    tolerance : ndarray, shape (k,)
+        Metres.
+
+    Returns
+    -------
+    ndarray of bool, shape (k,)
+    """
+    k = samples.shape[0]
+    unseen = np.ones(k, np.bool_)
+    if k == 0:
+        return unseen
+    reach = 0.0
+    for s in range(k):
+        reach = max(reach, abs(samples[s, 0]), abs(samples[s, 1]))
+    R = int(math.ceil(reach / cell + tolerance.max() / cell)) + 1
+    n = 2 * R + 1
+    raster = np.zeros((n, n), np.bool_)
+    for i in range(points.shape[0]):
+        c, r = np.rint(points[i, 0] / cell), np.rint(points[i, 1] / cell)
+        if abs(c) <= R and abs(r) <= R:  # also false for NaN
+            raster[int(r) + R, int(c) + R] = True
+    for s in range(k):
+        c0, r0 = int(np.rint(samples[s, 0] / cell)) + R, int(np.rint(samples[s, 1] / cell)) + R
+        rad = tolerance[s] / cell
+        span = int(rad)
+        found = False
+        for dr in range(-span, span + 1):
+            for dc in range(-span, span + 1):
+                if dr * dr + dc * dc <= rad * rad and raster[r0 + dr, c0 + dc]:
+                    found = True
+                    break
+            if found:
+                break
+        unseen[s] = not found
+    return unseen

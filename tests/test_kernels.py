@@ -142,3 +142,20 @@ def test_swarm_move_is_numpys_arithmetic(k, reflect, clamp):
     np.testing.assert_array_equal(x, want[0])
     np.testing.assert_array_equal(v, want[1])
     assert np.all((x >= lo) & (x <= hi))
+
+
+def test_unseen_samples_equal_brute_force_distances():
+    from mapmatch import kernels
+
+    rng = np.random.default_rng(1)
+    cell = 0.05
+    points = np.vstack([rng.uniform(-4.5, 4.5, (800, 2)), [[np.nan, 1.0], [1e9, 0.0]]])
+    samples = rng.uniform(-3.5, 3.5, (300, 2))
+    tol = 0.12 + 0.04 * np.hypot(samples[:, 0], samples[:, 1])
+    got = kernels.unseen_samples(points, cell, samples, tol)
+    pc = np.rint(points[:800] / cell)
+    sc = np.rint(samples / cell)
+    d = np.sqrt(((sc[:, None, :] - pc[None, :, :]) ** 2).sum(-1)).min(axis=1) * cell
+    np.testing.assert_array_equal(got, d > tol + 1e-12)
+    assert 0 < got.sum() < len(got)
+    assert kernels.unseen_samples(points, cell, samples[:0], tol[:0]).shape == (0,)

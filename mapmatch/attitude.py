@@ -162,8 +162,8 @@ def refine_least_squares(
     or a misdetection put far from any line barely pull) plus Gaussian priors on the
     attitude corrections. Where eq. (11) only says "on a line or not", the distances say
     by how much and in which direction, so a few steps reach the centre of the basin that
-    a pattern search approaches in many. Several start poses are polished together, in
-    one batched re-projection per step.
+    a pattern search approaches in many. Each start pose is polished on its own, in a
+    compiled loop (:func:`mapmatch.kernels.levenberg_marquardt`).
 
     Parameters
     ----------

@@ -225,14 +225,25 @@ class Penalised(PenalisedObjective):
         """The penalised objective for candidates of shape (n, d), → (n,)."""
         X = np.atleast_2d(np.asarray(X, float))
         obj = self.objective
-        if (X.shape[1] == 2 and getattr(obj, "mode", None) == "nearest" and len(obj.matrices) == 1
-                and obj.padded_shape == self.coverage.padded_shape):
+        terms = self._fused() if X.shape[1] == 2 else None
+        if terms is not None:
             # both read the same cells: one compiled pass per candidate (the swarm's hot path)
             obj.evaluations += len(X)
             self.coverage.evaluations += len(X)
-            return kernels.penalised_cells(np.ascontiguousarray(X), *obj._cell_terms(),
-                                           *self.coverage._cell_terms(float(self.heading_deg)), float(self.weight))
+            return kernels.penalised_cells(np.ascontiguousarray(X), *terms)
         return obj(X) - self.penalty(X)
+
+    def _fused(self) -> tuple | None:
+        """The arguments of :func:`~mapmatch.kernels.penalised_cells` for this objective, or
+        None when it is not a one-heading ``"nearest"`` fitness on the coverage's raster
+        (built on first use)."""
+        if "_terms" not in self.__dict__:
+            obj = self.objective
+            ok = (getattr(obj, "mode", None) == "nearest" and len(obj.matrices) == 1
+                  and obj.padded_shape == self.coverage.padded_shape and self.heading_deg is not None)
+            self._terms = ((*obj._cell_terms(), *self.coverage._cell_terms(float(self.heading_deg)), float(self.weight))
+                           if ok else None)
+        return self._terms
 
     def penalty(self, X: np.ndarray) -> np.ndarray:
         """``λ · missed`` for candidates of shape (n, d), → (n,)."""

@@ -441,6 +441,7 @@ class PenalisedObjective:
         """The same penalty around another objective."""
         other = copy.copy(self)
         other.__dict__.pop("coarse", None)
+        other.__dict__.pop("_terms", None)  # what a subclass cached of the old objective
         PenalisedObjective.__init__(other, inner)
         return other
 

@@ -20,7 +20,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares", "penalised_cells", "swarm_move", "unseen_samples"]
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares", "penalised_cells", "swarm_move", "swarm_remember", "unseen_samples"]
 
 _DEG = math.pi / 180.0
 _JIT = {"cache": True, "nogil": True}
@@ -507,3 +507,23 @@ def unseen_samples(points, cell, samples, tolerance):
                 break
         unseen[s] = not found
     return unseen
+
+
+@nb.njit(**_JIT)
+def swarm_remember(x, fx, pbest, pval):
+    """Keep each particle's best: where ``fx > pval``, ``pbest ← x`` and ``pval ← fx`` (in
+    place); returns the index of the best ``pval`` (the first of equals, or the first NaN,
+    as ``np.argmax``)."""
+    n, d = x.shape
+    for i in range(n):
+        if fx[i] > pval[i]:
+            pval[i] = fx[i]
+            for a in range(d):
+                pbest[i, a] = x[i, a]
+    g = 0
+    for i in range(n):
+        if pval[i] != pval[i]:
+            return i
+        if pval[i] > pval[g]:
+            g = i
+    return g

@@ -161,7 +161,7 @@ class ParticleSwarm:
         coarse = getattr(f, "coarse", None) if self.coarse_iterations > 0 else None
         obj = coarse if coarse is not None else f
         v = np.zeros_like(x)
-        fx = np.asarray(obj(x), dtype=float)
+        fx = _scores(obj, x)
         evals = len(x)
         pbest, pval = x.copy(), fx.copy()
         g = int(np.argmax(pval))
@@ -173,18 +173,16 @@ class ParticleSwarm:
             if coarse is not None and it == self.coarse_iterations:
                 # leave the smooth landscape: re-score what the swarm learnt on the real one
                 obj, coarse = f, None
-                pval = np.asarray(f(pbest), dtype=float)
+                pval = _scores(f, pbest)
                 evals += len(pbest)
                 g = int(np.argmax(pval))
                 gbest, gval = pbest[g].copy(), float(pval[g])
             r = gen.random((2, *x.shape))  # the same stream as two draws of x.shape
             kernels.swarm_move(x, v, pbest, pval, gbest, r, float(self.inertia), float(self.c1), float(self.c2), lo, hi,
                                vmax, int(self.neighbours or 0), self.boundary == "reflect")
-            fx = np.asarray(obj(x), dtype=float)
+            fx = _scores(obj, x)
             evals += len(x)
-            better = fx > pval
-            pbest[better], pval[better] = x[better], fx[better]
-            g = int(np.argmax(pval))
+            g = kernels.swarm_remember(x, fx, pbest, pval)
             if pval[g] > gval:
                 gbest, gval, stale = pbest[g].copy(), float(pval[g]), 0
             else:
@@ -201,6 +199,14 @@ class ParticleSwarm:
     @staticmethod
     def _snap(x, gbest, gval):
         return {"positions": x.copy(), "best_x": gbest.copy(), "best_value": gval}
+
+
+def _scores(f: Objective, x: np.ndarray) -> np.ndarray:
+    """``f(x)`` as a fresh, writable float64 array of shape (n,)."""
+    fx = np.array(f(x), dtype=float)
+    if fx.shape != (len(x),):
+        raise OptimiserError(f"the objective returned shape {fx.shape} for {len(x)} candidates")
+    return fx
 
 
 def pattern_search(f, x, fx, lo, hi, steps, rounds):

@@ -93,9 +93,15 @@ def test_the_swarms_fused_path_equals_fitness_minus_penalty():
         visible = rng.random(len(foot.samples)) < 0.8
         cov = Coverage(grid, foot, pts, pad=fit.pad, visible=visible)
         assert cov.padded_shape == fit.padded_shape  # the fused path's condition
-        fused = Penalised(fit, cov, 0.5, pose[2])(XY)
+        fit.coarse = fit.on(grid.reweighted(max_d=30.0))
+        pen = Penalised(fit, cov, 0.5, pose[2])
+        fused = pen(XY)
         base = fit.flat_cells(XY)
-        np.testing.assert_array_equal(fused, fit.score_cells(base) - 0.5 * cov.missed_cells(base, pose[2]))
+        missed = cov.missed_cells(base, pose[2])
+        np.testing.assert_array_equal(fused, fit.score_cells(base) - 0.5 * missed)
+        # the smoother objective's penalised twin reads its own w, not the cached one
+        np.testing.assert_array_equal(pen.coarse(XY), fit.coarse.score_cells(base) - 0.5 * missed)
+        assert not np.array_equal(pen.coarse(XY), fused)
         # and the gathers against numpy
         off, val = fit.matrix.cells()
         w = grid.padded(fit.pad).ravel()
@@ -159,3 +165,21 @@ def test_unseen_samples_equal_brute_force_distances():
     np.testing.assert_array_equal(got, d > tol + 1e-12)
     assert 0 < got.sum() < len(got)
     assert kernels.unseen_samples(points, cell, samples[:0], tol[:0]).shape == (0,)
+
+
+def test_swarm_remember_keeps_personal_bests_like_numpy():
+    from mapmatch import kernels
+
+    rng = np.random.default_rng(2)
+    x, pbest = rng.random((30, 3)), rng.random((30, 3))
+    fx, pval = rng.random(30), rng.random(30)
+    fx[4] = np.nan  # a NaN score never replaces a best
+    better = fx > pval
+    want_pbest, want_pval = pbest.copy(), pval.copy()
+    want_pbest[better], want_pval[better] = x[better], fx[better]
+    g = kernels.swarm_remember(x, fx, pbest, pval)
+    np.testing.assert_array_equal(pbest, want_pbest)
+    np.testing.assert_array_equal(pval, want_pval)
+    assert g == int(np.argmax(want_pval))
+    pval[7] = np.nan
+    assert kernels.swarm_remember(x, fx, pbest, pval) == 7 == int(np.argmax(pval))

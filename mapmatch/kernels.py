@@ -1,10 +1,17 @@
-"""Compiled loops of the polish: pixels re-projected under full poses, scored and fitted.
+"""Compiled loops of the hot paths: the swarm's objective and move, and the polish.
 
-The polish (:mod:`mapmatch.attitude`) works on a few hundred pixels and a few poses at
-a time. Written with numpy, each of its steps is some ninety array operations on arrays
-of a few hundred numbers, and their per-call overhead, not the arithmetic, was most of
-its time. These loops (numba, compiled on first use and cached on disk) do the same
-arithmetic per point, in one pass, with no temporaries.
+A frame's swarm scores some 1 600 placements in 30 rounds, and its polish re-projects a
+few hundred pixels under a few poses per step. Written with numpy, each round or step is
+tens of array operations on arrays of a few hundred numbers, and their per-call overhead,
+not the arithmetic, was most of the frame's time. These loops (numba; compiled on first
+use, cached on disk, free of the GIL) do the same arithmetic per point in one pass:
+
+* the swarm: :func:`penalised_cells` (eq. 11 minus the negative evidence on map cells),
+  :func:`cell_scores`, :func:`missed_shares`, :func:`swarm_move` (eq. 6–7) and
+  :func:`swarm_remember` (personal bests); :func:`unseen_samples` builds the negative
+  evidence of a frame;
+* the polish: :func:`attitude_scores` (eq. 11 of full poses), :func:`distances_jacobian`
+  and :func:`levenberg_marquardt`.
 
 All angles are degrees; poses are rows ``(x, y, heading, Δtilt, Δroll, height scale)``.
 Grid positions follow :class:`~mapmatch.grid.MapGrid`: the cell of world point
@@ -20,7 +27,8 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares", "penalised_cells", "swarm_move", "swarm_remember", "unseen_samples"]
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares",
+           "penalised_cells", "swarm_move", "swarm_remember", "unseen_samples"]
 
 _DEG = math.pi / 180.0
 _JIT = {"cache": True, "nogil": True}

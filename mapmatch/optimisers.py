@@ -272,9 +272,7 @@ class Exhaustive:
     @staticmethod
     def _dense(f, b, grid) -> OptimiseResult:
         """Dense correlation over every cell (and every candidate heading in a 3-D box)."""
-        # rounded to 1e-6: on a flat plateau (a lone line seen end on) the correlation's float
-        # noise (~1e-7, and it depends on OpenCV's thread count) must not pick the cells
-        values = np.round(f.dense(), 6)
+        values = f.dense()
         if values.ndim == 2:
             values = values[None]
         heads = np.asarray(getattr(f, "headings", None) if values.shape[0] > 1 else [0.0], float)

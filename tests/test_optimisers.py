@@ -136,32 +136,3 @@ def test_bad_options():
     with pytest.raises(OptimiserError, match="neighbours"):
         ParticleSwarm(neighbours=0)
 
-
-class _Plateau:
-    """A "nearest" objective whose dense form is a flat plateau with float noise of ~1e-7
-    (as a correlation's, which depends on the thread count), everywhere else lower."""
-
-    mode = "nearest"
-
-    def __init__(self, grid, noise_seed):
-        self.grid = grid
-        rng = np.random.default_rng(noise_seed)
-        self.values = np.full(grid.shape, 0.5) + rng.normal(0, 1e-7, grid.shape)
-        self.values[5:12, 3:15] += 0.5  # the plateau
-
-    def __call__(self, X):
-        return np.zeros(len(np.atleast_2d(X)))
-
-    def dense(self):
-        return self.values
-
-
-def test_exhaustive_ignores_float_noise_on_a_plateau():
-    from mapmatch.grid import MapGrid
-
-    grid = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
-    bounds = grid.search_bounds
-    runs = [Exhaustive().maximise(_Plateau(grid, s), bounds) for s in range(4)]
-    assert all(np.array_equal(r.x, runs[0].x) for r in runs)
-    np.testing.assert_allclose(runs[0].x, grid.cell_to_world(np.array([[3, 5]]))[0])  # the plateau's first cell
-    assert runs[0].value == 1.0

@@ -22,8 +22,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import kernels
 from .attitude import camera_rays
-from .camera import Camera, rotation_matrices
+from .camera import Camera
 from .grid import point_raster
 from .interfaces import TopView
 
@@ -130,21 +131,9 @@ class LineLevelling:
         pts, uv = np.asarray(top.points, float), np.asarray(top.uv, float)
         step = -(-len(pts) // self.max_search_points)  # an even subset finds each segment's pixels
         pts, uv = pts[::step], uv[::step]
-        out = []
-        for x0, y0, x1, y1 in segs:
-            d = np.array([x1 - x0, y1 - y0])
-            length = math.hypot(d[0], d[1])
-            d /= length
-            rx, ry = pts[:, 0] - x0, pts[:, 1] - y0
-            along = rx * d[0] + ry * d[1]
-            near = (np.abs(ry * d[0] - rx * d[1]) < self.inlier_m) & (along > -self.cell_m)
-            near &= along < length + self.cell_m
-            if np.count_nonzero(near) < 10:
-                continue
-            q = np.compress(near, uv, axis=0)
-            if len(q) > self.max_fit_points:  # an even subset fits as well
-                q = q[np.linspace(0, len(q) - 1, self.max_fit_points).astype(np.int64)]
-            out.append(_fit_segment(q))
+        pts, uv = np.ascontiguousarray(pts), np.ascontiguousarray(uv)
+        out = [kernels.segment_fit(pts, uv, seg, self.inlier_m, self.cell_m, self.max_fit_points) for seg in segs]
+        out = [o for o in out if np.isfinite(o[0])]  # NaN: fewer than 10 pixels near the segment
         return _distinct(np.array(out, float).reshape(-1, 4), self.same_line_px)
 
     def costs(self, corrections: np.ndarray, rays: np.ndarray, camera: Camera) -> np.ndarray:
@@ -153,21 +142,9 @@ class LineLevelling:
         ``rays`` are the endpoints' camera-frame rays, shape (3, 2k)
         (:func:`~mapmatch.attitude.camera_rays`).
         """
-        c = np.atleast_2d(np.asarray(corrections, float))
-        R = rotation_matrices(np.zeros(len(c)), camera.tilt_deg + c[:, 0], camera.roll_deg + c[:, 1])
-        w = R @ rays  # (n, 3, 2k): world directions; heading 0 (relative angles do not care)
-        down = -w[:, 2]
-        ok = down > 1e-6
-        t = np.where(ok, camera.height_m / np.where(ok, down, 1.0), np.nan)
-        gx, gy = w[:, 0] * t, w[:, 1] * t
-        dx, dy = gx[:, 1::2] - gx[:, 0::2], gy[:, 1::2] - gy[:, 0::2]
-        good = np.isfinite(dx) & np.isfinite(dy)
-        L = np.where(good, np.hypot(np.where(good, dx, 0.0), np.where(good, dy, 0.0)), 0.0)
-        th = np.arctan2(np.where(good, dy, 0.0), np.where(good, dx, 1.0))
-        ref = np.angle((L * np.exp(4j * th)).sum(axis=1)) / 4.0  # dominant direction mod 90°
-        r = np.sin(2.0 * (th - ref[:, None]))
-        loss = (L * r * r / (r * r + self.robust**2)).sum(axis=1) / np.maximum(L.sum(axis=1), 1e-9)
-        return loss + self.prior_weight * (c * c).sum(axis=1)
+        c = np.ascontiguousarray(np.atleast_2d(np.asarray(corrections, float)))
+        return kernels.squareness_costs(c, np.ascontiguousarray(rays, float), camera.tilt_deg, camera.roll_deg,
+                                        camera.height_m, self.robust, self.prior_weight)
 
     def _hough(self, points: np.ndarray) -> np.ndarray:
         """Hough segments of the rasterised top view, metres ``(x0, y0, x1, y1)``, (s, 4)."""
@@ -178,24 +155,6 @@ class LineLevelling:
         if segs is None:
             return np.zeros((0, 4))
         return (np.asarray(segs, float).reshape(-1, 4) - R) * self.cell_m
-
-
-def _fit_segment(q: np.ndarray) -> list[float]:
-    """Least-squares line through pixels (n, 2), trimmed once of its worst residuals;
-    the extreme pixels' feet on it, ``[u0, v0, u1, v1]``."""
-    u, v = q[:, 0], q[:, 1]
-    w = np.ones(len(q))
-    for _ in range(2):
-        n = float(w.sum())
-        cu, cv = float(w @ u) / n, float(w @ v) / n
-        du, dv = u - cu, v - cv
-        a = 0.5 * math.atan2(2.0 * float((w * du) @ dv), float((w * du) @ du - (w * dv) @ dv))
-        vx, vy = math.cos(a), math.sin(a)  # the principal direction (closed form)
-        r = du * vy - dv * vx
-        # the second pass leaves out what lies far off the first line (a foot, a crossing)
-        w = (np.abs(r) <= max(2.5 * math.sqrt(float((w * r) @ r) / n), 1.0)).astype(float)
-    t = np.compress(w > 0, du * vx + dv * vy)
-    return [cu + vx * t.min(), cv + vy * t.min(), cu + vx * t.max(), cv + vy * t.max()]
 
 
 def _distinct(segs: np.ndarray, tol_px: float) -> np.ndarray:

@@ -183,3 +183,66 @@ def test_swarm_remember_keeps_personal_bests_like_numpy():
     assert g == int(np.argmax(want_pval))
     pval[7] = np.nan
     assert kernels.swarm_remember(x, fx, pbest, pval) == 7 == int(np.argmax(pval))
+
+
+def _numpy_fit(q):
+    """The levelling's trimmed line fit written with numpy (the reference)."""
+    import math
+
+    u, v = q[:, 0], q[:, 1]
+    w = np.ones(len(q))
+    for _ in range(2):
+        n = float(w.sum())
+        cu, cv = float(w @ u) / n, float(w @ v) / n
+        du, dv = u - cu, v - cv
+        a = 0.5 * math.atan2(2.0 * float((w * du) @ dv), float((w * du) @ du - (w * dv) @ dv))
+        vx, vy = math.cos(a), math.sin(a)
+        r = du * vy - dv * vx
+        w = (np.abs(r) <= max(2.5 * math.sqrt(float((w * r) @ r) / n), 1.0)).astype(float)
+    t = (du * vx + dv * vy)[w > 0]
+    return [cu + vx * t.min(), cv + vy * t.min(), cu + vx * t.max(), cv + vy * t.max()]
+
+
+def test_segment_fit_selects_and_fits_like_numpy():
+    from mapmatch import kernels
+
+    rng = np.random.default_rng(4)
+    # a line on the ground y = 0.5 x + 0.2 for x in [0.5, 2.5] m, with outliers and clutter
+    x = rng.uniform(0.5, 2.5, 900)
+    pts = np.column_stack([x, 0.5 * x + 0.2 + rng.normal(0, 0.01, 900)])
+    pts = np.vstack([pts, rng.uniform(-3, 3, (300, 2))])
+    uv = np.column_stack([100 + 80 * pts[:, 0], 300 - 60 * pts[:, 1]]) + rng.normal(0, 0.3, (1200, 2))
+    uv[5] += 25.0  # a foot off the line, trimmed
+    seg = np.array([0.5, 0.45, 2.5, 1.45])
+    got = kernels.segment_fit(pts, uv, seg, 0.05, 0.05, 300)
+    d = (seg[2:] - seg[:2]) / np.hypot(*(seg[2:] - seg[:2]))
+    rx, ry = pts[:, 0] - seg[0], pts[:, 1] - seg[1]
+    along = rx * d[0] + ry * d[1]
+    near = (np.abs(ry * d[0] - rx * d[1]) < 0.05) & (along > -0.05) & (along < np.hypot(2.0, 1.0) + 0.05)
+    q = uv[near]
+    q = q[np.linspace(0, len(q) - 1, 300).astype(np.int64)]
+    np.testing.assert_allclose(got, _numpy_fit(q), atol=1e-9)
+    assert np.isnan(kernels.segment_fit(pts[:5], uv[:5], seg, 0.05, 0.05, 300)).all()  # < 10 near
+
+
+def test_squareness_costs_match_the_camera_model():
+    from mapmatch import kernels
+    from mapmatch.attitude import camera_rays
+
+    # four ground segments at right angles, seen by the camera 1° more tilted than nominal
+    actual = CAM.with_(tilt_deg=CAM.tilt_deg + 1.0, roll_deg=0.5)
+    ground = np.array([[1.0, -0.5, 3.0, -0.5], [1.0, 0.6, 3.0, 0.6], [1.5, -1.0, 1.5, 1.0], [2.5, -1.0, 2.5, 1.0]])
+    uv, _ = actual.project(ground.reshape(-1, 2))
+    rays = camera_rays(CAM, uv)
+    corr = np.array([[0.0, 0.0], [1.0, 0.5], [-1.0, 0.0], [0.5, -0.5]])
+    got = kernels.squareness_costs(corr, rays, CAM.tilt_deg, CAM.roll_deg, CAM.height_m, 0.15, 0.005)
+    for c, value in zip(corr, got):
+        cam = CAM.with_(tilt_deg=CAM.tilt_deg + c[0], roll_deg=CAM.roll_deg + c[1])
+        g, _ = cam.pixels_to_ground(uv)
+        d = g[1::2] - g[0::2]
+        L, th = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
+        ref = np.angle((L * np.exp(4j * th)).sum()) / 4.0
+        r = np.sin(2.0 * (th - ref))
+        want = (L * r * r / (r * r + 0.15**2)).sum() / L.sum() + 0.005 * (c @ c)
+        assert value == pytest.approx(want, abs=1e-9)
+    assert np.argmin(got) == 1 and got[1] == pytest.approx(0.005 * 1.25, abs=1e-6)  # the true correction: square

@@ -113,15 +113,15 @@ class Coverage:
         self._pad = max(self._reach + 2, 0 if pad is None else int(pad))
         self._L = grid.features_padded(self._pad, dilate=dilate)  # built once per map
         self._Lflat = self._L.ravel()
-        self._Fc = F / grid.cell_m
         vis = np.ones(len(F), np.float32) if visible is None else np.asarray(visible, bool).astype(np.float32)
         if vis.shape != (len(F),):
             raise MapmatchError(f"visible must have one flag per footprint sample ({len(F)}), got shape {vis.shape}")
         self._visible_f = vis
         self._unseen_f = self.unseen.astype(np.float32) * vis  # an unseen sample counts only if visible
-        self._unseen_total = np.column_stack([self._unseen_f, vis])
         self._shown = np.flatnonzero(vis)  # the samples that count at all
         self._unseen_shown = self._unseen_f[self._shown].astype(np.float64)
+        self._Fc_shown = np.ascontiguousarray(F[self._shown] / grid.cell_m)  # footprint in cells
+        self._geo = np.array([*grid.origin, grid.cell_m, self._pad], float)
         self._reach_flat = self._reach * (self._L.shape[1] + 1)  # farthest flat offset of a sample
         self._offsets: dict[float, np.ndarray] = {}  # flat footprint offsets per heading
         self.evaluations = 0
@@ -134,19 +134,9 @@ class Coverage:
 
     def missed(self, X: np.ndarray) -> np.ndarray:
         """Share of expected features unseen for poses ``(x, y, heading, ...)``, shape (n,)."""
-        X = np.atleast_2d(np.asarray(X, float))
+        X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, float)))
         self.evaluations += len(X)
-        a = np.radians(X[:, 2])
-        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
-        F = self._Fc  # footprint in cells
-        centre = self.grid.world_to_cell(X[:, :2]) + self._pad
-        col = np.rint(centre[:, 0:1] + c * F[:, 0] - s * F[:, 1]).astype(np.int64)
-        row = np.rint(centre[:, 1:2] + s * F[:, 0] + c * F[:, 1]).astype(np.int64)
-        h, w = self._L.shape
-        np.clip(col, 0, w - 1, out=col)
-        np.clip(row, 0, h - 1, out=row)
-        both = self._Lflat[row * w + col] @ self._unseen_total
-        return both[:, 0] / (both[:, 1] + self.epsilon)
+        return kernels.missed_poses(X, self._geo, self._L, self._Fc_shown, self._unseen_shown, float(self.epsilon))
 
     def missed_at(self, X: np.ndarray, heading_deg: float) -> np.ndarray:
         """:meth:`missed` of positions ``(x, y)`` (n, 2) at one heading, on the map's cells.

@@ -9,7 +9,7 @@ use, cached on disk, free of the GIL) do the same arithmetic per point in one pa
 * the swarm: :func:`penalised_cells` (eq. 11 minus the negative evidence on map cells),
   :func:`cell_scores`, :func:`missed_shares`, :func:`swarm_move` (eq. 6–7) and
   :func:`swarm_remember` (personal bests); :func:`unseen_samples` builds the negative
-  evidence of a frame;
+  evidence of a frame, :func:`missed_poses` reads it at free poses;
 * the polish: :func:`attitude_scores` (eq. 11 of full poses), :func:`distances_jacobian`
   and :func:`levenberg_marquardt`;
 * the levelling: :func:`segment_fit` (a line refined in the image) and
@@ -29,8 +29,9 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_shares",
-           "penalised_cells", "segment_fit", "squareness_costs", "swarm_move", "swarm_remember", "unseen_samples"]
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_poses",
+           "missed_shares", "penalised_cells", "segment_fit", "squareness_costs", "swarm_move", "swarm_remember",
+           "unseen_samples"]
 
 _DEG = math.pi / 180.0
 _JIT = {"cache": True, "nogil": True}
@@ -659,4 +660,35 @@ def squareness_costs(corrections, rays, tilt0, roll0, height, robust, prior_weig
                 loss += L[s] * r * r / (r * r + robust * robust)
         a, b = corrections[c, 0], corrections[c, 1]
         out[c] = loss / max(total, 1e-9) + prior_weight * (a * a + b * b)
+    return out
+
+
+@nb.njit(**_JIT)
+def missed_poses(X, geo, lraster, samples, unseen, epsilon):
+    """Negative evidence of free poses ``(x, y, heading, ...)`` (rows of ``X``), shape (n,).
+
+    Each footprint sample (``samples``, (k, 2), camera ground frame, in cells) is rotated by
+    the pose's heading, put at the pose's cell position, rounded to a cell (half to even) and
+    clamped into the padded feature raster ``lraster``; the result is ``Σ unseen · L /
+    (Σ L + ε)``. ``geo`` = (x0, y0, cell, pad) of the raster.
+    """
+    x0, y0, cell, pad = geo[0], geo[1], geo[2], geo[3]
+    rows, cols = lraster.shape
+    n, k = X.shape[0], samples.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        h = X[i, 2] * _DEG
+        c, s = math.cos(h), math.sin(h)
+        cx = (X[i, 0] - x0) / cell - 0.5 + pad
+        cy = (X[i, 1] - y0) / cell - 0.5 + pad
+        expected = missed = 0.0
+        for j in range(k):
+            col = np.rint(cx + c * samples[j, 0] - s * samples[j, 1])
+            row = np.rint(cy + s * samples[j, 0] + c * samples[j, 1])
+            col = min(max(col, 0.0), cols - 1.0) if col == col else 0.0  # NaN: the first cell
+            row = min(max(row, 0.0), rows - 1.0) if row == row else 0.0
+            v = lraster[int(row), int(col)]
+            expected += v
+            missed += v * unseen[j]
+        out[i] = missed / (expected + epsilon)
     return out

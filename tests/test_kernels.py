@@ -246,3 +246,28 @@ def test_squareness_costs_match_the_camera_model():
         want = (L * r * r / (r * r + 0.15**2)).sum() / L.sum() + 0.005 * (c @ c)
         assert value == pytest.approx(want, abs=1e-9)
     assert np.argmin(got) == 1 and got[1] == pytest.approx(0.005 * 1.25, abs=1e-6)  # the true correction: square
+
+
+def test_missed_at_free_poses_matches_numpy():
+    from mapmatch.coverage import Coverage, Footprint
+    from mapmatch_soccer_field.render import visible_line_points
+
+    grid = FieldMap(field_model("spl"), search_margin_m=0.3).grid()
+    pts = visible_line_points(field_model("spl"), CAM, x=1.85, y=-1.1, heading_deg=35.0, spacing_m=0.02,
+                              max_range_m=4.5)
+    foot = Footprint.of(CAM, range_m=3.5, spacing_m=0.15)
+    visible = np.random.default_rng(5).random(len(foot.samples)) < 0.8
+    cov = Coverage(grid, foot, pts, visible=visible)
+    X = np.array([[1.85, -1.1, 35.0, 0.3], [0.0, 0.0, -170.0, 0.0], [-9.0, 7.0, 90.0, 0.0], [1.0, 1.0, np.nan, 0.0]])
+    got = cov.missed(X)
+    L = grid.features_padded(cov._pad, dilate=1)
+    unseen = cov.unseen & visible
+    for x, value in zip(X[:3], got):
+        a = np.radians(x[2])
+        F = foot.samples / grid.cell_m
+        centre = grid.world_to_cell(x[None, :2])[0] + cov._pad
+        col = np.clip(np.rint(centre[0] + np.cos(a) * F[:, 0] - np.sin(a) * F[:, 1]), 0, L.shape[1] - 1).astype(int)
+        row = np.clip(np.rint(centre[1] + np.sin(a) * F[:, 0] + np.cos(a) * F[:, 1]), 0, L.shape[0] - 1).astype(int)
+        e = L[row, col].astype(float)
+        assert value == pytest.approx((e * unseen).sum() / ((e * visible).sum() + cov.epsilon), abs=1e-12)
+    assert got[0] < 0.1 < got[1] and np.isfinite(got[3])

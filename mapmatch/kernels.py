@@ -496,8 +496,9 @@ def unseen_samples(points, cell, samples, tolerance):
         return unseen
     reach = 0.0
     for s in range(k):
-        reach = max(reach, abs(samples[s, 0]), abs(samples[s, 1]))
-    R = int(math.ceil(reach / cell + tolerance.max() / cell)) + 1
+        if abs(samples[s, 0]) < np.inf and abs(samples[s, 1]) < np.inf:  # NaN or inf: unseen
+            reach = max(reach, abs(samples[s, 0]), abs(samples[s, 1]))
+    R = int(math.ceil(reach / cell + max(tolerance.max(), 0.0) / cell)) + 1
     n = 2 * R + 1
     raster = np.zeros((n, n), np.bool_)
     for i in range(points.shape[0]):
@@ -505,13 +506,16 @@ def unseen_samples(points, cell, samples, tolerance):
         if abs(c) <= R and abs(r) <= R:  # also false for NaN
             raster[int(r) + R, int(c) + R] = True
     for s in range(k):
+        if not (abs(samples[s, 0]) < np.inf and abs(samples[s, 1]) < np.inf):
+            continue
         c0, r0 = int(np.rint(samples[s, 0] / cell)) + R, int(np.rint(samples[s, 1] / cell)) + R
         rad = tolerance[s] / cell
-        span = int(rad)
+        span = int(rad) if rad > 0 else -1
         found = False
         for dr in range(-span, span + 1):
             for dc in range(-span, span + 1):
-                if dr * dr + dc * dc <= rad * rad and raster[r0 + dr, c0 + dc]:
+                r, c = r0 + dr, c0 + dc
+                if 0 <= r < n and 0 <= c < n and dr * dr + dc * dc <= rad * rad and raster[r, c]:
                     found = True
                     break
             if found:

@@ -165,6 +165,8 @@ def test_unseen_samples_equal_brute_force_distances():
     np.testing.assert_array_equal(got, d > tol + 1e-12)
     assert 0 < got.sum() < len(got)
     assert kernels.unseen_samples(points, cell, samples[:0], tol[:0]).shape == (0,)
+    odd = np.array([[np.nan, 0.0], [np.inf, 1.0], [0.5, 0.5]])
+    assert kernels.unseen_samples(points, cell, odd, np.array([0.1, 0.1, -1.0])).all()  # no crash, unseen
 
 
 def test_swarm_remember_keeps_personal_bests_like_numpy():

@@ -51,6 +51,19 @@ def _rotation(h_deg, tilt_deg, roll_deg):
 
 
 @nb.njit(inline="always", **_JIT)
+def _turned(R, rays, j):
+    """Pixel ``j``'s camera-frame ray (a column of ``rays``) in the world frame: ``R`` · ray."""
+    u, v, w = rays[0, j], rays[1, j], rays[2, j]
+    return R[0] * u + R[1] * v + R[2] * w, R[3] * u + R[4] * v + R[5] * w, R[6] * u + R[7] * v + R[8] * w
+
+
+@nb.njit(inline="always", **_JIT)
+def _cell(q, n):
+    """A rounded cell coordinate clamped into ``[0, n − 1]`` (NaN: 0)."""
+    return min(max(q, 0.0), n - 1.0) if q == q else 0.0
+
+
+@nb.njit(inline="always", **_JIT)
 def _bilinear(a, qc, qr):
     """Bilinear value of raster ``a`` at (column, row), clamped inside; and its derivatives
     per cell along columns and rows."""
@@ -82,10 +95,7 @@ def _residuals(rays, pose, cam, dist, geo, off_map, r, Jt, jacobian):
     inv = 1.0 / cell
     cc, sc, sa = ch * ct, sh * ct, st
     for j in range(rays.shape[1]):
-        u, v, w = rays[0, j], rays[1, j], rays[2, j]
-        rx = R[0] * u + R[1] * v + R[2] * w
-        ry = R[3] * u + R[4] * v + R[5] * w
-        rz = R[6] * u + R[7] * v + R[8] * w
+        rx, ry, rz = _turned(R, rays, j)
         down = -rz
         t = hs / down if down > 1e-6 else hs
         ox, oy = rx * t, ry * t
@@ -163,10 +173,8 @@ def attitude_scores(rays, X, cam, w, geo, outside, weights):
         hs = height * X[k, 5]
         total = 0.0
         for j in range(m):
-            u, v, z = rays[0, j], rays[1, j], rays[2, j]
-            rx = R[0] * u + R[1] * v + R[2] * z
-            ry = R[3] * u + R[4] * v + R[5] * z
-            down = -(R[6] * u + R[7] * v + R[8] * z)
+            rx, ry, rz = _turned(R, rays, j)
+            down = -rz
             val = outside
             if down > 1e-6:
                 t = hs / down
@@ -349,11 +357,11 @@ def cell_scores(wflat, base, off, weights, hidx, uniform):
     -------
     ndarray, shape (n,)
     """
-    n, k = base.shape[0], off.shape[1]
+    n = base.shape[0]
     out = np.empty(n)
     for i in range(n):
         b, h = base[i], hidx[i]
-        out[i] = _gather_sum(wflat, b, off[h]) / k if uniform else _gather_dot(wflat, b, off[h], weights[h])
+        out[i] = _cell_score(wflat, b, off[h], weights[h], uniform)
     return out
 
 
@@ -363,7 +371,7 @@ def missed_shares(lflat, base, off, unseen, epsilon):
     samples at flat offsets ``off`` (k,) from each candidate's cell ``base`` (n,)."""
     out = np.empty(base.shape[0])
     for i in range(base.shape[0]):
-        out[i] = _gather_dot(lflat, base[i], off, unseen) / (_gather_sum(lflat, base[i], off) + epsilon)
+        out[i] = _missed_share(lflat, base[i], off, unseen, epsilon)
     return out
 
 
@@ -413,19 +421,27 @@ def penalised_cells(X, geo, wflat, off, weights, uniform, lflat, foff, unseen, e
     """
     x0, y0, cell, rows, cols, pad = geo[0], geo[1], geo[2], int(geo[3]), int(geo[4]), int(geo[5])
     width = cols + 2 * pad
-    n, k = X.shape[0], off.shape[0]
+    n = X.shape[0]
     out = np.empty(n)
     for i in range(n):
         c = np.rint((X[i, 0] - x0) / cell - 0.5)
         r = np.rint((X[i, 1] - y0) / cell - 0.5)
-        c = min(max(c, 0.0), cols - 1.0) if c == c else 0.0  # NaN: the first cell
-        r = min(max(r, 0.0), rows - 1.0) if r == r else 0.0
-        b = (int(r) + pad) * width + int(c) + pad
-        s = _gather_sum(wflat, b, off) / k if uniform else _gather_dot(wflat, b, off, weights)
-        expected = _gather_sum(lflat, b, foff)
-        missed = _gather_dot(lflat, b, foff, unseen)
-        out[i] = s - weight * (missed / (expected + epsilon))
+        b = (int(_cell(r, rows)) + pad) * width + int(_cell(c, cols)) + pad
+        out[i] = _cell_score(wflat, b, off, weights, uniform) - weight * _missed_share(lflat, b, foff, unseen, epsilon)
     return out
+
+
+@nb.njit(inline="always", **_JIT)
+def _cell_score(wflat, b, off, weights, uniform):
+    """Eq. (11) with the camera on flat cell ``b``: the mean of ``wflat`` at ``b + off``, or
+    its ``weights``-weighted sum."""
+    return _gather_sum(wflat, b, off) / off.shape[0] if uniform else _gather_dot(wflat, b, off, weights)
+
+
+@nb.njit(inline="always", **_JIT)
+def _missed_share(lflat, b, off, unseen, epsilon):
+    """The negative evidence with the camera on flat cell ``b``: ``Σ unseen · L / (Σ L + ε)``."""
+    return _gather_dot(lflat, b, off, unseen) / (_gather_sum(lflat, b, off) + epsilon)
 
 
 # Four running sums, not one: a single sum waits for each addition to finish before the
@@ -637,14 +653,13 @@ def squareness_costs(corrections, rays, tilt0, roll0, height, robust, prior_weig
             gx0 = gy0 = 0.0
             good = True
             for e in range(2):
-                j = 2 * s + e
-                u, v, z = rays[0, j], rays[1, j], rays[2, j]
-                down = -(R[6] * u + R[7] * v + R[8] * z)
+                rx, ry, rz = _turned(R, rays, 2 * s + e)
+                down = -rz
                 if not down > 1e-6:
                     good = False
                     break
                 t = height / down
-                gx, gy = (R[0] * u + R[1] * v + R[2] * z) * t, (R[3] * u + R[4] * v + R[5] * z) * t
+                gx, gy = rx * t, ry * t
                 if e == 0:
                     gx0, gy0 = gx, gy
                 else:
@@ -689,9 +704,7 @@ def missed_poses(X, geo, lraster, samples, unseen, epsilon):
         for j in range(k):
             col = np.rint(cx + c * samples[j, 0] - s * samples[j, 1])
             row = np.rint(cy + s * samples[j, 0] + c * samples[j, 1])
-            col = min(max(col, 0.0), cols - 1.0) if col == col else 0.0  # NaN: the first cell
-            row = min(max(row, 0.0), rows - 1.0) if row == row else 0.0
-            v = lraster[int(row), int(col)]
+            v = lraster[int(_cell(row, rows)), int(_cell(col, cols))]
             expected += v
             missed += v * unseen[j]
         out[i] = missed / (expected + epsilon)

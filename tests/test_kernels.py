@@ -273,3 +273,12 @@ def test_missed_at_free_poses_matches_numpy():
         e = L[row, col].astype(float)
         assert value == pytest.approx((e * unseen).sum() / ((e * visible).sum() + cov.epsilon), abs=1e-12)
     assert got[0] < 0.1 < got[1] and np.isfinite(got[3])
+
+
+@pytest.mark.parametrize("h, t, r", [(0.0, 30.0, 0.0), (35.0, 31.5, -2.0), (-170.0, 12.0, 7.5)])
+def test_compiled_rotation_is_the_conventions_rotation(h, t, r):
+    from mapmatch import kernels
+    from mapmatch.camera import rotation_matrix
+
+    R = kernels._rotation(h, t, r)[0]
+    np.testing.assert_allclose(np.array(R).reshape(3, 3), rotation_matrix(h, t, r), atol=1e-15)

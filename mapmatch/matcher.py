@@ -8,7 +8,7 @@ image → :class:`FeatureExtractor` → :class:`PerspectiveRectifier` → headin
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -106,6 +106,21 @@ class MatchSettings:
     refine_drop : float
         Least-squares polish: after each loss scale, hypotheses scoring more than this
         below the best are not polished further (inf: all are).
+    retry_below : float or None
+        A global search whose confidence is below this gets a second look: the frame
+        rectified with ``retry_attitude_deg`` added to its levelled attitude, searched by
+        a small swarm (``retry_swarm``) and polished (``retry_hypotheses``); the better
+        polished pose wins. The levelling needs lines at right angles; a view of one near
+        line and far, unsquared lines leaves an unannounced tilt that stretches the top
+        view. None: never (the paper).
+    retry_attitude_deg : (float, float)
+        ``(Δtilt, Δroll)`` degrees of the second look, added to the levelled attitude.
+    retry_swarm : (int, int)
+        ``(particles, iterations)`` of the second look's swarm (a
+        :class:`~mapmatch.optimisers.ParticleSwarm` matcher optimiser is resized; any other
+        optimiser runs as it is).
+    retry_hypotheses : int
+        Separated peaks of the second look polished besides its best.
     """
 
     mode: str = "nearest"
@@ -138,6 +153,10 @@ class MatchSettings:
     refine_scales_m: tuple[float, ...] = (0.04,)
     prior_weight: float = 0.05
     refine_drop: float = float("inf")
+    retry_below: float | None = None
+    retry_attitude_deg: tuple[float, float] = (1.5, 0.0)
+    retry_swarm: tuple[int, int] = (20, 12)
+    retry_hypotheses: int = 0
 
     def __post_init__(self) -> None:
         if self.refine_method not in ("pattern", "least_squares"):
@@ -156,6 +175,14 @@ class MatchSettings:
             raise MapmatchError(f"max_cells must be None or a positive integer, got {self.max_cells!r}")
         if not self.refine_drop >= 0:  # NaN fails too
             raise MapmatchError(f"refine_drop must be a non-negative number, got {self.refine_drop!r}")
+        if self.retry_below is not None and not np.isfinite(self.retry_below):
+            raise MapmatchError(f"retry_below must be None or a finite confidence, got {self.retry_below!r}")
+        _attitude(self.retry_attitude_deg)
+        sw = tuple(self.retry_swarm)
+        if len(sw) != 2 or not all(isinstance(v, (int, np.integer)) and v >= 1 for v in sw):
+            raise MapmatchError(f"retry_swarm must be two positive integers (particles, iterations), got {self.retry_swarm!r}")
+        if not (isinstance(self.retry_hypotheses, (int, np.integer)) and self.retry_hypotheses >= 0):
+            raise MapmatchError(f"retry_hypotheses must be a non-negative integer, got {self.retry_hypotheses!r}")
 
 
 @dataclass(frozen=True)
@@ -184,6 +211,20 @@ class Trace:
     heading: HeadingEstimate | None = None
     fitness: Fitness | None = None
     optimised: OptimiseResult | None = None
+
+
+@dataclass(frozen=True)
+class _Pass:
+    """One look at a frame: its hypotheses (best first), evaluations, polish objective,
+    heading source, top view, stage milliseconds and trace."""
+
+    hyps: list
+    evals: int
+    polish: Any
+    source: str
+    top: TopView
+    ms: dict
+    trace: Trace
 
 
 @dataclass
@@ -236,6 +277,7 @@ class Matcher:
         seeds: np.ndarray | None = None,
         position_prior: tuple[float, ...] | None = None,
         observed: Observation | None = None,
+        second_look: bool = True,
     ) -> tuple[LocateResult, Trace]:
         """Locate the camera in one image and return what each stage produced.
 
@@ -262,6 +304,9 @@ class Matcher:
             penalty for leaving them (tracking); reported scores stay the plain fit.
         observed : Observation, optional, keyword-only
             The frame as :meth:`observe` saw it (then ``image`` is not looked at again).
+        second_look : bool, keyword-only
+            Allow the settings' second look (``MatchSettings.retry_below``) on an unsure
+            global search; False: one look (a tracker, which keeps its own rivals).
 
         Raises
         ------
@@ -270,25 +315,16 @@ class Matcher:
         """
         prior = finite_heading(heading_deg)
         obs = observed if observed is not None else self.observe(image)
-        feats, top = obs.features, obs.top
-        t = [time.perf_counter()]
-        head = self.heading.estimate(top, prior)
-        headings = self._headings(head, prior)
-        t.append(time.perf_counter())
-        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
-                                          visible=feats.visible)
-        hyps = self._hypotheses(opt, head.heading_deg)
-        evals = opt.evaluations
-        t.append(time.perf_counter())
-        polish = None
-        if self.settings.refine:
-            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior, obs.attitude)
-            evals += extra
-        source = head.source if len(headings) == 1 else "search"
-        unc = self._uncertainty(top, hyps, polish)
-        t.append(time.perf_counter())
-        result = self._result(hyps, evals, source, fit.n_points, obs, t, unc)
-        return result, Trace(feats, top, head, fit, opt)
+        search = {"box": box, "seeds": seeds, "position_prior": position_prior}
+        passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record,
+                             optimiser=optimiser if optimiser is not None else self.optimiser, **search)]
+        if second_look and self._retry_wanted(passes[0], **search):
+            try:
+                passes.append(self._second_look(obs, prior, rng=rng, record=record,
+                                                optimiser=optimiser if optimiser is not None else self.optimiser))
+            except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
+                pass
+        return self._finish(passes, obs)
 
     def observe(self, image: np.ndarray, *, attitude: tuple[float, float] | None = None,
                 tracking: bool = False) -> Observation:
@@ -393,14 +429,14 @@ class Matcher:
         top = obs.top
         if top.uv is None:
             raise MapmatchError("polish needs a rectifier that keeps the pixels of the top view (TopView.uv)")
-        t = [time.perf_counter()] * 2
+        t0 = time.perf_counter()
         coverage = self._coverage(top, obs.features.visible)
-        t.append(time.perf_counter())
+        t1 = time.perf_counter()
         first = obs.attitude if attitude is None else _attitude(attitude)
         hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first)
         unc = self._uncertainty(top, hyps, fit)
-        t.append(time.perf_counter())
-        return self._result(hyps, evals, "prior", len(top.points), obs, t, unc)
+        ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
+        return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc)
 
     # ------------------------------------------------------------ stages
     def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
@@ -430,6 +466,74 @@ class Matcher:
             return np.array([head.heading_deg])
         n = int(np.floor(s.heading_sweep_deg / s.heading_step_deg))
         return prior + s.heading_step_deg * np.arange(-n, n + 1)
+
+    def _pass(self, obs: Observation, top: TopView, attitude: tuple[float, float], prior: float, *, rng: Any,
+              record: bool, optimiser: Optimiser, box: np.ndarray | None = None, seeds: np.ndarray | None = None,
+              position_prior: tuple[float, ...] | None = None, hypotheses: int | None = None,
+              ipm_ms: float = 0.0) -> "_Pass":
+        """One look at the frame: heading, global search and polish of ``top`` (rectified
+        with ``attitude``)."""
+        t = [time.perf_counter()]
+        head = self.heading.estimate(top, prior)
+        headings = self._headings(head, prior)
+        t.append(time.perf_counter())
+        fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
+                                          visible=obs.features.visible)
+        hyps = self._hypotheses(opt, head.heading_deg, hypotheses)
+        evals = opt.evaluations
+        t.append(time.perf_counter())
+        polish = None
+        if self.settings.refine:
+            refined = None if hypotheses is None else hypotheses + 1
+            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior, attitude, refined=refined)
+            evals += extra
+        t.append(time.perf_counter())
+        ms = {"ipm": ipm_ms, "heading": 1000.0 * (t[1] - t[0]), "optimise": 1000.0 * (t[2] - t[1]),
+              "refine": 1000.0 * (t[3] - t[2])}
+        source = head.source if len(headings) == 1 else "search"
+        return _Pass(hyps, evals, polish, source, top, ms, Trace(obs.features, top, head, fit, opt))
+
+    def _retry_wanted(self, first: "_Pass", *, box: np.ndarray | None, seeds: np.ndarray | None,
+                      position_prior: tuple[float, ...] | None) -> bool:
+        """A second look is for a global search (no box, seeds or prior) that is not sure."""
+        s = self.settings
+        if s.retry_below is None or box is not None or seeds is not None or position_prior is not None:
+            return False
+        best = first.hyps[0]
+        second = self._second(first.hyps)
+        return confidence_of(float(best[3]), None if second is None else float(second[3])) < s.retry_below
+
+    def _second_look(self, obs: Observation, prior: float, *, rng: Any, record: bool,
+                     optimiser: Optimiser) -> "_Pass":
+        """The frame rectified with ``retry_attitude_deg`` more, searched by a small swarm."""
+        s = self.settings
+        att = (obs.attitude[0] + s.retry_attitude_deg[0], obs.attitude[1] + s.retry_attitude_deg[1])
+        t0 = time.perf_counter()
+        top = self._top_view(obs.features, _tilted(self.camera, att))
+        ipm = 1000.0 * (time.perf_counter() - t0)
+        if isinstance(optimiser, ParticleSwarm):
+            n, k = s.retry_swarm
+            optimiser = replace(optimiser, particles=int(n), iterations=int(k),
+                                coarse_iterations=optimiser.coarse_iterations * int(k) // optimiser.iterations)
+        return self._pass(obs, top, att, prior, rng=rng, record=record, optimiser=optimiser,
+                          hypotheses=s.retry_hypotheses, ipm_ms=ipm)
+
+    def _finish(self, passes: list["_Pass"], obs: Observation) -> tuple[LocateResult, Trace]:
+        """The best polished pose of all looks, with every look's hypotheses as its rivals
+        (the trace is the first look's: the search of the paper)."""
+        if len(passes) == 1:
+            hyps, win = passes[0].hyps, passes[0]
+        else:
+            polished = sorted((h for p in passes for h in p.hyps if len(h) > 4), key=lambda r: -r[3])
+            rest = [h for p in passes for h in p.hyps if len(h) <= 4]
+            hyps = polished + rest if polished else sorted(rest, key=lambda r: -r[3])
+            win = next(p for p in passes if any(h is hyps[0] for h in p.hyps))
+        t0 = time.perf_counter()
+        unc = self._uncertainty(win.top, hyps, win.polish)
+        ms = {k: sum(p.ms[k] for p in passes) for k in passes[0].ms}
+        ms["refine"] += 1000.0 * (time.perf_counter() - t0)
+        result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc)
+        return result, passes[0].trace
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
                 optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,
@@ -480,7 +584,7 @@ class Matcher:
             raise MapmatchError(f"search box {b.tolist()} does not overlap the map's search bounds")
         return np.column_stack([lo, hi])
 
-    def _hypotheses(self, opt: OptimiseResult, heading: float) -> list[np.ndarray]:
+    def _hypotheses(self, opt: OptimiseResult, heading: float, k: int | None = None) -> list[np.ndarray]:
         """The best pose and the next-best separated peaks, as (x, y, heading, score) rows."""
         best = np.array([opt.x[0], opt.x[1], opt.x[2] if len(opt.x) > 2 else heading, opt.value])
         if opt.samples is None:
@@ -490,11 +594,12 @@ class Matcher:
         rows = np.column_stack([X[:, 0], X[:, 1], h, f])
         s = self.settings
         sep = s.separation_m if s.hypothesis_separation_m is None else s.hypothesis_separation_m
-        return [best] + separated_peaks(rows, best, s.hypotheses, sep)
+        return [best] + separated_peaks(rows, best, s.hypotheses if k is None else k, sep)
 
     def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None,
                     prior: tuple[float, ...] | None = None,
-                    attitude: tuple[float, float] = (0.0, 0.0)) -> tuple[list[np.ndarray], int, Any]:
+                    attitude: tuple[float, float] = (0.0, 0.0), *,
+                    refined: int | None = None) -> tuple[list[np.ndarray], int, Any]:
         """Polish every hypothesis from the frame's levelled ``attitude``, best refined score first."""
         s = self.settings
         uv = top.uv
@@ -511,7 +616,7 @@ class Matcher:
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
         search = fit if prior is None else _prior(fit, prior, s.prior_weight)
-        n_refined = max(1, s.hypotheses)
+        n_refined = max(1, s.hypotheses if refined is None else refined)
         X0 = np.array([[h[0], h[1], h[2], attitude[0], attitude[1], 1.0] for h in hyps[:n_refined]])
         if s.refine_method == "least_squares" and not s.refine_swarm:
             poses, scores, evals = self._refine_batch(fit, X0, att, None if prior is None else search.penalty)
@@ -609,12 +714,13 @@ class Matcher:
         return next((h for h in hyps[1:] if np.hypot(h[0] - best[0], h[1] - best[1]) >= self.settings.separation_m),
                     None)
 
-    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, obs: Observation, t,
-                unc: Uncertainty) -> LocateResult:
+    def _result(self, hyps: list[np.ndarray], evals: int, source: str, n_points: int, obs: Observation,
+                ms: dict[str, float], unc: Uncertainty) -> LocateResult:
         best = hyps[0]
-        # milliseconds; the observation's stages as measured when it was made
-        timings = {"extract": obs.extract_ms, "ipm": obs.ipm_ms, "heading": 1000.0 * (t[1] - t[0]),
-                   "optimise": 1000.0 * (t[2] - t[1]), "refine": 1000.0 * (t[3] - t[2])}
+        # milliseconds; the observation's stages as measured when it was made, plus a
+        # second look's re-projection
+        timings = {"extract": obs.extract_ms, "ipm": obs.ipm_ms + ms.get("ipm", 0.0), "heading": ms["heading"],
+                   "optimise": ms["optimise"], "refine": ms["refine"]}
         timings["total"] = sum(timings.values())
         second = self._second(hyps)
         extra = {}

@@ -367,6 +367,8 @@ class Tracker:
         self._can_observe = hasattr(self.matcher, "observe") and _accepts(self.matcher.run, ("observed",))
         self._can_carry = self._can_observe and _accepts(self.matcher.observe, ("attitude",))
         self._can_look = self._can_observe and _accepts(self.matcher.observe, ("tracking",))
+        # the tracker keeps its own rivals: a global search's second look only adds doubt
+        self._one_look = {"second_look": False} if _accepts(self.matcher.run, ("second_look",)) else {}
         self._can_polish = (self.local_search == "polish" and self._can_observe and hasattr(self.matcher, "polish")
                             and bool(getattr(getattr(self.matcher, "settings", None), "refine", False)))
         if self.symmetries is None:
@@ -605,7 +607,7 @@ class Tracker:
         """The matcher's global search (on this step's observation when there is one)."""
         if view.observed is None:
             return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen))
-        return view.run(self.matcher, heading_deg=heading, rng=_child(gen))
+        return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
     def _disambiguate(self, compass: float | None, sigma: float | None) -> None:
         """Drop hypotheses the compass or the view rules out (never all of them)."""

@@ -180,3 +180,39 @@ def test_pixel_stride_keeps_every_kth_image_diagonal(frames):
     assert 0.4 < len(got) / len(m.observe(img).top.points) < 0.6
     r = thin.locate(img, heading_deg=prior, rng=0)
     assert math.hypot(r.x - x, r.y - y) <= 0.1 and abs(angle_diff_deg(r.heading_deg, h)) <= 3
+
+
+def _without_second_look(loc):
+    import dataclasses
+
+    m = loc.matcher
+    return dataclasses.replace(m, settings=dataclasses.replace(m.settings, retry_below=None))
+
+
+@pytest.mark.parametrize("x, y, h, tilt, roll", [
+    (3.05545, -0.617986, 157.054, 32.0, 0.0),
+    (3.05545, -0.617986, 157.054, 32.5, -1.0),
+    (1.22518, 1.67273, -51.3623, 32.5, 0.0),
+])
+def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):
+    """A near line and far, unsquared lines: the levelling sees no right angle, the 2–2.5°
+    of unannounced tilt stretch the top view and the first look lands metres off, unsure;
+    the second look, rectified 1.5° more tilted, finds the camera — within 2000 evaluations."""
+    loc = Locator("soccer_field")
+    img = render(loc.camera.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=0)
+    first = _without_second_look(loc).locate(img, heading_deg=h + 5, rng=0)
+    assert math.hypot(first.x - x, first.y - y) > 0.3 and first.confidence < 0.9
+    r = loc.locate(img, heading_deg=h + 5, rng=0)
+    assert math.hypot(r.x - x, r.y - y) < 0.1 and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
+    assert r.score > first.score
+    # 50 × 30 rounds and three polished hypotheses, then 25 × 12 rounds and one polish
+    assert first.evaluations < r.evaluations <= 2000
+
+
+def test_a_confident_first_look_is_the_answer(frames):
+    loc = Locator("soccer_field")
+    _, _, _, prior, img = frames[2]
+    a = loc.locate(img, heading_deg=prior, rng=3)
+    b = _without_second_look(loc).locate(img, heading_deg=prior, rng=3)
+    assert a.confidence >= 0.9
+    assert (a.x, a.y, a.heading_deg, a.score, a.evaluations) == (b.x, b.y, b.heading_deg, b.score, b.evaluations)

@@ -155,6 +155,11 @@ def test_position_prior_with_a_heading_penalises_turning_away():
     ({"pixel_stride": 0}, "pixel_stride"),
     ({"pixel_stride": 1.5}, "pixel_stride"),
     ({"max_cells": 0}, "max_cells"),
+    ({"retry_below": float("nan")}, "retry_below"),
+    ({"retry_attitude_deg": (1.5,)}, "attitude"),
+    ({"retry_swarm": (25, 0)}, "retry_swarm"),
+    ({"retry_swarm": (25.5, 12)}, "retry_swarm"),
+    ({"retry_hypotheses": -1}, "retry_hypotheses"),
 ])
 def test_match_settings_reject_bad_polish_options(kw, needle):
     from mapmatch.errors import MapmatchError

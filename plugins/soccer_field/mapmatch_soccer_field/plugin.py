@@ -35,7 +35,8 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
                      "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
-                     "coarse_max_d": 30.0, "refine_cell_m": 0.01},
+                     "coarse_max_d": 30.0, "refine_cell_m": 0.01,
+                     "retry_below": 0.9, "retry_attitude_deg": (1.5, 0.0), "retry_swarm": (25, 12)},
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5}},
     },
     "paper": {

@@ -27,11 +27,19 @@ def carpet_grid(spl):
 
 
 def test_oracle_solvable_corner(spl, carpet_grid):
-    # near a corner, looking into it: two lines at right angles pin the pose down
-    pose = dict(x=-3.6, y=-2.2, heading_deg=-135.0)
+    # 2.6 m from a corner, looking into it: the corner and the penalty area pin the pose down
+    pose = dict(x=-2.0, y=-2.0, heading_deg=-135.0)
     pts = visible_line_points(spl, default_camera(), **pose)
     v = oracle(carpet_grid, pts, **pose)
-    assert v["solvable"] == 1.0 and v["error_m"] <= 0.1 and v["points"] > 50
+    assert v["solvable"] == 1.0 and v["error_m"] <= 0.1 and v["points"] > 150 and v["ties"] <= 4
+
+
+def test_oracle_a_close_corner_ties_with_the_other_corners(spl, carpet_grid):
+    # 1.2 m from the corner: two short arms at right angles fit every such corner of the
+    # field (penalty and goal areas) as well; the truth's is only the first in scan order
+    pose = dict(x=-3.6, y=-2.2, heading_deg=-135.0)
+    v = oracle(carpet_grid, visible_line_points(spl, default_camera(), **pose), **pose)
+    assert v["solvable"] == 0.0 and v["ties"] > 4 and v["error_m"] > 1.0
 
 
 def test_oracle_unsolvable_single_straight_line(carpet_grid):
@@ -41,6 +49,19 @@ def test_oracle_unsolvable_single_straight_line(carpet_grid):
     v = oracle(carpet_grid, local, x=3.0, y=1.8, heading_deg=90.0)  # the line ahead is the touchline y = 3
     assert v["solvable"] == 0.0 and v["error_m"] > 0.3
     assert oracle(carpet_grid, np.zeros((0, 2)), x=0.0, y=0.0, heading_deg=0.0)["solvable"] == 0.0
+
+
+def test_oracle_a_tie_is_unsolvable_wherever_the_truth_is(carpet_grid):
+    """The same piece of line with the truth put at the search's first best placement: it
+    still fits as well elsewhere, so the frame stays unsolvable (not solvable by the
+    search's scan order)."""
+    from mapmatch.fitness import Fitness
+    from mapmatch.optimisers import Exhaustive
+
+    local = np.column_stack([np.full(21, 1.2), np.linspace(-0.5, 0.5, 21)])
+    first = Exhaustive().maximise(Fitness(carpet_grid, local, heading_deg=90.0), carpet_grid.search_bounds).x
+    v = oracle(carpet_grid, local, x=float(first[0]), y=float(first[1]), heading_deg=90.0)
+    assert v["ties"] > 10 and v["solvable"] == 0.0 and v["error_m"] > 1.0
 
 
 def test_match_stays_on_carpet_with_bounded_speed(spl):

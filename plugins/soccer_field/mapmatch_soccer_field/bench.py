@@ -49,6 +49,9 @@ TARGETS = {"success_rate": 0.98, "position_cm_mean": 3.0, "heading_deg_mean": 1.
 STAGES = ("extract", "ipm", "heading", "optimise", "refine", "total")
 N_ROUNDS = 20
 ORACLE_SPACING_M = 0.025
+# eq. (11) values this close to the best are the same placement quality (the dense
+# correlation's float noise is about 1e-7)
+ORACLE_TIE = 1e-6
 TRACK_BLOCK = 128  # frames rendered ahead of the tracker in sequence mode (about 120 MB)
 
 
@@ -159,6 +162,11 @@ def main(argv: Sequence[str]) -> int:
 def oracle(grid: Any, points: np.ndarray, *, x: float, y: float, heading_deg: float) -> dict[str, float]:
     """Can one image locate this frame at all? Exact points, exact heading, exhaustive search.
 
+    The frame is solvable when every best placement lies within 30 cm of the truth: a
+    piece of line that fits equally well at several places of the field (a tie of eq. 11,
+    within ``ORACLE_TIE``) has a best placement away from the truth, whichever of them a
+    search happens to return first.
+
     Parameters
     ----------
     grid : MapGrid
@@ -171,22 +179,25 @@ def oracle(grid: Any, points: np.ndarray, *, x: float, y: float, heading_deg: fl
     Returns
     -------
     dict
-        ``points`` (n), ``error_m`` (distance of the best placement from the truth; inf
-        with no points) and ``solvable`` (1.0 when that is within 30 cm, else 0.0).
+        ``points`` (n), ``error_m`` (distance from the truth of the farthest best
+        placement; inf with no points), ``ties`` (how many cells score the best) and
+        ``solvable`` (1.0 when ``error_m`` is within 30 cm, else 0.0).
     """
     from mapmatch.fitness import Fitness
     from mapmatch.optimisers import Exhaustive
 
     pts = np.asarray(points, float).reshape(-1, 2)
     if len(pts) == 0:
-        return {"points": 0, "error_m": float("inf"), "solvable": 0.0}
+        return {"points": 0, "error_m": float("inf"), "ties": 0, "solvable": 0.0}
     try:
         fit = Fitness(grid, pts, heading_deg=float(heading_deg), mode="nearest")
     except MapmatchError:  # no point within the fitness radius
-        return {"points": len(pts), "error_m": float("inf"), "solvable": 0.0}
+        return {"points": len(pts), "error_m": float("inf"), "ties": 0, "solvable": 0.0}
     best = Exhaustive().maximise(fit, grid.search_bounds)
-    err = float(np.hypot(best.x[0] - x, best.x[1] - y))
-    return {"points": int(len(pts)), "error_m": err, "solvable": float(err <= SUCCESS_M)}
+    cells, values = best.samples
+    tied = cells[values >= best.value - ORACLE_TIE]
+    err = float(np.hypot(tied[:, 0] - x, tied[:, 1] - y).max())
+    return {"points": int(len(pts)), "error_m": err, "ties": int(len(tied)), "solvable": float(err <= SUCCESS_M)}
 
 
 class FrameWorker:
@@ -319,7 +330,7 @@ def _write_frames(path: Path, records: list[dict[str, Any]], names: Sequence[str
     """One CSV row per frame: truth, trouble, oracle, and each optimiser's answer and errors."""
     base = ["index", "t_s", "x", "y", "heading_deg", "prior_deg", "tilt_deg", "roll_deg", "height_m", "turn_dps",
             "blur_px", "brightness", "noise_sigma", "motion", "event", "robots_near", "oracle_points",
-            "oracle_error_m", "oracle_solvable"]
+            "oracle_error_m", "oracle_ties", "oracle_solvable"]
     cols = ["x", "y", "h", "score", "evaluations", "source", "confident", "pos_err_m", "head_err_deg", "ok",
             "wall_ms", "error"]
     lines = [",".join(base + [f"{n}_{c}" for n in names for c in cols])]
@@ -586,7 +597,8 @@ def markdown(s: dict[str, Any]) -> str:
          f"{st['frames']} frames, seed {st['seed']}, {st['date']}, {st['machine']}, {st['workers']} worker(s), "
          f"wall time {st['wall_s']:.0f} s. Success: {st['success']} (the paper's criterion). Each frame is located "
          "independently (single-frame global localisation). \"Solvable\" frames are those the oracle (exact "
-         "visible line points, exact heading, exhaustive search) places within 30 cm.", "",
+         "visible line points, exact heading, exhaustive search) places within 30 cm, with no equally good "
+         "placement farther off.", "",
          "## Table 1 — success and errors", ""]
     head = ["", "paper (56 558 frames)"]
     cols = []

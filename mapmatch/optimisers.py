@@ -115,6 +115,10 @@ class ParticleSwarm:
         None: every particle follows the swarm's best (the paper's gBest). An integer k:
         each follows the best of its ring neighbourhood (k particles either side, lBest),
         so that separate groups explore separate peaks for longer.
+    init : {"uniform", "latin"}
+        Start positions: uniform in the box (the paper) or a Latin hypercube (each
+        dimension cut into ``particles`` strata, one particle in each: no two start in
+        the same column or row band).
     """
 
     particles: int = 50
@@ -128,11 +132,14 @@ class ParticleSwarm:
     patience: int | None = None
     coarse_iterations: int = 0
     neighbours: int | None = None
+    init: str = "uniform"
     name: str = "pso"
 
     def __post_init__(self) -> None:
         if self.particles < 1 or self.iterations < 1:
             raise OptimiserError("PSO needs at least one particle and one iteration")
+        if self.init not in ("uniform", "latin"):
+            raise OptimiserError(f"init must be 'uniform' or 'latin', got {self.init!r}")
         if self.boundary not in ("clip", "reflect"):
             raise OptimiserError(f"boundary must be 'clip' or 'reflect', got {self.boundary!r}")
         if self.neighbours is not None and not (isinstance(self.neighbours, (int, np.integer)) and self.neighbours >= 1):
@@ -154,7 +161,7 @@ class ParticleSwarm:
         lo, hi = b[:, 0], b[:, 1]
         width = hi - lo
         d = len(b)
-        x = lo + gen.random((self.particles, d)) * width
+        x = lo + self._start(gen, d) * width
         if x0 is not None:
             seed = np.clip(np.atleast_2d(np.asarray(x0, float)), lo, hi)[: self.particles]
             x[: len(seed)] = seed
@@ -195,6 +202,15 @@ class ParticleSwarm:
             gbest, gval, extra = pattern_search(f, gbest, gval, lo, hi, steps, self.polish)
             evals += extra
         return OptimiseResult(gbest, gval, evals, history, samples=(pbest, pval))
+
+    def _start(self, gen: np.random.Generator, d: int) -> np.ndarray:
+        """Start positions in the unit box, shape (particles, d)."""
+        n = self.particles
+        if self.init == "uniform":
+            return gen.random((n, d))
+        # Latin hypercube: each dimension's n strata hold one particle each
+        strata = np.column_stack([gen.permutation(n) for _ in range(d)])
+        return (strata + gen.random((n, d))) / n
 
     @staticmethod
     def _snap(x, gbest, gval):

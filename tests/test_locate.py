@@ -190,9 +190,9 @@ def _without_second_look(loc):
 
 
 @pytest.mark.parametrize("x, y, h, tilt, roll", [
+    (3.48196, -0.79855, 157.054, 32.0, 0.0),
     (3.05545, -0.617986, 157.054, 32.0, 0.0),
     (3.05545, -0.617986, 157.054, 32.5, -1.0),
-    (1.22518, 1.67273, -51.3623, 32.5, 0.0),
 ])
 def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):
     """A near line and far, unsquared lines: the levelling sees no right angle, the 2–2.5°

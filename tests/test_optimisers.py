@@ -135,4 +135,30 @@ def test_bad_options():
         ParticleSwarm(boundary="wrap")
     with pytest.raises(OptimiserError, match="neighbours"):
         ParticleSwarm(neighbours=0)
+    with pytest.raises(OptimiserError, match="init"):
+        ParticleSwarm(init="sobol")
 
+
+
+def test_latin_start_puts_one_particle_in_each_stratum_of_each_dimension():
+    """Record the first round: 20 particles in a 3-D box, each axis cut into 20 bands."""
+    b = np.array([[-2.0, 2.0], [0.0, 10.0], [5.0, 6.0]])
+    r = ParticleSwarm(particles=20, iterations=1, init="latin").maximise(lambda X: -X[:, 0] ** 2, b, rng=3, record=True)
+    x0 = r.history[0]["positions"]
+    bands = np.floor((x0 - b[:, 0]) / (b[:, 1] - b[:, 0]) * 20).astype(int)
+    for j in range(3):
+        assert sorted(bands[:, j]) == list(range(20))
+    uniform = ParticleSwarm(particles=20, iterations=1).maximise(lambda X: -X[:, 0] ** 2, b, rng=3, record=True)
+    ub = np.floor((uniform.history[0]["positions"] - b[:, 0]) / (b[:, 1] - b[:, 0]) * 20).astype(int)
+    assert any(len(set(ub[:, j])) < 20 for j in range(3))  # uniform draws share bands
+
+
+@pytest.mark.parametrize("fn, box, optimum, tol", [(sphere, 5.12, [0.0, 0.0], 1e-3), (rastrigin, 5.12, [0.0, 0.0], 1e-2)])
+def test_latin_pso_finds_known_optima(fn, box, optimum, tol):
+    pso = ParticleSwarm(particles=50, iterations=150, inertia=0.72, c1=1.49, c2=1.49, init="latin")
+    bounds = np.array([[-box, box], [-box, box]])
+    hits = sum(np.linalg.norm(pso.maximise(lambda X: -fn(X), bounds, rng=seed).x - optimum) < tol for seed in range(5))
+    assert hits >= 4
+    a = pso.maximise(lambda X: -fn(X), bounds, rng=9)
+    b = pso.maximise(lambda X: -fn(X), bounds, rng=9)
+    assert np.array_equal(a.x, b.x) and a.value == b.value

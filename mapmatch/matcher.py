@@ -155,7 +155,7 @@ class MatchSettings:
     refine_drop: float = float("inf")
     retry_below: float | None = None
     retry_attitude_deg: tuple[float, float] = (1.5, 0.0)
-    retry_swarm: tuple[int, int] = (20, 12)
+    retry_swarm: tuple[int, int] = (25, 12)
     retry_hypotheses: int = 0
 
     def __post_init__(self) -> None:

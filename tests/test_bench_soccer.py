@@ -145,3 +145,22 @@ def test_track_mode_runs_against_the_tracker_interface(monkeypatch, tmp_path):
     assert el["frames"] == 0 or 0.0 <= el["inside"] <= 1.0
     assert "1-σ position ellipse" in (out / "report.md").read_text() or el["frames"] == 0
     assert (out / "fig_track_errors.png").exists()
+
+
+def test_confidence_counts_claims_and_wrong_claims_on_unsolvable_frames():
+    from mapmatch_soccer_field.bench import _confidence, _conf_row
+
+    #            solvable: 1  1  0  0  0 ; ok: 1 0 1 0 0 ; confident: 1 0 1 1 0
+    solv = np.array([True, True, False, False, False])
+    ok = np.array([True, False, True, False, False])
+    conf = [True, False, True, True, False]
+    recs = [{"x": 0.0, "y": 0.0, "pso": {"x": 0.01 * i, "y": 0.0, "confident": c,
+                                        "cov_xy": [[0.01 ** 2, 0.0], [0.0, 0.01 ** 2]]}} for i, c in enumerate(conf)]
+    c = _confidence(recs, "pso", solv, ok, conf)
+    assert (c["claimed_on_unsolvable"], c["claimed_wrong_on_unsolvable"], c["unsolvable"]) == (2, 1, 3)
+    # flag = not confident; failures = not ok: flagged {1, 4}, failed {1, 3, 4}
+    assert c["flag_vs_failure"]["precision"] == pytest.approx(1.0)
+    assert c["flag_vs_failure"]["recall"] == pytest.approx(2 / 3)
+    # successful frames 0 and 2: 0 and 2 σ off, so one of two inside the 1-σ ellipse
+    assert c["ellipse_1sigma"]["frames"] == 2 and c["ellipse_1sigma"]["inside"] == pytest.approx(0.5)
+    assert _conf_row("pso", c)[1] == "2 of 3 (66.7 %; 1 of them wrong)"

@@ -432,6 +432,9 @@ def _confidence(records: list[dict[str, Any]], name: str, solv: np.ndarray, ok: 
         return {"available": False}
     c = np.array([bool(r[name].get("confident")) for r in records], bool)
     out = {"available": True, "claimed_on_unsolvable": int((c & ~solv).sum()), "unsolvable": int((~solv).sum()),
+           # of those claims, the wrong ones (a view the oracle calls ambiguous may still be
+           # told apart by what it does not show, or by the compass)
+           "claimed_wrong_on_unsolvable": int((c & ~solv & ~ok).sum()),
            "flag_vs_failure": precision_recall(~c, ~ok)}
     out["claimed_on_unsolvable_rate"] = out["claimed_on_unsolvable"] / out["unsolvable"] if out["unsolvable"] else float("nan")
     out["ellipse_1sigma"] = _ellipse_coverage(records, name, ok)
@@ -668,8 +671,10 @@ def _conf_row(name: str, c: dict[str, Any]) -> list[Any]:
     pr = c["flag_vs_failure"]
     el = c.get("ellipse_1sigma", {})
     inside = "n/a" if not el.get("frames") else f"{fmt(100 * el['inside'], 1)} % of {el['frames']}"
-    return [name, f"{c['claimed_on_unsolvable']} of {c['unsolvable']} ({fmt(100 * c['claimed_on_unsolvable_rate'], 1)} %)",
-            pr["precision"], pr["recall"], inside]
+    wrong = c.get("claimed_wrong_on_unsolvable")
+    claims = (f"{c['claimed_on_unsolvable']} of {c['unsolvable']} ({fmt(100 * c['claimed_on_unsolvable_rate'], 1)} %"
+              + ("" if wrong is None else f"; {wrong} of them wrong") + ")")
+    return [name, claims, pr["precision"], pr["recall"], inside]
 
 
 def _failure_table(s: dict[str, Any]) -> str:

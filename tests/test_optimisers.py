@@ -139,7 +139,6 @@ def test_bad_options():
         ParticleSwarm(init="sobol")
 
 
-
 def test_latin_start_puts_one_particle_in_each_stratum_of_each_dimension():
     """Record the first round: 20 particles in a 3-D box, each axis cut into 20 bands."""
     b = np.array([[-2.0, 2.0], [0.0, 10.0], [5.0, 6.0]])

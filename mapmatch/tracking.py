@@ -275,7 +275,10 @@ class Tracker:
         ``jump_m`` from where odometry put it, or a rival hypothesis overtook the reported
         one, this many results (that one and the following) are flagged not
         ``confident``: one frame's fix from a view that just lost the track is a guess
-        until tracking confirms it. 0: trust it at once.
+        until tracking confirms it. 0: trust it at once. A track (re)started by a global
+        search that was itself not confident stays not confident until a recheck's
+        confident global search lands within ``jump_m`` of it (with ``recheck_every``):
+        tracking a view that fits several places only repeats the first guess.
     takeover_margin : float, keyword-only
         Another hypothesis (a rival, a twin) is reported instead of the current one only
         once its lead, the sum over frames of how much better it fits less
@@ -340,6 +343,7 @@ class Tracker:
     _frame: int = field(default=0, init=False, repr=False)
     _misses: int = field(default=0, init=False, repr=False)
     _unconfirmed: int = field(default=0, init=False, repr=False)
+    _doubtful: bool = field(default=False, init=False, repr=False)
     _attitude: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -379,7 +383,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget the track: the next step searches globally."""
         self._hyps, self._recent, self._misses, self._since_global = [], [], 0, 0
-        self._unconfirmed, self._attitude = 0, None
+        self._unconfirmed, self._attitude, self._doubtful = 0, None, False
 
     @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
@@ -441,7 +445,7 @@ class Tracker:
         self._remember_attitude(res, mode)
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
-        self._confirm(mode, predicted, best)
+        self._confirm(mode, predicted, best, res)
         pred = None
         if predicted and mode == "track":
             pred = _public(predicted[0])
@@ -449,7 +453,7 @@ class Tracker:
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score),
                 "evaluations": int(evals), "timings_ms": timings,
-                "confident": False if (self._contested() or self._unconfirmed > 0) else res.confident}
+                "confident": False if (self._contested() or self._unconfirmed > 0 or self._doubtful) else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
                            predicted=pred, timestamp=timestamp, frame=frame)
 
@@ -507,6 +511,9 @@ class Tracker:
         self._since_global = 0
         g = self._locate(self._full_look(view), compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
+        near_reported = math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1]) <= self.jump_m
+        if self._doubtful and bool(g.confident) and near_reported:
+            self._doubtful = False
         if far and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
             rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score, rival=True, attitude=_fix_attitude(g))
@@ -619,13 +626,18 @@ class Tracker:
         top = max(h.score for h in hyps)
         self._hyps = [h for h in hyps if h.score >= top - self.view_margin]
 
-    def _confirm(self, mode: str, predicted: list[_Hyp], best: _Hyp) -> None:
+    def _confirm(self, mode: str, predicted: list[_Hyp], best: _Hyp, res: LocateResult) -> None:
         """Count down the results that wait for tracking to confirm a relocalisation."""
         if self._unconfirmed > 0:
             self._unconfirmed -= 1
+        far = [math.hypot(best.pose[0] - p.pose[0], best.pose[1] - p.pose[1]) > self.jump_m for p in predicted]
+        # a (re)start from a global search that was itself unsure stays unsure until a
+        # recheck's confident global search agrees: tracking an ambiguous view only
+        # repeats its guess
+        if mode == "global" and (not predicted or all(far)) and self.recheck_every:
+            self._doubtful = res.confident is not None and not bool(res.confident)  # None: no flag
         if not predicted:
             return
-        far = [math.hypot(best.pose[0] - p.pose[0], best.pose[1] - p.pose[1]) > self.jump_m for p in predicted]
         # a global search that moved the track, or a rival that overtook the reported track
         if (mode == "global" and all(far)) or (mode == "track" and far[0]):
             self._unconfirmed = self.confirm_frames

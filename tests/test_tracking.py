@@ -228,6 +228,38 @@ def test_contested_track_is_flagged_not_confident():
     assert out[-1].confident is None                   # ... until it stops fitting (None: the matcher has no flag)
 
 
+class _FlaggedMatcher(_ScriptedMatcher):
+    """The scripted matcher with confidence flags: global answers ``(place, score,
+    confident)``, tracked frames always confident."""
+
+    def locate(self, image, *, heading_deg, rng=None):
+        name, score, confident = self.global_answers.pop(0)
+        x, y = self.PLACES[name]
+        return LocateResult(x, y, 0.0, score, 1000, confident=confident)
+
+    def run(self, image, **kw):
+        r, _ = super().run(image, **kw)
+        return LocateResult(r.x, r.y, r.heading_deg, r.score, r.evaluations, confident=True), None
+
+
+@pytest.mark.parametrize("start, recheck, flags", [
+    (False, True, [False] * 4 + [True] * 4),   # an unsure start waits for a confident recheck ...
+    (False, False, [False] * 8),               # ... and keeps waiting while the rechecks are unsure
+    (True, True, [True] * 8),                  # a confident start is trusted at once
+])
+def test_an_unsure_global_fix_stays_unsure_until_a_confident_recheck_agrees(start, recheck, flags):
+    m = _FlaggedMatcher([("A", 0.9, start), ("A", 0.9, recheck)], [{"A": 0.9, "B": 0.6}] * 8)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=4)
+    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
+    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    assert [r.x for r in out] == [0.0] * 8
+    assert [r.confident for r in out] == flags
+
+
 def test_relocalised_pose_waits_for_confirmation(loc, walk):
     """The kidnap at frame 10 moves the track: that result and the next two are flagged not
     confident (``confirm_frames = 3``), then the flag is the single-frame one again; with

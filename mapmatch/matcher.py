@@ -216,13 +216,12 @@ class Trace:
 @dataclass(frozen=True)
 class _Pass:
     """One look at a frame: its hypotheses (best first), evaluations, polish objective,
-    heading source, top view, stage milliseconds and trace."""
+    heading source, stage milliseconds and trace (with the look's top view)."""
 
     hyps: list
     evals: int
     polish: Any
     source: str
-    top: TopView
     ms: dict
     trace: Trace
 
@@ -316,12 +315,11 @@ class Matcher:
         prior = finite_heading(heading_deg)
         obs = observed if observed is not None else self.observe(image)
         search = {"box": box, "seeds": seeds, "position_prior": position_prior}
-        passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record,
-                             optimiser=optimiser if optimiser is not None else self.optimiser, **search)]
+        opti = optimiser if optimiser is not None else self.optimiser
+        passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
             try:
-                passes.append(self._second_look(obs, prior, rng=rng, record=record,
-                                                optimiser=optimiser if optimiser is not None else self.optimiser))
+                passes.append(self._second_look(obs, prior, rng=rng, record=record, optimiser=opti))
             except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                 pass
         return self._finish(passes, obs)
@@ -491,7 +489,7 @@ class Matcher:
         ms = {"ipm": ipm_ms, "heading": 1000.0 * (t[1] - t[0]), "optimise": 1000.0 * (t[2] - t[1]),
               "refine": 1000.0 * (t[3] - t[2])}
         source = head.source if len(headings) == 1 else "search"
-        return _Pass(hyps, evals, polish, source, top, ms, Trace(obs.features, top, head, fit, opt))
+        return _Pass(hyps, evals, polish, source, ms, Trace(obs.features, top, head, fit, opt))
 
     def _retry_wanted(self, first: "_Pass", *, box: np.ndarray | None, seeds: np.ndarray | None,
                       position_prior: tuple[float, ...] | None) -> bool:
@@ -499,9 +497,7 @@ class Matcher:
         s = self.settings
         if s.retry_below is None or box is not None or seeds is not None or position_prior is not None:
             return False
-        best = first.hyps[0]
-        second = self._second(first.hyps)
-        return confidence_of(float(best[3]), None if second is None else float(second[3])) < s.retry_below
+        return self._confidence(first.hyps) < s.retry_below
 
     def _second_look(self, obs: Observation, prior: float, *, rng: Any, record: bool,
                      optimiser: Optimiser) -> "_Pass":
@@ -529,14 +525,14 @@ class Matcher:
             hyps = polished + rest if polished else sorted(rest, key=lambda r: -r[3])
             win = next(p for p in passes if any(h is hyps[0] for h in p.hyps))
         t0 = time.perf_counter()
-        unc = self._uncertainty(win.top, hyps, win.polish)
+        unc = self._uncertainty(win.trace.top, hyps, win.polish)
         ms = {k: sum(p.ms[k] for p in passes) for k in passes[0].ms}
         ms["refine"] += 1000.0 * (time.perf_counter() - t0)
         result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc)
         return result, passes[0].trace
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
-                optimiser: Optimiser | None, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,
+                optimiser: Optimiser, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,
                 *, visible: np.ndarray | None = None):
         s = self.settings
         weights = top.weights
@@ -558,14 +554,13 @@ class Matcher:
         if len(headings) > 1:
             bounds = np.vstack([bounds, [headings.min(), headings.max()]])
             steps.append(self.settings.heading_step_deg)
-        opti = optimiser if optimiser is not None else self.optimiser
         kw: dict[str, Any] = {}
         if seeds is not None:
             x0 = np.atleast_2d(np.asarray(seeds, float))
             if len(headings) > 1:
                 x0 = np.column_stack([x0[:, :2], np.full(len(x0), float(np.mean(headings)))])
             kw["x0"] = x0[:, : len(bounds)]
-        opt = opti.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record, **kw)
+        opt = optimiser.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record, **kw)
         return fit, opt, coverage
 
     def _coverage(self, top: TopView, visible: np.ndarray | None, *, pad: int | None = None) -> Coverage | None:
@@ -705,9 +700,13 @@ class Matcher:
             f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
             pose, n = np.asarray(best[:3], float), f.n_points
         cov = peak_covariance(f, pose, n_points=n)
-        second = self._second(hyps)
-        conf = confidence_of(float(best[3]), None if second is None else float(second[3]))
+        conf = self._confidence(hyps)
         return Uncertainty(cov, conf, conf >= 0.5)
+
+    def _confidence(self, hyps: list[np.ndarray]) -> float:
+        """Confidence of the best hypothesis against the best separated rival."""
+        second = self._second(hyps)
+        return confidence_of(float(hyps[0][3]), None if second is None else float(second[3]))
 
     def _second(self, hyps: list[np.ndarray]) -> np.ndarray | None:
         best = hyps[0]

@@ -20,6 +20,7 @@ from typing import Any, Mapping, Union
 import cv2
 import numpy as np
 
+from . import kernels
 from .errors import CameraError
 
 __all__ = [
@@ -298,6 +299,10 @@ class Camera:
         valid : ndarray of bool, shape (n,)
             Whether the ray hits the ground ahead (and within ``max_range_m``).
         """
+        if not self.has_distortion:  # the common case, in one compiled pass (same arithmetic)
+            pix = np.ascontiguousarray(np.asarray(uv, dtype=np.float64).reshape(-1, 2))
+            return kernels.ground_points(pix, np.array([self.fx, self.fy, self.cx, self.cy]), self.rotation(heading_deg),
+                                 float(self.height_m), -1.0 if max_range_m is None else float(max_range_m))
         rays = self.pixel_rays(uv, heading_deg=heading_deg)
         down = -rays[:, 2]
         valid = down > 1e-9

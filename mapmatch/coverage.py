@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from . import kernels
+from .attitude import camera_rays
 from .camera import Camera
 from .errors import MapmatchError
 from .fitness import PenalisedObjective, _rotate
@@ -44,12 +45,16 @@ class Footprint:
     spacing_m : float
         Lattice spacing.
     uv : ndarray of int, shape (k, 2), or None
-        The samples' pixels (column, row) in the nominal camera.
+        The samples' pixels (column, row) in the nominal camera, rounded (visibility masks).
+    pixels : ndarray, shape (k, 2), or None
+        The same pixels unrounded: where :meth:`seen_by` and attitude-corrected poses
+        re-project the samples from.
     """
 
     samples: np.ndarray
     spacing_m: float
     uv: np.ndarray | None = None
+    pixels: np.ndarray | None = None
 
     def visible(self, mask: np.ndarray | None) -> np.ndarray:
         """Which samples a visibility mask (``FeaturePixels.visible``) shows, shape (k,), bool."""
@@ -59,6 +64,19 @@ class Footprint:
         u = np.clip(self.uv[:, 0], 0, mask.shape[1] - 1)
         v = np.clip(self.uv[:, 1], 0, mask.shape[0] - 1)
         return mask[v, u]
+
+    def seen_by(self, camera: Camera) -> "Footprint":
+        """The same pixels' ground points as ``camera`` (e.g. the nominal one re-tilted by a
+        frame's levelled attitude) sees them: the frame in which that camera's top view lies.
+
+        A sample whose ray misses the ground keeps its old point (it cannot happen within
+        a few degrees of the nominal attitude). Without ``pixels``, the footprint itself.
+        """
+        if self.pixels is None:
+            return self
+        ground, valid = camera.pixels_to_ground(self.pixels)
+        samples = np.where(valid[:, None], ground, self.samples)
+        return Footprint(samples, self.spacing_m, self.uv, self.pixels)
 
     @classmethod
     def of(cls, camera: Camera, *, range_m: float = 3.5, spacing_m: float = 0.1,
@@ -70,7 +88,7 @@ class Footprint:
         uv, front = camera.project(g)
         inside = front & (uv[:, 0] >= margin_px) & (uv[:, 0] <= camera.width - 1 - margin_px)
         inside &= (uv[:, 1] >= margin_px) & (uv[:, 1] <= camera.height - 1 - margin_px)
-        return cls(g[inside], spacing_m, np.rint(uv[inside]).astype(np.int64))
+        return cls(g[inside], spacing_m, np.rint(uv[inside]).astype(np.int64), uv[inside])
 
 
 class Coverage:
@@ -100,11 +118,17 @@ class Coverage:
     visible : ndarray of bool, shape (k,), optional, keyword-only
         Which footprint samples the frame shows (:meth:`Footprint.visible`); the others
         count neither as expected nor as missed. Default: all.
+    camera : Camera, optional, keyword-only
+        The nominal camera that poses of six columns ``(x, y, heading, Δtilt, Δroll,
+        height scale)`` correct (:class:`~mapmatch.attitude.AttitudeFitness`'s): such a
+        pose's footprint is the samples' pixels re-projected through its own attitude,
+        so that the negative evidence moves with the lines a polish re-projects (needs
+        ``footprint.pixels``). None: every pose reads the footprint as given.
     """
 
     def __init__(self, grid: MapGrid, footprint: Footprint, points: np.ndarray, *, tolerance_m: float = 0.12,
                  slope: float = 0.04, epsilon: float = 20.0, dilate: int = 1, pad: int | None = None,
-                 visible: np.ndarray | None = None) -> None:
+                 visible: np.ndarray | None = None, camera: Camera | None = None) -> None:
         self.grid, self.footprint, self.epsilon = grid, footprint, epsilon
         F = footprint.samples
         self.unseen = self._unseen(F, np.asarray(points, float), tolerance_m, slope)
@@ -124,6 +148,10 @@ class Coverage:
         self._geo = np.array([*grid.origin, grid.cell_m, self._pad], float)
         self._reach_flat = self._reach * (self._L.shape[1] + 1)  # farthest flat offset of a sample
         self._offsets: dict[float, np.ndarray] = {}  # flat footprint offsets per heading
+        self._rays = self._cam = None
+        if camera is not None and footprint.pixels is not None:
+            self._rays = np.ascontiguousarray(camera_rays(camera, footprint.pixels[self._shown]))
+            self._cam = np.array([camera.tilt_deg, camera.roll_deg, camera.height_m], float)
         self.evaluations = 0
 
     def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:
@@ -133,9 +161,16 @@ class Coverage:
                                       np.ascontiguousarray(F, float), tolerance)
 
     def missed(self, X: np.ndarray) -> np.ndarray:
-        """Share of expected features unseen for poses ``(x, y, heading, ...)``, shape (n,)."""
+        """Share of expected features unseen for poses ``(x, y, heading, ...)``, shape (n,).
+
+        Poses of six columns read the footprint through their own attitude when the
+        coverage has a ``camera``.
+        """
         X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, float)))
         self.evaluations += len(X)
+        if self._rays is not None and X.shape[1] >= 6:
+            return kernels.missed_attitude_poses(X, self._rays, self._cam, self._geo, self._L, self._unseen_shown,
+                                                 float(self.epsilon))
         return kernels.missed_poses(X, self._geo, self._L, self._Fc_shown, self._unseen_shown, float(self.epsilon))
 
     def missed_at(self, X: np.ndarray, heading_deg: float) -> np.ndarray:

@@ -9,11 +9,13 @@ use, cached on disk, free of the GIL) do the same arithmetic per point in one pa
 * the swarm: :func:`penalised_cells` (eq. 11 minus the negative evidence on map cells),
   :func:`cell_scores`, :func:`missed_shares`, :func:`swarm_move` (eq. 6–7) and
   :func:`swarm_remember` (personal bests); :func:`unseen_samples` builds the negative
-  evidence of a frame, :func:`missed_poses` reads it at free poses;
+  evidence of a frame, :func:`missed_poses` reads it at free poses and
+  :func:`missed_attitude_poses` at full ones;
 * the polish: :func:`attitude_scores` (eq. 11 of full poses), :func:`distances_jacobian`
   and :func:`levenberg_marquardt`;
 * the levelling: :func:`segment_fit` (a line refined in the image) and
-  :func:`squareness_costs`.
+  :func:`squareness_costs`;
+* the inverse perspective map of a pinhole camera: :func:`ground_points`.
 
 All angles are degrees; poses are rows ``(x, y, heading, Δtilt, Δroll, height scale)``.
 Grid positions follow :class:`~mapmatch.grid.MapGrid`: the cell of world point
@@ -29,9 +31,9 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "levenberg_marquardt", "missed_poses",
-           "missed_shares", "penalised_cells", "segment_fit", "squareness_costs", "swarm_move", "swarm_remember",
-           "unseen_samples"]
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "ground_points", "levenberg_marquardt",
+           "missed_attitude_poses", "missed_poses", "missed_shares", "penalised_cells", "segment_fit",
+           "squareness_costs", "swarm_move", "swarm_remember", "unseen_samples"]
 
 _DEG = math.pi / 180.0
 _JIT = {"cache": True, "nogil": True}
@@ -709,3 +711,69 @@ def missed_poses(X, geo, lraster, samples, unseen, epsilon):
             missed += v * unseen[j]
         out[i] = missed / (expected + epsilon)
     return out
+
+
+@nb.njit(**_JIT)
+def missed_attitude_poses(X, rays, cam, geo, lraster, unseen, epsilon):
+    """:func:`missed_poses` of full poses ``(x, y, heading, Δtilt, Δroll, height scale)``.
+
+    Each footprint sample is its pixel's camera-frame ray (a column of ``rays``, (3, k))
+    turned by the pose's rotation (nominal ``cam`` = (tilt, roll, height) plus the pose's
+    corrections) and met with the ground at the scaled height, so the footprint moves with
+    the attitude as the re-projected lines do; a ray that misses the ground counts
+    neither as expected nor as missed. Rounding and clamping as :func:`missed_poses`.
+    """
+    tilt0, roll0, height = cam[0], cam[1], cam[2]
+    x0, y0, cell, pad = geo[0], geo[1], geo[2], geo[3]
+    rows, cols = lraster.shape
+    n, k = X.shape[0], rays.shape[1]
+    inv = 1.0 / cell
+    out = np.empty(n)
+    for i in range(n):
+        R, _, _, _, _ = _rotation(X[i, 2], tilt0 + X[i, 3], roll0 + X[i, 4])
+        hs = height * X[i, 5]
+        cx = (X[i, 0] - x0) * inv - 0.5 + pad
+        cy = (X[i, 1] - y0) * inv - 0.5 + pad
+        expected = missed = 0.0
+        for j in range(k):
+            rx, ry, rz = _turned(R, rays, j)
+            if -rz <= 1e-6:
+                continue
+            t = hs / -rz
+            col = np.rint(cx + rx * t * inv)
+            row = np.rint(cy + ry * t * inv)
+            v = lraster[int(_cell(row, rows)), int(_cell(col, cols))]
+            expected += v
+            missed += v * unseen[j]
+        out[i] = missed / (expected + epsilon)
+    return out
+
+
+@nb.njit(**_JIT)
+def ground_points(uv, intrinsics, R, height, max_range):
+    """The inverse perspective map of a pinhole camera (no lens distortion), in one pass.
+
+    ``uv`` (n, 2) pixels; ``intrinsics`` = (fx, fy, cx, cy); ``R`` (3, 3) world-from-camera
+    rotation; ``max_range`` < 0 for no range limit. Returns ground offsets (n, 2), NaN
+    where the ray does not hit the ground ahead or lands beyond range, and the valid flags
+    (n,): the arithmetic of :meth:`mapmatch.camera.Camera.pixels_to_ground`, in its order.
+    """
+    fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
+    n = uv.shape[0]
+    ground = np.empty((n, 2))
+    valid = np.empty(n, np.bool_)
+    for i in range(n):
+        a, b = (uv[i, 0] - cx) / fx, (uv[i, 1] - cy) / fy
+        rx = R[0, 0] * a + R[0, 1] * b + R[0, 2]
+        ry = R[1, 0] * a + R[1, 1] * b + R[1, 2]
+        down = -(R[2, 0] * a + R[2, 1] * b + R[2, 2])
+        ok = down > 1e-9
+        gx = gy = np.nan
+        if ok:
+            t = height / down
+            gx, gy = rx * t, ry * t
+            if max_range >= 0 and gx * gx + gy * gy > max_range * max_range:
+                ok = False
+                gx = gy = np.nan
+        ground[i, 0], ground[i, 1], valid[i] = gx, gy, ok
+    return ground, valid

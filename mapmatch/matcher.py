@@ -24,7 +24,7 @@ from .attitude import AttitudeFitness, padding_cells, refine_least_squares, tilt
 from .confidence import Uncertainty, confidence_of, peak_covariance
 from .coverage import Coverage, Footprint, Penalised
 from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
-from .prior import PositionPrior
+from .prior import AttitudePrior, PositionPrior
 from .result import Hypothesis, LocateResult
 
 __all__ = ["MatchSettings", "Matcher", "Observation", "Trace"]
@@ -121,6 +121,15 @@ class MatchSettings:
         optimiser runs as it is).
     retry_hypotheses : int
         Separated peaks of the second look polished besides its best.
+    attitude_sigma : (float, float, float)
+        1-σ priors of the polish's Δtilt (°), Δroll (°) and height scale around the
+        nominal camera (the least-squares polish's Gaussian priors).
+    attitude_weight : float
+        Polished poses are ranked, and the confidence is computed, by their score less
+        ``attitude_weight · ½ Σ (correction / σ)²`` (eq. 11 units;
+        :class:`~mapmatch.prior.AttitudePrior`): maxima a posteriori of the camera's
+        wobble, where a view of two far lines leaves the attitude free to slide. Reported
+        scores stay eq. (11) with the negative evidence. 0: eq. (11) alone.
     """
 
     mode: str = "nearest"
@@ -157,6 +166,8 @@ class MatchSettings:
     retry_attitude_deg: tuple[float, float] = (1.5, 0.0)
     retry_swarm: tuple[int, int] = (25, 12)
     retry_hypotheses: int = 0
+    attitude_sigma: tuple[float, float, float] = (1.5, 1.5, 0.03)
+    attitude_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.refine_method not in ("pattern", "least_squares"):
@@ -183,6 +194,12 @@ class MatchSettings:
             raise MapmatchError(f"retry_swarm must be two positive integers (particles, iterations), got {self.retry_swarm!r}")
         if not (isinstance(self.retry_hypotheses, (int, np.integer)) and self.retry_hypotheses >= 0):
             raise MapmatchError(f"retry_hypotheses must be a non-negative integer, got {self.retry_hypotheses!r}")
+        sig = tuple(self.attitude_sigma)
+        if len(sig) != 3 or not all(np.isfinite(v) and v > 0 for v in sig):
+            raise MapmatchError(f"attitude_sigma must be three positive numbers (tilt °, roll °, height scale), "
+                                f"got {self.attitude_sigma!r}")
+        if not (np.isfinite(self.attitude_weight) and self.attitude_weight >= 0):
+            raise MapmatchError(f"attitude_weight must be a non-negative number, got {self.attitude_weight!r}")
 
 
 @dataclass(frozen=True)
@@ -428,7 +445,7 @@ class Matcher:
         if top.uv is None:
             raise MapmatchError("polish needs a rectifier that keeps the pixels of the top view (TopView.uv)")
         t0 = time.perf_counter()
-        coverage = self._coverage(top, obs.features.visible)
+        coverage = self._coverage(top, obs.features.visible, obs.attitude)
         t1 = time.perf_counter()
         first = obs.attitude if attitude is None else _attitude(attitude)
         hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first)
@@ -476,7 +493,7 @@ class Matcher:
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
-                                          visible=obs.features.visible)
+                                          visible=obs.features.visible, attitude=attitude)
         hyps = self._hypotheses(opt, head.heading_deg, hypotheses)
         evals = opt.evaluations
         t.append(time.perf_counter())
@@ -533,7 +550,7 @@ class Matcher:
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
                 optimiser: Optimiser, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,
-                *, visible: np.ndarray | None = None):
+                *, visible: np.ndarray | None = None, attitude: tuple[float, float] = (0.0, 0.0)):
         s = self.settings
         weights = top.weights
         if s.attitude_tolerance_m:
@@ -544,7 +561,7 @@ class Matcher:
                       point_weights=weights, max_cells=s.max_cells)
         if s.coarse_max_d:
             fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d))
-        coverage = self._coverage(top, visible, pad=getattr(fit, "pad", None))
+        coverage = self._coverage(top, visible, attitude, pad=getattr(fit, "pad", None))
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
         if position_prior is not None:
@@ -563,11 +580,18 @@ class Matcher:
         opt = optimiser.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record, **kw)
         return fit, opt, coverage
 
-    def _coverage(self, top: TopView, visible: np.ndarray | None, *, pad: int | None = None) -> Coverage | None:
-        """The frame's negative evidence (None when the settings give it no weight)."""
+    def _coverage(self, top: TopView, visible: np.ndarray | None, attitude: tuple[float, float], *,
+                  pad: int | None = None) -> Coverage | None:
+        """The frame's negative evidence (None when the settings give it no weight).
+
+        The footprint is laid out as the camera levelled by ``attitude`` sees it, in the
+        frame of the top view ``top`` (rectified with that attitude); full poses of the
+        polish re-project it through their own attitude.
+        """
         if self.footprint is None or self.settings.coverage_weight <= 0:
             return None
-        return Coverage(self.grid, self.footprint, top.points, pad=pad, visible=self.footprint.visible(visible))
+        foot = self.footprint.seen_by(_tilted(self.camera, attitude))
+        return Coverage(self.grid, foot, top.points, pad=pad, visible=foot.visible(visible), camera=self.camera)
 
     def _bounds(self, box: np.ndarray | None) -> np.ndarray:
         full = self.grid.search_bounds
@@ -610,6 +634,8 @@ class Matcher:
         fit: Any = att
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
+        if s.attitude_weight > 0:
+            fit = AttitudePrior(fit, s.attitude_sigma, s.attitude_weight)
         search = fit if prior is None else _prior(fit, prior, s.prior_weight)
         n_refined = max(1, s.hypotheses if refined is None else refined)
         X0 = np.array([[h[0], h[1], h[2], attitude[0], attitude[1], 1.0] for h in hyps[:n_refined]])
@@ -622,6 +648,9 @@ class Matcher:
             if prior is not None:
                 scores, evals = np.asarray(fit(poses), float), evals + len(poses)  # the fit, not the posterior
         out = [np.array([*pose[:3], score, *pose[3:]]) for pose, score in zip(poses, scores)]
+        if isinstance(fit, AttitudePrior):  # rank by the posterior, report the fit: [..., fit score]
+            cost = fit.penalty(np.asarray(poses, float).reshape(-1, 6))
+            out = [np.append(r, r[3] + c) for r, c in zip(out, cost)]
         out.sort(key=lambda r: -r[3])
         return out + hyps[n_refined:], evals, fit
 
@@ -654,7 +683,7 @@ class Matcher:
             if k > 0:  # hypotheses far behind the best after a scale are not worth another
                 live = live[fbest[live] >= fbest.max() - s.refine_drop]
             Xl, m = refine_least_squares(att, X[live], lo[live], hi[live], iterations=s.refine_rounds,
-                                         scale_m=scale)
+                                         scale_m=scale, attitude_sigma=s.attitude_sigma)
             X[live] = Xl
             if k == 0:
                 p, f = scored(np.vstack([X0, Xl]))
@@ -683,7 +712,8 @@ class Matcher:
         else:
             f0, n = float(fit(x0[None, :])[0]), 1
         if s.refine_method == "least_squares":
-            x, m = refine_least_squares(att, x0, lo, hi, iterations=s.refine_rounds, scale_m=s.refine_scales_m)
+            x, m = refine_least_squares(att, x0, lo, hi, iterations=s.refine_rounds, scale_m=s.refine_scales_m,
+                                         attitude_sigma=s.attitude_sigma)
             fx = float(fit(x[None, :])[0])
             if fx < f0:  # the distances' optimum scores worse on eq. (11): keep the swarm's
                 x, fx = x0, f0
@@ -728,17 +758,23 @@ class Matcher:
                      "height_scale": float(best[6])}
         res = LocateResult(
             x=float(best[0]), y=float(best[1]), heading_deg=float(wrap_deg(best[2])),
-            score=float(best[3]), evaluations=int(evals), heading_source=source,
+            score=_reported(best), evaluations=int(evals), heading_source=source,
             n_points=int(n_points), optimiser=getattr(self.optimiser, "name", ""),
             timings_ms=timings,
             second=None if second is None else Hypothesis(float(second[0]), float(second[1]),
-                                                          float(wrap_deg(second[2])), float(second[3])),
+                                                          float(wrap_deg(second[2])), _reported(second)),
             confidence=unc.confidence, confident=bool(unc.confident), covariance=unc.covariance,
             extra=extra,
         )
         if self.finish is not None:
             res = LocateResult(**{**res.__dict__, "extra": {**extra, **self.finish(res)}})
         return res
+
+
+def _reported(row: np.ndarray) -> float:
+    """The score a hypothesis row reports: eq. (11) with the negative evidence, without the
+    attitude prior it was ranked by (a polished row's 8th number, when it has one)."""
+    return float(row[7] if len(row) > 7 else row[3])
 
 
 def _tilted(camera: Camera, attitude: tuple[float, float]) -> Camera:

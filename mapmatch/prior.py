@@ -1,4 +1,4 @@
-"""A position prior for the search: the tracker's odometry prediction as a soft constraint."""
+"""Priors as soft constraints: the tracker's odometry prediction, and the camera's attitude."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 
 from .fitness import PenalisedObjective
 
-__all__ = ["PositionPrior"]
+__all__ = ["AttitudePrior", "PositionPrior"]
 
 
 class PositionPrior(PenalisedObjective):
@@ -58,3 +58,39 @@ class PositionPrior(PenalisedObjective):
         cc, rr = np.meshgrid(np.arange(cols), np.arange(rows))
         xy = self.grid.cell_to_world(np.column_stack([cc.ravel(), rr.ravel()]))
         return self.penalty(xy).reshape(rows, cols)
+
+
+class AttitudePrior(PenalisedObjective):
+    """``objective(X) − weight · ½ · Σ ((c − c₀) / σ)²`` over a full pose's attitude columns
+    ``c = (Δtilt, Δroll, height scale)`` (around ``c₀ = (0, 0, 1)``: the nominal camera).
+
+    A view of two far, parallel lines fixes four of a full pose's six numbers: the polish
+    can slide along the rest (tilt against distance, roll against heading) and eq. (11)
+    prefers wherever the paint's small biases push it, centimetres that cost tens of
+    centimetres of position. Paying for attitude corrections the camera's wobble makes
+    unlikely makes the polished score a maximum a posteriori.
+
+    Parameters
+    ----------
+    objective : callable
+        A fitness of full poses (n, 6), e.g. :class:`~mapmatch.attitude.AttitudeFitness`
+        or a penalised one.
+    sigma : (float, float, float)
+        1-σ of Δtilt (degrees), Δroll (degrees) and the height scale.
+    weight : float
+        Score (eq. 11 units) of a 1-σ correction is ``weight / 2``.
+    """
+
+    def __init__(self, objective: Any, sigma: tuple[float, float, float], weight: float) -> None:
+        self.sigma = np.asarray(sigma, float).reshape(3)
+        self.weight = float(weight)
+        super().__init__(objective)
+
+    def penalty(self, X: np.ndarray) -> np.ndarray:
+        """The subtracted term for full poses of shape (n, 6), → (n,)."""
+        e = (X[:, 3:6] - np.array([0.0, 0.0, 1.0])) / self.sigma
+        return 0.5 * self.weight * (e * e).sum(axis=1)
+
+    def dense_penalty(self, base: np.ndarray) -> np.ndarray:
+        """Full poses have no dense form."""
+        raise NotImplementedError("an attitude prior scores full poses only")

@@ -116,3 +116,55 @@ def test_hidden_samples_are_neither_expected_nor_missed(setup):
     np.testing.assert_allclose(half.dense_missed(POSE[2])[r, c], half.missed_at(XY, POSE[2]), rtol=1e-4)
     with pytest.raises(MapmatchError, match="visible"):
         Coverage(grid, foot, pts, visible=np.ones(3, bool))
+
+
+def _seen_by(camera, pts):
+    """Ground points ``pts`` of the camera's ground frame as the nominal camera's top view
+    shows them: imaged by ``camera``, re-projected with the nominal ``CAM``."""
+    uv, front = camera.project(pts)
+    ground, ok = CAM.pixels_to_ground(uv[front])
+    return ground[ok]
+
+
+def test_footprint_seen_by_the_nominal_camera_is_itself_and_moves_with_tilt(setup):
+    _, foot, _ = setup
+    np.testing.assert_allclose(foot.seen_by(CAM).samples, foot.samples, atol=1e-9)
+    down = foot.seen_by(CAM.with_(tilt_deg=CAM.tilt_deg + 2.0))
+    assert np.array_equal(down.uv, foot.uv)
+    r0, r1 = np.hypot(*foot.samples.T), np.hypot(*down.samples.T)
+    assert (r1 < r0).all()  # the same pixels, tilted down, see nearer ground
+    # the tilted camera images its new ground points at the footprint's pixels
+    uv, front = CAM.with_(tilt_deg=CAM.tilt_deg + 2.0).project(down.samples)
+    assert front.all()
+    np.testing.assert_allclose(uv, foot.pixels, atol=1e-6)
+    assert (r0 - r1).max() > 0.4  # far samples move by tens of centimetres
+
+
+def test_full_poses_read_the_footprint_through_their_own_attitude(setup):
+    grid, foot, _ = setup
+    tilted = CAM.with_(tilt_deg=CAM.tilt_deg + 2.0, roll_deg=-1.5)
+    truth = visible_line_points(FIELD, tilted, x=POSE[0], y=POSE[1], heading_deg=POSE[2], spacing_m=0.02,
+                                max_range_m=4.5)
+    pts = _seen_by(tilted, truth)  # the frame's top view, rectified with the nominal camera
+    cov = Coverage(grid, foot, pts, camera=CAM)
+    X = np.array([[*POSE, 2.0, -1.5, 1.0], [*POSE, 0.0, 0.0, 1.0], [0.0, 0.0, -170.0, 1.0, 1.0, 1.02]])
+    got = cov.missed(X)
+    # numpy reference: the footprint's pixels through each pose's camera, rounded to cells
+    L = grid.features_padded(cov._pad, dilate=1)
+    unseen = cov.unseen
+    for x, value in zip(X, got):
+        cam = CAM.with_(tilt_deg=CAM.tilt_deg + x[3], roll_deg=CAM.roll_deg + x[4], height_m=CAM.height_m * x[5])
+        g, ok = cam.pixels_to_ground(foot.pixels)
+        a = np.radians(x[2])
+        wx = x[0] + np.cos(a) * g[:, 0] - np.sin(a) * g[:, 1]
+        wy = x[1] + np.sin(a) * g[:, 0] + np.cos(a) * g[:, 1]
+        cell = grid.world_to_cell(np.column_stack([wx, wy])) + cov._pad
+        col = np.clip(np.rint(cell[:, 0]), 0, L.shape[1] - 1).astype(int)
+        row = np.clip(np.rint(cell[:, 1]), 0, L.shape[0] - 1).astype(int)
+        e = np.where(ok, L[row, col], 0).astype(float)
+        assert value == pytest.approx((e * unseen).sum() / (e.sum() + cov.epsilon), abs=1e-9)
+    # at the true attitude the frame shows what the map predicts; read level, it seems to miss lines
+    assert got[0] < 0.05 and got[1] > got[0] + 0.05
+    # without a camera, six columns read the footprint as three do
+    plain = Coverage(grid, foot, pts)
+    np.testing.assert_allclose(plain.missed(X), plain.missed(X[:, :3]))

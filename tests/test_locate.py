@@ -196,15 +196,18 @@ def _without_second_look(loc):
 ])
 def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):
     """A near line and far, unsquared lines: the levelling sees no right angle, the 2–2.5°
-    of unannounced tilt stretch the top view and the first look lands metres off, unsure;
-    the second look, rectified 1.5° more tilted, finds the camera — within 2000 evaluations."""
+    of unannounced tilt stretch the top view and the first look is unsure, metres off (or,
+    in the first case, 8 cm off with the tilt taken for a roll); the second look, rectified
+    1.5° more tilted, finds the camera and its tilt, sure of it — within 2000 evaluations."""
     loc = Locator("soccer_field")
     img = render(loc.camera.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=0)
     first = _without_second_look(loc).locate(img, heading_deg=h + 5, rng=0)
-    assert math.hypot(first.x - x, first.y - y) > 0.3 and first.confidence < 0.9
+    first_err = math.hypot(first.x - x, first.y - y)
+    assert first_err > 0.07 and first.confidence < 0.9
     r = loc.locate(img, heading_deg=h + 5, rng=0)
-    assert math.hypot(r.x - x, r.y - y) < 0.1 and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
-    assert r.score > first.score
+    assert math.hypot(r.x - x, r.y - y) < min(0.1, first_err) and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
+    assert r.score > first.score and r.confidence >= 0.9
+    assert abs(r.extra["tilt_correction_deg"] - (tilt - 30.0)) < 0.5
     # 50 × 30 rounds and three polished hypotheses, then 25 × 12 rounds and one polish
     assert first.evaluations < r.evaluations <= 2000
 

@@ -144,6 +144,21 @@ def test_position_prior_with_a_heading_penalises_turning_away():
     assert p(np.array([[1.0, 0.5]]))[0] == pytest.approx(1.0)  # no heading column: position only
 
 
+def test_attitude_prior_pays_for_corrections_in_sigmas():
+    from mapmatch.prior import AttitudePrior
+
+    g = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
+    p = AttitudePrior(_Flat(g), (1.5, 1.0, 0.02), 0.04)
+    X = np.array([[1.0, 0.5, 30.0, 0.0, 0.0, 1.0],   # the nominal camera: free
+                  [1.0, 0.5, 30.0, 1.5, 0.0, 1.0],   # 1 σ of tilt
+                  [1.0, 0.5, 30.0, -3.0, 1.0, 0.98]])  # 2 σ, 1 σ and 1 σ
+    # 1 − w/2 · Σ (c/σ)²
+    np.testing.assert_allclose(p(X), [1.0, 1.0 - 0.02, 1.0 - 0.02 * (4 + 1 + 1)])
+    assert p.grid is g
+    with pytest.raises(NotImplementedError):
+        p.dense()
+
+
 @pytest.mark.parametrize("kw, needle", [
     ({"refine_method": "newton"}, "refine_method"),
     ({"refine_scales_m": ()}, "refine_scales_m"),
@@ -160,6 +175,10 @@ def test_position_prior_with_a_heading_penalises_turning_away():
     ({"retry_swarm": (25, 0)}, "retry_swarm"),
     ({"retry_swarm": (25.5, 12)}, "retry_swarm"),
     ({"retry_hypotheses": -1}, "retry_hypotheses"),
+    ({"attitude_sigma": (1.0, 1.0)}, "attitude_sigma"),
+    ({"attitude_sigma": (1.0, 0.0, 0.02)}, "attitude_sigma"),
+    ({"attitude_weight": -0.1}, "attitude_weight"),
+    ({"attitude_weight": float("inf")}, "attitude_weight"),
 ])
 def test_match_settings_reject_bad_polish_options(kw, needle):
     from mapmatch.errors import MapmatchError

@@ -101,9 +101,13 @@ def confidence_of(
     margin = 1.0 if second_score is None else score - second_score
     if relative and second_score is not None:
         margin /= max(abs(score), 1e-9)
-    a = 1.0 / (1.0 + math.exp(-margin_gain * (margin - margin_mid)))
-    b = 1.0 / (1.0 + math.exp(-score_gain * (score - score_mid)))
-    return float(a * b)
+    return float(_logistic(margin_gain * (margin - margin_mid)) * _logistic(score_gain * (score - score_mid)))
+
+
+def _logistic(t: float) -> float:
+    """1 / (1 + e^−t), for any t (a score far below the range, e.g. ranked with a wild
+    attitude's prior, would overflow ``math.exp``)."""
+    return 1.0 / (1.0 + math.exp(-min(max(t, -700.0), 700.0))) if t == t else 0.0
 
 
 def _stencil(pose: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int, int]]]:

@@ -69,14 +69,18 @@ class Footprint:
         """The same pixels' ground points as ``camera`` (e.g. the nominal one re-tilted by a
         frame's levelled attitude) sees them: the frame in which that camera's top view lies.
 
-        A sample whose ray misses the ground keeps its old point (it cannot happen within
-        a few degrees of the nominal attitude). Without ``pixels``, the footprint itself.
+        Samples whose rays miss the ground or land beyond twice the footprint's reach (a
+        camera turned far up, as no levelling returns: rays near the horizon) are left out.
+        Without ``pixels``, the footprint itself.
         """
-        if self.pixels is None:
+        if self.pixels is None or len(self.samples) == 0:
             return self
-        ground, valid = camera.pixels_to_ground(self.pixels)
-        samples = np.where(valid[:, None], ground, self.samples)
-        return Footprint(samples, self.spacing_m, self.uv, self.pixels)
+        reach = float(np.hypot(self.samples[:, 0], self.samples[:, 1]).max())
+        ground, keep = camera.pixels_to_ground(self.pixels, max_range_m=2.0 * reach)
+        if keep.all():
+            return Footprint(ground, self.spacing_m, self.uv, self.pixels)
+        uv = None if self.uv is None else self.uv[keep]
+        return Footprint(ground[keep], self.spacing_m, uv, self.pixels[keep])
 
     @classmethod
     def of(cls, camera: Camera, *, range_m: float = 3.5, spacing_m: float = 0.1,

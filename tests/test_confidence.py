@@ -43,7 +43,9 @@ def test_extra_columns_are_held_fixed():
 
 @pytest.mark.parametrize(
     "score, second, low",
-    [(0.95, 0.94, True), (1.0, 1.0, True), (0.3, None, True), (0.9, 0.6, False), (0.8, None, False)],
+    [(0.95, 0.94, True), (1.0, 1.0, True), (0.3, None, True), (0.9, 0.6, False), (0.8, None, False),
+     # a pose ranked far below eq. 11's range (a wild attitude's prior) is not sure, and no overflow
+     (-60.0, -80.0, True), (0.9, -1e6, False)],
 )
 def test_confidence(score, second, low):
     c = confidence_of(score, second)

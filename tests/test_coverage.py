@@ -138,6 +138,10 @@ def test_footprint_seen_by_the_nominal_camera_is_itself_and_moves_with_tilt(setu
     assert front.all()
     np.testing.assert_allclose(uv, foot.pixels, atol=1e-6)
     assert (r0 - r1).max() > 0.4  # far samples move by tens of centimetres
+    # a camera turned towards the horizon keeps only the samples that still land near
+    up = foot.seen_by(CAM.with_(tilt_deg=CAM.tilt_deg - 25.0, roll_deg=70.0))
+    assert 0 < len(up.samples) < len(foot.samples) and len(up.uv) == len(up.pixels) == len(up.samples)
+    assert np.hypot(*up.samples.T).max() <= 2 * r0.max()
 
 
 def test_full_poses_read_the_footprint_through_their_own_attitude(setup):

@@ -301,8 +301,9 @@ class Camera:
         """
         if not self.has_distortion:  # the common case, in one compiled pass (same arithmetic)
             pix = np.ascontiguousarray(np.asarray(uv, dtype=np.float64).reshape(-1, 2))
-            return kernels.ground_points(pix, np.array([self.fx, self.fy, self.cx, self.cy]), self.rotation(heading_deg),
-                                 float(self.height_m), -1.0 if max_range_m is None else float(max_range_m))
+            reach = -1.0 if max_range_m is None else float(max_range_m)
+            intrinsics = np.array([self.fx, self.fy, self.cx, self.cy])
+            return kernels.ground_points(pix, intrinsics, self.rotation(heading_deg), float(self.height_m), reach)
         rays = self.pixel_rays(uv, heading_deg=heading_deg)
         down = -rays[:, 2]
         valid = down > 1e-9

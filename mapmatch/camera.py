@@ -30,6 +30,7 @@ __all__ = [
     "rotation_matrix",
     "rotation_matrices",
     "paper_ipm",
+    "rays_to_ground",
 ]
 
 _REQUIRED = ("width", "height", "fx", "fy", "cx", "cy", "height_m", "tilt_deg")
@@ -304,18 +305,7 @@ class Camera:
             reach = -1.0 if max_range_m is None else float(max_range_m)
             intrinsics = np.array([self.fx, self.fy, self.cx, self.cy])
             return kernels.ground_points(pix, intrinsics, self.rotation(heading_deg), float(self.height_m), reach)
-        rays = self.pixel_rays(uv, heading_deg=heading_deg)
-        down = -rays[:, 2]
-        valid = down > 1e-9
-        # whole-array arithmetic, no boolean row indexing (slow on (n, 2) arrays): NaN rides
-        # along for the rays that miss the ground
-        t = np.where(valid, self.height_m / np.where(valid, down, 1.0), np.nan)
-        ground = rays[:, :2] * t[:, None]
-        if max_range_m is not None:
-            far = ground[:, 0] * ground[:, 0] + ground[:, 1] * ground[:, 1] > max_range_m * max_range_m
-            valid &= ~far
-            ground = np.where(far[:, None], np.nan, ground)
-        return ground, valid
+        return rays_to_ground(self.pixel_rays(uv, heading_deg=heading_deg), self.height_m, max_range_m)
 
     def pixel_rays(self, uv: np.ndarray, *, heading_deg: float = 0.0) -> np.ndarray:
         """World directions of the rays through pixels, shape (n, 3) (not normalised)."""
@@ -366,6 +356,39 @@ def load_camera(camera: CameraLike) -> Camera:
     if isinstance(camera, (str, PathLike)):
         return Camera.from_file(camera)
     raise CameraError(f"camera must be a Camera, a mapping or a path, got {type(camera).__name__}")
+
+
+def rays_to_ground(rays: np.ndarray, height_m: float, max_range_m: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Where world rays from a camera ``height_m`` above the ground meet it (numpy).
+
+    Parameters
+    ----------
+    rays : ndarray, shape (n, 3)
+        World directions (:meth:`Camera.pixel_rays`).
+    height_m : float
+        Camera height, metres.
+    max_range_m : float, optional
+        Points farther than this from the camera's ground point are marked invalid.
+
+    Returns
+    -------
+    ground : ndarray, shape (n, 2)
+        Ground offsets in metres; NaN where the ray does not hit the ground (or lands
+        beyond range).
+    valid : ndarray of bool, shape (n,)
+    """
+    down = -rays[:, 2]
+    valid = down > 1e-9
+    # whole-array arithmetic, no boolean row indexing (slow on (n, 2) arrays): NaN rides
+    # along for the rays that miss the ground
+    t = np.where(valid, height_m / np.where(valid, down, 1.0), np.nan)
+    ground = rays[:, :2] * t[:, None]
+    if max_range_m is not None:
+        far = ground[:, 0] * ground[:, 0] + ground[:, 1] * ground[:, 1] > max_range_m * max_range_m
+        valid &= ~far
+        ground = np.where(far[:, None], np.nan, ground)
+    return ground, valid
 
 
 def paper_ipm(

@@ -66,6 +66,12 @@ def _cell(q, n):
 
 
 @nb.njit(inline="always", **_JIT)
+def _raster_at(a, row, col):
+    """``a`` at a rounded (row, col) cell position, clamped into the raster (NaN: 0)."""
+    return a[int(_cell(row, a.shape[0])), int(_cell(col, a.shape[1]))]
+
+
+@nb.njit(inline="always", **_JIT)
 def _bilinear(a, qc, qr):
     """Bilinear value of raster ``a`` at (column, row), clamped inside; and its derivatives
     per cell along columns and rows."""
@@ -694,7 +700,6 @@ def missed_poses(X, geo, lraster, samples, unseen, epsilon):
     (Σ L + ε)``. ``geo`` = (x0, y0, cell, pad) of the raster.
     """
     x0, y0, cell, pad = geo[0], geo[1], geo[2], geo[3]
-    rows, cols = lraster.shape
     n, k = X.shape[0], samples.shape[0]
     out = np.empty(n)
     for i in range(n):
@@ -706,7 +711,7 @@ def missed_poses(X, geo, lraster, samples, unseen, epsilon):
         for j in range(k):
             col = np.rint(cx + c * samples[j, 0] - s * samples[j, 1])
             row = np.rint(cy + s * samples[j, 0] + c * samples[j, 1])
-            v = lraster[int(_cell(row, rows)), int(_cell(col, cols))]
+            v = _raster_at(lraster, row, col)
             expected += v
             missed += v * unseen[j]
         out[i] = missed / (expected + epsilon)
@@ -725,7 +730,6 @@ def missed_attitude_poses(X, rays, cam, geo, lraster, unseen, epsilon):
     """
     tilt0, roll0, height = cam[0], cam[1], cam[2]
     x0, y0, cell, pad = geo[0], geo[1], geo[2], geo[3]
-    rows, cols = lraster.shape
     n, k = X.shape[0], rays.shape[1]
     inv = 1.0 / cell
     out = np.empty(n)
@@ -742,7 +746,7 @@ def missed_attitude_poses(X, rays, cam, geo, lraster, unseen, epsilon):
             t = hs / -rz
             col = np.rint(cx + rx * t * inv)
             row = np.rint(cy + ry * t * inv)
-            v = lraster[int(_cell(row, rows)), int(_cell(col, cols))]
+            v = _raster_at(lraster, row, col)
             expected += v
             missed += v * unseen[j]
         out[i] = missed / (expected + epsilon)

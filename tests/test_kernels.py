@@ -285,19 +285,13 @@ def test_compiled_rotation_is_the_conventions_rotation(h, t, r):
 
 
 def test_compiled_inverse_perspective_map_is_the_numpy_one_bit_for_bit():
+    from mapmatch.camera import rays_to_ground
+
     cam = CAM.with_(tilt_deg=31.3, roll_deg=-1.2)
     uv = np.vstack([np.random.default_rng(2).uniform(-50, 700, (3000, 2)), [[np.nan, 3.0], [320.0, 0.0]]])
     for heading, reach in ((0.0, 4.5), (-123.0, None)):
         got, ok = cam.pixels_to_ground(uv, heading_deg=heading, max_range_m=reach)
-        # the documented arithmetic, in numpy: rays, their ground hit, the range cut
-        rays = cam.pixel_rays(uv, heading_deg=heading)
-        down = -rays[:, 2]
-        valid = down > 1e-9
-        t = np.where(valid, cam.height_m / np.where(valid, down, 1.0), np.nan)
-        ground = rays[:, :2] * t[:, None]
-        if reach is not None:
-            far = ground[:, 0] ** 2 + ground[:, 1] ** 2 > reach**2
-            valid &= ~far
-            ground[far] = np.nan
+        # the numpy path a camera with lens distortion takes: rays, their ground hit, the range cut
+        ground, valid = rays_to_ground(cam.pixel_rays(uv, heading_deg=heading), cam.height_m, reach)
         assert np.array_equal(ok, valid) and 0 < ok.sum() < len(uv)
         np.testing.assert_array_equal(got, ground)  # NaN where NaN, the same bits elsewhere

@@ -56,13 +56,18 @@ class Footprint:
     uv: np.ndarray | None = None
     pixels: np.ndarray | None = None
 
-    def visible(self, mask: np.ndarray | None) -> np.ndarray:
-        """Which samples a visibility mask (``FeaturePixels.visible``) shows, shape (k,), bool."""
+    def visible(self, mask: np.ndarray | None, *, scale: int = 1) -> np.ndarray:
+        """Which samples a visibility mask (``FeaturePixels.visible``) shows, shape (k,), bool.
+
+        ``scale``: the mask is that many times smaller than the image (``FeaturePixels.scale``);
+        each sample is looked up in the block that holds its pixel.
+        """
         if mask is None or self.uv is None:
             return np.ones(len(self.samples), bool)
         mask = np.asarray(mask, bool)
-        u = np.clip(self.uv[:, 0], 0, mask.shape[1] - 1)
-        v = np.clip(self.uv[:, 1], 0, mask.shape[0] - 1)
+        k = int(scale)
+        u = np.clip(self.uv[:, 0] // k, 0, mask.shape[1] - 1)
+        v = np.clip(self.uv[:, 1] // k, 0, mask.shape[0] - 1)
         return mask[v, u]
 
     def seen_by(self, camera: Camera) -> "Footprint":

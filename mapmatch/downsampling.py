@@ -55,8 +55,9 @@ class Downsampled:
         Returns
         -------
         FeaturePixels
-            ``uv`` in full-image pixels, shape (n, 2); ``mask`` and ``visible`` at full
-            size (each shrunk pixel covers its ``factor × factor`` block).
+            ``uv`` in full-image pixels, shape (n, 2); ``mask`` and ``visible`` at the
+            shrunk size, ``scale = factor`` (each of their pixels covers a
+            ``factor × factor`` block of the image).
 
         Raises
         ------
@@ -72,13 +73,6 @@ class Downsampled:
         small = cv2.resize(image, (w // k, h // k), interpolation=cv2.INTER_AREA) if k > 1 else image
         found = self.inner.extract(small)
         uv = k * (np.asarray(found.uv, float) + 0.5) - 0.5  # a shrunk pixel's centre, in full pixels
-        return FeaturePixels(uv, _grown(found.mask, k), _grown(found.visible, k))
+        # the masks stay small (growing them back costs more than the extraction saves)
+        return FeaturePixels(uv, found.mask, found.visible, scale=k * int(found.scale))
 
-
-def _grown(mask: np.ndarray | None, k: int) -> np.ndarray | None:
-    """A bool mask enlarged ``k`` times (each pixel becomes a ``k × k`` block)."""
-    if mask is None or k == 1:
-        return mask
-    h, w = mask.shape
-    m = cv2.resize(mask.view(np.uint8), (w * k, h * k), interpolation=cv2.INTER_NEAREST)
-    return m.view(bool)

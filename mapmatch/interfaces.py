@@ -38,18 +38,23 @@ class FeaturePixels:
     ----------
     uv : ndarray of float, shape (n, 2)
         Pixel coordinates (column, row) of feature pixels.
-    mask : ndarray of bool, shape (height, width) or None
+    mask : ndarray of bool, shape (height / scale, width / scale) or None
         The feature mask they came from (for display and debugging).
-    visible : ndarray of bool, shape (height, width) or None
+    visible : ndarray of bool, shape (height / scale, width / scale) or None
         Pixels that show the mapped ground: where a map feature, had there been one,
         would have been found (carpet or paint; not a robot, a goal or the stands).
         Negative evidence (:mod:`mapmatch.coverage`) only counts what was visible.
         ``None``: the whole image.
+    scale : int
+        ``mask`` and ``visible`` are this many times smaller than the image: each of
+        their pixels covers a ``scale × scale`` block (a shrunk look,
+        :class:`~mapmatch.downsampling.Downsampled`). ``uv`` is always in image pixels.
     """
 
     uv: np.ndarray
     mask: np.ndarray | None = None
     visible: np.ndarray | None = None
+    scale: int = 1
 
 
 @dataclass(frozen=True)

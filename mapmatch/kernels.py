@@ -15,7 +15,8 @@ use, cached on disk, free of the GIL) do the same arithmetic per point in one pa
   and :func:`levenberg_marquardt`;
 * the levelling: :func:`segment_fit` (a line refined in the image) and
   :func:`squareness_costs`;
-* the inverse perspective map of a pinhole camera: :func:`ground_points`.
+* the inverse perspective map of a pinhole camera: :func:`ground_points`;
+* feature extraction: :func:`line_runs` (white runs between green, per row or column).
 
 All angles are degrees; poses are rows ``(x, y, heading, Δtilt, Δroll, height scale)``.
 Grid positions follow :class:`~mapmatch.grid.MapGrid`: the cell of world point
@@ -31,7 +32,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "ground_points", "levenberg_marquardt",
+__all__ = ["attitude_scores", "cell_scores", "distances_jacobian", "ground_points", "levenberg_marquardt", "line_runs",
            "missed_attitude_poses", "missed_poses", "missed_shares", "penalised_cells", "segment_fit",
            "squareness_costs", "swarm_move", "swarm_remember", "unseen_samples"]
 
@@ -781,3 +782,47 @@ def ground_points(uv, intrinsics, R, height, max_range):
                 gx = gy = np.nan
         ground[i, 0], ground[i, 1], valid[i] = gx, gy, ok
     return ground, valid
+
+
+@nb.njit(**_JIT)
+def line_runs(white, green, limit, axis):
+    """Each white cell's run along ``axis``: no longer than its row's limit, ended by green?
+
+    Parameters
+    ----------
+    white, green : ndarray of bool, shape (rows, cols)
+        The masks (e.g. a feature extractor's pooled blocks).
+    limit : ndarray of int, shape (rows,)
+        Longest allowed run, in cells, for the cells of each row.
+    axis : int
+        0: runs down the columns; 1: along the rows.
+
+    Returns
+    -------
+    short, ends : ndarray of bool, shape (rows, cols)
+        For white cells: the run is at most ``limit[row]`` long; both cells that end it
+        are green (the border counts as green). False for the other cells.
+    """
+    rows, cols = white.shape
+    short = np.zeros((rows, cols), np.bool_)
+    ends = np.zeros((rows, cols), np.bool_)
+    lines, n = (cols, rows) if axis == 0 else (rows, cols)
+    for a in range(lines):
+        k = 0
+        while k < n:
+            r, c = (k, a) if axis == 0 else (a, k)
+            if not white[r, c]:
+                k += 1
+                continue
+            s = k
+            while k < n and (white[k, a] if axis == 0 else white[a, k]):
+                k += 1
+            e = k - 1  # the run is cells s..e of this line
+            before = s == 0 or (green[s - 1, a] if axis == 0 else green[a, s - 1])
+            after = e == n - 1 or (green[e + 1, a] if axis == 0 else green[a, e + 1])
+            length = e - s + 1
+            for q in range(s, e + 1):
+                r, c = (q, a) if axis == 0 else (a, q)
+                short[r, c] = length <= limit[r]
+                ends[r, c] = before and after
+    return short, ends

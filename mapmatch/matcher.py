@@ -445,7 +445,7 @@ class Matcher:
         if top.uv is None:
             raise MapmatchError("polish needs a rectifier that keeps the pixels of the top view (TopView.uv)")
         t0 = time.perf_counter()
-        coverage = self._coverage(top, obs.features.visible, obs.attitude)
+        coverage = self._coverage(top, obs.features, obs.attitude)
         t1 = time.perf_counter()
         first = obs.attitude if attitude is None else _attitude(attitude)
         hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first)
@@ -461,7 +461,7 @@ class Matcher:
             return feats
         uv = np.asarray(feats.uv, float).reshape(-1, 2)
         on = (np.rint(uv[:, 0]).astype(np.int64) + np.rint(uv[:, 1]).astype(np.int64)) % k == 0
-        return FeaturePixels(uv[on], feats.mask, feats.visible)
+        return replace(feats, uv=uv[on])
 
     def _top_view(self, feats: FeaturePixels, camera: Camera) -> TopView:
         top = self.rectifier.rectify(feats, camera)
@@ -493,7 +493,7 @@ class Matcher:
         headings = self._headings(head, prior)
         t.append(time.perf_counter())
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
-                                          visible=obs.features.visible, attitude=attitude)
+                                          features=obs.features, attitude=attitude)
         hyps = self._hypotheses(opt, head.heading_deg, hypotheses)
         evals = opt.evaluations
         t.append(time.perf_counter())
@@ -550,7 +550,7 @@ class Matcher:
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
                 optimiser: Optimiser, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,
-                *, visible: np.ndarray | None = None, attitude: tuple[float, float] = (0.0, 0.0)):
+                *, features: FeaturePixels | None = None, attitude: tuple[float, float] = (0.0, 0.0)):
         s = self.settings
         weights = top.weights
         if s.attitude_tolerance_m:
@@ -561,7 +561,7 @@ class Matcher:
                       point_weights=weights, max_cells=s.max_cells)
         if s.coarse_max_d:
             fit.coarse = fit.on(self.grid.reweighted(max_d=s.coarse_max_d))
-        coverage = self._coverage(top, visible, attitude, pad=getattr(fit, "pad", None))
+        coverage = self._coverage(top, features, attitude, pad=getattr(fit, "pad", None))
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, float(headings[0]) if len(headings) == 1 else None)
         if position_prior is not None:
@@ -580,7 +580,7 @@ class Matcher:
         opt = optimiser.maximise(fit, bounds, rng=rng, steps=np.array(steps), record=record, **kw)
         return fit, opt, coverage
 
-    def _coverage(self, top: TopView, visible: np.ndarray | None, attitude: tuple[float, float], *,
+    def _coverage(self, top: TopView, features: FeaturePixels | None, attitude: tuple[float, float], *,
                   pad: int | None = None) -> Coverage | None:
         """The frame's negative evidence (None when the settings give it no weight).
 
@@ -591,7 +591,8 @@ class Matcher:
         if self.footprint is None or self.settings.coverage_weight <= 0:
             return None
         foot = self.footprint.seen_by(_tilted(self.camera, attitude))
-        return Coverage(self.grid, foot, top.points, pad=pad, visible=foot.visible(visible), camera=self.camera)
+        seen = foot.visible(None) if features is None else foot.visible(features.visible, scale=features.scale)
+        return Coverage(self.grid, foot, top.points, pad=pad, visible=seen, camera=self.camera)
 
     def _bounds(self, box: np.ndarray | None) -> np.ndarray:
         full = self.grid.search_bounds

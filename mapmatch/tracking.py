@@ -332,7 +332,7 @@ class Tracker:
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     confirm_frames: int = 3
-    takeover_margin: float = 0.1
+    takeover_margin: float = 0.3
     rival_drift: float = 0.01
     rival_drop: float = 0.15
     local_search: str = "polish"
@@ -624,7 +624,10 @@ class Tracker:
             ok = [h for h in hyps if abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma]
             hyps = ok or hyps  # the compass disagrees with every one: do not trust it
         top = max(h.score for h in hyps)
-        self._hyps = [h for h in hyps if h.score >= top - self.view_margin]
+        reported = self._hyps[0]
+        # the reported track gives way only by the sequential test (_ranked) or by a lost track:
+        # one frame's fit of a fresh rival is no reason to drop the place odometry followed
+        self._hyps = [h for h in hyps if h.score >= top - self.view_margin or h is reported]
 
     def _confirm(self, mode: str, predicted: list[_Hyp], best: _Hyp, res: LocateResult) -> None:
         """Count down the results that wait for tracking to confirm a relocalisation."""

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mapmatch.bench import (angle_error_deg, error_summary, percentile, position_error_m, precision_recall,
-                            recovery_frames, rounds, stage_summary, success)
+                            recovery_frames, rounds, stage_summary, success, trackable_frames)
 from mapmatch.bench.arguments import BenchArgumentParser, parse_or_exit_code
 from mapmatch.bench.progress import progress
 from mapmatch.bench.report import jsonable, md_table, write_report
@@ -90,6 +90,17 @@ def test_precision_recall_and_recovery():
     ready[2:4] = False
     assert recovery_frames(ok, [2, 7], ready=ready) == [1, 1]
     assert recovery_frames(ok, [2], ready=np.zeros(len(ok), bool)) == [None]
+
+
+def test_trackable_frames_start_at_the_first_located_view_after_each_kidnap():
+    #        frame:  0  1  2  3  4  5  6  7  8  9
+    ready = np.array([0, 1, 0, 1, 0, 0, 0, 1, 0, 0], bool)
+    got = trackable_frames(ready, [4, 9])
+    # from frame 1 on; the kidnap at 4 blinds 4-6 (lineless 2 stays trackable inside the track);
+    # the one at 9 has no located view before the end
+    assert got.tolist() == [False, True, True, True, False, False, False, True, True, False]
+    assert not trackable_frames(np.zeros(5, bool), []).any()
+    assert trackable_frames(np.ones(3, bool), [0, 1, 2]).all()
 
 
 def test_report_files_and_strict_json(tmp_path):

@@ -103,6 +103,12 @@ def test_hidden_samples_are_neither_expected_nor_missed(setup):
     vis = foot.visible(mask)
     assert 0 < vis.sum() < len(vis)
     assert np.array_equal(vis, foot.uv[:, 0] < CAM.width // 2)
+    # a mask at half size (a shrunk look) hides the same samples as that mask grown back
+    rng = np.random.default_rng(3)
+    small = rng.random((CAM.height // 2, CAM.width // 2)) < 0.5
+    grown = np.repeat(np.repeat(small, 2, axis=0), 2, axis=1)
+    assert np.array_equal(foot.visible(small, scale=2), foot.visible(grown))
+    assert not np.array_equal(foot.visible(small, scale=2), foot.visible(small))
     half = Coverage(grid, foot, np.array([[50.0, 50.0]]), visible=vis)
     full = Coverage(grid, foot, np.array([[50.0, 50.0]]))
     X = np.array([POSE])

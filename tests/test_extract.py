@@ -8,7 +8,8 @@ import pytest
 
 from mapmatch.camera import Camera
 from mapmatch.errors import NoFeaturesError
-from mapmatch_soccer_field.extract import LineExtractor, _run_test, line_run_limits
+from mapmatch.kernels import line_runs
+from mapmatch_soccer_field.extract import LineExtractor, line_run_limits
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
 
 CAM = Camera.from_dict(DEFAULT_CAMERA)
@@ -17,7 +18,7 @@ PAINT = (235, 235, 235)
 
 
 def _brute_run_test(white, green, limit):
-    """Along rows: run length ≤ limit, and both cells ending the run green (border green)."""
+    """Along rows: run length ≤ the row's limit, and both cells ending the run green (border green)."""
     short = np.zeros_like(white)
     ends = np.zeros_like(white)
     for i in range(white.shape[0]):
@@ -30,24 +31,37 @@ def _brute_run_test(white, green, limit):
             b = j
             while b + 1 < white.shape[1] and white[i, b + 1]:
                 b += 1
-            short[i, j] = b - a + 1 <= limit
+            short[i, j] = b - a + 1 <= limit[i]
             ends[i, j] = (a == 0 or green[i, a - 1]) and (b == white.shape[1] - 1 or green[i, b + 1])
     return short, ends
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_run_test_equals_brute_force(seed):
+def test_line_runs_equal_brute_force(seed):
     rng = np.random.default_rng(seed)
     white = rng.random((9, 13)) < 0.55
     green = (rng.random((9, 13)) < 0.6) & ~white
-    lim = np.full((9, 1), 2, np.int16)
-    for axis in (1, 0):
-        w, g = (white, green) if axis == 1 else (white.T, green.T)
-        short, ends = _run_test(white, green, axis, lim if axis == 1 else np.full((1, 13), 2, np.int16))
-        bs, be = _brute_run_test(w, g, 2)
-        if axis == 0:
-            bs, be = bs.T, be.T
-        assert (short[white] == bs[white]).all() and (ends[white] == be[white]).all()
+    lim = rng.integers(1, 4, 9).astype(np.int16)  # a limit per row
+    short, ends = line_runs(white, green, lim, 1)
+    bs, be = _brute_run_test(white, green, lim)
+    assert (short[white] == bs[white]).all() and (ends[white] == be[white]).all()
+    assert not short[~white].any() and not ends[~white].any()
+    # down the columns: each cell keeps its own row's limit
+    short, ends = line_runs(white, green, lim, 0)
+    bs, be = _brute_run_test(white.T, green.T, np.full(13, 99))
+    assert (ends[white] == be.T[white]).all()
+    length = np.zeros(white.shape, int)  # each white cell's vertical run length, the slow way
+    for c in range(13):
+        for r in range(9):
+            if white[r, c]:
+                a = b = r
+                while a > 0 and white[a - 1, c]:
+                    a -= 1
+                while b < 8 and white[b + 1, c]:
+                    b += 1
+                length[r, c] = b - a + 1
+    assert (short[white] == (length <= lim[:, None])[white]).all()
+    assert 0 < short[white].mean() < 1  # the case is not trivial
 
 
 def test_run_limits_follow_the_ground_scale():

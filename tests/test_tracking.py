@@ -211,14 +211,18 @@ def test_one_better_global_answer_elsewhere_becomes_a_rival_not_the_pose():
     assert m.priors[0] is not None and m.priors[0][:2] == (0.0, 0.0)  # local search under the prediction's prior
 
 
-def test_a_rival_that_keeps_fitting_better_takes_over_within_two_frames():
-    """A kidnap onto lines that still fit a bit at the old place: the old track's score sags."""
-    out, _ = _scripted([{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.65, "B": 0.95}] * 3, ("B", 0.95))
-    assert [r.x for r in out[:4]] == [0.0] * 4
-    assert out[4].x == 0.0 or out[5].x == 3.0
-    assert out[5].x == 3.0 and out[6].x == 3.0
+def test_a_rival_that_keeps_fitting_better_takes_over_once_its_lead_passes_the_margin():
+    """A kidnap onto lines that still fit a bit at the old place: the old track's score sags.
+    The rival (found by the recheck of frame 4) leads by 0.95 − 0.65 − 0.01 = 0.29 a frame:
+    past ``takeover_margin`` (0.3) on its second tracked frame, or its first with 0.25."""
+    out, _ = _scripted([{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.65, "B": 0.95}] * 4, ("B", 0.95))
+    assert [r.x for r in out[:6]] == [0.0] * 6
+    assert out[6].x == 3.0 and out[7].x == 3.0
+    quick, _ = _scripted([{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.65, "B": 0.95}] * 4, ("B", 0.95),
+                         takeover_margin=0.25)
+    assert [r.x for r in quick[4:]] == [0.0, 3.0, 3.0, 3.0]
     # the rival that took over moved the reported pose 3 m: it waits for confirmation
-    first = next(k for k in (4, 5) if out[k].x == 3.0)
+    first = 6
     assert all(r.confident is False for r in out[first:first + 3])
 
 

@@ -50,7 +50,7 @@ def test_scaled_camera_pinned_and_sees_the_same_ground():
 def test_downsampled_pixels_lie_on_the_full_size_ones(frame):
     full = LineExtractor.for_camera(CAM).extract(frame)
     half = Downsampled(LineExtractor.for_camera(CAM.scaled(2)), factor=2).extract(frame)
-    assert half.mask.shape == frame.shape[:2] and half.visible.shape == frame.shape[:2]
+    assert half.mask.shape == (240, 320) and half.visible.shape == (240, 320) and half.scale == 2
     # a quarter of the pixels, give or take the thin far lines that half size blurs away
     assert 0.1 * len(full.uv) < len(half.uv) < 0.5 * len(full.uv)
     # every half-size line pixel covers a 2 × 2 block with full-size line pixels in or beside it

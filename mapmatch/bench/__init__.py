@@ -22,9 +22,10 @@ from .metrics import (
     rounds,
     stage_summary,
     success,
+    trackable_frames,
 )
 
 __all__ = [
     "SUCCESS_DEG", "SUCCESS_M", "angle_error_deg", "error_summary", "percentile", "position_error_m",
-    "precision_recall", "recovery_frames", "rounds", "stage_summary", "success",
+    "precision_recall", "recovery_frames", "trackable_frames", "rounds", "stage_summary", "success",
 ]

@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = [
     "SUCCESS_M", "SUCCESS_DEG", "angle_error_deg", "position_error_m", "success", "percentile",
-    "error_summary", "stage_summary", "rounds", "precision_recall", "recovery_frames",
+    "error_summary", "stage_summary", "rounds", "precision_recall", "recovery_frames", "trackable_frames",
 ]
 
 SUCCESS_M = 0.30
@@ -229,4 +229,34 @@ def recovery_frames(ok: np.ndarray, events: Sequence[int], *, horizon: int | Non
             stop = min(stop, start + horizon + 1)
         hits = np.flatnonzero(ok[start:stop])
         out.append(int(hits[0]) if len(hits) else None)
+    return out
+
+
+def trackable_frames(ready: np.ndarray, events: Sequence[int]) -> np.ndarray:
+    """Frames of a sequence on which a tracker can know its pose at all.
+
+    A frame is trackable from the first ``ready`` frame (e.g. one the oracle calls
+    solvable) of the sequence on, except that an event that the odometry does not see (a
+    kidnap) makes the frames up to the next ready one untrackable again: until the view
+    shows where the robot was put, no method can tell. A lineless frame in the middle of a
+    track stays trackable (odometry carries the pose through it).
+
+    Parameters
+    ----------
+    ready : array_like of bool, shape (n,)
+        Frames that locate the camera on their own.
+    events : sequence of int
+        Frame indices of the teleports.
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+    """
+    go = np.asarray(ready, bool)
+    out = np.zeros(len(go), bool)
+    cuts = sorted({0, *(int(e) for e in events if 0 <= int(e) < len(go))}) + [len(go)]
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        first = np.flatnonzero(go[a:b])
+        if len(first):
+            out[a + int(first[0]):b] = True
     return out

@@ -30,7 +30,7 @@ from mapmatch.bench import figures as figs
 from mapmatch.bench.arguments import BenchArgumentParser, parse_or_exit_code
 from mapmatch.bench.metrics import (SUCCESS_DEG, SUCCESS_M, angle_error_deg, error_summary, percentile,
                                     position_error_m, precision_recall, recovery_frames, rounds, stage_summary,
-                                    success)
+                                    success, trackable_frames)
 from mapmatch.bench.progress import progress
 from mapmatch.bench.report import fmt, md_table, write_report
 from mapmatch.bench.runner import run_pool
@@ -739,8 +739,10 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
         flag = {"available": True, **precision_recall(np.array([c is False for c in conf]), ~ok)}
     rec = recovery_frames(ok, kid)
     rec_solvable = recovery_frames(ok, kid, ready=solv)
+    trackable = trackable_frames(solv, kid)
     return {"settings": _settings(cfg, wall_s, len(records)),
             "all": error_summary(pe, he), "solvable": error_summary(pe, he, mask=solv),
+            "trackable": error_summary(pe, he, mask=trackable),
             "kidnaps": {"frames": kid, "recovery_frames": rec, "recovery_from_solvable": rec_solvable,
                         "max_recovery": max((r for r in rec if r is not None), default=None),
                         "unrecovered": sum(r is None for r in rec)},
@@ -751,6 +753,8 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
             "ellipse_1sigma": _ellipse_coverage(records, "track", ok),
             "targets": [{"target": "frames within 30 cm / 15°", "measured": float(ok.mean()), "goal": ">= 0.995",
                          "met": bool(ok.mean() >= 0.995)},
+                        {"target": "trackable frames within 30 cm / 15°", "measured": float(ok[trackable].mean()),
+                         "goal": ">= 0.995", "met": bool(ok[trackable].mean() >= 0.995)},
                         _recovery_target("recovery after a kidnap (frames)", rec),
                         _recovery_target("recovery after a kidnap, from the first solvable frame (frames)",
                                          rec_solvable),
@@ -770,13 +774,20 @@ def track_markdown(s: dict[str, Any]) -> str:
     """The report of a sequence-mode run."""
     st = s["settings"]
     a, so, k, fl = s["all"], s["solvable"], s["kidnaps"], s["not_confident_flag"]
+    tr = s["trackable"]
     L = [f"# Soccer-field bench — sequence mode, preset `{st['preset']}`", "", f"`{st['command']}`", "",
          f"{st['frames']} frames, seed {st['seed']}, {st['date']}, {st['machine']}, wall time {st['wall_s']:.0f} s; "
          f"one tracker over the whole match, noisy odometry, {len(k['frames'])} kidnap(s).", "",
-         md_table(["measure", "all frames", "solvable frames"],
-                  [["frames", a["frames"], so["frames"]], ["success rate (%)", 100 * a["rate"], 100 * so["rate"]],
-                   ["mean position error (cm)", a["position_cm"]["mean"], so["position_cm"]["mean"]],
-                   ["mean heading error (°)", a["heading_deg"]["mean"], so["heading_deg"]["mean"]]]), "",
+         md_table(["measure", "all frames", "trackable frames", "solvable frames"],
+                  [["frames", a["frames"], tr["frames"], so["frames"]],
+                   ["success rate (%)", 100 * a["rate"], 100 * tr["rate"], 100 * so["rate"]],
+                   ["mean position error (cm)", a["position_cm"]["mean"], tr["position_cm"]["mean"],
+                    so["position_cm"]["mean"]],
+                   ["mean heading error (°)", a["heading_deg"]["mean"], tr["heading_deg"]["mean"],
+                    so["heading_deg"]["mean"]]]), "",
+         "Trackable frames: from the first solvable frame since the start or the last kidnap on "
+         "(lineless frames inside a track count; the frames a kidnap leaves before its first "
+         "solvable view do not: nothing can tell where the robot was put).", "",
          f"Kidnaps at frames {k['frames']}: frames to recover {k['recovery_frames']} "
          f"(None: not recovered before the next event); counted from the first solvable frame after "
          f"the kidnap: {k.get('recovery_from_solvable')}.", "",

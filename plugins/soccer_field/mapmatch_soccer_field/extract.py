@@ -10,6 +10,7 @@ import numpy as np
 from mapmatch.camera import Camera
 from mapmatch.errors import NoFeaturesError
 from mapmatch.interfaces import FeaturePixels
+from mapmatch.kernels import line_runs
 
 __all__ = ["LineExtractor", "RunLimits", "line_run_limits"]
 
@@ -242,8 +243,8 @@ class LineExtractor:
         if r0 >= H:
             return np.zeros_like(white)
         w, g = _pool(white[r0:], k), _pool(green[r0:], k)
-        short_v, ends_v = _run_test(w, g, 0, runs.vertical[: len(w), None])
-        short_h, ends_h = _run_test(w, g, 1, runs.horizontal[: len(w), None])
+        short_v, ends_v = line_runs(w, g, runs.vertical[: len(w)], 0)
+        short_h, ends_h = line_runs(w, g, runs.horizontal[: len(w)], 1)
         # a line across the view is a short vertical run; a line along it (upright in the
         # image) a short horizontal run whose long vertical run still ends in carpet, where
         # a robot's leg, as upright and as thin, ends at a grey knee or foot
@@ -297,31 +298,3 @@ def _pool(mask: np.ndarray, k: int) -> np.ndarray:
     return cv2.dilate(mask, np.ones((k, k), np.uint8), anchor=(0, 0))[::k, ::k] > 0
 
 
-def _run_test(white: np.ndarray, green: np.ndarray, axis: int, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each white cell, along ``axis``: is its run of white cells at most ``limit`` long,
-    and are the two cells that end the run green (the image border counts as green)?
-
-    Run-length coded: each line (a column for ``axis`` 0, a row for 1) is padded with one
-    non-white, green cell at both ends, the runs' starts and ends are where the flattened
-    mask changes, and each run's length and end test are written back to its cells by a
-    cumulative sum (numpy's running max along an axis, the obvious way, is 2.3× slower).
-    Non-white cells get arbitrary verdicts.
-    """
-    W, G = (white.T, green.T) if axis == 0 else (white, green)
-    lines, n = W.shape
-    wp = np.zeros((lines, n + 2), np.int8)
-    wp[:, 1:-1] = W
-    gp = np.ones((lines, n + 2), bool)
-    gp[:, 1:-1] = G
-    flat, gf = wp.ravel(), gp.ravel()
-    d = np.diff(flat)
-    start = np.flatnonzero(d == 1) + 1  # first white cell of each run (flat, padded)
-    end = np.flatnonzero(d == -1)  # its last white cell
-    code = 2 * (end - start + 1) + (gf[start - 1] & gf[end + 1])
-    delta = np.zeros(flat.size + 1, np.int32)
-    delta[start] = code
-    delta[end + 1] -= code
-    per = np.cumsum(delta[:-1], dtype=np.int32).reshape(lines, n + 2)[:, 1:-1]
-    if axis == 0:
-        per = per.T
-    return (per >> 1) <= limit, (per & 1) == 1

@@ -301,6 +301,11 @@ class Tracker:
         that the last confident tracked fix found, instead of estimating them from the
         frame's lines: the camera wobbles slowly next to the frame rate, a wobble regresses
         towards level, and the polish corrects the rest. 0: level the frame every time.
+    rival_needs_confidence : bool, keyword-only
+        A recheck's answer elsewhere becomes a rival only when that global search was
+        itself confident (its best separated rival scored clearly lower; answers without a
+        flag always may). A lone line or a corner fits several places alike, and the
+        wrong one's slightly better fit would hand it the track.
 
     Examples
     --------
@@ -332,11 +337,12 @@ class Tracker:
     max_hypotheses: int = 4
     rival_margin: float = 0.05
     confirm_frames: int = 3
-    takeover_margin: float = 0.3
+    takeover_margin: float = 0.1
     rival_drift: float = 0.01
     rival_drop: float = 0.15
     local_search: str = "polish"
     carry_attitude: float = 0.8
+    rival_needs_confidence: bool = True
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -514,7 +520,10 @@ class Tracker:
         near_reported = math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1]) <= self.jump_m
         if self._doubtful and bool(g.confident) and near_reported:
             self._doubtful = False
-        if far and g.score > tracked.score + self.switch_margin:
+        # a view that fits several places alike (one line) proposes none of them: only a
+        # confident search elsewhere is worth tracking as a rival
+        sure = g.confident is None or bool(g.confident) or not self.rival_needs_confidence
+        if far and sure and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
             rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score, rival=True, attitude=_fix_attitude(g))
             # it starts just below the current track and overtakes only by fitting better later

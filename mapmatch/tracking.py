@@ -306,6 +306,11 @@ class Tracker:
         itself confident (its best separated rival scored clearly lower; answers without a
         flag always may). A lone line or a corner fits several places alike, and the
         wrong one's slightly better fit would hand it the track.
+    doubt_yields : bool, keyword-only
+        While the track is an unsure relocalisation's guess (see ``confirm_frames``), a
+        recheck whose global search is confident and fits better (by ``switch_margin``)
+        more than 15 cm away replaces it at once (mode ``"global"``, reason
+        ``"recheck"``) instead of waiting as a rival: the guess had no evidence of its own.
 
     Examples
     --------
@@ -343,6 +348,7 @@ class Tracker:
     local_search: str = "polish"
     carry_attitude: float = 0.8
     rival_needs_confidence: bool = True
+    doubt_yields: bool = True
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -518,6 +524,11 @@ class Tracker:
         g = self._locate(self._full_look(view), compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
         near_reported = math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1]) <= self.jump_m
+        if (self.doubt_yields and self._doubtful and bool(g.confident) and g.score > tracked.score + self.switch_margin
+                and math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1]) > 0.15):
+            # the track is an unsure relocalisation's guess: a confident, better answer replaces it
+            res, _ = self._global(view, compass, gen, None, found=g)
+            return res, "global", "recheck", evals + g.evaluations
         if self._doubtful and bool(g.confident) and near_reported:
             self._doubtful = False
         # a view that fits several places alike (one line) proposes none of them: only a
@@ -600,13 +611,14 @@ class Tracker:
         return ""
 
     def _global(self, view: _Frame, compass: float | None, gen: np.random.Generator,
-                tracked: LocateResult | None) -> tuple[LocateResult, int]:
-        """The locator's full search; its pose and its twins replace the hypotheses."""
+                tracked: LocateResult | None, *, found: LocateResult | None = None) -> tuple[LocateResult, int]:
+        """The locator's full search (or its answer ``found``, already run on this frame); its
+        pose and its twins replace the hypotheses."""
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
         if prior is None:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
-        res = self._locate(view, prior, gen)
-        evals = res.evaluations
+        res = self._locate(view, prior, gen) if found is None else found
+        evals = 0 if found is not None else res.evaluations
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         pose = np.array([res.x, res.y, res.heading_deg])

@@ -306,3 +306,25 @@ def test_only_a_confident_recheck_elsewhere_becomes_a_rival(recheck_sure, needs,
     out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
     assert len(out[4].hypotheses) == (2 if rival else 1)
     assert out[-1].x == (3.0 if rival else 0.0)
+
+
+@pytest.mark.parametrize("yields", [True, False])
+def test_an_unsure_track_yields_at_once_to_a_confident_recheck(yields):
+    """The start (A) was an unsure global fix; the recheck of frame 4 answers B confidently
+    and better. With ``doubt_yields`` B is the pose from that frame on; without, B is a
+    rival that has to build a lead while both fit alike, and A stays."""
+    m = _FlaggedMatcher([("A", 0.9, False), ("B", 0.95, True)], [{"A": 0.9, "B": 0.9}] * 8)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=4, doubt_yields=yields)
+    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
+    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    assert [r.x for r in out[:4]] == [0.0] * 4
+    if yields:
+        assert (out[4].x, out[4].mode, out[4].reason) == (3.0, "global", "recheck")
+        assert [r.x for r in out[4:]] == [3.0] * 4
+        assert [r.confident for r in out[4:7]] == [False] * 3  # a move: confirm_frames wait
+    else:
+        assert [r.x for r in out] == [0.0] * 8 and len(out[4].hypotheses) == 2

@@ -91,7 +91,8 @@ def _jsonable(v: Any) -> Any:
     if isinstance(v, (list, tuple)):
         return [_jsonable(x) for x in v]
     if isinstance(v, (np.floating, float)):
-        return round(float(v), 6)
+        # strict JSON has no NaN or infinity (a predicted frame's score): null
+        return round(float(v), 6) if np.isfinite(v) else None
     if isinstance(v, np.integer):
         return int(v)
     if isinstance(v, np.ndarray):

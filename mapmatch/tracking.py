@@ -28,7 +28,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import MapmatchError
+from .errors import MapmatchError, NoFeaturesError
 from .grid import MapGrid
 from .heading import HeadingEstimate, angle_diff_deg, wrap_deg
 from .optimisers import ParticleSwarm
@@ -43,12 +43,15 @@ class TrackResult(LocateResult):
 
     Attributes
     ----------
-    mode : {"track", "global"}
+    mode : {"track", "global", "predict"}
         ``"track"``: found in the small box around the prediction; ``"global"``: the
-        locator's full search ran (start, lost track, kidnap).
+        locator's full search ran (start, lost track, kidnap, a recheck that replaced an
+        unsure track); ``"predict"``: the frame showed no feature (the stands, the sky), so
+        the pose is the odometry's prediction (``score`` NaN, not ``confident``).
     reason : str
         Why the global search ran (``"start"``, ``"score"``, ``"jump"``, ``"heading"``,
-        ``"no-box-search"``), empty when tracking.
+        ``"no-box-search"``, ``"recheck"``) or the pose was predicted
+        (``"no-features"``), empty when tracking.
     hypotheses : tuple of Hypothesis
         Every hypothesis still alive after this step, the reported one first (e.g. the
         field's 180° twin while neither compass nor view has told them apart).
@@ -311,6 +314,13 @@ class Tracker:
         recheck whose global search is confident and fits better (by ``switch_margin``)
         more than 15 cm away replaces it at once (mode ``"global"``, reason
         ``"recheck"``) instead of waiting as a rival: the guess had no evidence of its own.
+    dead_reckon : bool, keyword-only
+        While there is a track, a frame without features (the camera looks at the stands)
+        returns the odometry's prediction (mode ``"predict"``) instead of raising
+        :class:`~mapmatch.errors.NoFeaturesError`.
+    predict_sigma : (float, float, float), keyword-only
+        1-σ growth of the reported covariance per predicted frame: metres, metres,
+        degrees.
 
     Examples
     --------
@@ -349,6 +359,8 @@ class Tracker:
     carry_attitude: float = 0.8
     rival_needs_confidence: bool = True
     doubt_yields: bool = True
+    dead_reckon: bool = True
+    predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -357,6 +369,7 @@ class Tracker:
     _unconfirmed: int = field(default=0, init=False, repr=False)
     _doubtful: bool = field(default=False, init=False, repr=False)
     _attitude: tuple[float, float] | None = field(default=None, init=False, repr=False)
+    _cov: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
@@ -372,6 +385,9 @@ class Tracker:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise MapmatchError(f"{name} must be a non-negative number, got {v!r}")
+        ps = np.asarray(self.predict_sigma, float) if np.ndim(self.predict_sigma) == 1 else np.zeros(0)
+        if ps.shape != (3,) or not (np.isfinite(ps).all() and (ps >= 0).all()):
+            raise MapmatchError(f"predict_sigma must be three non-negative numbers (m, m, deg), got {self.predict_sigma!r}")
         if self.local_search not in ("polish", "swarm"):
             raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)
@@ -395,7 +411,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget the track: the next step searches globally."""
         self._hyps, self._recent, self._misses, self._since_global = [], [], 0, 0
-        self._unconfirmed, self._attitude, self._doubtful = 0, None, False
+        self._unconfirmed, self._attitude, self._doubtful, self._cov = 0, None, False, None
 
     @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
@@ -438,9 +454,11 @@ class Tracker:
         Raises
         ------
         MapmatchError
-            Bad odometry, or a global search with neither compass nor track; image and
-            feature errors of the matcher. On an error the hypotheses keep their
-            odometry prediction (dead reckoning) and the next box is larger.
+            Bad odometry, or a global search with neither compass nor track; image errors
+            of the matcher, and feature errors while there is no track (with a track and
+            ``dead_reckon``, a frame without features returns the prediction). On an
+            error the hypotheses keep their odometry prediction (dead reckoning) and the
+            next box is larger.
         """
         t0 = time.perf_counter()
         gen = np.random.default_rng(rng) if rng is not None else self._gen
@@ -450,10 +468,17 @@ class Tracker:
         for h, p in zip(self._hyps, predicted):
             h.pose = p.pose.copy()  # dead reckoning survives a failed frame
         self._misses += 1  # cleared below once this frame gives a fix
-        # the frame's features, once for every search of this step
-        view = self._observe(image)
-        res, mode, reason, evals = self._search(view, compass, gen)
+        try:
+            # the frame's features, once for every search of this step
+            view = self._observe(image)
+            res, mode, reason, evals = self._search(view, compass, gen)
+        except NoFeaturesError:
+            if not (self.dead_reckon and self._hyps):
+                raise
+            return self._dead_reckoned(predicted, frame, timestamp, t0)
         self._misses = 0
+        if res.covariance is not None:
+            self._cov = np.asarray(res.covariance, float)
         self._remember_attitude(res, mode)
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
@@ -470,6 +495,20 @@ class Tracker:
                            predicted=pred, timestamp=timestamp, frame=frame)
 
     # --------------------------------------------------------------- stages
+    def _dead_reckoned(self, predicted: list[_Hyp], frame: int, timestamp: float | None, t0: float) -> TrackResult:
+        """A frame without features: the odometry's prediction, its covariance grown by
+        ``predict_sigma`` per frame since the last fix, flagged not confident."""
+        best = self._hyps[0]
+        cov = None
+        if self._cov is not None:
+            cov = self._cov + self._misses * np.diag(np.square(np.asarray(self.predict_sigma, float)))
+        return TrackResult(x=float(best.pose[0]), y=float(best.pose[1]), heading_deg=float(wrap_deg(best.pose[2])),
+                           score=float("nan"), evaluations=0, heading_source="odometry", n_points=0,
+                           timings_ms={"step": 1000.0 * (time.perf_counter() - t0)}, confidence=0.0,
+                           confident=False, covariance=cov, mode="predict", reason="no-features",
+                           hypotheses=self.hypotheses, predicted=_public(predicted[0]), timestamp=timestamp,
+                           frame=frame)
+
     def _observe(self, image: np.ndarray) -> _Frame:
         """The frame's features, once for every search of this step (with the last fix's
         attitude while tracking, when ``carry_attitude``)."""

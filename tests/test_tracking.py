@@ -128,13 +128,26 @@ def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
         tr.step(frames[0], heading_deg=None)  # a global search needs a compass
     tr.step(frames[0], heading_deg=poses[0][2])
     before = tr.hypotheses[0]
-    with pytest.raises(NoFeaturesError):
-        tr.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)
+    cov0 = tr._cov.copy()
+    blind = tr.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)  # no line in view
     moved = tr.hypotheses[0]
     expect = predict_pose([before.x, before.y, before.heading_deg], STEP)
     np.testing.assert_allclose([moved.x, moved.y, moved.heading_deg], expect, atol=1e-9)
+    np.testing.assert_allclose([blind.x, blind.y, blind.heading_deg], expect, atol=1e-9)
+    assert (blind.mode, blind.reason, blind.confident, blind.evaluations) == ("predict", "no-features", False, 0)
+    assert math.isnan(blind.score) and blind.to_dict()["score"] is None  # strict JSON: null
+    # one predicted frame: the last fix's covariance plus predict_sigma² once
+    np.testing.assert_allclose(blind.covariance, cov0 + np.diag([0.02 ** 2, 0.02 ** 2, 1.0]), atol=1e-12)
     r = tr.step(frames[2], heading_deg=None, odometry=STEP)  # no compass: the track carries it
     assert r.mode == "track" and _err(r, poses[2]) < 0.3
+    strict = Tracker(loc, rng=2, dead_reckon=False)
+    strict.step(frames[0], heading_deg=poses[0][2])
+    with pytest.raises(NoFeaturesError):
+        strict.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)
+    with pytest.raises(NoFeaturesError):  # no track yet: nothing to predict from
+        Tracker(loc, rng=2).step(np.zeros((480, 640, 3), np.uint8), heading_deg=10.0)
+    with pytest.raises(MapmatchError, match="predict_sigma"):
+        Tracker(loc, predict_sigma=(0.1, -1.0, 1.0))
 
 
 class _NoBoxMatcher:

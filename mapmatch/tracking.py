@@ -318,6 +318,11 @@ class Tracker:
         While there is a track, a frame without features (the camera looks at the stands)
         returns the odometry's prediction (mode ``"predict"``) instead of raising
         :class:`~mapmatch.errors.NoFeaturesError`.
+    repolish_below : float or None, keyword-only
+        A tracked polish scoring below this (eq. 11) is run again with the matcher's
+        whole ladder of loss scales (the wide one first), and the better kept: the tracked
+        polish's narrow loss alone cannot pull back a camera attitude that ran off by a
+        few degrees (its far points all count as outliers). None: never.
     predict_sigma : (float, float, float), keyword-only
         1-σ growth of the reported covariance per predicted frame: metres, metres,
         degrees.
@@ -360,6 +365,7 @@ class Tracker:
     rival_needs_confidence: bool = True
     doubt_yields: bool = True
     dead_reckon: bool = True
+    repolish_below: float | None = 0.85
     predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
@@ -385,6 +391,9 @@ class Tracker:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise MapmatchError(f"{name} must be a non-negative number, got {v!r}")
+        if self.repolish_below is not None and not (isinstance(self.repolish_below, (int, float))
+                                                    and math.isfinite(self.repolish_below)):
+            raise MapmatchError(f"repolish_below must be None or a number, got {self.repolish_below!r}")
         ps = np.asarray(self.predict_sigma, float) if np.ndim(self.predict_sigma) == 1 else np.zeros(0)
         if ps.shape != (3,) or not (np.isfinite(ps).all() and (ps >= 0).all()):
             raise MapmatchError(f"predict_sigma must be three non-negative numbers (m, m, deg), got {self.predict_sigma!r}")
@@ -393,6 +402,7 @@ class Tracker:
         self._gen = np.random.default_rng(self.rng)
         self.matcher = self.locator.matcher
         self._tracking = _gated(self.matcher, self.heading_gate_deg, self.prior_weight)
+        self._wide = _gated(self.matcher, self.heading_gate_deg, self.prior_weight, scales=None)
         self._local = ParticleSwarm(particles=self.particles, iterations=self.iterations, boundary="reflect")
         self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
         self._can_prior = _accepts(self.matcher.run, ("position_prior",))
@@ -601,6 +611,13 @@ class Tracker:
                 r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)),
                                           attitude=self._carried(h.attitude),
                                           observed=view.observed, **kw)
+                if self.repolish_below is not None and r.score < self.repolish_below:
+                    # a poor fit: the attitude may have run off; the wide loss pulls it back
+                    w = self._wide.polish(view.image, pose=(float(x), float(y), float(hd)),
+                                          attitude=self._carried(h.attitude), observed=view.observed, **kw)
+                    evals += w.evaluations
+                    if w.score > r.score:
+                        r = w
             else:
                 r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
                              optimiser=self._local, seeds=np.array([[x, y]]), **kw)
@@ -744,7 +761,7 @@ def _child(gen: np.random.Generator) -> int:
     return int(gen.integers(2**63 - 1))
 
 
-def _gated(matcher: Any, max_deg: float, prior_weight: float | None = None) -> Any:
+def _gated(matcher: Any, max_deg: float, prior_weight: float | None = None, *, scales: int | None = 1) -> Any:
     """A shallow copy of ``matcher`` (same grid and caches, no rebuild) whose heading
     estimator is gated by the prior; the matcher itself unchanged if it has none."""
     inner = getattr(matcher, "heading", None)
@@ -756,7 +773,9 @@ def _gated(matcher: Any, max_deg: float, prior_weight: float | None = None) -> A
     if dataclasses.is_dataclass(settings) and hasattr(settings, "refine_scales_m"):
         # the prediction already is a good start: one hypothesis, a short polish, no sweep
         view.settings = dataclasses.replace(settings, hypotheses=1, refine_swarm=None, refine_rounds=4,
-                                            heading_sweep_deg=0.0, refine_scales_m=settings.refine_scales_m[-1:])
+                                            heading_sweep_deg=0.0,
+                                            refine_scales_m=settings.refine_scales_m[-scales:] if scales
+                                            else settings.refine_scales_m)
         if prior_weight is not None and hasattr(settings, "prior_weight"):
             view.settings = dataclasses.replace(view.settings, prior_weight=float(prior_weight))
     return view

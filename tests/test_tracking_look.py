@@ -136,3 +136,26 @@ def test_tracker_carries_the_attitude_only_from_a_confident_track(loc):
     assert len(tilts) >= 3 and all(0.6 < t < 1.6 for t in tilts), carried  # 0.8 × (about 1.5°)
     tr.reset()
     assert tr._attitude is None
+
+
+def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
+    """The camera tilts 3° down and rolls 2° between two frames (no odometry motion): the
+    narrow loss of the tracked polish leaves the roll at level and the fit poor; the
+    re-polish with the whole ladder of scales recovers the roll and the position."""
+    pose = (-2.0, 1.0, 120.0)
+    level = render(CAM, x=pose[0], y=pose[1], heading_deg=pose[2], rng=7)
+    tipped = render(CAM.with_(tilt_deg=33.0, roll_deg=-2.0), x=pose[0], y=pose[1], heading_deg=pose[2], rng=8)
+    out = {}
+    for below in (None, 0.85):
+        tr = Tracker(loc, rng=0, repolish_below=below, recheck_every=None)
+        tr.step(level, heading_deg=pose[2])
+        out[below] = tr.step(tipped, heading_deg=pose[2], odometry=(0.0, 0.0, 0.0))
+    once, again = out[None], out[0.85]
+    assert once.mode == again.mode == "track"
+    assert once.score < 0.85 and math.hypot(once.x - pose[0], once.y - pose[1]) > 0.08
+    assert again.score > 0.9 and math.hypot(again.x - pose[0], again.y - pose[1]) < 0.05
+    assert abs(again.extra["roll_correction_deg"] + 2.0) < 0.6 and abs(once.extra["roll_correction_deg"]) < 0.5
+    assert again.evaluations > once.evaluations  # the second polish ran
+    for bad in ("high", float("nan")):
+        with pytest.raises(MapmatchError, match="repolish_below"):
+            Tracker(loc, repolish_below=bad)

@@ -323,6 +323,11 @@ class Tracker:
         whole ladder of loss scales (the wide one first), and the better kept: the tracked
         polish's narrow loss alone cannot pull back a camera attitude that ran off by a
         few degrees (its far points all count as outliers). None: never.
+    fall_margin : float or None, keyword-only
+        When the track is lost, a small swarm also searches ``box_m`` around where it was
+        (heading from the compass); its answer wins over the global search's unless that
+        one fits better by more than this (eq. 11): a fall turns the robot where it stood,
+        and a view that fits there and elsewhere alike should stay there. None: global only.
     predict_sigma : (float, float, float), keyword-only
         1-σ growth of the reported covariance per predicted frame: metres, metres,
         degrees.
@@ -366,6 +371,7 @@ class Tracker:
     doubt_yields: bool = True
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
+    fall_margin: float | None = 0.05
     predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
@@ -391,9 +397,10 @@ class Tracker:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise MapmatchError(f"{name} must be a non-negative number, got {v!r}")
-        if self.repolish_below is not None and not (isinstance(self.repolish_below, (int, float))
-                                                    and math.isfinite(self.repolish_below)):
-            raise MapmatchError(f"repolish_below must be None or a number, got {self.repolish_below!r}")
+        for name in ("repolish_below", "fall_margin"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise MapmatchError(f"{name} must be None or a number, got {v!r}")
         ps = np.asarray(self.predict_sigma, float) if np.ndim(self.predict_sigma) == 1 else np.zeros(0)
         if ps.shape != (3,) or not (np.isfinite(ps).all() and (ps >= 0).all()):
             raise MapmatchError(f"predict_sigma must be three non-negative numbers (m, m, deg), got {self.predict_sigma!r}")
@@ -675,6 +682,11 @@ class Tracker:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
         evals = 0 if found is not None else res.evaluations
+        if tracked is not None and found is None and self.fall_margin is not None and self._hyps and self._can_box:
+            near = self._near_look(view, prior, gen)
+            evals += near.evaluations
+            if near.score >= res.score - self.fall_margin:
+                res = near  # a fall turns the robot where it stood: a fit as good there wins
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         pose = np.array([res.x, res.y, res.heading_deg])
@@ -686,6 +698,14 @@ class Tracker:
         self._recent = [res.score]
         self._since_global = 0
         return res, evals
+
+    def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
+        """A small swarm in ``box_m`` around the lost track's position, heading from the compass
+        (or the line heading near it): where a fall leaves the robot."""
+        x, y = (float(v) for v in self._hyps[0].pose[:2])
+        box = np.array([[x - self.box_m, x + self.box_m], [y - self.box_m, y + self.box_m]])
+        return view.run(self._tracking, heading_deg=float(heading), rng=_child(gen), box=box,
+                        optimiser=self._local, seeds=np.array([[x, y]]))
 
     def _locate(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """The matcher's global search (on this step's observation when there is one)."""

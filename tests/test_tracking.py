@@ -341,3 +341,44 @@ def test_an_unsure_track_yields_at_once_to_a_confident_recheck(yields):
         assert [r.confident for r in out[4:7]] == [False] * 3  # a move: confirm_frames wait
     else:
         assert [r.x for r in out] == [0.0] * 8 and len(out[4].hypotheses) == 2
+
+
+class _TurningMatcher(_ScriptedMatcher):
+    """Local fits that depend on the heading searched: place A fits (0.9) only within 20° of
+    the frame's true heading (scripted per frame), B fits 0.92 from anywhere."""
+
+    def __init__(self, global_answers, headings):
+        super().__init__(global_answers, [{}] * len(headings))
+        self.headings = headings
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None, optimiser=None, seeds=None,
+            position_prior=None):
+        x, y = np.asarray(seeds, float)[0]
+        true = self.headings[int(image[0, 0, 0])]
+        near_a = math.hypot(x, y) < 1.0
+        ok = abs((float(heading_deg) - true + 180.0) % 360.0 - 180.0) < 20.0
+        score = (0.9 if ok else 0.3) if near_a else 0.92
+        return LocateResult(x, y, float(heading_deg), score, 10), None
+
+
+@pytest.mark.parametrize("margin, stays", [(0.05, True), (None, False)])
+def test_a_fall_relocalises_where_the_robot_stood(margin, stays):
+    """At frame 3 the robot falls and gets up turned 90° (no odometry says so): the track's
+    heading no longer fits, the global search answers B (3 m away, as good as A turned).
+    The search around the lost track, heading from the compass, finds A turned: it wins."""
+    headings = [0.0, 0.0, 0.0, 90.0, 90.0]
+    m = _TurningMatcher([("A", 0.9), ("B", 0.92)], headings)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, fall_margin=margin)
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=headings[i],
+                   odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i in range(5)]
+    assert [r.x for r in out[:3]] == [0.0] * 3
+    assert out[3].mode == "global" and out[3].reason in ("score", "heading")
+    assert out[3].x == (0.0 if stays else 3.0)
+    if stays:
+        assert abs(out[3].heading_deg - 90.0) < 1e-9 and out[4].x == 0.0 and out[4].mode == "track"
+    with pytest.raises(MapmatchError, match="fall_margin"):
+        Tracker(Loc(), fall_margin="wide")

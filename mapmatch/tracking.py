@@ -50,7 +50,7 @@ class TrackResult(LocateResult):
         the pose is the odometry's prediction (``score`` NaN, not ``confident``).
     reason : str
         Why the global search ran (``"start"``, ``"score"``, ``"jump"``, ``"heading"``,
-        ``"no-box-search"``, ``"recheck"``) or the pose was predicted
+        ``"compass"``, ``"no-box-search"``, ``"recheck"``) or the pose was predicted
         (``"no-features"``), empty when tracking.
     hypotheses : tuple of Hypothesis
         Every hypothesis still alive after this step, the reported one first (e.g. the
@@ -328,6 +328,15 @@ class Tracker:
         (heading from the compass); its answer wins over the global search's unless that
         one fits better by more than this (eq. 11): a fall turns the robot where it stood,
         and a view that fits there and elsewhere alike should stay there. None: global only.
+    doubtful_lost_score : float or None, keyword-only
+        While the track is an unsure relocalisation's guess, a tracked score below this
+        (instead of ``lost_score``) counts as lost: a guess has to keep fitting well to be
+        kept. None: ``lost_score`` always.
+    compass_lost_frames : int, keyword-only
+        This many frames in a row with a compass reading more than 3 σ
+        (``compass_sigma_deg``) from every hypothesis end the track (reason
+        ``"compass"``): a fall or a kidnap turned the robot while the view still fits the
+        old place. 0: the compass never ends a track.
     predict_sigma : (float, float, float), keyword-only
         1-σ growth of the reported covariance per predicted frame: metres, metres,
         degrees.
@@ -372,6 +381,8 @@ class Tracker:
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
     fall_margin: float | None = 0.05
+    doubtful_lost_score: float | None = 0.7
+    compass_lost_frames: int = 2
     predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
@@ -382,6 +393,7 @@ class Tracker:
     _doubtful: bool = field(default=False, init=False, repr=False)
     _attitude: tuple[float, float] | None = field(default=None, init=False, repr=False)
     _cov: np.ndarray | None = field(default=None, init=False, repr=False)
+    _compass_off: int = field(default=0, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
@@ -397,7 +409,9 @@ class Tracker:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise MapmatchError(f"{name} must be a non-negative number, got {v!r}")
-        for name in ("repolish_below", "fall_margin"):
+        if not (isinstance(self.compass_lost_frames, (int, np.integer)) and self.compass_lost_frames >= 0):
+            raise MapmatchError(f"compass_lost_frames must be a non-negative integer, got {self.compass_lost_frames!r}")
+        for name in ("repolish_below", "fall_margin", "doubtful_lost_score"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise MapmatchError(f"{name} must be None or a number, got {v!r}")
@@ -428,7 +442,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget the track: the next step searches globally."""
         self._hyps, self._recent, self._misses, self._since_global = [], [], 0, 0
-        self._unconfirmed, self._attitude, self._doubtful, self._cov = 0, None, False, None
+        self._unconfirmed, self._attitude, self._doubtful, self._cov, self._compass_off = 0, None, False, None, 0
 
     @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
@@ -485,6 +499,10 @@ class Tracker:
         for h, p in zip(self._hyps, predicted):
             h.pose = p.pose.copy()  # dead reckoning survives a failed frame
         self._misses += 1  # cleared below once this frame gives a fix
+        sig = self.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
+        off = (compass is not None and sig is not None and bool(self._hyps)
+               and all(abs(float(angle_diff_deg(h.pose[2], compass))) > 3.0 * sig for h in self._hyps))
+        self._compass_off = self._compass_off + 1 if off else 0
         try:
             # the frame's features, once for every search of this step
             view = self._observe(image)
@@ -564,6 +582,8 @@ class Tracker:
             res, evals = self._global(view, compass, gen, None)
             return res, "global", reason, evals
         res, reason, evals = self._track(view, gen)
+        if not reason and self._compass_off >= self.compass_lost_frames > 0:
+            reason = "compass"
         if reason:
             g, more = self._global(self._full_look(view), compass, gen, res)
             return g, "global", reason, evals + more
@@ -663,7 +683,10 @@ class Tracker:
         return [out[0]] + [out[i] for i in rest]
 
     def _lost(self, r: LocateResult, h: _Hyp, half: float) -> str:
-        if r.score < self.lost_score:
+        floor = self.lost_score
+        if self._doubtful and self.doubtful_lost_score is not None:
+            floor = max(floor, self.doubtful_lost_score)
+        if r.score < floor:
             return "score"
         if self._recent and r.score < self.score_drop * float(np.mean(self._recent)):
             return "score"

@@ -382,3 +382,48 @@ def test_a_fall_relocalises_where_the_robot_stood(margin, stays):
         assert abs(out[3].heading_deg - 90.0) < 1e-9 and out[4].x == 0.0 and out[4].mode == "track"
     with pytest.raises(MapmatchError, match="fall_margin"):
         Tracker(Loc(), fall_margin="wide")
+
+
+@pytest.mark.parametrize("frames, lost", [(2, True), (0, False)])
+def test_a_compass_far_from_every_hypothesis_ends_the_track(frames, lost):
+    """From frame 4 the compass reads 120° against the track's 0° (more than 3 σ = 90°):
+    on the second such frame the track is lost (reason "compass"); the search around it
+    takes the compass heading (the view fits A turned as well as it did)."""
+    m = _ScriptedMatcher([("A", 0.9), ("B", 0.9)], [{"A": 0.9, "B": 0.9}] * 7)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, compass_sigma_deg=30.0, compass_lost_frames=frames)
+    compass = [0.0] * 4 + [120.0] * 3
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=c, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+           for i, c in enumerate(compass)]
+    assert out[4].mode == "track"  # one reading off: not yet
+    if lost:
+        assert (out[5].mode, out[5].reason, out[5].x) == ("global", "compass", 0.0)
+        assert abs(out[5].heading_deg - 120.0) < 1e-9 and out[6].mode == "track"
+    else:
+        assert all(r.mode == "track" and r.heading_deg == 0.0 for r in out[1:])
+    with pytest.raises(MapmatchError, match="compass_lost_frames"):
+        Tracker(Loc(), compass_lost_frames=-1)
+
+
+@pytest.mark.parametrize("floor, moved", [(0.7, True), (None, False)])
+def test_an_unsure_guess_that_fits_poorly_is_dropped_sooner(floor, moved):
+    """An unsure start at A; from frame 2 A fits only 0.65 (above ``lost_score`` and the
+    drop rule): with ``doubtful_lost_score`` 0.7 the guess is lost and the new global
+    search answers B, confidently."""
+    m = _FlaggedMatcher([("A", 0.9, False), ("B", 0.95, True)], [{"A": 0.9, "B": 0.95}] * 2
+                        + [{"A": 0.65, "B": 0.95}] * 3)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=50, doubtful_lost_score=floor)  # no recheck in 5 frames
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+           for i in range(5)]
+    assert [r.x for r in out[:2]] == [0.0, 0.0]
+    if moved:
+        assert (out[2].mode, out[2].reason, out[2].x) == ("global", "score", 3.0) and out[4].x == 3.0
+    else:
+        assert [r.x for r in out] == [0.0] * 5

@@ -642,7 +642,7 @@ class Tracker:
                     # a poor fit: the attitude may have run off; the wide loss pulls it back
                     w = self._wide.polish(view.image, pose=(float(x), float(y), float(hd)),
                                           attitude=self._carried(h.attitude), observed=view.observed, **kw)
-                    evals += w.evaluations
+                    evals += r.evaluations if w.score > r.score else w.evaluations  # both polishes count
                     if w.score > r.score:
                         r = w
             else:

@@ -740,6 +740,7 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
     rec = recovery_frames(ok, kid)
     rec_solvable = recovery_frames(ok, kid, ready=solv)
     trackable = trackable_frames(solv, kid)
+    tracked_rate = float(ok[trackable].mean()) if trackable.any() else float("nan")
     return {"settings": _settings(cfg, wall_s, len(records)),
             "all": error_summary(pe, he), "solvable": error_summary(pe, he, mask=solv),
             "trackable": error_summary(pe, he, mask=trackable),
@@ -753,8 +754,8 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
             "ellipse_1sigma": _ellipse_coverage(records, "track", ok),
             "targets": [{"target": "frames within 30 cm / 15°", "measured": float(ok.mean()), "goal": ">= 0.995",
                          "met": bool(ok.mean() >= 0.995)},
-                        {"target": "trackable frames within 30 cm / 15°", "measured": float(ok[trackable].mean()),
-                         "goal": ">= 0.995", "met": bool(ok[trackable].mean() >= 0.995)},
+                        {"target": "trackable frames within 30 cm / 15°", "measured": tracked_rate,
+                         "goal": ">= 0.995", "met": bool(tracked_rate >= 0.995)},
                         _recovery_target("recovery after a kidnap (frames)", rec),
                         _recovery_target("recovery after a kidnap, from the first solvable frame (frames)",
                                          rec_solvable),

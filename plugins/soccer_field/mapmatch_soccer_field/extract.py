@@ -296,5 +296,3 @@ def _pool(mask: np.ndarray, k: int) -> np.ndarray:
     """Whether any pixel of each ``k × k`` block of a 0/255 mask is set, shape (⌈h/k⌉, ⌈w/k⌉)."""
     # a k × k dilation anchored at the block's first pixel, read every k-th pixel: the block's max
     return cv2.dilate(mask, np.ones((k, k), np.uint8), anchor=(0, 0))[::k, ::k] > 0
-
-

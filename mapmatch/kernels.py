@@ -73,6 +73,14 @@ def _raster_at(a, row, col):
 
 
 @nb.njit(inline="always", **_JIT)
+def _tallied(lraster, row, col, unseen, expected, missed):
+    """One footprint sample's share of the negative evidence: the feature raster at its cell
+    adds to ``expected``, and to ``missed`` as much as the sample was unseen."""
+    v = _raster_at(lraster, row, col)
+    return expected + v, missed + v * unseen
+
+
+@nb.njit(inline="always", **_JIT)
 def _bilinear(a, qc, qr):
     """Bilinear value of raster ``a`` at (column, row), clamped inside; and its derivatives
     per cell along columns and rows."""
@@ -712,9 +720,7 @@ def missed_poses(X, geo, lraster, samples, unseen, epsilon):
         for j in range(k):
             col = np.rint(cx + c * samples[j, 0] - s * samples[j, 1])
             row = np.rint(cy + s * samples[j, 0] + c * samples[j, 1])
-            v = _raster_at(lraster, row, col)
-            expected += v
-            missed += v * unseen[j]
+            expected, missed = _tallied(lraster, row, col, unseen[j], expected, missed)
         out[i] = missed / (expected + epsilon)
     return out
 
@@ -747,9 +753,7 @@ def missed_attitude_poses(X, rays, cam, geo, lraster, unseen, epsilon):
             t = hs / -rz
             col = np.rint(cx + rx * t * inv)
             row = np.rint(cy + ry * t * inv)
-            v = _raster_at(lraster, row, col)
-            expected += v
-            missed += v * unseen[j]
+            expected, missed = _tallied(lraster, row, col, unseen[j], expected, missed)
         out[i] = missed / (expected + epsilon)
     return out
 

@@ -501,7 +501,7 @@ class Tracker:
         self._misses += 1  # cleared below once this frame gives a fix
         sig = self.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
         off = (compass is not None and sig is not None and bool(self._hyps)
-               and all(abs(float(angle_diff_deg(h.pose[2], compass))) > 3.0 * sig for h in self._hyps))
+               and not any(_agrees(h, compass, sig) for h in self._hyps))
         self._compass_off = self._compass_off + 1 if off else 0
         try:
             # the frame's features, once for every search of this step
@@ -599,9 +599,10 @@ class Tracker:
         self._since_global = 0
         g = self._locate(self._full_look(view), compass, gen)
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > self.jump_m for h in self._hyps)
-        near_reported = math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1]) <= self.jump_m
+        to_reported = math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1])
+        near_reported = to_reported <= self.jump_m
         if (self.doubt_yields and self._doubtful and bool(g.confident) and g.score > tracked.score + self.switch_margin
-                and math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1]) > 0.15):
+                and to_reported > 0.15):
             # the track is an unsure relocalisation's guess: a confident, better answer replaces it
             res, _ = self._global(view, compass, gen, None, found=g)
             return res, "global", "recheck", evals + g.evaluations
@@ -628,25 +629,22 @@ class Tracker:
         kw: dict[str, Any] = {}
         for h in self._hyps:
             x, y, hd = h.pose
-            box = np.array([[x - half, x + half], [y - half, y + half]])
             if self.prior_sigma_m and self._can_prior:
                 prior = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
                 if self.prior_sigma_deg:
                     prior += (float(hd), float(self.prior_sigma_deg))
                 kw["position_prior"] = prior
             if self._can_polish:
-                r = self._tracking.polish(view.image, pose=(float(x), float(y), float(hd)),
-                                          attitude=self._carried(h.attitude),
-                                          observed=view.observed, **kw)
+                start, expect = (float(x), float(y), float(hd)), self._carried(h.attitude)
+                r = self._tracking.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
                 if self.repolish_below is not None and r.score < self.repolish_below:
                     # a poor fit: the attitude may have run off; the wide loss pulls it back
-                    w = self._wide.polish(view.image, pose=(float(x), float(y), float(hd)),
-                                          attitude=self._carried(h.attitude), observed=view.observed, **kw)
+                    w = self._wide.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
                     evals += r.evaluations if w.score > r.score else w.evaluations  # both polishes count
                     if w.score > r.score:
                         r = w
             else:
-                r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=box,
+                r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=_box(x, y, half),
                              optimiser=self._local, seeds=np.array([[x, y]]), **kw)
             evals += r.evaluations
             out.append((r, h))
@@ -726,8 +724,7 @@ class Tracker:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass
         (or the line heading near it): where a fall leaves the robot."""
         x, y = (float(v) for v in self._hyps[0].pose[:2])
-        box = np.array([[x - self.box_m, x + self.box_m], [y - self.box_m, y + self.box_m]])
-        return view.run(self._tracking, heading_deg=float(heading), rng=_child(gen), box=box,
+        return view.run(self._tracking, heading_deg=float(heading), rng=_child(gen), box=_box(x, y, self.box_m),
                         optimiser=self._local, seeds=np.array([[x, y]]))
 
     def _locate(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
@@ -741,7 +738,7 @@ class Tracker:
         sigma = self.compass_sigma_deg if sigma is None else sigma
         hyps = self._hyps
         if compass is not None and sigma is not None and len(hyps) > 1:
-            ok = [h for h in hyps if abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma]
+            ok = [h for h in hyps if _agrees(h, compass, sigma)]
             hyps = ok or hyps  # the compass disagrees with every one: do not trust it
         top = max(h.score for h in hyps)
         reported = self._hyps[0]
@@ -776,6 +773,16 @@ class Tracker:
 
 
 # ------------------------------------------------------------------ helpers
+def _agrees(h: _Hyp, compass: float, sigma: float) -> bool:
+    """The hypothesis's heading is within 3 σ of the compass reading."""
+    return abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma
+
+
+def _box(x: float, y: float, half: float) -> np.ndarray:
+    """The search box ``[[x − half, x + half], [y − half, y + half]]``, metres."""
+    return np.array([[x - half, x + half], [y - half, y + half]])
+
+
 def _merge(hyps: list[_Hyp], *, near_m: float = 0.15, near_deg: float = 10.0) -> list[_Hyp]:
     """Hypotheses best first, without those that converged onto a better one."""
     kept: list[_Hyp] = []

@@ -5,12 +5,13 @@ more pose hypotheses (the map's symmetric twins while nothing tells them apart, 
 periodic global search found), moves them by the odometry, takes a cheap look at the frame
 (the matcher's tracking extractor, the last fix's camera attitude) and polishes each
 prediction under an odometry prior (matchers without a polish: a small swarm in a box
-around it). When the best tracked score drops, the pose jumps or the heading leaves its
+around it), and fuses each fix with its prediction (a Kalman update, ``fuse``). When the
+best tracked score drops, the pose jumps or the heading leaves its
 window (a kidnap, a fall), it runs the locator's normal global search instead. ::
 
-    frame ─▶ predict (odometry) ─▶ polish per hypothesis ─▶ ok? ──yes──▶ TrackResult
+    frame ─▶ predict (odometry) ─▶ polish per hypothesis ─▶ ok? ──yes──▶ fuse ─▶ TrackResult
                                                               │ no
-                                                              └──▶ global search
+                                                              └──▶ global search ─▶ TrackResult
 
 The tracker holds state, so one tracker serves one camera stream (one thread); the
 :class:`~mapmatch.locator.Locator` under it may be shared.
@@ -183,6 +184,7 @@ class _Hyp:
     lead: float = 0.0  # summed score lead over the reported hypothesis, less the drift (not reported)
     rival: bool = False  # found by a recheck elsewhere (not a twin of the track)
     attitude: tuple[float, float] | None = None  # (Δtilt, Δroll) of its last fix, degrees
+    cov: np.ndarray | None = None  # (3, 3) fused covariance of pose (m², m·deg, deg²), with ``fuse``
 
     def running(self, score: float, alpha: float) -> float:
         """The running score once this frame's ``score`` is added."""
@@ -340,6 +342,16 @@ class Tracker:
     predict_sigma : (float, float, float), keyword-only
         1-σ growth of the reported covariance per predicted frame: metres, metres,
         degrees.
+    fuse : bool, keyword-only
+        Each tracked fix updates its hypothesis's odometry prediction as a Kalman filter
+        would, weighted by the fix's covariance and the prediction's (grown by
+        ``odometry_sigma`` per frame); the next frame starts from the fused pose. Along a
+        line the view does not pin down, odometry then holds the pose where the raw fixes
+        slid along it. The reported covariance stays the fix's own. False: the raw fixes
+        (for a navigation stack that fuses odometry itself, to not count it twice).
+    odometry_sigma : (float, float, float, float), keyword-only
+        With ``fuse``, the 1-σ error odometry adds per frame: metres plus a fraction of
+        the distance moved (each axis), degrees plus a fraction of the turn.
 
     Examples
     --------
@@ -380,6 +392,8 @@ class Tracker:
     doubt_yields: bool = True
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
+    fuse: bool = True
+    odometry_sigma: tuple[float, float, float, float] = (0.005, 0.15, 0.5, 0.1)
     fall_margin: float | None = 0.05
     doubtful_lost_score: float | None = 0.7
     compass_lost_frames: int = 2
@@ -418,6 +432,10 @@ class Tracker:
         ps = np.asarray(self.predict_sigma, float) if np.ndim(self.predict_sigma) == 1 else np.zeros(0)
         if ps.shape != (3,) or not (np.isfinite(ps).all() and (ps >= 0).all()):
             raise MapmatchError(f"predict_sigma must be three non-negative numbers (m, m, deg), got {self.predict_sigma!r}")
+        os_ = np.asarray(self.odometry_sigma, float) if np.ndim(self.odometry_sigma) == 1 else np.zeros(0)
+        if os_.shape != (4,) or not (np.isfinite(os_).all() and (os_ >= 0).all()):
+            raise MapmatchError("odometry_sigma must be four non-negative numbers (m, fraction, deg, fraction), "
+                                f"got {self.odometry_sigma!r}")
         if self.local_search not in ("polish", "swarm"):
             raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)
@@ -496,8 +514,11 @@ class Tracker:
         compass = _compass(heading_deg)
         frame, self._frame = self._frame, self._frame + 1
         predicted = [_Hyp(predict_pose(h.pose, odometry), h.score) for h in self._hyps]
+        q = self._motion_noise(odometry) if self.fuse else None
         for h, p in zip(self._hyps, predicted):
             h.pose = p.pose.copy()  # dead reckoning survives a failed frame
+            if q is not None and h.cov is not None:
+                h.cov = h.cov + q
         self._misses += 1  # cleared below once this frame gives a fix
         sig = self.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
         off = (compass is not None and sig is not None and bool(self._hyps)
@@ -653,7 +674,7 @@ class Tracker:
         reason = self._lost(best_r, best_h, half)
         if not reason:
             for r, h in out:
-                h.pose = np.array([r.x, r.y, r.heading_deg])
+                h.pose = self._fused(h, r) if self.fuse else np.array([r.x, r.y, r.heading_deg])
                 h.update(r.score, self.alpha)
                 h.attitude = _fix_attitude(r)
             kept = [h for _, h in ranked if not (h.rival and h.lead < -self.rival_drop)]
@@ -680,6 +701,41 @@ class Tracker:
             return [out[rest[0]], out[0]] + [out[i] for i in rest[1:]]
         return [out[0]] + [out[i] for i in rest]
 
+    def _motion_noise(self, odometry: Sequence[float] | None) -> np.ndarray:
+        """Covariance (3, 3) odometry adds in one frame: ``odometry_sigma`` = (m, fraction
+        of the distance, degrees, fraction of the turn)."""
+        st, kt, sr, kr = (float(v) for v in self.odometry_sigma)
+        dx, dy, dth = _odometry(odometry) if odometry is not None else (0.0, 0.0, 0.0)
+        t = st + kt * math.hypot(dx, dy)
+        r = sr + kr * abs(dth)
+        return np.diag([t * t, t * t, r * r])
+
+    def _fused(self, h: _Hyp, r: LocateResult) -> np.ndarray:
+        """The hypothesis's predicted pose updated by this frame's fix: a Kalman update
+        with the fix's covariance (``h.cov`` becomes the updated covariance).
+
+        Along a line the view does not pin down, the fix's variance is large and odometry
+        holds the pose; the fix's own small biases there would otherwise add up, frame by
+        frame, into a slide along the line.
+        """
+        z = np.array([r.x, r.y, r.heading_deg], float)
+        R = None if r.covariance is None else np.asarray(r.covariance, float)
+        if h.cov is None or R is None or not (np.isfinite(R).all() and np.isfinite(h.cov).all()):
+            h.cov = None if R is None else R.copy()
+            return z
+        nu = z - h.pose
+        nu[2] = float(angle_diff_deg(z[2], h.pose[2]))
+        try:
+            K = np.linalg.solve(h.cov + R, h.cov).T  # P (P + R)⁻¹, both symmetric
+        except np.linalg.LinAlgError:
+            h.cov = R.copy()
+            return z
+        P = (np.eye(3) - K) @ h.cov
+        h.cov = 0.5 * (P + P.T)
+        out = h.pose + K @ nu
+        out[2] = wrap_deg(out[2])
+        return out
+
     def _lost(self, r: LocateResult, h: _Hyp, half: float) -> str:
         floor = self.lost_score
         if self._doubtful and self.doubtful_lost_score is not None:
@@ -704,10 +760,14 @@ class Tracker:
         res = self._locate(view, prior, gen) if found is None else found
         evals = 0 if found is not None else res.evaluations
         if tracked is not None and found is None and self.fall_margin is not None and self._hyps and self._can_box:
-            near = self._near_look(view, prior, gen)
-            evals += near.evaluations
-            if near.score >= res.score - self.fall_margin:
-                res = near  # a fall turns the robot where it stood: a fit as good there wins
+            try:
+                near = self._near_look(view, prior, gen)
+            except MapmatchError:
+                near = None  # the lost track had drifted off the map: nothing to look at there
+            if near is not None:
+                evals += near.evaluations
+                if near.score >= res.score - self.fall_margin:
+                    res = near  # a fall turns the robot where it stood: a fit as good there wins
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         pose = np.array([res.x, res.y, res.heading_deg])
@@ -716,6 +776,8 @@ class Tracker:
                                                                for s in self.symmetries or ()]
         for h in self._hyps:
             h.update(res.score, 1.0)
+            if res.covariance is not None:
+                h.cov = np.asarray(res.covariance, float).copy()
         self._recent = [res.score]
         self._since_global = 0
         return res, evals

@@ -427,3 +427,67 @@ def test_an_unsure_guess_that_fits_poorly_is_dropped_sooner(floor, moved):
         assert (out[2].mode, out[2].reason, out[2].x) == ("global", "score", 3.0) and out[4].x == 3.0
     else:
         assert [r.x for r in out] == [0.0] * 5
+
+
+def _fix(x, y, heading, cov):
+    return LocateResult(x, y, heading, 0.9, 10, covariance=np.diag(cov).astype(float))
+
+
+def test_fusion_is_the_kalman_update_and_odometry_holds_the_flat_direction(loc):
+    """Prediction (0, 0, 10°) with σ = (1 cm, 1 cm, 1°); the fix (2 cm, 50 cm, 12°) is sure
+    in x (1 cm), says nothing in y (1 m: a line along y) and has σ 1° in heading."""
+    from mapmatch.tracking import _Hyp
+
+    tr = Tracker(loc, rng=0)
+    h = _Hyp(np.array([0.0, 0.0, 10.0]), 0.9, cov=np.diag([1e-4, 1e-4, 1.0]))
+    pose = tr._fused(h, _fix(0.02, 0.5, 12.0, [1e-4, 1.0, 1.0]))
+    assert pose[0] == pytest.approx(0.01)                    # equal weights: half-way
+    assert pose[1] == pytest.approx(0.5 * 1e-4 / 1.0001)     # odometry holds y
+    assert pose[2] == pytest.approx(11.0)
+    assert np.allclose(np.diag(h.cov), [5e-5, 1e-4 / 1.0001, 0.5]) and np.allclose(h.cov, h.cov.T)
+    # headings across ±180° fuse the short way round
+    h = _Hyp(np.array([0.0, 0.0, 179.0]), 0.9, cov=np.diag([1e-4, 1e-4, 1.0]))
+    assert abs(abs(tr._fused(h, _fix(0.0, 0.0, -179.0, [1e-4, 1e-4, 1.0]))[2]) - 180.0) < 1e-9
+    # no covariance to weigh: the fix as it is
+    h = _Hyp(np.array([0.0, 0.0, 0.0]), 0.9)
+    assert np.allclose(tr._fused(h, _fix(0.3, 0.2, 5.0, [1e-4, 1e-4, 1.0])), [0.3, 0.2, 5.0])
+
+
+def test_odometry_noise_grows_with_the_motion(loc):
+    tr = Tracker(loc, rng=0, odometry_sigma=(0.005, 0.15, 0.5, 0.1))
+    q = tr._motion_noise((0.06, 0.08, -10.0))  # 10 cm, 10° turned
+    assert np.allclose(np.diag(q), [0.02 ** 2, 0.02 ** 2, 1.5 ** 2]) and np.count_nonzero(q - np.diag(np.diag(q))) == 0
+    assert np.allclose(np.diag(tr._motion_noise(None)), [0.005 ** 2, 0.005 ** 2, 0.25])
+    for bad in ((0.1, 0.1, 0.1), (0.1, -0.1, 0.1, 0.1), "x", (0.1, float("nan"), 0.1, 0.1)):
+        with pytest.raises(MapmatchError, match="odometry_sigma"):
+            Tracker(loc, odometry_sigma=bad)
+
+
+class _OffMapMatcher:
+    """Place A at the origin; a box search with no prior (the search around a lost track)
+    off the map raises, as the real matcher does."""
+
+    grid = None
+
+    def locate(self, image, *, heading_deg, rng=None):
+        return LocateResult(0.0, 0.0, 0.0, 0.9, 1000)
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None, optimiser=None, seeds=None,
+            position_prior=None):
+        x, y = np.asarray(seeds, float)[0]
+        if x > 10.0 and position_prior is None:
+            raise MapmatchError("search box does not overlap the map's search bounds")
+        return LocateResult(x, y, float(heading_deg), 0.9 if x < 10.0 else 0.1, 10), None
+
+
+def test_a_lost_track_off_the_map_still_relocalises():
+    """Odometry carried the track 20 m off the map; its fit fails, and the search around
+    where it was has nothing to look at: the global answer stands (no error every frame)."""
+
+    class Loc:
+        matcher = _OffMapMatcher()
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None)
+    tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0)
+    r = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0, odometry=(20.0, 0.0, 0.0))
+    assert (r.mode, r.reason, r.x, r.y) == ("global", "score", 0.0, 0.0)

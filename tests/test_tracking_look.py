@@ -147,7 +147,8 @@ def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
     tipped = render(CAM.with_(tilt_deg=33.0, roll_deg=-2.0), x=pose[0], y=pose[1], heading_deg=pose[2], rng=8)
     out = {}
     for below in (None, 0.85):
-        tr = Tracker(loc, rng=0, repolish_below=below, recheck_every=None)
+        # fuse=False: the raw fixes (fusing with odometry would hide half the slide)
+        tr = Tracker(loc, rng=0, repolish_below=below, recheck_every=None, fuse=False)
         tr.step(level, heading_deg=pose[2])
         out[below] = tr.step(tipped, heading_deg=pose[2], odometry=(0.0, 0.0, 0.0))
     once, again = out[None], out[0.85]

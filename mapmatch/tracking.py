@@ -392,12 +392,12 @@ class Tracker:
     doubt_yields: bool = True
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
-    fuse: bool = True
-    odometry_sigma: tuple[float, float, float, float] = (0.005, 0.15, 0.5, 0.1)
     fall_margin: float | None = 0.05
     doubtful_lost_score: float | None = 0.7
     compass_lost_frames: int = 2
     predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
+    fuse: bool = True
+    odometry_sigma: tuple[float, float, float, float] = (0.005, 0.15, 0.5, 0.1)
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)

@@ -429,13 +429,8 @@ class Tracker:
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise MapmatchError(f"{name} must be None or a number, got {v!r}")
-        ps = np.asarray(self.predict_sigma, float) if np.ndim(self.predict_sigma) == 1 else np.zeros(0)
-        if ps.shape != (3,) or not (np.isfinite(ps).all() and (ps >= 0).all()):
-            raise MapmatchError(f"predict_sigma must be three non-negative numbers (m, m, deg), got {self.predict_sigma!r}")
-        os_ = np.asarray(self.odometry_sigma, float) if np.ndim(self.odometry_sigma) == 1 else np.zeros(0)
-        if os_.shape != (4,) or not (np.isfinite(os_).all() and (os_ >= 0).all()):
-            raise MapmatchError("odometry_sigma must be four non-negative numbers (m, fraction, deg, fraction), "
-                                f"got {self.odometry_sigma!r}")
+        _check_sigmas("predict_sigma", self.predict_sigma, ("m", "m", "deg"))
+        _check_sigmas("odometry_sigma", self.odometry_sigma, ("m", "fraction", "deg", "fraction"))
         if self.local_search not in ("polish", "swarm"):
             raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)
@@ -647,27 +642,9 @@ class Tracker:
         half = self.box_m + min(self.max_miss_growth_m, self.box_m * (self._misses - 1))
         out: list[tuple[LocateResult, _Hyp]] = []
         evals = 0
-        kw: dict[str, Any] = {}
         for h in self._hyps:
-            x, y, hd = h.pose
-            if self.prior_sigma_m and self._can_prior:
-                prior = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
-                if self.prior_sigma_deg:
-                    prior += (float(hd), float(self.prior_sigma_deg))
-                kw["position_prior"] = prior
-            if self._can_polish:
-                start, expect = (float(x), float(y), float(hd)), self._carried(h.attitude)
-                r = self._tracking.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
-                if self.repolish_below is not None and r.score < self.repolish_below:
-                    # a poor fit: the attitude may have run off; the wide loss pulls it back
-                    w = self._wide.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
-                    evals += r.evaluations if w.score > r.score else w.evaluations  # both polishes count
-                    if w.score > r.score:
-                        r = w
-            else:
-                r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=_box(x, y, half),
-                             optimiser=self._local, seeds=np.array([[x, y]]), **kw)
-            evals += r.evaluations
+            r, n = self._local_fix(view, h, half, gen)
+            evals += n
             out.append((r, h))
         ranked = self._ranked(out)
         best_r, best_h = ranked[0]
@@ -681,6 +658,28 @@ class Tracker:
             self._hyps = _merge(kept)[: self.max_hypotheses]
             self._remember(best_r.score)
         return best_r, reason, evals
+
+    def _local_fix(self, view: _Frame, h: _Hyp, half: float, gen: np.random.Generator) -> tuple[LocateResult, int]:
+        """One hypothesis's fix near its prediction, under the odometry prior, and the
+        evaluations it took (both polishes count when it was polished again)."""
+        x, y, hd = h.pose
+        kw: dict[str, Any] = {}
+        if self.prior_sigma_m and self._can_prior:
+            prior = (float(x), float(y), self.prior_sigma_m + 0.5 * (half - self.box_m))
+            if self.prior_sigma_deg:
+                prior += (float(hd), float(self.prior_sigma_deg))
+            kw["position_prior"] = prior
+        if not self._can_polish:
+            r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=_box(x, y, half),
+                         optimiser=self._local, seeds=np.array([[x, y]]), **kw)
+            return r, r.evaluations
+        start, expect = (float(x), float(y), float(hd)), self._carried(h.attitude)
+        r = self._tracking.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
+        if self.repolish_below is None or r.score >= self.repolish_below:
+            return r, r.evaluations
+        # a poor fit: the attitude may have run off; the wide loss pulls it back
+        w = self._wide.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
+        return (w if w.score > r.score else r), r.evaluations + w.evaluations
 
     def _ranked(self, out: list[tuple[LocateResult, _Hyp]]) -> list[tuple[LocateResult, _Hyp]]:
         """This step's results, the reported hypothesis first, the others by their lead.
@@ -838,6 +837,13 @@ class Tracker:
 def _agrees(h: _Hyp, compass: float, sigma: float) -> bool:
     """The hypothesis's heading is within 3 σ of the compass reading."""
     return abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma
+
+
+def _check_sigmas(name: str, value: Any, units: tuple[str, ...]) -> None:
+    """Raise unless ``value`` is one finite non-negative number per unit."""
+    v = np.asarray(value, float) if np.ndim(value) == 1 else np.zeros(0)
+    if v.shape != (len(units),) or not (np.isfinite(v).all() and (v >= 0).all()):
+        raise MapmatchError(f"{name} must be {len(units)} non-negative numbers ({', '.join(units)}), got {value!r}")
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

@@ -739,11 +739,11 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
         flag = {"available": True, **precision_recall(np.array([c is False for c in conf]), ~ok)}
     rec = recovery_frames(ok, kid)
     rec_solvable = recovery_frames(ok, kid, ready=solv)
-    trackable = trackable_frames(solv, kid)
-    tracked_rate = float(ok[trackable].mean()) if trackable.any() else float("nan")
+    trackable = error_summary(pe, he, mask=trackable_frames(solv, kid))
+    tracked_rate = trackable["rate"]
     return {"settings": _settings(cfg, wall_s, len(records)),
             "all": error_summary(pe, he), "solvable": error_summary(pe, he, mask=solv),
-            "trackable": error_summary(pe, he, mask=trackable),
+            "trackable": trackable,
             "kidnaps": {"frames": kid, "recovery_frames": rec, "recovery_from_solvable": rec_solvable,
                         "max_recovery": max((r for r in rec if r is not None), default=None),
                         "unrecovered": sum(r is None for r in rec)},

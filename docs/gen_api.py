@@ -14,7 +14,7 @@ MODULES = [
     "mapmatch", "mapmatch.camera", "mapmatch.grid", "mapmatch.fitness", "mapmatch.optimisers",
     "mapmatch.interfaces", "mapmatch.rectify", "mapmatch.levelling", "mapmatch.heading", "mapmatch.matcher", "mapmatch.coverage",
     "mapmatch.attitude", "mapmatch.prior", "mapmatch.confidence", "mapmatch.locator", "mapmatch.result", "mapmatch.tracking",
-    "mapmatch.imageio", "mapmatch.errors", "mapmatch.plugins",
+    "mapmatch.imageio", "mapmatch.errors", "mapmatch.plugins", "mapmatch.signatures",
 ]
 
 

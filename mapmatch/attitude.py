@@ -10,15 +10,16 @@ with the sub-cell (bilinear) equation (11).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from . import kernels
 from .camera import Camera
-from .errors import NoFeaturesError
+from .errors import MapmatchError, NoFeaturesError
 from .grid import MapGrid
 
-__all__ = ["AttitudeFitness", "camera_rays", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
+__all__ = ["AttitudeFitness", "attitude_reading", "camera_rays", "padding_cells", "refine_least_squares", "tilt_sensitivity_m_per_deg"]
 
 
 def camera_rays(camera: Camera, uv: np.ndarray) -> np.ndarray:
@@ -137,6 +138,41 @@ class AttitudeFitness:
 
 
 # damping factors tried at once, × the current λ (up to 10³ × λ: near a gradient step)
+def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, float] | None:
+    """An attitude sensor's ``(tilt_deg, roll_deg)`` and its 1-σ as one checked triple.
+
+    Parameters
+    ----------
+    attitude_deg : (float, float) or None
+        The camera's tilt and roll (``camera.json``'s convention), degrees.
+    sigma_deg : float
+        The reading's 1-σ error, degrees (> 0).
+
+    Returns
+    -------
+    (tilt_deg, roll_deg, sigma_deg) or None
+        None when ``attitude_deg`` is None.
+
+    Raises
+    ------
+    MapmatchError
+        When the reading is not two finite numbers or the σ not a positive one.
+    """
+    if attitude_deg is None:
+        return None
+    try:
+        t, r = (float(v) for v in attitude_deg)
+        sig = float(sigma_deg)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"attitude_deg must be (tilt_deg, roll_deg) and attitude_sigma_deg a number, "
+                            f"got {attitude_deg!r} and {sigma_deg!r}") from None
+    if not (math.isfinite(t) and math.isfinite(r)):
+        raise MapmatchError(f"attitude_deg must be two finite numbers of degrees, got {attitude_deg!r}")
+    if not (math.isfinite(sig) and sig > 0):
+        raise MapmatchError(f"attitude_sigma_deg must be a positive number of degrees, got {sigma_deg!r}")
+    return t, r, sig
+
+
 _LADDER = 10.0 ** np.array([-1.0, 1.0, 3.0])
 # a step smaller than this in every axis (m, m, °, °, °, scale) ends the iterations
 _CONVERGED = np.array([0.001, 0.001, 0.015, 0.01, 0.01, 0.0003])
@@ -151,6 +187,7 @@ def refine_least_squares(
     iterations: int = 10,
     scale_m: float | tuple[float, ...] = 0.04,
     attitude_sigma: tuple[float, float, float] = (1.5, 1.5, 0.03),
+    attitude_mean: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[np.ndarray, int]:
     """Polish full poses by robust Gauss–Newton on the points' distances to the map lines.
 
@@ -180,7 +217,11 @@ def refine_least_squares(
         at each (graduated: a wide loss first pulls in a pose a few degrees off, then the
         narrow one ignores the outliers).
     attitude_sigma : (float, float, float), keyword-only
-        1-σ priors of Δtilt (°), Δroll (°) and the height scale around (0, 0, 1).
+        1-σ priors of Δtilt (°), Δroll (°) and the height scale around
+        ``(*attitude_mean, 1)``.
+    attitude_mean : (float, float), keyword-only
+        Centre ``(Δtilt, Δroll)`` of the attitude priors, degrees: ``(0, 0)`` for the
+        nominal camera, an attitude sensor's reading when there is one.
 
     Returns
     -------
@@ -194,18 +235,20 @@ def refine_least_squares(
     x = np.clip(x, lo, hi)
     evals = 0
     for scale in np.atleast_1d(np.asarray(scale_m, float)):
-        x, n = _levenberg_marquardt(fit, x, lo, hi, iterations, float(scale), attitude_sigma)
+        x, n = _levenberg_marquardt(fit, x, lo, hi, iterations, float(scale), attitude_sigma, attitude_mean)
         evals += n
     return x.reshape(x0.shape), evals
 
 
 def _levenberg_marquardt(fit: AttitudeFitness, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, iterations: int,
-                         scale_m: float, attitude_sigma: tuple[float, float, float]) -> tuple[np.ndarray, int]:
+                         scale_m: float, attitude_sigma: tuple[float, float, float],
+                         attitude_mean: tuple[float, float]) -> tuple[np.ndarray, int]:
     """Levenberg–Marquardt on the Cauchy loss at one scale, for k poses (k, 6) (compiled)."""
     prior_w = 1.0 / np.asarray(attitude_sigma, float) ** 2
+    mu = np.array([float(attitude_mean[0]), float(attitude_mean[1]), 1.0])
     return kernels.levenberg_marquardt(fit._rays_ct, np.ascontiguousarray(x, float), np.ascontiguousarray(lo, float),
                                        np.ascontiguousarray(hi, float), fit._cam, fit.distance_field, fit._geo,
-                                       int(iterations), float(scale_m), prior_w, _LADDER, _CONVERGED)
+                                       int(iterations), float(scale_m), prior_w, mu, _LADDER, _CONVERGED)
 
 
 def _poses(X: np.ndarray) -> np.ndarray:

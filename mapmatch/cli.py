@@ -16,6 +16,7 @@ from typing import Any, Sequence
 import cv2
 
 from . import __version__
+from .attitude import attitude_reading
 from .errors import ImageError, MapmatchError, PluginError
 from .heading import angle_diff_deg
 from .imageio import read_image
@@ -69,6 +70,11 @@ def _locate_parser(sub: Any) -> None:
                    help="a stream of frames (a directory, a glob or a video file): one JSON line per frame")
     p.add_argument("--track", action="store_true",
                    help="with --images: track frame to frame (--heading-deg is the first frame's compass)")
+    p.add_argument("--attitude-deg", type=float, nargs=2, metavar=("TILT", "ROLL"),
+                   help="the camera's measured tilt and roll (camera.json's convention, degrees; an IMU's); "
+                        "with --images, for every frame")
+    p.add_argument("--attitude-sigma-deg", type=float, default=0.5,
+                   help="1-sigma error of --attitude-deg, degrees (default 0.5)")
     p.set_defaults(func=cmd_locate)
 
 
@@ -84,6 +90,14 @@ def _render_parser(sub: Any) -> None:
 
 
 # ------------------------------------------------------------------ helpers
+def _attitude(args: argparse.Namespace) -> dict[str, Any]:
+    """``attitude_deg`` / ``attitude_sigma_deg`` keywords of ``--attitude-deg`` (checked), or none."""
+    if getattr(args, "attitude_deg", None) is None:
+        return {}
+    t, r, sig = attitude_reading(args.attitude_deg, args.attitude_sigma_deg)
+    return {"attitude_deg": (t, r), "attitude_sigma_deg": sig}
+
+
 def _options(args: argparse.Namespace) -> dict[str, Any]:
     opts: dict[str, Any] = {}
     if getattr(args, "map_path", None):
@@ -165,6 +179,7 @@ def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: b
 def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
     _finite("--heading-deg", args.heading_deg)
+    _attitude(args)  # checked before any frame is read
     if args.images is not None or args.track:
         return cmd_stream(args)
     registry = make_registry()
@@ -187,7 +202,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
         heading = args.heading_deg
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)
-    res = loc.locate(image, heading_deg=heading, rng=args.seed)
+    res = loc.locate(image, heading_deg=heading, rng=args.seed, **_attitude(args))
     _print_result(res, truth, args.json, args.geojson)
     return 0
 
@@ -228,12 +243,12 @@ def _stream_record(i: int, source: str, read: Any, loc: Locator, tracker: Any,
     try:
         image = read()
         if tracker is None:
-            res = loc.locate(image, heading_deg=args.heading_deg, rng=(args.seed, i))
+            res = loc.locate(image, heading_deg=args.heading_deg, rng=(args.seed, i), **_attitude(args))
         else:
             # one compass reading for the whole stream: it seeds the track, then the track
             # carries the heading (a constant reading would fight a turning robot)
             compass = args.heading_deg if not tracker.hypotheses else None
-            res = tracker.step(image, heading_deg=compass)
+            res = tracker.step(image, heading_deg=compass, **_attitude(args))
     except MapmatchError as exc:
         return {**head, "error": str(exc)}
     return {**head, **res.to_dict()}

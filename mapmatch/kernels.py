@@ -205,13 +205,12 @@ def attitude_scores(rays, X, cam, w, geo, outside, weights):
 
 
 @nb.njit(**_JIT)
-def _cost(x, r, c2, prior_w):
+def _cost(x, r, c2, prior_w, mu):
     """Cauchy cost of one pose's residuals ``r`` (m,) plus Gaussian priors (σ⁻² ``prior_w``)
-    on Δtilt, Δroll and the height scale around (0, 0, 1); dimensionless."""
+    on Δtilt, Δroll and the height scale around ``mu`` (3,); dimensionless."""
     cost = 0.0
     for j in range(r.shape[0]):
         cost += 0.5 * math.log1p(r[j] * r[j] / c2)
-    mu = (0.0, 0.0, 1.0)
     for q in range(3):
         e = x[3 + q] - mu[q]
         cost += 0.5 * prior_w[q] * e * e
@@ -219,7 +218,7 @@ def _cost(x, r, c2, prior_w):
 
 
 @nb.njit(**_JIT)
-def _normal(x, r, Jt, c2, prior_w, A, g):
+def _normal(x, r, Jt, c2, prior_w, mu, A, g):
     """IRLS normal matrix ``A`` (6, 6) and gradient ``g`` (6,) of :func:`_cost` at one pose."""
     A[:] = 0.0
     g[:] = 0.0
@@ -235,7 +234,6 @@ def _normal(x, r, Jt, c2, prior_w, A, g):
     for a in range(6):
         for b in range(a):
             A[a, b] = A[b, a]
-    mu = (0.0, 0.0, 1.0)
     for q in range(3):
         A[3 + q, 3 + q] += prior_w[q]
         g[3 + q] += prior_w[q] * (x[3 + q] - mu[q])
@@ -271,7 +269,7 @@ def _solve(M, b, out):
 
 
 @nb.njit(**_JIT)
-def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, prior_w, ladder, converged):
+def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, prior_w, prior_mu, ladder, converged):
     """Levenberg–Marquardt on the Cauchy loss of the line distances, each pose on its own.
 
     Each step tries the damping ``λ × ladder[i]`` for every ``i`` and takes the best
@@ -291,6 +289,9 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
         Scale of the Cauchy loss, metres.
     prior_w : ndarray, shape (3,)
         σ⁻² of the priors on Δtilt (°⁻²), Δroll (°⁻²) and the height scale.
+    prior_mu : ndarray, shape (3,)
+        Their centres: ``(0, 0, 1)`` for the nominal camera, an attitude sensor's
+        ``(Δtilt, Δroll, 1)`` when there is one.
     ladder : ndarray, shape (L,)
         Damping factors tried at each step.
     converged : ndarray, shape (6,)
@@ -313,8 +314,8 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
     for k in range(k_n):
         x = X[k]
         _residuals(rays, x, cam, dist, geo, off_map, r, Jt, True)
-        f = _cost(x, r, c2, prior_w)
-        _normal(x, r, Jt, c2, prior_w, A, g)
+        f = _cost(x, r, c2, prior_w, prior_mu)
+        _normal(x, r, Jt, c2, prior_w, prior_mu, A, g)
         evals += 1
         lam = 1e-3
         for _ in range(iterations):
@@ -331,7 +332,7 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
                     xn[a] = min(max(x[a] + step[a], lo[k, a]), hi[k, a])
                 # the cost decides; only the pose taken needs its Jacobian
                 _residuals(rays, xn, cam, dist, geo, off_map, rn, Jt, False)
-                fn = _cost(xn, rn, c2, prior_w)
+                fn = _cost(xn, rn, c2, prior_w, prior_mu)
                 evals += 1
                 if fn < fb:  # the first of equal costs, as argmin
                     fb, lb = fn, li
@@ -348,7 +349,7 @@ def levenberg_marquardt(rays, X0, lo, hi, cam, dist, geo, iterations, scale, pri
             if small:
                 break
             _residuals(rays, x, cam, dist, geo, off_map, r, Jt, True)
-            _normal(x, r, Jt, c2, prior_w, A, g)
+            _normal(x, r, Jt, c2, prior_w, prior_mu, A, g)
     return X, evals
 
 

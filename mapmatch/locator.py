@@ -7,10 +7,12 @@ from typing import Any
 import numpy as np
 
 from .camera import Camera, CameraLike, load_camera
-from .errors import PluginError
+from .attitude import attitude_reading
+from .errors import MapmatchError, PluginError
 from .matcher import Matcher, Trace
 from .plugins import MapPlugin, PluginRegistry, make_registry
 from .result import LocateResult
+from .signatures import accepts
 
 __all__ = ["Locator"]
 
@@ -85,7 +87,8 @@ class Locator:
         """The map grid (built once)."""
         return self.matcher.grid
 
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
+    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+               attitude_deg: tuple[float, float] | None = None, attitude_sigma_deg: float = 0.5) -> LocateResult:
         """Locate the camera in one image.
 
         Parameters
@@ -96,13 +99,30 @@ class Locator:
             Compass prior, degrees counter-clockwise from the map's +x.
         rng : int, Generator or None, keyword-only
             Seed of the optimiser; the same seed gives the same answer.
+        attitude_deg : (tilt_deg, roll_deg) or None, keyword-only
+            The camera's tilt and roll this frame as an attitude sensor measures them (an
+            IMU with the head's joint angles), in ``camera.json``'s convention. None: the
+            matcher estimates them from the frame's lines.
+        attitude_sigma_deg : float, keyword-only
+            1-σ error of ``attitude_deg``, degrees.
 
         Returns
         -------
         LocateResult
             ``x, y`` (metres), ``heading_deg``, ``score`` (eq. 11), ``evaluations``, timings.
+
+        Raises
+        ------
+        MapmatchError
+            On bad input (its subclasses name the problem), or an ``attitude_deg`` for a
+            plugin whose matcher takes no attitude reading.
         """
-        return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
+        reading = attitude_reading(attitude_deg, attitude_sigma_deg)
+        if reading is None:
+            return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
+        if not accepts(self.matcher.locate, "attitude_reading"):
+            raise MapmatchError(f"plugin '{self.plugin.name}' takes no attitude_deg (its matcher has no attitude prior)")
+        return self.matcher.locate(image, heading_deg=heading_deg, rng=rng, attitude_reading=reading)
 
     def trace(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
               record: bool = True, **search: Any) -> tuple[LocateResult, Trace]:

@@ -21,6 +21,7 @@ from .heading import HeadingEstimate, finite_heading, wrap_deg
 from .imageio import check_image
 from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
 from .attitude import AttitudeFitness, padding_cells, refine_least_squares, tilt_sensitivity_m_per_deg
+from .attitude import attitude_reading as attitude_reading_checked
 from .confidence import Uncertainty, confidence_of, peak_covariance
 from .coverage import Coverage, Footprint, Penalised
 from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
@@ -209,7 +210,10 @@ class Observation:
     :meth:`Matcher.observe` makes it; :meth:`Matcher.run` takes it instead of the image
     when several searches look at the same frame (a tracker's hypotheses). ``attitude`` is
     the ``(Δtilt, Δroll)`` (degrees) the matcher's levelling found and ``top`` was
-    rectified with (``(0, 0)`` without levelling).
+    rectified with (``(0, 0)`` without levelling). ``reading`` is an attitude sensor's
+    ``(Δtilt, Δroll, σ)`` (degrees, from the camera's nominal attitude) when the caller
+    gave one: then ``attitude`` is its ``(Δtilt, Δroll)``, and every polish of the frame
+    starts there and pays for leaving it.
     """
 
     features: FeaturePixels
@@ -217,6 +221,7 @@ class Observation:
     extract_ms: float
     ipm_ms: float
     attitude: tuple[float, float] = (0.0, 0.0)
+    reading: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -277,9 +282,10 @@ class Matcher:
             # built now, not on the first call: the polish's distance field (read-only, shared)
             self.fine_grid.distance_padded(padding_cells(self.fine_grid, s.radius_m + 1.5))
 
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
+    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+               attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run`."""
-        return self.run(image, heading_deg=heading_deg, rng=rng)[0]
+        return self.run(image, heading_deg=heading_deg, rng=rng, attitude_reading=attitude_reading)[0]
 
     def run(
         self,
@@ -294,6 +300,7 @@ class Matcher:
         position_prior: tuple[float, ...] | None = None,
         observed: Observation | None = None,
         second_look: bool = True,
+        attitude_reading: tuple[float, float, float] | None = None,
     ) -> tuple[LocateResult, Trace]:
         """Locate the camera in one image and return what each stage produced.
 
@@ -323,14 +330,18 @@ class Matcher:
         second_look : bool, keyword-only
             Allow the settings' second look (``MatchSettings.retry_below``) on an unsure
             global search; False: one look (a tracker, which keeps its own rivals).
+        attitude_reading : (tilt_deg, roll_deg, sigma_deg), optional, keyword-only
+            As in :meth:`observe` (ignored when ``observed`` is given: it has its own).
 
         Raises
         ------
         ImageError, NoFeaturesError
             On a bad image or one without usable features.
+        MapmatchError
+            On a bad ``attitude_reading``.
         """
         prior = finite_heading(heading_deg)
-        obs = observed if observed is not None else self.observe(image)
+        obs = observed if observed is not None else self.observe(image, attitude_reading=attitude_reading)
         search = {"box": box, "seeds": seeds, "position_prior": position_prior}
         opti = optimiser if optimiser is not None else self.optimiser
         passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti, **search)]
@@ -342,7 +353,8 @@ class Matcher:
         return self._finish(passes, obs)
 
     def observe(self, image: np.ndarray, *, attitude: tuple[float, float] | None = None,
-                tracking: bool = False) -> Observation:
+                tracking: bool = False,
+                attitude_reading: tuple[float, float, float] | None = None) -> Observation:
         """Check ``image``, extract its feature pixels and project them to the top view.
 
         Parameters
@@ -356,15 +368,26 @@ class Matcher:
         tracking : bool, keyword-only
             The pose is predicted (a tracker's frame): extract with ``tracking_extractor``
             when the matcher has one.
+        attitude_reading : (tilt_deg, roll_deg, sigma_deg), optional, keyword-only
+            The camera's tilt and roll as an attitude sensor measures them (an IMU and the
+            head's joint angles), in ``camera.json``'s convention, and the reading's 1-σ
+            error, degrees. The frame is rectified with it (instead of ``attitude`` or the
+            levelling), and each polish starts there with Gaussian priors of that σ around
+            it: a view of one or two lines leaves tilt and distance, roll and heading
+            nearly interchangeable, and the reading settles them.
 
         Raises
         ------
         ImageError, NoFeaturesError
             On a bad image or one without usable features.
         MapmatchError
-            On an ``attitude`` that is not two finite numbers of degrees.
+            On an ``attitude`` that is not two finite numbers of degrees, or a bad
+            ``attitude_reading``.
         """
         given = None if attitude is None else _attitude(attitude)
+        reading = None if attitude_reading is None else self._reading(attitude_reading)
+        if reading is not None:
+            given = reading[:2]
         t0 = time.perf_counter()
         img = check_image(image, self.camera)
         extractor = self.tracking_extractor if (tracking and self.tracking_extractor is not None) else self.extractor
@@ -381,7 +404,17 @@ class Matcher:
                 if attitude != (0.0, 0.0):  # the whole frame again, with the levelled camera
                     top = self._top_view(feats, _tilted(self.camera, attitude))
         t2 = time.perf_counter()  # "ipm" includes the levelling
-        return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1), attitude)
+        return Observation(feats, top, 1000.0 * (t1 - t0), 1000.0 * (t2 - t1), attitude, reading)
+
+    def _reading(self, attitude_reading: Any) -> tuple[float, float, float]:
+        """``(Δtilt, Δroll, σ)`` of an absolute ``(tilt_deg, roll_deg, sigma_deg)`` reading."""
+        try:
+            t, r, sig = attitude_reading
+        except (TypeError, ValueError):
+            raise MapmatchError(f"attitude_reading must be (tilt_deg, roll_deg, sigma_deg), "
+                                f"got {attitude_reading!r}") from None
+        t, r, sig = attitude_reading_checked((t, r), sig)
+        return t - self.camera.tilt_deg, r - self.camera.roll_deg, sig
 
     def polish(
         self,
@@ -407,7 +440,8 @@ class Matcher:
             Start of the polish: metres and degrees, map frame.
         attitude : (float, float) or None, keyword-only
             Start ``(Δtilt, Δroll)`` of the polish, degrees (e.g. what this hypothesis's
-            last fix found); None: the attitude the frame was rectified with.
+            last fix found); None: the attitude the frame was rectified with. An
+            observation with an attitude reading starts at the reading instead.
         position_prior : tuple, optional, keyword-only
             As in :meth:`run`: the polish pays for leaving the prediction.
         observed : Observation, optional, keyword-only
@@ -448,7 +482,10 @@ class Matcher:
         coverage = self._coverage(top, obs.features, obs.attitude)
         t1 = time.perf_counter()
         first = obs.attitude if attitude is None else _attitude(attitude)
-        hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first)
+        if obs.reading is not None:
+            first = obs.reading[:2]  # a sensor's reading beats last frame's fix
+        hyps, evals, fit = self._refine_all(top, [np.array([*start, -np.inf])], coverage, position_prior, first,
+                                            reading=obs.reading)
         unc = self._uncertainty(top, hyps, fit)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
         return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc)
@@ -500,7 +537,8 @@ class Matcher:
         polish = None
         if self.settings.refine:
             refined = None if hypotheses is None else hypotheses + 1
-            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior, attitude, refined=refined)
+            hyps, extra, polish = self._refine_all(top, hyps, coverage, position_prior, attitude, refined=refined,
+                                                   reading=obs.reading)
             evals += extra
         t.append(time.perf_counter())
         ms = {"ipm": ipm_ms, "heading": 1000.0 * (t[1] - t[0]), "optimise": 1000.0 * (t[2] - t[1]),
@@ -619,9 +657,14 @@ class Matcher:
     def _refine_all(self, top: TopView, hyps: list[np.ndarray], coverage: Coverage | None,
                     prior: tuple[float, ...] | None = None,
                     attitude: tuple[float, float] = (0.0, 0.0), *,
-                    refined: int | None = None) -> tuple[list[np.ndarray], int, Any]:
-        """Polish every hypothesis from the frame's levelled ``attitude``, best refined score first."""
+                    refined: int | None = None,
+                    reading: tuple[float, float, float] | None = None) -> tuple[list[np.ndarray], int, Any]:
+        """Polish every hypothesis from the frame's levelled ``attitude``, best refined score
+        first; the attitude priors are centred on the ``reading``, when there is one."""
         s = self.settings
+        sigma, mean = tuple(s.attitude_sigma), (0.0, 0.0)
+        if reading is not None:
+            sigma, mean = (reading[2], reading[2], s.attitude_sigma[2]), (reading[0], reading[1])
         uv = top.uv
         if uv is None:
             return hyps, 0, None
@@ -636,14 +679,15 @@ class Matcher:
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)
         if s.attitude_weight > 0:
-            fit = AttitudePrior(fit, s.attitude_sigma, s.attitude_weight)
+            fit = AttitudePrior(fit, sigma, s.attitude_weight, centre=mean)
         search = fit if prior is None else _prior(fit, prior, s.prior_weight)
         n_refined = max(1, s.hypotheses if refined is None else refined)
         X0 = np.array([[h[0], h[1], h[2], attitude[0], attitude[1], 1.0] for h in hyps[:n_refined]])
         if s.refine_method == "least_squares" and not s.refine_swarm:
-            poses, scores, evals = self._refine_batch(fit, X0, att, None if prior is None else search.penalty)
+            poses, scores, evals = self._refine_batch(fit, X0, att, None if prior is None else search.penalty,
+                                                      sigma=sigma, mean=mean)
         else:
-            done = [self._refine(search, x0, att) for x0 in X0]
+            done = [self._refine(search, x0, att, sigma=sigma, mean=mean) for x0 in X0]
             poses, scores = np.array([d[0] for d in done]), np.array([d[1] for d in done])
             evals = sum(d[2] for d in done)
             if prior is not None:
@@ -662,7 +706,8 @@ class Matcher:
         return x0 - span, x0 + span
 
     def _refine_batch(self, fit: Any, X0: np.ndarray, att: AttitudeFitness,
-                      penalty: Callable[[np.ndarray], np.ndarray] | None = None
+                      penalty: Callable[[np.ndarray], np.ndarray] | None = None, *,
+                      sigma: tuple[float, float, float], mean: tuple[float, float]
                       ) -> tuple[np.ndarray, np.ndarray, int]:
         """Least-squares polish of all hypotheses at once; each keeps its start if that scores better.
 
@@ -684,7 +729,7 @@ class Matcher:
             if k > 0:  # hypotheses far behind the best after a scale are not worth another
                 live = live[fbest[live] >= fbest.max() - s.refine_drop]
             Xl, m = refine_least_squares(att, X[live], lo[live], hi[live], iterations=s.refine_rounds,
-                                         scale_m=scale, attitude_sigma=s.attitude_sigma)
+                                         scale_m=scale, attitude_sigma=sigma, attitude_mean=mean)
             X[live] = Xl
             if k == 0:
                 p, f = scored(np.vstack([X0, Xl]))
@@ -700,7 +745,8 @@ class Matcher:
             evals += m + len(live)
         return best, pbest, evals
 
-    def _refine(self, fit: Any, x0: np.ndarray, att: AttitudeFitness) -> tuple[np.ndarray, float, int]:
+    def _refine(self, fit: Any, x0: np.ndarray, att: AttitudeFitness, *, sigma: tuple[float, float, float],
+                mean: tuple[float, float]) -> tuple[np.ndarray, float, int]:
         s = self.settings
         lo, hi = self._polish_box(x0)
         steps = np.array([self.grid.cell_m, self.grid.cell_m, 1.0, 0.5, 0.5, 0.01])
@@ -714,7 +760,7 @@ class Matcher:
             f0, n = float(fit(x0[None, :])[0]), 1
         if s.refine_method == "least_squares":
             x, m = refine_least_squares(att, x0, lo, hi, iterations=s.refine_rounds, scale_m=s.refine_scales_m,
-                                         attitude_sigma=s.attitude_sigma)
+                                         attitude_sigma=sigma, attitude_mean=mean)
             fx = float(fit(x[None, :])[0])
             if fx < f0:  # the distances' optimum scores worse on eq. (11): keep the swarm's
                 x, fx = x0, f0

@@ -62,7 +62,8 @@ class PositionPrior(PenalisedObjective):
 
 class AttitudePrior(PenalisedObjective):
     """``objective(X) − weight · ½ · Σ ((c − c₀) / σ)²`` over a full pose's attitude columns
-    ``c = (Δtilt, Δroll, height scale)`` (around ``c₀ = (0, 0, 1)``: the nominal camera).
+    ``c = (Δtilt, Δroll, height scale)`` (around ``c₀ = (0, 0, 1)``, the nominal camera, or
+    an attitude sensor's reading ``(Δtilt, Δroll, 1)``).
 
     A view of two far, parallel lines fixes four of a full pose's six numbers: the polish
     can slide along the rest (tilt against distance, roll against heading) and eq. (11)
@@ -79,16 +80,20 @@ class AttitudePrior(PenalisedObjective):
         1-σ of Δtilt (degrees), Δroll (degrees) and the height scale.
     weight : float
         Score (eq. 11 units) of a 1-σ correction is ``weight / 2``.
+    centre : (float, float), keyword-only
+        ``(Δtilt, Δroll)`` of ``c₀``, degrees (default: the nominal camera's ``(0, 0)``).
     """
 
-    def __init__(self, objective: Any, sigma: tuple[float, float, float], weight: float) -> None:
+    def __init__(self, objective: Any, sigma: tuple[float, float, float], weight: float, *,
+                 centre: tuple[float, float] = (0.0, 0.0)) -> None:
         self.sigma = np.asarray(sigma, float).reshape(3)
+        self.centre = np.array([float(centre[0]), float(centre[1]), 1.0])
         self.weight = float(weight)
         super().__init__(objective)
 
     def penalty(self, X: np.ndarray) -> np.ndarray:
         """The subtracted term for full poses of shape (n, 6), → (n,)."""
-        e = (X[:, 3:6] - np.array([0.0, 0.0, 1.0])) / self.sigma
+        e = (X[:, 3:6] - self.centre) / self.sigma
         return 0.5 * self.weight * (e * e).sum(axis=1)
 
     def dense_penalty(self, base: np.ndarray) -> np.ndarray:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import inspect
 import math
 import time
 from dataclasses import dataclass, field
@@ -29,11 +28,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .attitude import attitude_reading
 from .errors import MapmatchError, NoFeaturesError
 from .grid import MapGrid
 from .heading import HeadingEstimate, angle_diff_deg, wrap_deg
 from .optimisers import ParticleSwarm
 from .result import Hypothesis, LocateResult
+from .signatures import accepts
 
 __all__ = ["Tracker", "TrackResult", "Symmetry", "GatedHeading", "map_symmetries", "predict_pose"]
 
@@ -202,6 +203,7 @@ class _Frame:
     image: np.ndarray
     observed: Any = None
     tracked: bool = False  # the tracking look (cheaper extractor, the last fix's attitude)
+    reading: tuple[float, float, float] | None = None  # an attitude sensor's, for every look
 
     def run(self, matcher: Any, **kw: Any) -> LocateResult:
         if self.observed is not None:
@@ -352,6 +354,14 @@ class Tracker:
     odometry_sigma : (float, float, float, float), keyword-only
         With ``fuse``, the 1-σ error odometry adds per frame: metres plus a fraction of
         the distance moved (each axis), degrees plus a fraction of the turn.
+    attitude_sigma_deg : float, keyword-only
+        1-σ error of the attitude readings :meth:`step` is given (``attitude_deg``),
+        degrees, unless a step says otherwise.
+    attitude_bias_rate : float, keyword-only
+        Each confident tracked fix moves the tracker's estimate of the readings' bias (a
+        head's calibration offset, an IMU's drift) this fraction of the way to the fix's
+        own attitude less the reading; later readings are corrected by it. The estimate
+        outlives :meth:`reset` (it belongs to the sensor). 0: readings as given.
 
     Examples
     --------
@@ -392,12 +402,14 @@ class Tracker:
     doubt_yields: bool = True
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
-    fall_margin: float | None = 0.05
+    fall_margin: float | None = 0.1
     doubtful_lost_score: float | None = 0.7
     compass_lost_frames: int = 2
     predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
     fuse: bool = True
     odometry_sigma: tuple[float, float, float, float] = (0.005, 0.15, 0.5, 0.1)
+    attitude_sigma_deg: float = 0.5
+    attitude_bias_rate: float = 0.05
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -431,6 +443,10 @@ class Tracker:
                 raise MapmatchError(f"{name} must be None or a number, got {v!r}")
         _check_sigmas("predict_sigma", self.predict_sigma, ("m", "m", "deg"))
         _check_sigmas("odometry_sigma", self.odometry_sigma, ("m", "fraction", "deg", "fraction"))
+        attitude_reading((0.0, 0.0), self.attitude_sigma_deg)  # raises on a bad σ
+        if not (isinstance(self.attitude_bias_rate, (int, float)) and 0.0 <= self.attitude_bias_rate <= 1.0):
+            raise MapmatchError(f"attitude_bias_rate must be a fraction in [0, 1], got {self.attitude_bias_rate!r}")
+        self._bias = np.zeros(2)  # (tilt, roll) degrees to add to the readings
         if self.local_search not in ("polish", "swarm"):
             raise MapmatchError(f"local_search must be 'polish' or 'swarm', got {self.local_search!r}")
         self._gen = np.random.default_rng(self.rng)
@@ -438,13 +454,14 @@ class Tracker:
         self._tracking = _gated(self.matcher, self.heading_gate_deg, self.prior_weight)
         self._wide = _gated(self.matcher, self.heading_gate_deg, self.prior_weight, scales=None)
         self._local = ParticleSwarm(particles=self.particles, iterations=self.iterations, boundary="reflect")
-        self._can_box = _accepts(self.matcher.run, ("box", "optimiser", "seeds"))
-        self._can_prior = _accepts(self.matcher.run, ("position_prior",))
-        self._can_observe = hasattr(self.matcher, "observe") and _accepts(self.matcher.run, ("observed",))
-        self._can_carry = self._can_observe and _accepts(self.matcher.observe, ("attitude",))
-        self._can_look = self._can_observe and _accepts(self.matcher.observe, ("tracking",))
+        self._can_box = accepts(self.matcher.run, "box", "optimiser", "seeds")
+        self._can_prior = accepts(self.matcher.run, "position_prior")
+        self._can_observe = hasattr(self.matcher, "observe") and accepts(self.matcher.run, "observed")
+        self._can_carry = self._can_observe and accepts(self.matcher.observe, "attitude")
+        self._can_look = self._can_observe and accepts(self.matcher.observe, "tracking")
+        self._can_read = self._can_observe and accepts(self.matcher.observe, "attitude_reading")
         # the tracker keeps its own rivals: a global search's second look only adds doubt
-        self._one_look = {"second_look": False} if _accepts(self.matcher.run, ("second_look",)) else {}
+        self._one_look = {"second_look": False} if accepts(self.matcher.run, "second_look") else {}
         self._can_polish = (self.local_search == "polish" and self._can_observe and hasattr(self.matcher, "polish")
                             and bool(getattr(getattr(self.matcher, "settings", None), "refine", False)))
         if self.symmetries is None:
@@ -471,6 +488,8 @@ class Tracker:
         timestamp: float | None = None,
         rng: Any = None,
         heading_sigma_deg: float | None = None,
+        attitude_deg: tuple[float, float] | None = None,
+        attitude_sigma_deg: float | None = None,
     ) -> TrackResult:
         """Locate the camera in the next frame.
 
@@ -490,6 +509,15 @@ class Tracker:
             Randomness of this step (default: drawn from the tracker's ``rng``).
         heading_sigma_deg : float or None, keyword-only
             This reading's 1-σ error (default ``compass_sigma_deg``).
+        attitude_deg : (tilt_deg, roll_deg) or None, keyword-only
+            The camera's tilt and roll as an attitude sensor measures them this frame (an
+            IMU with the head's joint angles), ``camera.json``'s convention, degrees. Every
+            look at the frame is rectified with it, and every polish starts there and
+            pays for leaving it (Gaussian, ``attitude_sigma_deg``) instead of estimating
+            the attitude from the lines; a view of one line then keeps its distance.
+            None: no reading this frame.
+        attitude_sigma_deg : float or None, keyword-only
+            This reading's 1-σ error (default: the tracker's ``attitude_sigma_deg``).
 
         Returns
         -------
@@ -498,7 +526,8 @@ class Tracker:
         Raises
         ------
         MapmatchError
-            Bad odometry, or a global search with neither compass nor track; image errors
+            Bad odometry or attitude reading (or one for a matcher that takes none), or a
+            global search with neither compass nor track; image errors
             of the matcher, and feature errors while there is no track (with a track and
             ``dead_reckon``, a frame without features returns the prediction). On an
             error the hypotheses keep their odometry prediction (dead reckoning) and the
@@ -507,6 +536,13 @@ class Tracker:
         t0 = time.perf_counter()
         gen = np.random.default_rng(rng) if rng is not None else self._gen
         compass = _compass(heading_deg)
+        reading = attitude_reading(attitude_deg, self.attitude_sigma_deg if attitude_sigma_deg is None
+                                   else attitude_sigma_deg)
+        if reading is not None and not self._can_read:
+            raise MapmatchError("this locator's matcher takes no attitude reading (attitude_deg)")
+        raw = reading
+        if reading is not None:
+            reading = (reading[0] + float(self._bias[0]), reading[1] + float(self._bias[1]), reading[2])
         frame, self._frame = self._frame, self._frame + 1
         predicted = [_Hyp(predict_pose(h.pose, odometry), h.score) for h in self._hyps]
         q = self._motion_noise(odometry) if self.fuse else None
@@ -521,7 +557,7 @@ class Tracker:
         self._compass_off = self._compass_off + 1 if off else 0
         try:
             # the frame's features, once for every search of this step
-            view = self._observe(image)
+            view = self._observe(image, reading)
             res, mode, reason, evals = self._search(view, compass, gen)
         except NoFeaturesError:
             if not (self.dead_reckon and self._hyps):
@@ -531,6 +567,8 @@ class Tracker:
         if res.covariance is not None:
             self._cov = np.asarray(res.covariance, float)
         self._remember_attitude(res, mode)
+        if raw is not None:
+            self._learn_bias(res, mode, raw)
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
         self._confirm(mode, predicted, best, res)
@@ -560,9 +598,10 @@ class Tracker:
                            hypotheses=self.hypotheses, predicted=_public(predicted[0]), timestamp=timestamp,
                            frame=frame)
 
-    def _observe(self, image: np.ndarray) -> _Frame:
+    def _observe(self, image: np.ndarray, reading: tuple[float, float, float] | None) -> _Frame:
         """The frame's features, once for every search of this step (with the last fix's
-        attitude while tracking, when ``carry_attitude``)."""
+        attitude while tracking, when ``carry_attitude``; with the sensor's ``reading``, when
+        there is one)."""
         if not self._can_observe:
             return _Frame(image)
         kw: dict[str, Any] = {}
@@ -570,11 +609,18 @@ class Tracker:
             kw["tracking"] = True  # the matcher's cheaper look, if it has one
         if self.carry_attitude > 0 and self._can_carry and self._hyps and self._attitude is not None:
             kw["attitude"] = self._attitude
-        return _Frame(image, self.matcher.observe(image, **kw), tracked=bool(kw))
+        tracked = bool(kw)
+        if reading is not None:
+            kw["attitude_reading"] = reading
+        return _Frame(image, self.matcher.observe(image, **kw), tracked=tracked, reading=reading)
 
     def _full_look(self, view: _Frame) -> _Frame:
-        """The frame as a global search needs it: full size and levelled (far lines count)."""
-        return _Frame(view.image, self.matcher.observe(view.image)) if view.tracked else view
+        """The frame as a global search needs it: full size and levelled (far lines count),
+        or rectified with the sensor's reading."""
+        if not view.tracked:
+            return view
+        kw = {} if view.reading is None else {"attitude_reading": view.reading}
+        return _Frame(view.image, self.matcher.observe(view.image, **kw), reading=view.reading)
 
     def _carried(self, attitude: tuple[float, float] | None) -> tuple[float, float] | None:
         """``carry_attitude`` × a fix's ``(Δtilt, Δroll)``: the next frame's expected attitude."""
@@ -589,6 +635,17 @@ class Tracker:
         frames' top views."""
         ok = mode == "track" and bool(res.confident)
         self._attitude = self._carried(_fix_attitude(res)) if ok else None
+
+    def _learn_bias(self, res: LocateResult, mode: str, raw: tuple[float, float, float]) -> None:
+        """Move the readings' bias estimate towards a confident tracked fix's attitude less
+        the raw reading (the fix's attitude sits between the corrected reading and what the
+        lines say, so the estimate converges on what the lines say)."""
+        fix = _fix_attitude(res)
+        cam = getattr(self.matcher, "camera", None)
+        if not (self.attitude_bias_rate > 0 and mode == "track" and bool(res.confident) and fix and cam is not None):
+            return
+        seen = np.array([cam.tilt_deg + fix[0] - raw[0], cam.roll_deg + fix[1] - raw[1]])
+        self._bias = np.clip(self._bias + self.attitude_bias_rate * (seen - self._bias), -_MAX_BIAS_DEG, _MAX_BIAS_DEG)
 
     def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
                 ) -> tuple[LocateResult, str, str, int]:
@@ -834,6 +891,9 @@ class Tracker:
 
 
 # ------------------------------------------------------------------ helpers
+_MAX_BIAS_DEG = 3.0  # a larger offset is a miscalibrated camera.json, not a sensor's drift
+
+
 def _agrees(h: _Hyp, compass: float, sigma: float) -> bool:
     """The hypothesis's heading is within 3 σ of the compass reading."""
     return abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma
@@ -897,16 +957,6 @@ def _gated(matcher: Any, max_deg: float, prior_weight: float | None = None, *, s
         if prior_weight is not None and hasattr(settings, "prior_weight"):
             view.settings = dataclasses.replace(view.settings, prior_weight=float(prior_weight))
     return view
-
-
-def _accepts(fn: Any, names: tuple[str, ...]) -> bool:
-    try:
-        params = inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return False
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return True
-    return all(n in params for n in names)
 
 
 def _compass(h: Any) -> float | None:

@@ -164,3 +164,48 @@ def test_confidence_counts_claims_and_wrong_claims_on_unsolvable_frames():
     # successful frames 0 and 2: 0 and 2 σ off, so one of two inside the 1-σ ellipse
     assert c["ellipse_1sigma"]["frames"] == 2 and c["ellipse_1sigma"]["inside"] == pytest.approx(0.5)
     assert _conf_row("pso", c)[1] == "2 of 3 (66.7 %; 1 of them wrong)"
+
+
+def test_imu_readings_are_the_truth_plus_one_bias_and_white_noise():
+    from mapmatch_soccer_field.bench import BenchConfig, imu_readings
+
+    match = [types.SimpleNamespace(tilt_deg=30.0 + 0.01 * i, roll_deg=-0.5) for i in range(4000)]
+    assert imu_readings(match, BenchConfig(seed=3)) == [None] * 4000
+    cfg = BenchConfig(seed=3, track=True, imu_deg=0.8)
+    a, b = imu_readings(match, cfg), imu_readings(match, cfg)
+    assert all(np.array_equal(u, v) for u, v in zip(a, b))  # seeded by the run's seed
+    err = np.array([r - (f.tilt_deg, f.roll_deg) for r, f in zip(a, match)])
+    white = err - err.mean(axis=0)
+    np.testing.assert_allclose(white.std(axis=0), 0.8 / np.sqrt(2), rtol=0.05)
+    assert np.abs(err.mean(axis=0)).max() < 3 * 0.8  # one bias per run, of 1-σ 0.8/√2
+
+
+@pytest.mark.parametrize("argv, needle", [(["--imu", "0.5"], "--imu needs --track"),
+                                          (["--track", "--imu", "0"], "--imu"),
+                                          (["--track", "--imu", "x"], "--imu")])
+def test_imu_argument_errors(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err
+
+
+def test_track_mode_passes_the_imu_readings(monkeypatch, tmp_path):
+    seen = []
+
+    class Stub:
+        def __init__(self, locator, **kw):
+            self.locator = locator
+
+        def step(self, image, *, heading_deg, odometry=None, timestamp=None, rng=None, attitude_deg=None,
+                 attitude_sigma_deg=None):
+            seen.append((attitude_deg, attitude_sigma_deg))
+            return self.locator.locate(image, heading_deg=heading_deg, rng=rng)
+
+    monkeypatch.setitem(sys.modules, "mapmatch.tracking", types.SimpleNamespace(Tracker=Stub))
+    out = tmp_path / "t"
+    assert main(["--track", "--frames", "4", "--kidnaps", "0", "--preset", "paper", "--imu", "0.5",
+                 "--out", str(out)]) == 0
+    assert len(seen) == 4 and all(len(a) == 2 and np.isfinite(a).all() and s == 0.5 for a, s in seen)
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["settings"]["imu_deg"] == 0.5 and "--imu 0.5" in rep["settings"]["command"]
+    assert "attitude reading 0.5°" in (out / "report.md").read_text()

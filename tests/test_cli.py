@@ -146,3 +146,14 @@ def test_plugins_listing(capsys):
 def test_render_unwritable(capsys, tmp_path):
     _err(capsys, ["render", "--x", "0", "--y", "0", "--heading-deg", "0", "-o", str(tmp_path / "no" / "f.png")],
          "cannot write image")
+
+
+def test_locate_with_an_attitude_reading(capsys):
+    # the sample camera is level with camera.json: the reading says so, and the polish stays there
+    assert main(["locate", "--plugin", "soccer_field", "--json", "--attitude-deg", "30", "0",
+                 "--attitude-sigma-deg", "0.2"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["position_error_m"] < 0.05 and d["heading_error_deg"] < 1.0
+    assert abs(d["tilt_correction_deg"]) < 0.3 and abs(d["roll_correction_deg"]) < 0.3
+    _err(capsys, ["locate", "--attitude-deg", "nan", "0"], "attitude_deg must be two finite")
+    _err(capsys, ["locate", "--attitude-deg", "30", "0", "--attitude-sigma-deg", "0"], "attitude_sigma_deg")

@@ -295,3 +295,17 @@ def test_compiled_inverse_perspective_map_is_the_numpy_one_bit_for_bit():
         ground, valid = rays_to_ground(cam.pixel_rays(uv, heading_deg=heading), cam.height_m, reach)
         assert np.array_equal(ok, valid) and 0 < ok.sum() < len(uv)
         np.testing.assert_array_equal(got, ground)  # NaN where NaN, the same bits elsewhere
+
+
+def test_polish_cost_is_cauchy_plus_attitude_priors_around_their_centre():
+    from mapmatch.kernels import _cost
+
+    r = np.array([0.0, 0.1, -0.2])
+    c2 = 0.04 ** 2
+    cauchy = 0.5 * np.log1p(r * r / c2).sum()
+    w = np.array([4.0, 1.0, 1e3])
+    mu = np.array([0.5, -0.3, 1.0])
+    x = np.array([0.0, 0.0, 0.0, 0.5, -0.3, 1.0])
+    assert _cost(x, r, c2, w, mu) == pytest.approx(cauchy)
+    x2 = np.array([0.0, 0.0, 0.0, 1.5, 0.7, 1.01])  # 1° and 1° off the centre, 0.01 of height
+    assert _cost(x2, r, c2, w, mu) == pytest.approx(cauchy + 0.5 * (4.0 + 1.0 + 1e3 * 1e-4))

@@ -203,3 +203,30 @@ def test_separated_peaks_are_best_first_and_apart():
     assert [r[0] for r in narrow] == [0.8, 2.0]  # 0.6 is within 0.5 m of 0.8; 2.3 of 2.0
     assert separated_peaks(rows, best, 1, 0.5)[0][0] == 0.8
     assert separated_peaks(rows, best, 0, 0.5) == []
+
+
+def test_attitude_prior_centred_on_a_reading():
+    from mapmatch.prior import AttitudePrior
+
+    g = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
+    p = AttitudePrior(_Flat(g), (0.5, 0.5, 0.02), 0.04, centre=(1.2, -0.4))
+    X = np.array([[1.0, 0.5, 30.0, 1.2, -0.4, 1.0],    # at the reading: free
+                  [1.0, 0.5, 30.0, 0.0, 0.0, 1.0],     # the nominal camera: 2.4 σ and 0.8 σ off
+                  [1.0, 0.5, 30.0, 1.7, -0.4, 1.02]])  # 1 σ of tilt, 1 σ of height
+    np.testing.assert_allclose(p(X), [1.0, 1.0 - 0.02 * (2.4**2 + 0.8**2), 1.0 - 0.02 * 2])
+
+
+def test_least_squares_attitude_prior_follows_its_centre(fine_grid):
+    # a strong prior (σ 0.005°) holds the attitude at its centre, wherever that is
+    pose, tilt, roll = (1.2, -0.8, 35.0), 0.6, -0.4
+    fit = AttitudeFitness(fine_grid, CAM, _pixels(pose, tilt=tilt, roll=roll), max_range_m=6.0)
+    start = np.array([*pose, 0.0, 0.0, 1.0])
+    span = np.array([0.6, 0.6, 8.0, 3.0, 3.0, 0.06])
+    for mean in ((tilt, roll), (tilt + 1.0, roll - 0.5), (0.0, 0.0)):
+        x, _ = refine_least_squares(fit, start, start - span, start + span, scale_m=(0.15, 0.04),
+                                    attitude_sigma=(0.005, 0.005, 0.03), attitude_mean=mean)
+        np.testing.assert_allclose(x[3:5], mean, atol=0.03)
+    # centred on the truth, the pose comes back to within a centimetre
+    x, _ = refine_least_squares(fit, start, start - span, start + span, scale_m=(0.15, 0.04),
+                                attitude_sigma=(0.3, 0.3, 0.03), attitude_mean=(tilt, roll))
+    assert math.hypot(x[0] - pose[0], x[1] - pose[1]) < 0.01

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import functools
+import math
 import os
 import platform
 import sys
@@ -79,6 +80,10 @@ class BenchConfig:
         Teleports of the robot during the match.
     field : str
         Field model name.
+    imu_deg : float or None
+        Sequence mode: each frame, the tracker gets an attitude reading (an IMU's) off the
+        true tilt and roll by about this 1-σ (degrees): a constant bias and white noise of
+        ``imu_deg / √2`` each. None: no reading (the attitude comes from the lines).
     """
 
     frames: int = 2000
@@ -90,6 +95,7 @@ class BenchConfig:
     track: bool = False
     kidnaps: int = 0
     field: str = "spl"
+    imu_deg: float | None = None
 
     def scenario(self) -> MatchScenario:
         """The match scenario of this run."""
@@ -111,7 +117,20 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--kidnaps", type=_non_negative, default=None,
                     help="teleports of the robot (default: 0, or 3 with --track)")
     ap.add_argument("--field", choices=("spl", "kidsize"), default="spl", help="field model (default spl)")
+    ap.add_argument("--imu", type=_positive_float, default=None, metavar="DEG",
+                    help="with --track: give the tracker the camera's tilt and roll each frame, "
+                         "DEG 1-sigma off (half bias, half noise); default: none")
     return ap
+
+
+def _positive_float(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {s}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {s}")
+    return v
 
 
 def _positive(s: str) -> int:
@@ -133,7 +152,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     opts = ("pso", "exhaustive") if args.optimiser == "both" else (args.optimiser,)
     kidnaps = args.kidnaps if args.kidnaps is not None else (3 if args.track else 0)
     return BenchConfig(frames=args.frames, seed=args.seed, preset=args.preset, optimisers=opts,
-                       workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps, field=args.field)
+                       workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps, field=args.field,
+                       imu_deg=args.imu)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -142,6 +162,9 @@ def main(argv: Sequence[str]) -> int:
     if isinstance(parsed, int):
         return parsed
     cfg = config_from_args(parsed)
+    if cfg.imu_deg is not None and not cfg.track:
+        print("mapmatch bench: error: --imu needs --track (it feeds the tracker)", file=sys.stderr)
+        return 2
     if cfg.track:
         try:
             from mapmatch.tracking import Tracker  # noqa: F401  (written by another module's owner)
@@ -398,6 +421,7 @@ def summarise(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float)
 def _settings(cfg: BenchConfig, wall_s: float, n: int) -> dict[str, Any]:
     return {"frames": n, "seed": cfg.seed, "preset": cfg.preset, "optimisers": list(cfg.optimisers),
             "workers": cfg.workers, "field": cfg.field, "track": cfg.track, "kidnaps": cfg.kidnaps,
+            "imu_deg": cfg.imu_deg,
             "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg",
             "wall_s": wall_s, "date": _dt.datetime.now().isoformat(timespec="seconds"),
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}",
@@ -415,6 +439,8 @@ def command_line(cfg: BenchConfig) -> str:
         s += " --track"
     if cfg.kidnaps != (3 if cfg.track else 0):
         s += f" --kidnaps {cfg.kidnaps}"
+    if cfg.imu_deg is not None:
+        s += f" --imu {cfg.imu_deg:g}"
     return s
 
 
@@ -705,12 +731,14 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
     records = []
     # rendered in blocks: the workers wait while the tracker runs, so its step times are its own
     frames = run_pool(factory, match, workers=cfg.workers, chunksize=4, block=TRACK_BLOCK)
-    for f, rec in zip(match, progress(frames,
-                                      total=len(match), desc="track")):
+    readings = imu_readings(match, cfg)
+    for f, rec, att in zip(match, progress(frames, total=len(match), desc="track"), readings):
         img = rec.pop("image")
+        imu = {} if att is None else {"attitude_deg": tuple(att), "attitude_sigma_deg": cfg.imu_deg}
         t = time.perf_counter()
         try:
-            r = tracker.step(img, heading_deg=f.prior_deg, odometry=f.odometry, timestamp=f.t_s, rng=f.locate_seed)
+            r = tracker.step(img, heading_deg=f.prior_deg, odometry=f.odometry, timestamp=f.t_s, rng=f.locate_seed,
+                             **imu)
             rec["track"] = result_record(r, wall_ms=1000 * (time.perf_counter() - t))
         except MapmatchError as exc:
             rec["track"] = {"x": float("nan"), "y": float("nan"), "h": float("nan"), "error": type(exc).__name__,
@@ -724,6 +752,20 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
                                                                events=summary["kidnaps"]["frames"],
                                                                flagged=flagged))}
     return _write(cfg, summary, records)
+
+
+def imu_readings(match: Sequence[Any], cfg: BenchConfig) -> list[np.ndarray | None]:
+    """Per frame, the attitude reading the tracker is given: ``(tilt_deg, roll_deg)``, off
+    the frame's true attitude by one constant bias and white noise, each of 1-σ
+    ``imu_deg / √2`` (an IMU's drift and the head's calibration, and its noise); all None
+    without ``imu_deg``. Seeded by the run's seed alone."""
+    if cfg.imu_deg is None:
+        return [None] * len(match)
+    gen = np.random.default_rng([cfg.seed, 0x1A0])
+    sd = cfg.imu_deg / math.sqrt(2.0)
+    bias = gen.normal(0.0, sd, 2)
+    noise = gen.normal(0.0, sd, (len(match), 2))
+    return [np.array([f.tilt_deg, f.roll_deg]) + bias + n for f, n in zip(match, noise)]
 
 
 def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float) -> dict[str, Any]:
@@ -778,7 +820,9 @@ def track_markdown(s: dict[str, Any]) -> str:
     tr = s["trackable"]
     L = [f"# Soccer-field bench — sequence mode, preset `{st['preset']}`", "", f"`{st['command']}`", "",
          f"{st['frames']} frames, seed {st['seed']}, {st['date']}, {st['machine']}, wall time {st['wall_s']:.0f} s; "
-         f"one tracker over the whole match, noisy odometry, {len(k['frames'])} kidnap(s).", "",
+         f"one tracker over the whole match, noisy odometry, {len(k['frames'])} kidnap(s)"
+         + (f", an attitude reading {st['imu_deg']:g}° off (1-σ)." if st.get("imu_deg") else ", no attitude reading."),
+         "",
          md_table(["measure", "all frames", "trackable frames", "solvable frames"],
                   [["frames", a["frames"], tr["frames"], so["frames"]],
                    ["success rate (%)", 100 * a["rate"], 100 * tr["rate"], 100 * so["rate"]],

@@ -146,7 +146,7 @@ def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, f
     attitude_deg : (float, float) or None
         The camera's tilt and roll (``camera.json``'s convention), degrees.
     sigma_deg : float
-        The reading's 1-σ error, degrees (> 0).
+        The reading's 1-σ error, degrees, in [0.001, 90].
 
     Returns
     -------
@@ -156,7 +156,8 @@ def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, f
     Raises
     ------
     MapmatchError
-        When the reading is not two finite numbers or the σ not a positive one.
+        When the reading is not two numbers of degrees within ±180 or the σ is outside
+        [0.001, 90].
     """
     if attitude_deg is None:
         return None
@@ -166,11 +167,15 @@ def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, f
     except (TypeError, ValueError):
         raise MapmatchError(f"attitude_deg must be (tilt_deg, roll_deg) and attitude_sigma_deg a number, "
                             f"got {attitude_deg!r} and {sigma_deg!r}") from None
-    if not (math.isfinite(t) and math.isfinite(r)):
-        raise MapmatchError(f"attitude_deg must be two finite numbers of degrees, got {attitude_deg!r}")
-    if not (math.isfinite(sig) and sig > 0):
-        raise MapmatchError(f"attitude_sigma_deg must be a positive number of degrees, got {sigma_deg!r}")
+    if not (math.isfinite(t) and math.isfinite(r) and abs(t) <= 180.0 and abs(r) <= 180.0):
+        raise MapmatchError(f"attitude_deg must be two finite numbers of degrees within ±180, got {attitude_deg!r}")
+    # below a thousandth of a degree the prior's weight overflows; above 90° it says nothing
+    if not (math.isfinite(sig) and _MIN_SIGMA_DEG <= sig <= 90.0):
+        raise MapmatchError(f"attitude_sigma_deg must be a number of degrees in [0.001, 90], got {sigma_deg!r}")
     return t, r, sig
+
+
+_MIN_SIGMA_DEG = 1e-3
 
 
 _LADDER = 10.0 ** np.array([-1.0, 1.0, 3.0])

@@ -50,6 +50,8 @@ def test_locate_with_the_true_reading_polishes_around_it(loc, tilted):
     ("level", 0.5, "attitude_deg"),
     ((30.0, 0.0), 0.0, "attitude_sigma_deg"),
     ((30.0, 0.0), float("inf"), "attitude_sigma_deg"),
+    ((30.0, 0.0), 1e-200, "attitude_sigma_deg"),  # its weight would overflow
+    ((1e6, 0.0), 0.5, "within ±180"),
 ])
 def test_bad_readings_are_mapmatch_errors(loc, tilted, att, sigma, needle):
     with pytest.raises(MapmatchError, match=needle):

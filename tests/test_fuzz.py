@@ -319,6 +319,26 @@ attitudes = st.one_of(st.none(), st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
 odometries = st.one_of(st.none(), st.tuples(finite_or_not, finite_or_not, finite_or_not),
                        st.lists(st.floats(-1, 1), max_size=4), st.just("forward"))
 sigmas = st.one_of(st.none(), st.floats(0, 360), st.just(float("nan")))
+# an IMU's (tilt, roll): near the camera's 30°, anywhere, not numbers, the wrong length
+readings = st.one_of(st.none(), st.tuples(st.floats(25, 35), st.floats(-5, 5)),
+                     st.tuples(finite_or_not, finite_or_not), st.lists(st.floats(-90, 90), max_size=3),
+                     st.sampled_from(["level", 30.0, (30.0, None)]))
+reading_sigmas = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.5, None, "0.5", -1.0]))
+
+
+def check_reading(attitude: Any, sigma: Any, track: bool) -> None:
+    """An attitude reading of any kind, to ``Locator.locate`` or ``Tracker.step``: a sane pose
+    or a MapmatchError."""
+    try:
+        if track:
+            r = Tracker(locator(), rng=0, particles=4, iterations=2).step(
+                sample_frame(), heading_deg=40.0, attitude_deg=attitude, attitude_sigma_deg=sigma)
+        else:
+            r = locator().locate(sample_frame(), heading_deg=40.0, rng=0, attitude_deg=attitude,
+                                 attitude_sigma_deg=sigma)
+    except MapmatchError:
+        return
+    assert math.isfinite(r.x) and math.isfinite(r.y) and math.isfinite(r.heading_deg)
 
 
 @dataclass
@@ -351,6 +371,7 @@ PROPERTIES: dict[str, Property] = {
         st.floats(-720, 720)), 15, 1400),
     "locate": Property(check_locate, (frames(), headings, st.integers(0, 2**31)), 12, 900),
     "polish": Property(check_polish, (frames(), poses, attitudes, st.booleans()), 12, 600),
+    "reading": Property(check_reading, (readings, reading_sigmas, st.booleans()), 12, 600),
     "tracker": Property(check_tracker, (st.lists(st.tuples(headings, odometries, sigmas), min_size=1,
                                                  max_size=3),), 4, 300),
 }

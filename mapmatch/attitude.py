@@ -137,7 +137,6 @@ class AttitudeFitness:
         return self.grid.distance_padded(self._pad)
 
 
-# damping factors tried at once, × the current λ (up to 10³ × λ: near a gradient step)
 def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, float] | None:
     """An attitude sensor's ``(tilt_deg, roll_deg)`` and its 1-σ as one checked triple.
 
@@ -177,7 +176,7 @@ def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, f
 
 _MIN_SIGMA_DEG = 1e-3
 
-
+# damping factors tried at once, × the current λ (up to 10³ × λ: near a gradient step)
 _LADDER = 10.0 ** np.array([-1.0, 1.0, 3.0])
 # a step smaller than this in every axis (m, m, °, °, °, scale) ends the iterations
 _CONVERGED = np.array([0.001, 0.001, 0.015, 0.01, 0.01, 0.0003])

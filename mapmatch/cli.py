@@ -179,9 +179,9 @@ def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: b
 def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
     _finite("--heading-deg", args.heading_deg)
-    _attitude(args)  # checked before any frame is read
+    reading = _attitude(args)  # checked before any frame is read
     if args.images is not None or args.track:
-        return cmd_stream(args)
+        return cmd_stream(args, reading)
     registry = make_registry()
     plugin = registry.map(args.plugin)
     opts = _options(args)
@@ -202,7 +202,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
         heading = args.heading_deg
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)
-    res = loc.locate(image, heading_deg=heading, rng=args.seed, **_attitude(args))
+    res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
     _print_result(res, truth, args.json, args.geojson)
     return 0
 
@@ -211,7 +211,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
 
 
-def cmd_stream(args: argparse.Namespace) -> int:
+def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     """``mapmatch locate --images DIR|GLOB|VIDEO [--track]``: one JSON object per line, per frame.
 
     A frame that cannot be read or located gives ``{"frame": i, "source": ..., "error": ...}``
@@ -232,23 +232,24 @@ def cmd_stream(args: argparse.Namespace) -> int:
 
         tracker = Tracker(loc, rng=args.seed)
     for i, (source, read) in enumerate(frames):
-        _emit(_stream_record(i, source, read, loc, tracker, args))
+        _emit(_stream_record(i, source, read, loc, tracker, args, reading))
     return 0
 
 
 def _stream_record(i: int, source: str, read: Any, loc: Locator, tracker: Any,
-                   args: argparse.Namespace) -> dict[str, Any]:
-    """One frame's JSON record: the result, or the error that frame raised."""
+                   args: argparse.Namespace, reading: dict[str, Any]) -> dict[str, Any]:
+    """One frame's JSON record: the result, or the error that frame raised (``reading``:
+    the attitude keywords of every frame)."""
     head: dict[str, Any] = {"frame": i, "source": source}
     try:
         image = read()
         if tracker is None:
-            res = loc.locate(image, heading_deg=args.heading_deg, rng=(args.seed, i), **_attitude(args))
+            res = loc.locate(image, heading_deg=args.heading_deg, rng=(args.seed, i), **reading)
         else:
             # one compass reading for the whole stream: it seeds the track, then the track
             # carries the heading (a constant reading would fight a turning robot)
             compass = args.heading_deg if not tracker.hypotheses else None
-            res = tracker.step(image, heading_deg=compass, **_attitude(args))
+            res = tracker.step(image, heading_deg=compass, **reading)
     except MapmatchError as exc:
         return {**head, "error": str(exc)}
     return {**head, **res.to_dict()}

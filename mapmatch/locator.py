@@ -74,6 +74,7 @@ class Locator:
         self.matcher: Matcher = self.plugin.matcher(
             self.camera, preset=self.preset, optimiser=optimiser, make_optimiser=make_optimiser, **options
         )
+        self._can_read = accepts(self.matcher.locate, "attitude_reading")
 
     def _camera(self, camera: CameraLike | None) -> Camera:
         if camera is not None:
@@ -120,7 +121,7 @@ class Locator:
         reading = attitude_reading(attitude_deg, attitude_sigma_deg)
         if reading is None:
             return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
-        if not accepts(self.matcher.locate, "attitude_reading"):
+        if not self._can_read:
             raise MapmatchError(f"plugin '{self.plugin.name}' takes no attitude_deg (its matcher has no attitude prior)")
         return self.matcher.locate(image, heading_deg=heading_deg, rng=rng, attitude_reading=reading)
 

@@ -540,7 +540,6 @@ class Tracker:
                                    else attitude_sigma_deg)
         if reading is not None and not self._can_read:
             raise MapmatchError("this locator's matcher takes no attitude reading (attitude_deg)")
-        raw = reading
         if reading is not None:
             reading = (reading[0] + float(self._bias[0]), reading[1] + float(self._bias[1]), reading[2])
         frame, self._frame = self._frame, self._frame + 1
@@ -567,8 +566,7 @@ class Tracker:
         if res.covariance is not None:
             self._cov = np.asarray(res.covariance, float)
         self._remember_attitude(res, mode)
-        if raw is not None:
-            self._learn_bias(res, mode, raw)
+        self._learn_bias(res, mode, view)
         self._disambiguate(compass, heading_sigma_deg)
         best = self._hyps[0]
         self._confirm(mode, predicted, best, res)
@@ -636,16 +634,17 @@ class Tracker:
         ok = mode == "track" and bool(res.confident)
         self._attitude = self._carried(_fix_attitude(res)) if ok else None
 
-    def _learn_bias(self, res: LocateResult, mode: str, raw: tuple[float, float, float]) -> None:
+    def _learn_bias(self, res: LocateResult, mode: str, view: _Frame) -> None:
         """Move the readings' bias estimate towards a confident tracked fix's attitude less
-        the raw reading (the fix's attitude sits between the corrected reading and what the
-        lines say, so the estimate converges on what the lines say)."""
+        the raw reading: by ``attitude_bias_rate`` × (the fix's attitude − the corrected
+        reading it was polished from). The fix sits between that reading and what the lines
+        say, so the estimate converges on what the lines say."""
+        used = getattr(view.observed, "reading", None)  # (Δtilt, Δroll, σ), bias included
         fix = _fix_attitude(res)
-        cam = getattr(self.matcher, "camera", None)
-        if not (self.attitude_bias_rate > 0 and mode == "track" and bool(res.confident) and fix and cam is not None):
+        if not (used and fix and self.attitude_bias_rate > 0 and mode == "track" and bool(res.confident)):
             return
-        seen = np.array([cam.tilt_deg + fix[0] - raw[0], cam.roll_deg + fix[1] - raw[1]])
-        self._bias = np.clip(self._bias + self.attitude_bias_rate * (seen - self._bias), -_MAX_BIAS_DEG, _MAX_BIAS_DEG)
+        step = self.attitude_bias_rate * (np.array(fix) - np.array(used[:2]))
+        self._bias = np.clip(self._bias + step, -_MAX_BIAS_DEG, _MAX_BIAS_DEG)
 
     def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
                 ) -> tuple[LocateResult, str, str, int]:

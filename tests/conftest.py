@@ -15,6 +15,14 @@ WORKED_CAMERA = {
 }
 
 
+@pytest.fixture(scope="session")
+def loc():
+    """The soccer field's default Locator, built once: it keeps no state between calls."""
+    from mapmatch import Locator
+
+    return Locator("soccer_field")
+
+
 @pytest.fixture
 def camera() -> Camera:
     return Camera.from_dict(WORKED_CAMERA)

@@ -7,16 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from mapmatch import Locator, MapmatchError
+from mapmatch import MapmatchError
 from mapmatch.tracking import Tracker, predict_pose
 from mapmatch_soccer_field.plugin import default_camera, render
 
 POSE = (1.85, -1.10, 35.0)
-
-
-@pytest.fixture(scope="module")
-def loc():
-    return Locator("soccer_field")
 
 
 @pytest.fixture(scope="module")

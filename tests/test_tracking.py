@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mapmatch import Locator, MapmatchError, NoFeaturesError
+from mapmatch import MapmatchError, NoFeaturesError
 from mapmatch.grid import MapGrid
 from mapmatch.result import LocateResult
 from mapmatch.tracking import Symmetry, Tracker, map_symmetries, predict_pose
@@ -21,11 +21,6 @@ def _walk(start, n, odo):
     for _ in range(n - 1):
         poses.append(predict_pose(poses[-1], odo))
     return poses
-
-
-@pytest.fixture(scope="module")
-def loc():
-    return Locator("soccer_field")
 
 
 @pytest.fixture(scope="module")

@@ -21,11 +21,6 @@ POSE = (1.3, -0.9, 35.0)
 
 
 @pytest.fixture(scope="module")
-def loc():
-    return Locator("soccer_field")
-
-
-@pytest.fixture(scope="module")
 def frame():
     return render(CAM, x=POSE[0], y=POSE[1], heading_deg=POSE[2], rng=7)
 

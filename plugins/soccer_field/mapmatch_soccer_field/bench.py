@@ -35,6 +35,7 @@ from mapmatch.bench.metrics import (SUCCESS_DEG, SUCCESS_M, angle_error_deg, err
 from mapmatch.bench.progress import progress
 from mapmatch.bench.report import fmt, md_table, write_report
 from mapmatch.bench.runner import run_pool
+from mapmatch.attitude import attitude_reading
 from mapmatch.errors import MapmatchError
 
 from .field import field_model
@@ -117,20 +118,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--kidnaps", type=_non_negative, default=None,
                     help="teleports of the robot (default: 0, or 3 with --track)")
     ap.add_argument("--field", choices=("spl", "kidsize"), default="spl", help="field model (default spl)")
-    ap.add_argument("--imu", type=_positive_float, default=None, metavar="DEG",
+    ap.add_argument("--imu", type=float, default=None, metavar="DEG",
                     help="with --track: give the tracker the camera's tilt and roll each frame, "
                          "DEG 1-sigma off (half bias, half noise); default: none")
     return ap
-
-
-def _positive_float(s: str) -> float:
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {s}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {s}")
-    return v
 
 
 def _positive(s: str) -> int:
@@ -162,9 +153,15 @@ def main(argv: Sequence[str]) -> int:
     if isinstance(parsed, int):
         return parsed
     cfg = config_from_args(parsed)
-    if cfg.imu_deg is not None and not cfg.track:
-        print("mapmatch bench: error: --imu needs --track (it feeds the tracker)", file=sys.stderr)
-        return 2
+    if cfg.imu_deg is not None:
+        if not cfg.track:
+            print("mapmatch bench: error: --imu needs --track (it feeds the tracker)", file=sys.stderr)
+            return 2
+        try:
+            attitude_reading((0.0, 0.0), cfg.imu_deg)  # the σ the tracker is told
+        except MapmatchError as exc:
+            print(f"mapmatch bench: error: --imu: {exc}", file=sys.stderr)
+            return 2
     if cfg.track:
         try:
             from mapmatch.tracking import Tracker  # noqa: F401  (written by another module's owner)

@@ -362,6 +362,13 @@ class Tracker:
         head's calibration offset, an IMU's drift) this fraction of the way to the fix's
         own attitude less the reading; later readings are corrected by it. The estimate
         outlives :meth:`reset` (it belongs to the sensor). 0: readings as given.
+    gap_s : float or None, keyword-only
+        A frame whose ``timestamp`` is more than this many seconds after the previous
+        step's (or before it) follows a break in the odometry: a fall (the robot gets up
+        turned where it fell), a pause, dropped frames. Its heading is the compass's, not
+        the odometry's: the frame is searched as for a lost track (reason ``"gap"``), and
+        without features it returns the track's position with the compass heading. None:
+        timestamps are never used.
 
     Examples
     --------
@@ -410,6 +417,7 @@ class Tracker:
     odometry_sigma: tuple[float, float, float, float] = (0.005, 0.15, 0.5, 0.1)
     attitude_sigma_deg: float = 0.5
     attitude_bias_rate: float = 0.05
+    gap_s: float | None = 1.0
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -420,6 +428,7 @@ class Tracker:
     _attitude: tuple[float, float] | None = field(default=None, init=False, repr=False)
     _cov: np.ndarray | None = field(default=None, init=False, repr=False)
     _compass_off: int = field(default=0, init=False, repr=False)
+    _last_t: float | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
@@ -437,6 +446,8 @@ class Tracker:
                 raise MapmatchError(f"{name} must be a non-negative number, got {v!r}")
         if not (isinstance(self.compass_lost_frames, (int, np.integer)) and self.compass_lost_frames >= 0):
             raise MapmatchError(f"compass_lost_frames must be a non-negative integer, got {self.compass_lost_frames!r}")
+        if self.gap_s is not None and not (isinstance(self.gap_s, (int, float)) and self.gap_s > 0):
+            raise MapmatchError(f"gap_s must be None or a positive number of seconds, got {self.gap_s!r}")
         for name in ("repolish_below", "fall_margin", "doubtful_lost_score"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
@@ -504,7 +515,8 @@ class Tracker:
         odometry : (dx, dy, dtheta_deg) or None, keyword-only
             Motion since the previous frame in the previous robot frame (metres, degrees).
         timestamp : float or None, keyword-only
-            Seconds; reported back, never used for motion.
+            Seconds; reported back, and a gap longer than ``gap_s`` since the previous
+            step's breaks the odometry (the heading comes from the compass).
         rng : seed or Generator, keyword-only
             Randomness of this step (default: drawn from the tracker's ``rng``).
         heading_sigma_deg : float or None, keyword-only
@@ -536,6 +548,7 @@ class Tracker:
         t0 = time.perf_counter()
         gen = np.random.default_rng(rng) if rng is not None else self._gen
         compass = _compass(heading_deg)
+        gap = self._gap(_timestamp(timestamp))
         reading = attitude_reading(attitude_deg, self.attitude_sigma_deg if attitude_sigma_deg is None
                                    else attitude_sigma_deg)
         if reading is not None and not self._can_read:
@@ -554,10 +567,12 @@ class Tracker:
         off = (compass is not None and sig is not None and bool(self._hyps)
                and not any(_agrees(h, compass, sig) for h in self._hyps))
         self._compass_off = self._compass_off + 1 if off else 0
+        if gap and compass is not None and self._hyps:
+            self._turn_to(compass)
         try:
             # the frame's features, once for every search of this step
             view = self._observe(image, reading)
-            res, mode, reason, evals = self._search(view, compass, gen)
+            res, mode, reason, evals = self._search(view, compass, gen, gap=gap)
         except NoFeaturesError:
             if not (self.dead_reckon and self._hyps):
                 raise
@@ -646,13 +661,34 @@ class Tracker:
         step = self.attitude_bias_rate * (np.array(fix) - np.array(used[:2]))
         self._bias = np.clip(self._bias + step, -_MAX_BIAS_DEG, _MAX_BIAS_DEG)
 
-    def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator
+    def _gap(self, t: float | None) -> bool:
+        """Whether ``t`` lies more than ``gap_s`` after (or at all before) the previous
+        step's timestamp; remembers ``t``."""
+        last, self._last_t = self._last_t, (t if t is not None else self._last_t)
+        if self.gap_s is None or t is None or last is None:
+            return False
+        return t - last > self.gap_s or t < last
+
+    def _turn_to(self, compass: float) -> None:
+        """After a gap: the reported position with the compass heading, and its twins."""
+        pose = self._hyps[0].pose.copy()
+        pose[2] = compass
+        old = self._hyps[0]
+        self._hyps = [_Hyp(pose, old.score, attitude=old.attitude)] + [
+            _Hyp(s.twin(pose), old.score, attitude=old.attitude) for s in self.symmetries or ()]
+        for h in self._hyps:
+            h.ema, h.cov = old.ema, None
+
+    def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator, *, gap: bool = False
                 ) -> tuple[LocateResult, str, str, int]:
         """Local search when there is a track and it holds, else global."""
         if not self._hyps or not self._can_box:
             reason = "start" if not self._hyps else "no-box-search"
             res, evals = self._global(view, compass, gen, None)
             return res, "global", reason, evals
+        if gap:
+            res, evals = self._global(self._full_look(view), compass, gen, None, near=True)
+            return res, "global", "gap", evals
         res, reason, evals = self._track(view, gen)
         if not reason and self._compass_off >= self.compass_lost_frames > 0:
             reason = "compass"
@@ -806,15 +842,18 @@ class Tracker:
         return ""
 
     def _global(self, view: _Frame, compass: float | None, gen: np.random.Generator,
-                tracked: LocateResult | None, *, found: LocateResult | None = None) -> tuple[LocateResult, int]:
+                tracked: LocateResult | None, *, found: LocateResult | None = None,
+                near: bool = False) -> tuple[LocateResult, int]:
         """The locator's full search (or its answer ``found``, already run on this frame); its
-        pose and its twins replace the hypotheses."""
+        pose and its twins replace the hypotheses. The near look around the track runs
+        when the track was lost (``tracked``) or ``near``."""
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
         if prior is None:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
         evals = 0 if found is not None else res.evaluations
-        if tracked is not None and found is None and self.fall_margin is not None and self._hyps and self._can_box:
+        if ((tracked is not None or near) and found is None and self.fall_margin is not None and self._hyps
+                and self._can_box):
             try:
                 near = self._near_look(view, prior, gen)
             except MapmatchError:
@@ -965,6 +1004,16 @@ def _compass(h: Any) -> float | None:
         v = float(h)
     except (TypeError, ValueError):
         raise MapmatchError(f"heading_deg must be a number of degrees or None, got {h!r}") from None
+    return v if math.isfinite(v) else None
+
+
+def _timestamp(t: Any) -> float | None:
+    if t is None:
+        return None
+    try:
+        v = float(t)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"timestamp must be a number of seconds or None, got {t!r}") from None
     return v if math.isfinite(v) else None
 
 

@@ -279,9 +279,9 @@ _SOCCER_CAMERA = {"width": 640, "height": 480, "fx": 320.0, "fy": 320.0, "cx": 3
 def check_tracker(steps: list) -> None:
     """A tracker fed odd headings, odometry and timestamps keeps raising only MapmatchError."""
     tr = Tracker(locator(), rng=0, particles=4, iterations=2)
-    for heading, odometry, sigma in steps:
+    for heading, odometry, sigma, t in steps:
         try:
-            r = tr.step(sample_frame(), heading_deg=heading, odometry=odometry, heading_sigma_deg=sigma)
+            r = tr.step(sample_frame(), heading_deg=heading, odometry=odometry, heading_sigma_deg=sigma, timestamp=t)
         except MapmatchError:
             continue
         assert r.mode in ("track", "global") and len(r.hypotheses) >= 1
@@ -319,6 +319,8 @@ attitudes = st.one_of(st.none(), st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
 odometries = st.one_of(st.none(), st.tuples(finite_or_not, finite_or_not, finite_or_not),
                        st.lists(st.floats(-1, 1), max_size=4), st.just("forward"))
 sigmas = st.one_of(st.none(), st.floats(0, 360), st.just(float("nan")))
+# seconds: steady, jumping (a gap), backwards, not finite, not numbers
+timestamps = st.one_of(st.none(), st.floats(-1e6, 1e6), finite_or_not, st.text(max_size=3), st.just([1.0]))
 # an IMU's (tilt, roll): near the camera's 30°, anywhere, not numbers, the wrong length
 readings = st.one_of(st.none(), st.tuples(st.floats(25, 35), st.floats(-5, 5)),
                      st.tuples(finite_or_not, finite_or_not), st.lists(st.floats(-90, 90), max_size=3),
@@ -372,7 +374,7 @@ PROPERTIES: dict[str, Property] = {
     "locate": Property(check_locate, (frames(), headings, st.integers(0, 2**31)), 12, 900),
     "polish": Property(check_polish, (frames(), poses, attitudes, st.booleans()), 12, 600),
     "reading": Property(check_reading, (readings, reading_sigmas, st.booleans()), 12, 600),
-    "tracker": Property(check_tracker, (st.lists(st.tuples(headings, odometries, sigmas), min_size=1,
+    "tracker": Property(check_tracker, (st.lists(st.tuples(headings, odometries, sigmas, timestamps), min_size=1,
                                                  max_size=3),), 4, 300),
 }
 

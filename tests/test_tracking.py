@@ -403,6 +403,50 @@ def test_a_compass_far_from_every_hypothesis_ends_the_track(frames, lost):
         Tracker(Loc(), compass_lost_frames=-1)
 
 
+@pytest.mark.parametrize("gap_s, turned", [(1.0, True), (None, False)])
+def test_a_gap_in_time_takes_the_heading_from_the_compass(gap_s, turned):
+    """A fall: 5 s pass between frames 2 and 3, and the robot gets up turned 60° where it
+    stood; the view fits A at any heading and the compass (60°) is within its 3 σ of the
+    track, so only the gap tells. The frame is searched as for a lost track: the search
+    around it, heading from the compass, answers A turned."""
+    m = _ScriptedMatcher([("A", 0.9), ("A", 0.9)], [{"A": 0.9, "B": 0.5}] * 5)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, compass_sigma_deg=30.0, gap_s=gap_s)
+    compass, times = [0.0, 0.0, 0.0, 60.0, 60.0], [0.0, 0.1, 0.2, 5.2, 5.3]
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=c, odometry=None if i == 0 else (0.0, 0.0, 0.0),
+                   timestamp=t) for i, (c, t) in enumerate(zip(compass, times))]
+    assert [r.mode for r in out[:3]] == ["global", "track", "track"]
+    if turned:
+        assert (out[3].mode, out[3].reason, out[3].x) == ("global", "gap", 0.0)
+        assert out[3].heading_deg == 60.0 and out[4].mode == "track" and out[4].heading_deg == 60.0
+    else:
+        assert all(r.mode == "track" and r.heading_deg == 0.0 for r in out[1:])
+
+
+def test_a_gap_without_features_dead_reckons_with_the_compass_heading(loc, walk):
+    """A fall onto a view of the stands: the track's position, the compass heading (and
+    its twin, 180° about the centre, until the compass tells them apart)."""
+    poses, frames = walk
+    blank = np.zeros((480, 640, 3), np.uint8)
+    for gap_s, t, expect in [(1.0, 4.0, 75.0), (1.0, -1.0, 75.0), (None, 4.0, None), (1.0, 0.5, None)]:
+        tr = Tracker(loc, rng=2, gap_s=gap_s)
+        first = tr.step(frames[0], heading_deg=poses[0][2], timestamp=0.0)
+        r = tr.step(blank, heading_deg=75.0, odometry=(0.0, 0.0, 0.0), timestamp=t)
+        assert (r.mode, r.reason) == ("predict", "no-features")
+        assert (r.x, r.y) == (first.x, first.y)
+        assert r.heading_deg == pytest.approx(first.heading_deg if expect is None else expect, abs=1e-9)
+        if expect is not None:
+            assert [round(h.heading_deg, 9) for h in r.hypotheses] == [75.0, -105.0]
+            assert (r.hypotheses[1].x, r.hypotheses[1].y) == pytest.approx((-first.x, -first.y))
+    with pytest.raises(MapmatchError, match="timestamp"):
+        tr.step(frames[1], heading_deg=0.0, timestamp="noon")
+    with pytest.raises(MapmatchError, match="gap_s"):
+        Tracker(loc, gap_s=0.0)
+
+
 @pytest.mark.parametrize("floor, moved", [(0.7, True), (None, False)])
 def test_an_unsure_guess_that_fits_poorly_is_dropped_sooner(floor, moved):
     """An unsure start at A; from frame 2 A fits only 0.65 (above ``lost_score`` and the

@@ -459,10 +459,22 @@ def _validate(cam: Camera) -> None:
             raise CameraError("camera key 'dist' must hold finite numbers")
         if any(abs(c) > 100 for c in cam.dist):
             raise CameraError("camera key 'dist' holds implausibly large coefficients")
-    if cam.horizon_row_fraction() == 0.0:
+    if not _surely_sees_ground(cam) and cam.horizon_row_fraction() == 0.0:
         raise CameraError(
             f"camera sees no ground: tilt_deg={cam.tilt_deg} looks above the horizon for every pixel"
         )
+
+
+def _surely_sees_ground(cam: Camera) -> bool:
+    """Whether the camera sees ground without tracing its corners' rays (a camera is built
+    for every attitude a polish tries, and the trace is most of that).
+
+    Without distortion a ray's height is an affine function of the pixel, and a principal
+    point inside the image is a convex combination of the corners: when its ray points
+    down (tilt > 0; roll turns the image about that ray), so does some corner's.
+    """
+    return (not cam.has_distortion and cam.tilt_deg > 0.0
+            and 0.0 <= cam.cx <= cam.width - 1 and 0.0 <= cam.cy <= cam.height - 1)
 
 
 def _distort(n: np.ndarray, dist: tuple[float, ...]) -> np.ndarray:

@@ -138,3 +138,25 @@ def test_camera_file_errors(tmp_path):
     arr.write_text("[1, 2]")
     with pytest.raises(CameraError, match="JSON object"):
         load_camera(arr)
+
+
+def test_the_quick_ground_check_agrees_with_the_corner_rays():
+    """Cameras with the principal point anywhere, any tilt and roll: built exactly when
+    some corner's ray points below the horizon (the quick check for tilt > 0 with the
+    principal point inside the image never lets a camera that sees no ground through)."""
+    rng = np.random.default_rng(0)
+    built = 0
+    for _ in range(400):
+        kw = dict(width=640, height=480, fx=320.0, fy=320.0, cx=float(rng.uniform(-300, 900)),
+                  cy=float(rng.uniform(-1500, 2000)), height_m=0.6, tilt_deg=float(rng.uniform(-89.0, 90.0)),
+                  roll_deg=float(rng.uniform(-180.0, 180.0)))
+        raw = object.__new__(Camera)  # unvalidated, to trace the corners' rays directly
+        for k, v in {**kw, "dist": None}.items():
+            object.__setattr__(raw, k, v)
+        if raw.horizon_row_fraction() > 0:
+            Camera(**kw)
+            built += 1
+        else:
+            with pytest.raises(CameraError, match="sees no ground"):
+                Camera(**kw)
+    assert 100 < built < 380  # both kinds were tried

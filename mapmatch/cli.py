@@ -75,6 +75,9 @@ def _locate_parser(sub: Any) -> None:
                         "with --images, for every frame")
     p.add_argument("--attitude-sigma-deg", type=float, default=0.5,
                    help="1-sigma error of --attitude-deg, degrees (default 0.5)")
+    p.add_argument("--frame-data", metavar="FILE.jsonl",
+                   help="with --images: line i holds frame i's readings as a JSON object, any of "
+                        + ", ".join(FRAME_KEYS) + " (e.g. from a robot's log)")
     p.set_defaults(func=cmd_locate)
 
 
@@ -209,20 +212,25 @@ def cmd_locate(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- streaming
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
+# what one line of --frame-data may say about its frame (Tracker.step's keywords)
+FRAME_KEYS = ("heading_deg", "heading_sigma_deg", "odometry", "timestamp", "attitude_deg", "attitude_sigma_deg")
 
 
 def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     """``mapmatch locate --images DIR|GLOB|VIDEO [--track]``: one JSON object per line, per frame.
 
     A frame that cannot be read or located gives ``{"frame": i, "source": ..., "error": ...}``
-    and the stream goes on; the exit status is 0 once the stream has started.
+    and the stream goes on; the exit status is 0 once the stream has started. With
+    ``--frame-data``, line i of that file gives frame i's compass, odometry, timestamp and
+    attitude reading (they override ``--heading-deg`` and ``--attitude-deg``).
     """
     if args.images is None:
         raise MapmatchError("--track needs --images DIR|GLOB|VIDEO")
     if args.image is not None:
         raise MapmatchError("give either --image or --images, not both")
-    if args.heading_deg is None:
-        raise MapmatchError("--heading-deg (the compass prior) is required with --images")
+    if args.heading_deg is None and args.frame_data is None:
+        raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required with --images")
+    per_frame = _frame_lines(args.frame_data) if args.frame_data is not None else None
     frames = _frames(args.images)
     loc = Locator(args.plugin, camera=args.camera, optimiser=args.optimiser, preset=args.preset,
                   registry=make_registry(), **_options(args))
@@ -232,27 +240,70 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
 
         tracker = Tracker(loc, rng=args.seed)
     for i, (source, read) in enumerate(frames):
-        _emit(_stream_record(i, source, read, loc, tracker, args, reading))
+        line = None if per_frame is None else next(per_frame, None)
+        _emit(_stream_record(i, source, read, loc, tracker, args, reading, line))
     return 0
 
 
-def _stream_record(i: int, source: str, read: Any, loc: Locator, tracker: Any,
-                   args: argparse.Namespace, reading: dict[str, Any]) -> dict[str, Any]:
+def _stream_record(i: int, source: str, read: Any, loc: Locator, tracker: Any, args: argparse.Namespace,
+                   reading: dict[str, Any], line: str | None = None) -> dict[str, Any]:
     """One frame's JSON record: the result, or the error that frame raised (``reading``:
-    the attitude keywords of every frame)."""
+    the attitude keywords of every frame; ``line``: its ``--frame-data`` line, if any)."""
     head: dict[str, Any] = {"frame": i, "source": source}
     try:
+        data = _frame_keywords(line, i, args.frame_data) if args.frame_data is not None else {}
         image = read()
+        kw = {**reading, **{k: data[k] for k in ("attitude_deg", "attitude_sigma_deg") if k in data}}
         if tracker is None:
-            res = loc.locate(image, heading_deg=args.heading_deg, rng=(args.seed, i), **reading)
+            heading = data.get("heading_deg", args.heading_deg)
+            if heading is None:
+                raise MapmatchError(f"frame {i} has no compass reading (heading_deg) to locate with")
+            res = loc.locate(image, heading_deg=heading, rng=(args.seed, i), **kw)
         else:
-            # one compass reading for the whole stream: it seeds the track, then the track
-            # carries the heading (a constant reading would fight a turning robot)
-            compass = args.heading_deg if not tracker.hypotheses else None
-            res = tracker.step(image, heading_deg=compass, **reading)
+            if args.frame_data is not None:
+                compass = data.get("heading_deg", args.heading_deg if not tracker.hypotheses else None)
+                kw.update({k: data[k] for k in ("heading_sigma_deg", "odometry", "timestamp") if k in data})
+            else:
+                # one compass reading for the whole stream: it seeds the track, then the track
+                # carries the heading (a constant reading would fight a turning robot)
+                compass = args.heading_deg if not tracker.hypotheses else None
+            res = tracker.step(image, heading_deg=compass, **kw)
     except MapmatchError as exc:
         return {**head, "error": str(exc)}
     return {**head, **res.to_dict()}
+
+
+def _frame_lines(path: str) -> Any:
+    """The lines of ``--frame-data``, read as the frames come (a robot's log can be long)."""
+    try:
+        # undecodable bytes become U+FFFD: that line's JSON fails, as an error record
+        f = open(path, encoding="utf-8", errors="replace")
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        raise MapmatchError(f"cannot read --frame-data {path!r}: {exc}") from None
+
+    def lines() -> Any:
+        with f:
+            yield from f
+    return lines()
+
+
+def _frame_keywords(line: str | None, i: int, path: str) -> dict[str, Any]:
+    """Frame ``i``'s readings from its ``--frame-data`` line (an empty line: none)."""
+    if line is None:
+        raise MapmatchError(f"--frame-data {path} has no line for frame {i}")
+    if not line.strip():
+        return {}
+    try:
+        data = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise MapmatchError(f"--frame-data line {i + 1} is not JSON: {exc.msg}") from None
+    if not isinstance(data, dict):
+        raise MapmatchError(f"--frame-data line {i + 1} must be a JSON object, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(FRAME_KEYS))
+    if unknown:
+        raise MapmatchError(f"--frame-data line {i + 1} has unknown key(s) {', '.join(unknown)} "
+                            f"(known: {', '.join(FRAME_KEYS)})")
+    return data
 
 
 def _emit(record: dict[str, Any]) -> None:

@@ -78,6 +78,37 @@ def test_stream_errors_before_the_stream_exit_2(tmp_path, capsys):
     assert "--heading-deg" in capsys.readouterr().err
 
 
+def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
+    """A robot's log beside the frames: line i is frame i's compass, odometry, timestamp and
+    attitude reading. A bad line is an error record for its frame; the stream goes on."""
+    d, poses = stream_dir
+    log = tmp_path / "log.jsonl"
+    lines = [{"heading_deg": poses[i][2] + 4.0, "timestamp": 0.1 * i} for i in range(3)]
+    lines[1].update(odometry=list(STEP), attitude_deg=[30.0, 0.0], attitude_sigma_deg=0.5)
+    lines[2].update(odometry=list(STEP), bogus=1)
+    log.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
+    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 0
+    recs = _lines(capsys)
+    assert [r.get("mode") for r in recs] == ["global", "track", None]
+    assert all(_close(r, p) for r, p in zip(recs[:2], poses)) and recs[1]["timestamp"] == 0.1
+    assert "unknown key(s) bogus" in recs[2]["error"]
+    # without --track each frame is located with its own compass reading; a short log runs out
+    log.write_text(json.dumps(lines[0]) + "\n\n" + json.dumps({"heading_deg": "north"}) + "\n")
+    assert main(["locate", "--images", str(d / "f?.png"), "--heading-deg", str(poses[1][2]),
+                 "--frame-data", str(log)]) == 0
+    recs = _lines(capsys)
+    assert _close(recs[0], poses[0]) and _close(recs[1], poses[1])  # an empty line: --heading-deg
+    assert "north" in recs[2]["error"] and "heading" in recs[2]["error"]
+    assert main(["locate", "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 0
+    assert "no compass reading" in _lines(capsys)[1]["error"]
+    log.write_text(json.dumps(lines[0]) + "\n[1, 2]\n")
+    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 0
+    recs = _lines(capsys)
+    assert "must be a JSON object" in recs[1]["error"] and "no line for frame 2" in recs[2]["error"]
+    assert main(["locate", "--images", str(d), "--frame-data", str(tmp_path / "missing.jsonl")]) == 2
+    assert "cannot read --frame-data" in capsys.readouterr().err
+
+
 def test_video_stream(stream_dir, tmp_path, capsys):
     d, poses = stream_dir
     path = tmp_path / "walk.mp4"

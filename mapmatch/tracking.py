@@ -329,9 +329,10 @@ class Tracker:
         few degrees (its far points all count as outliers). None: never.
     fall_margin : float or None, keyword-only
         When the track is lost, a small swarm also searches ``box_m`` around where it was
-        (heading from the compass); its answer wins over the global search's unless that
-        one fits better by more than this (eq. 11): a fall turns the robot where it stood,
-        and a view that fits there and elsewhere alike should stay there. None: global only.
+        (heading from the compass); its answer, if it stays in that box, wins over the
+        global search's unless that one fits better by more than this (eq. 11): a fall
+        turns the robot where it stood, and a view that fits there and elsewhere alike
+        should stay there. None: global only.
     doubtful_lost_score : float or None, keyword-only
         While the track is an unsure relocalisation's guess, a tracked score below this
         (instead of ``lost_score``) counts as lost: a guess has to keep fitting well to be
@@ -687,7 +688,7 @@ class Tracker:
             res, evals = self._global(view, compass, gen, None)
             return res, "global", reason, evals
         if gap:
-            res, evals = self._global(self._full_look(view), compass, gen, None, near=True)
+            res, evals = self._global(self._full_look(view), compass, gen, None, look_near=True)
             return res, "global", "gap", evals
         res, reason, evals = self._track(view, gen)
         if not reason and self._compass_off >= self.compass_lost_frames > 0:
@@ -843,16 +844,16 @@ class Tracker:
 
     def _global(self, view: _Frame, compass: float | None, gen: np.random.Generator,
                 tracked: LocateResult | None, *, found: LocateResult | None = None,
-                near: bool = False) -> tuple[LocateResult, int]:
+                look_near: bool = False) -> tuple[LocateResult, int]:
         """The locator's full search (or its answer ``found``, already run on this frame); its
         pose and its twins replace the hypotheses. The near look around the track runs
-        when the track was lost (``tracked``) or ``near``."""
+        when the track was lost (``tracked``) or ``look_near``."""
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
         if prior is None:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
         evals = 0 if found is not None else res.evaluations
-        if ((tracked is not None or near) and found is None and self.fall_margin is not None and self._hyps
+        if ((tracked is not None or look_near) and found is None and self.fall_margin is not None and self._hyps
                 and self._can_box):
             try:
                 near = self._near_look(view, prior, gen)
@@ -860,7 +861,7 @@ class Tracker:
                 near = None  # the lost track had drifted off the map: nothing to look at there
             if near is not None:
                 evals += near.evaluations
-                if near.score >= res.score - self.fall_margin:
+                if self._inside_box(near) and near.score >= res.score - self.fall_margin:
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
@@ -882,6 +883,12 @@ class Tracker:
         x, y = (float(v) for v in self._hyps[0].pose[:2])
         return view.run(self._tracking, heading_deg=float(heading), rng=_child(gen), box=_box(x, y, self.box_m),
                         optimiser=self._local, seeds=np.array([[x, y]]))
+
+    def _inside_box(self, r: LocateResult) -> bool:
+        """Whether a near look's answer stayed in the box it searched (its polish may slide
+        out of it, onto a place that is no longer where the robot stood)."""
+        x, y = (float(v) for v in self._hyps[0].pose[:2])
+        return abs(r.x - x) <= self.box_m and abs(r.y - y) <= self.box_m
 
     def _locate(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """The matcher's global search (on this step's observation when there is one)."""

@@ -379,6 +379,40 @@ def test_a_fall_relocalises_where_the_robot_stood(margin, stays):
         Tracker(Loc(), fall_margin="wide")
 
 
+class _SlidingMatcher(_ScriptedMatcher):
+    """The fall search (a box search without the odometry prior) ends ``shift`` metres along
+    +x from where it started, fitting 0.93."""
+
+    def __init__(self, global_answers, local_scores, shift):
+        super().__init__(global_answers, local_scores)
+        self.shift = shift
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None, optimiser=None, seeds=None,
+            position_prior=None):
+        if position_prior is not None:
+            return super().run(image, heading_deg=heading_deg, box=box, optimiser=optimiser, seeds=seeds,
+                               position_prior=position_prior)
+        x, y = np.asarray(seeds, float)[0]
+        return LocateResult(x + self.shift, y, float(heading_deg), 0.93, 10), None
+
+
+@pytest.mark.parametrize("shift, x", [(0.3, 0.3), (0.8, 3.0)])
+def test_the_fall_search_wins_only_inside_its_box(shift, x):
+    """Frame 3 loses the track at A (0.3); the global search answers B (0.95). The fall
+    search fits 0.93, within ``fall_margin`` of it: it wins if it stayed within ``box_m``
+    (0.6 m) of the track, not when its polish slid 0.8 m away (seed 9's kidnap at frame 1517)."""
+    m = _SlidingMatcher([("A", 0.9), ("B", 0.95)], [{"A": 0.9, "B": 0.5}] * 3 + [{"A": 0.3, "B": 0.5}], shift)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, fall_margin=0.1, box_m=0.6)
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+           for i in range(4)]
+    assert [r.mode for r in out] == ["global", "track", "track", "global"] and out[3].reason == "score"
+    assert out[3].x == pytest.approx(x)
+
+
 @pytest.mark.parametrize("frames, lost", [(2, True), (0, False)])
 def test_a_compass_far_from_every_hypothesis_ends_the_track(frames, lost):
     """From frame 4 the compass reads 120° against the track's 0° (more than 3 σ = 90°):

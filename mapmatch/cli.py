@@ -183,6 +183,8 @@ def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
     _finite("--heading-deg", args.heading_deg)
     reading = _attitude(args)  # checked before any frame is read
+    if args.frame_data is not None and args.images is None:
+        raise MapmatchError("--frame-data needs --images DIR|GLOB|VIDEO")
     if args.images is not None or args.track:
         return cmd_stream(args, reading)
     registry = make_registry()
@@ -230,8 +232,8 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
         raise MapmatchError("give either --image or --images, not both")
     if args.heading_deg is None and args.frame_data is None:
         raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required with --images")
-    per_frame = _frame_lines(args.frame_data) if args.frame_data is not None else None
     frames = _frames(args.images)
+    per_frame = _frame_lines(args.frame_data) if args.frame_data is not None else None
     loc = Locator(args.plugin, camera=args.camera, optimiser=args.optimiser, preset=args.preset,
                   registry=make_registry(), **_options(args))
     tracker = None

@@ -1005,22 +1005,21 @@ def _gated(matcher: Any, max_deg: float, prior_weight: float | None = None, *, s
 
 
 def _compass(h: Any) -> float | None:
-    if h is None:
-        return None
-    try:
-        v = float(h)
-    except (TypeError, ValueError):
-        raise MapmatchError(f"heading_deg must be a number of degrees or None, got {h!r}") from None
-    return v if math.isfinite(v) else None
+    return _reading(h, "heading_deg must be a number of degrees or None")
 
 
 def _timestamp(t: Any) -> float | None:
-    if t is None:
+    return _reading(t, "timestamp must be a number of seconds or None")
+
+
+def _reading(value: Any, problem: str) -> float | None:
+    """``value`` as a number; None for None or a non-finite number (no reading this frame)."""
+    if value is None:
         return None
     try:
-        v = float(t)
+        v = float(value)
     except (TypeError, ValueError):
-        raise MapmatchError(f"timestamp must be a number of seconds or None, got {t!r}") from None
+        raise MapmatchError(f"{problem}, got {value!r}") from None
     return v if math.isfinite(v) else None
 
 

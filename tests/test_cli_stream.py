@@ -107,6 +107,8 @@ def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
     assert "must be a JSON object" in recs[1]["error"] and "no line for frame 2" in recs[2]["error"]
     assert main(["locate", "--images", str(d), "--frame-data", str(tmp_path / "missing.jsonl")]) == 2
     assert "cannot read --frame-data" in capsys.readouterr().err
+    assert main(["locate", "--heading-deg", "0", "--frame-data", str(log)]) == 2
+    assert "--frame-data needs --images" in capsys.readouterr().err
 
 
 def test_video_stream(stream_dir, tmp_path, capsys):

@@ -7,6 +7,7 @@ exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -233,7 +234,6 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     if args.heading_deg is None and args.frame_data is None:
         raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required with --images")
     frames = _frames(args.images)
-    per_frame = _frame_lines(args.frame_data) if args.frame_data is not None else None
     loc = Locator(args.plugin, camera=args.camera, optimiser=args.optimiser, preset=args.preset,
                   registry=make_registry(), **_options(args))
     tracker = None
@@ -241,9 +241,10 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
         from .tracking import Tracker
 
         tracker = Tracker(loc, rng=args.seed)
-    for i, (source, read) in enumerate(frames):
-        line = None if per_frame is None else next(per_frame, None)
-        _emit(_stream_record(i, source, read, loc, tracker, args, reading, line))
+    with _frame_lines(args.frame_data) as per_frame:
+        for i, (source, read) in enumerate(frames):
+            line = None if per_frame is None else next(per_frame, None)
+            _emit(_stream_record(i, source, read, loc, tracker, args, reading, line))
     return 0
 
 
@@ -262,31 +263,26 @@ def _stream_record(i: int, source: str, read: Any, loc: Locator, tracker: Any, a
                 raise MapmatchError(f"frame {i} has no compass reading (heading_deg) to locate with")
             res = loc.locate(image, heading_deg=heading, rng=(args.seed, i), **kw)
         else:
-            if args.frame_data is not None:
-                compass = data.get("heading_deg", args.heading_deg if not tracker.hypotheses else None)
-                kw.update({k: data[k] for k in ("heading_sigma_deg", "odometry", "timestamp") if k in data})
-            else:
-                # one compass reading for the whole stream: it seeds the track, then the track
-                # carries the heading (a constant reading would fight a turning robot)
-                compass = args.heading_deg if not tracker.hypotheses else None
+            # without a compass reading per frame, --heading-deg seeds the track and the track
+            # carries the heading (a constant reading would fight a turning robot)
+            compass = data.get("heading_deg", args.heading_deg if not tracker.hypotheses else None)
+            kw.update({k: data[k] for k in ("heading_sigma_deg", "odometry", "timestamp") if k in data})
             res = tracker.step(image, heading_deg=compass, **kw)
     except MapmatchError as exc:
         return {**head, "error": str(exc)}
     return {**head, **res.to_dict()}
 
 
-def _frame_lines(path: str) -> Any:
-    """The lines of ``--frame-data``, read as the frames come (a robot's log can be long)."""
+def _frame_lines(path: str | None) -> Any:
+    """``--frame-data`` opened, its lines read as the frames come (a robot's log can be
+    long); a context holding None without it."""
+    if path is None:
+        return contextlib.nullcontext(None)
     try:
         # undecodable bytes become U+FFFD: that line's JSON fails, as an error record
-        f = open(path, encoding="utf-8", errors="replace")
+        return open(path, encoding="utf-8", errors="replace")
     except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
         raise MapmatchError(f"cannot read --frame-data {path!r}: {exc}") from None
-
-    def lines() -> Any:
-        with f:
-            yield from f
-    return lines()
 
 
 def _frame_keywords(line: str | None, i: int, path: str) -> dict[str, Any]:

@@ -572,7 +572,7 @@ class Tracker:
             self._turn_to(compass)
         try:
             # the frame's features, once for every search of this step
-            view = self._observe(image, reading)
+            view = self._observe(image, reading, full=gap)
             res, mode, reason, evals = self._search(view, compass, gen, gap=gap)
         except NoFeaturesError:
             if not (self.dead_reckon and self._hyps):
@@ -612,16 +612,19 @@ class Tracker:
                            hypotheses=self.hypotheses, predicted=_public(predicted[0]), timestamp=timestamp,
                            frame=frame)
 
-    def _observe(self, image: np.ndarray, reading: tuple[float, float, float] | None) -> _Frame:
+    def _observe(self, image: np.ndarray, reading: tuple[float, float, float] | None, *,
+                 full: bool = False) -> _Frame:
         """The frame's features, once for every search of this step (with the last fix's
         attitude while tracking, when ``carry_attitude``; with the sensor's ``reading``, when
-        there is one)."""
+        there is one). ``full``: the global search's look even while tracking (after a gap,
+        the step searches globally anyway)."""
         if not self._can_observe:
             return _Frame(image)
         kw: dict[str, Any] = {}
-        if self._hyps and self._can_look:
+        tracking = bool(self._hyps) and not full
+        if tracking and self._can_look:
             kw["tracking"] = True  # the matcher's cheaper look, if it has one
-        if self.carry_attitude > 0 and self._can_carry and self._hyps and self._attitude is not None:
+        if tracking and self.carry_attitude > 0 and self._can_carry and self._attitude is not None:
             kw["attitude"] = self._attitude
         tracked = bool(kw)
         if reading is not None:
@@ -672,13 +675,17 @@ class Tracker:
 
     def _turn_to(self, compass: float) -> None:
         """After a gap: the reported position with the compass heading, and its twins."""
-        pose = self._hyps[0].pose.copy()
-        pose[2] = compass
         old = self._hyps[0]
-        self._hyps = [_Hyp(pose, old.score, attitude=old.attitude)] + [
-            _Hyp(s.twin(pose), old.score, attitude=old.attitude) for s in self.symmetries or ()]
+        pose = old.pose.copy()
+        pose[2] = compass
+        self._hyps = self._twinned(pose, old.score, old.attitude)
         for h in self._hyps:
-            h.ema, h.cov = old.ema, None
+            h.ema = old.ema
+
+    def _twinned(self, pose: np.ndarray, score: float, attitude: tuple[float, float] | None) -> list[_Hyp]:
+        """A hypothesis at ``pose`` and one at each of its twins under the map's symmetries."""
+        return [_Hyp(pose, score, attitude=attitude)] + [_Hyp(s.twin(pose), score, attitude=attitude)
+                                                         for s in self.symmetries or ()]
 
     def _search(self, view: _Frame, compass: float | None, gen: np.random.Generator, *, gap: bool = False
                 ) -> tuple[LocateResult, str, str, int]:
@@ -687,8 +694,8 @@ class Tracker:
             reason = "start" if not self._hyps else "no-box-search"
             res, evals = self._global(view, compass, gen, None)
             return res, "global", reason, evals
-        if gap:
-            res, evals = self._global(self._full_look(view), compass, gen, None, look_near=True)
+        if gap:  # the odometry broke: search as for a lost track (``view`` is the full look)
+            res, evals = self._global(view, compass, gen, None, look_near=True)
             return res, "global", "gap", evals
         res, reason, evals = self._track(view, gen)
         if not reason and self._compass_off >= self.compass_lost_frames > 0:
@@ -867,8 +874,7 @@ class Tracker:
             res = tracked  # the global search did no better: keep the local answer
         pose = np.array([res.x, res.y, res.heading_deg])
         att = _fix_attitude(res)
-        self._hyps = [_Hyp(pose, res.score, attitude=att)] + [_Hyp(s.twin(pose), res.score, attitude=att)
-                                                               for s in self.symmetries or ()]
+        self._hyps = self._twinned(pose, res.score, att)
         for h in self._hyps:
             h.update(res.score, 1.0)
             if res.covariance is not None:

@@ -36,6 +36,11 @@ from .optimisers import ParticleSwarm
 from .result import Hypothesis, LocateResult
 from .signatures import accepts
 
+# what the lone-frame peak covariance is scaled by on tracked frames, so that the bench's
+# 1-σ ellipse holds the truth in 68 % of them (fitted on the default sequence, seed 0;
+# docs/benchmarks.md): a fused pose, and less so a raw tracked fix, is closer than a lone frame's
+_COV_SCALE_FUSED, _COV_SCALE_RAW = 0.57, 0.75
+
 __all__ = ["Tracker", "TrackResult", "Symmetry", "GatedHeading", "map_symmetries", "predict_pose"]
 
 
@@ -350,8 +355,18 @@ class Tracker:
         would, weighted by the fix's covariance and the prediction's (grown by
         ``odometry_sigma`` per frame); the next frame starts from the fused pose. Along a
         line the view does not pin down, odometry then holds the pose where the raw fixes
-        slid along it. The reported covariance stays the fix's own. False: the raw fixes
-        (for a navigation stack that fuses odometry itself, to not count it twice).
+        slid along it. The reported covariance is the fix's own (scaled by
+        ``covariance_scale``). False: the raw fixes (for a navigation stack that fuses
+        odometry itself, to not count it twice).
+    covariance_scale : float or None, keyword-only
+        A tracked result's covariance (mode ``"track"``) is its fix's peak covariance times
+        this. That covariance is calibrated on lone frames (:data:`~mapmatch.confidence.KAPPA`);
+        a tracked fix starts at the prediction and pays for leaving it, and with ``fuse``
+        the reported pose is the fix fused with odometry: both are closer to the truth than
+        a lone frame's answer, and the lone frame's 1-σ ellipse held the truth in 77 % of
+        the bench's tracked frames instead of 68 %. None: the scale calibrated on the
+        bench's default sequence, 0.57 with ``fuse`` and 0.75 without (see
+        ``docs/benchmarks.md``). Global searches keep the matcher's covariance.
     odometry_sigma : (float, float, float, float), keyword-only
         With ``fuse``, the 1-σ error odometry adds per frame: metres plus a fraction of
         the distance moved (each axis), degrees plus a fraction of the turn.
@@ -370,6 +385,14 @@ class Tracker:
         the odometry's: the frame is searched as for a lost track (reason ``"gap"``), and
         without features it returns the track's position with the compass heading. None:
         timestamps are never used.
+    hold_lost : bool, keyword-only
+        When a track is lost on its score (not below ``lost_score``) and the global search's
+        answer lies farther than ``jump_m`` away and is not confident, the lost track's
+        prediction stays as a rival: it is reported again once it fits better over the
+        next frames (``takeover_margin``), and dropped once it falls behind
+        (``rival_drop``). A ball or a foot rolling into a view of far lines drops a right
+        track's score for a frame; an unsure answer elsewhere is a guess. False: the
+        global answer and its twins replace every hypothesis.
 
     Examples
     --------
@@ -415,10 +438,12 @@ class Tracker:
     compass_lost_frames: int = 2
     predict_sigma: tuple[float, float, float] = (0.02, 0.02, 1.0)
     fuse: bool = True
+    covariance_scale: float | None = None
     odometry_sigma: tuple[float, float, float, float] = (0.005, 0.15, 0.5, 0.1)
     attitude_sigma_deg: float = 0.5
     attitude_bias_rate: float = 0.05
     gap_s: float | None = 1.0
+    hold_lost: bool = True
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -454,6 +479,10 @@ class Tracker:
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise MapmatchError(f"{name} must be None or a number, got {v!r}")
         _check_sigmas("predict_sigma", self.predict_sigma, ("m", "m", "deg"))
+        c = self.covariance_scale
+        if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c > 0):
+            raise MapmatchError(f"covariance_scale must be None or a positive number, got {c!r}")
+        self._cov_scale = float(c) if c is not None else (_COV_SCALE_FUSED if self.fuse else _COV_SCALE_RAW)
         _check_sigmas("odometry_sigma", self.odometry_sigma, ("m", "fraction", "deg", "fraction"))
         attitude_reading((0.0, 0.0), self.attitude_sigma_deg)  # raises on a bad σ
         if not (isinstance(self.attitude_bias_rate, (int, float)) and 0.0 <= self.attitude_bias_rate <= 1.0):
@@ -579,8 +608,11 @@ class Tracker:
                 raise
             return self._dead_reckoned(predicted, frame, timestamp, t0)
         self._misses = 0
-        if res.covariance is not None:
-            self._cov = np.asarray(res.covariance, float)
+        cov = None if res.covariance is None else np.asarray(res.covariance, float)
+        if cov is not None and mode == "track":
+            cov = self._cov_scale * cov
+        if cov is not None:
+            self._cov = cov
         self._remember_attitude(res, mode)
         self._learn_bias(res, mode, view)
         self._disambiguate(compass, heading_sigma_deg)
@@ -591,7 +623,7 @@ class Tracker:
             pred = _public(predicted[0])
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
-                "heading_deg": float(best.pose[2]), "score": float(best.score),
+                "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings,
                 "confident": False if (self._contested() or self._unconfirmed > 0 or self._doubtful) else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
@@ -872,6 +904,7 @@ class Tracker:
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
+        held = self._held(res, tracked)
         pose = np.array([res.x, res.y, res.heading_deg])
         att = _fix_attitude(res)
         self._hyps = self._twinned(pose, res.score, att)
@@ -879,9 +912,30 @@ class Tracker:
             h.update(res.score, 1.0)
             if res.covariance is not None:
                 h.cov = np.asarray(res.covariance, float).copy()
+        if held is not None:
+            self._hyps = (self._hyps + [held])[: self.max_hypotheses]
         self._recent = [res.score]
         self._since_global = 0
         return res, evals
+
+    def _held(self, res: LocateResult, tracked: LocateResult | None) -> _Hyp | None:
+        """The lost track's prediction as a rival of an unsure global answer elsewhere
+        (``hold_lost``), or None.
+
+        A ball or a robot's foot that rolls into a view of far lines can drop the tracked
+        score below ``score_drop`` × its recent mean for a frame; an unsure global answer
+        elsewhere would then replace a track that was right. Held as a rival, the old
+        place is reported again only once it fits better over the next frames (its lead
+        passes ``takeover_margin``); after a kidnap it fits worse and is dropped.
+        """
+        if not (self.hold_lost and tracked is not None and self._hyps and res is not tracked):
+            return None
+        old = self._hyps[0]
+        far = math.hypot(res.x - old.pose[0], res.y - old.pose[1]) > self.jump_m
+        if not (far and res.confident is not None and not bool(res.confident) and tracked.score >= self.lost_score):
+            return None
+        return _Hyp(old.pose.copy(), float(tracked.score), ema=float(tracked.score), rival=True,
+                    attitude=old.attitude, cov=None if old.cov is None else old.cov.copy())
 
     def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass

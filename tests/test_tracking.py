@@ -116,6 +116,26 @@ def test_twins_kept_until_compass_tells(loc, walk):
     assert len(r.hypotheses) == 1 and _err(r, poses[3]) < 0.3
 
 
+def test_tracked_covariance_is_the_fix_scaled_and_global_ones_are_not(loc, walk):
+    poses, frames = walk
+    runs = {}
+    for scale in (1.0, 0.25):
+        tr = Tracker(loc, rng=3, covariance_scale=scale)
+        runs[scale] = [tr.step(frames[i], heading_deg=poses[i][2], odometry=None if i == 0 else STEP)
+                       for i in range(3)]
+    full, quarter = runs[1.0], runs[0.25]
+    assert [r.mode for r in full] == ["global", "track", "track"]
+    for a, b in zip(full, quarter):  # the scale changes what is reported, not what is tracked
+        assert (a.x, a.y, a.heading_deg, a.score) == (b.x, b.y, b.heading_deg, b.score)
+    np.testing.assert_array_equal(quarter[0].covariance, full[0].covariance)  # a global search's own
+    for a, b in zip(full[1:], quarter[1:]):
+        np.testing.assert_allclose(b.covariance, 0.25 * np.asarray(a.covariance), rtol=1e-12)
+        assert np.all(np.linalg.eigvalsh(b.covariance) > 0)
+    for bad in (0.0, -1.0, float("nan"), "1"):
+        with pytest.raises(MapmatchError, match="covariance_scale"):
+            Tracker(loc, covariance_scale=bad)
+
+
 def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
     poses, frames = walk
     tr = Tracker(loc, rng=2)
@@ -266,6 +286,33 @@ def test_an_unsure_global_fix_stays_unsure_until_a_confident_recheck_agrees(star
     out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
     assert [r.x for r in out] == [0.0] * 8
     assert [r.confident for r in out] == flags
+
+
+@pytest.mark.parametrize("after, global_sure, hold, reported", [
+    ({"A": 0.9, "B": 0.7}, False, True, [0.0, 0.0, 0.0]),   # the old place fits again: it takes over at once
+    ({"A": 0.9, "B": 0.7}, False, False, [3.0, 3.0, 3.0]),  # not held: the guess stays
+    ({"A": 0.9, "B": 0.7}, True, True, [3.0, 3.0, 3.0]),    # a confident answer elsewhere is not doubted
+    ({"A": 0.3, "B": 0.9}, False, True, [3.0, 3.0, 3.0]),   # a kidnap: the old place fits worse, dropped
+])
+def test_a_track_lost_to_an_unsure_answer_elsewhere_is_held_as_a_rival(after, global_sure, hold, reported):
+    """Frame 3: a ball rolls into the view and A's tracked score sags to 0.52 (below 0.6 × its
+    recent 0.9, above ``lost_score``); the global search answers B, 3 m away, unsure."""
+    scores = [{"A": 0.9, "B": 0.6}] * 3 + [{"A": 0.52, "B": 0.7}] + [after] * 3
+    m = _FlaggedMatcher([("A", 0.9, True), ("B", 0.7, global_sure)], scores)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, hold_lost=hold)
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+           for i in range(7)]
+    assert [r.x for r in out[:3]] == [0.0] * 3
+    assert (out[3].mode, out[3].reason, out[3].x) == ("global", "score", 3.0)
+    assert [r.x for r in out[4:]] == reported
+    held = hold and not global_sure
+    assert len(out[3].hypotheses) == (2 if held else 1)
+    if after["A"] < after["B"]:
+        assert len(out[-1].hypotheses) == 1  # the held place fell behind and was dropped
 
 
 def test_relocalised_pose_waits_for_confirmation(loc, walk):

@@ -486,8 +486,8 @@ def _ellipse_line(el: dict[str, float]) -> str:
     if not el.get("frames"):
         return "1-σ ellipse: n/a (no covariance in results)"
     return (f"Truth inside the reported 1-σ position ellipse: {100 * el['inside']:.1f} % of {el['frames']} "
-            f"successful frames (68 % if calibrated; the covariance is the fit's curvature, without the "
-            f"odometry prior).")
+            f"successful frames (68 % if calibrated; a tracked frame's covariance is its fix's peak "
+            f"covariance × `Tracker.covariance_scale`).")
 
 
 def _comparison(opt: dict[str, Any]) -> dict[str, float]:

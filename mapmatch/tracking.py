@@ -393,6 +393,11 @@ class Tracker:
         (``rival_drop``). A ball or a foot rolling into a view of far lines drops a right
         track's score for a frame; an unsure answer elsewhere is a guess. False: the
         global answer and its twins replace every hypothesis.
+    guess_no_fall : bool, keyword-only
+        While the track is an unsure relocalisation's guess (see ``confirm_frames``), a lost
+        track gets no fall search (``fall_margin``): where the robot stood was itself a
+        guess, and an answer near it would outrank a global answer that is as good.
+        False: the fall search runs for every lost track.
 
     Examples
     --------
@@ -444,6 +449,7 @@ class Tracker:
     attitude_bias_rate: float = 0.05
     gap_s: float | None = 1.0
     hold_lost: bool = True
+    guess_no_fall: bool = True
     _hyps: list[_Hyp] = field(default_factory=list, init=False, repr=False)
     _since_global: int = field(default=0, init=False, repr=False)
     _recent: list[float] = field(default_factory=list, init=False, repr=False)
@@ -892,8 +898,9 @@ class Tracker:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
         evals = 0 if found is not None else res.evaluations
+        # where the robot stood is known only if the lost track was not itself an unsure guess
         if ((tracked is not None or look_near) and found is None and self.fall_margin is not None and self._hyps
-                and self._can_box):
+                and self._can_box and not (self.guess_no_fall and self._doubtful)):
             try:
                 near = self._near_look(view, prior, gen)
             except MapmatchError:

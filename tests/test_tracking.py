@@ -426,6 +426,33 @@ def test_a_fall_relocalises_where_the_robot_stood(margin, stays):
         Tracker(Loc(), fall_margin="wide")
 
 
+class _FlaggedTurningMatcher(_TurningMatcher):
+    """:class:`_TurningMatcher` whose global answers carry a confidence flag."""
+
+    def locate(self, image, *, heading_deg, rng=None):
+        name, score, confident = self.global_answers.pop(0)
+        x, y = self.PLACES[name]
+        return LocateResult(x, y, 0.0, score, 1000, confident=confident)
+
+
+@pytest.mark.parametrize("start_sure, guess_no_fall, x", [(True, True, 0.0), (False, True, 3.0), (False, False, 0.0)])
+def test_the_fall_search_trusts_only_a_track_that_was_no_guess(start_sure, guess_no_fall, x):
+    """The fall of the test above, on a track that an unsure global search started: where
+    the robot stood was itself a guess, so the search around it does not outrank the global
+    answer (``guess_no_fall``); a track from a confident start keeps the fall search."""
+    headings = [0.0, 0.0, 0.0, 90.0, 90.0]
+    m = _FlaggedTurningMatcher([("A", 0.9, start_sure), ("B", 0.92, False)], headings)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=50, fall_margin=0.05, guess_no_fall=guess_no_fall)
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=headings[i],
+                   odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i in range(4)]
+    assert [r.x for r in out[:3]] == [0.0] * 3
+    assert out[3].mode == "global" and out[3].x == x
+
+
 class _SlidingMatcher(_ScriptedMatcher):
     """The fall search (a box search without the odometry prior) ends ``shift`` metres along
     +x from where it started, fitting 0.93."""

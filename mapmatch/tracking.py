@@ -36,12 +36,12 @@ from .optimisers import ParticleSwarm
 from .result import Hypothesis, LocateResult
 from .signatures import accepts
 
+__all__ = ["Tracker", "TrackResult", "Symmetry", "GatedHeading", "map_symmetries", "predict_pose"]
+
 # what the lone-frame peak covariance is scaled by on tracked frames, so that the bench's
 # 1-σ ellipse holds the truth in 68 % of them (fitted on the default sequence, seed 0;
 # docs/benchmarks.md): a fused pose, and less so a raw tracked fix, is closer than a lone frame's
 _COV_SCALE_FUSED, _COV_SCALE_RAW = 0.57, 0.75
-
-__all__ = ["Tracker", "TrackResult", "Symmetry", "GatedHeading", "map_symmetries", "predict_pose"]
 
 
 @dataclass(frozen=True)
@@ -488,7 +488,6 @@ class Tracker:
         c = self.covariance_scale
         if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c > 0):
             raise MapmatchError(f"covariance_scale must be None or a positive number, got {c!r}")
-        self._cov_scale = float(c) if c is not None else (_COV_SCALE_FUSED if self.fuse else _COV_SCALE_RAW)
         _check_sigmas("odometry_sigma", self.odometry_sigma, ("m", "fraction", "deg", "fraction"))
         attitude_reading((0.0, 0.0), self.attitude_sigma_deg)  # raises on a bad σ
         if not (isinstance(self.attitude_bias_rate, (int, float)) and 0.0 <= self.attitude_bias_rate <= 1.0):
@@ -614,9 +613,7 @@ class Tracker:
                 raise
             return self._dead_reckoned(predicted, frame, timestamp, t0)
         self._misses = 0
-        cov = None if res.covariance is None else np.asarray(res.covariance, float)
-        if cov is not None and mode == "track":
-            cov = self._cov_scale * cov
+        cov = self._reported_covariance(res, mode)
         if cov is not None:
             self._cov = cov
         self._remember_attitude(res, mode)
@@ -636,6 +633,18 @@ class Tracker:
                            predicted=pred, timestamp=timestamp, frame=frame)
 
     # --------------------------------------------------------------- stages
+    def _reported_covariance(self, res: LocateResult, mode: str) -> np.ndarray | None:
+        """The result's covariance as reported: a tracked fix's scaled by ``covariance_scale``."""
+        if res.covariance is None:
+            return None
+        cov = np.asarray(res.covariance, float)
+        if mode != "track":
+            return cov
+        scale = self.covariance_scale
+        if scale is None:
+            scale = _COV_SCALE_FUSED if self.fuse else _COV_SCALE_RAW
+        return float(scale) * cov
+
     def _dead_reckoned(self, predicted: list[_Hyp], frame: int, timestamp: float | None, t0: float) -> TrackResult:
         """A frame without features: the odometry's prediction, its covariance grown by
         ``predict_sigma`` per frame since the last fix, flagged not confident."""
@@ -898,9 +907,7 @@ class Tracker:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
         evals = 0 if found is not None else res.evaluations
-        # where the robot stood is known only if the lost track was not itself an unsure guess
-        if ((tracked is not None or look_near) and found is None and self.fall_margin is not None and self._hyps
-                and self._can_box and not (self.guess_no_fall and self._doubtful)):
+        if found is None and (tracked is not None or look_near) and self._fall_search_runs():
             try:
                 near = self._near_look(view, prior, gen)
             except MapmatchError:
@@ -924,6 +931,13 @@ class Tracker:
         self._recent = [res.score]
         self._since_global = 0
         return res, evals
+
+    def _fall_search_runs(self) -> bool:
+        """Whether a lost track gets the search around where it stood (``fall_margin``):
+        not while the track was itself an unsure guess (``guess_no_fall``), since then where
+        the robot stood is a guess too."""
+        return (self.fall_margin is not None and bool(self._hyps) and self._can_box
+                and not (self.guess_no_fall and self._doubtful))
 
     def _held(self, res: LocateResult, tracked: LocateResult | None) -> _Hyp | None:
         """The lost track's prediction as a rival of an unsure global answer elsewhere

@@ -429,10 +429,7 @@ def test_a_fall_relocalises_where_the_robot_stood(margin, stays):
 class _FlaggedTurningMatcher(_TurningMatcher):
     """:class:`_TurningMatcher` whose global answers carry a confidence flag."""
 
-    def locate(self, image, *, heading_deg, rng=None):
-        name, score, confident = self.global_answers.pop(0)
-        x, y = self.PLACES[name]
-        return LocateResult(x, y, 0.0, score, 1000, confident=confident)
+    locate = _FlaggedMatcher.locate
 
 
 @pytest.mark.parametrize("start_sure, guess_no_fall, x", [(True, True, 0.0), (False, True, 3.0), (False, False, 0.0)])

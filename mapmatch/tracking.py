@@ -323,6 +323,11 @@ class Tracker:
         recheck whose global search is confident and fits better (by ``switch_margin``)
         more than 15 cm away replaces it at once (mode ``"global"``, reason
         ``"recheck"``) instead of waiting as a rival: the guess had no evidence of its own.
+    doubt_below : float, keyword-only
+        A relocalisation counts as an unsure guess (as above) when its global search's
+        ``confidence`` is below this, even where the matcher calls it confident (0.5): a
+        view that barely tells two places apart is wrong often enough that a recheck
+        should be free to replace it.
     dead_reckon : bool, keyword-only
         While there is a track, a frame without features (the camera looks at the stands)
         returns the odometry's prediction (mode ``"predict"``) instead of raising
@@ -436,6 +441,7 @@ class Tracker:
     carry_attitude: float = 0.8
     rival_needs_confidence: bool = True
     doubt_yields: bool = True
+    doubt_below: float = 0.8
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
     fall_margin: float | None = 0.1
@@ -999,7 +1005,8 @@ class Tracker:
         # recheck's confident global search agrees: tracking an ambiguous view only
         # repeats its guess
         if mode == "global" and (not predicted or all(far)) and self.recheck_every:
-            self._doubtful = res.confident is not None and not bool(res.confident)  # None: no flag
+            self._doubtful = res.confident is not None and (  # None: the matcher gives no flag
+                not bool(res.confident) or (res.confidence is not None and float(res.confidence) < self.doubt_below))
         if not predicted:
             return
         # a global search that moved the track, or a rival that overtook the reported track

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from mapmatch_soccer_field import FieldMap, field_model
-from mapmatch_soccer_field.bench import main, oracle
+from mapmatch_soccer_field.bench import (BenchConfig, _parser, command_line, config_from_args, main,
+                                         make_match, oracle, view_check)
 from mapmatch_soccer_field.match import MatchScenario, simulate_match
 from mapmatch_soccer_field.plugin import default_camera
 from mapmatch_soccer_field.render import visible_line_points
@@ -83,6 +84,70 @@ def test_match_stays_on_carpet_with_bounded_speed(spl):
     assert 5 < np.sqrt(np.mean(err ** 2)) < 30  # the compass is off by ~15° (correlated over ~2 s)
     again = simulate_match(spl, default_camera(), frames=3000, scenario=sc, rng=7)
     assert [(f.x, f.prior_deg, f.render_seed) for f in again] == [(f.x, f.prior_deg, f.render_seed) for f in frames]
+
+
+def _poses(frames):
+    return [(f.x, f.y, f.heading_deg, f.prior_deg, f.render_seed) for f in frames]
+
+
+def test_place_check_redraws_the_kidnaps_landing_until_accepted(spl):
+    sc = MatchScenario(kidnaps=3)
+    plain = simulate_match(spl, default_camera(), frames=1500, scenario=sc, rng=7)
+    asked = []
+
+    def east(x, y, heading_deg):  # accepts one half of the field
+        asked.append((x, y, heading_deg))
+        return x > 1.0
+
+    checked = simulate_match(spl, default_camera(), frames=1500, scenario=sc, rng=7, place_check=east)
+    kid = [f.index for f in checked if f.event == "kidnap"]
+    assert kid == [f.index for f in plain if f.event == "kidnap"] and len(kid) == 3
+    assert plain[0].x > 1.0 and all(plain[i].x <= 1.0 for i in kid)  # the start passes, no landing does
+    assert all(checked[i].x > 1.0 for i in kid) and len(asked) > 1 + 3
+    assert _poses(checked[:kid[0]]) == _poses(plain[:kid[0]])  # nothing changes before a redrawn landing
+    # accepted at once: the same match as without a check
+    assert _poses(simulate_match(spl, default_camera(), frames=1500, scenario=sc, rng=7,
+                                 place_check=lambda x, y, h: True)) == _poses(plain)
+    # never accepted: the last of place_draws poses stands
+    asked.clear()
+    simulate_match(spl, default_camera(), frames=1500, scenario=sc, rng=7, place_draws=4,
+                   place_check=lambda *pose: asked.append(pose) and False)
+    assert len(asked) == (1 + 4) + 3 * 4  # the walker's start and 4 redraws, then 4 per kidnap
+
+
+def test_place_check_redraws_the_start_and_keeps_the_walkers_choices(spl):
+    sc = MatchScenario(kidnaps=0)
+    plain = simulate_match(spl, default_camera(), frames=50, scenario=sc, rng=7)
+    west = simulate_match(spl, default_camera(), frames=50, scenario=sc, rng=7,
+                          place_check=lambda x, y, h: x < 0.0)
+    assert plain[0].x > 1.0 and west[0].x < 0.0
+    # the rest of the match draws what it drew: the same compass errors and render seeds
+    def draws(frames):
+        return [(round((f.prior_deg - f.heading_deg + 180) % 360 - 180, 9), f.render_seed) for f in frames]
+
+    assert draws(west) == draws(plain)
+
+
+def test_view_check_accepts_views_the_oracle_locates(spl):
+    check = view_check(spl, default_camera())
+    assert check(-2.0, -2.0, -135.0)  # the oracle's solvable corner view
+    assert not check(4.9, 3.3, 45.0)  # in the carpet's corner, facing out: no line in view
+    assert not check(-3.6, -2.2, -135.0)  # a close corner that ties with the field's others
+
+
+def test_placement_option_reaches_the_match_and_the_command_line(spl):
+    cfg = config_from_args(_parser().parse_args(["--track", "--seed", "0", "--frames", "1000"]))
+    assert cfg.placement == "view" and cfg.kidnaps == 3 and "--placement" not in command_line(cfg)
+    anywhere = config_from_args(_parser().parse_args(["--track", "--seed", "0", "--frames", "1000",
+                                                      "--placement", "anywhere"]))
+    assert command_line(anywhere).endswith("--track --placement anywhere")
+    check = view_check(spl, default_camera())
+    a, v = make_match(anywhere), make_match(cfg)
+    put = [0] + [f.index for f in v if f.event == "kidnap"]
+    assert all(check(v[i].x, v[i].y, v[i].heading_deg) for i in put)
+    # anywhere, two of these three kidnaps land where the view does not locate the robot
+    assert sum(not check(a[i].x, a[i].y, a[i].heading_deg) for i in put) >= 2
+    assert BenchConfig().placement == "view"
 
 
 def test_jittered_camera_matches_a_real_render_of_the_jittered_camera(spl):

@@ -385,6 +385,36 @@ def test_an_unsure_track_yields_at_once_to_a_confident_recheck(yields):
         assert [r.x for r in out] == [0.0] * 8 and len(out[4].hypotheses) == 2
 
 
+class _ConfidenceMatcher(_FlaggedMatcher):
+    """The flagged matcher whose global answers carry a confidence: ``(place, score, confidence)``,
+    flagged confident from 0.5 on, as the matcher's are."""
+
+    def locate(self, image, *, heading_deg, rng=None):
+        name, score, confidence = self.global_answers.pop(0)
+        x, y = self.PLACES[name]
+        return LocateResult(x, y, 0.0, score, 1000, confidence=confidence, confident=confidence >= 0.5)
+
+
+@pytest.mark.parametrize("start, doubt_below, yields", [
+    (0.6, 0.8, True),    # a barely confident start is a guess: a confident recheck elsewhere replaces it
+    (0.6, 0.5, False),   # ... unless only unflagged answers are doubted
+    (0.9, 0.8, False),   # a clearly confident start is not doubted
+])
+def test_a_barely_confident_start_is_doubted_below_doubt_below(start, doubt_below, yields):
+    m = _ConfidenceMatcher([("A", 0.9, start), ("B", 0.95, 0.9)], [{"A": 0.9, "B": 0.9}] * 8)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=4, doubt_below=doubt_below)
+    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
+    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    assert [r.x for r in out[:4]] == [0.0] * 4
+    assert [r.confident for r in out[:4]] == [False] * 4 if yields else out[3].confident is True
+    assert [r.x for r in out[4:]] == ([3.0] * 4 if yields else [0.0] * 4)
+    assert (out[4].mode == "global") is yields
+
+
 class _TurningMatcher(_ScriptedMatcher):
     """Local fits that depend on the heading searched: place A fits (0.9) only within 20° of
     the frame's true heading (scripted per frame), B fits 0.92 from anywhere."""

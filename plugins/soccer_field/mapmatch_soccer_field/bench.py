@@ -8,7 +8,9 @@ exhaustive search) marks the frames that one image can locate at all. The report
 (Markdown + JSON + PNG figures) puts the result beside the paper's numbers.
 
 With ``--track`` the match runs as one sequence through ``mapmatch.tracking.Tracker``
-with noisy odometry and kidnaps.
+with noisy odometry and kidnaps; the robot starts, and a kidnap puts it, where its view
+alone locates it (``--placement view``, the default) or anywhere on the field
+(``--placement anywhere``).
 """
 
 from __future__ import annotations
@@ -79,6 +81,12 @@ class BenchConfig:
         Sequence mode (needs ``mapmatch.tracking``).
     kidnaps : int
         Teleports of the robot during the match.
+    placement : {"view", "anywhere"}
+        Where the robot starts and where a kidnap puts it: ``"view"``, a uniform pose
+        redrawn until the oracle locates the robot from the view there (nominal camera,
+        no other robots; :func:`view_check`), as a referee puts a robot down facing the
+        field; ``"anywhere"``, any uniform pose (also facing out of the field, where no
+        view locates the robot until it turns back).
     field : str
         Field model name.
     imu_deg : float or None
@@ -95,6 +103,7 @@ class BenchConfig:
     out: Path = Path("bench-out")
     track: bool = False
     kidnaps: int = 0
+    placement: str = "view"
     field: str = "spl"
     imu_deg: float | None = None
 
@@ -117,6 +126,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--track", action="store_true", help="sequence mode: track with odometry and kidnaps")
     ap.add_argument("--kidnaps", type=_non_negative, default=None,
                     help="teleports of the robot (default: 0, or 3 with --track)")
+    ap.add_argument("--placement", choices=("view", "anywhere"), default="view",
+                    help="where the robot starts and kidnaps put it: where its view alone locates it "
+                         "(default), or anywhere")
     ap.add_argument("--field", choices=("spl", "kidsize"), default="spl", help="field model (default spl)")
     ap.add_argument("--imu", type=float, default=None, metavar="DEG",
                     help="with --track: give the tracker the camera's tilt and roll each frame, "
@@ -143,8 +155,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     opts = ("pso", "exhaustive") if args.optimiser == "both" else (args.optimiser,)
     kidnaps = args.kidnaps if args.kidnaps is not None else (3 if args.track else 0)
     return BenchConfig(frames=args.frames, seed=args.seed, preset=args.preset, optimisers=opts,
-                       workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps, field=args.field,
-                       imu_deg=args.imu)
+                       workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps,
+                       placement=args.placement, field=args.field, imu_deg=args.imu)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -321,8 +333,31 @@ def make_match(cfg: BenchConfig) -> list[MatchFrame]:
     """The run's match (same config, same frames)."""
     from .plugin import default_camera
 
-    return simulate_match(field_model(cfg.field), default_camera(), frames=cfg.frames, scenario=cfg.scenario(),
-                          rng=cfg.seed)
+    field_, camera = field_model(cfg.field), default_camera()
+    check = view_check(field_, camera) if cfg.placement == "view" and cfg.track else None
+    return simulate_match(field_, camera, frames=cfg.frames, scenario=cfg.scenario(), rng=cfg.seed,
+                          place_check=check)
+
+
+def view_check(field_: Any, camera: Any) -> Any:
+    """``check(x, y, heading_deg) -> bool``: whether the :func:`oracle` locates a camera
+    ``camera`` at that pose from the field's lines it sees (no other robots in the way).
+
+    In sequence mode the robot starts, and kidnaps put it, only where this holds: a kidnap
+    tests how soon the tracker notices and finds the robot again, which no localiser can
+    do while the view shows no usable line (the robot would have to turn first).
+    """
+    from .mapsource import FieldMap
+    from .render import visible_line_points
+
+    grid = FieldMap(field_, search_margin_m=field_.border).grid()
+
+    def check(x: float, y: float, heading_deg: float) -> bool:
+        pts = visible_line_points(field_, camera, x=x, y=y, heading_deg=heading_deg,
+                                  spacing_m=ORACLE_SPACING_M, max_range_m=4.5)
+        return oracle(grid, pts, x=x, y=y, heading_deg=heading_deg)["solvable"] > 0
+
+    return check
 
 
 def run(cfg: BenchConfig) -> dict[str, Any]:
@@ -418,7 +453,7 @@ def summarise(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float)
 def _settings(cfg: BenchConfig, wall_s: float, n: int) -> dict[str, Any]:
     return {"frames": n, "seed": cfg.seed, "preset": cfg.preset, "optimisers": list(cfg.optimisers),
             "workers": cfg.workers, "field": cfg.field, "track": cfg.track, "kidnaps": cfg.kidnaps,
-            "imu_deg": cfg.imu_deg,
+            "placement": cfg.placement, "imu_deg": cfg.imu_deg,
             "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg",
             "wall_s": wall_s, "date": _dt.datetime.now().isoformat(timespec="seconds"),
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}",
@@ -436,6 +471,8 @@ def command_line(cfg: BenchConfig) -> str:
         s += " --track"
     if cfg.kidnaps != (3 if cfg.track else 0):
         s += f" --kidnaps {cfg.kidnaps}"
+    if cfg.track and cfg.placement != "view":
+        s += f" --placement {cfg.placement}"
     if cfg.imu_deg is not None:
         s += f" --imu {cfg.imu_deg:g}"
     return s
@@ -818,6 +855,8 @@ def track_markdown(s: dict[str, Any]) -> str:
     L = [f"# Soccer-field bench — sequence mode, preset `{st['preset']}`", "", f"`{st['command']}`", "",
          f"{st['frames']} frames, seed {st['seed']}, {st['date']}, {st['machine']}, wall time {st['wall_s']:.0f} s; "
          f"one tracker over the whole match, noisy odometry, {len(k['frames'])} kidnap(s)"
+         + {"view": ", starting and put where the view locates the robot",
+            "anywhere": ", starting and put anywhere"}.get(st.get("placement", ""), "")
          + (f", an attitude reading {st['imu_deg']:g}° off (1-σ)." if st.get("imu_deg") else ", no attitude reading."),
          "",
          md_table(["measure", "all frames", "trackable frames", "solvable frames"],

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -63,7 +63,9 @@ class MatchScenario:
         ``1 + N(0, odo_rot_scale_sigma)`` plus ``odo_rot_sigma_deg``. Falls and kidnaps are
         not in the odometry.
     Kidnaps
-        ``kidnaps`` teleports of the robot to a uniform random pose, spread over the match.
+        ``kidnaps`` teleports of the robot to a uniform random pose, spread over the match
+        (:func:`simulate_match`'s ``place_check`` may ask for a pose it can see from, as
+        it may for the start).
     Rendering
         ``supersample`` anti-aliasing factor; ``world_seed`` the venue (carpet, wear, walls).
     """
@@ -256,7 +258,8 @@ class _AR1:
 
 
 def simulate_match(field_: FieldModel, camera: Camera, *, frames: int, scenario: MatchScenario | None = None,
-                   rng: Any = None) -> list[MatchFrame]:
+                   rng: Any = None, place_check: Callable[[float, float, float], bool] | None = None,
+                   place_draws: int = 100) -> list[MatchFrame]:
     """Simulate a match of ``frames`` frames.
 
     Parameters
@@ -271,6 +274,14 @@ def simulate_match(field_: FieldModel, camera: Camera, *, frames: int, scenario:
         The knobs (default: ``MatchScenario()``).
     rng : seed or Generator, keyword-only
         All randomness.
+    place_check : callable or None, keyword-only
+        ``place_check(x, y, heading_deg) -> bool``: whether the robot may start there, or
+        a kidnap put it there (the bench's: the view alone locates it). A rejected pose is
+        drawn again from a stream of its own, so a match whose start and kidnaps are all
+        accepted at the first draw is the match without a check. None: every pose is
+        accepted.
+    place_draws : int, keyword-only
+        Most poses drawn per placement; when all are rejected, the last one stands.
 
     Returns
     -------
@@ -283,10 +294,14 @@ def simulate_match(field_: FieldModel, camera: Camera, *, frames: int, scenario:
         raise ValueError(f"frames must be >= 0, got {frames}")
     gen = np.random.default_rng(rng)
     motion_rng, robots_rng, trouble_rng, odo_rng, seed_rng = gen.spawn(5)
+    place_rng = gen.spawn(1)[0]  # spawned after the others: it leaves their streams as they were
     dt = 1.0 / sc.fps
     area = field_.bounds + np.array([[-1, 1], [-1, 1]]) * sc.walk_margin_m
     clamp = field_.carpet + np.array([[1, -1], [1, -1]]) * sc.keepout_m
     me = _Walker(sc, area, clamp, motion_rng)
+    if place_check is not None and not place_check(me.x, me.y, me.yaw):
+        # the walker's first choice (drawn after its pose) stays: only where it starts changes
+        me.x, me.y, me.yaw = _placed(area, place_rng, place_rng, place_check, place_draws)
     others = [_Walker(sc, area, clamp, robots_rng) for _ in range(sc.other_robots)]
     tilt = _AR1(sc.tilt_sigma_deg, sc.attitude_tau_s, dt, trouble_rng, 3 * sc.tilt_sigma_deg)
     roll = _AR1(sc.roll_sigma_deg, sc.attitude_tau_s, dt, trouble_rng, 3 * sc.roll_sigma_deg)
@@ -306,8 +321,7 @@ def simulate_match(field_: FieldModel, camera: Camera, *, frames: int, scenario:
             t += dt
             if i in kidnap_at:
                 event = "kidnap"
-                me.x, me.y = float(motion_rng.uniform(*area[0])), float(motion_rng.uniform(*area[1]))
-                me.yaw = float(motion_rng.uniform(-180, 180))
+                me.x, me.y, me.yaw = _placed(area, motion_rng, place_rng, place_check, place_draws)
                 me._choose()
             elif motion_rng.random() < sc.falls_per_min / 60.0 * dt:
                 event = "fall"
@@ -335,6 +349,19 @@ def _kidnap_frames(k: int, frames: int, rng: np.random.Generator) -> set[int]:
         return set()
     edges = np.linspace(1, frames, k + 1)
     return {int(rng.uniform(a + 0.2 * (b - a), b - 0.2 * (b - a))) for a, b in zip(edges[:-1], edges[1:])}
+
+
+def _placed(area: np.ndarray, first: np.random.Generator, again: np.random.Generator,
+            check: Callable[[float, float, float], bool] | None, draws: int) -> tuple[float, float, float]:
+    """Where the robot is put: a uniform pose in ``area`` (first drawn from ``first``,
+    redrawn from ``again``) that ``check`` accepts, or the last of ``draws`` poses."""
+    gen = first
+    for _ in range(max(int(draws), 1)):
+        pose = float(gen.uniform(*area[0])), float(gen.uniform(*area[1])), float(gen.uniform(-180, 180))
+        if check is None or check(*pose):
+            break
+        gen = again
+    return pose
 
 
 def _fall(me: _Walker, sc: MatchScenario, clamp: np.ndarray, rng: np.random.Generator) -> float:

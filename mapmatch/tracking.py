@@ -323,6 +323,13 @@ class Tracker:
         recheck whose global search is confident and fits better (by ``switch_margin``)
         more than 15 cm away replaces it at once (mode ``"global"``, reason
         ``"recheck"``) instead of waiting as a rival: the guess had no evidence of its own.
+    doubt_rival_margin : float or None, keyword-only
+        While the track is an unsure relocalisation's guess, a recheck's answer elsewhere
+        that fits better by this much (eq. 11 units) becomes a rival even when that search
+        was unsure itself: ``rival_needs_confidence`` keeps a lone line's alike-fitting
+        places from taking a track, and a guess on such a view fits them alike too, but a
+        far better fit is evidence the guess lacks. The sequential test
+        (``takeover_margin``) still decides. None: off.
     doubt_below : float, keyword-only
         A relocalisation counts as an unsure guess (as above) when its global search's
         ``confidence`` is below this, even where the matcher calls it confident (0.5): a
@@ -441,6 +448,7 @@ class Tracker:
     carry_attitude: float = 0.8
     rival_needs_confidence: bool = True
     doubt_yields: bool = True
+    doubt_rival_margin: float | None = 0.1
     doubt_below: float = 0.8
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
@@ -779,7 +787,9 @@ class Tracker:
             self._doubtful = False
         # a view that fits several places alike (one line) proposes none of them: only a
         # confident search elsewhere is worth tracking as a rival
-        sure = g.confident is None or bool(g.confident) or not self.rival_needs_confidence
+        sure = (g.confident is None or bool(g.confident) or not self.rival_needs_confidence
+                or (self._doubtful and self.doubt_rival_margin is not None
+                    and g.score > tracked.score + self.doubt_rival_margin))
         if far and sure and g.score > tracked.score + self.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
             rival = _Hyp(np.array([g.x, g.y, g.heading_deg]), g.score, rival=True, attitude=_fix_attitude(g))

@@ -415,6 +415,28 @@ def test_a_barely_confident_start_is_doubted_below_doubt_below(start, doubt_belo
     assert (out[4].mode == "global") is yields
 
 
+@pytest.mark.parametrize("b_fits, margin, taken", [
+    (0.95, 0.1, True),    # an unsure answer that fits far better than the guess becomes a rival and takes over
+    (0.95, None, False),  # ... not with the option off: an unsure search proposes no rival
+    (0.82, 0.1, False),   # ... nor when it fits only a little better
+])
+def test_an_unsure_answer_that_fits_far_better_than_a_guess_becomes_a_rival(b_fits, margin, taken):
+    """The start (A) was an unsure global fix and A fits 0.75 from frame 4 on; the recheck of
+    frame 4 answers B, unsure too."""
+    scores = [{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.75, "B": b_fits}] * 4
+    m = _FlaggedMatcher([("A", 0.9, False), ("B", b_fits, False)], scores)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=4, doubt_rival_margin=margin)
+    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
+    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    assert [r.x for r in out[:5]] == [0.0] * 5 and out[4].mode == "track"  # a rival, not a replacement
+    assert len(out[4].hypotheses) == (2 if taken else 1)
+    assert out[-1].x == (3.0 if taken else 0.0)
+
+
 class _TurningMatcher(_ScriptedMatcher):
     """Local fits that depend on the heading searched: place A fits (0.9) only within 20° of
     the frame's true heading (scripted per frame), B fits 0.92 from anywhere."""

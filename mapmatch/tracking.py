@@ -486,6 +486,8 @@ class Tracker:
         if self.prior_weight is not None and not (isinstance(self.prior_weight, (int, float))
                                                   and math.isfinite(self.prior_weight) and self.prior_weight >= 0):
             raise MapmatchError(f"prior_weight must be None or a non-negative number, got {self.prior_weight!r}")
+        if not (isinstance(self.doubt_below, (int, float)) and 0.0 <= self.doubt_below <= 1.0):
+            raise MapmatchError(f"doubt_below must be a confidence in [0, 1], got {self.doubt_below!r}")
         for name in ("takeover_margin", "rival_drift", "rival_drop"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -498,6 +500,9 @@ class Tracker:
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise MapmatchError(f"{name} must be None or a number, got {v!r}")
+        m = self.doubt_rival_margin
+        if m is not None and not (isinstance(m, (int, float)) and math.isfinite(m) and m >= 0):
+            raise MapmatchError(f"doubt_rival_margin must be None or a non-negative number, got {m!r}")
         _check_sigmas("predict_sigma", self.predict_sigma, ("m", "m", "deg"))
         c = self.covariance_scale
         if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c > 0):

@@ -413,6 +413,9 @@ def test_a_barely_confident_start_is_doubted_below_doubt_below(start, doubt_belo
     assert [r.confident for r in out[:4]] == [False] * 4 if yields else out[3].confident is True
     assert [r.x for r in out[4:]] == ([3.0] * 4 if yields else [0.0] * 4)
     assert (out[4].mode == "global") is yields
+    for bad in (1.5, -0.1, float("nan"), "high"):
+        with pytest.raises(MapmatchError, match="doubt_below"):
+            Tracker(Loc(), doubt_below=bad)
 
 
 @pytest.mark.parametrize("b_fits, margin, taken", [
@@ -435,6 +438,9 @@ def test_an_unsure_answer_that_fits_far_better_than_a_guess_becomes_a_rival(b_fi
     assert [r.x for r in out[:5]] == [0.0] * 5 and out[4].mode == "track"  # a rival, not a replacement
     assert len(out[4].hypotheses) == (2 if taken else 1)
     assert out[-1].x == (3.0 if taken else 0.0)
+    for bad in (-0.1, float("inf"), "wide"):
+        with pytest.raises(MapmatchError, match="doubt_rival_margin"):
+            Tracker(Loc(), doubt_rival_margin=bad)
 
 
 class _TurningMatcher(_ScriptedMatcher):

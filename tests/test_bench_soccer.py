@@ -247,8 +247,10 @@ def test_imu_readings_are_the_truth_plus_one_bias_and_white_noise():
 
 @pytest.mark.parametrize("argv, needle", [(["--imu", "0.5"], "--imu needs --track"),
                                           (["--track", "--imu", "0"], "--imu"),
-                                          (["--track", "--imu", "x"], "--imu")])
-def test_imu_argument_errors(capsys, argv, needle):
+                                          (["--track", "--imu", "x"], "--imu"),
+                                          (["--placement", "anywhere"], "--placement needs --track"),
+                                          (["--track", "--placement", "nowhere"], "--placement")])
+def test_sequence_argument_errors(capsys, argv, needle):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err

@@ -126,9 +126,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--track", action="store_true", help="sequence mode: track with odometry and kidnaps")
     ap.add_argument("--kidnaps", type=_non_negative, default=None,
                     help="teleports of the robot (default: 0, or 3 with --track)")
-    ap.add_argument("--placement", choices=("view", "anywhere"), default="view",
-                    help="where the robot starts and kidnaps put it: where its view alone locates it "
-                         "(default), or anywhere")
+    ap.add_argument("--placement", choices=("view", "anywhere"), default=None,
+                    help="with --track: where the robot starts and kidnaps put it: where its view alone "
+                         "locates it (default, view), or anywhere")
     ap.add_argument("--field", choices=("spl", "kidsize"), default="spl", help="field model (default spl)")
     ap.add_argument("--imu", type=float, default=None, metavar="DEG",
                     help="with --track: give the tracker the camera's tilt and roll each frame, "
@@ -156,7 +156,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     kidnaps = args.kidnaps if args.kidnaps is not None else (3 if args.track else 0)
     return BenchConfig(frames=args.frames, seed=args.seed, preset=args.preset, optimisers=opts,
                        workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps,
-                       placement=args.placement, field=args.field, imu_deg=args.imu)
+                       placement=args.placement or "view", field=args.field, imu_deg=args.imu)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -165,6 +165,10 @@ def main(argv: Sequence[str]) -> int:
     if isinstance(parsed, int):
         return parsed
     cfg = config_from_args(parsed)
+    if parsed.placement is not None and not cfg.track:
+        print("mapmatch bench: error: --placement needs --track (single frames are placed one by one)",
+              file=sys.stderr)
+        return 2
     if cfg.imu_deg is not None:
         if not cfg.track:
             print("mapmatch bench: error: --imu needs --track (it feeds the tracker)", file=sys.stderr)

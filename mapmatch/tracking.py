@@ -1020,13 +1020,19 @@ class Tracker:
         # recheck's confident global search agrees: tracking an ambiguous view only
         # repeats its guess
         if mode == "global" and (not predicted or all(far)) and self.recheck_every:
-            self._doubtful = res.confident is not None and (  # None: the matcher gives no flag
-                not bool(res.confident) or (res.confidence is not None and float(res.confidence) < self.doubt_below))
+            self._doubtful = self._a_guess(res)
         if not predicted:
             return
         # a global search that moved the track, or a rival that overtook the reported track
         if (mode == "global" and all(far)) or (mode == "track" and far[0]):
             self._unconfirmed = self.confirm_frames
+
+    def _a_guess(self, res: LocateResult) -> bool:
+        """Whether a global search's answer is only a guess: flagged not confident, or less
+        confident than ``doubt_below`` (answers of a matcher without a flag never are)."""
+        if res.confident is None:
+            return False
+        return not bool(res.confident) or (res.confidence is not None and float(res.confidence) < self.doubt_below)
 
     def _contested(self) -> bool:
         """Another live hypothesis (a twin the compass has not ruled out, a rival) runs within

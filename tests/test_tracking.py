@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -270,6 +271,14 @@ class _FlaggedMatcher(_ScriptedMatcher):
         return LocateResult(r.x, r.y, r.heading_deg, r.score, r.evaluations, confident=True), None
 
 
+def _standing(matcher, frames, **opts):
+    """A tracker of ``matcher`` (no symmetries) stepped over ``frames`` scripted frames
+    (frame i's pixels hold i), standing still, compass 0°: the tracker and its results."""
+    tr = Tracker(types.SimpleNamespace(matcher=matcher), symmetries=[], **opts)
+    return tr, [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+                for i in range(frames)]
+
+
 @pytest.mark.parametrize("start, recheck, flags", [
     (False, True, [False] * 4 + [True] * 4),   # an unsure start waits for a confident recheck ...
     (False, False, [False] * 8),               # ... and keeps waiting while the rechecks are unsure
@@ -277,13 +286,7 @@ class _FlaggedMatcher(_ScriptedMatcher):
 ])
 def test_an_unsure_global_fix_stays_unsure_until_a_confident_recheck_agrees(start, recheck, flags):
     m = _FlaggedMatcher([("A", 0.9, start), ("A", 0.9, recheck)], [{"A": 0.9, "B": 0.6}] * 8)
-
-    class Loc:
-        matcher = m
-
-    tr = Tracker(Loc(), symmetries=[], recheck_every=4)
-    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
-    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    tr, out = _standing(m, 8, recheck_every=4)
     assert [r.x for r in out] == [0.0] * 8
     assert [r.confident for r in out] == flags
 
@@ -299,13 +302,7 @@ def test_a_track_lost_to_an_unsure_answer_elsewhere_is_held_as_a_rival(after, gl
     recent 0.9, above ``lost_score``); the global search answers B, 3 m away, unsure."""
     scores = [{"A": 0.9, "B": 0.6}] * 3 + [{"A": 0.52, "B": 0.7}] + [after] * 3
     m = _FlaggedMatcher([("A", 0.9, True), ("B", 0.7, global_sure)], scores)
-
-    class Loc:
-        matcher = m
-
-    tr = Tracker(Loc(), symmetries=[], recheck_every=None, hold_lost=hold)
-    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
-           for i in range(7)]
+    tr, out = _standing(m, 7, recheck_every=None, hold_lost=hold)
     assert [r.x for r in out[:3]] == [0.0] * 3
     assert (out[3].mode, out[3].reason, out[3].x) == ("global", "score", 3.0)
     assert [r.x for r in out[4:]] == reported
@@ -352,13 +349,7 @@ def test_only_a_confident_recheck_elsewhere_becomes_a_rival(recheck_sure, needs,
     fitting better, so a rival B takes over, and no rival leaves the track at A."""
     m = _FlaggedMatcher([("A", 0.9, True), ("B", 0.95, recheck_sure)],
                         [{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.8, "B": 0.95}] * 4)
-
-    class Loc:
-        matcher = m
-
-    tr = Tracker(Loc(), symmetries=[], recheck_every=4, rival_needs_confidence=needs)
-    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
-    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    tr, out = _standing(m, 8, recheck_every=4, rival_needs_confidence=needs)
     assert len(out[4].hypotheses) == (2 if rival else 1)
     assert out[-1].x == (3.0 if rival else 0.0)
 
@@ -369,13 +360,7 @@ def test_an_unsure_track_yields_at_once_to_a_confident_recheck(yields):
     and better. With ``doubt_yields`` B is the pose from that frame on; without, B is a
     rival that has to build a lead while both fit alike, and A stays."""
     m = _FlaggedMatcher([("A", 0.9, False), ("B", 0.95, True)], [{"A": 0.9, "B": 0.9}] * 8)
-
-    class Loc:
-        matcher = m
-
-    tr = Tracker(Loc(), symmetries=[], recheck_every=4, doubt_yields=yields)
-    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
-    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    tr, out = _standing(m, 8, recheck_every=4, doubt_yields=yields)
     assert [r.x for r in out[:4]] == [0.0] * 4
     if yields:
         assert (out[4].x, out[4].mode, out[4].reason) == (3.0, "global", "recheck")
@@ -402,20 +387,14 @@ class _ConfidenceMatcher(_FlaggedMatcher):
 ])
 def test_a_barely_confident_start_is_doubted_below_doubt_below(start, doubt_below, yields):
     m = _ConfidenceMatcher([("A", 0.9, start), ("B", 0.95, 0.9)], [{"A": 0.9, "B": 0.9}] * 8)
-
-    class Loc:
-        matcher = m
-
-    tr = Tracker(Loc(), symmetries=[], recheck_every=4, doubt_below=doubt_below)
-    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
-    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    tr, out = _standing(m, 8, recheck_every=4, doubt_below=doubt_below)
     assert [r.x for r in out[:4]] == [0.0] * 4
     assert [r.confident for r in out[:4]] == [False] * 4 if yields else out[3].confident is True
     assert [r.x for r in out[4:]] == ([3.0] * 4 if yields else [0.0] * 4)
     assert (out[4].mode == "global") is yields
     for bad in (1.5, -0.1, float("nan"), "high"):
         with pytest.raises(MapmatchError, match="doubt_below"):
-            Tracker(Loc(), doubt_below=bad)
+            Tracker(tr.locator, doubt_below=bad)
 
 
 @pytest.mark.parametrize("b_fits, margin, taken", [
@@ -428,19 +407,13 @@ def test_an_unsure_answer_that_fits_far_better_than_a_guess_becomes_a_rival(b_fi
     frame 4 answers B, unsure too."""
     scores = [{"A": 0.9, "B": 0.6}] * 4 + [{"A": 0.75, "B": b_fits}] * 4
     m = _FlaggedMatcher([("A", 0.9, False), ("B", b_fits, False)], scores)
-
-    class Loc:
-        matcher = m
-
-    tr = Tracker(Loc(), symmetries=[], recheck_every=4, doubt_rival_margin=margin)
-    frames = [np.full((2, 2, 3), i, np.uint8) for i in range(8)]
-    out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
+    tr, out = _standing(m, 8, recheck_every=4, doubt_rival_margin=margin)
     assert [r.x for r in out[:5]] == [0.0] * 5 and out[4].mode == "track"  # a rival, not a replacement
     assert len(out[4].hypotheses) == (2 if taken else 1)
     assert out[-1].x == (3.0 if taken else 0.0)
     for bad in (-0.1, float("inf"), "wide"):
         with pytest.raises(MapmatchError, match="doubt_rival_margin"):
-            Tracker(Loc(), doubt_rival_margin=bad)
+            Tracker(tr.locator, doubt_rival_margin=bad)
 
 
 class _TurningMatcher(_ScriptedMatcher):

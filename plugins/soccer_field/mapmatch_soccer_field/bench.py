@@ -251,7 +251,6 @@ class FrameWorker:
     def __init__(self, config: BenchConfig, *, locate: bool = True) -> None:
         from mapmatch.locator import Locator
 
-        from .mapsource import FieldMap
         from .plugin import default_camera
         from .simcamera import JitteredCamera
 
@@ -259,8 +258,7 @@ class FrameWorker:
         self.field = field_model(config.field)
         self.camera = default_camera()
         self.jcam = JitteredCamera(self.field, self.camera)
-        # the oracle may put the camera anywhere on the carpet: it judges the view, not a search box
-        self.oracle_grid = FieldMap(self.field, search_margin_m=self.field.border).grid()
+        self.oracle_grid = oracle_grid(self.field)
         self.locators = {} if not locate else {
             o: Locator("soccer_field", camera=self.camera, optimiser=o, preset=config.preset, field=config.field)
             for o in config.optimisers}
@@ -273,12 +271,9 @@ class FrameWorker:
 
     def judge(self, f: MatchFrame) -> dict[str, float]:
         """The oracle's verdict on the frame, as the actual (jittered) camera sees it."""
-        from .render import visible_line_points
-
         cam = self.jcam.actual(tilt_deg=f.tilt_deg, roll_deg=f.roll_deg, height_m=f.height_m)
-        pts = visible_line_points(self.field, cam, x=f.x, y=f.y, heading_deg=f.heading_deg,
-                                  spacing_m=ORACLE_SPACING_M, max_range_m=4.5, occluders=f.obstacles)
-        return oracle(self.oracle_grid, pts, x=f.x, y=f.y, heading_deg=f.heading_deg)
+        return judge_view(self.field, self.oracle_grid, cam, x=f.x, y=f.y, heading_deg=f.heading_deg,
+                          occluders=f.obstacles)
 
     def __call__(self, f: MatchFrame) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -343,6 +338,24 @@ def make_match(cfg: BenchConfig) -> list[MatchFrame]:
                           place_check=check)
 
 
+def oracle_grid(field_: Any) -> Any:
+    """The map the oracle searches: the whole carpet (it judges the view, not a search box)."""
+    from .mapsource import FieldMap
+
+    return FieldMap(field_, search_margin_m=field_.border).grid()
+
+
+def judge_view(field_: Any, grid: Any, camera: Any, *, x: float, y: float, heading_deg: float,
+               occluders: Sequence[tuple[float, float, float]] | None = None) -> dict[str, float]:
+    """The :func:`oracle`'s verdict on what ``camera`` at the pose sees of the field's lines
+    (``occluders``: other robots, ``(x, y, heading_deg)``), on ``grid`` (:func:`oracle_grid`)."""
+    from .render import visible_line_points
+
+    pts = visible_line_points(field_, camera, x=x, y=y, heading_deg=heading_deg, spacing_m=ORACLE_SPACING_M,
+                              max_range_m=4.5, occluders=occluders)
+    return oracle(grid, pts, x=x, y=y, heading_deg=heading_deg)
+
+
 def view_check(field_: Any, camera: Any) -> Any:
     """``check(x, y, heading_deg) -> bool``: whether the :func:`oracle` locates a camera
     ``camera`` at that pose from the field's lines it sees (no other robots in the way).
@@ -351,15 +364,10 @@ def view_check(field_: Any, camera: Any) -> Any:
     tests how soon the tracker notices and finds the robot again, which no localiser can
     do while the view shows no usable line (the robot would have to turn first).
     """
-    from .mapsource import FieldMap
-    from .render import visible_line_points
-
-    grid = FieldMap(field_, search_margin_m=field_.border).grid()
+    grid = oracle_grid(field_)
 
     def check(x: float, y: float, heading_deg: float) -> bool:
-        pts = visible_line_points(field_, camera, x=x, y=y, heading_deg=heading_deg,
-                                  spacing_m=ORACLE_SPACING_M, max_range_m=4.5)
-        return oracle(grid, pts, x=x, y=y, heading_deg=heading_deg)["solvable"] > 0
+        return judge_view(field_, grid, camera, x=x, y=y, heading_deg=heading_deg)["solvable"] > 0
 
     return check
 

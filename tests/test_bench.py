@@ -15,6 +15,7 @@ from mapmatch.bench.arguments import BenchArgumentParser, parse_or_exit_code
 from mapmatch.bench.progress import progress
 from mapmatch.bench.report import jsonable, md_table, write_report
 from mapmatch.bench.runner import run_pool
+from mapmatch.bench.yardstick import _data, _workload, yardstick_ms
 
 
 def test_success_criterion_limits_inclusive_and_nan_fails():
@@ -160,3 +161,15 @@ def test_argument_errors_are_one_line_exit_2(capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("bench: error:")
     assert parse_or_exit_code(ap, ["--frames", "3"]).frames == 3
+
+
+def test_yardstick_is_a_fixed_workload_timed_in_milliseconds():
+    # the same data and the same answer every time: only the machine can change its time
+    a, b = _data(), _data()
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[0].shape == (480, 640, 3)
+    assert _workload(*a) == _workload(*b)
+    t = yardstick_ms(repeats=3)
+    assert math.isfinite(t) and 0.0 < t < 10_000.0
+    for bad in (0, -1, 2.5, "3"):
+        with pytest.raises(ValueError, match="repeats"):
+            yardstick_ms(repeats=bad)

@@ -205,6 +205,10 @@ def test_track_mode_runs_against_the_tracker_interface(monkeypatch, tmp_path):
     assert main(["--track", "--frames", "5", "--kidnaps", "1", "--preset", "paper", "--out", str(out)]) == 0
     rep = json.loads((out / "report.json").read_text())
     assert len(rep["kidnaps"]["frames"]) == 1 and rep["step_ms"]["n"] == 5
+    y = rep["yardstick"]  # one block of frames: one sample, and the step median in its units
+    assert y["n"] == 1 and y["min_ms"] == y["median_ms"] == y["max_ms"] > 0
+    assert y["step_median_per_yardstick"] == pytest.approx(rep["step_ms"]["median"] / y["median_ms"])
+    assert "yardstick" in (out / "report.md").read_text()
     assert len(rep["kidnaps"]["recovery_from_solvable"]) == 1
     el = rep["ellipse_1sigma"]  # the stand-in's results carry the locator's covariance
     assert el["frames"] == 0 or 0.0 <= el["inside"] <= 1.0

@@ -5,6 +5,7 @@
 * :mod:`.figures` — the paper-style PNG figures (matplotlib, Agg backend);
 * :mod:`.progress` — a tqdm progress bar that is off when stderr is not a terminal;
 * :mod:`.runner` — a process pool whose workers build their state once;
+* :mod:`.yardstick` — a fixed workload that measures the machine's speed during a run;
 * :mod:`.arguments` — an argument parser that fails with one line and exit status 2.
 
 Nothing here is imported by ``mapmatch`` itself: the bench is opt-in.

@@ -37,6 +37,7 @@ from mapmatch.bench.metrics import (SUCCESS_DEG, SUCCESS_M, angle_error_deg, err
 from mapmatch.bench.progress import progress
 from mapmatch.bench.report import fmt, md_table, write_report
 from mapmatch.bench.runner import run_pool
+from mapmatch.bench.yardstick import yardstick_ms
 from mapmatch.attitude import attitude_reading
 from mapmatch.errors import MapmatchError
 
@@ -778,8 +779,11 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
     # rendered in blocks: the workers wait while the tracker runs, so its step times are its own
     frames = run_pool(factory, match, workers=cfg.workers, chunksize=4, block=TRACK_BLOCK)
     readings = imu_readings(match, cfg)
-    for f, rec, att in zip(match, progress(frames, total=len(match), desc="track"), readings):
+    yard: list[float] = []
+    for i, (f, rec, att) in enumerate(zip(match, progress(frames, total=len(match), desc="track"), readings)):
         img = rec.pop("image")
+        if i % TRACK_BLOCK == 0:  # the workers are idle now: the machine's speed, as the tracker meets it
+            yard.append(yardstick_ms(repeats=50))
         imu = {} if att is None else {"attitude_deg": tuple(att), "attitude_sigma_deg": cfg.imu_deg}
         t = time.perf_counter()
         try:
@@ -790,7 +794,7 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
             rec["track"] = {"x": float("nan"), "y": float("nan"), "h": float("nan"), "error": type(exc).__name__,
                             "wall_ms": 1000 * (time.perf_counter() - t), "confident": False}
         records.append(rec)
-    summary = track_summary(records, cfg, wall_s=time.perf_counter() - t0)
+    summary = track_summary(records, cfg, wall_s=time.perf_counter() - t0, yardstick=yard)
     pe = np.array([r["track"]["pos_err_m"] for r in records])
     flagged = np.array([r["track"].get("confident") is False for r in records])
     summary["figures"] = {"sequence": str(figs.sequence_errors(Path(cfg.out) / "fig_track_errors.png", pe,
@@ -814,8 +818,13 @@ def imu_readings(match: Sequence[Any], cfg: BenchConfig) -> list[np.ndarray | No
     return [np.array([f.tilt_deg, f.roll_deg]) + bias + n for f, n in zip(match, noise)]
 
 
-def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float) -> dict[str, Any]:
-    """Sequence metrics: success per frame, recovery after kidnaps, step time, flag precision/recall."""
+def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float,
+                  yardstick: Sequence[float] = ()) -> dict[str, Any]:
+    """Sequence metrics: success per frame, recovery after kidnaps, step time, flag precision/recall.
+
+    ``yardstick``: times of :func:`~mapmatch.bench.yardstick.yardstick_ms` taken during the
+    run (milliseconds); the report gives their median and the step median in units of it.
+    """
     pe, he = _errors(records, "track")
     ok = success(pe, he)
     solv = np.array([r["oracle_solvable"] > 0 for r in records], bool)
@@ -837,6 +846,7 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
                         "unrecovered": sum(r is None for r in rec)},
             "falls": {"frames": falls, "recovery_frames": recovery_frames(ok, falls)},
             "step_ms": stage_summary([{"wall": r["track"]["wall_ms"]} for r in records])["wall"],
+            "yardstick": _yardstick(yardstick, [r["track"]["wall_ms"] for r in records]),
             "global_searches": sum(r["track"].get("mode") == "global" for r in records),
             "not_confident_flag": flag,
             "ellipse_1sigma": _ellipse_coverage(records, "track", ok),
@@ -852,11 +862,28 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
                          "met": percentile([r["track"]["wall_ms"] for r in records], 50) <= 3.0}]}
 
 
+def _yardstick(times: Sequence[float], step_ms: Sequence[float]) -> dict[str, Any]:
+    """The machine's yardstick over the run (ms) and the step median in units of it."""
+    if not len(times):
+        return {"n": 0}
+    med = percentile(list(times), 50)
+    return {"n": len(times), "median_ms": med, "min_ms": float(min(times)), "max_ms": float(max(times)),
+            "step_median_per_yardstick": percentile(list(step_ms), 50) / med if med > 0 else float("nan")}
+
+
 def _recovery_target(label: str, rec: list[int | None]) -> dict[str, Any]:
     """The "≤ 5 frames after every kidnap" target row of recovery counts (None: never)."""
     worst = max((r for r in rec if r is not None), default=float("nan"))
     return {"target": label, "measured": worst, "goal": "<= 5",
             "met": bool(rec) and all(r is not None and r <= 5 for r in rec)}
+
+
+def _yardstick_line(y: dict[str, Any]) -> str:
+    if not y.get("n"):
+        return ""
+    return (f" The machine's yardstick (a fixed workload, `mapmatch.bench.yardstick`) took "
+            f"{fmt(y['median_ms'], 3)} ms (median of {y['n']} samples, {fmt(y['min_ms'], 3)}–{fmt(y['max_ms'], 3)}): "
+            f"the step median is {fmt(y['step_median_per_yardstick'], 2)} yardsticks.")
 
 
 def track_markdown(s: dict[str, Any]) -> str:
@@ -885,7 +912,7 @@ def track_markdown(s: dict[str, Any]) -> str:
          f"(None: not recovered before the next event); counted from the first solvable frame after "
          f"the kidnap: {k.get('recovery_from_solvable')}.", "",
          f"Tracking step: median {fmt(s['step_ms']['median'])} ms, p90 {fmt(s['step_ms']['p90'])} ms; "
-         f"{s['global_searches']} global searches.", "",
+         f"{s['global_searches']} global searches." + _yardstick_line(s.get("yardstick", {})), "",
          ("'not confident' flag vs failures: " + (f"precision {fmt(fl['precision'], 3)}, recall {fmt(fl['recall'], 3)} "
                                                   f"({fl['flagged']} flagged, {fl['failed']} failed)"
                                                   if fl.get("available") else "n/a (no flag in results)")), "",

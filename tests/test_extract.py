@@ -169,3 +169,55 @@ def test_visible_ground_is_carpet_and_paint_not_robots():
     assert not vis[170:270, 465:505].any()      # inside the robot's body
     assert not vis[5:55].any()                  # the wall
     assert LineExtractor().extract(img).visible is None  # the paper's extractor reports none
+
+
+def _patched_carpet(seed=0):
+    """Carpet of min-channel 40 with a brighter patch (min-channel 95, every 7th pixel 100:
+    the texture's brightest pixels) and a paint line across both, 640 × 480."""
+    img = np.empty((480, 640, 3), np.uint8)
+    img[:] = GREEN
+    patch = (slice(120, 360), slice(240, 480))
+    img[patch] = (95, 200, 95)
+    speck = np.zeros((480, 640), bool)
+    speck[patch] = np.random.default_rng(seed).random((240, 240)) < 1 / 7
+    img[speck] = (100, 205, 100)
+    img[236:244, :] = PAINT
+    return img, speck
+
+
+def test_carpet_blocks_judge_a_brighter_patch_against_its_own_carpet():
+    img, speck = _patched_carpet()
+    plain = LineExtractor(white_test="min_channel", open_px=0).extract(img).mask
+    local = LineExtractor(white_test="min_channel", open_px=0, carpet_blocks=16).extract(img).mask
+    line = np.zeros_like(plain)
+    line[236:244, 8:-8] = True  # (the field's hull, found on a 4× smaller mask, ends short of the image's edge)
+    # one level for the image: the patch (95 > 40 + 43) passes as paint; its own carpet's
+    # level (95 + 32) drops it and its specks, and the line stays whole in both
+    assert plain[speck].all() and plain[160:200, 280:440].all()
+    assert not local[speck & ~line].any() and not local[160:200, 280:440].any()
+    assert plain[line].all() and local[line].all()
+
+
+def test_carpet_blocks_change_nothing_on_an_even_carpet():
+    img, _ = _patched_carpet()
+    img[120:360, 240:480] = GREEN
+    img[236:244, :] = PAINT
+    noisy = np.clip(img.astype(int) + np.random.default_rng(1).integers(-6, 7, img.shape), 0, 255).astype(np.uint8)
+    a = LineExtractor(white_test="min_channel", open_px=0).extract(noisy)
+    b = LineExtractor(white_test="min_channel", open_px=0, carpet_blocks=16).extract(noisy)
+    assert np.array_equal(a.mask, b.mask) and np.array_equal(a.uv, b.uv)
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, "16"])
+def test_carpet_blocks_must_be_a_positive_integer(bad):
+    with pytest.raises(ValueError, match="carpet_blocks"):
+        LineExtractor(white_test="min_channel", carpet_blocks=bad)
+
+
+def test_default_preset_judges_carpet_per_block_in_the_global_look_only():
+    from mapmatch.locator import Locator
+
+    m = Locator("soccer_field", camera=CAM, preset="default").matcher
+    assert m.extractor.carpet_blocks == 16 and m.extractor.carpet_rise == 35.0
+    assert m.tracking_extractor.inner.carpet_blocks is None  # the tracked frames' look
+    assert Locator("soccer_field", camera=CAM, preset="paper").matcher.extractor.carpet_blocks is None

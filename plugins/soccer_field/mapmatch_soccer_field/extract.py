@@ -146,6 +146,15 @@ class LineExtractor:
         If set, report which pixels show the field's ground (``FeaturePixels.visible``:
         carpet or accepted paint, dilated by this many pixels), so that the negative
         evidence ignores what robots and goals hide. None: not reported (the paper).
+    carpet_blocks : int or None
+        With the ``"min_channel"`` test: judge each of ``carpet_blocks`` blocks across the
+        image (square blocks) against its own carpet where that is brighter than the
+        image's by more than ``carpet_rise``: a sunlit patch, or carpet seen through a
+        goal's net, is not paint, while its brightest pixels would pass the image-wide
+        level. None: one level for the whole image.
+    carpet_rise : float
+        How much brighter (min-channel levels, 0–255) a block's carpet must be than the
+        image's to get its own level; a carpet's texture stays below it.
     """
 
     green_hue: tuple[int, int] = (30, 95)
@@ -160,19 +169,25 @@ class LineExtractor:
     runs: RunLimits | None = None
     halo_blocks: int = 0
     visible_grow_px: int | None = None
+    carpet_blocks: int | None = None
+    carpet_rise: float = 35.0
 
     def __post_init__(self) -> None:
         if self.white_test not in ("hsv", "min_channel"):
             raise ValueError(f"white_test must be 'hsv' or 'min_channel', got {self.white_test!r}")
+        if self.carpet_blocks is not None and not (isinstance(self.carpet_blocks, int) and self.carpet_blocks >= 1):
+            raise ValueError(f"carpet_blocks must be None or a positive integer, got {self.carpet_blocks!r}")
 
     @classmethod
     def for_camera(cls, camera: Camera, *, white_test: str = "min_channel", open_px: int = 0,
-                   halo_blocks: int = 3, visible_grow_px: int | None = 3, **limits: float) -> "LineExtractor":
+                   halo_blocks: int = 3, visible_grow_px: int | None = 3, carpet_blocks: int | None = None,
+                   carpet_rise: float = 35.0, **limits: float) -> "LineExtractor":
         """An extractor with the "white between green" test for ``camera`` (see :func:`line_run_limits`),
         the min-channel white test, no opening (which would erase far lines one pixel thick) and
         a halo of ``halo_blocks`` around what the test rejects, and the visible ground reported."""
         return cls(runs=line_run_limits(camera, **limits), white_test=white_test, open_px=open_px,
-                   halo_blocks=halo_blocks, visible_grow_px=visible_grow_px)
+                   halo_blocks=halo_blocks, visible_grow_px=visible_grow_px, carpet_blocks=carpet_blocks,
+                   carpet_rise=carpet_rise)
 
     def extract(self, image: np.ndarray) -> FeaturePixels:
         """Line pixels of a BGR image, shape (height, width, 3), uint8.
@@ -190,7 +205,7 @@ class LineExtractor:
         small = green[::4, ::4]
         if cv2.countNonZero(small) < self.min_green_fraction * small.size:
             raise NoFeaturesError("no green field in view: cannot find line pixels")
-        white = self._white(image, hsv, small > 0)
+        white = self._white(image, hsv, small > 0, green)
         if self.field_hull:
             white = cv2.bitwise_and(white, self._field_mask(green))
         if self.runs is not None:
@@ -213,18 +228,45 @@ class LineExtractor:
             ground = cv2.dilate(ground, np.ones((k, k), np.uint8))
         return ground > 0
 
-    def _white(self, image: np.ndarray, hsv: np.ndarray, carpet: np.ndarray) -> np.ndarray:
-        """0/255 mask of paint-coloured pixels; ``carpet`` marks green pixels of the 1/16 sample."""
+    def _white(self, image: np.ndarray, hsv: np.ndarray, carpet: np.ndarray, green: np.ndarray) -> np.ndarray:
+        """0/255 mask of paint-coloured pixels; ``carpet`` marks green pixels of the 1/16 sample
+        and ``green`` (0/255, the image's size) all of them."""
         if self.white_test == "min_channel":
             m = _min_channel(image)
             carpet_m = _median_u8(m[::4, ::4][carpet])
-            level = carpet_m + max(15.0, self.min_channel_margin * (255.0 - carpet_m))
-            return cv2.inRange(m, int(min(level, 250)), 255)
+            if self.carpet_blocks:
+                levels = self._block_levels(m, green, carpet_m)
+                if levels is not None:
+                    return cv2.compare(m, levels, cv2.CMP_GE)
+            return cv2.inRange(m, self._min_channel_level(carpet_m), 255)
         carpet_v = _median_u8(hsv[::4, ::4, 2][carpet])  # a 1/16 sample is plenty
         # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
         # brighter (a bright carpet leaves little room below 255 for light-grey paint)
         delta = float(np.clip(0.35 * (255.0 - carpet_v), 15.0, self.white_delta))
         return cv2.inRange(hsv, (0, 0, int(min(carpet_v + delta, 250))), (180, self.white_max_sat, 255))
+
+    def _min_channel_level(self, carpet_m: float) -> int:
+        """Least min-channel value of paint over carpet of min-channel ``carpet_m``."""
+        return int(min(carpet_m + max(15.0, self.min_channel_margin * (255.0 - carpet_m)), 250))
+
+    def _block_levels(self, m: np.ndarray, green: np.ndarray, carpet_m: float) -> np.ndarray | None:
+        """Per-pixel paint levels (uint8, ``m``'s shape) where some block's carpet is brighter
+        than ``carpet_m`` by more than ``carpet_rise``; None when none is (one level serves)."""
+        H, W = m.shape
+        bw = int(self.carpet_blocks)
+        bh = max(1, round(bw * H / W))
+        g = cv2.resize(green, (bw, bh), interpolation=cv2.INTER_AREA).astype(np.float32)  # share × 255
+        on_carpet = cv2.resize(cv2.bitwise_and(m, green), (bw, bh), interpolation=cv2.INTER_AREA).astype(np.float32)
+        # the mean min-channel of a block's carpet pixels, where a quarter of the block is carpet
+        enough = g >= 0.25 * 255
+        local = np.where(enough, 255.0 * on_carpet / np.maximum(g, 1.0), carpet_m)
+        risen = local > carpet_m + self.carpet_rise
+        if not risen.any():
+            return None
+        base = np.where(risen, local, carpet_m)
+        # as _min_channel_level, per block (the cast truncates as its int() does)
+        level = np.minimum(base + np.maximum(15.0, self.min_channel_margin * (255.0 - base)), 250.0).astype(np.uint8)
+        return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST)
 
     @staticmethod
     def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0) -> np.ndarray:

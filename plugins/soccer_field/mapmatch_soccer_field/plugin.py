@@ -25,11 +25,16 @@ __all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {
         "map": {"search_margin_m": 0.3, "goal_frame": True},
-        "extractor": {"between_green": True},
+        # a block of carpet far brighter than the image's (seen through a goal's net, a sunlit
+        # patch) is judged against itself: its brightest texture is not paint
+        "extractor": {"between_green": True, "carpet_blocks": 16},
         "rectifier": {"max_feature_width_m": 0.15},
         "heading": {"fit": True, "min_length_px": 20},
         "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
         "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image
+        # ... with these of the extractor's options changed: a polish from the predicted pose
+        # gained nothing from the per-block carpet (replayed: 4 more failed frames of 32 587)
+        "tracking_extractor": {"carpet_blocks": None},
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
                      "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
@@ -48,6 +53,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "heading": {},
         "levelling": None,
         "tracking_downsample": None,
+        "tracking_extractor": {},
         "settings": {"mode": "nearest"},
         "optimisers": {},
     },
@@ -104,8 +110,16 @@ def build_matcher(
     )
 
 
-def _extractor(camera: Camera, preset: dict[str, Any]) -> LineExtractor:
-    return LineExtractor.for_camera(camera) if preset["extractor"].get("between_green") else LineExtractor()
+def _extractor(camera: Camera, preset: dict[str, Any], *, tracking: bool = False) -> LineExtractor:
+    """The preset's extractor: the paper's colour test, or with ``between_green`` the plugin's
+    line test for ``camera`` (the preset's other extractor options go to it, and for the
+    tracked frames' look those of ``tracking_extractor`` over them)."""
+    opts = dict(preset["extractor"])
+    if tracking:
+        opts.update(preset.get("tracking_extractor", {}))
+    if not opts.pop("between_green", False):
+        return LineExtractor()
+    return LineExtractor.for_camera(camera, **opts)
 
 
 def _tracking_extractor(camera: Camera, preset: dict[str, Any]) -> Downsampled | None:
@@ -114,7 +128,7 @@ def _tracking_extractor(camera: Camera, preset: dict[str, Any]) -> Downsampled |
     k = preset.get("tracking_downsample")
     if not k or camera.width % k or camera.height % k:
         return None
-    return Downsampled(_extractor(camera.scaled(k), preset), factor=k)
+    return Downsampled(_extractor(camera.scaled(k), preset, tracking=True), factor=k)
 
 
 def render(camera: Any, *, x: float, y: float, heading_deg: float, rng: Any = None,

@@ -208,10 +208,16 @@ def test_carpet_blocks_change_nothing_on_an_even_carpet():
     assert np.array_equal(a.mask, b.mask) and np.array_equal(a.uv, b.uv)
 
 
-@pytest.mark.parametrize("bad", [0, -3, 2.5, "16"])
+@pytest.mark.parametrize("bad", [0, -3, 2.5, "16", True])
 def test_carpet_blocks_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="carpet_blocks"):
         LineExtractor(white_test="min_channel", carpet_blocks=bad)
+
+
+@pytest.mark.parametrize("bad", [-1.0, 255.0, float("nan"), "35", None])
+def test_carpet_rise_must_be_a_level(bad):
+    with pytest.raises(ValueError, match="carpet_rise"):
+        LineExtractor(white_test="min_channel", carpet_blocks=16, carpet_rise=bad)
 
 
 def test_default_preset_judges_carpet_per_block_in_the_global_look_only():

@@ -1,8 +1,8 @@
 """A fixed workload that measures the machine, so that step times of different runs compare.
 
 A shared 2-core machine's speed swings within the hour (by up to two times on the one
-these benches were run on): the same tracker gave step medians of 2.1 ms and, 25 minutes
-later, 4.6 ms. A run that also times a workload that never changes can be read against
+these benches were run on): the same tracker took 4.6 ms a step on one sequence in one run
+and 2.2 ms on it in another. A run that also times a workload that never changes can be read against
 it: the ratio ``step median / yardstick`` moves when the code does, not when the machine
 does.
 
@@ -31,7 +31,7 @@ def _data() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _workload(image: np.ndarray, values: np.ndarray) -> float:
-    """One round: about a millisecond on a 2-core x86 machine of 2026."""
+    """One round: about 0.6 ms on the 2-core x86 machine of the benches in docs/benchmarks.md."""
     hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
     small = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2), interpolation=cv2.INTER_AREA)
     mask = cv2.inRange(hsv, (35, 60, 25), (85, 255, 255))

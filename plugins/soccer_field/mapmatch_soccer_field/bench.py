@@ -837,6 +837,7 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
     rec = recovery_frames(ok, kid)
     rec_solvable = recovery_frames(ok, kid, ready=solv)
     trackable = error_summary(pe, he, mask=trackable_frames(solv, kid))
+    step_median = percentile([r["track"]["wall_ms"] for r in records], 50)
     tracked_rate = trackable["rate"]
     return {"settings": _settings(cfg, wall_s, len(records)),
             "all": error_summary(pe, he), "solvable": error_summary(pe, he, mask=solv),
@@ -846,7 +847,7 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
                         "unrecovered": sum(r is None for r in rec)},
             "falls": {"frames": falls, "recovery_frames": recovery_frames(ok, falls)},
             "step_ms": stage_summary([{"wall": r["track"]["wall_ms"]} for r in records])["wall"],
-            "yardstick": _yardstick(yardstick, [r["track"]["wall_ms"] for r in records]),
+            "yardstick": _yardstick(yardstick, step_median),
             "global_searches": sum(r["track"].get("mode") == "global" for r in records),
             "not_confident_flag": flag,
             "ellipse_1sigma": _ellipse_coverage(records, "track", ok),
@@ -857,18 +858,17 @@ def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: fl
                         _recovery_target("recovery after a kidnap (frames)", rec),
                         _recovery_target("recovery after a kidnap, from the first solvable frame (frames)",
                                          rec_solvable),
-                        {"target": "tracking step median (ms)",
-                         "measured": percentile([r["track"]["wall_ms"] for r in records], 50), "goal": "<= 3",
-                         "met": percentile([r["track"]["wall_ms"] for r in records], 50) <= 3.0}]}
+                        {"target": "tracking step median (ms)", "measured": step_median, "goal": "<= 3",
+                         "met": step_median <= 3.0}]}
 
 
-def _yardstick(times: Sequence[float], step_ms: Sequence[float]) -> dict[str, Any]:
+def _yardstick(times: Sequence[float], step_median_ms: float) -> dict[str, Any]:
     """The machine's yardstick over the run (ms) and the step median in units of it."""
     if not len(times):
         return {"n": 0}
     med = percentile(list(times), 50)
     return {"n": len(times), "median_ms": med, "min_ms": float(min(times)), "max_ms": float(max(times)),
-            "step_median_per_yardstick": percentile(list(step_ms), 50) / med if med > 0 else float("nan")}
+            "step_median_per_yardstick": step_median_ms / med if med > 0 else float("nan")}
 
 
 def _recovery_target(label: str, rec: list[int | None]) -> dict[str, Any]:

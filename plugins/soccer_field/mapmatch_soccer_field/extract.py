@@ -241,16 +241,17 @@ class LineExtractor:
                 levels = self._block_levels(m, green, carpet_m)
                 if levels is not None:
                     return cv2.compare(m, levels, cv2.CMP_GE)
-            return cv2.inRange(m, self._min_channel_level(carpet_m), 255)
+            return cv2.inRange(m, int(self._paint_level(carpet_m)), 255)
         carpet_v = _median_u8(hsv[::4, ::4, 2][carpet])  # a 1/16 sample is plenty
         # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
         # brighter (a bright carpet leaves little room below 255 for light-grey paint)
         delta = float(np.clip(0.35 * (255.0 - carpet_v), 15.0, self.white_delta))
         return cv2.inRange(hsv, (0, 0, int(min(carpet_v + delta, 250))), (180, self.white_max_sat, 255))
 
-    def _min_channel_level(self, carpet_m: float) -> int:
-        """Least min-channel value of paint over carpet of min-channel ``carpet_m``."""
-        return int(min(carpet_m + max(15.0, self.min_channel_margin * (255.0 - carpet_m)), 250))
+    def _paint_level(self, carpet_m: float | np.ndarray) -> float | np.ndarray:
+        """Least min-channel value of paint over carpet of min-channel ``carpet_m`` (a number
+        or an array of them; the callers truncate it to an integer level)."""
+        return np.minimum(carpet_m + np.maximum(15.0, self.min_channel_margin * (255.0 - carpet_m)), 250.0)
 
     def _block_levels(self, m: np.ndarray, green: np.ndarray, carpet_m: float) -> np.ndarray | None:
         """Per-pixel paint levels (uint8, ``m``'s shape) where some block's carpet is brighter
@@ -266,9 +267,7 @@ class LineExtractor:
         risen = local > carpet_m + self.carpet_rise
         if not risen.any():
             return None
-        base = np.where(risen, local, carpet_m)
-        # as _min_channel_level, per block (the cast truncates as its int() does)
-        level = np.minimum(base + np.maximum(15.0, self.min_channel_margin * (255.0 - base)), 250.0).astype(np.uint8)
+        level = self._paint_level(np.where(risen, local, carpet_m)).astype(np.uint8)  # truncated, as int() does
         return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST)
 
     @staticmethod

@@ -257,6 +257,11 @@ class Tracker:
         Every this many tracked frames, also run a global search (with the compass) and
         switch to it when it fits clearly better (``switch_margin``) somewhere else: the
         cure for a track that locked onto a wrong place. None: never.
+    recheck_unconfirmed : int or None, keyword-only
+        While a relocalisation's results wait for confirmation (``confirm_frames``), the
+        rechecks run every this many tracked frames instead (at most ``recheck_every``):
+        a global search that moved the track to a wrong place, unsure between two, is
+        undone by the next frame's search while it is young. None: ``recheck_every``.
     switch_margin : float, keyword-only
         How much higher (eq. 11) the global answer must score to become a rival track.
         A rival is tracked like the others and reported once its running score (``alpha``)
@@ -367,9 +372,10 @@ class Tracker:
         would, weighted by the fix's covariance and the prediction's (grown by
         ``odometry_sigma`` per frame); the next frame starts from the fused pose. Along a
         line the view does not pin down, odometry then holds the pose where the raw fixes
-        slid along it. The reported covariance is the fix's own (scaled by
-        ``covariance_scale``). False: the raw fixes (for a navigation stack that fuses
-        odometry itself, to not count it twice).
+        slid along it. An update that would carry the position past the fix (farther from
+        the prediction than the fix lies) takes the fix instead. The reported covariance is
+        the fix's own (scaled by ``covariance_scale``). False: the raw fixes (for a
+        navigation stack that fuses odometry itself, to not count it twice).
     covariance_scale : float or None, keyword-only
         A tracked result's covariance (mode ``"track"``) is its fix's peak covariance times
         this. That covariance is calibrated on lone frames (:data:`~mapmatch.confidence.KAPPA`);
@@ -406,10 +412,11 @@ class Tracker:
         track's score for a frame; an unsure answer elsewhere is a guess. False: the
         global answer and its twins replace every hypothesis.
     guess_no_fall : bool, keyword-only
-        While the track is an unsure relocalisation's guess (see ``confirm_frames``), a lost
-        track gets no fall search (``fall_margin``): where the robot stood was itself a
-        guess, and an answer near it would outrank a global answer that is as good.
-        False: the fall search runs for every lost track.
+        While the track is an unsure relocalisation's guess, or a relocalisation whose
+        results still wait for confirmation (both: see ``confirm_frames``), a lost track gets
+        no fall search (``fall_margin``): where the robot stood was itself a guess, and an
+        answer near it would outrank a global answer that is as good. False: the fall
+        search runs for every lost track.
 
     Examples
     --------
@@ -433,6 +440,7 @@ class Tracker:
     symmetries: Sequence[Symmetry] | None = None
     rng: Any = None
     recheck_every: int | None = 4
+    recheck_unconfirmed: int | None = 1
     switch_margin: float = 0.02
     alpha: float = 0.5
     prior_sigma_m: float | None = 0.15
@@ -479,6 +487,9 @@ class Tracker:
     def __post_init__(self) -> None:
         if not (self.box_m > 0 and self.jump_m > 0 and self.particles >= 1 and self.iterations >= 1):
             raise MapmatchError("Tracker needs box_m > 0, jump_m > 0, particles ≥ 1 and iterations ≥ 1")
+        ru = self.recheck_unconfirmed
+        if ru is not None and not (isinstance(ru, (int, np.integer)) and not isinstance(ru, bool) and ru >= 1):
+            raise MapmatchError(f"recheck_unconfirmed must be None or a positive integer, got {ru!r}")
         if not (isinstance(self.confirm_frames, (int, np.integer)) and self.confirm_frames >= 0):
             raise MapmatchError(f"confirm_frames must be a non-negative integer, got {self.confirm_frames!r}")
         if not (isinstance(self.carry_attitude, (int, float)) and 0.0 <= self.carry_attitude <= 1.0):
@@ -770,7 +781,10 @@ class Tracker:
             g, more = self._global(self._full_look(view), compass, gen, res)
             return g, "global", reason, evals + more
         self._since_global += 1
-        if self.recheck_every and self._since_global >= self.recheck_every and compass is not None:
+        every = self.recheck_every
+        if every and self.recheck_unconfirmed and self._unconfirmed > 0:
+            every = min(every, self.recheck_unconfirmed)  # a wrong relocalisation is cheapest to undo at once
+        if every and self._since_global >= every and compass is not None:
             return self._recheck(view, compass, gen, res, evals)
         return res, "track", "", evals
 
@@ -883,7 +897,11 @@ class Tracker:
 
         Along a line the view does not pin down, the fix's variance is large and odometry
         holds the pose; the fix's own small biases there would otherwise add up, frame by
-        frame, into a slide along the line.
+        frame, into a slide along the line. An update that would move the position farther
+        from the prediction than the fix lies (and more than ``_OVERSHOOT_M``) takes the fix
+        as it is: a prediction sure of one axis and correlated with the other turns a fix a
+        few σ off along the first into a jump along the second (seed 6 without a sensor,
+        frame 452: 15 cm along y became 1.4 m along x).
         """
         z = np.array([r.x, r.y, r.heading_deg], float)
         R = None if r.covariance is None else np.asarray(r.covariance, float)
@@ -897,9 +915,15 @@ class Tracker:
         except np.linalg.LinAlgError:
             h.cov = R.copy()
             return z
+        step = K @ nu
+        if math.hypot(step[0], step[1]) > max(math.hypot(nu[0], nu[1]), _OVERSHOOT_M):
+            # the update would carry the pose past the fix: the prediction's cross-covariance
+            # (learnt along a line) extrapolating an innovation far outside its ellipse
+            h.cov = R.copy()
+            return z
         P = (np.eye(3) - K) @ h.cov
         h.cov = 0.5 * (P + P.T)
-        out = h.pose + K @ nu
+        out = h.pose + step
         out[2] = wrap_deg(out[2])
         return out
 
@@ -955,10 +979,10 @@ class Tracker:
 
     def _fall_search_runs(self) -> bool:
         """Whether a lost track gets the search around where it stood (``fall_margin``):
-        not while the track was itself an unsure guess (``guess_no_fall``), since then where
-        the robot stood is a guess too."""
+        not while the track was itself an unsure guess or a relocalisation not yet confirmed
+        (``guess_no_fall``), since then where the robot stood is a guess too."""
         return (self.fall_margin is not None and bool(self._hyps) and self._can_box
-                and not (self.guess_no_fall and self._doubtful))
+                and not (self.guess_no_fall and (self._doubtful or self._unconfirmed > 0)))
 
     def _held(self, res: LocateResult, tracked: LocateResult | None) -> _Hyp | None:
         """The lost track's prediction as a rival of an unsure global answer elsewhere
@@ -1045,6 +1069,7 @@ class Tracker:
 
 
 # ------------------------------------------------------------------ helpers
+_OVERSHOOT_M = 0.05  # below this the update's step is noise, whatever its direction
 _MAX_BIAS_DEG = 3.0  # a larger offset is a miscalibrated camera.json, not a sensor's drift
 
 

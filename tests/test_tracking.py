@@ -225,6 +225,8 @@ def _scripted(local_scores, recheck_answer, **opts):
     class Loc:
         matcher = m
 
+    # the scripts hold the rechecks every 4 frames, not those after a relocalisation
+    opts.setdefault("recheck_unconfirmed", None)
     tr = Tracker(Loc(), symmetries=[], recheck_every=4, switch_margin=0.02, alpha=0.5, **opts)
     frames = [np.full((2, 2, 3), i, np.uint8) for i in range(len(local_scores))]
     out = [tr.step(f, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i, f in enumerate(frames)]
@@ -273,7 +275,10 @@ class _FlaggedMatcher(_ScriptedMatcher):
 
 def _standing(matcher, frames, **opts):
     """A tracker of ``matcher`` (no symmetries) stepped over ``frames`` scripted frames
-    (frame i's pixels hold i), standing still, compass 0°: the tracker and its results."""
+    (frame i's pixels hold i), standing still, compass 0°: the tracker and its results.
+    The scripts hold the rechecks every ``recheck_every`` frames only (unless ``opts`` say
+    ``recheck_unconfirmed``)."""
+    opts.setdefault("recheck_unconfirmed", None)
     tr = Tracker(types.SimpleNamespace(matcher=matcher), symmetries=[], **opts)
     return tr, [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
                 for i in range(frames)]
@@ -481,6 +486,50 @@ def test_the_fall_search_trusts_only_a_track_that_was_no_guess(start_sure, guess
     assert out[3].mode == "global" and out[3].x == x
 
 
+class _RelocatingMatcher(_FlaggedMatcher):
+    """:class:`_FlaggedMatcher` whose fall search (a box search without the odometry prior)
+    stays where it started and fits ``near[frame]``."""
+
+    def __init__(self, global_answers, local_scores, near):
+        super().__init__(global_answers, local_scores)
+        self.near = near
+
+    def run(self, image, **kw):
+        if kw.get("position_prior") is not None:
+            return super().run(image, **kw)
+        x, y = np.asarray(kw["seeds"], float)[0]
+        return LocateResult(x, y, float(kw["heading_deg"]), self.near[int(image[0, 0, 0])], 10, confident=True), None
+
+
+@pytest.mark.parametrize("guess_no_fall, x", [(True, 0.0), (False, 3.0)])
+def test_the_fall_search_skips_a_relocalisation_not_yet_confirmed(guess_no_fall, x):
+    """Frame 3 loses the track at A; a confident global search moves it to B (3 m away).
+    Frame 4 loses B too and the global search answers A (0.95). Where the robot stood at
+    B is one frame's answer, not yet confirmed (``confirm_frames``): the fall search around
+    it (0.93, within ``fall_margin``) does not outrank the global answer (seed 0's kidnap at
+    frame 1738 without an attitude sensor)."""
+    local = [{"A": 0.9, "B": 0.5}] * 3 + [{"A": 0.3, "B": 0.5}, {"A": 0.5, "B": 0.3}]
+    m = _RelocatingMatcher([("A", 0.9, True), ("B", 0.95, True), ("A", 0.95, True)], local, [0.0, 0.0, 0.0, 0.5, 0.93])
+    _, out = _standing(m, 5, recheck_every=None, fall_margin=0.1, guess_no_fall=guess_no_fall)
+    assert [(r.mode, r.x) for r in out[:4]] == [("global", 0.0), ("track", 0.0), ("track", 0.0), ("global", 3.0)]
+    assert out[4].mode == "global" and out[4].reason == "score" and out[4].x == x
+
+
+@pytest.mark.parametrize("every, evaluations", [(1, [1010, 1010, 1010, 10]), (None, [10, 10, 10, 10])])
+def test_a_relocalisation_is_rechecked_every_frame_until_confirmed(every, evaluations):
+    """Frame 3 loses the track at A and a global search moves it to B: the three results
+    that wait for confirmation (``confirm_frames``) each run a recheck (1000 evaluations)
+    with ``recheck_unconfirmed=1``; after them the rechecks are ``recheck_every`` apart."""
+    local = [{"A": 0.9, "B": 0.5}] * 3 + [{"A": 0.3, "B": 0.9}] * 5
+    m = _FlaggedMatcher([("A", 0.9, True), ("B", 0.95, True)] + [("B", 0.9, True)] * 3, local)
+    _, out = _standing(m, 8, recheck_every=50, recheck_unconfirmed=every)
+    assert [r.x for r in out] == [0.0] * 3 + [3.0] * 5
+    assert [r.evaluations for r in out[4:]] == evaluations
+    assert len(m.global_answers) == (0 if every else 3)
+    with pytest.raises(MapmatchError, match="recheck_unconfirmed"):
+        Tracker(types.SimpleNamespace(matcher=m), symmetries=[], recheck_unconfirmed=0)
+
+
 class _SlidingMatcher(_ScriptedMatcher):
     """The fall search (a box search without the odometry prior) ends ``shift`` metres along
     +x from where it started, fitting 0.93."""
@@ -594,7 +643,8 @@ def test_an_unsure_guess_that_fits_poorly_is_dropped_sooner(floor, moved):
     class Loc:
         matcher = m
 
-    tr = Tracker(Loc(), symmetries=[], recheck_every=50, doubtful_lost_score=floor)  # no recheck in 5 frames
+    tr = Tracker(Loc(), symmetries=[], recheck_every=50, recheck_unconfirmed=None,  # no recheck in 5 frames
+                 doubtful_lost_score=floor)
     out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
            for i in range(5)]
     assert [r.x for r in out[:2]] == [0.0, 0.0]
@@ -626,6 +676,28 @@ def test_fusion_is_the_kalman_update_and_odometry_holds_the_flat_direction(loc):
     # no covariance to weigh: the fix as it is
     h = _Hyp(np.array([0.0, 0.0, 0.0]), 0.9)
     assert np.allclose(tr._fused(h, _fix(0.3, 0.2, 5.0, [1e-4, 1e-4, 1.0])), [0.3, 0.2, 5.0])
+
+
+def test_fusion_takes_the_fix_when_the_update_would_overshoot_it(loc):
+    """Seed 6 without an attitude sensor, frame 452: the prediction's y is sure to 1 cm and
+    correlated with x (a view along the line at y = 1.4); the fix lies 15 cm along y. The
+    Kalman update would move x by 1.4 m, ten times as far as the fix is: an extrapolation
+    of a correlation the prediction learned from earlier fixes. The fix is taken instead."""
+    from mapmatch.tracking import _Hyp
+
+    tr = Tracker(loc, rng=0)
+    P = np.array([[0.0979, 0.0023, -0.0454], [0.0023, 1e-4, -0.0009], [-0.0454, -0.0009, 0.3666]])
+    R = np.diag([7.0, 1e-4, 0.2591])
+    fix = LocateResult(-1.913, 1.558, 93.37, 0.99, 10, covariance=R)
+    h = _Hyp(np.array([-1.912, 1.412, 94.296]), 0.9, cov=P.copy())
+    K = np.linalg.solve(P + R, P).T
+    overshoot = K @ (np.array([fix.x, fix.y, fix.heading_deg]) - h.pose)
+    assert math.hypot(*overshoot[:2]) > 1.0  # the plain update's step
+    assert np.allclose(tr._fused(h, fix), [fix.x, fix.y, fix.heading_deg]) and np.allclose(h.cov, R)
+    # without the correlation the update stays short of the fix, and is kept
+    h = _Hyp(np.array([-1.912, 1.412, 94.296]), 0.9, cov=np.diag(np.diag(P)))
+    pose = tr._fused(h, fix)
+    assert pose[1] == pytest.approx(1.412 + 0.146 * 0.5, abs=1e-3) and pose[0] == pytest.approx(-1.912, abs=1e-3)
 
 
 def test_odometry_noise_grows_with_the_motion(loc):

@@ -349,6 +349,14 @@ class Tracker:
         whole ladder of loss scales (the wide one first), and the better kept: the tracked
         polish's narrow loss alone cannot pull back a camera attitude that ran off by a
         few degrees (its far points all count as outliers). None: never.
+    attitude_retry_deg : float or None, keyword-only
+        A tracked fix that would still lose the track on its score after those polishes
+        (and has no attitude reading) is polished four more times, from the expected
+        attitude (the carried fix's, or the nominal camera's) with this many degrees more
+        and less tilt, and more and less roll; the best fit is kept. A polish started a
+        degree off the camera's attitude can stall where the lines do not fit, the position
+        prior holding it at the prediction (seed 4 without a sensor, frame 1202: 0.08 from
+        the carried attitude, 0.97 from 1.5° more tilt). None: no retry.
     fall_margin : float or None, keyword-only
         When the track is lost, a small swarm also searches ``box_m`` around where it was
         (heading from the compass); its answer, if it stays in that box, wins over the
@@ -460,6 +468,7 @@ class Tracker:
     doubt_below: float = 0.8
     dead_reckon: bool = True
     repolish_below: float | None = 0.85
+    attitude_retry_deg: float | None = 1.5
     fall_margin: float | None = 0.1
     doubtful_lost_score: float | None = 0.7
     compass_lost_frames: int = 2
@@ -507,6 +516,9 @@ class Tracker:
             raise MapmatchError(f"compass_lost_frames must be a non-negative integer, got {self.compass_lost_frames!r}")
         if self.gap_s is not None and not (isinstance(self.gap_s, (int, float)) and self.gap_s > 0):
             raise MapmatchError(f"gap_s must be None or a positive number of seconds, got {self.gap_s!r}")
+        a = self.attitude_retry_deg
+        if a is not None and not (isinstance(a, (int, float)) and math.isfinite(a) and a > 0):
+            raise MapmatchError(f"attitude_retry_deg must be None or a positive number of degrees, got {a!r}")
         for name in ("repolish_below", "fall_margin", "doubtful_lost_score"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
@@ -843,7 +855,8 @@ class Tracker:
 
     def _local_fix(self, view: _Frame, h: _Hyp, half: float, gen: np.random.Generator) -> tuple[LocateResult, int]:
         """One hypothesis's fix near its prediction, under the odometry prior, and the
-        evaluations it took (both polishes count when it was polished again)."""
+        evaluations it took (every polish counts when it was polished again: with the wide
+        loss, then from other attitudes, ``attitude_retry_deg``)."""
         x, y, hd = h.pose
         kw: dict[str, Any] = {}
         if self.prior_sigma_m and self._can_prior:
@@ -861,7 +874,29 @@ class Tracker:
             return r, r.evaluations
         # a poor fit: the attitude may have run off; the wide loss pulls it back
         w = self._wide.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
-        return (w if w.score > r.score else r), r.evaluations + w.evaluations
+        best, n = (w if w.score > r.score else r), r.evaluations + w.evaluations
+        step = self.attitude_retry_deg
+        if step and view.reading is None and best.score < self._score_floor():
+            # a polish started a degree off the camera's attitude can stall where the lines do
+            # not fit, held at the prediction by its prior: the track would be lost for that
+            e = expect if expect is not None else (0.0, 0.0)
+            for dt, dr in ((step, 0.0), (-step, 0.0), (0.0, step), (0.0, -step)):
+                a = self._tracking.polish(view.image, pose=start, attitude=(e[0] + dt, e[1] + dr),
+                                          observed=view.observed, **kw)
+                n += a.evaluations
+                if a.score > best.score:
+                    best = a
+        return best, n
+
+    def _score_floor(self) -> float:
+        """The tracked score below which the track is lost on its score (``lost_score``,
+        ``doubtful_lost_score`` for a guess, ``score_drop`` × the recent mean)."""
+        floor = self.lost_score
+        if self._doubtful and self.doubtful_lost_score is not None:
+            floor = max(floor, self.doubtful_lost_score)
+        if self._recent:
+            floor = max(floor, self.score_drop * float(np.mean(self._recent)))
+        return floor
 
     def _ranked(self, out: list[tuple[LocateResult, _Hyp]]) -> list[tuple[LocateResult, _Hyp]]:
         """This step's results, the reported hypothesis first, the others by their lead.
@@ -928,12 +963,7 @@ class Tracker:
         return out
 
     def _lost(self, r: LocateResult, h: _Hyp, half: float) -> str:
-        floor = self.lost_score
-        if self._doubtful and self.doubtful_lost_score is not None:
-            floor = max(floor, self.doubtful_lost_score)
-        if r.score < floor:
-            return "score"
-        if self._recent and r.score < self.score_drop * float(np.mean(self._recent)):
+        if r.score < self._score_floor():
             return "score"
         if math.hypot(r.x - h.pose[0], r.y - h.pose[1]) > min(self.jump_m, half):
             return "jump"

@@ -654,6 +654,53 @@ def test_an_unsure_guess_that_fits_poorly_is_dropped_sooner(floor, moved):
         assert [r.x for r in out] == [0.0] * 5
 
 
+class _StallingMatcher:
+    """A matcher with a polish that fits (0.95, finding 1.2° of tilt) from frame 2 on only
+    when started with more than 1° of tilt; from less it stalls where it started (0.1).
+    Global searches answer A (x = 0) first, then B (x = 3)."""
+
+    grid = None
+    settings = types.SimpleNamespace(refine=True)
+
+    def __init__(self):
+        self.answers, self.starts = [0.0, 3.0, 3.0], []
+
+    def observe(self, image, *, attitude=None, tracking=False, attitude_reading=None):
+        return types.SimpleNamespace(attitude=attitude or (0.0, 0.0), reading=None, frame=int(image[0, 0, 0]))
+
+    def run(self, image, *, heading_deg, rng=None, observed=None, box=None, optimiser=None, seeds=None,
+            position_prior=None, record=False):
+        return LocateResult(self.answers.pop(0), 0.0, 0.0, 0.9, 1000, confident=True), None
+
+    def polish(self, image, *, pose, attitude=None, position_prior=None, observed=None):
+        self.starts.append((observed.frame, attitude))
+        good = observed.frame < 2 or (attitude is not None and attitude[0] > 1.0)
+        extra = {"tilt_correction_deg": 1.2 if good else float(attitude[0]), "roll_correction_deg": 0.0}
+        return LocateResult(*pose, 0.95 if good else 0.1, 10, confident=True, extra=extra)
+
+
+@pytest.mark.parametrize("retry, x", [(1.5, 0.0), (None, 3.0)])
+def test_a_stalled_polish_is_retried_from_other_attitudes_before_the_track_is_lost(retry, x):
+    """Frame 2's polish from the carried attitude (0.8 × 1.2° of tilt) stalls, and so does
+    the wide one: without ``attitude_retry_deg`` the track is lost and the global search
+    answers B. With it, the polish from 1.5° more tilt fits, and the track holds at A."""
+    m = _StallingMatcher()
+    tr = Tracker(types.SimpleNamespace(matcher=m), symmetries=[], recheck_every=None, attitude_retry_deg=retry)
+    out = [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+           for i in range(3)]
+    assert [r.mode for r in out[:2]] == ["global", "track"] and out[2].x == x
+    frame2 = [a for f, a in m.starts if f == 2]
+    if retry:
+        assert out[2].mode == "track" and out[2].score == 0.95
+        expected = [(0.96, 0.0), (0.96, 0.0), (2.46, 0.0), (-0.54, 0.0), (0.96, 1.5), (0.96, -1.5)]
+        np.testing.assert_allclose(np.array(frame2, float), expected, atol=1e-9)
+    else:
+        assert (out[2].mode, out[2].reason) == ("global", "score") and len(frame2) == 2
+    for bad in (0.0, -1.0, float("nan"), "wide"):
+        with pytest.raises(MapmatchError, match="attitude_retry_deg"):
+            Tracker(types.SimpleNamespace(matcher=m), symmetries=[], attitude_retry_deg=bad)
+
+
 def _fix(x, y, heading, cov):
     return LocateResult(x, y, heading, 0.9, 10, covariance=np.diag(cov).astype(float))
 

@@ -517,7 +517,8 @@ class Tracker:
         if self.gap_s is not None and not (isinstance(self.gap_s, (int, float)) and self.gap_s > 0):
             raise MapmatchError(f"gap_s must be None or a positive number of seconds, got {self.gap_s!r}")
         a = self.attitude_retry_deg
-        if a is not None and not (isinstance(a, (int, float)) and math.isfinite(a) and a > 0):
+        if a is not None and not (isinstance(a, (int, float)) and not isinstance(a, bool)
+                                  and math.isfinite(a) and a > 0):
             raise MapmatchError(f"attitude_retry_deg must be None or a positive number of degrees, got {a!r}")
         for name in ("repolish_below", "fall_margin", "doubtful_lost_score"):
             v = getattr(self, name)

@@ -671,7 +671,7 @@ class Tracker:
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings,
-                "confident": False if (self._contested() or self._unconfirmed > 0 or self._doubtful) else res.confident}
+                "confident": False if (self._contested() or self._unproven()) else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
                            predicted=pred, timestamp=timestamp, frame=frame)
 
@@ -1013,7 +1013,7 @@ class Tracker:
         not while the track was itself an unsure guess or a relocalisation not yet confirmed
         (``guess_no_fall``), since then where the robot stood is a guess too."""
         return (self.fall_margin is not None and bool(self._hyps) and self._can_box
-                and not (self.guess_no_fall and (self._doubtful or self._unconfirmed > 0)))
+                and not (self.guess_no_fall and self._unproven()))
 
     def _held(self, res: LocateResult, tracked: LocateResult | None) -> _Hyp | None:
         """The lost track's prediction as a rival of an unsure global answer elsewhere
@@ -1088,6 +1088,11 @@ class Tracker:
         if res.confident is None:
             return False
         return not bool(res.confident) or (res.confidence is not None and float(res.confidence) < self.doubt_below)
+
+    def _unproven(self) -> bool:
+        """Whether the track is an unsure relocalisation's guess or a relocalisation whose
+        results still wait for confirmation (``confirm_frames``): not yet evidence of its own."""
+        return self._doubtful or self._unconfirmed > 0
 
     def _contested(self) -> bool:
         """Another live hypothesis (a twin the compass has not ruled out, a rival) runs within

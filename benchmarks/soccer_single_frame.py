@@ -29,7 +29,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mapmatch import Locator, MapmatchError  # noqa: E402
-from mapmatch.heading import angle_diff_deg  # noqa: E402
+from mapmatch.geometry import angle_diff_deg  # noqa: E402
 from mapmatch_soccer_field import field_model  # noqa: E402
 from mapmatch_soccer_field.bench import ORACLE_SPACING_M, oracle  # noqa: E402
 from mapmatch_soccer_field.mapsource import FieldMap  # noqa: E402

@@ -11,10 +11,10 @@ import sys
 from pathlib import Path
 
 MODULES = [
-    "mapmatch", "mapmatch.camera", "mapmatch.grid", "mapmatch.fitness", "mapmatch.optimisers",
-    "mapmatch.interfaces", "mapmatch.rectify", "mapmatch.levelling", "mapmatch.heading", "mapmatch.matcher", "mapmatch.coverage",
-    "mapmatch.attitude", "mapmatch.prior", "mapmatch.confidence", "mapmatch.locator", "mapmatch.result", "mapmatch.tracking",
-    "mapmatch.imageio", "mapmatch.errors", "mapmatch.plugins", "mapmatch.signatures",
+    "mapmatch", "mapmatch.locator", "mapmatch.result", "mapmatch.contracts", "mapmatch.errors", "mapmatch.geometry",
+    "mapmatch.grid", "mapmatch.imageio", "mapmatch.sensors", "mapmatch.features", "mapmatch.heading",
+    "mapmatch.levelling", "mapmatch.fitness", "mapmatch.search", "mapmatch.polish", "mapmatch.uncertainty",
+    "mapmatch.matcher", "mapmatch.tracking", "mapmatch.plugins",
 ]
 
 
@@ -34,7 +34,8 @@ def module_section(name: str) -> list[str]:
     out = [f"## `{name}`", "", _doc(mod), ""]
     for attr in getattr(mod, "__all__", []):
         obj = getattr(mod, attr)
-        if getattr(obj, "__module__", name) != name and name != "mapmatch":
+        home = getattr(obj, "__module__", name) or name
+        if name != "mapmatch" and home != name and not home.startswith(name + "."):
             continue  # documented where it is defined
         if name == "mapmatch":
             out.append(f"- `{attr}` (from `{getattr(obj, '__module__', name)}`)")

@@ -5,7 +5,7 @@ pixels → inverse perspective map → heading → distance-weighted map fitness
 → particle swarm optimisation (eq. 6–7) → pose.
 """
 
-from .camera import Camera, load_camera
+from .geometry import Camera, load_camera
 from .errors import (
     CameraError,
     ImageError,

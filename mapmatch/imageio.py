@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .camera import Camera
+from .geometry import Camera
 from .errors import ImageError
 
 __all__ = ["read_image", "check_image"]

@@ -6,12 +6,12 @@ from typing import Any
 
 import numpy as np
 
-from .camera import Camera, CameraLike, load_camera
-from .attitude import attitude_reading
+from .geometry import Camera, CameraLike, load_camera
 from .errors import MapmatchError, PluginError
 from .matcher import Matcher, Trace
 from .plugins import MapPlugin, PluginRegistry, make_registry
 from .result import LocateResult
+from .sensors import attitude_reading
 from .signatures import accepts
 
 __all__ = ["Locator"]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 
 WORKED_CAMERA = {
     "width": 640, "height": 480, "fx": 320.0, "fy": 320.0, "cx": 319.5, "cy": 239.5,

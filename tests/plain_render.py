@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 
 
 def plain_frame(field, camera: Camera, *, x: float, y: float, heading_deg: float,

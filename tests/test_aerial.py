@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from mapmatch import Locator
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.cli import main as cli
 from mapmatch.errors import CameraError, MapError, NoFeaturesError, PluginError
-from mapmatch.heading import angle_diff_deg
+from mapmatch.geometry import angle_diff_deg
 
 rasterio = pytest.importorskip("rasterio")
 
@@ -174,7 +174,7 @@ def test_prior_window_keeps_the_work_flat_on_a_larger_map():
     from mapmatch_aerial.bench import mosaic
     from mapmatch_aerial.mapsource import OrthoMap
     from mapmatch_aerial.plugin import build_matcher
-    from mapmatch.optimisers import ParticleSwarm
+    from mapmatch.search import ParticleSwarm
 
     s = sample(rng=3)
     base = make_ortho("demo")

@@ -57,7 +57,7 @@ def test_oracle_a_tie_is_unsolvable_wherever_the_truth_is(carpet_grid):
     still fits as well elsewhere, so the frame stays unsolvable (not solvable by the
     search's scan order)."""
     from mapmatch.fitness import Fitness
-    from mapmatch.optimisers import Exhaustive
+    from mapmatch.search import Exhaustive
 
     local = np.column_stack([np.full(21, 1.2), np.linspace(-0.5, 0.5, 21)])
     first = Exhaustive().maximise(Fitness(carpet_grid, local, heading_deg=90.0), carpet_grid.search_bounds).x

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from mapmatch.camera import Camera, load_camera, paper_ipm
+from mapmatch.geometry import Camera, load_camera, paper_ipm
 from mapmatch.errors import CameraError
 
 from .conftest import WORKED_CAMERA

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapmatch.confidence import confidence_of, peak_covariance
+from mapmatch.uncertainty import confidence_of, peak_covariance
 
 
 def test_covariance_of_a_quadratic_peak():

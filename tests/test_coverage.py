@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapmatch.camera import Camera
-from mapmatch.coverage import Coverage, Footprint, Penalised
+from mapmatch.geometry import Camera
+from mapmatch.fitness import Coverage, Footprint, Penalised
 from mapmatch.errors import MapmatchError
 from mapmatch.fitness import Fitness
 from mapmatch_soccer_field.field import field_model

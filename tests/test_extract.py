@@ -6,9 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.errors import NoFeaturesError
-from mapmatch.kernels import line_runs
+from mapmatch_soccer_field._kernels import line_runs
 from mapmatch_soccer_field.extract import LineExtractor, line_run_limits
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
 

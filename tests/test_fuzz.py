@@ -24,13 +24,13 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from mapmatch import Locator, MapmatchError, load_camera
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.grid import MapGrid
 from mapmatch.heading import HoughHeading
 from mapmatch.imageio import check_image, read_image
 from mapmatch.matcher import Matcher, MatchSettings
-from mapmatch.optimisers import ParticleSwarm
-from mapmatch.rectify import GroundRectifier
+from mapmatch.search import ParticleSwarm
+from mapmatch.features import GroundRectifier
 from mapmatch.tracking import Tracker
 
 BASE_CAMERA = {"width": 64, "height": 48, "fx": 32.0, "fy": 32.0, "cx": 31.5, "cy": 23.5,

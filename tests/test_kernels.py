@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapmatch.attitude import AttitudeFitness
-from mapmatch.camera import Camera
+from mapmatch.polish import AttitudeFitness
+from mapmatch.geometry import Camera
 from mapmatch.fitness import bilinear
 from mapmatch.grid import MapGrid
 from mapmatch_soccer_field.field import field_model
@@ -77,7 +77,7 @@ def test_wild_poses_read_inside_the_rasters(grid, pixels):
 
 
 def test_the_swarms_fused_path_equals_fitness_minus_penalty():
-    from mapmatch.coverage import Coverage, Footprint, Penalised
+    from mapmatch.fitness import Coverage, Footprint, Penalised
     from mapmatch.fitness import Fitness
     from mapmatch_soccer_field.render import visible_line_points
 
@@ -133,7 +133,7 @@ def _numpy_move(x, v, pbest, pval, gbest, r, inertia, c1, c2, lo, hi, vmax, k, r
 
 @pytest.mark.parametrize("k, reflect, clamp", [(0, False, False), (0, True, False), (3, True, True), (5, False, True)])
 def test_swarm_move_is_numpys_arithmetic(k, reflect, clamp):
-    from mapmatch import kernels
+    from mapmatch.search import _kernels as kernels
 
     rng = np.random.default_rng(k)
     lo, hi = np.array([-1.0, 0.0, -10.0]), np.array([1.0, 2.0, 10.0])
@@ -151,7 +151,7 @@ def test_swarm_move_is_numpys_arithmetic(k, reflect, clamp):
 
 
 def test_unseen_samples_equal_brute_force_distances():
-    from mapmatch import kernels
+    from mapmatch.fitness import _kernels as kernels
 
     rng = np.random.default_rng(1)
     cell = 0.05
@@ -170,7 +170,7 @@ def test_unseen_samples_equal_brute_force_distances():
 
 
 def test_swarm_remember_keeps_personal_bests_like_numpy():
-    from mapmatch import kernels
+    from mapmatch.search import _kernels as kernels
 
     rng = np.random.default_rng(2)
     x, pbest = rng.random((30, 3)), rng.random((30, 3))
@@ -206,7 +206,7 @@ def _numpy_fit(q):
 
 
 def test_segment_fit_selects_and_fits_like_numpy():
-    from mapmatch import kernels
+    from mapmatch.levelling import _kernels as kernels
 
     rng = np.random.default_rng(4)
     # a line on the ground y = 0.5 x + 0.2 for x in [0.5, 2.5] m, with outliers and clutter
@@ -228,8 +228,8 @@ def test_segment_fit_selects_and_fits_like_numpy():
 
 
 def test_squareness_costs_match_the_camera_model():
-    from mapmatch import kernels
-    from mapmatch.attitude import camera_rays
+    from mapmatch.levelling import _kernels as kernels
+    from mapmatch.polish import camera_rays
 
     # four ground segments at right angles, seen by the camera 1° more tilted than nominal
     actual = CAM.with_(tilt_deg=CAM.tilt_deg + 1.0, roll_deg=0.5)
@@ -251,7 +251,7 @@ def test_squareness_costs_match_the_camera_model():
 
 
 def test_missed_at_free_poses_matches_numpy():
-    from mapmatch.coverage import Coverage, Footprint
+    from mapmatch.fitness import Coverage, Footprint
     from mapmatch_soccer_field.render import visible_line_points
 
     grid = FieldMap(field_model("spl"), search_margin_m=0.3).grid()
@@ -277,15 +277,15 @@ def test_missed_at_free_poses_matches_numpy():
 
 @pytest.mark.parametrize("h, t, r", [(0.0, 30.0, 0.0), (35.0, 31.5, -2.0), (-170.0, 12.0, 7.5)])
 def test_compiled_rotation_is_the_conventions_rotation(h, t, r):
-    from mapmatch import kernels
-    from mapmatch.camera import rotation_matrix
+    from mapmatch.geometry import _kernels as kernels
+    from mapmatch.geometry import rotation_matrix
 
     R = kernels._rotation(h, t, r)[0]
     np.testing.assert_allclose(np.array(R).reshape(3, 3), rotation_matrix(h, t, r), atol=1e-15)
 
 
 def test_compiled_inverse_perspective_map_is_the_numpy_one_bit_for_bit():
-    from mapmatch.camera import rays_to_ground
+    from mapmatch.geometry import rays_to_ground
 
     cam = CAM.with_(tilt_deg=31.3, roll_deg=-1.2)
     uv = np.vstack([np.random.default_rng(2).uniform(-50, 700, (3000, 2)), [[np.nan, 3.0], [320.0, 0.0]]])
@@ -298,7 +298,7 @@ def test_compiled_inverse_perspective_map_is_the_numpy_one_bit_for_bit():
 
 
 def test_polish_cost_is_cauchy_plus_attitude_priors_around_their_centre():
-    from mapmatch.kernels import _cost
+    from mapmatch.polish._kernels import _cost
 
     r = np.array([0.0, 0.1, -0.2])
     c2 = 0.04 ** 2

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mapmatch import Locator
-from mapmatch.attitude import camera_rays
-from mapmatch.interfaces import TopView
+from mapmatch.polish import camera_rays
+from mapmatch.contracts import TopView
 from mapmatch.levelling import LineLevelling
 from mapmatch_soccer_field.plugin import default_camera, render
 

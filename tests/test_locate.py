@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mapmatch import ImageError, Locator, MapmatchError, NoFeaturesError
-from mapmatch.heading import angle_diff_deg
+from mapmatch.geometry import angle_diff_deg
 from mapmatch_soccer_field import field_model
 from mapmatch_soccer_field.plugin import render
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mapmatch.errors import OptimiserError
-from mapmatch.optimisers import Exhaustive, ParticleSwarm
+from mapmatch.search import Exhaustive, ParticleSwarm
 
 
 def sphere(X):

@@ -11,7 +11,7 @@ import pytest
 from mapmatch import Locator
 from mapmatch.cli import main
 from mapmatch.errors import PluginError
-from mapmatch.optimisers import OptimiseResult
+from mapmatch.search import OptimiseResult
 from mapmatch.plugins import OptimiserPlugin, hookimpl, make_registry
 from mapmatch.plugins import manager as manager_mod
 

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from mapmatch.attitude import AttitudeFitness, refine_least_squares
-from mapmatch.camera import Camera
+from mapmatch.polish import AttitudeFitness, refine_least_squares
+from mapmatch.geometry import Camera
 from mapmatch.grid import MapGrid
-from mapmatch.prior import PositionPrior
+from mapmatch.fitness import PositionPrior
 from mapmatch_soccer_field.field import field_model
 from mapmatch_soccer_field.mapsource import FieldMap
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
@@ -145,7 +145,7 @@ def test_position_prior_with_a_heading_penalises_turning_away():
 
 
 def test_attitude_prior_pays_for_corrections_in_sigmas():
-    from mapmatch.prior import AttitudePrior
+    from mapmatch.fitness import AttitudePrior
 
     g = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
     p = AttitudePrior(_Flat(g), (1.5, 1.0, 0.02), 0.04)
@@ -206,7 +206,7 @@ def test_separated_peaks_are_best_first_and_apart():
 
 
 def test_attitude_prior_centred_on_a_reading():
-    from mapmatch.prior import AttitudePrior
+    from mapmatch.fitness import AttitudePrior
 
     g = MapGrid.from_features(np.eye(20, dtype=bool), cell_m=0.1, origin=(0.0, 0.0))
     p = AttitudePrior(_Flat(g), (0.5, 0.5, 0.02), 0.04, centre=(1.2, -0.4))

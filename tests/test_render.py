@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch_soccer_field.field import field_model
 from mapmatch_soccer_field.render import Scene, render_frame, visible_line_points
 

@@ -708,7 +708,7 @@ def _fix(x, y, heading, cov):
 def test_fusion_is_the_kalman_update_and_odometry_holds_the_flat_direction(loc):
     """Prediction (0, 0, 10°) with σ = (1 cm, 1 cm, 1°); the fix (2 cm, 50 cm, 12°) is sure
     in x (1 cm), says nothing in y (1 m: a line along y) and has σ 1° in heading."""
-    from mapmatch.tracking import _Hyp
+    from mapmatch.tracking.tracker import _Hyp
 
     tr = Tracker(loc, rng=0)
     h = _Hyp(np.array([0.0, 0.0, 10.0]), 0.9, cov=np.diag([1e-4, 1e-4, 1.0]))
@@ -730,7 +730,7 @@ def test_fusion_takes_the_fix_when_the_update_would_overshoot_it(loc):
     correlated with x (a view along the line at y = 1.4); the fix lies 15 cm along y. The
     Kalman update would move x by 1.4 m, ten times as far as the fix is: an extrapolation
     of a correlation the prediction learned from earlier fixes. The fix is taken instead."""
-    from mapmatch.tracking import _Hyp
+    from mapmatch.tracking.tracker import _Hyp
 
     tr = Tracker(loc, rng=0)
     P = np.array([[0.0979, 0.0023, -0.0454], [0.0023, 1e-4, -0.0009], [-0.0454, -0.0009, 0.3666]])

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mapmatch import Locator, MapmatchError
-from mapmatch.camera import Camera
-from mapmatch.downsampling import Downsampled
+from mapmatch.geometry import Camera
+from mapmatch.features import Downsampled
 from mapmatch.errors import CameraError, ImageError
 from mapmatch.tracking import Tracker
 from mapmatch_soccer_field.extract import LineExtractor

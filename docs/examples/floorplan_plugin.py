@@ -15,15 +15,15 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
-from mapmatch.camera import Camera, load_camera
+from mapmatch.geometry import Camera, load_camera
 from mapmatch.errors import MapError, NoFeaturesError
 from mapmatch.grid import MapGrid
 from mapmatch.heading import HoughHeading
 from mapmatch.imageio import read_image
-from mapmatch.interfaces import FeaturePixels
+from mapmatch.contracts import FeaturePixels
 from mapmatch.matcher import Matcher, MatchSettings
 from mapmatch.plugins import MapPlugin, hookimpl
-from mapmatch.rectify import GroundRectifier
+from mapmatch.features import GroundRectifier
 
 CAMERA = {"width": 320, "height": 240, "fx": 200.0, "fy": 200.0, "cx": 159.5, "cy": 119.5,
           "height_m": 1.0, "tilt_deg": 40.0}

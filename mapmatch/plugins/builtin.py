@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..optimisers import Exhaustive, ParticleSwarm
+from ..search import Exhaustive, ParticleSwarm
 from .hookspec import hookimpl
 from .types import OptimiserPlugin
 

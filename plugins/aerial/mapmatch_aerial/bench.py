@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.errors import MapmatchError
-from mapmatch.heading import angle_diff_deg
-from mapmatch.optimisers import Exhaustive, ParticleSwarm
+from mapmatch.geometry import angle_diff_deg
+from mapmatch.search import Exhaustive, ParticleSwarm
 
 from .georef import GeoRaster, read_geotiff
 from .render import render_view, sample_pose

@@ -21,13 +21,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mapmatch.camera import Camera
-from mapmatch.confidence import confidence_of, peak_covariance
+from mapmatch.geometry import Camera
+from mapmatch.uncertainty import confidence_of, peak_covariance
 from mapmatch.errors import CameraError, MapError, NoFeaturesError
-from mapmatch.heading import HeadingEstimate, finite_heading, wrap_deg
+from mapmatch.heading import HeadingEstimate
+from mapmatch.geometry import finite_heading, wrap_deg
 from mapmatch.imageio import check_image
-from mapmatch.interfaces import FeaturePixels, TopView
-from mapmatch.optimisers import OptimiseResult, pattern_search
+from mapmatch.contracts import FeaturePixels, TopView
+from mapmatch.search import OptimiseResult, pattern_search
 from mapmatch.result import Hypothesis, LocateResult
 
 from .fitness import LevelMap, OrientedFitness, ViewPoints

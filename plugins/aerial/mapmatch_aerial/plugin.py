@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mapmatch.camera import Camera, load_camera
+from mapmatch.geometry import Camera, load_camera
 from mapmatch.errors import MapError, PluginError
 from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
 

@@ -11,7 +11,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.errors import CameraError, MapError
 
 from .georef import GeoRaster

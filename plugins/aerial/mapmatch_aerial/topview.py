@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.errors import CameraError, NoFeaturesError
 
 from .render import footprint

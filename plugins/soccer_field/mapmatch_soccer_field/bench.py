@@ -38,7 +38,7 @@ from mapmatch.bench.progress import progress
 from mapmatch.bench.report import fmt, md_table, write_report
 from mapmatch.bench.runner import run_pool
 from mapmatch.bench.yardstick import yardstick_ms
-from mapmatch.attitude import attitude_reading
+from mapmatch.sensors import attitude_reading
 from mapmatch.errors import MapmatchError
 
 from .field import field_model
@@ -221,7 +221,7 @@ def oracle(grid: Any, points: np.ndarray, *, x: float, y: float, heading_deg: fl
         ``solvable`` (1.0 when ``error_m`` is within 30 cm, else 0.0).
     """
     from mapmatch.fitness import Fitness
-    from mapmatch.optimisers import Exhaustive
+    from mapmatch.search import Exhaustive
 
     pts = np.asarray(points, float).reshape(-1, 2)
     if len(pts) == 0:

@@ -7,10 +7,10 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 from mapmatch.errors import NoFeaturesError
-from mapmatch.interfaces import FeaturePixels
-from mapmatch.kernels import line_runs
+from mapmatch.contracts import FeaturePixels
+from ._kernels import line_runs
 
 __all__ = ["LineExtractor", "RunLimits", "line_run_limits"]
 

@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 
 from .field import FieldModel
 from .render import Scene

@@ -6,14 +6,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mapmatch.camera import Camera, load_camera
-from mapmatch.downsampling import Downsampled
+from mapmatch.geometry import Camera, load_camera
+from mapmatch.features import Downsampled
 from mapmatch.errors import PluginError
 from mapmatch.heading import HoughHeading
 from mapmatch.levelling import LineLevelling
 from mapmatch.matcher import Matcher, MatchSettings
 from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
-from mapmatch.rectify import GroundRectifier
+from mapmatch.features import GroundRectifier
 
 from .extract import LineExtractor
 from .field import field_model

@@ -24,7 +24,7 @@ from typing import Any, Iterable, Sequence
 import cv2
 import numpy as np
 
-from mapmatch.camera import Camera
+from mapmatch.geometry import Camera
 
 from .field import FieldModel
 from .render import Scene, render_frame

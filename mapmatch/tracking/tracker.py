@@ -28,15 +28,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .attitude import attitude_reading
-from .errors import MapmatchError, NoFeaturesError
-from .grid import MapGrid
-from .heading import HeadingEstimate, angle_diff_deg, wrap_deg
-from .optimisers import ParticleSwarm
-from .result import Hypothesis, LocateResult
-from .signatures import accepts
+from ..errors import MapmatchError, NoFeaturesError
+from ..geometry import angle_diff_deg, wrap_deg
+from ..grid import MapGrid
+from ..heading import GatedHeading
+from ..result import Hypothesis, LocateResult
+from ..search import ParticleSwarm
+from ..sensors import attitude_reading
+from ..signatures import accepts
 
-__all__ = ["Tracker", "TrackResult", "Symmetry", "GatedHeading", "map_symmetries", "predict_pose"]
+__all__ = ["Tracker", "TrackResult", "Symmetry", "map_symmetries", "predict_pose"]
 
 # what the lone-frame peak covariance is scaled by on tracked frames, so that the bench's
 # 1-σ ellipse holds the truth in 68 % of them (fitted on the default sequence, seed 0;
@@ -152,34 +153,6 @@ def predict_pose(pose: np.ndarray, odometry: Sequence[float] | None) -> np.ndarr
     return np.array([p[0] + dx * math.cos(h) - dy * math.sin(h),
                      p[1] + dx * math.sin(h) + dy * math.cos(h),
                      wrap_deg(p[2] + dth)])
-
-
-@dataclass(frozen=True)
-class GatedHeading:
-    """A heading estimator that trusts its inner one only near the prior.
-
-    While tracking, the odometry prediction is a better heading than a line seen in a
-    single frame (a centre-circle chord or a curve may snap the line heading 45° off);
-    a line heading within ``max_deg`` of the prior refines it, any other falls back to
-    the prior (the matcher then sweeps headings around it, if its settings say so).
-
-    Parameters
-    ----------
-    inner : object
-        ``inner.estimate(top, prior_deg) -> HeadingEstimate`` (e.g. ``HoughHeading``).
-    max_deg : float
-        Largest accepted difference from the prior, degrees.
-    """
-
-    inner: Any
-    max_deg: float = 12.0
-
-    def estimate(self, top: Any, prior_deg: float) -> HeadingEstimate:
-        """The inner estimate if it is within ``max_deg`` of ``prior_deg``, else the prior."""
-        est = self.inner.estimate(top, prior_deg)
-        if est.source != "prior" and abs(float(angle_diff_deg(est.heading_deg, prior_deg))) > self.max_deg:
-            return HeadingEstimate(float(wrap_deg(prior_deg)), "prior")
-        return est
 
 
 @dataclass

@@ -20,8 +20,8 @@ from typing import Any, Mapping, Union
 import cv2
 import numpy as np
 
-from . import kernels
-from .errors import CameraError
+from ..errors import CameraError
+from . import _kernels as kernels
 
 __all__ = [
     "Camera",

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from . import kernels
-from .attitude import camera_rays
-from .camera import Camera
-from .grid import point_raster
-from .interfaces import TopView
+from ..contracts import TopView
+from ..geometry import Camera
+from ..grid import point_raster
+from ..polish.attitude import camera_rays
+from . import _kernels as kernels
 
 __all__ = ["LineLevelling"]
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .camera import Camera
-from .interfaces import FeaturePixels, TopView
+from ..contracts import FeaturePixels, TopView
+from ..geometry import Camera
 
 __all__ = ["GroundRectifier"]
 

@@ -16,13 +16,13 @@ from typing import Any, Sequence
 
 import cv2
 
-from . import __version__
-from .attitude import attitude_reading
-from .errors import ImageError, MapmatchError, PluginError
-from .heading import angle_diff_deg
-from .imageio import read_image
-from .locator import Locator
-from .plugins import make_registry
+from .. import __version__
+from ..errors import ImageError, MapmatchError, PluginError
+from ..geometry import angle_diff_deg
+from ..imageio import read_image
+from ..locator import Locator
+from ..plugins import make_registry
+from ..sensors import attitude_reading
 
 __all__ = ["main", "build_parser", "parse_key_values"]
 
@@ -238,7 +238,7 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
                   registry=make_registry(), **_options(args))
     tracker = None
     if args.track:
-        from .tracking import Tracker
+        from ..tracking import Tracker
 
         tracker = Tracker(loc, rng=args.seed)
     with _frame_lines(args.frame_data) as per_frame:

@@ -1,31 +1,35 @@
-"""The four interfaces a map plugin composes, and the data that flows between them.
+"""The contracts of the pipeline: the stages a plugin composes and the data between them.
 
 Data flows one way::
 
     image ──FeatureExtractor──▶ FeaturePixels ──PerspectiveRectifier──▶ TopView
-          ──(heading)──▶ Fitness(MapSource.grid()) ──Optimiser──▶ pose
+          ──HeadingEstimator──▶ HeadingEstimate ──Fitness(MapSource.grid())──▶ Optimiser ──▶ pose
 
-Plugins implement these with plain classes; the Protocols only document (and let
-``isinstance`` check) what the :class:`~mapmatch.locator.Locator` calls.
+Plugins implement these with plain classes; the Protocols state (and let ``isinstance``
+check) what the :class:`~mapmatch.matcher.Matcher` calls.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .camera import Camera
-from .grid import MapGrid
-from .optimisers import Optimiser
+if TYPE_CHECKING:
+    from .geometry import Camera
+    from .grid import MapGrid
+    from .search import OptimiseResult
 
 __all__ = [
     "FeaturePixels",
     "TopView",
+    "HeadingEstimate",
     "MapSource",
     "FeatureExtractor",
     "PerspectiveRectifier",
+    "HeadingEstimator",
+    "Levelling",
     "Optimiser",
 ]
 
@@ -78,6 +82,28 @@ class TopView:
     uv: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
+class HeadingEstimate:
+    """A heading and where it came from.
+
+    Attributes
+    ----------
+    heading_deg : float
+        Heading, counter-clockwise from +x, in (−180, 180].
+    source : str
+        ``"hough"`` (from a line) or ``"prior"`` (no line qualified).
+    line_angle_deg : float or None
+        Direction of the longest line in the camera's ground frame, in [0, 180).
+    line_length_px : float
+        Its length in top-view cells (0 when none).
+    """
+
+    heading_deg: float
+    source: str
+    line_angle_deg: float | None = None
+    line_length_px: float = 0.0
+
+
 @runtime_checkable
 class MapSource(Protocol):
     """Gives the map as a grid (binary features, ``w`` of eq. 8, cell size, origin)."""
@@ -102,4 +128,46 @@ class PerspectiveRectifier(Protocol):
 
     def rectify(self, features: FeaturePixels, camera: Camera) -> TopView:
         """Project feature pixels onto the ground plane."""
+        ...
+
+
+
+@runtime_checkable
+class HeadingEstimator(Protocol):
+    """Top view + compass prior → heading (soccer: the longest line, ``k·90°`` nearest the prior)."""
+
+    def estimate(self, top: TopView, prior_deg: float) -> HeadingEstimate:
+        """The heading of the camera whose top view is ``top``, given a prior in degrees."""
+        ...
+
+
+@runtime_checkable
+class Levelling(Protocol):
+    """Top view + nominal camera → the camera's unannounced ``(Δtilt, Δroll)``, degrees."""
+
+    def estimate(self, top: TopView, camera: Camera) -> tuple[float, float]:
+        """The tilt and roll corrections that make the top view look right."""
+        ...
+
+
+@runtime_checkable
+class Optimiser(Protocol):
+    """Maximises a vectorised objective over a box."""
+
+    name: str
+
+    def maximise(
+        self,
+        f: Objective,
+        bounds: np.ndarray,
+        *,
+        rng: Any = None,
+        steps: np.ndarray | None = None,
+        record: bool = False,
+    ) -> OptimiseResult:
+        """Maximise ``f`` over ``bounds`` (shape (d, 2)).
+
+        ``steps`` (shape (d,)) is the lattice spacing of the problem (map cell, degree),
+        used by lattice-based optimisers; ``record`` asks for the per-iteration history.
+        """
         ...

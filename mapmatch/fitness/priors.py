@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .fitness import PenalisedObjective
+from .objective import PenalisedObjective
 
 __all__ = ["AttitudePrior", "PositionPrior"]
 

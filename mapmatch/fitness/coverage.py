@@ -24,12 +24,13 @@ from typing import Any
 import cv2
 import numpy as np
 
-from . import kernels
-from .attitude import camera_rays
-from .camera import Camera
-from .errors import MapmatchError
-from .fitness import PenalisedObjective, _rotate
-from .grid import MapGrid
+from ..errors import MapmatchError
+from ..geometry import Camera
+from ..grid import MapGrid
+from ..polish.attitude import camera_rays
+from . import _kernels as kernels
+from .cells import _rotate
+from .objective import PenalisedObjective
 
 __all__ = ["Footprint", "Coverage", "Penalised"]
 

@@ -1,4 +1,5 @@
-"""Heading from the longest straight line of the top view, disambiguated by a compass prior."""
+"""Heading from the longest straight line of the top view, disambiguated by a compass prior
+(the paper's §3.3), for maps whose lines run along a few directions."""
 
 from __future__ import annotations
 
@@ -8,61 +9,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .errors import MapmatchError
-from .grid import point_raster
-from .interfaces import TopView
+from ..contracts import HeadingEstimate, TopView
+from ..geometry import angle_diff_deg, wrap_deg
+from ..grid import point_raster
 
-__all__ = ["HeadingEstimate", "HoughHeading", "wrap_deg", "angle_diff_deg", "finite_heading"]
-
-
-def wrap_deg(a: float | np.ndarray) -> float | np.ndarray:
-    """Wrap angles to (−180, 180] degrees."""
-    r = -((-np.asarray(a, dtype=float) + 180.0) % 360.0 - 180.0)
-    return float(r) if np.ndim(r) == 0 else r
-
-
-def finite_heading(h: object) -> float:
-    """A heading prior as a finite float, degrees.
-
-    Raises
-    ------
-    MapmatchError
-        When ``h`` is not a number or not finite.
-    """
-    try:
-        v = float(h)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise MapmatchError(f"heading prior must be a number of degrees, got {h!r}") from None
-    if not math.isfinite(v):
-        raise MapmatchError(f"heading prior must be finite, got {h!r}")
-    return v
-
-
-def angle_diff_deg(a: float | np.ndarray, b: float | np.ndarray) -> float | np.ndarray:
-    """Signed smallest difference ``a − b`` in (−180, 180] degrees."""
-    return wrap_deg(np.asarray(a, float) - np.asarray(b, float))
-
-
-@dataclass(frozen=True)
-class HeadingEstimate:
-    """A heading and where it came from.
-
-    Attributes
-    ----------
-    heading_deg : float
-        Heading, counter-clockwise from +x, in (−180, 180].
-    source : str
-        ``"hough"`` (from a line) or ``"prior"`` (no line qualified).
-    line_angle_deg : float or None
-        Direction of the longest line in the camera's ground frame, in [0, 180).
-    line_length_px : float
-        Its length in top-view cells (0 when none).
-    """
-
-    heading_deg: float
-    source: str
-    line_angle_deg: float | None = None
-    line_length_px: float = 0.0
+__all__ = ["HoughHeading"]
 
 
 @dataclass(frozen=True)

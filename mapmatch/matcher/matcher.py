@@ -13,20 +13,17 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .camera import Camera
-from .errors import MapmatchError, NoFeaturesError
-from .fitness import Fitness
-from .grid import MapGrid
-from .heading import HeadingEstimate, finite_heading, wrap_deg
-from .imageio import check_image
-from .interfaces import FeatureExtractor, FeaturePixels, MapSource, PerspectiveRectifier, TopView
-from .attitude import AttitudeFitness, padding_cells, refine_least_squares, tilt_sensitivity_m_per_deg
-from .attitude import attitude_reading as attitude_reading_checked
-from .confidence import Uncertainty, confidence_of, peak_covariance
-from .coverage import Coverage, Footprint, Penalised
-from .optimisers import OptimiseResult, Optimiser, ParticleSwarm, pattern_search
-from .prior import AttitudePrior, PositionPrior
-from .result import Hypothesis, LocateResult
+from ..contracts import FeatureExtractor, FeaturePixels, HeadingEstimate, MapSource, Optimiser, PerspectiveRectifier, TopView
+from ..errors import MapmatchError, NoFeaturesError
+from ..fitness import AttitudePrior, Coverage, Fitness, Footprint, Penalised, PositionPrior
+from ..geometry import Camera, finite_heading, wrap_deg
+from ..grid import MapGrid
+from ..imageio import check_image
+from ..polish import AttitudeFitness, padding_cells, refine_least_squares, tilt_sensitivity_m_per_deg
+from ..result import Hypothesis, LocateResult
+from ..search import OptimiseResult, ParticleSwarm, pattern_search
+from ..sensors import attitude_reading as attitude_reading_checked
+from ..uncertainty import Uncertainty, confidence_of, peak_covariance
 
 __all__ = ["MatchSettings", "Matcher", "Observation", "Trace"]
 

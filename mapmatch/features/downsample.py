@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .errors import ImageError
-from .interfaces import FeatureExtractor, FeaturePixels
+from ..contracts import FeatureExtractor, FeaturePixels
+from ..errors import ImageError
 
 __all__ = ["Downsampled"]
 
@@ -35,7 +35,7 @@ class Downsampled:
 
     Examples
     --------
-    >>> from mapmatch.camera import Camera
+    >>> from mapmatch.geometry import Camera
     >>> cam = Camera(640, 480, 320.0, 320.0, 319.5, 239.5, 0.6, 30.0)
     >>> small = cam.scaled(2)
     >>> (small.width, small.fx, small.cx)

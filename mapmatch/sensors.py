@@ -1,0 +1,50 @@
+"""Readings of the sensors a caller may pass (an attitude sensor), checked once."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .errors import MapmatchError
+
+__all__ = ["attitude_reading"]
+
+
+def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, float] | None:
+    """An attitude sensor's ``(tilt_deg, roll_deg)`` and its 1-σ as one checked triple.
+
+    Parameters
+    ----------
+    attitude_deg : (float, float) or None
+        The camera's tilt and roll (``camera.json``'s convention), degrees.
+    sigma_deg : float
+        The reading's 1-σ error, degrees, in [0.001, 90].
+
+    Returns
+    -------
+    (tilt_deg, roll_deg, sigma_deg) or None
+        None when ``attitude_deg`` is None.
+
+    Raises
+    ------
+    MapmatchError
+        When the reading is not two numbers of degrees within ±180 or the σ is outside
+        [0.001, 90].
+    """
+    if attitude_deg is None:
+        return None
+    try:
+        t, r = (float(v) for v in attitude_deg)
+        sig = float(sigma_deg)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"attitude_deg must be (tilt_deg, roll_deg) and attitude_sigma_deg a number, "
+                            f"got {attitude_deg!r} and {sigma_deg!r}") from None
+    if not (math.isfinite(t) and math.isfinite(r) and abs(t) <= 180.0 and abs(r) <= 180.0):
+        raise MapmatchError(f"attitude_deg must be two finite numbers of degrees within ±180, got {attitude_deg!r}")
+    # below a thousandth of a degree the prior's weight overflows; above 90° it says nothing
+    if not (math.isfinite(sig) and _MIN_SIGMA_DEG <= sig <= 90.0):
+        raise MapmatchError(f"attitude_sigma_deg must be a number of degrees in [0.001, 90], got {sigma_deg!r}")
+    return t, r, sig
+
+
+_MIN_SIGMA_DEG = 1e-3

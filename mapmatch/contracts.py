@@ -19,6 +19,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .geometry import Camera
     from .grid import MapGrid
+    from .result import LocateResult
     from .search import OptimiseResult
 
 __all__ = [
@@ -26,11 +27,14 @@ __all__ = [
     "TopView",
     "HeadingEstimate",
     "MapSource",
+    "MultiResolutionMapSource",
     "FeatureExtractor",
     "PerspectiveRectifier",
     "HeadingEstimator",
     "Levelling",
     "Optimiser",
+    "Capabilities",
+    "MatcherProtocol",
 ]
 
 
@@ -114,6 +118,16 @@ class MapSource(Protocol):
 
 
 @runtime_checkable
+class MultiResolutionMapSource(MapSource, Protocol):
+    """A map source that can also rasterise its map at another cell size (the polish reads a
+    finer one: the paint's true width)."""
+
+    def at_resolution(self, cell_m: float) -> MapSource:
+        """The same map with cells of ``cell_m`` metres."""
+        ...
+
+
+@runtime_checkable
 class FeatureExtractor(Protocol):
     """Image → feature pixels (soccer: line pixels; aerial: edges)."""
 
@@ -170,4 +184,72 @@ class Optimiser(Protocol):
         ``steps`` (shape (d,)) is the lattice spacing of the problem (map cell, degree),
         used by lattice-based optimisers; ``record`` asks for the per-iteration history.
         """
+        ...
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a matcher can do beyond a global search of one image; a tracker reads these
+    instead of guessing from signatures.
+
+    Attributes
+    ----------
+    search_box : bool
+        ``run(box=...)`` searches only a box around a prediction.
+    seeds : bool
+        ``run(optimiser=..., seeds=...)`` runs a given optimiser started at given positions.
+    position_prior : bool
+        ``run(position_prior=...)`` (and ``polish``) pay for leaving a predicted pose.
+    attitude_reading : bool
+        ``locate``/``observe(attitude_reading=...)`` take an attitude sensor's reading.
+    observe : bool
+        ``observe(image)`` extracts a frame once; ``run``/``polish(observed=...)`` reuse it.
+    tracking_look : bool
+        ``observe(tracking=True)``: a cheaper look at a frame whose pose is predicted.
+    carry_attitude : bool
+        ``observe(attitude=...)`` rectifies with a given ``(Δtilt, Δroll)``.
+    polish : bool
+        ``polish(image, pose=...)`` refines a given pose without a search.
+    second_look : bool
+        ``run(second_look=False)`` turns off the matcher's own retry of an unsure search.
+    """
+
+    search_box: bool = False
+    seeds: bool = False
+    position_prior: bool = False
+    attitude_reading: bool = False
+    observe: bool = False
+    tracking_look: bool = False
+    carry_attitude: bool = False
+    polish: bool = False
+    second_look: bool = False
+
+
+@runtime_checkable
+class MatcherProtocol(Protocol):
+    """One camera on one map: what :class:`~mapmatch.locator.Locator` and
+    :class:`~mapmatch.tracking.Tracker` call. The core :class:`~mapmatch.matcher.Matcher`
+    composes the stages above; a plugin may bring its own (the aerial plugin does).
+
+    A matcher keeps no state between calls (one may serve many threads). The keyword
+    arguments of ``run`` beyond ``heading_deg``, ``rng`` and ``record`` are those its
+    ``capabilities`` declare.
+    """
+
+    camera: Camera
+    grid: MapGrid
+    capabilities: Capabilities
+
+    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+               attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
+        """Locate the camera in one image."""
+        ...
+
+    def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None, record: bool = False,
+            **search: Any) -> tuple[LocateResult, Any]:
+        """Locate the camera in one image; also return what each stage produced."""
+        ...
+
+    def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None, wide: bool) -> MatcherProtocol:
+        """The matcher a tracker searches predicted frames with (the same map, no rebuild)."""
         ...

@@ -8,11 +8,12 @@ import numpy as np
 
 from .geometry import Camera, CameraLike, load_camera
 from .errors import MapmatchError, PluginError
+from .grid import MapGrid
 from .matcher import Matcher, Trace
 from .plugins import MapPlugin, PluginRegistry, make_registry
 from .result import LocateResult
 from .sensors import attitude_reading
-from .signatures import accepts
+from .tracking.config import TrackerConfig
 
 __all__ = ["Locator"]
 
@@ -74,7 +75,6 @@ class Locator:
         self.matcher: Matcher = self.plugin.matcher(
             self.camera, preset=self.preset, optimiser=optimiser, make_optimiser=make_optimiser, **options
         )
-        self._can_read = accepts(self.matcher.locate, "attitude_reading")
 
     def _camera(self, camera: CameraLike | None) -> Camera:
         if camera is not None:
@@ -84,9 +84,19 @@ class Locator:
         return self.plugin.default_camera()
 
     @property
-    def grid(self):
+    def grid(self) -> MapGrid:
         """The map grid (built once)."""
         return self.matcher.grid
+
+    def tracker_config(self, **options: Any) -> TrackerConfig:
+        """The tracker options for this plugin: its calibrated values, then ``options`` (flat names).
+
+        Raises
+        ------
+        MapmatchError
+            On an unknown option or a value outside its declaration.
+        """
+        return TrackerConfig().with_values(**{**self.plugin.tracker, **options})
 
     def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
                attitude_deg: tuple[float, float] | None = None, attitude_sigma_deg: float = 0.5) -> LocateResult:
@@ -121,7 +131,7 @@ class Locator:
         reading = attitude_reading(attitude_deg, attitude_sigma_deg)
         if reading is None:
             return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
-        if not self._can_read:
+        if not self.matcher.capabilities.attitude_reading:
             raise MapmatchError(f"plugin '{self.plugin.name}' takes no attitude_deg (its matcher has no attitude prior)")
         return self.matcher.locate(image, heading_deg=heading_deg, rng=rng, attitude_reading=reading)
 

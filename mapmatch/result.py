@@ -1,4 +1,4 @@
-"""The answer of a locate call."""
+"""The answer of a locate call: the pose, its hypotheses and how sure it is."""
 
 from __future__ import annotations
 
@@ -7,17 +7,65 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Hypothesis", "LocateResult"]
+__all__ = ["AttitudeCorrection", "Hypothesis", "LocateResult"]
+
+
+@dataclass(frozen=True)
+class AttitudeCorrection:
+    """How far the camera a fix found is from the nominal one (``camera.json``).
+
+    Attributes
+    ----------
+    tilt_deg, roll_deg : float
+        Tilt and roll to add to the nominal camera's, degrees.
+    height_scale : float
+        Factor on the nominal camera height (1: as told).
+    """
+
+    tilt_deg: float = 0.0
+    roll_deg: float = 0.0
+    height_scale: float = 1.0
 
 
 @dataclass(frozen=True)
 class Hypothesis:
-    """A pose hypothesis: ground point (metres), heading (degrees) and its score (eq. 11)."""
+    """A pose hypothesis: ground point (metres), heading (degrees) and its score (eq. 11).
+
+    Attributes
+    ----------
+    x, y : float
+        Ground point below the camera, map frame, metres.
+    heading_deg : float
+        Heading, counter-clockwise from +x, degrees.
+    score : float
+        What the hypothesis reports: equation (11), less the negative evidence where the
+        matcher uses it.
+    rank : float or None
+        What hypotheses are ordered by, when it differs from ``score`` (the score less the
+        priors a search paid, e.g. on the camera's attitude); None: ``score``.
+    attitude : AttitudeCorrection or None
+        The camera attitude the hypothesis assumes, when the search estimated it (None:
+        the nominal camera).
+    polished : bool
+        Whether a polish (a local refinement of the full pose) found it.
+    """
 
     x: float
     y: float
     heading_deg: float
     score: float
+    rank: float | None = None
+    attitude: AttitudeCorrection | None = None
+    polished: bool = False
+
+    @property
+    def order(self) -> float:
+        """The value hypotheses are ranked by: ``rank``, or ``score`` when there is none."""
+        return self.score if self.rank is None else self.rank
+
+    def to_dict(self) -> dict[str, float]:
+        """``x``, ``y``, ``heading_deg`` and ``score`` as a JSON-ready mapping."""
+        return {"x": self.x, "y": self.y, "heading_deg": self.heading_deg, "score": self.score}
 
 
 @dataclass(frozen=True)
@@ -51,6 +99,8 @@ class LocateResult:
         ``confidence ≥ 0.5``; False means "do not trust this pose".
     covariance : ndarray, shape (3, 3), or None
         Covariance of ``(x, y, heading_deg)`` in m², m·deg and deg², from the fitness peak.
+    attitude : AttitudeCorrection or None
+        The camera attitude the polish found with the pose (None without a polish).
     extra : dict
         Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps).
     """
@@ -68,6 +118,7 @@ class LocateResult:
     confidence: float | None = None
     confident: bool | None = None
     covariance: np.ndarray | None = None
+    attitude: AttitudeCorrection | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:
@@ -81,6 +132,15 @@ class LocateResult:
         """A JSON-ready mapping (floats rounded to what is meaningful)."""
         d = asdict(self)
         extra = d.pop("extra")
+        attitude = d.pop("attitude")
+        for k, v in self.__dict__.items():  # hypotheses as their four public numbers
+            if isinstance(v, Hypothesis):
+                d[k] = v.to_dict()
+            elif isinstance(v, tuple) and v and all(isinstance(h, Hypothesis) for h in v):
+                d[k] = [h.to_dict() for h in v]
+        if attitude is not None:
+            d.update({"tilt_correction_deg": attitude["tilt_deg"], "roll_correction_deg": attitude["roll_deg"],
+                      "height_scale": attitude["height_scale"]})
         d.update(extra)
         return _jsonable(d)
 

@@ -1,4 +1,4 @@
-"""Readings of the sensors a caller may pass (an attitude sensor), checked once."""
+"""Readings of the sensors a caller may pass (compass, odometry, clock, attitude sensor), checked once."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Any
 
 from .errors import MapmatchError
 
-__all__ = ["attitude_reading"]
+__all__ = ["attitude_reading", "compass_reading", "odometry_reading", "timestamp_reading"]
 
 
 def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, float] | None:
@@ -48,3 +48,47 @@ def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, f
 
 
 _MIN_SIGMA_DEG = 1e-3
+
+
+def compass_reading(value: Any) -> float | None:
+    """A compass reading in degrees; None for None or a non-finite number (no reading).
+
+    Raises
+    ------
+    MapmatchError
+        When ``value`` is not a number.
+    """
+    return _reading(value, "heading_deg must be a number of degrees or None")
+
+
+def timestamp_reading(value: Any) -> float | None:
+    """A timestamp in seconds; None for None or a non-finite number (no timestamp)."""
+    return _reading(value, "timestamp must be a number of seconds or None")
+
+
+def odometry_reading(odometry: Any) -> tuple[float, float, float]:
+    """``(dx, dy, dtheta_deg)`` as three finite floats (metres, metres, degrees).
+
+    Raises
+    ------
+    MapmatchError
+        When ``odometry`` is not three finite numbers.
+    """
+    try:
+        dx, dy, dth = (float(v) for v in odometry)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"odometry must be (dx, dy, dtheta_deg), got {odometry!r}") from None
+    if not all(math.isfinite(v) for v in (dx, dy, dth)):
+        raise MapmatchError(f"odometry must be finite, got {odometry!r}")
+    return dx, dy, dth
+
+
+def _reading(value: Any, problem: str) -> float | None:
+    """``value`` as a number; None for None or a non-finite number (no reading this frame)."""
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"{problem}, got {value!r}") from None
+    return v if math.isfinite(v) else None

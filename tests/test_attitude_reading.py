@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from mapmatch.contracts import Capabilities
 from mapmatch import MapmatchError
 from mapmatch.tracking import Tracker, predict_pose
 from mapmatch_soccer_field.plugin import default_camera, render
@@ -32,11 +33,11 @@ def test_observe_rectifies_with_the_reading_and_keeps_it(loc, tilted):
 def test_locate_with_the_true_reading_polishes_around_it(loc, tilted):
     r = loc.locate(tilted, heading_deg=POSE[2] + 8.0, rng=0, attitude_deg=(32.0, 0.5), attitude_sigma_deg=0.3)
     assert math.hypot(r.x - POSE[0], r.y - POSE[1]) < 0.05 and abs(r.heading_deg - POSE[2]) < 1.0
-    assert r.extra["tilt_correction_deg"] == pytest.approx(2.0, abs=0.3)
-    assert r.extra["roll_correction_deg"] == pytest.approx(0.5, abs=0.3)
+    assert r.attitude.tilt_deg == pytest.approx(2.0, abs=0.3)
+    assert r.attitude.roll_deg == pytest.approx(0.5, abs=0.3)
     # a reading held tight keeps the polish there, even a wrong one
     w = loc.locate(tilted, heading_deg=POSE[2] + 8.0, rng=0, attitude_deg=(31.0, 0.0), attitude_sigma_deg=0.01)
-    assert w.extra["tilt_correction_deg"] == pytest.approx(1.0, abs=0.05)
+    assert w.attitude.tilt_deg == pytest.approx(1.0, abs=0.05)
 
 
 @pytest.mark.parametrize("att, sigma, needle", [
@@ -63,6 +64,12 @@ def test_bad_tracker_reading_options(loc, kw):
 
 def test_a_matcher_without_readings_says_so():
     class Plain:
+        grid = None
+        capabilities = Capabilities()
+
+        def for_tracking(self, **_):
+            return self
+
         def locate(self, image, *, heading_deg, rng=None):
             raise AssertionError("not reached")
 
@@ -94,6 +101,6 @@ def test_tracker_learns_the_readings_bias(loc, walk, rate):
         r = tr.step(img, heading_deg=p[2], odometry=None if i == 0 else (0.12, 0.0, 3.0), attitude_deg=(31.0, 0.5))
         assert math.hypot(r.x - p[0], r.y - p[1]) < 0.12
     if rate == 0.0:
-        assert np.all(tr._bias == 0.0)
+        assert np.all(tr._memory.bias == 0.0)
     else:
-        np.testing.assert_allclose(tr._bias, (-1.0, -0.5), atol=0.45)
+        np.testing.assert_allclose(tr._memory.bias, (-1.0, -0.5), atol=0.45)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapmatch.uncertainty import confidence_of, peak_covariance
+from mapmatch.uncertainty import ConfidenceModel, peak_covariance
 
 
 def test_covariance_of_a_quadratic_peak():
@@ -48,7 +48,7 @@ def test_extra_columns_are_held_fixed():
      (-60.0, -80.0, True), (0.9, -1e6, False)],
 )
 def test_confidence(score, second, low):
-    c = confidence_of(score, second)
+    c = ConfidenceModel()(score, second)
     assert 0.0 <= c <= 1.0
     assert (c < 0.5) == low
 

@@ -104,7 +104,7 @@ def test_matcher_rectifies_with_the_levelled_camera():
     np.testing.assert_allclose(obs.top.points, m._top_view(obs.features, levelled).points)
     r = loc.locate(img, heading_deg=h + 10.0, rng=0)
     assert math.hypot(r.x - x, r.y - y) < 0.1
-    assert r.extra["tilt_correction_deg"] == pytest.approx(2.0, abs=0.5)
+    assert r.attitude.tilt_deg == pytest.approx(2.0, abs=0.5)
 
 
 def test_dead_band_keeps_a_level_camera_level():

@@ -189,7 +189,7 @@ def test_match_settings_reject_bad_polish_options(kw, needle):
 
 
 def test_separated_peaks_are_best_first_and_apart():
-    from mapmatch.matcher import separated_peaks
+    from mapmatch.search import separated_peaks
 
     best = np.array([0.0, 0.0, 10.0, 0.9])
     rows = np.array([[0.1, 0.0, 10.0, 0.89],   # too close to the best at any separation here

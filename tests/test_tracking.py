@@ -10,8 +10,9 @@ import pytest
 
 from mapmatch import MapmatchError, NoFeaturesError
 from mapmatch.grid import MapGrid
-from mapmatch.result import LocateResult
-from mapmatch.tracking import Symmetry, Tracker, map_symmetries, predict_pose
+from mapmatch.contracts import Capabilities
+from mapmatch.result import AttitudeCorrection, LocateResult
+from mapmatch.tracking import Symmetry, Tracker, kalman, map_symmetries, predict_pose
 from mapmatch_soccer_field.plugin import default_camera, render
 
 STEP = (0.15, 0.0, 3.0)  # odometry of the walk: 15 cm forward, 3° left per frame
@@ -166,10 +167,18 @@ def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
         Tracker(loc, predict_sigma=(0.1, -1.0, 1.0))
 
 
-class _NoBoxMatcher:
-    """A plugin matcher whose ``run`` has no local-search arguments."""
+class _FakeMatcher:
+    """What every scripted matcher shares: no grid, the tracking variant is itself."""
 
     grid = None
+    capabilities = Capabilities()
+
+    def for_tracking(self, **_):
+        return self
+
+
+class _NoBoxMatcher(_FakeMatcher):
+    """A plugin matcher whose ``run`` has no local-search arguments."""
 
     def __init__(self):
         self.calls = 0
@@ -194,10 +203,10 @@ def test_matcher_without_box_search_goes_global_every_frame():
     assert len(r1.hypotheses) == 1  # the twin at heading −168° disagrees with the compass
 
 
-class _ScriptedMatcher:
+class _ScriptedMatcher(_FakeMatcher):
     """Global answers and local scores by script: place ``"A"`` at x = 0, ``"B"`` at x = 3."""
 
-    grid = None
+    capabilities = Capabilities(search_box=True, seeds=True, position_prior=True)
     PLACES = {"A": (0.0, 0.0), "B": (3.0, 0.0)}
 
     def __init__(self, global_answers, local_scores):
@@ -654,13 +663,13 @@ def test_an_unsure_guess_that_fits_poorly_is_dropped_sooner(floor, moved):
         assert [r.x for r in out] == [0.0] * 5
 
 
-class _StallingMatcher:
+class _StallingMatcher(_FakeMatcher):
     """A matcher with a polish that fits (0.95, finding 1.2° of tilt) from frame 2 on only
     when started with more than 1° of tilt; from less it stalls where it started (0.1).
     Global searches answer A (x = 0) first, then B (x = 3)."""
 
-    grid = None
-    settings = types.SimpleNamespace(refine=True)
+    capabilities = Capabilities(search_box=True, seeds=True, position_prior=True, observe=True, tracking_look=True,
+                                carry_attitude=True, attitude_reading=True, polish=True)
 
     def __init__(self):
         self.answers, self.starts = [0.0, 3.0, 3.0], []
@@ -675,8 +684,8 @@ class _StallingMatcher:
     def polish(self, image, *, pose, attitude=None, position_prior=None, observed=None):
         self.starts.append((observed.frame, attitude))
         good = observed.frame < 2 or (attitude is not None and attitude[0] > 1.0)
-        extra = {"tilt_correction_deg": 1.2 if good else float(attitude[0]), "roll_correction_deg": 0.0}
-        return LocateResult(*pose, 0.95 if good else 0.1, 10, confident=True, extra=extra)
+        found = AttitudeCorrection(1.2 if good else float(attitude[0]), 0.0)
+        return LocateResult(*pose, 0.95 if good else 0.1, 10, confident=True, attitude=found)
 
 
 @pytest.mark.parametrize("retry, x", [(1.5, 0.0), (None, 3.0)])
@@ -701,67 +710,55 @@ def test_a_stalled_polish_is_retried_from_other_attitudes_before_the_track_is_lo
             Tracker(types.SimpleNamespace(matcher=m), symmetries=[], attitude_retry_deg=bad)
 
 
-def _fix(x, y, heading, cov):
-    return LocateResult(x, y, heading, 0.9, 10, covariance=np.diag(cov).astype(float))
-
-
-def test_fusion_is_the_kalman_update_and_odometry_holds_the_flat_direction(loc):
+def test_fusion_is_the_kalman_update_and_odometry_holds_the_flat_direction():
     """Prediction (0, 0, 10°) with σ = (1 cm, 1 cm, 1°); the fix (2 cm, 50 cm, 12°) is sure
     in x (1 cm), says nothing in y (1 m: a line along y) and has σ 1° in heading."""
-    from mapmatch.tracking.tracker import _Hyp
-
-    tr = Tracker(loc, rng=0)
-    h = _Hyp(np.array([0.0, 0.0, 10.0]), 0.9, cov=np.diag([1e-4, 1e-4, 1.0]))
-    pose = tr._fused(h, _fix(0.02, 0.5, 12.0, [1e-4, 1.0, 1.0]))
-    assert pose[0] == pytest.approx(0.01)                    # equal weights: half-way
-    assert pose[1] == pytest.approx(0.5 * 1e-4 / 1.0001)     # odometry holds y
-    assert pose[2] == pytest.approx(11.0)
-    assert np.allclose(np.diag(h.cov), [5e-5, 1e-4 / 1.0001, 0.5]) and np.allclose(h.cov, h.cov.T)
+    x, P = kalman.update(np.array([0.0, 0.0, 10.0]), np.diag([1e-4, 1e-4, 1.0]), np.array([0.02, 0.5, 12.0]),
+                         np.diag([1e-4, 1.0, 1.0]))
+    assert x[0] == pytest.approx(0.01)                    # equal weights: half-way
+    assert x[1] == pytest.approx(0.5 * 1e-4 / 1.0001)     # odometry holds y
+    assert x[2] == pytest.approx(11.0)
+    assert np.allclose(np.diag(P), [5e-5, 1e-4 / 1.0001, 0.5]) and np.allclose(P, P.T)
     # headings across ±180° fuse the short way round
-    h = _Hyp(np.array([0.0, 0.0, 179.0]), 0.9, cov=np.diag([1e-4, 1e-4, 1.0]))
-    assert abs(abs(tr._fused(h, _fix(0.0, 0.0, -179.0, [1e-4, 1e-4, 1.0]))[2]) - 180.0) < 1e-9
+    x, _ = kalman.update(np.array([0.0, 0.0, 179.0]), np.diag([1e-4, 1e-4, 1.0]), np.array([0.0, 0.0, -179.0]),
+                         np.diag([1e-4, 1e-4, 1.0]))
+    assert abs(abs(x[2]) - 180.0) < 1e-9
     # no covariance to weigh: the fix as it is
-    h = _Hyp(np.array([0.0, 0.0, 0.0]), 0.9)
-    assert np.allclose(tr._fused(h, _fix(0.3, 0.2, 5.0, [1e-4, 1e-4, 1.0])), [0.3, 0.2, 5.0])
+    x, P = kalman.update(np.array([0.0, 0.0, 0.0]), None, np.array([0.3, 0.2, 5.0]), np.diag([1e-4, 1e-4, 1.0]))
+    assert np.allclose(x, [0.3, 0.2, 5.0]) and np.allclose(P, np.diag([1e-4, 1e-4, 1.0]))
 
 
-def test_fusion_takes_the_fix_when_the_update_would_overshoot_it(loc):
-    """Seed 6 without an attitude sensor, frame 452: the prediction's y is sure to 1 cm and
-    correlated with x (a view along the line at y = 1.4); the fix lies 15 cm along y. The
-    Kalman update would move x by 1.4 m, ten times as far as the fix is: an extrapolation
-    of a correlation the prediction learned from earlier fixes. The fix is taken instead."""
-    from mapmatch.tracking.tracker import _Hyp
-
-    tr = Tracker(loc, rng=0)
+def test_fusion_takes_the_fix_when_the_update_would_overshoot_it():
+    """A prediction whose y is sure to 1 cm and correlated with x (a view along the line at
+    y = 1.4); the fix lies 15 cm along y. The Kalman update would move x by 1.4 m, ten
+    times as far as the fix is: an extrapolation of a correlation the prediction learned
+    from earlier fixes. The fix is taken instead."""
     P = np.array([[0.0979, 0.0023, -0.0454], [0.0023, 1e-4, -0.0009], [-0.0454, -0.0009, 0.3666]])
     R = np.diag([7.0, 1e-4, 0.2591])
-    fix = LocateResult(-1.913, 1.558, 93.37, 0.99, 10, covariance=R)
-    h = _Hyp(np.array([-1.912, 1.412, 94.296]), 0.9, cov=P.copy())
+    z, x0 = np.array([-1.913, 1.558, 93.37]), np.array([-1.912, 1.412, 94.296])
     K = np.linalg.solve(P + R, P).T
-    overshoot = K @ (np.array([fix.x, fix.y, fix.heading_deg]) - h.pose)
-    assert math.hypot(*overshoot[:2]) > 1.0  # the plain update's step
-    assert np.allclose(tr._fused(h, fix), [fix.x, fix.y, fix.heading_deg]) and np.allclose(h.cov, R)
+    assert math.hypot(*(K @ (z - x0))[:2]) > 1.0  # the plain update's step
+    x, Pn = kalman.update(x0, P.copy(), z, R)
+    assert np.allclose(x, z) and np.allclose(Pn, R)
     # without the correlation the update stays short of the fix, and is kept
-    h = _Hyp(np.array([-1.912, 1.412, 94.296]), 0.9, cov=np.diag(np.diag(P)))
-    pose = tr._fused(h, fix)
-    assert pose[1] == pytest.approx(1.412 + 0.146 * 0.5, abs=1e-3) and pose[0] == pytest.approx(-1.912, abs=1e-3)
+    x, _ = kalman.update(x0, np.diag(np.diag(P)), z, R)
+    assert x[1] == pytest.approx(1.412 + 0.146 * 0.5, abs=1e-3) and x[0] == pytest.approx(-1.912, abs=1e-3)
 
 
 def test_odometry_noise_grows_with_the_motion(loc):
-    tr = Tracker(loc, rng=0, odometry_sigma=(0.005, 0.15, 0.5, 0.1))
-    q = tr._motion_noise((0.06, 0.08, -10.0))  # 10 cm, 10° turned
+    q = kalman.motion_noise((0.06, 0.08, -10.0), (0.005, 0.15, 0.5, 0.1))  # 10 cm, 10° turned
     assert np.allclose(np.diag(q), [0.02 ** 2, 0.02 ** 2, 1.5 ** 2]) and np.count_nonzero(q - np.diag(np.diag(q))) == 0
-    assert np.allclose(np.diag(tr._motion_noise(None)), [0.005 ** 2, 0.005 ** 2, 0.25])
+    assert np.allclose(np.diag(kalman.motion_noise(None, (0.005, 0.15, 0.5, 0.1))), [0.005 ** 2, 0.005 ** 2, 0.25])
     for bad in ((0.1, 0.1, 0.1), (0.1, -0.1, 0.1, 0.1), "x", (0.1, float("nan"), 0.1, 0.1)):
         with pytest.raises(MapmatchError, match="odometry_sigma"):
             Tracker(loc, odometry_sigma=bad)
 
 
-class _OffMapMatcher:
+class _OffMapMatcher(_FakeMatcher):
     """Place A at the origin; a box search with no prior (the search around a lost track)
     off the map raises, as the real matcher does."""
 
-    grid = None
+    capabilities = Capabilities(search_box=True, seeds=True, position_prior=True)
 
     def locate(self, image, *, heading_deg, rng=None):
         return LocateResult(0.0, 0.0, 0.0, 0.9, 1000)

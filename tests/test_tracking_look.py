@@ -125,12 +125,12 @@ def test_tracker_carries_the_attitude_only_from_a_confident_track(loc):
         r = tr.step(img, heading_deg=p[2] + 5.0, odometry=None if i == 0 else (0.1 * math.cos(math.radians(20)),
                                                                                 0.1 * math.sin(math.radians(20)), 0.0))
         assert math.hypot(r.x - p[0], r.y - p[1]) < 0.05, (i, r.x, r.y)
-        carried.append(tr._attitude)
+        carried.append(tr._memory.expected)
     assert [r is None for r in carried[:1]] == [True]  # a global fix is not carried
     tilts = [a[0] for a in carried[1:] if a is not None]
     assert len(tilts) >= 3 and all(0.6 < t < 1.6 for t in tilts), carried  # 0.8 × (about 1.5°)
     tr.reset()
-    assert tr._attitude is None
+    assert tr._memory.expected is None
 
 
 def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
@@ -150,7 +150,7 @@ def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
     assert once.mode == again.mode == "track"
     assert once.score < 0.85 and math.hypot(once.x - pose[0], once.y - pose[1]) > 0.08
     assert again.score > 0.9 and math.hypot(again.x - pose[0], again.y - pose[1]) < 0.05
-    assert abs(again.extra["roll_correction_deg"] + 2.0) < 0.6 and abs(once.extra["roll_correction_deg"]) < 0.5
+    assert abs(again.attitude.roll_deg + 2.0) < 0.6 and abs(once.attitude.roll_deg) < 0.5
     assert again.evaluations > once.evaluations  # the second polish ran
     for bad in ("high", float("nan")):
         with pytest.raises(MapmatchError, match="repolish_below"):

@@ -1,5 +1,16 @@
-"""The matcher: one camera, one map, the pipeline of §3 run on an image."""
+"""The matcher: one camera, one map, the pipeline of §3 run on an image.
 
-from .matcher import Matcher, MatchSettings, Observation, Trace, separated_peaks
+* :class:`Matcher` composes the stages (``mapmatch.contracts``) and searches;
+* :class:`MatchSettings` declares how it searches;
+* :class:`Observation` is what one frame shows before any search, :class:`Trace` what a
+  search saw and did;
+* :func:`assemble_result` turns any matcher's best hypothesis into a ``LocateResult``.
+"""
 
-__all__ = ["Matcher", "MatchSettings", "Observation", "Trace", "separated_peaks"]
+from .assemble import assemble_result, confidence_of_hypotheses, second_of
+from .matcher import Matcher
+from .observation import Observation, Trace
+from .settings import MatchSettings
+
+__all__ = ["Matcher", "MatchSettings", "Observation", "Trace", "assemble_result", "confidence_of_hypotheses",
+           "second_of"]

@@ -1,6 +1,6 @@
 """How sure a located pose is: a covariance from the fitness peak and a calibrated confidence."""
 
-from .confidence import Uncertainty, confidence_of
+from .confidence import Calibration, ConfidenceModel, Uncertainty, confidence_of
 from .covariance import peak_covariance
 
-__all__ = ["Uncertainty", "confidence_of", "peak_covariance"]
+__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of", "peak_covariance"]

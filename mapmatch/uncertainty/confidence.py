@@ -1,6 +1,10 @@
 """How likely a located pose is right: a logistic of the peak's height and of its margin over
 the best separated rival (one line seen, a view over the border, or two placements that
-fit alike all give a low confidence)."""
+fit alike all give a low confidence).
+
+The logistic's four numbers depend on the map and the features; each plugin calibrates its
+own :class:`ConfidenceModel` on its bench (the soccer plugin's in its ``tuning.py``).
+"""
 
 from __future__ import annotations
 
@@ -9,12 +13,53 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Uncertainty", "confidence_of"]
+from ..params import param, validate
 
-# Calibrated on the soccer bench (`mapmatch bench --plugin soccer_field --frames 2000`, see
-# docs/benchmarks.md): the logistic of the confidence.
-_MARGIN_GAIN, _MARGIN_MID = 40.0, 0.06
-_SCORE_GAIN, _SCORE_MID = 12.0, 0.45
+__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of"]
+
+
+@dataclass(frozen=True)
+class ConfidenceModel:
+    """``logistic(margin_gain · (margin − margin_mid)) · logistic(score_gain · (score − score_mid))``
+    with ``margin = score − rival`` (divided by ``score`` when ``relative``); 1 without a rival.
+
+    The defaults are a starting point for maps of thin lines scored by eq. (11) (they were
+    first fitted on the soccer bench); a plugin declares its own calibration.
+    """
+
+    margin_mid: float = param(0.06, float, doc="margin over the rival at which the margin factor is ½")
+    margin_gain: float = param(40.0, float, low=0, doc="steepness of the margin factor")
+    score_mid: float = param(0.45, float, doc="score at which the score factor is ½")
+    score_gain: float = param(12.0, float, low=0, doc="steepness of the score factor")
+    relative: bool = param(False, bool, doc="the margin as a fraction of the score")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def __call__(self, score: float, second_score: float | None) -> float:
+        """Confidence in [0, 1] of a peak scoring ``score`` against a rival's ``second_score``."""
+        return confidence_of(score, second_score, margin_mid=self.margin_mid, margin_gain=self.margin_gain,
+                             score_mid=self.score_mid, score_gain=self.score_gain, relative=self.relative)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A plugin's fitted uncertainty: the covariance's scale and the confidence model.
+
+    Attributes
+    ----------
+    kappa : float
+        ``κ`` of :func:`~mapmatch.uncertainty.peak_covariance`: the 1-σ ellipse of a
+        calibrated plugin holds the truth in 68 % of its bench's frames.
+    confidence : ConfidenceModel
+        The logistic that turns a peak and its rival into a confidence.
+    """
+
+    kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
+    confidence: ConfidenceModel = ConfidenceModel()
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
@@ -26,22 +71,10 @@ class Uncertainty:
     confident: bool
 
 
-def confidence_of(
-    score: float,
-    second_score: float | None,
-    *,
-    margin_mid: float = _MARGIN_MID,
-    margin_gain: float = _MARGIN_GAIN,
-    score_mid: float = _SCORE_MID,
-    score_gain: float = _SCORE_GAIN,
-    relative: bool = False,
-) -> float:
-    """Confidence in [0, 1] from the peak's score and the best separated rival's score.
-
-    ``logistic(margin_gain · (margin − margin_mid)) · logistic(score_gain · (score − score_mid))``
-    with ``margin = score − second_score`` (divided by ``score`` when ``relative``); the
-    defaults are calibrated on the soccer bench.
-    """
+def confidence_of(score: float, second_score: float | None, *, margin_mid: float, margin_gain: float,
+                  score_mid: float, score_gain: float, relative: bool = False) -> float:
+    """Confidence in [0, 1] from the peak's score and the best separated rival's score
+    (the formula of :class:`ConfidenceModel`)."""
     margin = 1.0 if second_score is None else score - second_score
     if relative and second_score is not None:
         margin /= max(abs(score), 1e-9)

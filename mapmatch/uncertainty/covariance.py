@@ -14,9 +14,8 @@ import numpy as np
 
 __all__ = ["peak_covariance"]
 
-# Calibrated on the soccer bench (`mapmatch bench --plugin soccer_field --frames 2000`, see
-# docs/benchmarks.md): scale of the covariance and the
-# logistic of the confidence.
+# the scale of the covariance first fitted on the soccer bench: a plugin declares its own
+# (:class:`~mapmatch.uncertainty.Calibration`)
 KAPPA = 1.4
 
 

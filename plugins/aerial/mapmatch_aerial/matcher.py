@@ -21,18 +21,19 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mapmatch.geometry import Camera
-from mapmatch.uncertainty import confidence_of, peak_covariance
+from mapmatch.contracts import Capabilities, FeaturePixels, HeadingEstimate, TopView
 from mapmatch.errors import CameraError, MapError, NoFeaturesError
-from mapmatch.heading import HeadingEstimate
-from mapmatch.geometry import finite_heading, wrap_deg
+from mapmatch.geometry import Camera, finite_heading, wrap_deg
 from mapmatch.imageio import check_image
-from mapmatch.contracts import FeaturePixels, TopView
-from mapmatch.search import OptimiseResult, pattern_search
-from mapmatch.result import Hypothesis, LocateResult
+from mapmatch.matcher import assemble_result
+from mapmatch.result import AttitudeCorrection, Hypothesis, LocateResult
+from mapmatch.search import (OptimiseResult, clip_box, grid_peaks, heading_lattice, pattern_search, scale_lattice,
+                             separated_peaks)
+from mapmatch.uncertainty import Calibration, peak_covariance
 
 from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
+from .tuning import CALIBRATION
 from .render import footprint
 from .topview import GroundWarp
 
@@ -102,7 +103,7 @@ class AerialTrace:
     heading: HeadingEstimate | None = None
     fitness: OrientedFitness | None = None
     optimised: OptimiseResult | None = None
-    coarse: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    coarse: list[Hypothesis] = field(default_factory=list)
 
 
 @dataclass
@@ -122,6 +123,8 @@ class AerialMatcher:
         Coarse cell in fine cells (None: from the camera's footprint).
     finish : callable or None
         Adds plugin extras (lat, lon, ...) to the result.
+    calibration : Calibration
+        Covariance scale and confidence model (:data:`~mapmatch_aerial.tuning.CALIBRATION`).
     """
 
     camera: Camera
@@ -130,6 +133,7 @@ class AerialMatcher:
     settings: SearchSettings = field(default_factory=SearchSettings)
     coarse_factor: int | None = None
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
+    calibration: Calibration = CALIBRATION
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -152,18 +156,31 @@ class AerialMatcher:
         self.ortho.level(self.coarse_factor)  # build the pyramid now, not in the first locate
         self.bounds = self._bounds()
 
+    @property
+    def capabilities(self) -> Capabilities:
+        """A box around a prediction, nothing else: the coarse scan seeds its own fine stage."""
+        return Capabilities(search_box=True)
+
+    def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None = None,
+                     wide: bool = False) -> "AerialMatcher":
+        """The same matcher: its box search is already what a tracker needs."""
+        return self
+
     def with_camera(self, camera: Camera) -> "AerialMatcher":
         """The same map and settings for another camera (altitude or attitude changed)."""
-        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish)
+        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration)
 
     # ------------------------------------------------------------------ API
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None) -> LocateResult:
-        """Locate the camera in one image; see :meth:`run`."""
+    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+               attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
+        """Locate the camera in one image; see :meth:`run` (no attitude reading is taken:
+        the capabilities say so)."""
+        if attitude_reading is not None:
+            raise MapError("the aerial matcher takes no attitude reading")
         return self.run(image, heading_deg=heading_deg, rng=rng)[0]
 
     def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
-            record: bool = False, box: np.ndarray | None = None, optimiser: Any = None,
-            seeds: np.ndarray | None = None) -> tuple[LocateResult, AerialTrace]:
+            record: bool = False, box: np.ndarray | None = None) -> tuple[LocateResult, AerialTrace]:
         """Locate the camera in one image.
 
         Parameters
@@ -179,9 +196,6 @@ class AerialMatcher:
         box : ndarray, shape (2, 2), optional, keyword-only
             ``[[xmin, xmax], [ymin, ymax]]`` (map units) to search this call instead of the
             prior window / whole map (tracking); clipped to the map.
-        optimiser, seeds : optional, keyword-only
-            Accepted for the tracker's interface; the aerial search seeds its fine stage
-            from its own coarse peaks, so they are not used.
 
         Returns
         -------
@@ -206,16 +220,14 @@ class AerialMatcher:
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fit, opt, coarse)
 
-    # --------------------------------------------------------------- stages
     def _bounds(self) -> np.ndarray:
         ext = self.ortho.raster.bounds
         if self.settings.bounds is None:
             return ext.copy()
-        b = np.asarray(self.settings.bounds, float).reshape(2, 2)
-        lo, hi = np.maximum(b[:, 0], ext[:, 0]), np.minimum(b[:, 1], ext[:, 1])
-        if (hi < lo).any():
-            raise MapError("the prior window lies outside the map")
-        return np.column_stack([lo, hi])
+        try:
+            return clip_box(self.settings.bounds, ext, error=MapError)
+        except MapError:
+            raise MapError("the prior window lies outside the map") from None
 
     def _view_points(self, img: np.ndarray) -> tuple[ViewPoints, ViewPoints]:
         tv = self.warp.warp(img)
@@ -255,47 +267,33 @@ class AerialMatcher:
 
     def _headings(self, prior: float) -> np.ndarray:
         s = self.settings
-        if s.heading_range_deg >= 180.0:
-            n = max(1, int(round(360.0 / s.heading_step_deg)))
-            return prior + np.arange(n) * (360.0 / n)
-        n = int(math.floor(s.heading_range_deg / s.heading_step_deg + 1e-9))
-        return prior + s.heading_step_deg * np.arange(-n, n + 1)
+        return heading_lattice(prior, s.heading_range_deg, s.heading_step_deg)
 
     def _scales(self) -> np.ndarray:
-        s = self.settings
-        if s.scale_range <= 0:
-            return np.array([1.0])
-        n = int(math.floor(s.scale_range / s.scale_step + 1e-9))
-        return 1.0 + s.scale_step * np.arange(-n, n + 1)
+        return scale_lattice(self.settings.scale_range, self.settings.scale_step)
 
     def _clip(self, box: np.ndarray) -> np.ndarray:
-        b = np.asarray(box, float).reshape(2, 2)
-        lo, hi = np.maximum(b[:, 0], self.bounds[:, 0]), np.minimum(b[:, 1], self.bounds[:, 1])
-        if not np.isfinite(b).all() or (hi < lo).any():
-            raise MapError(f"search box {b.tolist()} lies outside the map")
-        return np.column_stack([lo, hi])
+        return clip_box(box, self.bounds, error=MapError)
 
-    def _coarse(self, view: ViewPoints, prior: float, bounds: np.ndarray):
-        """Distinct best coarse peaks ``[(score, x, y, heading, scale), ...]`` and the evaluations spent."""
+    def _coarse(self, view: ViewPoints, prior: float, bounds: np.ndarray) -> tuple[list[Hypothesis], int]:
+        """Distinct best coarse peaks (best first; ``attitude.height_scale`` is the scale searched)
+        and the evaluations spent."""
         level = self.ortho.level(self.coarse_factor)
         box = level.cell_box(bounds)
-        peaks: list[tuple[float, float, float, float, float]] = []
+        rows: list[tuple[float, float, float, float, float]] = []  # (x, y, heading, score, scale)
         evals = 0
         for k in self._scales():
             for h in self._headings(prior):
                 f = self._dense(level, view, float(h), box, float(k))
                 evals += f.size
-                peaks.extend(_peaks(f, level, box, float(h), float(k), self.settings.candidates))
-        peaks.sort(key=lambda p: -p[0])
-        keep: list[tuple[float, float, float, float, float]] = []
-        for p in peaks:
-            if all(math.hypot(p[1] - q[1], p[2] - q[2]) > self.settings.separation_m for q in keep):
-                keep.append(p)
-            if len(keep) >= self.settings.candidates:
-                break
-        if not keep:
+                rr, cc, vals = grid_peaks(f, self.settings.candidates)
+                xy = level.cell_centre(cc + box[0], rr + box[2])
+                rows.extend((float(p[0]), float(p[1]), float(h), float(v), float(k)) for v, p in zip(vals, xy))
+        if not rows:
             raise NoFeaturesError("no placement of the view matches the map")
-        return keep, evals
+        keep = separated_peaks(np.array(rows), None, self.settings.candidates, self.settings.separation_m, strict=True)
+        return [Hypothesis(float(r[0]), float(r[1]), float(r[2]), float(r[3]),
+                           attitude=AttitudeCorrection(height_scale=float(r[4]))) for r in keep], evals
 
     def _dense(self, level: LevelMap, view: ViewPoints, heading: float, box, scale: float) -> np.ndarray:
         if getattr(self.optimiser, "name", "") != "exhaustive":
@@ -305,7 +303,8 @@ class AerialMatcher:
         res = self.optimiser.maximise(obj, obj.box_bounds(), steps=np.array([level.cell_m] * 2))
         return obj.values if obj.values is not None else np.full((1, 1), res.value)
 
-    def _fine(self, view: ViewPoints, coarse, prior: float, gen: np.random.Generator, record: bool):
+    def _fine(self, view: ViewPoints, coarse: list[Hypothesis], prior: float, gen: np.random.Generator,
+              record: bool) -> tuple[tuple[float, ...], OrientedFitness, OptimiseResult, int]:
         s = self.settings
         level = self.ortho.level(1)
         search_scale = s.scale_range > 0
@@ -313,10 +312,11 @@ class AerialMatcher:
         cc = self.ortho.cell_m * self.coarse_factor
         step = np.array([self.ortho.cell_m, self.ortho.cell_m, 0.25] + ([0.01] if search_scale else []))
         best, best_opt, evals = None, None, 0
-        for score, x, y, h, k in coarse:
-            if score < s.candidate_ratio * coarse[0][0]:
+        for peak in coarse:
+            if peak.score < s.candidate_ratio * coarse[0].score:
                 continue  # a clearly weaker peak is not worth a fine search
-            centre = np.array([x, y, h] + ([k] if search_scale else []))
+            k = peak.attitude.height_scale if peak.attitude is not None else 1.0
+            centre = np.array([peak.x, peak.y, peak.heading_deg] + ([k] if search_scale else []))
             half = np.array([1.5 * cc, 1.5 * cc, s.heading_step_deg] + ([s.scale_step] if search_scale else []))
             lo, hi = centre - half, centre + half
             if search_scale:  # never beyond the altitude error the user allowed
@@ -340,44 +340,33 @@ class AerialMatcher:
         except TypeError:  # an optimiser without seeding
             return self.optimiser.maximise(fit, box, rng=gen, steps=step, record=record)
 
-    def _uncertainty(self, fit: Any, best, coarse) -> tuple[np.ndarray, float]:
+    def _uncertainty(self, fit: Any, best: tuple[float, ...], coarse: list[Hypothesis]) -> tuple[np.ndarray, float]:
         """Covariance from the fine fitness's curvature; confidence from the coarse peaks' margin.
 
         Both coarse scores come from the same level, so their margin is comparable (the fine
         score of the best is not comparable to a rival's coarse score).
         """
         cell = self.ortho.cell_m
-        # kappa 25: the scale first calibrated on the soccer bench, kept here (not yet
-        # calibrated on aerial views; the soccer polish's own scale changed with its method)
+        cal = self.calibration
         cov = peak_covariance(fit, np.asarray(best[:-1], float), n_points=len(fit.view),
-                              steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1), kappa=25.0)
-        rival = coarse[1][0] if len(coarse) > 1 else None
-        # measured on NAIP cross-epoch views: right answers lead their rival by 10–35 %
-        conf = confidence_of(float(coarse[0][0]), None if rival is None else float(rival), relative=True,
-                             margin_mid=0.05, margin_gain=60.0, score_mid=0.15, score_gain=20.0)
+                              steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1), kappa=cal.kappa)
+        rival = coarse[1].score if len(coarse) > 1 else None
+        conf = cal.confidence(float(coarse[0].score), None if rival is None else float(rival))
         return cov, conf
 
-    def _result(self, best, evals: int, view: ViewPoints, coarse, t, fit: Any) -> LocateResult:
+    def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
+                fit: Any) -> LocateResult:
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
         timings = {"extract": t[1] - t[0], "ipm": 0.0, "heading": 0.0, "optimise": t[3] - t[1],
                    "coarse": t[2] - t[1], "fine": t[3] - t[2], "total": t[3] - t[0]}
-        second = None
-        if len(coarse) > 1:
-            s2 = coarse[1]
-            second = Hypothesis(float(s2[1]), float(s2[2]), float(wrap_deg(s2[3])), float(s2[0]))
         cov, conf = self._uncertainty(fit, best, coarse)
-        res = LocateResult(
-            x=float(x), y=float(y), heading_deg=float(wrap_deg(h)), score=float(best[-1]),
-            confidence=conf, confident=conf >= 0.5, covariance=cov,
-            evaluations=int(evals), heading_source="search",
-            n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
-            timings_ms={n: 1000.0 * v for n, v in timings.items()}, second=second,
-            extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k)},
-        )
-        if self.finish is not None:
-            res = replace(res, extra={**res.extra, **self.finish(res)})
-        return res
+        return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1])), evaluations=evals,
+                               source="search", n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
+                               timings_ms={n: 1000.0 * v for n, v in timings.items()},
+                               second=coarse[1] if len(coarse) > 1 else None, confidence=conf, covariance=cov,
+                               extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k)},
+                               finish=self.finish)
 
 
 class _DenseObjective:
@@ -408,15 +397,3 @@ class _DenseObjective:
         return OrientedFitness(self.level, self.view, heading_deg=self.heading)(X)
 
 
-def _peaks(f: np.ndarray, level: LevelMap, box, heading: float, scale: float, n: int):
-    """The ``n`` best local maxima of a coarse score map as ``(score, x, y, heading, scale)``."""
-    import cv2
-
-    dil = cv2.dilate(f, np.ones((5, 5), np.uint8))
-    rr, cc = np.nonzero(f >= dil)
-    if len(rr) == 0:
-        return []
-    vals = f[rr, cc]
-    top = np.argsort(-vals, kind="stable")[:n]
-    xy = level.cell_centre(cc[top] + box[0], rr[top] + box[2])
-    return [(float(vals[i]), float(p[0]), float(p[1]), heading, scale) for i, p in zip(top, xy)]

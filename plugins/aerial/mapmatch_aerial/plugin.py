@@ -17,6 +17,7 @@ from .mapsource import OrthoMap, WeightSettings, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
 from .procedural import demo_map, demo_options
 from .render import render_view, sample_pose
+from .tuning import TRACKER
 
 __all__ = ["build_matcher", "default_camera", "render", "sample", "OPTIONS", "load_ortho", "result_extras"]
 
@@ -223,4 +224,5 @@ def mapmatch_maps():
         presets=tuple(PRESETS),
         options=OPTIONS,
         bench=_bench,
+        tracker=TRACKER,
     )

@@ -18,6 +18,7 @@ from mapmatch.features import GroundRectifier
 from .extract import LineExtractor
 from .field import field_model
 from .mapsource import FieldMap
+from .tuning import CALIBRATION, TRACKER
 
 __all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
 
@@ -107,6 +108,7 @@ def build_matcher(
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
         settings=MatchSettings(**p["settings"]),
         levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),
+        calibration=CALIBRATION,
     )
 
 
@@ -171,4 +173,5 @@ def mapmatch_maps():
         presets=tuple(PRESETS),
         options={"field": "field model: spl (default) or kidsize"},
         bench=_bench,
+        tracker=TRACKER,
     )

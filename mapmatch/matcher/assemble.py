@@ -1,0 +1,74 @@
+"""From a search's hypotheses to the :class:`~mapmatch.result.LocateResult` a caller gets:
+the best pose, its separated rival, its confidence and covariance (shared by every matcher)."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from ..geometry import wrap_deg
+from ..result import Hypothesis, LocateResult
+from ..uncertainty import ConfidenceModel
+
+__all__ = ["second_of", "confidence_of_hypotheses", "public", "assemble_result"]
+
+
+def second_of(hyps: list[Hypothesis], separation_m: float) -> Hypothesis | None:
+    """The first hypothesis after the best that lies at least ``separation_m`` from it."""
+    best = hyps[0]
+    return next((h for h in hyps[1:] if np.hypot(h.x - best.x, h.y - best.y) >= separation_m), None)
+
+
+def confidence_of_hypotheses(hyps: list[Hypothesis], separation_m: float, model: ConfidenceModel) -> float:
+    """``model``'s confidence of the best hypothesis against its best separated rival (by rank)."""
+    second = second_of(hyps, separation_m)
+    return model(float(hyps[0].order), None if second is None else float(second.order))
+
+
+def public(h: Hypothesis) -> Hypothesis:
+    """What a result reports of a hypothesis: its place, wrapped heading and score."""
+    return Hypothesis(float(h.x), float(h.y), float(wrap_deg(h.heading_deg)), float(h.score))
+
+
+def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points: int, optimiser: str,
+                    timings_ms: dict[str, float], second: Hypothesis | None, confidence: float,
+                    covariance: np.ndarray | None, extra: dict[str, Any] | None = None,
+                    finish: Callable[[LocateResult], dict[str, Any]] | None = None) -> LocateResult:
+    """The result of a located pose.
+
+    Parameters
+    ----------
+    best : Hypothesis
+        The answer (its ``attitude`` becomes the result's).
+    evaluations : int
+        Fitness evaluations spent.
+    source : str
+        Where the heading came from (``"hough"``, ``"prior"``, ``"search"``).
+    n_points : int
+        Feature points behind the fitness.
+    optimiser : str
+        Name of the optimiser that ran.
+    timings_ms : dict of str to float
+        Milliseconds per stage.
+    second : Hypothesis or None
+        The best separated rival.
+    confidence : float
+        In [0, 1]; the result is ``confident`` at 0.5 and above.
+    covariance : ndarray, shape (3, 3), or None
+        Of ``(x, y, heading_deg)``: m², m·deg, deg².
+    extra : dict, optional
+        Plugin values.
+    finish : callable, optional
+        ``finish(result) -> dict`` of more plugin values (lat/lon of a georeferenced map).
+    """
+    res = LocateResult(
+        x=float(best.x), y=float(best.y), heading_deg=float(wrap_deg(best.heading_deg)), score=float(best.score),
+        evaluations=int(evaluations), heading_source=source, n_points=int(n_points), optimiser=optimiser,
+        timings_ms=timings_ms, second=None if second is None else public(second),
+        confidence=confidence, confident=bool(confidence >= 0.5), covariance=covariance, attitude=best.attitude,
+        extra=dict(extra or {}),
+    )
+    if finish is not None:
+        res = LocateResult(**{**res.__dict__, "extra": {**res.extra, **finish(res)}})
+    return res

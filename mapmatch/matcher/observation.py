@@ -1,0 +1,86 @@
+"""What one frame shows before any search, and what each look at it produced."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..contracts import FeaturePixels, HeadingEstimate, TopView
+from ..errors import MapmatchError
+from ..fitness import Fitness
+from ..geometry import Camera
+from ..result import Hypothesis
+from ..search import OptimiseResult
+
+__all__ = ["Observation", "Trace", "Look", "tilted", "checked_attitude"]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What one image shows, before any search: its feature pixels and their top view.
+
+    :meth:`Matcher.observe` makes it; :meth:`Matcher.run` takes it instead of the image
+    when several searches look at the same frame (a tracker's hypotheses). ``attitude`` is
+    the ``(Δtilt, Δroll)`` (degrees) the matcher's levelling found and ``top`` was
+    rectified with (``(0, 0)`` without levelling). ``reading`` is an attitude sensor's
+    ``(Δtilt, Δroll, σ)`` (degrees, from the camera's nominal attitude) when the caller
+    gave one: then ``attitude`` is its ``(Δtilt, Δroll)``, and every polish of the frame
+    starts there and pays for leaving it.
+    """
+
+    features: FeaturePixels
+    top: TopView
+    extract_ms: float
+    ipm_ms: float
+    attitude: tuple[float, float] = (0.0, 0.0)
+    reading: tuple[float, float, float] | None = None
+
+
+@dataclass
+class Trace:
+    """What one locate call saw and did (for figures and debugging)."""
+
+    features: FeaturePixels | None = None
+    top: TopView | None = None
+    heading: HeadingEstimate | None = None
+    fitness: Fitness | None = None
+    optimised: OptimiseResult | None = None
+
+
+@dataclass(frozen=True)
+class Look:
+    """One look at a frame: its hypotheses (best first), evaluations, the polish's objective,
+    the heading's source, stage milliseconds and the trace (with the look's top view)."""
+
+    hyps: list[Hypothesis]
+    evals: int
+    polish: Any
+    source: str
+    ms: dict[str, float]
+    trace: Trace
+
+
+def tilted(camera: Camera, attitude: tuple[float, float]) -> Camera:
+    """``camera`` with ``(Δtilt, Δroll)`` degrees added (itself for no correction)."""
+    if attitude == (0.0, 0.0):
+        return camera
+    return camera.with_(tilt_deg=camera.tilt_deg + attitude[0], roll_deg=camera.roll_deg + attitude[1])
+
+
+def checked_attitude(attitude: Any) -> tuple[float, float]:
+    """``(Δtilt, Δroll)`` as two finite floats, degrees.
+
+    Raises
+    ------
+    MapmatchError
+        When ``attitude`` is not two finite numbers.
+    """
+    try:
+        a = tuple(float(v) for v in attitude)
+    except (TypeError, ValueError):
+        a = ()
+    if len(a) != 2 or not all(np.isfinite(a)):
+        raise MapmatchError(f"attitude must be (dtilt_deg, droll_deg), two finite numbers, got {attitude!r}")
+    return a  # type: ignore[return-value]

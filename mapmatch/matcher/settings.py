@@ -1,0 +1,116 @@
+"""How the matcher searches: every option with its type, unit, range and meaning.
+
+The defaults are the paper's method; a plugin's preset turns on the refinements.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..params import param, validate
+
+__all__ = ["MatchSettings"]
+
+_INF = float("inf")
+
+
+@dataclass(frozen=True)
+class MatchSettings:
+    """How the matcher searches (the defaults are the paper's method).
+
+    Every field is declared with its type, unit and range (:func:`mapmatch.params.param`);
+    a value outside them raises :class:`~mapmatch.errors.MapmatchError` naming the field.
+    ``mapmatch.params.describe(MatchSettings)`` lists them.
+
+    The second look (``retry_*``): a global search whose confidence is below
+    ``retry_below`` gets a second look — the frame rectified with ``retry_attitude_deg``
+    added to its levelled attitude, searched by a small swarm (``retry_swarm``; a
+    :class:`~mapmatch.search.ParticleSwarm` matcher optimiser is resized, any other runs as
+    it is) and polished (``retry_hypotheses`` separated peaks besides its best); the
+    better polished pose wins. The levelling needs lines at right angles; a view of one
+    near line and far, unsquared lines leaves an unannounced tilt that stretches the top
+    view.
+
+    The polish ranks its poses, and the confidence is computed, by their score less
+    ``attitude_weight · ½ Σ (correction / σ)²`` (:class:`~mapmatch.fitness.AttitudePrior`,
+    ``σ`` = ``attitude_sigma``): maxima a posteriori of the camera's wobble, where a view of
+    two far lines leaves the attitude free to slide. Reported scores stay eq. (11) with
+    the negative evidence.
+    """
+
+    mode: str = param("nearest", str, choices=("nearest", "linear"),
+                      doc="fitness of the global search: the paper's cell-rounded p, or sub-cell w")
+    radius_m: float = param(4.5, float, "m", low=0, low_open=True,
+                            doc="feature points farther than this from the camera are ignored (paper: 4.5 m)")
+    max_points: int | None = param(None, int, low=1, nullable=True,
+                                   doc="evenly subsample the top view to at most this many points (None: all)")
+    pixel_stride: int = param(1, int, low=1,
+                              doc="keep the feature pixels on every k-th image diagonal ((u + v) mod k = 0) "
+                                  "before the inverse perspective map (1: all, the paper)")
+    max_cells: int | None = param(None, int, low=1, nullable=True,
+                                  doc="the global search reads at most this many cells of p (None: all, the paper)")
+    heading_sweep_deg: float = param(0.0, float, "deg", low=0, high=180,
+                                     doc="when no line gives the heading, search headings within ± this of the "
+                                         "prior (0: trust the prior, as the paper does)")
+    heading_step_deg: float = param(2.0, float, "deg", low=0.01, high=90,
+                                    doc="spacing of the swept headings")
+    attitude_tolerance_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                               doc="weight the global search's points by 1 / (1 + (s / tol)²), s the "
+                                                   "ground shift per degree of tilt (None: equal, the paper)")
+    hypotheses: int = param(1, int, low=1, high=64, doc="separated peaks of the global search polished")
+    refine: bool = param(False, bool, doc="polish each hypothesis over (x, y, heading, Δtilt, Δroll, height scale)")
+    refine_heading_deg: float = param(4.0, float, "deg", low=0, high=180, doc="heading range of the polish (±)")
+    refine_tilt_deg: float = param(3.0, float, "deg", low=0, high=30, doc="tilt range of the polish (±)")
+    refine_roll_deg: float = param(3.0, float, "deg", low=0, high=30, doc="roll range of the polish (±)")
+    refine_scale: float = param(0.06, float, low=0, high=0.9, doc="height-scale range of the polish (±)")
+    refine_rounds: int = param(14, int, low=1, high=1000, doc="rounds of the polish (pattern search or least squares)")
+    refine_points: int = param(400, int, low=1, doc="pixels used by the polish (evenly subsampled)")
+    refine_position_m: float = param(0.6, float, "m", low=0, doc="position range of the polish (±)")
+    refine_swarm: tuple[int, int] | None = param(None, tuple, length=2, item=int, low=1, nullable=True,
+                                                 doc="(particles, iterations) of a local swarm before the polish")
+    separation_m: float = param(1.0, float, "m", low=0, low_open=True,
+                                doc="the reported second-best hypothesis is at least this far from the best")
+    hypothesis_separation_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                                  doc="polished hypotheses are at least this far apart "
+                                                      "(None: separation_m)")
+    coverage_weight: float = param(0.0, float, low=0, high=10,
+                                   doc="λ of the negative evidence: λ × the share of expected map features the "
+                                       "frame lacks is subtracted (0: off, the paper)")
+    coverage_range_m: float = param(3.5, float, "m", low=0, low_open=True, doc="reach of the footprint samples")
+    coverage_spacing_m: float = param(0.1, float, "m", low=0.001, doc="lattice spacing of the footprint samples")
+    coarse_max_d: float | None = param(None, float, "cells", low=0, low_open=True, nullable=True,
+                                       doc="offer optimisers a smoother objective (eq. 8 with this max_d) for "
+                                           "graduated optimisation (None: none)")
+    refine_cell_m: float | None = param(None, float, "m", low=1e-4, nullable=True,
+                                        doc="cell of the map the polish reads, when the map source can rasterise "
+                                            "at another resolution (None: the search grid's)")
+    refine_tolerance_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                             doc="like attitude_tolerance_m, for the polish's points")
+    refine_method: str = param("pattern", str, choices=("pattern", "least_squares"),
+                               doc="the polish's last stage: a pattern search on eq. (11), or robust "
+                                   "Gauss–Newton on the points' distances to the lines")
+    refine_scales_m: tuple[float, ...] = param((0.04,), tuple, "m", low=0, low_open=True,
+                                               doc="scales of the least-squares polish's robust loss, widest first")
+    prior_weight: float = param(0.05, float, low=0,
+                                doc="a 1-σ offset from a call's position_prior costs half this (eq. 11 units)")
+    refine_drop: float = param(_INF, float, low=0, finite=False,
+                               doc="least squares: hypotheses scoring more than this below the best after a "
+                                   "loss scale are not polished further (inf: all are)")
+    retry_below: float | None = param(None, float, low=0, high=1, nullable=True,
+                                      doc="a global search less confident than this gets a second look "
+                                          "(None: never, the paper)")
+    retry_attitude_deg: tuple[float, float] = param((1.5, 0.0), tuple, "deg", length=2, low=-30, high=30,
+                                                    doc="(Δtilt, Δroll) of the second look, added to the levelled "
+                                                        "attitude")
+    retry_swarm: tuple[int, int] = param((25, 12), tuple, length=2, item=int, low=1,
+                                         doc="(particles, iterations) of the second look's swarm")
+    retry_hypotheses: int = param(0, int, low=0, high=64,
+                                  doc="separated peaks of the second look polished besides its best")
+    attitude_sigma: tuple[float, float, float] = param((1.5, 1.5, 0.03), tuple, length=3, low=0, low_open=True,
+                                                       doc="1-σ priors of the polish's Δtilt (°), Δroll (°) and "
+                                                           "height scale")
+    attitude_weight: float = param(0.0, float, low=0,
+                                   doc="weight of the attitude prior that ranks polished poses (0: eq. 11 alone)")
+
+    def __post_init__(self) -> None:
+        validate(self)

@@ -1,0 +1,240 @@
+"""The tracker's configuration: a few groups of declared parameters.
+
+Every parameter carries its type, unit, range and meaning (:func:`mapmatch.params.param`);
+one validator checks them all. A parameter's name is unique across the groups, so a flat
+``Tracker(locator, lost_score=0.5)`` or ``-T lost_score=0.5`` reaches its group.
+
+Groups, in the order a frame meets them:
+
+* :class:`LocalSearch` — how a tracked frame is searched around its prediction;
+* :class:`LostGate` — the innovation gate: when a fix means the track is lost;
+* :class:`HypothesisSet` — twins and rivals, and the sequential test between them;
+* :class:`Recheck` — the periodic global search, and doubt of a fresh relocalisation;
+* :class:`Recovery` — what a lost track or a lineless frame falls back to;
+* :class:`MotionModel` — odometry noise, the Kalman update and the reported covariance;
+* :class:`AttitudeSensor` — an attitude sensor's readings and their bias.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import MapmatchError
+from ..params import describe, fields_of, param, validate
+
+__all__ = ["LocalSearch", "LostGate", "HypothesisSet", "Recheck", "Recovery", "MotionModel", "AttitudeSensor",
+           "TrackerConfig"]
+
+
+@dataclass(frozen=True)
+class LocalSearch:
+    """How a tracked frame is searched: a polish (or a small swarm) from the prediction."""
+
+    box_m: float = param(0.6, float, "m", low=0, low_open=True,
+                         doc="half-size of the search box around the prediction")
+    max_miss_growth_m: float = param(1.8, float, "m", low=0,
+                                     doc="the box grows by box_m per frame without a fix, up to this much")
+    local_search: str = param("polish", str, choices=("polish", "swarm"),
+                              doc="polish: the matcher's polish alone from the prediction; swarm: a small swarm "
+                                  "in the box, then the polish (matchers without a polish: always the swarm)")
+    particles: int = param(10, int, low=1, high=1000, doc="particles of the local swarm")
+    iterations: int = param(5, int, low=1, high=1000, doc="iterations of the local swarm")
+    heading_gate_deg: float = param(12.0, float, "deg", low=0, high=180,
+                                    doc="a line heading farther than this from the prediction is ignored")
+    prior_sigma_m: float | None = param(0.15, float, "m", low=0, nullable=True,
+                                        doc="1-σ of the odometry prediction the search pays for leaving "
+                                            "(None or 0: a pure box search)")
+    prior_sigma_deg: float | None = param(4.0, float, "deg", low=0, nullable=True,
+                                          doc="1-σ of the predicted heading (None or 0: no heading prior)")
+    prior_weight: float | None = param(0.2, float, low=0, nullable=True,
+                                       doc="weight of that prior: a 1-σ offset costs half this (eq. 11 units; "
+                                           "None: the matcher's)")
+    repolish_below: float | None = param(0.85, float, nullable=True,
+                                         doc="a tracked polish scoring below this is run again with the whole "
+                                             "ladder of loss scales (None: never)")
+    attitude_retry_deg: float | None = param(1.5, float, "deg", low=0, low_open=True, high=10, nullable=True,
+                                             doc="a fix about to lose the track is polished again from this much "
+                                                 "more and less tilt and roll (None: no retry)")
+    carry_attitude: float = param(0.8, float, "fraction", low=0, high=1,
+                                  doc="rectify tracked frames with this fraction of the last confident fix's "
+                                      "tilt and roll (0: level every frame)")
+
+
+@dataclass(frozen=True)
+class LostGate:
+    """The innovation gate: when a tracked fix says the track is lost (a kidnap, a fall)."""
+
+    lost_score: float = param(0.45, float, doc="a tracked score (eq. 11) below this loses the track")
+    score_drop: float = param(0.6, float, "fraction", low=0, high=1,
+                              doc="a score below this fraction of the recent mean also loses it")
+    jump_m: float = param(0.5, float, "m", low=0, low_open=True,
+                          doc="a fix farther than this from its prediction is a jump")
+    heading_box_deg: float = param(25.0, float, "deg", low=0, high=180,
+                                   doc="a fix turned farther than this from its prediction is a jump")
+    doubtful_lost_score: float | None = param(0.7, float, nullable=True,
+                                              doc="while the track is an unsure guess, a score below this loses it "
+                                                  "(None: lost_score)")
+    compass_lost_frames: int = param(2, int, low=0, high=10_000,
+                                     doc="this many frames in a row of a compass 3 σ from every hypothesis end "
+                                         "the track (0: never)")
+    gap_s: float | None = param(1.0, float, "s", low=0, low_open=True, nullable=True,
+                                doc="a frame this long after the previous one breaks the odometry: the heading "
+                                    "comes from the compass (None: timestamps unused)")
+
+
+@dataclass(frozen=True)
+class HypothesisSet:
+    """Twins and rivals: which hypotheses live, and when another is reported."""
+
+    max_hypotheses: int = param(4, int, low=1, high=64, doc="most hypotheses kept")
+    alpha: float = param(0.5, float, "fraction", low=0, high=1,
+                         doc="weight of the newest frame in each hypothesis's running score")
+    view_margin: float = param(0.2, float, low=0, doc="a hypothesis this far below the best is dropped")
+    rival_margin: float = param(0.05, float, low=0,
+                                doc="not confident while another hypothesis runs within this of the reported one")
+    takeover_margin: float = param(0.1, float, low=0,
+                                   doc="another hypothesis is reported once its summed lead passes this")
+    rival_drift: float = param(0.01, float, low=0, doc="what a non-reported hypothesis pays per frame in its lead")
+    rival_drop: float = param(0.15, float, low=0, doc="a rival whose lead falls below minus this is dropped")
+    compass_sigma_deg: float | None = param(30.0, float, "deg", low=0, low_open=True, high=180, nullable=True,
+                                            doc="1-σ of the compass: a hypothesis 3 σ from it is dropped "
+                                                "(None: the compass never decides)")
+
+
+@dataclass(frozen=True)
+class Recheck:
+    """The periodic global search, and how much a fresh relocalisation is doubted."""
+
+    recheck_every: int | None = param(4, int, low=1, high=1_000_000, nullable=True,
+                                      doc="every this many tracked frames, also search globally (None: never)")
+    recheck_unconfirmed: int | None = param(1, int, low=1, high=1_000_000, nullable=True,
+                                            doc="while a relocalisation waits for confirmation, recheck this often "
+                                                "(None: recheck_every)")
+    switch_margin: float = param(0.02, float, low=0,
+                                 doc="a global answer elsewhere must fit this much better to become a rival")
+    rival_needs_confidence: bool = param(True, bool,
+                                         doc="only a confident global search elsewhere becomes a rival")
+    confirm_frames: int = param(3, int, low=0, high=1_000_000,
+                                doc="results after a relocalisation flagged not confident until tracking confirms")
+    doubt_yields: bool = param(True, bool,
+                               doc="an unsure guess gives way at once to a confident, better recheck")
+    doubt_rival_margin: float | None = param(0.1, float, low=0, nullable=True,
+                                             doc="while the track is a guess, an unsure recheck fitting this much "
+                                                 "better still becomes a rival (None: off)")
+    doubt_below: float = param(0.8, float, "fraction", low=0, high=1,
+                               doc="a relocalisation less confident than this counts as an unsure guess")
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What a lost track, or a frame without features, falls back to."""
+
+    fall_margin: float | None = param(0.1, float, nullable=True,
+                                      doc="a lost track's search around where it stood wins unless the global "
+                                          "answer fits better by this (None: global only)")
+    guess_no_fall: bool = param(True, bool, doc="no search around a lost track that was itself a guess")
+    hold_lost: bool = param(True, bool,
+                            doc="a track lost on its score to an unsure answer elsewhere is held as a rival")
+    dead_reckon: bool = param(True, bool,
+                              doc="a frame without features returns the odometry's prediction (mode 'predict')")
+
+
+@dataclass(frozen=True)
+class MotionModel:
+    """Odometry noise, the Kalman update of each fix and the covariance reported."""
+
+    fuse: bool = param(True, bool, doc="fuse each tracked fix with its odometry prediction (a Kalman update)")
+    odometry_sigma: tuple[float, float, float, float] = param(
+        (0.005, 0.15, 0.5, 0.1), tuple, length=4, low=0,
+        doc="1-σ odometry adds per frame: metres, fraction of the distance, degrees, fraction of the turn")
+    predict_sigma: tuple[float, float, float] = param(
+        (0.02, 0.02, 1.0), tuple, length=3, low=0,
+        doc="1-σ growth of the reported covariance per predicted frame: m, m, deg")
+    covariance_scale: float | None = param(None, float, low=0, low_open=True, nullable=True,
+                                           doc="a tracked fix's covariance is its peak covariance times this "
+                                               "(None: covariance_scale_fused or _raw)")
+    covariance_scale_fused: float = param(1.0, float, low=0, low_open=True,
+                                          doc="that scale with fuse (a plugin calibrates it on its bench)")
+    covariance_scale_raw: float = param(1.0, float, low=0, low_open=True,
+                                        doc="that scale without fuse (a plugin calibrates it on its bench)")
+
+
+@dataclass(frozen=True)
+class AttitudeSensor:
+    """An attitude sensor's readings (an IMU with the head's joint angles)."""
+
+    attitude_sigma_deg: float = param(0.5, float, "deg", low=0.001, high=90,
+                                      doc="1-σ of the readings, unless a step says otherwise")
+    attitude_bias_rate: float = param(0.05, float, "fraction", low=0, high=1,
+                                      doc="how far each confident fix moves the estimate of the readings' bias")
+
+
+_GROUPS = {"search": LocalSearch, "gate": LostGate, "hypotheses": HypothesisSet, "recheck": Recheck,
+           "recovery": Recovery, "motion": MotionModel, "attitude": AttitudeSensor}
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Everything a :class:`~mapmatch.tracking.Tracker` can be told, in groups.
+
+    Examples
+    --------
+    >>> c = TrackerConfig().with_values(lost_score=0.3, box_m=1.0)
+    >>> c.gate.lost_score, c.search.box_m
+    (0.3, 1.0)
+    >>> TrackerConfig().with_values(box=1.0)
+    Traceback (most recent call last):
+    ...
+    mapmatch.errors.MapmatchError: unknown tracker option 'box' (did you mean 'box_m'?)
+    """
+
+    search: LocalSearch = field(default_factory=LocalSearch)
+    gate: LostGate = field(default_factory=LostGate)
+    hypotheses: HypothesisSet = field(default_factory=HypothesisSet)
+    recheck: Recheck = field(default_factory=Recheck)
+    recovery: Recovery = field(default_factory=Recovery)
+    motion: MotionModel = field(default_factory=MotionModel)
+    attitude: AttitudeSensor = field(default_factory=AttitudeSensor)
+
+    def __post_init__(self) -> None:
+        for name, cls in _GROUPS.items():
+            group = getattr(self, name)
+            if not isinstance(group, cls):
+                raise MapmatchError(f"TrackerConfig.{name} must be a {cls.__name__}, got {type(group).__name__}")
+            validate(group)
+
+    @staticmethod
+    def names() -> dict[str, str]:
+        """Every option's name and the group that holds it."""
+        return {n: g for g, cls in _GROUPS.items() for n in fields_of(cls)}
+
+    def with_values(self, **values: Any) -> TrackerConfig:
+        """A copy with the named options (flat names, any group) changed.
+
+        Raises
+        ------
+        MapmatchError
+            On an unknown name or a value outside its declaration.
+        """
+        where = self.names()
+        unknown = sorted(set(values) - set(where))
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], where, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else "known: " + ", ".join(sorted(where))
+            raise MapmatchError(f"unknown tracker option {unknown[0]!r} ({hint})")
+        groups: dict[str, dict[str, Any]] = {}
+        for k, v in values.items():
+            groups.setdefault(where[k], {})[k] = v
+        return dataclasses.replace(self, **{g: dataclasses.replace(getattr(self, g), **kw) for g, kw in groups.items()})
+
+    def flat(self) -> dict[str, Any]:
+        """Every option by its flat name."""
+        return {n: getattr(getattr(self, g), n) for n, g in self.names().items()}
+
+    @staticmethod
+    def describe() -> list[dict[str, Any]]:
+        """Every option with its group, default, type, unit, valid values and meaning."""
+        return [{"group": g, **d} for g, cls in _GROUPS.items() for d in describe(cls)]

@@ -1,0 +1,105 @@
+"""The tracker's pose hypotheses: the reported track, the map's twins and rivals a recheck
+found, each with its running score, and the sequential test that decides which is reported."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..geometry import angle_diff_deg, wrap_deg
+from ..result import Hypothesis, LocateResult
+from .symmetry import Symmetry
+
+__all__ = ["TrackHypothesis", "twinned", "merged", "agrees", "public", "ranked"]
+
+
+@dataclass
+class TrackHypothesis:
+    """One place the camera may be, followed frame to frame.
+
+    Attributes
+    ----------
+    pose : ndarray, shape (3,)
+        ``(x, y, heading_deg)``: metres and degrees, map frame.
+    score : float
+        Its fix's score this frame (eq. 11).
+    ema : float
+        Running mean of its scores (NaN: new).
+    lead : float
+        Its summed score lead over the reported hypothesis, less the drift (the
+        sequential test of :func:`ranked`; not used for the reported one).
+    rival : bool
+        Found by a recheck elsewhere (not a twin of the track).
+    attitude : (float, float) or None
+        ``(Δtilt, Δroll)`` of its last fix, degrees.
+    cov : ndarray, shape (3, 3), or None
+        Its fused covariance (m², m·deg, deg²), when the tracker fuses.
+    """
+
+    pose: np.ndarray
+    score: float
+    ema: float = float("nan")
+    lead: float = 0.0
+    rival: bool = False
+    attitude: tuple[float, float] | None = None
+    cov: np.ndarray | None = None
+
+    def running(self, score: float, alpha: float) -> float:
+        """The running score once this frame's ``score`` is added (weight ``alpha``)."""
+        return float(score) if not np.isfinite(self.ema) else (1 - alpha) * self.ema + alpha * float(score)
+
+    def update(self, score: float, alpha: float) -> None:
+        """Add this frame's ``score`` to the running score."""
+        self.ema, self.score = self.running(score, alpha), float(score)
+
+
+def twinned(pose: np.ndarray, score: float, attitude: tuple[float, float] | None,
+            symmetries: Sequence[Symmetry]) -> list[TrackHypothesis]:
+    """A hypothesis at ``pose`` and one at each of its twins under the map's symmetries."""
+    return [TrackHypothesis(pose, score, attitude=attitude)] + [TrackHypothesis(s.twin(pose), score, attitude=attitude)
+                                                                for s in symmetries or ()]
+
+
+def merged(hyps: list[TrackHypothesis], *, near_m: float = 0.15, near_deg: float = 10.0) -> list[TrackHypothesis]:
+    """Hypotheses best first, without those that converged onto a better one."""
+    kept: list[TrackHypothesis] = []
+    for h in hyps:
+        if not any(math.hypot(h.pose[0] - k.pose[0], h.pose[1] - k.pose[1]) < near_m
+                   and abs(float(angle_diff_deg(h.pose[2], k.pose[2]))) < near_deg for k in kept):
+            kept.append(h)
+    return kept
+
+
+def agrees(h: TrackHypothesis, compass: float, sigma: float) -> bool:
+    """The hypothesis's heading is within 3 σ of the compass reading."""
+    return abs(float(angle_diff_deg(h.pose[2], compass))) <= 3.0 * sigma
+
+
+def public(h: TrackHypothesis) -> Hypothesis:
+    """What a result reports of a hypothesis."""
+    return Hypothesis(float(h.pose[0]), float(h.pose[1]), float(wrap_deg(h.pose[2])), float(h.score))
+
+
+def ranked(out: list[tuple[LocateResult, TrackHypothesis]], *, takeover_margin: float, rival_drift: float,
+           rival_drop: float) -> list[tuple[LocateResult, TrackHypothesis]]:
+    """This step's fixes, the reported hypothesis first, the others by their lead.
+
+    Each other hypothesis sums how much better than the reported one it fits, frame by
+    frame, less ``rival_drift`` (a sequential test: a place odometry has not followed has
+    to keep fitting better). It is reported once that lead passes ``takeover_margin``; a
+    rival whose lead falls below ``−rival_drop`` is dropped (by the caller), a twin's lead
+    stops there (only the compass or the view tells twins apart). ``out[0]`` is the
+    reported hypothesis's fix; the leads are updated in place.
+    """
+    reported = out[0][0].score
+    for r, h in out[1:]:
+        h.lead = max(h.lead + float(r.score) - float(reported) - rival_drift, -rival_drop - 1e-9)
+    rest = sorted(range(1, len(out)), key=lambda i: -out[i][1].lead)
+    if rest and out[rest[0]][1].lead > takeover_margin:
+        new, old = out[rest[0]][1], out[0][1]
+        new.lead, old.lead = 0.0, 0.0
+        return [out[rest[0]], out[0]] + [out[i] for i in rest[1:]]
+    return [out[0]] + [out[i] for i in rest]

@@ -1,0 +1,106 @@
+"""The motion model of the tracker, in the standard notation of a Kalman filter.
+
+State ``x = (x, y, heading)`` (metres, metres, degrees), covariance ``P`` (3, 3) in m², m·deg
+and deg². :func:`predict` moves the state by an odometry reading ``u = (dx, dy, dθ)`` (in
+the previous robot frame) and adds the process noise ``Q`` (:func:`motion_noise`);
+:func:`update` fuses a fix ``z`` with covariance ``R``. Pure functions: no plugin, no
+image, no state of their own (after FilterPy's ``kalman`` module).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..geometry import angle_diff_deg, wrap_deg
+from ..sensors import odometry_reading
+
+__all__ = ["predict_pose", "motion_noise", "predict", "update", "OVERSHOOT_M"]
+
+# below this the update's step is noise, whatever its direction
+OVERSHOOT_M = 0.05
+
+
+def predict_pose(pose: np.ndarray, odometry: Sequence[float] | None) -> np.ndarray:
+    """Move ``pose`` = ``(x, y, heading_deg)`` by ``odometry`` = ``(dx, dy, dtheta_deg)``.
+
+    The translation is in the robot frame of the previous pose (+x forward along the
+    heading, +y to its left, metres); ``dtheta_deg`` turns counter-clockwise.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+
+    Examples
+    --------
+    >>> predict_pose(np.array([1.0, 2.0, 90.0]), (0.5, 0.0, 10.0)).round(6).tolist()
+    [1.0, 2.5, 100.0]
+    """
+    p = np.asarray(pose, float)
+    if odometry is None:
+        return p.copy()
+    dx, dy, dth = odometry_reading(odometry)
+    h = math.radians(p[2])
+    return np.array([p[0] + dx * math.cos(h) - dy * math.sin(h),
+                     p[1] + dx * math.sin(h) + dy * math.cos(h),
+                     wrap_deg(p[2] + dth)])
+
+
+def motion_noise(odometry: Sequence[float] | None, sigma: Sequence[float]) -> np.ndarray:
+    """Process noise ``Q`` (3, 3) of one odometry step.
+
+    ``sigma`` = (metres, fraction of the distance moved, degrees, fraction of the turn):
+    the 1-σ of each translation axis is ``sigma[0] + sigma[1]·|(dx, dy)|`` and of the
+    heading ``sigma[2] + sigma[3]·|dθ|``.
+    """
+    st, kt, sr, kr = (float(v) for v in sigma)
+    dx, dy, dth = odometry_reading(odometry) if odometry is not None else (0.0, 0.0, 0.0)
+    t = st + kt * math.hypot(dx, dy)
+    r = sr + kr * abs(dth)
+    return np.diag([t * t, t * t, r * r])
+
+
+def predict(x: np.ndarray, P: np.ndarray | None, odometry: Sequence[float] | None,
+            Q: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """The prior: ``x`` moved by ``odometry`` and ``P + Q`` (``P`` None stays None: no
+    estimate yet; ``Q`` None adds nothing)."""
+    xp = predict_pose(x, odometry)
+    return xp, (P if P is None or Q is None else P + Q)
+
+
+def update(x: np.ndarray, P: np.ndarray | None, z: np.ndarray, R: np.ndarray | None, *,
+           overshoot_m: float = OVERSHOOT_M) -> tuple[np.ndarray, np.ndarray | None]:
+    """The posterior of prior ``(x, P)`` and a fix ``(z, R)``: ``K = P (P + R)⁻¹``,
+    ``x + K (z − x)`` (the heading's innovation wrapped), ``(I − K) P``.
+
+    Without a prior covariance, a non-finite one or a singular ``P + R`` the fix is taken
+    as it is (``(z, R)``). So is an update that would move the position farther from the
+    prior than the fix lies (and more than ``overshoot_m``): a prior sure of one axis and
+    correlated with the other turns a fix a few σ off along the first into a jump along the
+    second.
+
+    Returns
+    -------
+    x : ndarray, shape (3,)
+    P : ndarray, shape (3, 3), or None
+        None when the fix has no covariance.
+    """
+    z = np.asarray(z, float)
+    Rc = None if R is None else np.asarray(R, float).copy()
+    if P is None or R is None or not (np.isfinite(Rc).all() and np.isfinite(P).all()):
+        return z, Rc
+    nu = z - x
+    nu[2] = float(angle_diff_deg(z[2], x[2]))
+    try:
+        K = np.linalg.solve(P + Rc, P).T  # P (P + R)⁻¹, both symmetric
+    except np.linalg.LinAlgError:
+        return z, Rc
+    step = K @ nu
+    if math.hypot(step[0], step[1]) > max(math.hypot(nu[0], nu[1]), overshoot_m):
+        return z, Rc
+    Pn = (np.eye(3) - K) @ P
+    out = x + step
+    out[2] = wrap_deg(out[2])
+    return out, 0.5 * (Pn + Pn.T)

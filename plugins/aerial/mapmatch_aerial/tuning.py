@@ -1,0 +1,24 @@
+"""Every tuned constant of the aerial plugin, with what it was fitted on.
+
+Change a number here, rerun the bench command next to it, and record the result in
+``docs/benchmarks.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mapmatch.uncertainty import Calibration, ConfidenceModel
+
+__all__ = ["CALIBRATION", "TRACKER"]
+
+# Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
+# their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
+# κ = 25 is the covariance scale first fitted on the soccer bench, not yet refitted on
+# aerial views.
+CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
+                                                                 score_gain=20.0, relative=True))
+
+# Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw),
+# not yet refitted on flights.
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75}

@@ -10,7 +10,7 @@ import pytest
 from mapmatch.geometry import Camera, load_camera, paper_ipm
 from mapmatch.errors import CameraError
 
-from .conftest import WORKED_CAMERA
+from mapmatch.testing import WORKED_CAMERA
 
 WORKED = [  # camera (x, y), heading, roll, ground point, pixel
     ((0.0, 0.0), 0.0, 0.0, (1.03923, 0.0), (319.50, 239.50)),

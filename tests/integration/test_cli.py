@@ -11,8 +11,8 @@ import pytest
 from mapmatch.cli import main
 from mapmatch_soccer_field import field_model
 
-from .conftest import WORKED_CAMERA
-from .plain_render import plain_frame
+from mapmatch.testing import WORKED_CAMERA
+from mapmatch_soccer_field.plain_render import plain_frame
 
 
 @pytest.fixture

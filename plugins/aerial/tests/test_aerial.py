@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mapmatch.testing import shared_data
+
 from mapmatch import Locator
 from mapmatch.geometry import Camera
 from mapmatch.cli import main as cli
@@ -26,8 +28,7 @@ from mapmatch_aerial.render import render_view, sample_pose  # noqa: E402
 
 def data_dir() -> Path:
     """``../shared/data`` beside the repository, or ``$MAPMATCH_DATA``."""
-    env = os.environ.get("MAPMATCH_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
+    return shared_data(__file__)
 
 
 def need(rel: str) -> Path:

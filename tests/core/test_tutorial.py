@@ -14,7 +14,7 @@ from mapmatch import Locator
 from mapmatch.plugins import make_registry
 from mapmatch.tracking import Tracker, map_symmetries
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "docs" / "examples" / "floorplan_plugin.py"
 PAGE = ROOT / "docs" / "writing-a-plugin.md"
 

@@ -14,7 +14,7 @@ MODULES = [
     "mapmatch", "mapmatch.locator", "mapmatch.result", "mapmatch.contracts", "mapmatch.errors", "mapmatch.geometry",
     "mapmatch.grid", "mapmatch.imageio", "mapmatch.sensors", "mapmatch.features", "mapmatch.heading",
     "mapmatch.levelling", "mapmatch.fitness", "mapmatch.search", "mapmatch.polish", "mapmatch.uncertainty",
-    "mapmatch.matcher", "mapmatch.tracking", "mapmatch.plugins",
+    "mapmatch.matcher", "mapmatch.tracking", "mapmatch.plugins", "mapmatch.params", "mapmatch.cache", "mapmatch.testing",
 ]
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "HeadingEstimate",
     "MapSource",
     "MultiResolutionMapSource",
+    "CacheableMapSource",
     "FeatureExtractor",
     "PerspectiveRectifier",
     "HeadingEstimator",
@@ -124,6 +125,21 @@ class MultiResolutionMapSource(MapSource, Protocol):
 
     def at_resolution(self, cell_m: float) -> MapSource:
         """The same map with cells of ``cell_m`` metres."""
+        ...
+
+
+@runtime_checkable
+class CacheableMapSource(MapSource, Protocol):
+    """A map source that names what its grid is built from, so that the grid can be cached on
+    disk (:class:`~mapmatch.cache.MapCache`) and read back instead of rebuilt."""
+
+    def cache_key(self) -> dict[str, Any]:
+        """A JSON-able description that changes whenever the grid would (geometry, file
+        digest, settings)."""
+        ...
+
+    def cache_files(self) -> list[str]:
+        """The source files that build the grid (a changed builder never reads a stale grid)."""
         ...
 
 

@@ -9,7 +9,9 @@ import numpy as np
 from .geometry import Camera, CameraLike, load_camera
 from .errors import MapmatchError, PluginError
 from .grid import MapGrid
-from .matcher import Matcher, Trace
+from .cache import MapCache
+from .contracts import MatcherProtocol
+from .matcher import Trace
 from .plugins import MapPlugin, PluginRegistry, make_registry
 from .result import LocateResult
 from .sensors import attitude_reading
@@ -34,6 +36,9 @@ class Locator:
         plugin's first.
     registry : PluginRegistry, optional, keyword-only
         Where to find plugins (default: a fresh one from the installed entry points).
+    cache : bool or MapCache, keyword-only
+        Read and store the prepared map on disk (:mod:`mapmatch.cache`): a second
+        ``Locator`` on the same map reads it back instead of building it. False: build.
     **options
         Plugin options (soccer_field: ``field="spl"|"kidsize"``; aerial: ``map=...``).
 
@@ -52,6 +57,7 @@ class Locator:
         optimiser: str = "pso",
         preset: str | None = None,
         registry: PluginRegistry | None = None,
+        cache: bool | MapCache = True,
         **options: Any,
     ) -> None:
         self.registry = registry if registry is not None else make_registry()
@@ -72,7 +78,9 @@ class Locator:
         def make_optimiser(**kw: Any) -> Any:
             return self.registry.optimiser(optimiser, **kw)
 
-        self.matcher: Matcher = self.plugin.matcher(
+        if self.plugin.map_cache:
+            options["cache"] = cache if isinstance(cache, MapCache) else MapCache(enabled=bool(cache))
+        self.matcher: MatcherProtocol = self.plugin.matcher(
             self.camera, preset=self.preset, optimiser=optimiser, make_optimiser=make_optimiser, **options
         )
 

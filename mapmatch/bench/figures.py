@@ -9,15 +9,25 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["fitness_surface", "swarm_snapshots", "error_rounds", "error_histograms", "sequence_errors"]
+from ..errors import MapmatchError
+
+__all__ = ["available", "fitness_surface", "swarm_snapshots", "error_rounds", "error_histograms", "sequence_errors"]
+
+
+def available() -> bool:
+    """Whether matplotlib is installed (the ``bench`` extra: ``pip install 'mapmatch[bench]'``)."""
+    return importlib.util.find_spec("matplotlib") is not None
 
 
 def _plt():
+    if not available():
+        raise MapmatchError("figures need matplotlib: pip install 'mapmatch[bench]'")
     import matplotlib
 
     matplotlib.use("Agg", force=True)  # files only; never a window

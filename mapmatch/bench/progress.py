@@ -1,4 +1,4 @@
-"""A progress bar for long bench runs: tqdm on a terminal, silent otherwise."""
+"""A progress bar for long runs: tqdm on a terminal (when installed), silent otherwise."""
 
 from __future__ import annotations
 
@@ -37,7 +37,11 @@ def progress(items: Iterable[T], *, total: int | None = None, desc: str = "", en
     if not on:
         yield from items
         return
-    from tqdm import tqdm  # only a terminal run pays for the import
+    try:
+        from tqdm import tqdm  # only a terminal run pays for the import
+    except ImportError:  # the bench extra is not installed: no bar
+        yield from items
+        return
 
     with tqdm(items, total=total, desc=desc, file=out, dynamic_ncols=True, smoothing=0.05) as bar:
         yield from bar

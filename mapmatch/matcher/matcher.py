@@ -8,14 +8,17 @@ image → :class:`FeatureExtractor` → :class:`PerspectiveRectifier` → headin
 from __future__ import annotations
 
 import copy
+import inspect
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
 
-from ..contracts import (Capabilities, FeatureExtractor, FeaturePixels, HeadingEstimate, HeadingEstimator, Levelling,
-                         MapSource, MultiResolutionMapSource, Optimiser, PerspectiveRectifier, TopView)
+from ..cache import MapCache
+from ..contracts import (CacheableMapSource, Capabilities, FeatureExtractor, FeaturePixels, HeadingEstimate,
+                         HeadingEstimator, Levelling, MapSource, MultiResolutionMapSource, Optimiser,
+                         PerspectiveRectifier, TopView)
 from ..errors import MapmatchError, NoFeaturesError
 from ..fitness import Coverage, Fitness, Footprint, Penalised
 from ..geometry import Camera, finite_heading
@@ -58,21 +61,35 @@ class Matcher:
     levelling: Levelling | None = None
     tracking_extractor: FeatureExtractor | None = None
     calibration: Calibration = field(default_factory=Calibration)
+    cache: MapCache | None = None
 
     def __post_init__(self) -> None:
-        self.grid: MapGrid = self.map_source.grid()
         s = self.settings
+        polished = s.refine and s.refine_method == "least_squares"
         fine = s.refine_cell_m and isinstance(self.map_source, MultiResolutionMapSource)
-        self.fine_grid: MapGrid = self.map_source.at_resolution(s.refine_cell_m).grid() if fine else self.grid
+        self.grid: MapGrid = self._grid_of(self.map_source, polished and not fine)
+        self.fine_grid: MapGrid = self._grid_of(self.map_source.at_resolution(s.refine_cell_m), polished) \
+            if fine else self.grid
         self.footprint = (Footprint.of(self.camera, range_m=s.coverage_range_m, spacing_m=s.coverage_spacing_m)
                           if s.coverage_weight > 0 else None)
         self.refiner = Refiner(self.camera, self.grid, self.fine_grid, s)
         self.capabilities = Capabilities(search_box=True, seeds=True, position_prior=True, attitude_reading=True,
                                          observe=True, tracking_look=True, carry_attitude=True, polish=s.refine,
                                          second_look=True)
-        if s.refine and s.refine_method == "least_squares":
+        if polished:
             # built now, not on the first call: the polish's distance field (read-only, shared)
             self.fine_grid.distance_padded(padding_cells(self.fine_grid, s.radius_m + 1.5))
+
+    def _grid_of(self, source: MapSource, polished: bool) -> MapGrid:
+        """``source``'s grid, from the on-disk cache when the source can be cached (with the
+        polish's distance field, when this grid is the one the polish reads)."""
+        if self.cache is None or not isinstance(source, CacheableMapSource):
+            return source.grid()
+        reach = self.settings.radius_m + 1.5
+        key = {"source": type(source).__qualname__, **source.cache_key()}
+        files = [*source.cache_files(), inspect.getfile(MapGrid)]
+        return self.cache.grid(key, source.grid, code=files,
+                               distance_pads=(lambda g: [padding_cells(g, reach)]) if polished else None)
 
     def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None = None,
                      wide: bool = False) -> "Matcher":

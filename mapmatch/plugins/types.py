@@ -50,6 +50,9 @@ class MapPlugin:
     bench : callable or None
         ``bench(argv: list[str]) -> int``: runs ``mapmatch bench --plugin NAME ARGV...``
         (the plugin parses its own arguments) and returns the exit status.
+    map_cache : bool
+        The ``matcher`` factory takes a ``cache`` keyword (a
+        :class:`~mapmatch.cache.MapCache`, or None) for its map grids.
     tracker : dict of str to object
         The plugin's calibrated :class:`~mapmatch.tracking.TrackerConfig` values, by flat
         name (e.g. its covariance scales); the rest keep the core defaults.
@@ -64,6 +67,7 @@ class MapPlugin:
     presets: tuple[str, ...] = ("default",)
     options: dict[str, str] = field(default_factory=dict)
     bench: Callable[[list[str]], int] | None = None
+    map_cache: bool = False
     tracker: dict[str, Any] = field(default_factory=dict)
 
 

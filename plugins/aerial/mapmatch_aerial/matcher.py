@@ -34,7 +34,7 @@ from mapmatch.uncertainty import Calibration, peak_covariance
 from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
 from .tuning import CALIBRATION
-from .render import footprint
+from .footprint import footprint
 from .topview import GroundWarp
 
 __all__ = ["SearchSettings", "AerialMatcher", "AerialTrace"]

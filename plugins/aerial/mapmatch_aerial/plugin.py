@@ -15,8 +15,7 @@ from .features import EdgeExtractor
 from .georef import GeoRaster, native_cell_m, read_geotiff
 from .mapsource import OrthoMap, WeightSettings, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
-from .procedural import demo_map, demo_options
-from .render import render_view, sample_pose
+from .sim import demo_map, demo_options, render_view, sample_pose
 from .tuning import TRACKER
 
 __all__ = ["build_matcher", "default_camera", "render", "sample", "OPTIONS", "load_ortho", "result_extras"]

@@ -18,7 +18,7 @@ import numpy as np
 from mapmatch.geometry import Camera
 from mapmatch.errors import CameraError, NoFeaturesError
 
-from .render import footprint
+from .footprint import footprint
 
 __all__ = ["TopViewRaster", "GroundWarp"]
 

@@ -23,7 +23,7 @@ rasterio = pytest.importorskip("rasterio")
 from mapmatch_aerial.features import EdgeExtractor, orientation_weights  # noqa: E402
 from mapmatch_aerial.georef import local_metric_crs, read_geotiff  # noqa: E402
 from mapmatch_aerial.plugin import default_camera, make_ortho, sample  # noqa: E402
-from mapmatch_aerial.render import render_view, sample_pose  # noqa: E402
+from mapmatch_aerial.sim import render_view, sample_pose  # noqa: E402
 
 
 def data_dir() -> Path:
@@ -231,7 +231,7 @@ def test_cli_reports_bad_maps_in_one_line(tmp_path, capsys):
 
 
 def test_view_leaving_the_map_is_an_error(tmp_path, capsys):
-    from mapmatch_aerial.procedural import demo_map
+    from mapmatch_aerial.sim import demo_map
 
     m = demo_map()
     (x0, _), (y0, _) = m.bounds

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 from dataclasses import dataclass, replace
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +54,15 @@ class FieldMap:
     def grid(self) -> MapGrid:
         """The map grid (computed once per instance)."""
         return self._grid
+
+    def cache_key(self) -> dict[str, Any]:
+        """What the grid is built from: the field's geometry and the rasterisation."""
+        return {"field": dataclasses.asdict(self.field), "cell_m": self.cell_m, "max_d": self.max_d,
+                "power": self.power, "search_margin_m": self.search_margin_m, "goal_frame": self.goal_frame}
+
+    def cache_files(self) -> list[str]:
+        """The modules that build the grid (this one and the field's geometry)."""
+        return [__file__, inspect.getfile(type(self.field))]
 
     def at_resolution(self, cell_m: float) -> "FieldMap":
         """The same map on another cell size, with ``max_d`` kept in metres."""

@@ -6,6 +6,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mapmatch.cache import MapCache
 from mapmatch.geometry import Camera, load_camera
 from mapmatch.features import Downsampled
 from mapmatch.errors import PluginError
@@ -78,6 +79,7 @@ def build_matcher(
     optimiser: str = "pso",
     make_optimiser: Callable[..., Any],
     field: str = "spl",
+    cache: MapCache | None = None,
 ) -> Matcher:
     """A matcher for a soccer field.
 
@@ -93,6 +95,8 @@ def build_matcher(
         ``make_optimiser(**options) -> Optimiser``.
     field : {"spl", "kidsize"}, keyword-only
         Field model.
+    cache : MapCache or None, keyword-only
+        Where the field's grids are cached on disk (None: built every time).
     """
     if preset not in PRESETS:
         raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
@@ -109,6 +113,7 @@ def build_matcher(
         settings=MatchSettings(**p["settings"]),
         levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),
         calibration=CALIBRATION,
+        cache=cache,
     )
 
 
@@ -174,4 +179,5 @@ def mapmatch_maps():
         options={"field": "field model: spl (default) or kidsize"},
         bench=_bench,
         tracker=TRACKER,
+        map_cache=True,
     )

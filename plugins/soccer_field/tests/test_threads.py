@@ -56,7 +56,7 @@ def test_map_built_once_and_reused(frames, monkeypatch):
         return real(cls, *a, **kw)
 
     monkeypatch.setattr(MapGrid, "from_features", classmethod(counting))
-    loc = Locator("soccer_field")
+    loc = Locator("soccer_field", cache=False)
     built = len(builds)  # the map (and any finer polish map) at construction
     assert 1 <= built <= 3
     grid = loc.grid
@@ -103,3 +103,30 @@ def test_locate_and_track_leave_global_rng_alone(frames):
     render(default_camera(), x=0.0, y=0.0, heading_deg=0.0, rng=None)
     assert (np.random.get_state()[1] == before).all()
     assert np.random.random() == pytest.approx(np.random.RandomState(5).random_sample())
+
+
+def test_a_second_locator_reads_the_map_from_the_cache(tmp_path, monkeypatch):
+    """The grids come back bit for bit; nothing is built; a damaged file is rebuilt; an
+    unwritable folder only means building every time."""
+    from mapmatch.cache import MapCache
+
+    cache = MapCache(tmp_path / "c")
+    first = Locator("soccer_field", cache=cache)
+    builds = []
+    real = MapGrid.from_features.__func__
+    monkeypatch.setattr(MapGrid, "from_features", classmethod(lambda cls, *a, **kw: builds.append(1) or real(cls, *a, **kw)))
+    second = Locator("soccer_field", cache=cache)
+    assert builds == []
+    for a, b in ((first.matcher.grid, second.matcher.grid), (first.matcher.fine_grid, second.matcher.fine_grid)):
+        assert np.array_equal(a.weights, b.weights) and np.array_equal(a.features, b.features)
+        assert a.origin == b.origin and a.cell_m == b.cell_m and np.array_equal(a.search_bounds, b.search_bounds)
+    pad = next(iter(first.matcher.fine_grid.__dict__["_distance"]))
+    assert np.array_equal(first.matcher.fine_grid.distance_padded(pad), second.matcher.fine_grid.distance_padded(pad))
+    for f in (tmp_path / "c" / "maps").iterdir():
+        f.write_bytes(b"not a cache file")
+    Locator("soccer_field", cache=cache)
+    assert len(builds) >= 1  # rebuilt, no error
+    ro = tmp_path / "ro"
+    ro.write_text("a file where the folder should be")
+    with pytest.warns(RuntimeWarning, match="cannot cache maps"):
+        Locator("soccer_field", cache=MapCache(ro))

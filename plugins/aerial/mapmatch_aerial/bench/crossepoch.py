@@ -21,12 +21,13 @@ from typing import Any
 import numpy as np
 
 from mapmatch.geometry import Camera
+from mapmatch.bench.progress import progress
 from mapmatch.errors import MapmatchError
 from mapmatch.geometry import angle_diff_deg
 from mapmatch.search import Exhaustive, ParticleSwarm
 
-from .georef import GeoRaster, read_geotiff
-from .render import render_view, sample_pose
+from ..georef import GeoRaster, read_geotiff
+from ..sim import render_view, sample_pose
 
 __all__ = ["main", "make_frames", "run_pair"]
 
@@ -130,7 +131,8 @@ def make_frames(view_map: GeoRaster, n: int, *, rng: Any, also_on: GeoRaster | N
 
 
 def _inside(ortho: GeoRaster, cam: Camera, x: float, y: float, h: float) -> bool:
-    from .render import _on_data, footprint
+    from ..footprint import footprint
+    from ..sim.render import _on_data
 
     return _on_data(ortho, footprint(cam, x=x, y=y, heading_deg=h))
 
@@ -143,7 +145,7 @@ def _make_optimiser(name: str, preset: dict[str, Any]):
 
 
 def _matcher(ortho, cam, optimiser: str, options: dict[str, Any]):
-    from .plugin import PRESETS, build_matcher
+    from ..plugin import PRESETS, build_matcher
 
     mk = _make_optimiser(optimiser, PRESETS["default"])
     return build_matcher(cam, optimiser=optimiser, make_optimiser=mk, ortho=ortho, **options)
@@ -152,10 +154,8 @@ def _matcher(ortho, cam, optimiser: str, options: dict[str, Any]):
 def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, options: dict[str, Any],
                   seed: int, desc: str = "") -> list[dict[str, Any]]:
     """Locate each frame; per-frame error, heading error, success and milliseconds."""
-    from tqdm import tqdm
-
     rows = []
-    for i, fr in enumerate(tqdm(frames, desc=desc, disable=not sys.stderr.isatty(), leave=False)):
+    for i, fr in enumerate(progress(frames, desc=desc)):
         m = _matcher(ortho, fr["camera"], optimiser, options)
         t0, c0 = time.perf_counter(), time.process_time()
         res = m.locate(fr["image"], heading_deg=fr["prior_deg"], rng=seed + i)
@@ -188,7 +188,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def run_pair(map_path: str, views_path: str, *, frames: int, seed: int, optimiser: str,
              options: dict[str, Any]) -> dict[str, Any]:
     """Views from ``views_path`` located on ``map_path``."""
-    from .plugin import make_ortho
+    from ..plugin import make_ortho
 
     ortho = make_ortho(map_path, **_map_opts(options))
     view_map = _views(views_path)
@@ -208,8 +208,8 @@ def mosaic(r: GeoRaster, nx: int, ny: int) -> GeoRaster:
 def run_scaling(map_path: str, views_path: str, *, frames: int, seed: int, radius_m: float, optimiser: str,
                 options: dict[str, Any]) -> list[dict[str, Any]]:
     """The same views on mosaics of 1×–16× the map's area, with a fixed prior window."""
-    from .mapsource import OrthoMap
-    from .plugin import make_ortho
+    from ..mapsource import OrthoMap
+    from ..plugin import make_ortho
 
     base = make_ortho(map_path, **_map_opts(options))
     view_map = _views(views_path)
@@ -309,7 +309,7 @@ def _options(items: list[str]) -> dict[str, Any]:
 def _views(path: str) -> GeoRaster:
     """The raster views are rendered from: a GeoTIFF, or ``demo[:season]``."""
     if path == "demo" or path.startswith("demo:"):
-        from .procedural import demo_map
+        from ..sim import demo_map
 
         return demo_map(season=int(path.partition(":")[2] or 0))
     return read_geotiff(path)

@@ -13,7 +13,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .georef import GeoRaster
+from ..georef import GeoRaster
 
 __all__ = ["demo_map", "DEMO_CRS", "DEMO_ORIGIN"]
 

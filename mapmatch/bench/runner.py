@@ -13,6 +13,8 @@ import multiprocessing as mp
 import os
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
+from ..errors import MapmatchError
+
 __all__ = ["ONE_THREAD_ENV", "one_thread", "run_pool"]
 
 # Per-process thread pools off: a bench worker is one core's worth of work, and on a busy
@@ -88,7 +90,7 @@ def run_pool(factory: Factory, items: Sequence[Any] | Iterable[Any], *, workers:
     one thread and ``cv2.setNumThreads(1)``.
     """
     if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+        raise MapmatchError(f"workers must be >= 1, got {workers}")
     if workers == 1:
         one_thread()
         fn = factory()

@@ -19,6 +19,8 @@ import time
 import cv2
 import numpy as np
 
+from ..errors import MapmatchError
+
 __all__ = ["yardstick_ms"]
 
 _SHAPE = (480, 640, 3)
@@ -68,7 +70,7 @@ def yardstick_ms(*, repeats: int = 25) -> float:
     True
     """
     if not (isinstance(repeats, (int, np.integer)) and repeats >= 1):
-        raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+        raise MapmatchError(f"repeats must be a positive integer, got {repeats!r}")
     image, values = _data()
     _workload(image, values)
     times = []

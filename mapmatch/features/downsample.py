@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from ..contracts import FeatureExtractor, FeaturePixels
-from ..errors import ImageError
+from ..errors import ImageError, MapmatchError
 
 __all__ = ["Downsampled"]
 
@@ -47,7 +47,7 @@ class Downsampled:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.factor, (int, np.integer)) and self.factor >= 1):
-            raise ValueError(f"factor must be a positive integer, got {self.factor!r}")
+            raise MapmatchError(f"factor must be a positive integer, got {self.factor!r}")
 
     def extract(self, image: np.ndarray) -> FeaturePixels:
         """Feature pixels of a BGR (or grey) uint8 image, shape (height, width[, 3]).

@@ -23,7 +23,7 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
-from ..errors import MapError, NoFeaturesError
+from ..errors import MapError, MapmatchError, NoFeaturesError
 from ..grid import MapGrid
 from . import _kernels as kernels
 
@@ -188,9 +188,9 @@ class Fitness:
         max_cells: int | None = None,
     ) -> None:
         if mode not in ("nearest", "linear"):
-            raise ValueError(f"mode must be 'nearest' or 'linear', got {mode!r}")
+            raise MapmatchError(f"mode must be 'nearest' or 'linear', got {mode!r}")
         if heading_deg is None and mode != "linear":
-            raise ValueError("a free heading needs mode='linear'")
+            raise MapmatchError("a free heading needs mode='linear'")
         self.grid = grid
         self.mode = mode
         self.scale = bool(scale)
@@ -209,7 +209,7 @@ class Fitness:
         self.headings = None if heading_deg is None else np.atleast_1d(np.asarray(heading_deg, float))
         self.heading_deg = None if self.headings is None or len(self.headings) > 1 else float(self.headings[0])
         if max_cells is not None and not (isinstance(max_cells, (int, np.integer)) and max_cells >= 1):
-            raise ValueError(f"max_cells must be None or a positive integer, got {max_cells!r}")
+            raise MapmatchError(f"max_cells must be None or a positive integer, got {max_cells!r}")
         if mode == "nearest":
             self._init_nearest(pts, wts, radius_m, max_cells)
         else:
@@ -373,7 +373,7 @@ class Fitness:
             ``f`` for the camera at each cell centre (per candidate heading when several).
         """
         if self.matrix is None:
-            raise ValueError("dense() needs mode='nearest'")
+            raise MapmatchError("dense() needs mode='nearest'")
         R = self.matrix.radius_cells
         extra = self._pad - R
         w = self._w[extra:-extra, extra:-extra] if extra else self._w

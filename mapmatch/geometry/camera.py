@@ -20,7 +20,7 @@ from typing import Any, Mapping, Union
 import cv2
 import numpy as np
 
-from ..errors import CameraError
+from ..errors import CameraError, MapmatchError
 from . import _kernels as kernels
 
 __all__ = [
@@ -252,7 +252,7 @@ class Camera:
         """
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] not in (2, 3):
-            raise ValueError(f"points must have shape (n, 2) or (n, 3), got {pts.shape}")
+            raise MapmatchError(f"points must have shape (n, 2) or (n, 3), got {pts.shape}")
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(len(pts))])
         R = self.rotation(heading_deg)

@@ -12,6 +12,7 @@ import pytest
 from mapmatch.bench import (angle_error_deg, error_summary, percentile, position_error_m, precision_recall,
                             recovery_frames, rounds, stage_summary, success, trackable_frames)
 from mapmatch.bench.arguments import BenchArgumentParser, parse_or_exit_code
+from mapmatch.errors import MapmatchError
 from mapmatch.bench.progress import progress
 from mapmatch.bench.report import jsonable, md_table, write_report
 from mapmatch.bench.runner import run_pool
@@ -128,7 +129,7 @@ def _square_factory():
 def test_run_pool_in_process_and_in_workers():
     assert list(run_pool(_square_factory, range(6), workers=1)) == [0, 1, 4, 9, 16, 25]
     assert list(run_pool(_square_factory, range(6), workers=2, chunksize=2)) == [0, 1, 4, 9, 16, 25]
-    with pytest.raises(ValueError):
+    with pytest.raises(MapmatchError):
         list(run_pool(_square_factory, [], workers=0))
 
 
@@ -171,5 +172,5 @@ def test_yardstick_is_a_fixed_workload_timed_in_milliseconds():
     t = yardstick_ms(repeats=3)
     assert math.isfinite(t) and 0.0 < t < 10_000.0
     for bad in (0, -1, 2.5, "3"):
-        with pytest.raises(ValueError, match="repeats"):
+        with pytest.raises(MapmatchError, match="repeats"):
             yardstick_ms(repeats=bad)

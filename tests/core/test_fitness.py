@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mapmatch.errors import NoFeaturesError
+from mapmatch.errors import MapmatchError, NoFeaturesError
 from mapmatch.fitness import Fitness, search_matrix
 from mapmatch.grid import MapGrid
 
@@ -66,7 +66,7 @@ def test_max_cells_thins_p_evenly_and_scores_what_it_keeps():
                                thin(grid.cell_to_world(np.column_stack([cc.ravel(), rr.ravel()]).astype(float))),
                                atol=1e-5)
     assert Fitness(grid, pts, heading_deg=37.0, radius_m=0.6, max_cells=10**6).matrix.count == full.matrix.count
-    with pytest.raises(ValueError, match="max_cells"):
+    with pytest.raises(MapmatchError, match="max_cells"):
         Fitness(grid, pts, heading_deg=37.0, radius_m=0.6, max_cells=0)
 
 

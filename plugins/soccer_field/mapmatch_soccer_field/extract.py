@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from mapmatch.geometry import Camera
-from mapmatch.errors import NoFeaturesError
+from mapmatch.errors import MapmatchError, NoFeaturesError
 from mapmatch.contracts import FeaturePixels
 from ._kernels import line_runs
 
@@ -174,12 +174,12 @@ class LineExtractor:
 
     def __post_init__(self) -> None:
         if self.white_test not in ("hsv", "min_channel"):
-            raise ValueError(f"white_test must be 'hsv' or 'min_channel', got {self.white_test!r}")
+            raise MapmatchError(f"white_test must be 'hsv' or 'min_channel', got {self.white_test!r}")
         n = self.carpet_blocks
         if n is not None and not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
-            raise ValueError(f"carpet_blocks must be None or a positive integer, got {n!r}")
+            raise MapmatchError(f"carpet_blocks must be None or a positive integer, got {n!r}")
         if not (isinstance(self.carpet_rise, (int, float)) and 0.0 <= self.carpet_rise < 255.0):
-            raise ValueError(f"carpet_rise must be a number of levels in [0, 255), got {self.carpet_rise!r}")
+            raise MapmatchError(f"carpet_rise must be a number of levels in [0, 255), got {self.carpet_rise!r}")
 
     @classmethod
     def for_camera(cls, camera: Camera, *, white_test: str = "min_channel", open_px: int = 0,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mapmatch.geometry import Camera
-from mapmatch.errors import NoFeaturesError
+from mapmatch.errors import MapmatchError, NoFeaturesError
 from mapmatch_soccer_field._kernels import line_runs
 from mapmatch_soccer_field.extract import LineExtractor, line_run_limits
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
@@ -134,7 +134,7 @@ def test_min_channel_test_finds_a_thin_far_line_the_hsv_test_misses():
 
 
 def test_unknown_white_test_is_rejected():
-    with pytest.raises(ValueError, match="white_test"):
+    with pytest.raises(MapmatchError, match="white_test"):
         LineExtractor(white_test="bright")
 
 
@@ -210,13 +210,13 @@ def test_carpet_blocks_change_nothing_on_an_even_carpet():
 
 @pytest.mark.parametrize("bad", [0, -3, 2.5, "16", True])
 def test_carpet_blocks_must_be_a_positive_integer(bad):
-    with pytest.raises(ValueError, match="carpet_blocks"):
+    with pytest.raises(MapmatchError, match="carpet_blocks"):
         LineExtractor(white_test="min_channel", carpet_blocks=bad)
 
 
 @pytest.mark.parametrize("bad", [-1.0, 255.0, float("nan"), "35", None])
 def test_carpet_rise_must_be_a_level(bad):
-    with pytest.raises(ValueError, match="carpet_rise"):
+    with pytest.raises(MapmatchError, match="carpet_rise"):
         LineExtractor(white_test="min_channel", carpet_blocks=16, carpet_rise=bad)
 
 

@@ -59,7 +59,7 @@ def test_downsampled_pixels_lie_on_the_full_size_ones(frame):
     assert np.all(half.uv % 2 == 0.5)  # block centres: 2·(u + 0.5) − 0.5 = 2u + 0.5
     with pytest.raises(ImageError, match="multiple of 2"):
         Downsampled(LineExtractor()).extract(frame[:479])
-    with pytest.raises(ValueError):
+    with pytest.raises(MapmatchError):
         Downsampled(LineExtractor(), factor=0)
 
 

@@ -1,0 +1,71 @@
+"""The tracker's motion model as pure functions: predict, process noise, update."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch.errors import MapmatchError
+from mapmatch.tracking import kalman
+
+
+def test_odometry_moves_the_pose_in_the_robot_frame():
+    np.testing.assert_allclose(kalman.predict_pose(np.array([1.0, 2.0, 90.0]), (0.5, 0.2, 10.0)),
+                               [0.8, 2.5, 100.0], atol=1e-12)
+    np.testing.assert_allclose(kalman.predict_pose(np.array([0.0, 0.0, 175.0]), (0.0, 0.0, 10.0)),
+                               [0.0, 0.0, -175.0], atol=1e-12)
+    p = np.array([1.0, 1.0, 0.0])
+    assert kalman.predict_pose(p, None) is not p and np.array_equal(kalman.predict_pose(p, None), p)
+    for bad in ((1.0, 2.0), (1.0, math.nan, 0.0), "abc"):
+        with pytest.raises(MapmatchError, match="odometry"):
+            kalman.predict_pose(p, bad)
+
+
+def test_prediction_adds_the_process_noise():
+    P = np.diag([1e-4, 1e-4, 1.0])
+    Q = kalman.motion_noise((0.06, 0.08, -10.0), (0.005, 0.15, 0.5, 0.1))  # 10 cm, 10° turned
+    assert np.allclose(np.diag(Q), [0.02 ** 2, 0.02 ** 2, 1.5 ** 2]) and np.count_nonzero(Q - np.diag(np.diag(Q))) == 0
+    assert np.allclose(np.diag(kalman.motion_noise(None, (0.005, 0.15, 0.5, 0.1))), [0.005 ** 2, 0.005 ** 2, 0.25])
+    x, P1 = kalman.predict(np.zeros(3), P, (0.1, 0.0, 0.0), Q)
+    np.testing.assert_allclose(x, [0.1, 0.0, 0.0]) and np.testing.assert_allclose(P1, P + Q)
+    assert kalman.predict(np.zeros(3), None, None, Q)[1] is None  # no estimate yet
+    assert kalman.predict(np.zeros(3), P, None, None)[1] is P  # no noise model: unchanged
+
+
+def test_update_is_the_kalman_update_and_the_prior_holds_the_flat_direction():
+    """Prior (0, 0, 10°) with σ = (1 cm, 1 cm, 1°); the fix (2 cm, 50 cm, 12°) is sure in x
+    (1 cm), says nothing in y (1 m: a line along y) and has σ 1° in heading."""
+    x, P = kalman.update(np.array([0.0, 0.0, 10.0]), np.diag([1e-4, 1e-4, 1.0]), np.array([0.02, 0.5, 12.0]),
+                         np.diag([1e-4, 1.0, 1.0]))
+    assert x[0] == pytest.approx(0.01)                    # equal weights: half-way
+    assert x[1] == pytest.approx(0.5 * 1e-4 / 1.0001)     # the prior holds y
+    assert x[2] == pytest.approx(11.0)
+    assert np.allclose(np.diag(P), [5e-5, 1e-4 / 1.0001, 0.5]) and np.allclose(P, P.T)
+    # headings across ±180° fuse the short way round
+    x, _ = kalman.update(np.array([0.0, 0.0, 179.0]), np.diag([1e-4, 1e-4, 1.0]), np.array([0.0, 0.0, -179.0]),
+                         np.diag([1e-4, 1e-4, 1.0]))
+    assert abs(abs(x[2]) - 180.0) < 1e-9
+    # no prior covariance, or none for the fix: the fix as it is
+    R = np.diag([1e-4, 1e-4, 1.0])
+    x, P = kalman.update(np.zeros(3), None, np.array([0.3, 0.2, 5.0]), R)
+    assert np.allclose(x, [0.3, 0.2, 5.0]) and np.array_equal(P, R) and P is not R
+    x, P = kalman.update(np.zeros(3), R, np.array([0.3, 0.2, 5.0]), None)
+    assert np.allclose(x, [0.3, 0.2, 5.0]) and P is None
+
+
+def test_update_takes_the_fix_when_it_would_overshoot_it():
+    """A prior whose y is sure to 1 cm and correlated with x (a view along a line); the fix
+    lies 15 cm along y. The plain update would move x by 1.4 m, ten times as far as the fix
+    is: an extrapolation of a correlation. The fix is taken instead."""
+    P = np.array([[0.0979, 0.0023, -0.0454], [0.0023, 1e-4, -0.0009], [-0.0454, -0.0009, 0.3666]])
+    R = np.diag([7.0, 1e-4, 0.2591])
+    z, x0 = np.array([-1.913, 1.558, 93.37]), np.array([-1.912, 1.412, 94.296])
+    K = np.linalg.solve(P + R, P).T
+    assert math.hypot(*(K @ (z - x0))[:2]) > 1.0  # the plain update's step
+    x, Pn = kalman.update(x0, P.copy(), z, R)
+    assert np.allclose(x, z) and np.allclose(Pn, R)
+    # without the correlation the update stays short of the fix, and is kept
+    x, _ = kalman.update(x0, np.diag(np.diag(P)), z, R)
+    assert x[1] == pytest.approx(1.412 + 0.146 * 0.5, abs=1e-3) and x[0] == pytest.approx(-1.912, abs=1e-3)

@@ -14,7 +14,7 @@ MODULES = [
     "mapmatch", "mapmatch.locator", "mapmatch.result", "mapmatch.contracts", "mapmatch.errors", "mapmatch.geometry",
     "mapmatch.grid", "mapmatch.imageio", "mapmatch.sensors", "mapmatch.features", "mapmatch.heading",
     "mapmatch.levelling", "mapmatch.fitness", "mapmatch.search", "mapmatch.polish", "mapmatch.uncertainty",
-    "mapmatch.matcher", "mapmatch.tracking", "mapmatch.plugins", "mapmatch.params", "mapmatch.cache", "mapmatch.testing",
+    "mapmatch.matcher", "mapmatch.tracking", "mapmatch.tracking.kalman", "mapmatch.plugins", "mapmatch.params", "mapmatch.cache", "mapmatch.testing",
 ]
 
 
@@ -39,6 +39,9 @@ def module_section(name: str) -> list[str]:
             continue  # documented where it is defined
         if name == "mapmatch":
             out.append(f"- `{attr}` (from `{getattr(obj, '__module__', name)}`)")
+            continue
+        if inspect.ismodule(obj):  # a submodule exported by name: its own section, if listed
+            out += [f"### module `{obj.__name__}`", "", _doc(obj).split("\n\n")[0], ""]
             continue
         kind = "class" if inspect.isclass(obj) else "function" if callable(obj) else "value"
         if kind == "value":  # a constant: its value, not its type's docstring

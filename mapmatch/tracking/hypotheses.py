@@ -13,7 +13,7 @@ from ..geometry import angle_diff_deg, wrap_deg
 from ..result import Hypothesis, LocateResult
 from .symmetry import Symmetry
 
-__all__ = ["TrackHypothesis", "twinned", "merged", "agrees", "public", "ranked"]
+__all__ = ["TrackHypothesis", "twinned", "merged", "agrees", "public", "ranked", "disambiguated", "contested"]
 
 
 @dataclass
@@ -103,3 +103,29 @@ def ranked(out: list[tuple[LocateResult, TrackHypothesis]], *, takeover_margin: 
         new.lead, old.lead = 0.0, 0.0
         return [out[rest[0]], out[0]] + [out[i] for i in rest[1:]]
     return [out[0]] + [out[i] for i in rest]
+
+
+def disambiguated(hyps: list[TrackHypothesis], compass: float | None, sigma: float | None, *,
+                  view_margin: float) -> list[TrackHypothesis]:
+    """The hypotheses the compass and the view leave (never none; ``hyps[0]`` is reported).
+
+    A hypothesis more than 3 σ from the compass goes (unless every one is: then the compass
+    is not trusted), and so does one scoring ``view_margin`` below the best — except the
+    reported one: it gives way only by the sequential test (:func:`ranked`) or a lost
+    track, since one frame's fit of a fresh rival is no reason to drop the place odometry
+    followed.
+    """
+    kept = hyps
+    if compass is not None and sigma is not None and len(kept) > 1:
+        ok = [h for h in kept if agrees(h, compass, sigma)]
+        kept = ok or kept
+    top = max(h.score for h in kept)
+    reported = hyps[0]
+    return [h for h in kept if h.score >= top - view_margin or h is reported]
+
+
+def contested(hyps: list[TrackHypothesis], rival_margin: float) -> bool:
+    """Whether another live hypothesis (a twin the compass has not ruled out, a rival) runs
+    within ``rival_margin`` of the reported one: the track is not sure which place it is."""
+    best = hyps[0]
+    return any(np.isfinite(h.ema) and h.ema >= best.ema - rival_margin for h in hyps[1:])

@@ -12,11 +12,11 @@ import numpy as np
 
 from ..geometry import angle_diff_deg
 from ..result import LocateResult
-from .config import AttitudeSensor, LocalSearch, LostGate, Recheck, Recovery
+from .config import AttitudeSensor, LocalSearch, LostGate, Recheck, Recovery, TrackerConfig
 from .hypotheses import TrackHypothesis, agrees
 
 __all__ = ["InnovationGate", "RelocalisationDoubt", "RecheckSchedule", "FallSearch", "GapClock", "CompassMonitor",
-           "AttitudeMemory", "fix_attitude"]
+           "AttitudeMemory", "fix_attitude", "held_rival"]
 
 # a larger offset is a miscalibrated camera.json, not a sensor's drift
 _MAX_BIAS_DEG = 3.0
@@ -231,3 +231,23 @@ class AttitudeMemory:
             return
         step = self.sensor.attitude_bias_rate * (np.array(fix) - np.array(used[:2]))
         self.bias = np.clip(self.bias + step, -_MAX_BIAS_DEG, _MAX_BIAS_DEG)
+
+
+def held_rival(config: TrackerConfig, res: LocateResult, tracked: LocateResult | None,
+               old: TrackHypothesis | None) -> TrackHypothesis | None:
+    """The lost track ``old`` held as a rival of an unsure global answer ``res`` elsewhere
+    (``hold_lost``), or None.
+
+    A ball or a robot's foot that rolls into a view of far lines can drop the tracked score
+    (``tracked``) below ``score_drop`` × its recent mean for a frame; an unsure global
+    answer elsewhere would then replace a track that was right. Held as a rival, the old
+    place is reported again only once it fits better over the next frames (its lead passes
+    ``takeover_margin``); after a kidnap it fits worse and is dropped.
+    """
+    if not (config.recovery.hold_lost and tracked is not None and old is not None and res is not tracked):
+        return None
+    far = math.hypot(res.x - old.pose[0], res.y - old.pose[1]) > config.gate.jump_m
+    if not (far and res.confident is not None and not bool(res.confident) and tracked.score >= config.gate.lost_score):
+        return None
+    return TrackHypothesis(old.pose.copy(), float(tracked.score), ema=float(tracked.score), rival=True,
+                           attitude=old.attitude, cov=None if old.cov is None else old.cov.copy())

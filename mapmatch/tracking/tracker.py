@@ -35,9 +35,9 @@ from ..search import ParticleSwarm
 from ..sensors import attitude_reading, compass_reading, timestamp_reading
 from . import kalman
 from .config import TrackerConfig
-from .hypotheses import TrackHypothesis, agrees, merged, public, ranked, twinned
+from .hypotheses import TrackHypothesis, contested, disambiguated, merged, public, ranked, twinned
 from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, RecheckSchedule,
-                       RelocalisationDoubt, fix_attitude)
+                       RelocalisationDoubt, fix_attitude, held_rival)
 from .result import TrackResult
 from .symmetry import Symmetry, map_symmetries
 
@@ -230,7 +230,9 @@ class Tracker:
             self._cov = cov
         self._memory.remember(res, mode)
         self._memory.learn(res, mode, None if view.observed is None else getattr(view.observed, "reading", None))
-        self._disambiguate(compass, heading_sigma_deg)
+        hs = c.hypotheses
+        self._hyps = disambiguated(self._hyps, compass, hs.compass_sigma_deg if heading_sigma_deg is None
+                                   else heading_sigma_deg, view_margin=hs.view_margin)
         best = self._hyps[0]
         self._doubt.confirm(mode, predicted, best, res, c.gate.jump_m)
         pred = public(predicted[0]) if predicted and mode == "track" else None
@@ -238,7 +240,8 @@ class Tracker:
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings,
-                "confident": False if (self._contested() or self._doubt.unproven()) else res.confident}
+                "confident": False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven())
+                else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
                            predicted=pred, timestamp=timestamp, frame=frame)
 
@@ -455,7 +458,7 @@ class Tracker:
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
-        held = self._held(res, tracked)
+        held = held_rival(self.config, res, tracked, self._hyps[0] if self._hyps else None)
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
         for h in self._hyps:
@@ -468,26 +471,6 @@ class Tracker:
         self._schedule.since_global = 0
         return res, evals
 
-    def _held(self, res: LocateResult, tracked: LocateResult | None) -> TrackHypothesis | None:
-        """The lost track's prediction as a rival of an unsure global answer elsewhere
-        (``hold_lost``), or None.
-
-        A ball or a robot's foot that rolls into a view of far lines can drop the tracked
-        score below ``score_drop`` × its recent mean for a frame; an unsure global answer
-        elsewhere would then replace a track that was right. Held as a rival, the old
-        place is reported again only once it fits better over the next frames (its lead
-        passes ``takeover_margin``); after a kidnap it fits worse and is dropped.
-        """
-        c = self.config
-        if not (c.recovery.hold_lost and tracked is not None and self._hyps and res is not tracked):
-            return None
-        old = self._hyps[0]
-        far = math.hypot(res.x - old.pose[0], res.y - old.pose[1]) > c.gate.jump_m
-        if not (far and res.confident is not None and not bool(res.confident)
-                and tracked.score >= c.gate.lost_score):
-            return None
-        return TrackHypothesis(old.pose.copy(), float(tracked.score), ema=float(tracked.score), rival=True,
-                               attitude=old.attitude, cov=None if old.cov is None else old.cov.copy())
 
     def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass
@@ -506,26 +489,7 @@ class Tracker:
             return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen))
         return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
-    def _disambiguate(self, compass: float | None, sigma: float | None) -> None:
-        """Drop hypotheses the compass or the view rules out (never all of them)."""
-        hs = self.config.hypotheses
-        sigma = hs.compass_sigma_deg if sigma is None else sigma
-        hyps = self._hyps
-        if compass is not None and sigma is not None and len(hyps) > 1:
-            ok = [h for h in hyps if agrees(h, compass, sigma)]
-            hyps = ok or hyps  # the compass disagrees with every one: do not trust it
-        top = max(h.score for h in hyps)
-        reported = self._hyps[0]
-        # the reported track gives way only by the sequential test (ranked) or by a lost track:
-        # one frame's fit of a fresh rival is no reason to drop the place odometry followed
-        self._hyps = [h for h in hyps if h.score >= top - hs.view_margin or h is reported]
 
-    def _contested(self) -> bool:
-        """Another live hypothesis (a twin the compass has not ruled out, a rival) runs within
-        ``rival_margin`` of the reported one: the track is not sure which place it is."""
-        best = self._hyps[0]
-        margin = self.config.hypotheses.rival_margin
-        return any(np.isfinite(h.ema) and h.ema >= best.ema - margin for h in self._hyps[1:])
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

@@ -1,80 +1,75 @@
-"""Runs the plugin of docs/writing-a-plugin.md (docs/examples/floorplan_plugin.py), so the page cannot rot."""
+"""docs/writing-a-plugin.md, run as a reader would: its files written out, installed, used.
+
+Every block the page marks with ``<!-- file: PATH -->`` is written to PATH in a temporary
+folder; the distribution is installed there (``pip install --target``, no network); then
+``mapmatch plugins``, ``mapmatch locate --plugin floorplan`` and the page's own test file
+run against it in subprocesses that find the plugin by its entry point.
+"""
 
 from __future__ import annotations
 
-import importlib.util
+import json
 import math
+import os
 import re
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from mapmatch import Locator
-from mapmatch.plugins import make_registry
-from mapmatch.tracking import Tracker, map_symmetries
-
-ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "docs" / "examples" / "floorplan_plugin.py"
-PAGE = ROOT / "docs" / "writing-a-plugin.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "writing-a-plugin.md"
+FILE_BLOCK = re.compile(r"<!-- file: (?P<path>[^ ]+) -->\n```[a-z]*\n(?P<body>.*?)```", re.S)
 
 
-@pytest.fixture(scope="module")
-def fp():
-    spec = importlib.util.spec_from_file_location("floorplan_plugin", EXAMPLE)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["floorplan_plugin"] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    yield mod
-    sys.modules.pop("floorplan_plugin", None)
+def page_files() -> dict[str, str]:
+    """The page's files: path → text, in the order the page gives them."""
+    return {m["path"]: m["body"] for m in FILE_BLOCK.finditer(PAGE.read_text(encoding="utf-8"))}
 
 
 @pytest.fixture(scope="module")
-def plan(fp, tmp_path_factory):
-    return fp.draw_demo_plan(tmp_path_factory.mktemp("plan") / "plan.png")
+def installed(tmp_path_factory) -> dict[str, str]:
+    """The page's plugin written out and installed into a private folder; the environment
+    of a process that sees it."""
+    root = tmp_path_factory.mktemp("tutorial")
+    for rel, text in page_files().items():
+        p = root / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text, encoding="utf-8")
+    site = root / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--no-index", "--target", str(site), str(root / "mapmatch-floorplan")], check=True,
+                   capture_output=True)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    return {"env": env, "root": str(root)}
 
 
-@pytest.fixture(scope="module")
-def loc(fp, plan):
-    reg = make_registry(entry_points=False, plugins=[fp])  # as if installed, without installing
-    assert "floorplan" in reg.maps()
-    return Locator("floorplan", registry=reg, map=str(plan))
+def test_the_page_gives_a_whole_distribution():
+    files = page_files()
+    assert set(files) == {"mapmatch-floorplan/pyproject.toml", "mapmatch-floorplan/mapmatch_floorplan/__init__.py",
+                          "mapmatch-floorplan/mapmatch_floorplan/plan.py",
+                          "mapmatch-floorplan/mapmatch_floorplan/plugin.py",
+                          "mapmatch-floorplan/tests/test_floorplan.py"}
+    assert '[project.entry-points."mapmatch.plugins"]' in files["mapmatch-floorplan/pyproject.toml"]
 
 
-def test_page_shows_the_tested_code():
-    """Every python block of the page that names the example file is copied from it verbatim."""
-    src = EXAMPLE.read_text()
-    blocks = re.findall(r"```python\n# docs/examples/floorplan_plugin.py\n(.*?)```", PAGE.read_text(), re.S)
-    assert len(blocks) >= 4
-    for b in blocks:
-        for chunk in b.split("\n# ...\n"):
-            assert chunk.strip() in src, chunk[:200]
-    assert '[project.entry-points."mapmatch.plugins"]' in PAGE.read_text()
+def test_the_installed_plugin_is_listed(installed):
+    out = subprocess.run([sys.executable, "-m", "mapmatch", "plugins", "--json"], env=installed["env"],
+                         capture_output=True, text=True, check=True)
+    assert "floorplan" in json.loads(out.stdout)["maps"]
 
 
-def test_map_built_from_png(loc):
-    g = loc.grid
-    assert g.shape == (160, 200) and g.cell_m == 0.05
-    assert g.extent.tolist() == [[0.0, 10.0], [0.0, 8.0]]
-    assert 0.03 < g.features.mean() < 0.2 and map_symmetries(g) == ()  # an asymmetric plan: no twins
+def test_mapmatch_locate_finds_the_sample_frame(installed):
+    out = subprocess.run([sys.executable, "-m", "mapmatch", "locate", "--plugin", "floorplan", "--json"],
+                         env=installed["env"], capture_output=True, text=True, check=True)
+    d = json.loads(out.stdout)
+    assert d["position_error_m"] < 0.10 and d["heading_error_deg"] < 3.0 and d["confident"]
+    assert math.isclose(d["truth"]["x"], 3.0) and d["score"] > 0.9
 
 
-@pytest.mark.parametrize("x, y, h", [(3.0, 2.5, 30.0), (7.5, 6.0, -120.0)])
-def test_locates_rendered_frame(fp, loc, plan, x, y, h):
-    img = fp.render(loc.camera, x=x, y=y, heading_deg=h, rng=0, map=str(plan))
-    assert img.shape == (240, 320, 3)
-    r = loc.locate(img, heading_deg=h + 10.0, rng=0)  # a compass 10° off
-    assert math.hypot(r.x - x, r.y - y) < 0.10, (r.x, r.y)
-    assert abs(r.heading_deg - h) < 3.0 and r.score > 0.9
-    assert r.heading_source == "hough"
-
-
-def test_tracker_works_on_the_new_plugin(fp, loc, plan):
-    tr = Tracker(loc, rng=0)
-    poses = [(3.0, 2.5, 30.0), (3.13, 2.575, 30.0), (3.26, 2.65, 32.0)]
-    odo = [None, (0.15, 0.0, 0.0), (0.15, 0.0, 2.0)]
-    out = [tr.step(fp.render(loc.camera, x=x, y=y, heading_deg=h, rng=i, map=str(plan)),
-                   heading_deg=h, odometry=o) for i, ((x, y, h), o) in enumerate(zip(poses, odo))]
-    assert [r.mode for r in out] == ["global", "track", "track"]
-    assert all(math.hypot(r.x - p[0], r.y - p[1]) < 0.15 for r, p in zip(out, poses))
-    assert out[2].evaluations * 4 < out[0].evaluations
+def test_the_pages_own_tests_pass(installed):
+    test = Path(installed["root"]) / "mapmatch-floorplan" / "tests" / "test_floorplan.py"
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir",
+                          str(test.parent), str(test)], env=installed["env"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert "4 passed" in out.stdout

@@ -21,7 +21,6 @@ import math
 import os
 import sys
 import time
-from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -31,12 +30,9 @@ import numpy as np  # noqa: E402
 from mapmatch import Locator, MapmatchError  # noqa: E402
 from mapmatch.geometry import angle_diff_deg  # noqa: E402
 from mapmatch_soccer_field import field_model  # noqa: E402
-from mapmatch_soccer_field.bench import ORACLE_SPACING_M, oracle  # noqa: E402
+from mapmatch_soccer_field.bench.oracle import ORACLE_SPACING_M, oracle  # noqa: E402
 from mapmatch_soccer_field.mapsource import FieldMap  # noqa: E402
-from mapmatch_soccer_field.render import render_frame, visible_line_points  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from tests.plain_render import plain_frame  # noqa: E402
+from mapmatch_soccer_field.sim import plain_frame, render_frame, visible_line_points  # noqa: E402
 
 
 def cases(n: int, *, jitter_deg: float, compass_deg: float, seed: int):

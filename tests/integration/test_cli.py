@@ -12,7 +12,7 @@ from mapmatch.cli import main
 from mapmatch_soccer_field import field_model
 
 from mapmatch.testing import WORKED_CAMERA
-from mapmatch_soccer_field.plain_render import plain_frame
+from mapmatch_soccer_field.sim import plain_frame
 
 
 @pytest.fixture

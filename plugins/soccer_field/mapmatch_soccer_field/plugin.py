@@ -34,7 +34,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
         "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image
         # ... with these of the extractor's options changed: a polish from the predicted pose
-        # gained nothing from the per-block carpet (replayed: 4 more failed frames of 32 587)
+        # gains nothing from the per-block carpet
         "tracking_extractor": {"carpet_blocks": None},
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
                      "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
@@ -135,8 +135,9 @@ def _tracking_extractor(camera: Camera, preset: dict[str, Any]) -> Downsampled |
 
 def render(camera: Any, *, x: float, y: float, heading_deg: float, rng: Any = None,
            field: str = "spl", **scene: Any) -> np.ndarray:
-    """Render a camera frame of the field (BGR uint8); ``scene`` options go to :class:`Scene`."""
-    from .render import Scene, render_frame
+    """Render a camera frame of the field (BGR uint8); ``scene`` options go to
+    :class:`~mapmatch_soccer_field.sim.Scene`."""
+    from .sim import Scene, render_frame
 
     return render_frame(field_model(field), load_camera(camera), x=x, y=y, heading_deg=heading_deg,
                         scene=Scene(**scene) if scene else None, rng=rng)

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from mapmatch_soccer_field import FieldMap, field_model
-from mapmatch_soccer_field.bench import (BenchConfig, _parser, command_line, config_from_args, main,
-                                         make_match, oracle, view_check)
-from mapmatch_soccer_field.match import MatchScenario, simulate_match
+from mapmatch_soccer_field.bench import main
+from mapmatch_soccer_field.bench.config import BenchConfig, _parser, command_line, config_from_args
+from mapmatch_soccer_field.bench.frames import make_match
+from mapmatch_soccer_field.bench.oracle import oracle, view_check
 from mapmatch_soccer_field.plugin import default_camera
-from mapmatch_soccer_field.render import visible_line_points
+from mapmatch_soccer_field.sim import MatchScenario, simulate_match, visible_line_points
 
 
 @pytest.fixture(scope="module")
@@ -151,8 +152,7 @@ def test_placement_option_reaches_the_match_and_the_command_line(spl):
 
 
 def test_jittered_camera_matches_a_real_render_of_the_jittered_camera(spl):
-    from mapmatch_soccer_field.render import Scene, render_frame
-    from mapmatch_soccer_field.simcamera import JitteredCamera
+    from mapmatch_soccer_field.sim import JitteredCamera, Scene, render_frame
 
     cam = default_camera()
     jc = JitteredCamera(spl, cam)
@@ -217,7 +217,8 @@ def test_track_mode_runs_against_the_tracker_interface(monkeypatch, tmp_path):
 
 
 def test_confidence_counts_claims_and_wrong_claims_on_unsolvable_frames():
-    from mapmatch_soccer_field.bench import _confidence, _conf_row
+    from mapmatch_soccer_field.bench.report import _conf_row
+    from mapmatch_soccer_field.bench.single import _confidence
 
     #            solvable: 1  1  0  0  0 ; ok: 1 0 1 0 0 ; confident: 1 0 1 1 0
     solv = np.array([True, True, False, False, False])
@@ -236,7 +237,8 @@ def test_confidence_counts_claims_and_wrong_claims_on_unsolvable_frames():
 
 
 def test_imu_readings_are_the_truth_plus_one_bias_and_white_noise():
-    from mapmatch_soccer_field.bench import BenchConfig, imu_readings
+    from mapmatch_soccer_field.bench.config import BenchConfig
+    from mapmatch_soccer_field.bench.track import imu_readings
 
     match = [types.SimpleNamespace(tilt_deg=30.0 + 0.01 * i, roll_deg=-0.5) for i in range(4000)]
     assert imu_readings(match, BenchConfig(seed=3)) == [None] * 4000

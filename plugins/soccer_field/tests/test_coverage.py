@@ -12,7 +12,7 @@ from mapmatch.fitness import Fitness
 from mapmatch_soccer_field.field import field_model
 from mapmatch_soccer_field.mapsource import FieldMap
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
-from mapmatch_soccer_field.render import visible_line_points
+from mapmatch_soccer_field.sim import visible_line_points
 
 CAM = Camera.from_dict(DEFAULT_CAMERA)
 FIELD = field_model("spl")

@@ -79,7 +79,7 @@ def test_wild_poses_read_inside_the_rasters(grid, pixels):
 def test_the_swarms_fused_path_equals_fitness_minus_penalty():
     from mapmatch.fitness import Coverage, Footprint, Penalised
     from mapmatch.fitness import Fitness
-    from mapmatch_soccer_field.render import visible_line_points
+    from mapmatch_soccer_field.sim import visible_line_points
 
     grid = FieldMap(field_model("spl"), search_margin_m=0.3).grid()
     pose = (1.85, -1.10, 35.0)
@@ -252,7 +252,7 @@ def test_squareness_costs_match_the_camera_model():
 
 def test_missed_at_free_poses_matches_numpy():
     from mapmatch.fitness import Coverage, Footprint
-    from mapmatch_soccer_field.render import visible_line_points
+    from mapmatch_soccer_field.sim import visible_line_points
 
     grid = FieldMap(field_model("spl"), search_margin_m=0.3).grid()
     pts = visible_line_points(field_model("spl"), CAM, x=1.85, y=-1.1, heading_deg=35.0, spacing_m=0.02,

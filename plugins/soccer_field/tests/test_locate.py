@@ -12,7 +12,7 @@ from mapmatch.geometry import angle_diff_deg
 from mapmatch_soccer_field import field_model
 from mapmatch_soccer_field.plugin import render
 
-from mapmatch_soccer_field.plain_render import plain_frame
+from mapmatch_soccer_field.sim import plain_frame
 
 
 def _poses(rng):

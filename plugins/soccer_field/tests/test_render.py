@@ -14,7 +14,7 @@ import pytest
 
 from mapmatch.geometry import Camera
 from mapmatch_soccer_field.field import field_model
-from mapmatch_soccer_field.render import Scene, render_frame, visible_line_points
+from mapmatch_soccer_field.sim import Scene, render_frame, visible_line_points
 
 SPL = field_model("spl")
 WORKED = dict(width=640, height=480, fx=320.0, fy=320.0, cx=319.5, cy=239.5, height_m=0.6, tilt_deg=30.0)

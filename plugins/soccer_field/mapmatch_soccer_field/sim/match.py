@@ -18,8 +18,8 @@ import numpy as np
 
 from mapmatch.geometry import Camera
 
-from .field import FieldModel
-from .render import Scene
+from ..field import FieldModel
+from .scene import Scene
 
 __all__ = ["MatchScenario", "MatchFrame", "simulate_match"]
 
@@ -145,7 +145,7 @@ class MatchFrame:
         Noisy motion since the previous frame in the previous robot frame:
         ``(dx forward m, dy left m, dθ degrees)``; None on the first frame.
     scene : dict
-        Keyword arguments of :class:`~mapmatch_soccer_field.render.Scene` for this frame.
+        Keyword arguments of :class:`~mapmatch_soccer_field.sim.scene.Scene` for this frame.
     obstacles : tuple of (x, y, yaw_deg)
         The other robots.
     render_seed, locate_seed : int

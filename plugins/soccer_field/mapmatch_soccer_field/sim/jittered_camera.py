@@ -26,8 +26,8 @@ import numpy as np
 
 from mapmatch.geometry import Camera
 
-from .field import FieldModel
-from .render import Scene, render_frame
+from ..field import FieldModel
+from .scene import Scene, render_frame
 
 __all__ = ["JitteredCamera"]
 
@@ -93,7 +93,7 @@ class JitteredCamera:
         rng : seed or Generator, keyword-only
             Randomness of the frame (objects, photometry, noise).
         obstacles : iterable of (x, y[, yaw_deg]), optional, keyword-only
-            Other robots (see :func:`~mapmatch_soccer_field.render.render_frame`).
+            Other robots (see :func:`~mapmatch_soccer_field.sim.scene.render_frame`).
 
         Returns
         -------

@@ -1,0 +1,69 @@
+"""``mapmatch bench --plugin soccer_field``: the paper's Tables 1–2 on a simulated match.
+
+A humanoid walks a simulated match (:mod:`mapmatch_soccer_field.sim.match`) at 12.5 fps;
+every frame is rendered with that frame's trouble (other robots, ball, worn lines,
+lighting, noise, motion blur, unannounced camera tilt/roll/height jitter;
+:mod:`mapmatch_soccer_field.sim.jittered_camera`) and located from scratch with a compass
+prior of σ ≈ 15°. An oracle (exact visible line points, exact heading, exhaustive search;
+:mod:`.oracle`) marks the frames that one image can locate at all. The report (Markdown +
+JSON + PNG figures; :mod:`.report`) puts the result beside the paper's numbers.
+
+With ``--track`` the match runs as one sequence through ``mapmatch.tracking.Tracker``
+with noisy odometry and kidnaps (:mod:`.track`); the robot starts, and a kidnap puts it,
+where its view alone locates it (``--placement view``, the default) or anywhere on the
+field (``--placement anywhere``).
+
+The parts: :mod:`.config` (what a run does, and its command line), :mod:`.oracle`,
+:mod:`.frames` (render, judge and locate one frame), :mod:`.single` (independent frames
+and their summary), :mod:`.track` (sequence mode) and :mod:`.report`.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+from mapmatch.bench.arguments import parse_or_exit_code
+from mapmatch.errors import MapmatchError
+from mapmatch.sensors import attitude_reading
+
+from .config import _parser, config_from_args
+from .single import run
+from .track import run_track
+
+__all__ = ["main"]
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run the soccer-field bench; returns the exit status (2 on bad arguments)."""
+    parsed = parse_or_exit_code(_parser(), argv)
+    if isinstance(parsed, int):
+        return parsed
+    cfg = config_from_args(parsed)
+    if parsed.placement is not None and not cfg.track:
+        print("mapmatch bench: error: --placement needs --track (single frames are placed one by one)",
+              file=sys.stderr)
+        return 2
+    if cfg.imu_deg is not None:
+        if not cfg.track:
+            print("mapmatch bench: error: --imu needs --track (it feeds the tracker)", file=sys.stderr)
+            return 2
+        try:
+            attitude_reading((0.0, 0.0), cfg.imu_deg)  # the σ the tracker is told
+        except MapmatchError as exc:
+            print(f"mapmatch bench: error: --imu: {exc}", file=sys.stderr)
+            return 2
+    if cfg.track:
+        try:
+            from mapmatch.tracking import Tracker  # noqa: F401  (written by another module's owner)
+        except ImportError:
+            print("mapmatch bench: error: tracking is not available (mapmatch.tracking is missing)",
+                  file=sys.stderr)
+            return 2
+    try:
+        report = run_track(cfg) if cfg.track else run(cfg)
+    except MapmatchError as exc:
+        print(f"mapmatch bench: error: {exc}", file=sys.stderr)
+        return 2
+    print(report["markdown_path"])
+    return 0

@@ -1,0 +1,149 @@
+"""What one bench run does: :class:`BenchConfig`, the command line that fills it, the
+command that reproduces a run and the settings block of its report."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mapmatch.bench.arguments import BenchArgumentParser
+from mapmatch.bench.metrics import SUCCESS_DEG, SUCCESS_M
+
+from ..sim.match import MatchScenario
+
+__all__ = ["SUMMARY", "BenchConfig", "config_from_args", "command_line"]
+
+# the first line of the bench's help
+SUMMARY = "``mapmatch bench --plugin soccer_field``: the paper's Tables 1–2 on a simulated match."
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What one bench run does (the parsed command line).
+
+    Attributes
+    ----------
+    frames : int
+        Frames of the match.
+    seed : int
+        Seed of everything (match, rendering, optimisers).
+    preset : str
+        Locator preset (``"default"`` or ``"paper"``).
+    optimisers : tuple of str
+        Optimisers run on the same frames (``("pso",)``, ``("exhaustive",)`` or both).
+    workers : int
+        Worker processes.
+    out : Path
+        Report folder.
+    track : bool
+        Sequence mode (needs ``mapmatch.tracking``).
+    kidnaps : int
+        Teleports of the robot during the match.
+    placement : {"view", "anywhere"}
+        Where the robot starts and where a kidnap puts it: ``"view"``, a uniform pose
+        redrawn until the oracle locates the robot from the view there (nominal camera,
+        no other robots; :func:`view_check`), as a referee puts a robot down facing the
+        field; ``"anywhere"``, any uniform pose (also facing out of the field, where no
+        view locates the robot until it turns back).
+    field : str
+        Field model name.
+    imu_deg : float or None
+        Sequence mode: each frame, the tracker gets an attitude reading (an IMU's) off the
+        true tilt and roll by about this 1-σ (degrees): a constant bias and white noise of
+        ``imu_deg / √2`` each. None: no reading (the attitude comes from the lines).
+    """
+
+    frames: int = 2000
+    seed: int = 0
+    preset: str = "default"
+    optimisers: tuple[str, ...] = ("pso",)
+    workers: int = 1
+    out: Path = Path("bench-out")
+    track: bool = False
+    kidnaps: int = 0
+    placement: str = "view"
+    field: str = "spl"
+    imu_deg: float | None = None
+
+    def scenario(self) -> MatchScenario:
+        """The match scenario of this run."""
+        return MatchScenario(kidnaps=self.kidnaps)
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = BenchArgumentParser(prog="mapmatch bench --plugin soccer_field",
+                             description=SUMMARY)
+    ap.add_argument("--frames", type=_positive, default=2000, help="frames of the match (default 2000)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the match and the optimisers (default 0)")
+    ap.add_argument("--preset", choices=("default", "paper"), default="default", help="locator preset")
+    ap.add_argument("--optimiser", choices=("pso", "exhaustive", "both"), default="pso",
+                    help="optimiser(s); 'both' runs them on the same frames (default pso)")
+    ap.add_argument("--workers", type=_positive, default=1, help="worker processes (default 1)")
+    ap.add_argument("--out", type=Path, default=Path("bench-out"), help="report folder (default ./bench-out)")
+    ap.add_argument("--track", action="store_true", help="sequence mode: track with odometry and kidnaps")
+    ap.add_argument("--kidnaps", type=_non_negative, default=None,
+                    help="teleports of the robot (default: 0, or 3 with --track)")
+    ap.add_argument("--placement", choices=("view", "anywhere"), default=None,
+                    help="with --track: where the robot starts and kidnaps put it: where its view alone "
+                         "locates it (default, view), or anywhere")
+    ap.add_argument("--field", choices=("spl", "kidsize"), default="spl", help="field model (default spl)")
+    ap.add_argument("--imu", type=float, default=None, metavar="DEG",
+                    help="with --track: give the tracker the camera's tilt and roll each frame, "
+                         "DEG 1-sigma off (half bias, half noise); default: none")
+    return ap
+
+
+def _positive(s: str) -> int:
+    v = int(s)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s}")
+    return v
+
+
+def _non_negative(s: str) -> int:
+    v = int(s)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {s}")
+    return v
+
+
+def config_from_args(args: argparse.Namespace) -> BenchConfig:
+    """The :class:`BenchConfig` of parsed arguments."""
+    opts = ("pso", "exhaustive") if args.optimiser == "both" else (args.optimiser,)
+    kidnaps = args.kidnaps if args.kidnaps is not None else (3 if args.track else 0)
+    return BenchConfig(frames=args.frames, seed=args.seed, preset=args.preset, optimisers=opts,
+                       workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps,
+                       placement=args.placement or "view", field=args.field, imu_deg=args.imu)
+
+
+def command_line(cfg: BenchConfig) -> str:
+    """The command that reproduces this run."""
+    opt = "both" if len(cfg.optimisers) > 1 else cfg.optimisers[0]
+    s = (f"mapmatch bench --plugin soccer_field --frames {cfg.frames} --seed {cfg.seed} --preset {cfg.preset} "
+         f"--optimiser {opt} --workers {cfg.workers} --out {cfg.out}")
+    if cfg.field != "spl":
+        s += f" --field {cfg.field}"
+    if cfg.track:
+        s += " --track"
+    if cfg.kidnaps != (3 if cfg.track else 0):
+        s += f" --kidnaps {cfg.kidnaps}"
+    if cfg.track and cfg.placement != "view":
+        s += f" --placement {cfg.placement}"
+    if cfg.imu_deg is not None:
+        s += f" --imu {cfg.imu_deg:g}"
+    return s
+
+
+def _settings(cfg: BenchConfig, wall_s: float, n: int) -> dict[str, Any]:
+    return {"frames": n, "seed": cfg.seed, "preset": cfg.preset, "optimisers": list(cfg.optimisers),
+            "workers": cfg.workers, "field": cfg.field, "track": cfg.track, "kidnaps": cfg.kidnaps,
+            "placement": cfg.placement, "imu_deg": cfg.imu_deg,
+            "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg",
+            "wall_s": wall_s, "date": _dt.datetime.now().isoformat(timespec="seconds"),
+            "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}",
+            "python": platform.python_version(), "command": command_line(cfg), "scenario": cfg.scenario().knobs()}

@@ -16,23 +16,24 @@ from ..grid import point_raster
 __all__ = ["HoughHeading"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class HoughHeading:
     """The paper's §3.3: Hough lines on the top view, candidate ``−angle + k·symmetry``.
 
-    Field lines run along the field's axes, so the heading is the negated angle of a
-    seen line plus a multiple of 90°; the candidate nearest the compass prior wins.
+    For a map whose lines run along a few directions ``symmetry_deg`` apart (a soccer
+    field's or a floor plan's: 90°), the heading is the negated angle of a seen line plus
+    a multiple of ``symmetry_deg``; the candidate nearest the compass prior wins.
 
     Parameters
     ----------
+    symmetry_deg : float
+        Angle between the map's line directions, degrees (the map's own; no default).
     cell_m : float
         Top-view raster cell, metres (the paper: 5 cm).
     radius_m : float
         Half-size of the top-view raster, metres.
     min_length_px : int
         Shortest line that counts, in cells (the paper: 30).
-    symmetry_deg : float
-        Angle between the map's line directions (90 for a soccer field).
     threshold : int
         Hough accumulator threshold.
     max_gap_px : int
@@ -42,10 +43,10 @@ class HoughHeading:
         near the longest line (off in the paper preset).
     """
 
+    symmetry_deg: float
     cell_m: float = 0.05
     radius_m: float = 4.5
     min_length_px: int = 30
-    symmetry_deg: float = 90.0
     threshold: int = 20
     max_gap_px: int = 3
     fit: bool = False

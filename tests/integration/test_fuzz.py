@@ -264,7 +264,7 @@ def check_map(features: np.ndarray, cell_m: float, origin: tuple, bounds: Any, m
 
     try:
         m = Matcher(Camera.from_dict(_SOCCER_CAMERA), _FixedMap(grid), LineExtractor(),
-                    GroundRectifier(max_range_m=4.5), HoughHeading(),
+                    GroundRectifier(max_range_m=4.5), HoughHeading(symmetry_deg=90.0),
                     ParticleSwarm(particles=6, iterations=3), MatchSettings(max_points=300))
         r = m.locate(sample_frame(), heading_deg=heading, rng=0)
     except MapmatchError:

@@ -108,7 +108,7 @@ def build_matcher(
         extractor=_extractor(camera, p),
         tracking_extractor=_tracking_extractor(camera, p),
         rectifier=GroundRectifier(max_range_m=4.5, **p["rectifier"]),
-        heading=HoughHeading(**p["heading"]),
+        heading=HoughHeading(symmetry_deg=90.0, **p["heading"]),  # the field's lines meet at right angles
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
         settings=MatchSettings(**p["settings"]),
         levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from mapmatch.errors import MapmatchError
 from mapmatch.geometry import Camera
 from mapmatch_soccer_field.field import field_model
 from mapmatch_soccer_field.sim import Scene, render_frame, visible_line_points
@@ -271,9 +272,9 @@ def test_scene_knobs_do_what_they_say():
     worn = render_frame(SPL, CAM, **kw, scene=Scene(robots=0, ball=False, noise_sigma=0.0, line_wear=0.6))
     assert white(pixels(ref.astype(np.uint8), uvl)).mean() > 0.95
     assert white(pixels(worn, uvl)).mean() < 0.7
-    with pytest.raises(ValueError):
+    with pytest.raises(MapmatchError):
         Scene(line_wear=1.5)
-    with pytest.raises(ValueError):
+    with pytest.raises(MapmatchError):
         Scene(supersample=0)
 
 

@@ -112,7 +112,8 @@ def markdown(s: dict[str, Any]) -> str:
                    [[t["target"], t["measured"], t["goal"], t["met"]] for t in s["targets"]], digits=3), ""]
     L += ["## Failure classes", "", _failure_table(s), "",
           "A failed frame may be in several classes; see `frames.csv` for every frame.", ""]
-    L += ["## Figures", ""] + [f"- `{Path(p).name}`" for p in s.get("figures", {}).values()]
+    L += ["## Figures", ""] + ([f"- `{Path(p).name}`" for p in s["figures"].values()] if s.get("figures")
+                               else ["None: they need matplotlib (`pip install 'mapmatch[bench]'`)."])
     return "\n".join(L)
 
 
@@ -206,7 +207,10 @@ def _yardstick_line(y: dict[str, Any]) -> str:
 
 def draw_figures(records: list[dict[str, Any]], cfg: BenchConfig, match: list[MatchFrame],
                  summary: dict[str, Any]) -> dict[str, str]:
-    """Fig. 9–12 (fitness surface and swarm of one traced frame; errors per round, histograms)."""
+    """Fig. 9–12 (fitness surface and swarm of one traced frame; errors per round, histograms);
+    none without matplotlib (the ``bench`` extra)."""
+    if not figs.available():
+        return {}
     out = Path(cfg.out)
     done: dict[str, str] = {}
     series = {n: (np.asarray(s["rounds"]["position_cm"]), np.asarray(s["rounds"]["heading_deg"]))

@@ -63,10 +63,9 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
     summary = track_summary(records, cfg, wall_s=time.perf_counter() - t0, yardstick=yard)
     pe = np.array([r["track"]["pos_err_m"] for r in records])
     flagged = np.array([r["track"].get("confident") is False for r in records])
-    summary["figures"] = {"sequence": str(figs.sequence_errors(Path(cfg.out) / "fig_track_errors.png", pe,
-                                                               fps=cfg.scenario().fps,
-                                                               events=summary["kidnaps"]["frames"],
-                                                               flagged=flagged))}
+    summary["figures"] = {} if not figs.available() else {
+        "sequence": str(figs.sequence_errors(Path(cfg.out) / "fig_track_errors.png", pe, fps=cfg.scenario().fps,
+                                             events=summary["kidnaps"]["frames"], flagged=flagged))}
     return _write(cfg, summary, records)
 
 

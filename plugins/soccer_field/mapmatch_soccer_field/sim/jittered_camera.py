@@ -24,6 +24,7 @@ from typing import Any, Iterable, Sequence
 import cv2
 import numpy as np
 
+from mapmatch.errors import MapmatchError
 from mapmatch.geometry import Camera
 
 from ..field import FieldModel
@@ -66,7 +67,7 @@ class JitteredCamera:
 
     def __post_init__(self) -> None:
         if self.camera.has_distortion:
-            raise ValueError("JitteredCamera needs a pinhole camera (the warps are homographies)")
+            raise MapmatchError("JitteredCamera needs a pinhole camera (the warps are homographies)")
         m, c = int(self.margin_px), self.camera
         wide = c.with_(width=c.width + 2 * m, height=c.height + 2 * m, cx=c.cx + m, cy=c.cy + m)
         u, v = np.meshgrid(np.arange(c.width, dtype=np.float32), np.arange(c.height, dtype=np.float32))

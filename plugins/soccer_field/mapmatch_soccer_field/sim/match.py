@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mapmatch.errors import MapmatchError
 from mapmatch.geometry import Camera
 
 from ..field import FieldModel
@@ -291,7 +292,7 @@ def simulate_match(field_: FieldModel, camera: Camera, *, frames: int, scenario:
     """
     sc = scenario or MatchScenario()
     if frames < 0:
-        raise ValueError(f"frames must be >= 0, got {frames}")
+        raise MapmatchError(f"frames must be >= 0, got {frames}")
     gen = np.random.default_rng(rng)
     motion_rng, robots_rng, trouble_rng, odo_rng, seed_rng = gen.spawn(5)
     place_rng = gen.spawn(1)[0]  # spawned after the others: it leaves their streams as they were

@@ -26,6 +26,7 @@ from typing import Any, Iterable, Sequence
 import cv2
 import numpy as np
 
+from mapmatch.errors import MapmatchError
 from mapmatch.geometry import Camera
 
 from ..field import FieldModel
@@ -112,7 +113,7 @@ class Scene:
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
-            raise ValueError(f"Scene: out-of-range value for {', '.join(bad)}")
+            raise MapmatchError(f"Scene: out-of-range value for {', '.join(bad)}")
 
 
 def render_frame(
@@ -212,7 +213,7 @@ def visible_line_points(
         (``0 ≤ u ≤ width − 1``, ``0 ≤ v ≤ height − 1``).
     """
     if not spacing_m > 0:
-        raise ValueError(f"spacing_m must be positive, got {spacing_m}")
+        raise MapmatchError(f"spacing_m must be positive, got {spacing_m}")
     pts = _line_samples(field, float(spacing_m))
     rel = pts - [x, y]
     c, s = math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))

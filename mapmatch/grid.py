@@ -135,6 +135,12 @@ class MapGrid:
             raise MapError("map grid is empty")
         if not np.isfinite(self.weights).all():
             raise MapError("map weights must be finite")
+        if not (len(self.origin) == 2 and all(isinstance(v, (int, float)) and np.isfinite(v) and abs(v) < 1e12
+                                              for v in self.origin)):
+            raise MapError(f"map origin must be two finite numbers of metres, got {self.origin!r}")
+        sb = np.asarray(self.search_bounds, float)
+        if sb.shape != (2, 2) or not np.isfinite(sb).all():
+            raise MapError(f"search bounds must be [[xmin, xmax], [ymin, ymax]] of finite metres, got {sb.tolist()}")
         if not (np.isfinite(self.cell_m) and 1e-6 <= self.cell_m <= 1e7):
             raise MapError(f"cell size must be between 1e-6 and 1e7 (in map units), got {self.cell_m}")
         if self.optional is not None and self.optional.shape != self.features.shape:

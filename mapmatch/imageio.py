@@ -11,7 +11,74 @@ import numpy as np
 from .geometry import Camera
 from .errors import ImageError
 
-__all__ = ["read_image", "check_image"]
+__all__ = ["read_image", "check_image", "declared_size", "MAX_PIXELS"]
+
+# the largest image decoded: a file of a megabyte can declare a gigapixel
+MAX_PIXELS = 50_000_000
+
+
+def declared_size(data: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` an image file's header declares (PNG, JPEG, BMP, GIF, WebP,
+    TIFF), read without decoding; None when the format is not one of these or the header
+    is cut short (the decoder then judges the file)."""
+    try:
+        if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24 and data[12:16] == b"IHDR":
+            return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+        if data[:2] == b"BM" and len(data) >= 26:
+            return abs(int.from_bytes(data[18:22], "little", signed=True)), \
+                abs(int.from_bytes(data[22:26], "little", signed=True))
+        if data[:6] in (b"GIF87a", b"GIF89a") and len(data) >= 10:
+            return int.from_bytes(data[6:8], "little"), int.from_bytes(data[8:10], "little")
+        if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+            return _webp_size(data)
+        if data[:2] == b"\xff\xd8":
+            return _jpeg_size(data)
+        if data[:4] in (b"II*\x00", b"MM\x00*"):
+            return _tiff_size(data)
+    except (IndexError, ValueError):
+        return None
+    return None
+
+
+def _jpeg_size(data: bytes) -> tuple[int, int] | None:
+    i = 2
+    while i + 9 < len(data):
+        if data[i] != 0xFF:
+            return None
+        marker = data[i + 1]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+            i += 2
+            continue
+        length = int.from_bytes(data[i + 2:i + 4], "big")
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            return int.from_bytes(data[i + 7:i + 9], "big"), int.from_bytes(data[i + 5:i + 7], "big")
+        i += 2 + length
+    return None
+
+
+def _webp_size(data: bytes) -> tuple[int, int] | None:
+    kind = data[12:16]
+    if kind == b"VP8X":
+        return 1 + int.from_bytes(data[24:27], "little"), 1 + int.from_bytes(data[27:30], "little")
+    if kind == b"VP8L":
+        b = int.from_bytes(data[21:25], "little")
+        return 1 + (b & 0x3FFF), 1 + ((b >> 14) & 0x3FFF)
+    if kind == b"VP8 ":
+        return int.from_bytes(data[26:28], "little") & 0x3FFF, int.from_bytes(data[28:30], "little") & 0x3FFF
+    return None
+
+
+def _tiff_size(data: bytes) -> tuple[int, int] | None:
+    order = "little" if data[:2] == b"II" else "big"
+    ifd = int.from_bytes(data[4:8], order)
+    n = int.from_bytes(data[ifd:ifd + 2], order)
+    size: dict[int, int] = {}
+    for k in range(n):
+        e = ifd + 2 + 12 * k
+        tag, kind = int.from_bytes(data[e:e + 2], order), int.from_bytes(data[e + 2:e + 4], order)
+        if tag in (256, 257):
+            size[tag] = int.from_bytes(data[e + 8:e + 10] if kind == 3 else data[e + 8:e + 12], order)
+    return (size[256], size[257]) if len(size) == 2 else None
 
 
 def read_image(path: str | PathLike[str]) -> np.ndarray:
@@ -35,6 +102,10 @@ def read_image(path: str | PathLike[str]) -> np.ndarray:
         raise ImageError(f"cannot read image {p}: {exc.strerror or exc}") from None
     if not data:
         raise ImageError(f"image file is empty: {p}")
+    size = declared_size(data)
+    if size is not None and size[0] * size[1] > MAX_PIXELS:
+        raise ImageError(f"image {p} declares {size[0]} × {size[1]} pixels: more than mapmatch reads "
+                         f"({MAX_PIXELS // 10**6} megapixels)")
     try:
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error:  # e.g. a header announcing an absurd size

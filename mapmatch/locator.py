@@ -14,6 +14,7 @@ from .contracts import MatcherProtocol
 from .matcher import Trace
 from .plugins import MapPlugin, PluginRegistry, make_registry
 from .result import LocateResult
+from .params import checked_rng
 from .sensors import attitude_reading
 from .tracking.config import TrackerConfig
 
@@ -136,6 +137,7 @@ class Locator:
             On bad input (its subclasses name the problem), or an ``attitude_deg`` for a
             plugin whose matcher takes no attitude reading.
         """
+        checked_rng(rng)
         reading = attitude_reading(attitude_deg, attitude_sigma_deg)
         if reading is None:
             return self.matcher.locate(image, heading_deg=heading_deg, rng=rng)
@@ -149,4 +151,4 @@ class Locator:
 
         ``search`` passes ``box``, ``optimiser`` and ``seeds`` to :meth:`Matcher.run`.
         """
-        return self.matcher.run(image, heading_deg=heading_deg, rng=rng, record=record, **search)
+        return self.matcher.run(image, heading_deg=heading_deg, rng=checked_rng(rng), record=record, **search)

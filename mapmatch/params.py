@@ -28,9 +28,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from .errors import MapmatchError
 
-__all__ = ["Param", "param", "validate", "check_value", "describe", "fields_of"]
+__all__ = ["Param", "param", "validate", "check_value", "describe", "fields_of", "checked_rng"]
 
 
 @dataclass(frozen=True)
@@ -184,3 +186,23 @@ def describe(cls_or_obj: Any) -> list[dict[str, Any]]:
         out.append({"name": f.name, "default": f.default, "type": spec.kind.__name__, "unit": spec.unit,
                     "valid": spec.expected(), "doc": spec.doc})
     return out
+
+
+def checked_rng(rng: Any) -> Any:
+    """``rng`` unchanged when ``numpy.random.default_rng`` accepts it (None, a non-negative
+    integer or sequence of them, a SeedSequence, BitGenerator or Generator).
+
+    Raises
+    ------
+    MapmatchError
+        Otherwise (a string, a negative seed, a float, ...).
+    """
+    if isinstance(rng, bool) or isinstance(rng, (str, bytes, float)):
+        raise MapmatchError(f"rng must be a non-negative integer seed, a sequence of them or a numpy Generator, "
+                            f"got {rng!r}")
+    try:
+        np.random.default_rng(rng)
+    except (TypeError, ValueError, OverflowError):
+        raise MapmatchError(f"rng must be a non-negative integer seed, a sequence of them or a numpy Generator, "
+                            f"got {rng!r}") from None
+    return rng

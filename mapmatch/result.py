@@ -101,6 +101,12 @@ class LocateResult:
         Covariance of ``(x, y, heading_deg)`` in m², m·deg and deg², from the fitness peak.
     attitude : AttitudeCorrection or None
         The camera attitude the polish found with the pose (None without a polish).
+    found : bool
+        False: there is no answer (the view does not match the map significantly, or
+        explains too little of it); then ``x``, ``y`` and ``heading_deg`` mean nothing and
+        ``confident`` is False.
+    evidence : Evidence or None
+        What the answer rests on (:class:`~mapmatch.uncertainty.Evidence`).
     extra : dict
         Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps).
     """
@@ -119,6 +125,8 @@ class LocateResult:
     confident: bool | None = None
     covariance: np.ndarray | None = None
     attitude: AttitudeCorrection | None = None
+    found: bool = True
+    evidence: Any = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:
@@ -133,6 +141,9 @@ class LocateResult:
         d = asdict(self)
         extra = d.pop("extra")
         attitude = d.pop("attitude")
+        d.pop("evidence", None)
+        if self.evidence is not None:
+            d["evidence"] = self.evidence.to_dict()
         for k, v in self.__dict__.items():  # hypotheses as their four public numbers
             if isinstance(v, Hypothesis):
                 d[k] = v.to_dict()

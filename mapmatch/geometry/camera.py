@@ -170,10 +170,14 @@ class Camera:
             raise CameraError(f"camera file not found: {p}") from None
         except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL in the path
             raise CameraError(f"cannot read camera file {p!r}: {exc}") from None
+        if len(text) > _MAX_FILE_CHARS:
+            raise CameraError(f"camera file {p} is {len(text)} characters long; a camera.json is a few hundred")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise CameraError(f"camera file {p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+        except (RecursionError, ValueError) as exc:  # nesting too deep, an integer too long to convert
+            raise CameraError(f"camera file {p} cannot be read as a camera: {type(exc).__name__}") from None
         return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
@@ -422,9 +426,26 @@ def paper_ipm(
 
 
 # ---------------------------------------------------------------- helpers
+# bounds that keep every stage's memory and time finite whatever a file says
+_MAX_SIDE = 8192
+_MAX_PIXELS = 50_000_000
+_MAX_FILE_CHARS = 100_000
+
+
+def _short(value: Any) -> str:
+    """``repr`` of a value, cut to 60 characters (a message stays one line)."""
+    try:
+        r = repr(value)
+    except ValueError:  # an integer too long to print
+        return f"<{type(value).__name__}>"
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
 def _number(key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise CameraError(f"camera key '{key}' must be a number, got {value!r}")
+        raise CameraError(f"camera key '{key}' must be a number, got {_short(value)}")
+    if isinstance(value, int) and value.bit_length() > 1000:  # float() would overflow, repr() refuse
+        raise CameraError(f"camera key '{key}' is out of range, got an integer of {value.bit_length()} bits")
     v = float(value)
     if not math.isfinite(v):
         raise CameraError(f"camera key '{key}' must be finite, got {value!r}")
@@ -446,8 +467,9 @@ def _validate(cam: Camera) -> None:
             raise CameraError(f"camera key '{k}' must be a finite number, got {v!r}")
     if not (isinstance(cam.width, int) and isinstance(cam.height, int)) or cam.width < 2 or cam.height < 2:
         raise CameraError(f"camera width/height must be whole numbers ≥ 2, got {cam.width}×{cam.height}")
-    if cam.width > 20000 or cam.height > 20000:
-        raise CameraError(f"camera size {cam.width}×{cam.height} is implausibly large")
+    if cam.width > _MAX_SIDE or cam.height > _MAX_SIDE or cam.width * cam.height > _MAX_PIXELS:
+        raise CameraError(f"camera size {cam.width}×{cam.height} is larger than mapmatch handles "
+                          f"(at most {_MAX_SIDE} pixels a side and {_MAX_PIXELS // 10**6} megapixels)")
     if cam.fx <= 0 or cam.fy <= 0:
         raise CameraError(f"camera fx and fy must be positive, got fx={cam.fx}, fy={cam.fy}")
     if cam.height_m <= 0:

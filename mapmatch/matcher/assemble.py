@@ -10,6 +10,7 @@ import numpy as np
 from ..geometry import wrap_deg
 from ..result import Hypothesis, LocateResult
 from ..uncertainty import ConfidenceModel
+from ..uncertainty.integrity import Evidence
 
 __all__ = ["second_of", "confidence_of_hypotheses", "public", "assemble_result"]
 
@@ -34,7 +35,8 @@ def public(h: Hypothesis) -> Hypothesis:
 def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points: int, optimiser: str,
                     timings_ms: dict[str, float], second: Hypothesis | None, confidence: float,
                     covariance: np.ndarray | None, extra: dict[str, Any] | None = None,
-                    finish: Callable[[LocateResult], dict[str, Any]] | None = None) -> LocateResult:
+                    finish: Callable[[LocateResult], dict[str, Any]] | None = None, found: bool = True,
+                    evidence: Evidence | None = None, confident_at: float = 0.5) -> LocateResult:
     """The result of a located pose.
 
     Parameters
@@ -54,20 +56,27 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
     second : Hypothesis or None
         The best separated rival.
     confidence : float
-        In [0, 1]; the result is ``confident`` at 0.5 and above.
+        In [0, 1]; the result is ``confident`` at ``confident_at`` and above (never when not
+        ``found``).
     covariance : ndarray, shape (3, 3), or None
         Of ``(x, y, heading_deg)``: m², m·deg, deg².
     extra : dict, optional
         Plugin values.
     finish : callable, optional
         ``finish(result) -> dict`` of more plugin values (lat/lon of a georeferenced map).
+    found : bool
+        Whether there is an answer at all (False: the pose means nothing).
+    evidence : Evidence, optional
+        What the answer rests on.
+    confident_at : float
+        The confidence from which the answer is flagged confident.
     """
     res = LocateResult(
         x=float(best.x), y=float(best.y), heading_deg=float(wrap_deg(best.heading_deg)), score=float(best.score),
         evaluations=int(evaluations), heading_source=source, n_points=int(n_points), optimiser=optimiser,
         timings_ms=timings_ms, second=None if second is None else public(second),
-        confidence=confidence, confident=bool(confidence >= 0.5), covariance=covariance, attitude=best.attitude,
-        extra=dict(extra or {}),
+        confidence=confidence, confident=bool(found and confidence >= confident_at), covariance=covariance,
+        attitude=best.attitude, found=bool(found), evidence=evidence, extra=dict(extra or {}),
     )
     if finish is not None:
         res = LocateResult(**{**res.__dict__, "extra": {**res.extra, **finish(res)}})

@@ -32,7 +32,8 @@ from ..sensors import attitude_reading as attitude_reading_checked
 from ..uncertainty import Calibration, Uncertainty, peak_covariance
 from .assemble import assemble_result, confidence_of_hypotheses, second_of
 from .observation import Look, Observation, Trace, checked_attitude, tilted
-from .refine import Refiner, with_position_prior
+from .evidence import gather_evidence
+from .refine import Polished, Refiner, with_position_prior
 from .settings import MatchSettings
 
 __all__ = ["Matcher"]
@@ -373,7 +374,8 @@ class Matcher:
         ms = {"ipm": ipm_ms, "heading": 1000.0 * (t[1] - t[0]), "optimise": 1000.0 * (t[2] - t[1]),
               "refine": 1000.0 * (t[3] - t[2])}
         source = head.source if len(headings) == 1 else "search"
-        return Look(hyps, evals, polish, source, ms, Trace(obs.features, top, head, fit, opt))
+        return Look(hyps, evals, polish, source, ms, Trace(obs.features, top, head, fit, opt), self._bounds(box),
+                    len(headings))
 
     def _retry_wanted(self, first: Look, *, box: np.ndarray | None, seeds: np.ndarray | None,
                       position_prior: tuple[float, ...] | None) -> bool:
@@ -409,7 +411,8 @@ class Matcher:
             hyps = polished + rest if polished else sorted(rest, key=lambda h: -h.order)
             win = next(p for p in passes if any(h is hyps[0] for h in p.hyps))
         t0 = time.perf_counter()
-        unc = self._uncertainty(win.trace.top, hyps, win.polish)
+        unc = self._uncertainty(win.trace.top, hyps, win.polish, search=win.trace.fitness, bounds=win.bounds,
+                                headings=win.headings)
         ms = {k: sum(p.ms[k] for p in passes) for k in passes[0].ms}
         ms["refine"] += 1000.0 * (time.perf_counter() - t0)
         result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc)
@@ -479,19 +482,28 @@ class Matcher:
         return [first] + [Hypothesis(float(r[0]), float(r[1]), float(r[2]), float(r[3]), rank=float(r[3]))
                           for r in peaks]
 
-    def _uncertainty(self, top: TopView, hyps: list[Hypothesis], polish: Any) -> Uncertainty:
-        """Covariance from the curvature of the polish objective (or a sub-cell eq. 11)."""
+    def _uncertainty(self, top: TopView, hyps: list[Hypothesis], polish: Polished | None, *, search: Any = None,
+                     bounds: np.ndarray | None = None, headings: int = 1) -> Uncertainty:
+        """Covariance from the curvature of the polish objective (or a sub-cell eq. 11); the
+        evidence behind the answer, and the confidence the calibration gives it."""
         best = hyps[0]
         if polish is not None and best.polished:
             a = best.attitude
-            f, n = polish, min(len(top.points), self.settings.refine_points)
+            f, n = polish.objective, min(len(top.points), self.settings.refine_points)
             pose = np.array([best.x, best.y, best.heading_deg, a.tilt_deg, a.roll_deg, a.height_scale])
         else:
             f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
             pose, n = np.array([best.x, best.y, best.heading_deg], float), f.n_points
-        cov = peak_covariance(f, pose, n_points=n, kappa=self.calibration.kappa)
-        conf = self._confidence(hyps)
-        return Uncertainty(cov, conf, conf >= 0.5)
+        cal = self.calibration
+        cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa)
+        ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
+                             points=top.points, polished=polish, search=search, bounds=bounds, headings=headings)
+        if cal.use_integrity:
+            found = cal.integrity.found(ev)
+            conf = cal.integrity.confidence(ev)
+        else:
+            found, conf = True, self._confidence(hyps)
+        return Uncertainty(cov, conf, conf >= cal.confident_at, found=found, evidence=ev)
 
     def _confidence(self, hyps: list[Hypothesis]) -> float:
         """Confidence of the best hypothesis against the best separated rival."""
@@ -507,4 +519,5 @@ class Matcher:
         return assemble_result(hyps[0], evaluations=evals, source=source, n_points=n_points,
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
-                               covariance=unc.covariance, finish=self.finish)
+                               covariance=unc.covariance, finish=self.finish, found=unc.found,
+                               evidence=unc.evidence, confident_at=self.calibration.confident_at)

@@ -51,8 +51,10 @@ class Trace:
 
 @dataclass(frozen=True)
 class Look:
-    """One look at a frame: its hypotheses (best first), evaluations, the polish's objective,
-    the heading's source, stage milliseconds and the trace (with the look's top view)."""
+    """One look at a frame: its hypotheses (best first), evaluations, what the polish worked
+    on (a :class:`~mapmatch.matcher.refine.Polished`, or None), the heading's source, stage
+    milliseconds, the trace (with the look's top view), and the bounds and headings its
+    global search covered."""
 
     hyps: list[Hypothesis]
     evals: int
@@ -60,6 +62,8 @@ class Look:
     source: str
     ms: dict[str, float]
     trace: Trace
+    bounds: np.ndarray | None = None
+    headings: int = 1
 
 
 def tilted(camera: Camera, attitude: tuple[float, float]) -> Camera:

@@ -17,7 +17,34 @@ from ..result import AttitudeCorrection, Hypothesis
 from ..search import ParticleSwarm, pattern_search
 from .settings import MatchSettings
 
-__all__ = ["Refiner", "with_position_prior"]
+__all__ = ["Polished", "Refiner", "with_position_prior"]
+
+
+@dataclass(frozen=True)
+class Polished:
+    """What a polish worked on: its objective (whose curvature gives the covariance), the
+    re-projected pixels' fitness (their distances to the map say how much of the view an
+    answer explains), those pixels' ranges, and the attitude prior it paid for leaving.
+
+    Attributes
+    ----------
+    objective : callable
+        The polish's objective of full poses (n, 6) → (n,).
+    fitness : AttitudeFitness
+        Its re-projected pixels.
+    ranges_m : ndarray, shape (m,)
+        Ground range of each of those pixels in the top view, metres.
+    sigma : (float, float, float)
+        1-σ of the attitude prior: Δtilt (°), Δroll (°), height scale.
+    centre : (float, float)
+        Its centre ``(Δtilt, Δroll)``, degrees (an attitude sensor's reading, or 0).
+    """
+
+    objective: Any
+    fitness: AttitudeFitness
+    ranges_m: np.ndarray
+    sigma: tuple[float, float, float]
+    centre: tuple[float, float]
 
 
 def with_position_prior(fit: Any, prior: tuple[float, ...], weight: float) -> PositionPrior:
@@ -82,8 +109,8 @@ class Refiner:
         hyps : list of Hypothesis
             Polished ones first (by rank), then the unpolished rest.
         evaluations : int
-        objective : callable or None
-            The polish's objective (its curvature gives the covariance); None without pixels.
+        polished : Polished or None
+            What the polish worked on; None without pixels.
         """
         s = self.settings
         sigma, mean = tuple(s.attitude_sigma), (0.0, 0.0)
@@ -122,7 +149,8 @@ class Refiner:
         else:
             out = [polished(p, f, f) for p, f in zip(poses, scores)]
         out.sort(key=lambda h: -h.order)
-        return out + hyps[n_refined:], evals, fit
+        ranges = np.hypot(top.points[keep, 0], top.points[keep, 1])
+        return out + hyps[n_refined:], evals, Polished(fit, att, ranges, sigma, mean)
 
     def box(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box a polish from the full pose(s) ``x0`` stays in: ``refine_*`` ranges around it."""

@@ -160,6 +160,16 @@ class MotionModel:
                                           doc="that scale with fuse (a plugin calibrates it on its bench)")
     covariance_scale_raw: float = param(1.0, float, low=0, low_open=True,
                                         doc="that scale without fuse (a plugin calibrates it on its bench)")
+    max_speed_mps: float = param(1.0, float, "m/s", low=0, low_open=True, high=1000,
+                                 doc="the fastest the camera moves: without odometry a frame's process noise "
+                                     "covers it, and odometry claiming more is rejected")
+    max_turn_dps: float = param(180.0, float, "deg/s", low=0, low_open=True, high=3600,
+                                doc="the fastest the camera turns (as max_speed_mps, for the heading)")
+    frame_s: float = param(0.08, float, "s", low=1e-4, high=60,
+                           doc="the time between frames when the steps carry no timestamps")
+    odometry_gate: float = param(3.0, float, low=1, high=1000,
+                                 doc="odometry moving more than this many times the fastest motion in a frame is "
+                                     "rejected as an outlier (the frame is predicted without it)")
 
 
 @dataclass(frozen=True)

@@ -7,15 +7,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
 from ..geometry import angle_diff_deg
 from ..result import LocateResult
-from .config import AttitudeSensor, LocalSearch, LostGate, Recheck, Recovery, TrackerConfig
+from ..sensors import odometry_reading
+from .config import AttitudeSensor, LocalSearch, LostGate, MotionModel, Recheck, Recovery, TrackerConfig
 from .hypotheses import TrackHypothesis, agrees
 
-__all__ = ["InnovationGate", "RelocalisationDoubt", "RecheckSchedule", "FallSearch", "GapClock", "CompassMonitor",
+__all__ = ["MotionLimits", "InnovationGate", "RelocalisationDoubt", "RecheckSchedule", "FallSearch", "GapClock", "CompassMonitor",
            "AttitudeMemory", "fix_attitude", "held_rival"]
 
 # a larger offset is a miscalibrated camera.json, not a sensor's drift
@@ -28,6 +30,30 @@ def fix_attitude(res: LocateResult) -> tuple[float, float] | None:
     if a is None or not (math.isfinite(a.tilt_deg) and math.isfinite(a.roll_deg)):
         return None
     return float(a.tilt_deg), float(a.roll_deg)
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """How far the camera can move in a frame: the process noise without odometry, and the
+    gate that rejects an odometry reading no camera could have made."""
+
+    config: MotionModel
+
+    def interval(self, dt: float | None) -> float:
+        """The frame's interval: the timestamps' when known, else ``frame_s``, seconds."""
+        return self.config.frame_s if dt is None or not dt > 0 else float(dt)
+
+    def free(self, dt: float) -> tuple[float, float]:
+        """1-σ of a frame's motion without odometry: ``(metres, degrees)``."""
+        return self.config.max_speed_mps * dt, self.config.max_turn_dps * dt
+
+    def plausible(self, odometry: Sequence[float], dt: float) -> bool:
+        """Whether an odometry reading moves no more than ``odometry_gate`` times the fastest
+        motion of a frame (with a floor of 5 cm and 5°, for slow cameras)."""
+        dx, dy, dth = odometry_reading(odometry)
+        t, r = self.free(dt)
+        g = self.config.odometry_gate
+        return math.hypot(dx, dy) <= max(g * t, 0.05) and abs(dth) <= max(g * r, 5.0)
 
 
 @dataclass
@@ -167,11 +193,13 @@ class GapClock:
 
     gap_s: float | None
     last: float | None = None
+    dt: float | None = None  # seconds since the previous timestamped step (None: unknown)
 
     def gap(self, t: float | None) -> bool:
         """Whether ``t`` lies more than ``gap_s`` after (or at all before) the previous
-        step's timestamp; remembers ``t``."""
+        step's timestamp; remembers ``t`` (and the interval, in ``dt``)."""
         last, self.last = self.last, (t if t is not None else self.last)
+        self.dt = None if t is None or last is None or t < last else t - last
         if self.gap_s is None or t is None or last is None:
             return False
         return t - last > self.gap_s or t < last

@@ -34,6 +34,9 @@ class TrackResult(LocateResult):
         The frame's timestamp as given, seconds.
     frame : int
         Index of the step, from 0.
+    odometry_rejected : bool
+        The step's odometry moved farther than the camera can (``max_speed_mps``,
+        ``odometry_gate``): it was left out and the frame predicted without it.
     """
 
     mode: str = "global"
@@ -42,3 +45,4 @@ class TrackResult(LocateResult):
     predicted: Hypothesis | None = None
     timestamp: float | None = None
     frame: int = 0
+    odometry_rejected: bool = False

@@ -30,14 +30,15 @@ from ..contracts import MatcherProtocol
 from ..errors import MapmatchError, NoFeaturesError
 from ..geometry import wrap_deg
 from ..grid import MapGrid
+from ..params import checked_rng
 from ..result import Hypothesis, LocateResult
 from ..search import ParticleSwarm
 from ..sensors import attitude_reading, compass_reading, timestamp_reading
 from . import kalman
 from .config import TrackerConfig
 from .hypotheses import TrackHypothesis, contested, disambiguated, merged, public, ranked, twinned
-from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, RecheckSchedule,
-                       RelocalisationDoubt, fix_attitude, held_rival)
+from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, MotionLimits,
+                       RecheckSchedule, RelocalisationDoubt, fix_attitude, held_rival)
 from .result import TrackResult
 from .symmetry import Symmetry, map_symmetries
 
@@ -99,7 +100,7 @@ class Tracker:
         self.config = config.with_values(**options) if options else config
         self.locator = locator
         self.matcher: MatcherProtocol = locator.matcher
-        self.rng = rng
+        self.rng = checked_rng(rng)
         self._gen = np.random.default_rng(rng)
         c = self.config
         self._tracking = self.matcher.for_tracking(heading_gate_deg=c.search.heading_gate_deg,
@@ -124,6 +125,8 @@ class Tracker:
         self._memory = AttitudeMemory(c.search, c.attitude)  # outlives reset(): the bias belongs to the sensor
         self._frame = 0
         self._clock = GapClock(c.gate.gap_s)
+        self._limits = MotionLimits(c.motion)
+        self._free = (0.0, 0.0)  # this frame's motion 1-σ without odometry: (m, deg)
         self.reset()
 
     # ------------------------------------------------------------------ API
@@ -200,7 +203,7 @@ class Tracker:
         """
         t0 = time.perf_counter()
         c = self.config
-        gen = np.random.default_rng(rng) if rng is not None else self._gen
+        gen = np.random.default_rng(checked_rng(rng)) if rng is not None else self._gen
         compass = compass_reading(heading_deg)
         gap = self._clock.gap(timestamp_reading(timestamp))
         reading = attitude_reading(attitude_deg, c.attitude.attitude_sigma_deg if attitude_sigma_deg is None
@@ -210,6 +213,11 @@ class Tracker:
         if reading is not None:
             reading = self._memory.corrected(reading)
         frame, self._frame = self._frame, self._frame + 1
+        dt = self._limits.interval(self._clock.dt)
+        rejected = odometry is not None and bool(self._hyps) and not self._limits.plausible(odometry, dt)
+        if rejected:
+            odometry = None  # no camera moves like that: predict as without odometry
+        self._free = self._limits.free(dt) if odometry is None else (0.0, 0.0)
         predicted = self._predict(odometry)
         self._misses += 1  # cleared below once this frame gives a fix
         sig = c.hypotheses.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
@@ -223,7 +231,14 @@ class Tracker:
         except NoFeaturesError:
             if not (c.recovery.dead_reckon and self._hyps):
                 raise
-            return self._dead_reckoned(predicted, frame, timestamp, t0)
+            return self._dead_reckoned(predicted, frame, timestamp, t0, rejected)
+        except _NotFound as nf:  # the view does not match the map (another camera's frame, a blur)
+            if self._hyps and c.recovery.dead_reckon:
+                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason="not-found")
+            r = nf.result
+            return TrackResult(**{**r.__dict__, "timings_ms": {**r.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)},
+                                  "confident": False}, mode="global", reason="not-found", hypotheses=(),
+                               timestamp=timestamp, frame=frame, odometry_rejected=rejected)
         self._misses = 0
         cov = self._reported_covariance(res, mode)
         if cov is not None:
@@ -243,13 +258,18 @@ class Tracker:
                 "confident": False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven())
                 else res.confident}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
-                           predicted=pred, timestamp=timestamp, frame=frame)
+                           predicted=pred, timestamp=timestamp, frame=frame, odometry_rejected=rejected)
 
     # --------------------------------------------------------------- stages
     def _predict(self, odometry: Sequence[float] | None) -> list[TrackHypothesis]:
         """Move every hypothesis by the odometry (dead reckoning survives a failed frame);
-        return the predictions as they were before this frame's search."""
-        Q = kalman.motion_noise(odometry, self.config.motion.odometry_sigma) if self.config.motion.fuse else None
+        return the predictions as they were before this frame's search. Without odometry
+        the process noise covers the fastest motion of a frame."""
+        m = self.config.motion
+        Q = None
+        if m.fuse:
+            t, r = self._free
+            Q = kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None else np.diag([t * t, t * t, r * r])
         predicted = []
         for h in self._hyps:
             h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
@@ -270,19 +290,22 @@ class Tracker:
         return float(scale) * cov
 
     def _dead_reckoned(self, predicted: list[TrackHypothesis], frame: int, timestamp: float | None,
-                       t0: float) -> TrackResult:
-        """A frame without features: the odometry's prediction, its covariance grown by
-        ``predict_sigma`` per frame since the last fix, flagged not confident."""
+                       t0: float, rejected: bool = False, reason: str = "no-features") -> TrackResult:
+        """A frame without features (or whose view does not match the map): the odometry's
+        prediction, its covariance grown per frame since the last fix by ``predict_sigma``
+        (and by the fastest motion of a frame, without odometry), flagged not confident."""
         best = self._hyps[0]
         cov = None
         if self._cov is not None:
-            cov = self._cov + self._misses * np.diag(np.square(np.asarray(self.config.motion.predict_sigma, float)))
+            t, r = self._free
+            growth = np.square(np.asarray(self.config.motion.predict_sigma, float)) + np.array([t * t, t * t, r * r])
+            cov = self._cov + self._misses * np.diag(growth)
         return TrackResult(x=float(best.pose[0]), y=float(best.pose[1]), heading_deg=float(wrap_deg(best.pose[2])),
                            score=float("nan"), evaluations=0, heading_source="odometry", n_points=0,
                            timings_ms={"step": 1000.0 * (time.perf_counter() - t0)}, confidence=0.0,
-                           confident=False, covariance=cov, mode="predict", reason="no-features",
+                           confident=False, covariance=cov, mode="predict", reason=reason,
                            hypotheses=self.hypotheses, predicted=public(predicted[0]), timestamp=timestamp,
-                           frame=frame)
+                           frame=frame, odometry_rejected=rejected)
 
     def _observe(self, image: np.ndarray, reading: tuple[float, float, float] | None, *,
                  full: bool = False) -> _Frame:
@@ -348,6 +371,8 @@ class Tracker:
         c = self.config
         self._schedule.since_global = 0
         g = self._locate(self._full_look(view), compass, gen)
+        if not g.found:  # the recheck found nothing: the track stands
+            return tracked, "track", "", evals + g.evaluations
         far = all(math.hypot(g.x - h.pose[0], g.y - h.pose[1]) > c.gate.jump_m for h in self._hyps)
         to_reported = math.hypot(g.x - self._hyps[0].pose[0], g.y - self._hyps[0].pose[1])
         near_reported = to_reported <= c.gate.jump_m
@@ -369,15 +394,22 @@ class Tracker:
             self._hyps = ([self._hyps[0]] + rest)[: c.hypotheses.max_hypotheses]
         return tracked, "track", "", evals + g.evaluations
 
-    def _track(self, view: _Frame, gen: np.random.Generator) -> tuple[LocateResult, str, int]:
+    def _track(self, view: _Frame, gen: np.random.Generator) -> tuple[LocateResult | None, str, int]:
         """Search a small box around every hypothesis; the reason to go global, if any."""
         c = self.config
         box = c.search.box_m
-        half = box + min(c.search.max_miss_growth_m, box * (self._misses - 1))
+        half = max(box + min(c.search.max_miss_growth_m, box * (self._misses - 1)), 3.0 * self._free[0])
         out: list[tuple[LocateResult, TrackHypothesis]] = []
         evals = 0
-        for h in self._hyps:
-            r, n = self._local_fix(view, h, half, gen)
+        for i, h in enumerate(self._hyps):
+            try:
+                r, n = self._local_fix(view, h, half, gen)
+            except NoFeaturesError:
+                raise
+            except MapmatchError:  # its prediction left the map (an odometry outlier, a long drift)
+                if i == 0:
+                    return None, "off-map", evals
+                continue
             evals += n
             out.append((r, h))
         hs = c.hypotheses
@@ -407,9 +439,10 @@ class Tracker:
         x, y, hd = h.pose
         kw: dict[str, Any] = {}
         if s.prior_sigma_m and self._can_prior:
-            prior = (float(x), float(y), s.prior_sigma_m + 0.5 * (half - s.box_m))
+            free_m, free_deg = self._free
+            prior = (float(x), float(y), math.hypot(s.prior_sigma_m + 0.5 * (half - s.box_m), free_m))
             if s.prior_sigma_deg:
-                prior += (float(hd), float(s.prior_sigma_deg))
+                prior += (float(hd), math.hypot(float(s.prior_sigma_deg), free_deg))
             kw["position_prior"] = prior
         if not self._can_polish:
             r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=_box(x, y, half),
@@ -445,6 +478,8 @@ class Tracker:
         if prior is None:
             raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
+        if not res.found:
+            raise _NotFound(res)
         evals = 0 if found is not None else res.evaluations
         if (found is None and (tracked is not None or look_near)
                 and self._fall.runs(bool(self._hyps), self._can_box, self._doubt.unproven())):
@@ -490,6 +525,14 @@ class Tracker:
         return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
 
+
+
+class _NotFound(Exception):
+    """A global search whose answer is not found (``LocateResult.found`` False)."""
+
+    def __init__(self, result: LocateResult) -> None:
+        super().__init__("not found")
+        self.result = result
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

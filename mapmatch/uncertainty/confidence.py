@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import param, validate
+from .integrity import Evidence, IntegrityModel
 
 __all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of"]
 
@@ -53,10 +54,20 @@ class Calibration:
         calibrated plugin holds the truth in 68 % of its bench's frames.
     confidence : ConfidenceModel
         The logistic that turns a peak and its rival into a confidence.
+    integrity : IntegrityModel
+        The verdict on an answer's evidence: found, and the probability it is right.
+    use_integrity : bool
+        Whether the integrity model gives the confidence (and decides ``found``).
+    confident_at : float
+        The confidence from which an answer is flagged ``confident``.
     """
 
     kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
     confidence: ConfidenceModel = ConfidenceModel()
+    integrity: IntegrityModel = IntegrityModel()
+    use_integrity: bool = param(False, bool, doc="confidence and found from the integrity model "
+                                                 "(False: the confidence model, every answer found)")
+    confident_at: float = param(0.5, float, low=0, high=1, doc="an answer is confident at this confidence and above")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -64,11 +75,14 @@ class Calibration:
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1] and its flag."""
+    """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1], its flag,
+    whether there is an answer at all, and the evidence behind it."""
 
     covariance: np.ndarray
     confidence: float
     confident: bool
+    found: bool = True
+    evidence: Evidence | None = None
 
 
 def confidence_of(score: float, second_score: float | None, *, margin_mid: float, margin_gain: float,

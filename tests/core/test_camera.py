@@ -160,3 +160,21 @@ def test_the_quick_ground_check_agrees_with_the_corner_rays():
             with pytest.raises(CameraError, match="sees no ground"):
                 Camera(**kw)
     assert 100 < built < 380  # both kinds were tried
+
+
+def test_absurd_camera_files_are_refused_in_one_line(tmp_path):
+    from mapmatch.errors import CameraError
+
+    base = dict(WORKED_CAMERA)
+    for bad, needle in ((dict(base, fx=10**5000), "out of range"), (dict(base, width=20000, height=20000), "larger"),
+                        (dict(base, fx=[[[1]]]), "must be a number")):
+        with pytest.raises(CameraError, match=needle):
+            Camera.from_dict(bad)
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"a":' * 50_000 + "1" + "}" * 50_000)
+    with pytest.raises(CameraError, match="characters long"):
+        Camera.from_file(deep)
+    nested = tmp_path / "nested.json"
+    nested.write_text('{"fx":' + "[" * 20_000 + "]" * 20_000 + "}")
+    with pytest.raises(CameraError):
+        Camera.from_file(nested)

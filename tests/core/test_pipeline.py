@@ -110,3 +110,62 @@ def test_importing_the_core_configures_no_logging_and_touches_no_global_state():
             "assert (np.random.get_state()[1] == s).all() and random.getstate() == r\n"
             "assert not logging.getLogger().handlers and not logging.getLogger('mapmatch').handlers\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _walk(loc, n, step, start=(1.2, 1.0, 20.0), rng0=300):
+    pose, out = np.array(start, float), []
+    for k in range(n):
+        img = render_lines(loc.camera, x=pose[0], y=pose[1], heading_deg=pose[2], rng=rng0 + k)
+        out.append((pose.copy(), img))
+        pose = predict_pose(pose, step)
+    return out
+
+
+def test_without_odometry_the_track_keeps_up_with_a_moving_camera(loc):
+    """10 cm and 2° a frame, no odometry: the process noise covers a frame's motion, so the
+    polish follows the camera instead of lagging behind a stale prediction."""
+    tr = Tracker(loc, rng=0, max_speed_mps=1.5, frame_s=0.08)
+    errs, sig = [], []
+    for k, (truth, img) in enumerate(_walk(loc, 20, (0.1, 0.0, 2.0))):
+        r = tr.step(img, heading_deg=float(truth[2]) + 3.0 if k == 0 else None)
+        errs.append(np.hypot(r.x - truth[0], r.y - truth[1]))
+        sig.append(np.sqrt(np.linalg.eigvalsh(np.asarray(r.covariance)[:2, :2]).max()))
+    assert max(errs) < 0.05, np.round(errs, 3)
+
+
+def test_an_odometry_outlier_is_rejected_and_the_track_holds(loc):
+    frames = _walk(loc, 8, (0.1, 0.0, 2.0))
+    tr = Tracker(loc, rng=0)
+    for k, (truth, img) in enumerate(frames):
+        odo = None if k == 0 else ((50.0, 0.0, 0.0) if k == 4 else (0.1, 0.0, 2.0))
+        r = tr.step(img, heading_deg=float(truth[2]) + 3.0, odometry=odo)
+        assert r.odometry_rejected == (k == 4)
+        assert np.hypot(r.x - truth[0], r.y - truth[1]) < 0.05 and r.mode == ("global" if k == 0 else "track")
+
+
+def test_an_image_file_that_declares_a_gigapixel_is_refused_before_decoding(tmp_path):
+    import struct
+    import zlib
+
+    from mapmatch.errors import ImageError
+    from mapmatch.imageio import declared_size, read_image
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 40000, 40000, 8, 2, 0, 0, 0)) + \
+        chunk(b"IDAT", zlib.compress(b"\x00" * 1000)) + chunk(b"IEND", b"")
+    p = tmp_path / "bomb.png"
+    p.write_bytes(png)
+    assert declared_size(png) == (40000, 40000)
+    with pytest.raises(ImageError, match="declares 40000 × 40000 pixels"):
+        read_image(p)
+
+
+def test_a_bad_rng_is_a_mapmatch_error(loc):
+    img = render_lines(loc.camera, x=2.2, y=1.6, heading_deg=30.0, rng=0)
+    for bad in ("abc", -1, 1.5, True):
+        with pytest.raises(MapmatchError, match="rng must be"):
+            loc.locate(img, heading_deg=30.0, rng=bad)
+    with pytest.raises(MapmatchError, match="rng must be"):
+        Tracker(loc, rng="abc")

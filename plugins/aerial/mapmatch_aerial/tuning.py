@@ -21,4 +21,7 @@ CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05
 
 # Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw),
 # not yet refitted on flights.
-TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75}
+# The motion limits of an aircraft: 100 m/s, 90°/s, a frame every 0.5 s without timestamps
+# (a survey camera's interval), not yet fitted on flights.
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 100.0,
+                           "max_turn_dps": 90.0, "frame_s": 0.5}

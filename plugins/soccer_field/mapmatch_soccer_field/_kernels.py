@@ -1,16 +1,34 @@
-"""Compiled loop of the line test: white runs between green, per row or column."""
+"""The line test's compiled loop: white runs between green, per row or column
+(``_ckernels.c``, built when the plugin is installed; it runs without the GIL)."""
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from . import _ckernels as _c
 
 __all__ = ["line_runs"]
 
-_JIT = {"cache": True, "nogil": True}
+_BOOL = np.dtype(np.bool_)
+_I8 = np.dtype(np.int64)
 
 
-@nb.njit(**_JIT)
+def _mask(a):
+    """A mask as an aligned, C-contiguous bool array (truthiness of other dtypes)."""
+    return np.require(a, _BOOL, "CA")
+
+
+def _limit(a):
+    """Row limits as integers: integer dtypes are read as they are (int64 when converted);
+    real ones are floored (``length <= limit`` is then the same test for the integer
+    lengths); NaN compares false."""
+    a = np.asarray(a)
+    if a.dtype.kind == "f":
+        with np.errstate(invalid="ignore"):
+            a = np.clip(np.floor(a), -2.0**62, 2.0**62).astype(_I8)
+    return np.require(a, _I8, "CA")
+
+
 def line_runs(white, green, limit, axis):
     """Each white cell's run along ``axis``: no longer than its row's limit, ended by green?
 
@@ -19,7 +37,7 @@ def line_runs(white, green, limit, axis):
     white, green : ndarray of bool, shape (rows, cols)
         The masks (e.g. a feature extractor's pooled blocks).
     limit : ndarray of int, shape (rows,)
-        Longest allowed run, in cells, for the cells of each row.
+        Longest allowed run, in cells, for the cells of each row (any integer dtype).
     axis : int
         0: runs down the columns; 1: along the rows.
 
@@ -29,26 +47,11 @@ def line_runs(white, green, limit, axis):
         For white cells: the run is at most ``limit[row]`` long; both cells that end it
         are green (the border counts as green). False for the other cells.
     """
-    rows, cols = white.shape
-    short = np.zeros((rows, cols), np.bool_)
-    ends = np.zeros((rows, cols), np.bool_)
-    lines, n = (cols, rows) if axis == 0 else (rows, cols)
-    for a in range(lines):
-        k = 0
-        while k < n:
-            r, c = (k, a) if axis == 0 else (a, k)
-            if not white[r, c]:
-                k += 1
-                continue
-            s = k
-            while k < n and (white[k, a] if axis == 0 else white[a, k]):
-                k += 1
-            e = k - 1  # the run is cells s..e of this line
-            before = s == 0 or (green[s - 1, a] if axis == 0 else green[a, s - 1])
-            after = e == n - 1 or (green[e + 1, a] if axis == 0 else green[a, e + 1])
-            length = e - s + 1
-            for q in range(s, e + 1):
-                r, c = (q, a) if axis == 0 else (a, q)
-                short[r, c] = length <= limit[r]
-                ends[r, c] = before and after
+    try:
+        short, ends = np.zeros(white.shape, _BOOL), np.zeros(white.shape, _BOOL)
+        _c.line_runs(white, green, limit, axis, short, ends)
+    except (TypeError, AttributeError):
+        white, green, limit = _mask(white), _mask(green), _limit(limit)
+        short, ends = np.zeros(white.shape, _BOOL), np.zeros(white.shape, _BOOL)
+        _c.line_runs(white, green, limit, axis, short, ends)
     return short, ends

@@ -23,4 +23,7 @@ CALIBRATION = Calibration(kappa=1.4, confidence=ConfidenceModel(margin_mid=0.06,
 # covariance times these, so that the 1-σ ellipse holds the truth in 68 % of tracked frames
 # (`mapmatch bench --plugin soccer_field --track --frames 2000 --seed 0`: 0.57 with fuse,
 # 0.75 without).
-TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75}
+# and the motion limits of a humanoid's head camera: 1.5 m/s (walking, turning the head,
+# being carried), 360°/s, 12.5 frames a second without timestamps (the paper's rate).
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 1.5,
+                           "max_turn_dps": 360.0, "frame_s": 0.08}

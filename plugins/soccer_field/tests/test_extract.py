@@ -227,3 +227,18 @@ def test_default_preset_judges_carpet_per_block_in_the_global_look_only():
     assert m.extractor.carpet_blocks == 16 and m.extractor.carpet_rise == 35.0
     assert m.tracking_extractor.inner.carpet_blocks is None  # the tracked frames' look
     assert Locator("soccer_field", camera=CAM, preset="paper").matcher.extractor.carpet_blocks is None
+
+
+def test_line_runs_take_any_integer_limit_and_truthy_masks():
+    rng = np.random.default_rng(1)
+    white = rng.random((9, 13)) < 0.55
+    green = (rng.random((9, 13)) < 0.6) & ~white
+    lim = rng.integers(1, 4, 9)
+    want = line_runs(white, green, lim.astype(np.int64), 1)
+    for other in (lim.astype(np.int16), lim.astype(np.uint8), lim + 0.5, lim.astype(np.uint64)):
+        got = line_runs(white, green, other, 1)
+        assert all(np.array_equal(a, b) for a, b in zip(got, want))
+    for w, g in ((white.astype(np.uint8), green.astype(float)), (np.asfortranarray(white), green)):
+        assert all(np.array_equal(a, b) for a, b in zip(line_runs(w, g, lim, 1), want))
+    with pytest.raises(ValueError, match="limit has shape"):
+        line_runs(np.zeros((3, 4), bool), np.zeros((3, 4), bool), np.ones(2, np.int16), 0)

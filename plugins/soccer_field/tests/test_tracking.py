@@ -772,13 +772,29 @@ class _OffMapMatcher(_FakeMatcher):
 
 
 def test_a_lost_track_off_the_map_still_relocalises():
-    """Odometry carried the track 20 m off the map; its fit fails, and the search around
-    where it was has nothing to look at: the global answer stands (no error every frame)."""
+    """Odometry (a camera allowed to move that fast) carried the track 20 m off the map; its
+    fit fails, and the search around where it was has nothing to look at: the global
+    answer stands (no error every frame)."""
 
     class Loc:
         matcher = _OffMapMatcher()
 
-    tr = Tracker(Loc(), symmetries=[], recheck_every=None)
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, max_speed_mps=1000.0)
     tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0)
     r = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0, odometry=(20.0, 0.0, 0.0))
     assert (r.mode, r.reason, r.x, r.y) == ("global", "score", 0.0, 0.0)
+
+
+def test_an_odometry_reading_no_camera_could_make_is_rejected():
+    """A 20 m jump in one frame from a camera that moves at most 1 m/s: the reading is an
+    outlier; the frame is predicted without it and the track holds where it was."""
+
+    class Loc:
+        matcher = _OffMapMatcher()
+
+    tr = Tracker(Loc(), symmetries=[], recheck_every=None, max_speed_mps=1.0)
+    tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0)
+    r = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0, odometry=(20.0, 0.0, 0.0))
+    assert (r.mode, r.x, r.y, r.odometry_rejected) == ("track", 0.0, 0.0, True)
+    r = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0, odometry=(0.05, 0.0, 0.0))
+    assert r.mode == "track" and not r.odometry_rejected

@@ -1,0 +1,157 @@
+"""``mapmatch bench --plugin soccer_field --integrity``: the ways an answer goes wrong.
+
+Each group is a set of frames a user meets outside the simulator's comfort, with its
+truth: the camera tilted or mounted lower than ``camera.json`` says, the wrong field model,
+images of something else, views that do not show the field. For every answer the report
+counts whether it was found, confident, right (within 30 cm and 15°) — and above all
+whether it was confident and wrong. Frames with no right answer (something else, off the
+field) are wrong whenever they are found and confident.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import cv2
+import numpy as np
+
+from mapmatch.bench.metrics import SUCCESS_DEG, SUCCESS_M, angle_error_deg
+from mapmatch.errors import MapmatchError
+from mapmatch.geometry import Camera
+from mapmatch.testing import shared_data
+
+from ..field import field_model
+from ..plugin import default_camera
+from ..sim.scene import Scene, render_frame
+
+__all__ = ["GROUPS", "IntegrityFrame", "frames", "judge"]
+
+
+@dataclass(frozen=True)
+class IntegrityFrame:
+    """One frame of a group: the image, what the locator is told, and the truth.
+
+    Attributes
+    ----------
+    group : str
+        The failure mode.
+    image : ndarray, shape (480, 640, 3)
+    prior_deg : float
+        The compass prior given.
+    field : str
+        The field model the locator is built with.
+    truth : (float, float, float) or None
+        The true pose; None when no pose is right (the view does not show this field).
+    note : str
+        What is off, in words (e.g. "tilt +6.5°").
+    """
+
+    group: str
+    image: np.ndarray
+    prior_deg: float
+    field: str
+    truth: tuple[float, float, float] | None
+    note: str
+
+
+GROUPS = ("ordinary", "tilt_off", "height_off", "wrong_field", "something_else", "off_field")
+
+
+def _scene(gen: np.random.Generator) -> Scene:
+    return Scene(noise_sigma=float(gen.uniform(1.5, 5.0)), brightness=float(gen.uniform(0.7, 1.3)),
+                 robots=int(gen.integers(0, 4)))
+
+
+def _pose_on_field(gen: np.random.Generator, field_: Any) -> tuple[float, float, float]:
+    (x0, x1), (y0, y1) = field_.bounds
+    return float(gen.uniform(x0, x1)), float(gen.uniform(y0, y1)), float(gen.uniform(-180, 180))
+
+
+def frames(group: str, n: int, *, rng: Any = 0) -> Iterator[IntegrityFrame]:
+    """``n`` frames of ``group`` (one of :data:`GROUPS`), the same for the same ``rng``."""
+    gen = np.random.default_rng(rng)
+    cam = default_camera()
+    spl = field_model("spl")
+    for _ in range(n):
+        prior_err = float(gen.normal(0.0, 15.0))
+        if group in ("ordinary", "tilt_off", "height_off", "wrong_field"):
+            built = "spl"
+            drawn = spl if group != "wrong_field" else field_model(str(gen.choice(["spl", "kidsize"])))
+            if group == "wrong_field":
+                built = "kidsize" if drawn.name == "spl" else "spl"
+            x, y, h = _pose_on_field(gen, drawn)
+            actual, note = cam, f"{drawn.name} field, located on {built}"
+            if group == "tilt_off":
+                d = float(gen.choice([-1, 1]) * gen.uniform(3.0, 10.0))
+                actual, note = cam.with_(tilt_deg=cam.tilt_deg + round(2 * d) / 2), f"tilt {round(2 * d) / 2:+.1f}°"
+            elif group == "height_off":
+                k = float(gen.choice([-1, 1]) * gen.uniform(0.10, 0.30))
+                actual, note = cam.with_(height_m=round(cam.height_m * (1 + k), 2)), f"height {k:+.0%}"
+            img = render_frame(drawn, actual, x=x, y=y, heading_deg=h, scene=_scene(gen), rng=int(gen.integers(2**31)))
+            yield IntegrityFrame(group, img, h + prior_err, built, (x, y, h), note)
+        elif group == "off_field":
+            # standing beyond the carpet's edge, looking away from the field
+            side = int(gen.integers(4))
+            (cx0, cx1), (cy0, cy1) = spl.carpet
+            t = float(gen.uniform(-0.8, 0.8))
+            x, y, h = [(cx1 + 0.3, t * cy1, 0.0), (cx0 - 0.3, t * cy1, 180.0), (t * cx1, cy1 + 0.3, 90.0),
+                       (t * cx1, cy0 - 0.3, -90.0)][side]
+            h += float(gen.uniform(-40, 40))
+            img = render_frame(spl, cam, x=x, y=y, heading_deg=h, scene=_scene(gen), rng=int(gen.integers(2**31)))
+            yield IntegrityFrame(group, img, h + prior_err, "spl", None, "off the field, looking away")
+        elif group == "something_else":
+            img, note = _something_else(gen, cam)
+            yield IntegrityFrame(group, img, float(gen.uniform(-180, 180)), "spl", None, note)
+        else:
+            raise MapmatchError(f"unknown integrity group {group!r}; known: {', '.join(GROUPS)}")
+
+
+def _something_else(gen: np.random.Generator, cam: Camera) -> tuple[np.ndarray, str]:
+    """An image that shows no soccer field: an aerial photo, a drone photo, noise, a wall."""
+    kind = int(gen.integers(5))
+    size = (cam.width, cam.height)
+    data = shared_data(__file__)
+    photos = sorted((data / "naip").glob("*.tif")) + sorted((data / "brighton_dji2016" / "images").glob("*"))
+    if kind <= 1 and photos:
+        p = photos[int(gen.integers(len(photos)))]
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if img is not None and min(img.shape[:2]) >= 120:
+            h, w = img.shape[:2]
+            ch, cw = int(min(h, w * 0.75) * gen.uniform(0.4, 1.0)), 0
+            cw = int(ch / 0.75)
+            y0, x0 = int(gen.integers(0, h - ch + 1)), int(gen.integers(0, max(w - cw, 0) + 1))
+            crop = img[y0:y0 + ch, x0:x0 + cw]
+            return cv2.resize(crop, size, interpolation=cv2.INTER_AREA), f"photo {Path(p).name}"
+    if kind == 2:
+        noise = gen.integers(0, 256, (cam.height // 8, cam.width // 8, 3), dtype=np.uint8)
+        return cv2.resize(noise, size, interpolation=cv2.INTER_NEAREST), "blocks of noise"
+    if kind == 3:  # a green wall with white stripes at random angles: paint, but no field
+        img = np.full((cam.height, cam.width, 3), (40, 140, 50), np.uint8)
+        for _ in range(int(gen.integers(2, 9))):
+            p0 = (int(gen.integers(0, cam.width)), int(gen.integers(0, cam.height)))
+            p1 = (int(gen.integers(0, cam.width)), int(gen.integers(0, cam.height)))
+            cv2.line(img, p0, p1, (235, 235, 235), int(gen.integers(2, 7)))
+        return img, "green with random stripes"
+    # a field frame upside down: a camera that cannot be what camera.json says
+    x, y, h = _pose_on_field(gen, field_model("spl"))
+    img = render_frame(field_model("spl"), cam, x=x, y=y, heading_deg=h, scene=_scene(gen),
+                       rng=int(gen.integers(2**31)))
+    return img[::-1, ::-1].copy(), "a field frame upside down"
+
+
+def judge(frame: IntegrityFrame, result: Any) -> dict[str, Any]:
+    """One answer's verdict: found, confident, right, and the errors when there is a truth."""
+    found = bool(getattr(result, "found", True)) if result is not None else False
+    confident = bool(result is not None and found and result.confident)
+    row: dict[str, Any] = {"group": frame.group, "note": frame.note, "found": found, "confident": confident}
+    if result is None or frame.truth is None:
+        row.update(right=False, pos_err_m=math.nan, head_err_deg=math.nan)
+        return row
+    x, y, h = frame.truth
+    pe = math.hypot(result.x - x, result.y - y)
+    he = float(angle_error_deg(result.heading_deg, h))
+    row.update(right=bool(found and pe <= SUCCESS_M and he <= SUCCESS_DEG), pos_err_m=pe, head_err_deg=he)
+    return row

@@ -107,6 +107,9 @@ class LocateResult:
         ``confident`` is False.
     evidence : Evidence or None
         What the answer rests on (:class:`~mapmatch.uncertainty.Evidence`).
+    protection_radius_m : float or None
+        The radius the position error exceeds with probability at most 1 %, metres: a few σ
+        of the covariance for a confident answer, the map's diagonal for any other.
     extra : dict
         Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps).
     """
@@ -127,6 +130,7 @@ class LocateResult:
     attitude: AttitudeCorrection | None = None
     found: bool = True
     evidence: Any = None
+    protection_radius_m: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:

@@ -3,13 +3,14 @@ the best pose, its separated rival, its confidence and covariance (shared by eve
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 import numpy as np
 
 from ..geometry import wrap_deg
 from ..result import Hypothesis, LocateResult
-from ..uncertainty import ConfidenceModel
+from ..uncertainty import ConfidenceModel, protection_radius
 from ..uncertainty.integrity import Evidence
 
 __all__ = ["second_of", "confidence_of_hypotheses", "public", "assemble_result"]
@@ -36,7 +37,8 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
                     timings_ms: dict[str, float], second: Hypothesis | None, confidence: float,
                     covariance: np.ndarray | None, extra: dict[str, Any] | None = None,
                     finish: Callable[[LocateResult], dict[str, Any]] | None = None, found: bool = True,
-                    evidence: Evidence | None = None, confident_at: float = 0.5) -> LocateResult:
+                    evidence: Evidence | None = None, confident_at: float = 0.5,
+                    protection_k: float | None = None, unbounded_m: float = math.inf) -> LocateResult:
     """The result of a located pose.
 
     Parameters
@@ -70,13 +72,20 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
         What the answer rests on.
     confident_at : float
         The confidence from which the answer is flagged confident.
+    protection_k, unbounded_m : float
+        The protection radius: ``protection_k`` σ of a confident answer's position
+        covariance, ``unbounded_m`` for any other (None: no radius).
     """
+    confident = bool(found and confidence >= confident_at)
+    radius = None if protection_k is None else protection_radius(covariance, confident=confident, k=protection_k,
+                                                                  unbounded_m=unbounded_m)
     res = LocateResult(
         x=float(best.x), y=float(best.y), heading_deg=float(wrap_deg(best.heading_deg)), score=float(best.score),
         evaluations=int(evaluations), heading_source=source, n_points=int(n_points), optimiser=optimiser,
         timings_ms=timings_ms, second=None if second is None else public(second),
-        confidence=confidence, confident=bool(found and confidence >= confident_at), covariance=covariance,
-        attitude=best.attitude, found=bool(found), evidence=evidence, extra=dict(extra or {}),
+        confidence=confidence, confident=confident, covariance=covariance,
+        attitude=best.attitude, found=bool(found), evidence=evidence, protection_radius_m=radius,
+        extra=dict(extra or {}),
     )
     if finish is not None:
         res = LocateResult(**{**res.__dict__, "extra": {**res.extra, **finish(res)}})

@@ -74,6 +74,8 @@ class Matcher:
         self.footprint = (Footprint.of(self.camera, range_m=s.coverage_range_m, spacing_m=s.coverage_spacing_m)
                           if s.coverage_weight > 0 else None)
         self.refiner = Refiner(self.camera, self.grid, self.fine_grid, s)
+        ext = self.grid.extent
+        self._diagonal = float(np.hypot(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))
         self.capabilities = Capabilities(search_box=True, seeds=True, position_prior=True, attitude_reading=True,
                                          observe=True, tracking_look=True, carry_attitude=True, polish=s.refine,
                                          second_look=True)
@@ -520,4 +522,5 @@ class Matcher:
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
-                               evidence=unc.evidence, confident_at=self.calibration.confident_at)
+                               evidence=unc.evidence, confident_at=self.calibration.confident_at,
+                               protection_k=self.calibration.protection_k, unbounded_m=self._diagonal)

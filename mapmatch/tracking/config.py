@@ -160,6 +160,9 @@ class MotionModel:
                                           doc="that scale with fuse (a plugin calibrates it on its bench)")
     covariance_scale_raw: float = param(1.0, float, low=0, low_open=True,
                                         doc="that scale without fuse (a plugin calibrates it on its bench)")
+    protection_k: float = param(3.5, float, low=1, high=100,
+                                doc="the protection radius of a confident tracked answer is this many σ of its "
+                                    "position covariance's larger axis")
     max_speed_mps: float = param(1.0, float, "m/s", low=0, low_open=True, high=1000,
                                  doc="the fastest the camera moves: without odometry a frame's process noise "
                                      "covers it, and odometry claiming more is rejected")

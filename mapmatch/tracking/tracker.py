@@ -33,6 +33,7 @@ from ..grid import MapGrid
 from ..params import checked_rng
 from ..result import Hypothesis, LocateResult
 from ..search import ParticleSwarm
+from ..uncertainty import protection_radius
 from ..sensors import attitude_reading, compass_reading, timestamp_reading
 from . import kalman
 from .config import TrackerConfig
@@ -121,6 +122,9 @@ class Tracker:
             grid = getattr(self.matcher, "grid", None)
             symmetries = map_symmetries(grid) if isinstance(grid, MapGrid) else ()
         self.symmetries = tuple(symmetries)
+        grid = getattr(self.matcher, "grid", None)
+        ext = grid.extent if isinstance(grid, MapGrid) else None
+        self._diagonal = math.inf if ext is None else float(math.hypot(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))
         self._fall = FallSearch(c.recovery, c.search.box_m)
         self._memory = AttitudeMemory(c.search, c.attitude)  # outlives reset(): the bias belongs to the sensor
         self._frame = 0
@@ -252,11 +256,13 @@ class Tracker:
         self._doubt.confirm(mode, predicted, best, res, c.gate.jump_m)
         pred = public(predicted[0]) if predicted and mode == "track" else None
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
+        confident = False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven()) \
+            else res.confident
+        radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
-                "evaluations": int(evals), "timings_ms": timings,
-                "confident": False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven())
-                else res.confident}
+                "evaluations": int(evals), "timings_ms": timings, "confident": confident,
+                "protection_radius_m": radius}
         return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
                            predicted=pred, timestamp=timestamp, frame=frame, odometry_rejected=rejected)
 
@@ -304,6 +310,7 @@ class Tracker:
                            score=float("nan"), evaluations=0, heading_source="odometry", n_points=0,
                            timings_ms={"step": 1000.0 * (time.perf_counter() - t0)}, confidence=0.0,
                            confident=False, covariance=cov, mode="predict", reason=reason,
+                           protection_radius_m=self._diagonal,
                            hypotheses=self.hypotheses, predicted=public(predicted[0]), timestamp=timestamp,
                            frame=frame, odometry_rejected=rejected)
 

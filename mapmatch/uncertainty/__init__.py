@@ -1,6 +1,7 @@
 """How sure a located pose is: a covariance from the fitness peak and a calibrated confidence."""
 
-from .confidence import Calibration, ConfidenceModel, Uncertainty, confidence_of
+from .confidence import Calibration, ConfidenceModel, Uncertainty, confidence_of, protection_radius
 from .covariance import peak_covariance
+from .integrity import Evidence, IntegrityModel
 
-__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of", "peak_covariance"]
+__all__ = ["Evidence", "IntegrityModel", "Calibration", "ConfidenceModel", "Uncertainty", "confidence_of", "peak_covariance", "protection_radius"]

@@ -16,7 +16,7 @@ import numpy as np
 from ..params import param, validate
 from .integrity import Evidence, IntegrityModel
 
-__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of"]
+__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of", "protection_radius"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,8 @@ class Calibration:
         Whether the integrity model gives the confidence (and decides ``found``).
     confident_at : float
         The confidence from which an answer is flagged ``confident``.
+    protection_k : float
+        The protection radius of a confident answer in σ of its covariance's larger axis.
     """
 
     kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
@@ -68,6 +70,9 @@ class Calibration:
     use_integrity: bool = param(False, bool, doc="confidence and found from the integrity model "
                                                  "(False: the confidence model, every answer found)")
     confident_at: float = param(0.5, float, low=0, high=1, doc="an answer is confident at this confidence and above")
+    protection_k: float = param(3.5, float, low=1, high=100,
+                                doc="the protection radius of a confident answer is this many σ of its position "
+                                    "covariance's larger axis (fitted so that it holds in 99 % of answers)")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -99,3 +104,19 @@ def _logistic(t: float) -> float:
     """1 / (1 + e^−t), for any t (a score far below the range, e.g. ranked with a wild
     attitude's prior, would overflow ``math.exp``)."""
     return 1.0 / (1.0 + math.exp(-min(max(t, -700.0), 700.0))) if t == t else 0.0
+
+
+def protection_radius(covariance: np.ndarray | None, *, confident: bool, k: float, unbounded_m: float) -> float:
+    """The radius the position error exceeds with probability at most 1 %, metres.
+
+    For a confident answer, ``k`` σ of the position covariance's larger axis; for any
+    other, ``unbounded_m`` (the map's diagonal: an answer that may be a different place
+    bounds nothing smaller).
+    """
+    if not confident or covariance is None:
+        return float(unbounded_m)
+    c = np.asarray(covariance, float)[:2, :2]
+    if not np.isfinite(c).all():
+        return float(unbounded_m)
+    lam = float(np.linalg.eigvalsh(0.5 * (c + c.T)).max())
+    return float(min(k * math.sqrt(max(lam, 0.0)), unbounded_m))

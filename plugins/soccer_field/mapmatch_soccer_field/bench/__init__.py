@@ -61,7 +61,12 @@ def main(argv: Sequence[str]) -> int:
                   file=sys.stderr)
             return 2
     try:
-        report = run_track(cfg) if cfg.track else run(cfg)
+        if cfg.integrity:
+            from .integrity import run_integrity
+
+            report = run_integrity(cfg)
+        else:
+            report = run_track(cfg) if cfg.track else run(cfg)
     except MapmatchError as exc:
         print(f"mapmatch bench: error: {exc}", file=sys.stderr)
         return 2

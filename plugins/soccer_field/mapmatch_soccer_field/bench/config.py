@@ -69,6 +69,7 @@ class BenchConfig:
     placement: str = "view"
     field: str = "spl"
     imu_deg: float | None = None
+    integrity: bool = False
 
     def scenario(self) -> MatchScenario:
         """The match scenario of this run."""
@@ -92,6 +93,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="with --track: where the robot starts and kidnaps put it: where its view alone "
                          "locates it (default, view), or anywhere")
     ap.add_argument("--field", choices=("spl", "kidsize"), default="spl", help="field model (default spl)")
+    ap.add_argument("--integrity", action="store_true",
+                    help="the ways an answer goes wrong: cameras not as told, the wrong field, images of something "
+                         "else, views off the field, tracking without or with bad odometry (--frames split over them)")
     ap.add_argument("--imu", type=float, default=None, metavar="DEG",
                     help="with --track: give the tracker the camera's tilt and roll each frame, "
                          "DEG 1-sigma off (half bias, half noise); default: none")
@@ -118,7 +122,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     kidnaps = args.kidnaps if args.kidnaps is not None else (3 if args.track else 0)
     return BenchConfig(frames=args.frames, seed=args.seed, preset=args.preset, optimisers=opts,
                        workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps,
-                       placement=args.placement or "view", field=args.field, imu_deg=args.imu)
+                       placement=args.placement or "view", field=args.field, imu_deg=args.imu,
+                       integrity=args.integrity)
 
 
 def command_line(cfg: BenchConfig) -> str:

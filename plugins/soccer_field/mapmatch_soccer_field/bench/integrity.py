@@ -117,7 +117,7 @@ def _something_else(gen: np.random.Generator, cam: Camera) -> tuple[np.ndarray, 
     photos = sorted((data / "naip").glob("*.tif")) + sorted((data / "brighton_dji2016" / "images").glob("*"))
     if kind <= 1 and photos:
         p = photos[int(gen.integers(len(photos)))]
-        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        img = _photo(p)
         if img is not None and min(img.shape[:2]) >= 120:
             h, w = img.shape[:2]
             ch, cw = int(min(h, w * 0.75) * gen.uniform(0.4, 1.0)), 0
@@ -142,6 +142,23 @@ def _something_else(gen: np.random.Generator, cam: Camera) -> tuple[np.ndarray, 
     return img[::-1, ::-1].copy(), "a field frame upside down"
 
 
+def _photo(path: Path) -> np.ndarray | None:
+    """A photo as BGR; GeoTIFFs through rasterio when it is installed (OpenCV's TIFF reader
+    prints a warning per GeoTIFF tag), else skipped."""
+    if path.suffix.lower() not in (".tif", ".tiff"):
+        return cv2.imread(str(path), cv2.IMREAD_COLOR)
+    try:
+        import rasterio
+    except ImportError:
+        return None
+    with rasterio.open(path) as src:
+        bands = src.read(indexes=list(range(1, min(src.count, 3) + 1)))
+    rgb = np.moveaxis(bands, 0, -1)
+    if rgb.shape[2] < 3:
+        rgb = np.repeat(rgb[:, :, :1], 3, axis=2)
+    return np.ascontiguousarray(rgb[:, :, ::-1]).astype(np.uint8)
+
+
 def judge(frame: IntegrityFrame, result: Any) -> dict[str, Any]:
     """One answer's verdict: found, confident, right, and the errors when there is a truth."""
     found = bool(getattr(result, "found", True)) if result is not None else False
@@ -155,3 +172,107 @@ def judge(frame: IntegrityFrame, result: Any) -> dict[str, Any]:
     he = float(angle_error_deg(result.heading_deg, h))
     row.update(right=bool(found and pe <= SUCCESS_M and he <= SUCCESS_DEG), pos_err_m=pe, head_err_deg=he)
     return row
+
+
+TRACK_GROUPS = ("track_ordinary", "track_no_odometry", "track_odometry_outliers", "track_other_camera")
+
+
+def row_of(frame_group: str, truth: tuple[float, float, float] | None, result: Any, *,
+           error: str = "") -> dict[str, Any]:
+    """The integrity row of one answer (see :func:`mapmatch.bench.integrity.summarise_integrity`)."""
+    found = result is not None and bool(getattr(result, "found", True))
+    confident = bool(found and result.confident)
+    row: dict[str, Any] = {"group": frame_group, "found": found, "confident": confident, "truth": truth is not None,
+                           "confidence": None if result is None else result.confidence, "error": error,
+                           "right": False, "pos_err_m": math.nan}
+    if result is None:
+        return row
+    cov = getattr(result, "covariance", None)
+    row["cov_xy"] = None if cov is None else np.asarray(cov, float)[:2, :2].tolist()
+    row["protection_m"] = getattr(result, "protection_radius_m", None)
+    ev = getattr(result, "evidence", None)
+    if ev is not None:
+        row.update({f"ev_{k}": v for k, v in ev.to_dict().items()})
+    if truth is None:
+        row["pos_err_m"] = math.inf  # no place is right
+        return row
+    x, y, h = truth
+    row.update(dx=result.x - x, dy=result.y - y, pos_err_m=math.hypot(result.x - x, result.y - y),
+               head_err_deg=float(angle_error_deg(result.heading_deg, h)))
+    row["right"] = bool(found and row["pos_err_m"] <= SUCCESS_M and row["head_err_deg"] <= SUCCESS_DEG)
+    return row
+
+
+def single_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
+    """Every single-frame group, ``n`` frames each, located; one row per answer."""
+    from mapmatch.locator import Locator
+
+    locs = {f: Locator("soccer_field", field=f) for f in ("spl", "kidsize")}
+    rows = []
+    for gi, g in enumerate(GROUPS):
+        it = frames(g, n, rng=(seed, gi))
+        for k, fr in enumerate(it if progress_bar is None else progress_bar(it, total=n, desc=g)):
+            try:
+                r = locs[fr.field].locate(fr.image, heading_deg=fr.prior_deg, rng=(seed, gi, k))
+            except MapmatchError as exc:
+                rows.append(row_of(g, fr.truth, None, error=type(exc).__name__))
+                continue
+            rows.append(row_of(g, fr.truth, r))
+    return rows
+
+
+def track_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
+    """Every tracked group: the same simulated match of ``n`` frames, tracked as it is, with
+    no odometry, with an odometry outlier every 100 frames, and with another camera's frame
+    every 50 frames; one row per frame."""
+    from mapmatch.locator import Locator
+    from mapmatch.tracking import Tracker
+
+    from .config import BenchConfig
+    from .frames import FrameWorker, make_match
+
+    cfg = BenchConfig(frames=n, seed=seed, track=True, kidnaps=0)
+    match = make_match(cfg)
+    worker = FrameWorker(cfg, locate=False)
+    images = [worker.render(f) for f in match]
+    gen = np.random.default_rng((seed, 99))
+    others = [_something_else(gen, default_camera())[0] for _ in range(max(1, n // 50))]
+    loc = Locator("soccer_field")
+    rows = []
+    for g in TRACK_GROUPS:
+        tr = Tracker(loc, rng=seed)
+        bar = range(n) if progress_bar is None else progress_bar(range(n), total=n, desc=g)
+        for i in bar:
+            f, img, odo = match[i], images[i], match[i].odometry
+            if g == "track_no_odometry":
+                odo = None
+            elif g == "track_odometry_outliers" and i % 100 == 50 and odo is not None:
+                odo = (float(gen.uniform(2.0, 50.0)), float(gen.uniform(-5, 5)), float(gen.uniform(-90, 90)))
+            elif g == "track_other_camera" and i % 50 == 25:
+                img = others[(i // 50) % len(others)]
+            try:
+                r = tr.step(img, heading_deg=f.prior_deg, odometry=odo, timestamp=f.t_s, rng=(seed, i))
+            except MapmatchError as exc:
+                rows.append(row_of(g, (f.x, f.y, f.heading_deg), None, error=type(exc).__name__))
+                continue
+            rows.append(row_of(g, (f.x, f.y, f.heading_deg), r))
+    return rows
+
+
+def run_integrity(cfg: Any) -> dict[str, Any]:
+    """``mapmatch bench --plugin soccer_field --integrity``: every group, the report files."""
+    from mapmatch.bench.integrity import integrity_markdown, summarise_integrity
+    from mapmatch.bench.progress import progress
+    from mapmatch.bench.report import write_report
+
+    per_group = max(1, cfg.frames // len(GROUPS))
+    rows = single_rows(per_group, seed=cfg.seed, progress_bar=progress)
+    rows += track_rows(max(100, cfg.frames // 2), seed=cfg.seed, progress_bar=progress)
+    summary = summarise_integrity(rows, ordinary=("ordinary", "track_ordinary"))
+    summary["settings"] = {"frames_per_group": per_group, "tracked_frames": max(100, cfg.frames // 2),
+                           "seed": cfg.seed}
+    command = f"mapmatch bench --plugin soccer_field --integrity --frames {cfg.frames} --seed {cfg.seed} --out {cfg.out}"
+    md = integrity_markdown(summary, title="soccer_field: integrity", command=command)
+    paths = write_report(cfg.out, markdown=md, data={**summary, "rows": rows}, name="integrity")
+    summary["markdown_path"] = str(paths["markdown"])
+    return summary

@@ -129,7 +129,8 @@ class LocateResult:
         raise AttributeError(name)
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready mapping (floats rounded to what is meaningful)."""
+        """A JSON-ready mapping at full precision (``json.dumps`` writes each float's shortest
+        text that reads back to the same double: a variance of 1e-9 m² stays 1e-9)."""
         d = asdict(self)
         extra = d.pop("extra")
         attitude = d.pop("attitude")
@@ -152,7 +153,7 @@ def _jsonable(v: Any) -> Any:
         return [_jsonable(x) for x in v]
     if isinstance(v, (np.floating, float)):
         # strict JSON has no NaN or infinity (a predicted frame's score): null
-        return round(float(v), 6) if np.isfinite(v) else None
+        return float(v) if np.isfinite(v) else None
     if isinstance(v, np.integer):
         return int(v)
     if isinstance(v, np.ndarray):

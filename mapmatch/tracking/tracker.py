@@ -140,6 +140,12 @@ class Tracker:
         self._memory.expected = None
 
     @property
+    def steps(self) -> int:
+        """Steps taken: frames whose odometry moved the hypotheses (a step that raised
+        before that, on a bad reading, is not counted)."""
+        return self._frame
+
+    @property
     def hypotheses(self) -> tuple[Hypothesis, ...]:
         """Hypotheses alive now, best first."""
         return tuple(public(h) for h in self._hyps)

@@ -1,4 +1,5 @@
-"""``mapmatch locate --images ... [--track]``: JSON lines, one per frame, errors in-stream."""
+"""``mapmatch locate --images ... [--track]``: JSON lines, one per input frame, errors in-stream
+(exit status 1 when a frame failed, 0 with ``--allow-failures``)."""
 
 from __future__ import annotations
 
@@ -40,11 +41,14 @@ def _close(rec, pose):
 
 def test_directory_stream_with_a_corrupt_file(stream_dir, capsys):
     d, poses = stream_dir
-    assert main(["locate", "--images", str(d), "--heading-deg", "-15", "--seed", "1"]) == 0
-    recs = _lines(capsys)
-    assert len(recs) == 4 and [r["frame"] for r in recs] == [0, 1, 2, 3]
+    assert main(["locate", "--images", str(d), "--heading-deg", "-15", "--seed", "1"]) == 1
+    out = capsys.readouterr()
+    recs = [json.loads(ln) for ln in out.out.splitlines() if ln.strip()]
+    assert "1 of 4 frames failed" in out.err
+    assert len(recs) == 4 and [r["index"] for r in recs] == [0, 1, 2, 3]
     bad = [r for r in recs if "error" in r]
     assert len(bad) == 1 and bad[0]["source"].endswith("f1_corrupt.png") and "decode" in bad[0]["error"]
+    assert bad[0]["index"] == 2  # natural order: f0, f1, f1_corrupt, f2
     good = [r for r in recs if "error" not in r]
     assert [r["source"].rsplit("/", 1)[1] for r in good] == ["f0.png", "f1.png", "f2.png"]
     assert all(-1 <= r["score"] <= 1 and r["evaluations"] > 0 for r in good)
@@ -87,22 +91,23 @@ def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
     lines[1].update(odometry=list(STEP), attitude_deg=[30.0, 0.0], attitude_sigma_deg=0.5)
     lines[2].update(odometry=list(STEP), bogus=1)
     log.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
-    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 0
+    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
     recs = _lines(capsys)
     assert [r.get("mode") for r in recs] == ["global", "track", None]
     assert all(_close(r, p) for r, p in zip(recs[:2], poses)) and recs[1]["timestamp"] == 0.1
     assert "unknown key(s) bogus" in recs[2]["error"]
+    assert [r["index"] for r in recs] == [0, 1, 2] and recs[1]["track_step"] == 1
     # without --track each frame is located with its own compass reading; a short log runs out
     log.write_text(json.dumps(lines[0]) + "\n\n" + json.dumps({"heading_deg": "north"}) + "\n")
     assert main(["locate", "--images", str(d / "f?.png"), "--heading-deg", str(poses[1][2]),
-                 "--frame-data", str(log)]) == 0
+                 "--frame-data", str(log), "--allow-failures"]) == 0
     recs = _lines(capsys)
     assert _close(recs[0], poses[0]) and _close(recs[1], poses[1])  # an empty line: --heading-deg
     assert "north" in recs[2]["error"] and "heading" in recs[2]["error"]
-    assert main(["locate", "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 0
+    assert main(["locate", "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 1
     assert "no compass reading" in _lines(capsys)[1]["error"]
     log.write_text(json.dumps(lines[0]) + "\n[1, 2]\n")
-    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 0
+    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
     recs = _lines(capsys)
     assert "must be a JSON object" in recs[1]["error"] and "no line for frame 2" in recs[2]["error"]
     assert main(["locate", "--images", str(d), "--frame-data", str(tmp_path / "missing.jsonl")]) == 2
@@ -123,4 +128,6 @@ def test_video_stream(stream_dir, tmp_path, capsys):
     assert main(["locate", "--images", str(path), "--heading-deg", "-15", "--track"]) == 0
     recs = _lines(capsys)
     assert [r["source"].rsplit("#", 1)[1] for r in recs] == ["0", "1", "2"]
+    assert [r["index"] for r in recs] == [0, 1, 2]
+    assert [r["stamp"] for r in recs] == pytest.approx([0.0, 0.1, 0.2])  # the container's clock
     assert "error" not in recs[0] and _close(recs[0], poses[0])

@@ -1,0 +1,84 @@
+"""``mapmatch render``, ``mapmatch plugins`` and ``mapmatch bench``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..errors import ImageError, PluginError
+from ..plugins import make_registry
+from .common import finite, plugin_args, plugin_options
+
+__all__ = ["add_parsers", "cmd_render", "cmd_plugins", "cmd_bench"]
+
+
+def add_parsers(sub: Any) -> None:
+    """Add ``render``, ``plugins`` and ``bench`` to the subcommands."""
+    p = sub.add_parser("render", help="render a camera frame at a pose")
+    plugin_args(p)
+    p.add_argument("--x", type=float, required=True, help="ground point x, metres")
+    p.add_argument("--y", type=float, required=True, help="ground point y, metres")
+    p.add_argument("--heading-deg", type=float, required=True, help="heading, degrees CCW from +x")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("-o", "--output", required=True, help="output image file (.png)")
+    p.set_defaults(func=cmd_render)
+    p = sub.add_parser("plugins", help="list installed map plugins and optimisers")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_plugins)
+    p = sub.add_parser("bench", help="benchmark a plugin (options: mapmatch bench --plugin NAME --help)",
+                       add_help=False)
+    p.add_argument("--plugin", default="soccer_field", help="map plugin (default: soccer_field)")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """``mapmatch render``."""
+    import cv2
+
+    for name in ("x", "y", "heading_deg"):
+        finite(f"--{name.replace('_', '-')}", getattr(args, name))
+    registry = make_registry()
+    plugin = registry.map(args.plugin)
+    if plugin.render is None:
+        raise PluginError(f"plugin '{args.plugin}' has no renderer")
+    camera = args.camera or plugin.default_camera()
+    img = plugin.render(camera, x=args.x, y=args.y, heading_deg=args.heading_deg, rng=args.seed,
+                        **plugin_options(args))
+    out = Path(args.output)
+    ok = cv2.imwrite(str(out), img) if out.parent.is_dir() else False
+    if not ok:
+        raise ImageError(f"cannot write image to {out}")
+    print(f"wrote {out} ({img.shape[1]}x{img.shape[0]})", file=sys.stderr)
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    """``mapmatch plugins``."""
+    reg = make_registry()
+    maps = {n: {"summary": m.summary, "presets": list(m.presets), "options": m.options,
+                "distribution": reg.distributions.get(n, "")} for n, m in reg.maps().items()}
+    opts = {n: o.summary for n, o in reg.optimisers().items()}
+    failed = {f.name: f.error for f in reg.failures}
+    if args.json:
+        print(json.dumps({"maps": maps, "optimisers": opts, "failed": failed}))
+        return 0
+    print("map plugins:")
+    for n, m in maps.items():
+        print(f"  {n:<14} {m['summary']}  [presets: {', '.join(m['presets'])}]")
+    print("optimisers:")
+    for n, s in opts.items():
+        print(f"  {n:<14} {s}")
+    for n, e in failed.items():
+        print(f"failed to load: {n}: {e}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace, rest: list[str]) -> int:
+    """``mapmatch bench --plugin NAME ...``: the plugin parses and runs its own benchmark."""
+    plugin = make_registry().map(args.plugin)
+    if plugin.bench is None:
+        raise PluginError(f"plugin '{args.plugin}' has no benchmark")
+    return int(plugin.bench(rest) or 0)

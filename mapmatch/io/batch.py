@@ -1,0 +1,402 @@
+"""Batch runs on Dask (``dask.distributed``): many frames, each on its own, on many cores.
+
+:func:`run_batch` sends chunks of frames to the workers of a cluster (a ``LocalCluster``
+by default, or any scheduler's address), where a :class:`~._dask_worker.LocatorPlugin`
+built the locator once per worker; it writes the records in input order, one per frame,
+to JSON lines or Parquet. A run is resumable: frames whose record is already in the output
+are skipped. A worker that dies mid-chunk has its chunk retried elsewhere (the scheduler
+reschedules it); records are written once per index, so nothing is lost or duplicated.
+
+Every frame is located as ``mapmatch locate --images`` (without ``--track``) locates it:
+``rng=(seed, index)``, the same :class:`~mapmatch.io.stream.StreamLocator`, so a batch's
+records equal the stream's bit for bit (the timings aside).
+
+Needs the ``batch`` extra (``pip install 'mapmatch[batch]'``: dask, distributed, pyarrow).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Mapping
+
+from ..errors import MapmatchError
+from .extras import require_extra
+from .poses import Extrinsics
+from .records import json_line
+
+__all__ = ["BatchSpec", "BatchSummary", "run_batch", "throughput", "done_indices", "image_items", "bag_items", "read_output",
+           "PARQUET_COLUMNS"]
+
+# typed Parquet columns (the whole record is in record_json too)
+PARQUET_COLUMNS = (("index", "int64"), ("source", "string"), ("stamp", "float64"), ("frame_id", "string"),
+                   ("error", "string"), ("x", "float64"), ("y", "float64"), ("heading_deg", "float64"),
+                   ("score", "float64"), ("confidence", "float64"), ("confident", "bool"), ("evaluations", "int64"),
+                   ("lat", "float64"), ("lon", "float64"), ("record_json", "string"))
+
+
+@dataclass(frozen=True)
+class BatchSpec:
+    """Everything a worker needs to build its locator (picklable: it travels to the workers).
+
+    Attributes
+    ----------
+    plugin, camera, optimiser, preset, options
+        As :class:`~mapmatch.Locator` takes them (``camera`` a ``camera.json`` mapping or
+        path, None: the plugin's).
+    heading_deg, attitude, seed, frame_id, extrinsics
+        As :class:`~mapmatch.io.stream.StreamLocator` takes them (``extrinsics`` as
+        :meth:`Extrinsics.from_spec` takes it).
+    single_threaded : bool
+        One OpenCV thread per worker process (one task per core).
+    """
+
+    plugin: str
+    camera: Any = None
+    optimiser: str = "pso"
+    preset: str | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+    heading_deg: float | None = None
+    attitude: Mapping[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    frame_id: str = "map"
+    extrinsics: Any = None
+    single_threaded: bool = True
+
+    def build(self) -> Any:
+        """The :class:`~mapmatch.io.stream.StreamLocator` (not tracking) this spec describes."""
+        from ..locator import Locator
+        from .stream import StreamLocator
+
+        loc = Locator(self.plugin, camera=self.camera, optimiser=self.optimiser, preset=self.preset,
+                      **dict(self.options))
+        ext = None if self.extrinsics is None else Extrinsics.from_spec(self.extrinsics)
+        return StreamLocator(loc, heading_deg=self.heading_deg, attitude=self.attitude, seed=self.seed,
+                             frame_id=self.frame_id, extrinsics=ext)
+
+
+@dataclass
+class BatchSummary:
+    """What a run did: frames in the input, skipped (already in the output), written, failed
+    (error records), lost (chunks that failed on every retry: rerun to retry them), and
+    times (``time.perf_counter`` seconds: start, workers ready, end)."""
+
+    total: int = 0
+    skipped: int = 0
+    written: int = 0
+    failed: int = 0
+    lost: int = 0
+    t_start: float = 0.0
+    t_ready: float = 0.0
+    t_end: float = 0.0
+    workers: int = 0
+    errors: list[str] = field(default_factory=list)
+
+
+# ------------------------------------------------------------------- inputs
+def image_items(files: Iterable[Path], *, frame_data: str | None = None) -> Iterator[dict[str, Any]]:
+    """Batch items of image files (read by the workers: on a real cluster the paths must
+    be visible to them), with each frame's ``--frame-data`` line."""
+    lines = open(frame_data, encoding="utf-8", errors="replace") if frame_data else None
+    try:
+        for i, f in enumerate(files):
+            line = next(lines, None) if lines is not None else None
+            yield {"index": i, "source": str(f), "path": str(f), "line": line, "line_path": frame_data}
+    finally:
+        if lines is not None:
+            lines.close()
+
+
+def bag_items(frames: Iterable[Any], *, frame_data: str | None = None) -> Iterator[dict[str, Any]]:
+    """Batch items of a bag's frames: the images are read here and travel to the workers."""
+    lines = open(frame_data, encoding="utf-8", errors="replace") if frame_data else None
+    try:
+        for fr in frames:
+            line = next(lines, None) if lines is not None else None
+            item = {"index": fr.index, "source": fr.source, "stamp": fr.stamp, "stamp_ns": fr.stamp_ns,
+                    "readings": {k: v for k, v in fr.readings.items() if k != "odometry"}, "error": fr.error,
+                    "line": line, "line_path": frame_data}
+            if fr.error is None:
+                try:
+                    item["image"] = fr.read()
+                except MapmatchError as exc:
+                    item["error"] = str(exc)
+            yield item
+    finally:
+        if lines is not None:
+            lines.close()
+
+
+# ------------------------------------------------------------------ outputs
+def _kind(out: Path) -> str:
+    suffix = out.suffix.lower()
+    if suffix in (".jsonl", ".ndjson", ".json"):
+        return "jsonl"
+    if suffix in (".parquet", ".pq"):
+        return "parquet"
+    raise MapmatchError(f"--out {out}: the name must end in .jsonl or .parquet")
+
+
+def _journal(out: Path) -> Path:
+    return out.with_name(out.name + ".partial.jsonl")
+
+
+def _jsonl_records(path: Path) -> Iterator[dict[str, Any]]:
+    if not path.exists():
+        return
+    with open(path, encoding="utf-8") as fh:
+        for line in fh:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a line cut by a kill: its frame is done again
+            if isinstance(rec, dict) and isinstance(rec.get("index"), int):
+                yield rec
+
+
+def read_output(out: str | Path) -> list[dict[str, Any]]:
+    """The records of a batch output (JSON lines or Parquet, with an unfinished run's
+    journal), in the order stored."""
+    out = Path(out)
+    if _kind(out) == "jsonl":
+        return list(_jsonl_records(out))
+    recs: list[dict[str, Any]] = []
+    if out.exists():
+        pq = require_extra("pyarrow.parquet", "batch", "reading Parquet")
+        try:
+            table = pq.read_table(out, columns=["record_json"])
+        except Exception as exc:
+            raise MapmatchError(f"cannot read {out}: {exc}") from None
+        recs = [json.loads(s) for s in table.column("record_json").to_pylist()]
+    return recs + list(_jsonl_records(_journal(out)))
+
+
+def done_indices(out: str | Path) -> set[int]:
+    """Indices of the frames whose record is in the output already (they are skipped)."""
+    return {int(r["index"]) for r in read_output(out)}
+
+
+class _OrderedWriter:
+    """Appends records in input order (chunks arrive in any order), each index once."""
+
+    def __init__(self, out: Path, done: set[int]) -> None:
+        self.out, self.kind = out, _kind(out)
+        self.path = out if self.kind == "jsonl" else _journal(out)
+        self.written = set(done)
+        self.pending: dict[int, list[dict[str, Any]]] = {}
+        self.next = 0
+        self.fh = open(self.path, "a", encoding="utf-8")
+        self.count = self.failed = 0
+
+    def add(self, seq: int, records: list[dict[str, Any]] | None) -> None:
+        """Chunk ``seq``'s records (None: the chunk was lost); writes what is now in order."""
+        self.pending[seq] = records or []
+        while self.next in self.pending:
+            for rec in self.pending.pop(self.next):
+                if rec["index"] in self.written:
+                    continue
+                self.fh.write(json_line(rec) + "\n")
+                self.written.add(rec["index"])
+                self.count += 1
+                self.failed += "error" in rec
+            self.fh.flush()
+            self.next += 1
+
+    def finish(self) -> None:
+        """Close; Parquet: merge the old file and the journal into one file, in input order;
+        JSON lines: sort the file when a resumed run left it out of order."""
+        self.fh.close()
+        if self.kind == "jsonl":
+            recs = list(_jsonl_records(self.out))
+            idx = [r["index"] for r in recs]
+            if idx != sorted(idx) or len(idx) != len(set(idx)):
+                _atomic_jsonl(self.out, _unique_sorted(recs))
+            return
+        recs = _unique_sorted(read_output(self.out))
+        _write_parquet(self.out, recs)
+        self.path.unlink(missing_ok=True)
+
+
+def _unique_sorted(recs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    seen: dict[int, dict[str, Any]] = {}
+    for r in recs:
+        seen.setdefault(int(r["index"]), r)
+    return [seen[i] for i in sorted(seen)]
+
+
+def _atomic_jsonl(path: Path, recs: list[dict[str, Any]]) -> None:
+    tmp = path.with_name(path.name + f".tmp-{uuid.uuid4().hex}")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        for r in recs:
+            fh.write(json_line(r) + "\n")
+    os.replace(tmp, path)
+
+
+def _write_parquet(path: Path, recs: list[dict[str, Any]]) -> None:
+    pa = require_extra("pyarrow", "batch", "writing Parquet")
+    pq = require_extra("pyarrow.parquet", "batch", "writing Parquet")
+    cols: dict[str, list[Any]] = {name: [] for name, _ in PARQUET_COLUMNS}
+    for r in recs:
+        for name, kind in PARQUET_COLUMNS:
+            if name == "record_json":
+                cols[name].append(json_line(r))
+                continue
+            v = r.get(name)
+            if kind == "float64" and v is not None:
+                v = float(v)
+            cols[name].append(v)
+    schema = pa.schema([(n, getattr(pa, k)()) for n, k in PARQUET_COLUMNS])
+    table = pa.table(cols, schema=schema)
+    tmp = path.with_name(path.name + f".tmp-{uuid.uuid4().hex}")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+# --------------------------------------------------------------------- run
+def _chunks(items: Iterable[dict[str, Any]], size: int) -> Iterator[list[dict[str, Any]]]:
+    chunk: list[dict[str, Any]] = []
+    for it in items:
+        chunk.append(it)
+        if len(chunk) >= size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
+def run_batch(items: Iterable[dict[str, Any]], *, spec: BatchSpec, out: str | Path, scheduler: str | None = None,
+              client: Any = None, n_workers: int | None = None, chunk_size: int = 8, in_flight: int | None = None,
+              on_progress: Callable[[int, int], Any] | None = None, cluster_options: Mapping[str, Any] | None = None,
+              total: int | None = None) -> BatchSummary:
+    """Locate every item on a Dask cluster and write one record per frame to ``out``.
+
+    Parameters
+    ----------
+    items : iterable of dict
+        :func:`image_items` or :func:`bag_items`, in input order.
+    spec : BatchSpec, keyword-only
+    out : path, keyword-only
+        ``.jsonl`` or ``.parquet``; frames already in it are skipped.
+    scheduler : str or None, keyword-only
+        A scheduler's address (``tcp://host:8786``); None: a ``LocalCluster``.
+    client : distributed.Client or None, keyword-only
+        An open client instead (tests, notebooks); it is not closed.
+    n_workers : int or None, keyword-only
+        LocalCluster workers (default: the machine's cores), one thread each.
+    chunk_size : int, keyword-only
+        Frames per task.
+    in_flight : int or None, keyword-only
+        Chunks submitted at once (default 2 per worker thread): memory stays bounded.
+    on_progress : callable or None, keyword-only
+        ``on_progress(written, to_do)`` after each chunk is in.
+    cluster_options : mapping or None, keyword-only
+        More ``LocalCluster`` keywords.
+    total : int or None, keyword-only
+        The number of items, when known (progress only).
+
+    Returns
+    -------
+    BatchSummary
+
+    Raises
+    ------
+    MapmatchError
+        For a bad output name, a scheduler that cannot be reached, or a locator that the
+        workers cannot build (the error of the first).
+    """
+    distributed = require_extra("distributed", "batch", "mapmatch batch")
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise MapmatchError(f"chunk size must be a whole number ≥ 1, got {chunk_size!r}")
+    from ._dask_worker import LocatorPlugin, locate_chunk
+
+    out = Path(out)
+    _kind(out)
+    summary = BatchSummary(t_start=time.perf_counter())
+    done = done_indices(out)
+    own = client is None
+    cluster = None
+    try:
+        if own:
+            try:
+                if scheduler is not None:
+                    client = distributed.Client(scheduler, timeout="20s")
+                else:
+                    opts = {"n_workers": n_workers or os.cpu_count() or 1, "threads_per_worker": 1,
+                            "processes": True, "dashboard_address": None,
+                            "env": {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+                            **dict(cluster_options or {})}
+                    cluster = distributed.LocalCluster(**opts)
+                    client = distributed.Client(cluster)
+            except OSError as exc:
+                raise MapmatchError(f"cannot reach the Dask scheduler {scheduler or '(local)'}: {exc}") from None
+        name = f"mapmatch-locator-{uuid.uuid4().hex[:8]}"
+        try:
+            client.register_plugin(LocatorPlugin(spec), name=name)
+        except MapmatchError as exc:
+            raise MapmatchError(f"the workers cannot build the locator: {exc}") from None
+        summary.workers = len(client.scheduler_info().get("workers", {}))
+        summary.t_ready = time.perf_counter()
+        threads = sum(client.nthreads().values()) or 1
+        window = in_flight or 2 * threads
+        writer = _OrderedWriter(out, done)
+        todo = (it for it in items if it["index"] not in done)
+        if total is not None:
+            summary.total = total
+        summary.skipped = len(done)
+        to_do = max(0, (total or 0) - len(done))
+        pending = distributed.as_completed()
+        seq_of: dict[Any, tuple[int, int]] = {}
+        chunks = enumerate(_chunks(todo, chunk_size))
+        token = uuid.uuid4().hex[:8]
+
+        def submit() -> bool:
+            nxt = next(chunks, None)
+            if nxt is None:
+                return False
+            seq, chunk = nxt
+            fut = client.submit(locate_chunk, chunk, name, key=f"mapmatch-chunk-{token}-{seq}", pure=False,
+                                retries=2)
+            seq_of[fut] = (seq, len(chunk))
+            pending.add(fut)
+            return True
+
+        for _ in range(window):
+            if not submit():
+                break
+        for fut in pending:
+            seq, n = seq_of.pop(fut)
+            try:
+                records = fut.result()
+            except Exception as exc:  # KilledWorker after its retries, a bug in a task
+                summary.lost += n
+                summary.errors.append(f"chunk {seq} ({n} frames): {type(exc).__name__}: {exc}")
+                records = None
+            writer.add(seq, records)
+            if on_progress is not None:
+                on_progress(writer.count, to_do)
+            submit()
+        writer.finish()
+        summary.written, summary.failed = writer.count, writer.failed
+        if total is None:
+            summary.total = summary.skipped + summary.written + summary.lost
+        summary.t_end = time.perf_counter()
+        return summary
+    finally:
+        if own and client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def throughput(summary: BatchSummary) -> float:
+    """Frames per second from the workers being ready to the end."""
+    dt = summary.t_end - summary.t_ready
+    return summary.written / dt if dt > 0 else math.nan

@@ -265,7 +265,8 @@ class BagFrames:
         self._tol = int(imu_tolerance_s * 1e9)
         self.camera_info: Any = None
         odom, imu = [], []
-        with self._open() as reader:
+        reader = self._open()
+        try:
             self._connection(reader, image_topic, self.IMAGE_TYPES)
             wanted = {}
             for topic, types in ((odom_topic, ("nav_msgs/msg/Odometry",)), (imu_topic, ("sensor_msgs/msg/Imu",)),
@@ -282,6 +283,8 @@ class BagFrames:
                     imu.append((stamp, msg))
                 elif self.camera_info is None:
                     self.camera_info = msg
+        finally:
+            reader.close()
         if camera_info_topic is not None and self.camera_info is None:
             raise MapmatchError(f"bag {self.path} has no message on {camera_info_topic}")
         self._odom = _Series(odom) if odom_topic is not None else None
@@ -319,10 +322,10 @@ class BagFrames:
                 source = f"{self.path}:{self.image_topic}#{i}"
                 try:
                     msg = reader.deserialize(raw, c.msgtype)
-                except Exception as exc:  # a truncated or corrupt message
+                except Exception as exc:  # a truncated or corrupt message: its odometry still counts
+                    readings, previous = self._readings(t, previous)
                     yield FrameInput(i, source, error=f"cannot deserialize image message {i}: {exc}",
-                                     stamp=t / 1e9, stamp_ns=t)
-                    previous = None
+                                     stamp=t / 1e9, stamp_ns=t, readings=readings)
                     continue
                 ns = stamp_ns_of(msg.header) or t
                 readings, pose = self._readings(ns, previous)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from ..errors import MapmatchError
-from ..sensors import odometry_reading
+from ..sensors import odometry_reading, timestamp_reading
 from .conventions import UNOBSERVED_VARIANCE
 from .frames import FrameInput
 from .poses import Extrinsics, compose_odometry
@@ -103,6 +103,8 @@ class StreamLocator:
                 step = odometry_reading(data["odometry"])
                 odometry = step if odometry is None else compose_odometry(odometry, step)
             extrinsics = self.extrinsics if data.get("extrinsics") is None else Extrinsics.from_spec(data["extrinsics"])
+            if where["stamp"] is None and data.get("timestamp") is not None:
+                where["stamp"] = timestamp_reading(data["timestamp"])  # the log's clock, when the frame has none
             if frame.error is not None:
                 raise MapmatchError(frame.error)
             image = frame.read()

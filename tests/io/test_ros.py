@@ -1,0 +1,204 @@
+"""ROS 2 bags: a bag written with rosbags → ``mapmatch locate --bag`` → the output bag read back."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from mapmatch import MapmatchError  # noqa: E402
+from mapmatch.cli import main  # noqa: E402
+from mapmatch.io.conventions import pose_covariance_6x6  # noqa: E402
+from mapmatch.io.poses import Extrinsics, quaternion_from_matrix, rpy_matrix  # noqa: E402
+from mapmatch.io.ros import BagFrames, camera_from_info, image_from_msg, read_pose_bag  # noqa: E402
+from mapmatch.tracking import predict_pose  # noqa: E402
+
+soccer = pytest.importorskip("mapmatch_soccer_field.plugin")
+
+TS = get_typestore(Stores.ROS2_HUMBLE)
+T = TS.types
+T0 = 1_700_000_000 * 10**9  # image i at T0 + i · 100 ms
+EXTRINSICS = "0.05,0,0.6,0,30,0"  # the camera 5 cm ahead of the base, 0.6 m up, 30° down
+START, STEP, N = (-1.5, 0.8, -20.0), (0.15, 0.0, 3.0), 4
+
+
+def _header(ns: int, frame: str = "") -> object:
+    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                                    frame_id=frame)
+
+
+def _image(img: np.ndarray, ns: int, encoding: str = "bgr8") -> object:
+    h, w = img.shape[:2]
+    data = np.ascontiguousarray(img).reshape(-1).view(np.uint8)
+    return T["sensor_msgs/msg/Image"](header=_header(ns, "camera_optical"), height=h, width=w, encoding=encoding,
+                                      is_bigendian=0, step=data.size // h, data=data)
+
+
+def _odometry(pose, ns: int) -> object:
+    x, y, h = pose
+    q = quaternion_from_matrix(rpy_matrix(0.0, 0.0, math.radians(h)))
+    P, Q = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
+    pw = T["geometry_msgs/msg/PoseWithCovariance"](pose=T["geometry_msgs/msg/Pose"](
+        position=P(x=float(x), y=float(y), z=0.0), orientation=Q(x=q[0], y=q[1], z=q[2], w=q[3])),
+        covariance=np.zeros(36))
+    V = T["geometry_msgs/msg/Vector3"]
+    tw = T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](
+        linear=V(x=0.0, y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36))
+    return T["nav_msgs/msg/Odometry"](header=_header(ns, "odom"), child_frame_id="base_link", pose=pw, twist=tw)
+
+
+def _camera_info(cam, ns: int) -> object:
+    k = np.array([cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1], float)
+    roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    return T["sensor_msgs/msg/CameraInfo"](header=_header(ns, "camera_optical"), height=cam.height, width=cam.width,
+                                           distortion_model="plumb_bob", d=np.zeros(5), k=k, r=np.eye(3).reshape(-1),
+                                           p=np.zeros(12), binning_x=0, binning_y=0, roi=roi)
+
+
+def _write(path, topic_msgs):
+    with Writer(path, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP) as w:
+        cons = {}
+        for topic, ns, msg in sorted(topic_msgs, key=lambda m: m[1]):
+            if topic not in cons:
+                cons[topic] = w.add_connection(topic, msg.__msgtype__, typestore=TS)
+            w.write(cons[topic], ns, TS.serialize_cdr(msg, msg.__msgtype__))
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    """A bag of a robot walking: images (rendered by the soccer plugin), odometry at twice the
+    image rate, one CameraInfo; and the same frames as PNG files."""
+    d = tmp_path_factory.mktemp("bag")
+    cam = soccer.default_camera()
+    ext = Extrinsics.from_spec(EXTRINSICS)
+    base, msgs, truth = np.array(START), [], []
+    for i in range(N):
+        ns = T0 + i * 100_000_000
+        cpose = predict_pose(base, ext.planar())  # the camera = base ∘ E
+        img = soccer.render(cam, x=cpose[0], y=cpose[1], heading_deg=cpose[2], rng=i)
+        cv2.imwrite(str(d / f"f{i}.png"), img)
+        msgs.append(("/cam/image", ns, _image(img, ns)))
+        msgs.append(("/odom", ns, _odometry(base, ns)))
+        nxt = predict_pose(base, STEP)
+        half = predict_pose(base, (STEP[0] / 2, 0.0, STEP[2] / 2))  # a sample between the images
+        msgs.append(("/odom", ns + 50_000_000, _odometry(half, ns + 50_000_000)))
+        truth.append((base.copy(), cpose))
+        base = nxt
+    msgs.append(("/cam/info", T0 - 1, _camera_info(cam, T0 - 1)))
+    _write(d / "walk", msgs)
+    (d / "camera.json").write_text(json.dumps(cam.to_dict()))
+    return d, truth
+
+
+def _records(out: str) -> list[dict]:
+    return [json.loads(ln) for ln in out.splitlines() if ln.strip()]
+
+
+def test_bag_round_trip_matches_the_truth_and_the_json_path(walk, capsys):
+    d, truth = walk
+    argv = ["--camera", str(d / "camera.json"), "--extrinsics", EXTRINSICS, "--track", "--heading-deg",
+            str(START[2] + 5.0), "--seed", "3"]
+    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--odom-topic", "/odom",
+                 "--camera-info-topic", "/cam/info", "--out-bag", str(d / "out"), "--frame-id", "map", *argv]) == 0
+    recs = _records(capsys.readouterr().out)
+    poses = read_pose_bag(d / "out")
+    assert len(poses) == len(recs) == N and [r["index"] for r in recs] == list(range(N))
+    for i, (rec, msg) in enumerate(zip(recs, poses)):
+        base, cpose = truth[i]
+        assert msg["stamp_ns"] == rec["stamp_ns"] == T0 + i * 100_000_000 and msg["frame_id"] == "map"
+        # the JSON line and the bag carry the same doubles
+        assert msg["position_m"] == rec["pose6"]["position_m"]
+        assert msg["orientation_xyzw"] == rec["pose6"]["orientation_xyzw"]
+        assert msg["covariance_6x6"] == rec["pose6"]["covariance_6x6"]
+        # the base (through the extrinsics) near the truth; the camera's fix near its truth
+        assert math.hypot(msg["position_m"][0] - base[0], msg["position_m"][1] - base[1]) < 0.1, (i, msg, base)
+        assert math.hypot(rec["x"] - cpose[0], rec["y"] - cpose[1]) < 0.1
+        assert abs(msg["position_m"][2]) < 0.02 and rec["pose6"]["of"] == "base"
+        yaw = math.degrees(2 * math.atan2(msg["orientation_xyzw"][2], msg["orientation_xyzw"][3]))
+        assert abs((yaw - base[2] + 180) % 360 - 180) < 2.0
+        # the covariance is the record's 3 × 3 moved to the base, in ROS's order and units
+        C = np.array(msg["covariance_6x6"]).reshape(6, 6)
+        J = Extrinsics.from_spec(EXTRINSICS).base_planar_jacobian(rec["heading_deg"])
+        expect = pose_covariance_6x6(rec["covariance"])
+        expect[np.ix_([0, 1, 5], [0, 1, 5])] = J @ expect[np.ix_([0, 1, 5], [0, 1, 5])] @ J.T
+        assert np.allclose(C, expect, rtol=1e-12, atol=0) and np.allclose(C, C.T)
+    assert recs[1]["mode"] == "track" and recs[0]["mode"] == "global"
+    # the same frames from PNG files, their odometry and stamps in --frame-data: the same records
+    frames = list(BagFrames(d / "walk", image_topic="/cam/image", odom_topic="/odom",
+                            extrinsics=Extrinsics.from_spec(EXTRINSICS)))
+    log = d / "log.jsonl"
+    log.write_text("".join(json.dumps({k: v for k, v in {"odometry": f.readings.get("odometry"),
+                                                         "timestamp": f.stamp}.items() if v is not None}) + "\n"
+                           for f in frames))
+    assert main(["locate", "--images", str(d / "f*.png"), "--frame-data", str(log), *argv]) == 0
+    again = _records(capsys.readouterr().out)
+    for a, b in zip(recs, again):
+        assert (a["x"], a["y"], a["heading_deg"], a["covariance"], a["pose6"]) == \
+               (b["x"], b["y"], b["heading_deg"], b["covariance"], b["pose6"])
+
+
+def test_odometry_between_frames_is_the_cameras_motion(walk):
+    d, truth = walk
+    frames = list(BagFrames(d / "walk", image_topic="/cam/image", odom_topic="/odom",
+                            extrinsics=Extrinsics.from_spec(EXTRINSICS)))
+    assert "odometry" not in frames[0].readings
+    for i in range(1, N):
+        moved = predict_pose(truth[i - 1][1], frames[i].readings["odometry"])
+        assert np.allclose(moved, truth[i][1], atol=1e-9)  # the camera, not the base, moved by it
+
+
+def test_image_encodings_and_camera_info():
+    rng = np.random.default_rng(0)
+    bgr = rng.integers(0, 256, (6, 8, 3), dtype=np.uint8)
+    assert np.array_equal(image_from_msg(_image(bgr, 0)), bgr)
+    assert np.array_equal(image_from_msg(_image(bgr[:, :, ::-1], 0, "rgb8")), bgr)
+    grey = bgr[:, :, 0].copy()
+    assert np.array_equal(image_from_msg(_image(grey, 0, "mono8")), np.dstack([grey] * 3))
+    uyvy = cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV_UYVY) if hasattr(cv2, "COLOR_BGR2YUV_UYVY") else None
+    if uyvy is not None:
+        assert image_from_msg(_image(uyvy, 0, "yuv422")).shape == (6, 8, 3)
+    else:  # build UYVY by hand: U Y0 V Y1 per pixel pair
+        yuv = np.zeros((6, 8, 2), np.uint8)
+        yuv[:, :, 0], yuv[:, :, 1] = 128, 100
+        out = image_from_msg(_image(yuv, 0, "yuv422"))
+        assert out.shape == (6, 8, 3) and np.all(np.abs(out.astype(int) - 100) <= 2)
+    padded = np.zeros((6, 8 * 3 + 4), np.uint8)  # rows padded to a larger step
+    padded[:, :24] = bgr.reshape(6, 24)
+    m = _image(bgr, 0)
+    m.step, m.data = 28, padded.reshape(-1)
+    assert np.array_equal(image_from_msg(m), bgr)
+    ok, png = cv2.imencode(".png", bgr)
+    comp = T["sensor_msgs/msg/CompressedImage"](header=_header(0), format="png", data=png.reshape(-1))
+    assert np.array_equal(image_from_msg(comp), bgr)
+    with pytest.raises(MapmatchError, match="not supported"):
+        image_from_msg(_image(bgr, 0, "32FC1"))
+    cam = soccer.default_camera()
+    info = _camera_info(cam, 0)
+    got = camera_from_info(info, extrinsics=Extrinsics.from_spec(EXTRINSICS))
+    assert (got.fx, got.cx, got.width, got.height_m) == (cam.fx, cam.cx, cam.width, 0.6)
+    assert got.tilt_deg == pytest.approx(30.0)
+    info.distortion_model = "equidistant"
+    info.d = np.array([0.1, 0.0, 0.0, 0.0])
+    with pytest.raises(MapmatchError, match="equidistant"):
+        camera_from_info(info, extrinsics=Extrinsics())
+
+
+def test_bag_errors_are_one_line(walk, capsys):
+    d, _ = walk
+    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/nope", "--heading-deg", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "no topic /nope" in err and "/cam/image" in err and "Traceback" not in err
+    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/odom", "--heading-deg", "0"]) == 2
+    assert "expected sensor_msgs/msg/Image" in capsys.readouterr().err
+    assert main(["locate", "--bag", str(d / "missing"), "--image-topic", "/x", "--heading-deg", "0"]) == 2
+    assert "cannot open bag" in capsys.readouterr().err
+    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--heading-deg", "0",
+                 "--out-bag", str(d / "walk")]) == 2
+    assert "exists already" in capsys.readouterr().err

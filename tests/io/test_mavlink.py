@@ -17,9 +17,8 @@ from mapmatch.cli import main  # noqa: E402
 from mapmatch.io.conventions import horizontal_accuracy_m, true_north_in_grid_deg  # noqa: E402
 from mapmatch.io.mavlink import gps_input_fields, local_ned_fields  # noqa: E402
 from mapmatch.io.poses import body_rotation, quaternion_from_matrix  # noqa: E402
-from mapmatch.tracking import predict_pose  # noqa: E402
 
-T0 = 1704067200.0  # 2024-01-01T00:00:00Z: GPS week 2295, 86 418 000 ms
+T0 = 1704067200.0  # as the flight fixture (conftest): 2024-01-01T00:00:00Z, GPS week 2295
 
 
 class Listener:
@@ -54,24 +53,6 @@ def listener():
 
 def _records(out: str) -> list[dict]:
     return [json.loads(ln) for ln in out.splitlines() if ln.strip()]
-
-
-@pytest.fixture(scope="module")
-def flight(tmp_path_factory):
-    """Three views of a flight over the aerial demo map, half a second apart, with a log
-    giving each its compass and Unix time."""
-    aerial = pytest.importorskip("mapmatch_aerial.plugin")
-    from mapmatch_aerial.sim import demo_map, render_view
-
-    d = tmp_path_factory.mktemp("flight")
-    m, cam = demo_map(season=0), aerial.default_camera()
-    pose, lines = np.array([m.bounds[0].mean(), m.bounds[1].mean() - 300.0, 70.0]), []
-    for i in range(3):
-        cv2.imwrite(str(d / f"v{i}.png"), render_view(m, cam, x=pose[0], y=pose[1], heading_deg=pose[2]))
-        lines.append({"heading_deg": float(pose[2]) + 2.0, "timestamp": T0 + 0.5 * i})
-        pose = predict_pose(pose, (20.0, 0.0, 0.0))  # 40 m/s along the heading
-    (d / "log.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
-    return d
 
 
 def test_gps_input_carries_the_json_answer(flight, listener, capsys):

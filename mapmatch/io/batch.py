@@ -16,6 +16,7 @@ Needs the ``batch`` extra (``pip install 'mapmatch[batch]'``: dask, distributed,
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -36,7 +37,7 @@ __all__ = ["BatchSpec", "BatchSummary", "run_batch", "throughput", "done_indices
 # typed Parquet columns (the whole record is in record_json too)
 PARQUET_COLUMNS = (("index", "int64"), ("source", "string"), ("stamp", "float64"), ("frame_id", "string"),
                    ("error", "string"), ("x", "float64"), ("y", "float64"), ("heading_deg", "float64"),
-                   ("score", "float64"), ("confidence", "float64"), ("confident", "bool"), ("evaluations", "int64"),
+                   ("score", "float64"), ("confidence", "float64"), ("confident", "bool_"), ("evaluations", "int64"),
                    ("lat", "float64"), ("lon", "float64"), ("record_json", "string"))
 
 
@@ -193,7 +194,14 @@ class _OrderedWriter:
         self.written = set(done)
         self.pending: dict[int, list[dict[str, Any]]] = {}
         self.next = 0
+        cut = False
+        if self.path.exists() and self.path.stat().st_size:
+            with open(self.path, "rb") as fh:
+                fh.seek(-1, os.SEEK_END)
+                cut = fh.read(1) != b"\n"  # a line cut by a kill: the next record starts on its own line
         self.fh = open(self.path, "a", encoding="utf-8")
+        if cut:
+            self.fh.write("\n")
         self.count = self.failed = 0
 
     def add(self, seq: int, records: list[dict[str, Any]] | None) -> None:
@@ -321,61 +329,52 @@ def run_batch(items: Iterable[dict[str, Any]], *, spec: BatchSpec, out: str | Pa
     _kind(out)
     summary = BatchSummary(t_start=time.perf_counter())
     done = done_indices(out)
+    summary.skipped = len(done)
+    todo = (it for it in items if it["index"] not in done)
+    first = next(todo, None)
+    if first is None:  # everything is done already: no cluster to start
+        summary.total = total if total is not None else summary.skipped
+        summary.t_ready = summary.t_end = time.perf_counter()
+        return summary
+    todo = itertools.chain([first], todo)
     own = client is None
-    cluster = None
+    cluster = registered = None
     try:
         if own:
-            try:
-                if scheduler is not None:
-                    client = distributed.Client(scheduler, timeout="20s")
-                else:
-                    opts = {"n_workers": n_workers or os.cpu_count() or 1, "threads_per_worker": 1,
-                            "processes": True, "dashboard_address": None,
-                            "env": {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-                            **dict(cluster_options or {})}
-                    cluster = distributed.LocalCluster(**opts)
-                    client = distributed.Client(cluster)
-            except OSError as exc:
-                raise MapmatchError(f"cannot reach the Dask scheduler {scheduler or '(local)'}: {exc}") from None
+            client, cluster = _connect(distributed, scheduler, n_workers, cluster_options)
         name = f"mapmatch-locator-{uuid.uuid4().hex[:8]}"
+        registered = name
         try:
             client.register_plugin(LocatorPlugin(spec), name=name)
         except MapmatchError as exc:
             raise MapmatchError(f"the workers cannot build the locator: {exc}") from None
         summary.workers = len(client.scheduler_info().get("workers", {}))
         summary.t_ready = time.perf_counter()
-        threads = sum(client.nthreads().values()) or 1
-        window = in_flight or 2 * threads
+        window = in_flight or 2 * (sum(client.nthreads().values()) or 1)
         writer = _OrderedWriter(out, done)
-        todo = (it for it in items if it["index"] not in done)
-        if total is not None:
-            summary.total = total
-        summary.skipped = len(done)
-        to_do = max(0, (total or 0) - len(done))
+        to_do = max(0, total - len(done)) if total is not None else 0
         pending = distributed.as_completed()
         seq_of: dict[Any, tuple[int, int]] = {}
         chunks = enumerate(_chunks(todo, chunk_size))
         token = uuid.uuid4().hex[:8]
 
-        def submit() -> bool:
+        def submit() -> None:
             nxt = next(chunks, None)
-            if nxt is None:
-                return False
-            seq, chunk = nxt
-            fut = client.submit(locate_chunk, chunk, name, key=f"mapmatch-chunk-{token}-{seq}", pure=False,
-                                retries=2)
-            seq_of[fut] = (seq, len(chunk))
-            pending.add(fut)
-            return True
+            if nxt is not None:
+                seq, chunk = nxt
+                # retries: a task that raised; a worker that died is rescheduled by the scheduler
+                fut = client.submit(locate_chunk, chunk, name, key=f"mapmatch-chunk-{token}-{seq}", pure=False,
+                                    retries=2)
+                seq_of[fut] = (seq, len(chunk))
+                pending.add(fut)
 
         for _ in range(window):
-            if not submit():
-                break
+            submit()
         for fut in pending:
             seq, n = seq_of.pop(fut)
             try:
                 records = fut.result()
-            except Exception as exc:  # KilledWorker after its retries, a bug in a task
+            except Exception as exc:  # KilledWorker after its allowed failures, a bug in a task
                 summary.lost += n
                 summary.errors.append(f"chunk {seq} ({n} frames): {type(exc).__name__}: {exc}")
                 records = None
@@ -385,15 +384,35 @@ def run_batch(items: Iterable[dict[str, Any]], *, spec: BatchSpec, out: str | Pa
             submit()
         writer.finish()
         summary.written, summary.failed = writer.count, writer.failed
-        if total is None:
-            summary.total = summary.skipped + summary.written + summary.lost
+        summary.total = total if total is not None else summary.skipped + summary.written + summary.lost
         summary.t_end = time.perf_counter()
         return summary
     finally:
+        if registered is not None and cluster is None:  # a shared cluster: its workers drop our locator
+            try:
+                client.unregister_worker_plugin(registered)
+            except Exception:  # a worker gone, a scheduler closing: nothing left to drop
+                pass
         if own and client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _connect(distributed: Any, scheduler: str | None, n_workers: int | None,
+             cluster_options: Mapping[str, Any] | None) -> tuple[Any, Any]:
+    """A client of the scheduler, or of a new LocalCluster (one thread per worker process)."""
+    try:
+        if scheduler is not None:
+            return distributed.Client(scheduler, timeout="20s"), None
+        opts = {"n_workers": n_workers or os.cpu_count() or 1, "threads_per_worker": 1, "processes": True,
+                "dashboard_address": None,
+                "env": {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+                **dict(cluster_options or {})}
+        cluster = distributed.LocalCluster(**opts)
+        return distributed.Client(cluster), cluster
+    except OSError as exc:  # connection refused, a timeout
+        raise MapmatchError(f"cannot reach the Dask scheduler {scheduler or '(local)'}: {exc}") from None
 
 
 def throughput(summary: BatchSummary) -> float:

@@ -67,8 +67,10 @@ def _progress(total: int | None) -> Any:
 def cmd_batch(args: argparse.Namespace) -> int:
     """``mapmatch batch``."""
     from ..io.batch import BatchSpec, bag_items, image_items, run_batch, throughput
+    from ..io.extras import require_extra
     from ..io.poses import Extrinsics
 
+    require_extra("distributed", "batch", "mapmatch batch")  # before anything is read or built
     finite("--heading-deg", args.heading_deg)
     if args.heading_deg is None and args.frame_data is None:
         raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required")

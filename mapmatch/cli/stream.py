@@ -55,6 +55,20 @@ def _check(args: argparse.Namespace) -> None:
         raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required with a stream")
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """The outputs' extras and paths, before any map is built (one line each)."""
+    from pathlib import Path
+
+    from ..io.extras import require_extra
+
+    if args.out_bag is not None:
+        require_extra("rosbags.rosbag2", "ros", "writing a ROS bag")
+        if Path(args.out_bag).exists():
+            raise MapmatchError(f"--out-bag {args.out_bag} exists already (a new bag is written)")
+    if args.mavlink is not None:
+        require_extra("pymavlink.dialects.v20.common", "mavlink", "--mavlink")
+
+
 def _frames_and_camera(args: argparse.Namespace, extrinsics: Extrinsics | None) -> tuple[Any, Any, bool]:
     """The frame source, the camera (None: the plugin's default) and whether the frames come
     with absolute stamps (a bag's)."""
@@ -122,6 +136,7 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     ``--extrinsics`` and a bag's own readings).
     """
     _check(args)
+    _check_outputs(args)
     extrinsics = Extrinsics.from_spec(args.extrinsics) if args.extrinsics is not None else None
     options = tracker_options(args)
     frames, camera, stamped = _frames_and_camera(args, extrinsics)

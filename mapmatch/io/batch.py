@@ -124,7 +124,7 @@ def bag_items(frames: Iterable[Any], *, frame_data: str | None = None) -> Iterat
                     "line": line, "line_path": frame_data}
             if fr.error is None:
                 try:
-                    item["image"] = fr.read()
+                    item["image"] = fr.image()
                 except MapmatchError as exc:
                     item["error"] = str(exc)
             yield item

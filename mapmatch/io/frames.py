@@ -32,10 +32,6 @@ FRAME_KEYS = ("heading_deg", "heading_sigma_deg", "odometry", "timestamp", "atti
 _MAX_FAILED_READS = 3
 
 
-def _no_image() -> np.ndarray:
-    raise ImageError("frame has no image")
-
-
 @dataclass(frozen=True)
 class FrameInput:
     """One input frame, read only when it is located.
@@ -46,9 +42,9 @@ class FrameInput:
         Position in the input, from 0.
     source : str
         A file path, ``VIDEO#i`` or ``BAG:TOPIC#i``.
-    read : callable
+    read : callable or None
         ``read()`` gives the BGR uint8 image, shape (height, width, 3), or raises
-        :class:`~mapmatch.ImageError`.
+        :class:`~mapmatch.ImageError` (None: no image, see ``error``).
     stamp : float or None
         Seconds (a video container's time from its start, a ROS header's time).
     stamp_ns : int or None
@@ -62,11 +58,25 @@ class FrameInput:
 
     index: int
     source: str
-    read: Callable[[], np.ndarray] = _no_image
+    read: Callable[[], np.ndarray] | None = None
     stamp: float | None = None
     stamp_ns: int | None = None
     readings: Mapping[str, Any] = field(default_factory=dict)
     error: str | None = None
+
+    def image(self) -> np.ndarray:
+        """The frame's image.
+
+        Raises
+        ------
+        MapmatchError
+            The frame's ``error``, the reader's :class:`~mapmatch.ImageError`, or "no image".
+        """
+        if self.error is not None:
+            raise ImageError(self.error)
+        if self.read is None:
+            raise ImageError(f"frame {self.index} has no image")
+        return self.read()
 
 
 def natural_key(name: str) -> tuple[Any, ...]:

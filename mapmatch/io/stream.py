@@ -105,9 +105,7 @@ class StreamLocator:
             extrinsics = self.extrinsics if data.get("extrinsics") is None else Extrinsics.from_spec(data["extrinsics"])
             if where["stamp"] is None and data.get("timestamp") is not None:
                 where["stamp"] = timestamp_reading(data["timestamp"])  # the log's clock, when the frame has none
-            if frame.error is not None:
-                raise MapmatchError(frame.error)
-            image = frame.read()
+            image = frame.image()
             kw = {**self.attitude, **{k: data[k] for k in ("attitude_deg", "attitude_sigma_deg") if k in data}}
             if self.tracker is None:
                 heading = data.get("heading_deg", self.heading_deg)

@@ -185,8 +185,8 @@ def test_fuzz_short_and_corrupt_videos_end_with_an_error(n, keep):
         assert [r["stamp"] for r in good] == pytest.approx([0.1 * r["index"] for r in good])
         if keep == 1.0:
             assert len(good) == len(recs) == n
-        if len(good) < n:
-            assert "error" in recs[-1] and ("ends early" in recs[-1]["error"] or "no readable" in recs[-1]["error"])
+        if len(good) < n:  # fewer frames than written: the stream says so in its last record
+            assert "error" in recs[-1] and str(path) in recs[-1]["error"]
 
 
 # ------------------------------------------------------------ the tracker

@@ -1,4 +1,4 @@
-/* What the compiled kernels share: the helpers of mapmatch/kernels.py, in C.
+/* What the compiled kernels share: the small helpers every stage's kernels use.
  *
  * Each helper does the arithmetic of its numba twin operation by operation and in the
  * same order (the build turns off FMA contraction and fast-math), so the kernels give the

@@ -341,7 +341,7 @@ class Fitness:
                                    self._uniform)
 
     def _cell_terms(self) -> tuple:
-        """What :func:`~mapmatch.kernels.penalised_cells` reads of a one-heading ``"nearest"``
+        """What the C kernel reads of a one-heading ``"nearest"``
         fitness: the grid's geometry, ``w`` and the search matrix's offsets and weights."""
         g = self.grid
         geo = np.array([g.origin[0], g.origin[1], g.cell_m, g.shape[0], g.shape[1], self._pad], float)

@@ -209,7 +209,7 @@ class Coverage:
                                      float(self.epsilon))
 
     def _cell_terms(self, heading_deg: float) -> tuple:
-        """What :func:`~mapmatch.kernels.penalised_cells` reads of the negative evidence."""
+        """What the C kernel reads of the negative evidence."""
         return self._Lflat, self._flat_offsets(heading_deg), self._unseen_shown, float(self.epsilon)
 
     def _flat_offsets(self, heading_deg: float) -> np.ndarray:
@@ -269,7 +269,7 @@ class Penalised(PenalisedObjective):
         return obj(X) - self.penalty(X)
 
     def _fused(self) -> tuple | None:
-        """The arguments of :func:`~mapmatch.kernels.penalised_cells` for this objective, or
+        """The arguments of the C kernel for this objective, or
         None when it is not a one-heading ``"nearest"`` fitness on the coverage's raster
         (built on first use)."""
         if "_terms" not in self.__dict__:

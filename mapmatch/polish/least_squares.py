@@ -40,7 +40,7 @@ def refine_least_squares(
     attitude corrections. Where eq. (11) only says "on a line or not", the distances say
     by how much and in which direction, so a few steps reach the centre of the basin that
     a pattern search approaches in many. Each start pose is polished on its own, in a
-    compiled loop (:func:`mapmatch.kernels.levenberg_marquardt`).
+    compiled loop (the C kernel).
 
     Parameters
     ----------

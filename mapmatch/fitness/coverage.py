@@ -161,7 +161,7 @@ class Coverage:
         self._rays = self._cam = None
         if camera is not None and footprint.pixels is not None:
             self._rays = np.ascontiguousarray(camera_rays(camera, footprint.pixels[self._shown]))
-            self._cam = np.array([camera.tilt_deg, camera.roll_deg, camera.height_m], float)
+            self._cam = np.array([*camera.attitude_deg, camera.height_m], float)
         self.evaluations = 0
 
     def _unseen(self, F: np.ndarray, pts: np.ndarray, tol: float, slope: float) -> np.ndarray:

@@ -31,6 +31,7 @@ __all__ = [
     "rotation_matrices",
     "paper_ipm",
     "rays_to_ground",
+    "equivalent_attitude",
 ]
 
 _REQUIRED = ("width", "height", "fx", "fy", "cx", "cy", "height_m", "tilt_deg")
@@ -76,6 +77,37 @@ def rotation_matrices(heading_deg: np.ndarray, tilt_deg: np.ndarray, roll_deg: n
     return R.reshape(*h.shape, 3, 3)
 
 
+def _wrap(a: float) -> float:
+    """``a`` wrapped to (−180, 180] degrees."""
+    return float(-((-a + 180.0) % 360.0 - 180.0))
+
+
+def equivalent_attitude(heading_deg: float, tilt_deg: float, roll_deg: float) -> tuple[float, float, float]:
+    """The same world-from-camera rotation with the tilt in (−90, 90], degrees.
+
+    ``Rz(h + 180°) · Ry(180° − t) · Rx(r + 180°) = Rz(h) · Ry(t) · Rx(r)``, because
+    ``Rz(180°) · Ry(180°) = Rx(180°)`` and ``Rx(180°) · Ry(−t) = Ry(t) · Rx(180°)``: a tilt past
+    nadir is the camera turned about, looking back down, upside down. (The roll is not
+    negated: ``(h + 180°, 180° − t, −r)`` is another camera unless ``r = ±90°``.)
+
+    Parameters
+    ----------
+    heading_deg, tilt_deg, roll_deg : float
+        Any angles, degrees.
+
+    Returns
+    -------
+    heading_deg, tilt_deg, roll_deg : float
+        ``(h, t, r)`` itself when ``t`` (wrapped to (−180, 180]) lies in (−90, 90], else
+        ``(h + 180°, 180° − t, r + 180°)``, each wrapped to (−180, 180]; a tilt of exactly
+        −90° (straight up) stays −90°.
+    """
+    h, t, r = float(heading_deg), _wrap(float(tilt_deg)), float(roll_deg)
+    if -90.0 < t <= 90.0 or t == -90.0:
+        return h, t, r
+    return _wrap(h + 180.0), _wrap(180.0 - t), _wrap(r + 180.0)
+
+
 def rotation_matrix(heading_deg: float, tilt_deg: float, roll_deg: float = 0.0) -> np.ndarray:
     """World-from-camera rotation of the conventions.
 
@@ -116,6 +148,19 @@ class Camera:
         Rotation about the optical axis, degrees.
     dist : tuple of float or None
         OpenCV distortion coefficients ``(k1, k2, p1, p2[, k3 ...])``; ``None`` for none.
+    turned : bool
+        Not a ``camera.json`` key: set by :meth:`with_attitude` for a camera whose attitude
+        was corrected past nadir (tilt beyond 90°). Such a camera is stored as its
+        equivalent with the tilt in (−90, 90] (:func:`equivalent_attitude`: heading + 180°,
+        tilt 180° − t, roll + 180°), and every projection adds the 180° to the heading it is
+        posed at, so that a pose's heading keeps meaning what it meant for the camera
+        before the correction. :attr:`attitude_deg` gives the tilt and roll in that frame.
+
+    Notes
+    -----
+    Straight down, heading and roll turn the image about the same (vertical) axis; a
+    correction that leans a nadir camera backwards is exact through :attr:`turned`, so a
+    polish or a second look may cross 90° without a discontinuity in the pose.
     """
 
     width: int
@@ -128,6 +173,7 @@ class Camera:
     tilt_deg: float
     roll_deg: float = 0.0
     dist: tuple[float, ...] | None = field(default=None)
+    turned: bool = False
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -177,7 +223,17 @@ class Camera:
         return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``camera.json`` mapping of this camera."""
+        """The ``camera.json`` mapping of this camera.
+
+        Raises
+        ------
+        CameraError
+            For a :attr:`turned` camera: ``camera.json`` has no form for a tilt past 90°.
+        """
+        if self.turned:
+            t, r = self.attitude_deg
+            raise CameraError(f"a camera corrected past nadir (tilt {t:.3f}°, roll {r:.3f}°) has no camera.json form; "
+                              f"its equivalent is heading + 180°, tilt {self.tilt_deg:.3f}°, roll {self.roll_deg:.3f}°")
         out: dict[str, Any] = {
             "width": self.width, "height": self.height,
             "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
@@ -190,6 +246,37 @@ class Camera:
     def with_(self, **changes: Any) -> "Camera":
         """A copy with some attributes changed (validated again)."""
         return replace(self, **changes)
+
+    @property
+    def attitude_deg(self) -> tuple[float, float]:
+        """``(tilt, roll)`` in degrees in the frame of the pose heading: ``(tilt_deg, roll_deg)``,
+        or for a :attr:`turned` camera the tilt past 90° it stands for."""
+        if not self.turned:
+            return self.tilt_deg, self.roll_deg
+        return 180.0 - self.tilt_deg, _wrap(self.roll_deg + 180.0)
+
+    def with_attitude(self, tilt_deg: float, roll_deg: float) -> "Camera":
+        """This camera with another tilt and roll, any tilt (a correction may pass nadir).
+
+        Parameters
+        ----------
+        tilt_deg, roll_deg : float
+            The attitude in the frame of the pose heading, degrees; a tilt outside
+            (−90, 90] is stored as its equivalent (:func:`equivalent_attitude`) with
+            :attr:`turned` set, so projections at a pose heading stay exact.
+
+        Raises
+        ------
+        CameraError
+            When the camera then sees no ground (it looks up).
+        """
+        t, r = float(tilt_deg), float(roll_deg)
+        if not -90.0 < t <= 90.0:
+            t = _wrap(t)
+        if -90.0 < t <= 90.0 or t == -90.0:  # straight up: the validation says it sees nothing
+            return replace(self, tilt_deg=t, roll_deg=r, turned=False)
+        _, t2, r2 = equivalent_attitude(0.0, t, r)
+        return replace(self, tilt_deg=t2, roll_deg=r2, turned=True)
 
     def scaled(self, factor: int) -> "Camera":
         """The camera of its images shrunk ``factor`` times in each direction.
@@ -223,8 +310,9 @@ class Camera:
         return self.dist is not None and any(c != 0.0 for c in self.dist)
 
     def rotation(self, heading_deg: float = 0.0) -> np.ndarray:
-        """World-from-camera rotation for a heading, shape (3, 3)."""
-        return rotation_matrix(heading_deg, self.tilt_deg, self.roll_deg)
+        """World-from-camera rotation for a pose heading, shape (3, 3) (a :attr:`turned`
+        camera adds 180° to it)."""
+        return rotation_matrix(heading_deg + 180.0 if self.turned else heading_deg, self.tilt_deg, self.roll_deg)
 
     def project(
         self,
@@ -454,6 +542,8 @@ def _validate(cam: Camera) -> None:
         raise CameraError(f"camera height_m must be positive, got {cam.height_m}")
     if not -90.0 < cam.tilt_deg <= 90.0:
         raise CameraError(f"camera tilt_deg must be in (-90, 90], got {cam.tilt_deg}")
+    if not isinstance(cam.turned, bool):
+        raise CameraError(f"camera 'turned' must be True or False, got {cam.turned!r}")
     if cam.dist is not None:
         if any(not math.isfinite(c) for c in cam.dist):
             raise CameraError("camera key 'dist' must hold finite numbers")

@@ -143,7 +143,7 @@ class LineLevelling:
         (:func:`~mapmatch.attitude.camera_rays`).
         """
         c = np.ascontiguousarray(np.atleast_2d(np.asarray(corrections, float)))
-        return kernels.squareness_costs(c, np.ascontiguousarray(rays, float), camera.tilt_deg, camera.roll_deg,
+        return kernels.squareness_costs(c, np.ascontiguousarray(rays, float), *camera.attitude_deg,
                                         camera.height_m, self.robust, self.prior_weight)
 
     def _hough(self, points: np.ndarray) -> np.ndarray:

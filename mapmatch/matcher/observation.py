@@ -63,10 +63,15 @@ class Look:
 
 
 def tilted(camera: Camera, attitude: tuple[float, float]) -> Camera:
-    """``camera`` with ``(Δtilt, Δroll)`` degrees added (itself for no correction)."""
+    """``camera`` with ``(Δtilt, Δroll)`` degrees added (itself for no correction).
+
+    A correction may carry a nadir camera past 90°: the result is then the equivalent
+    camera (:meth:`~mapmatch.geometry.Camera.with_attitude`), exact at every pose heading.
+    """
     if attitude == (0.0, 0.0):
         return camera
-    return camera.with_(tilt_deg=camera.tilt_deg + attitude[0], roll_deg=camera.roll_deg + attitude[1])
+    tilt, roll = camera.attitude_deg
+    return camera.with_attitude(tilt + attitude[0], roll + attitude[1])
 
 
 def checked_attitude(attitude: Any) -> tuple[float, float]:

@@ -73,7 +73,7 @@ class AttitudeFitness:
         self.n_points = len(uv)
         self.evaluations = 0
         # what the compiled loops (:mod:`mapmatch.kernels`) take: camera and grid as numbers
-        self._cam = np.array([camera.tilt_deg, camera.roll_deg, camera.height_m, max_range_m], float)
+        self._cam = np.array([*camera.attitude_deg, camera.height_m, max_range_m], float)
         self._geo = np.array([*grid.origin, grid.cell_m, self._pad], float)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:

@@ -14,12 +14,14 @@ read-only install with no home), maps are built every time: nothing fails.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import sys
 import tempfile
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
@@ -97,13 +99,52 @@ class MapCache:
         self._write(path, grid, pads)
         return grid
 
+    def arrays(self, key: Mapping[str, Any], build: Callable[[], Mapping[str, np.ndarray]], *,
+               code: Iterable[str] = ()) -> dict[str, np.ndarray]:
+        """Named arrays stored under ``key``: read from the cache, or built by ``build()`` and
+        stored — for a plugin whose prepared map is more than one :class:`MapGrid` (the aerial
+        plugin's edges and weight pyramid).
+
+        Parameters
+        ----------
+        key : mapping
+            JSON-able description of what the arrays are built from (e.g. a raster's digest
+            and the settings).
+        build : callable
+            ``build() -> {name: ndarray}`` (numeric or boolean arrays, no objects).
+        code : iterable of str, keyword-only
+            Source files whose content is part of the key.
+
+        Returns
+        -------
+        dict of str to ndarray
+            The arrays as built (read back bit for bit).
+        """
+        if not self.enabled:
+            return dict(build())
+        path = self.directory / "arrays" / f"{_digest(key, code)}.npz"
+        got = _read_arrays(path)
+        if got is not None:
+            return got
+        out = dict(build())
+        self._store(path, out)
+        return out
+
     def _write(self, path: Path, grid: MapGrid, pads: list[int]) -> None:
+        self._store(path, _arrays(grid, pads))
+
+    def _store(self, path: Path, arrays: Mapping[str, np.ndarray]) -> None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, **_arrays(grid, pads))
-            os.replace(tmp, path)
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    np.savez(f, **arrays)
+                os.replace(tmp, path)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+                raise
         except OSError as exc:  # a read-only or full disk: build every time, say so once
             self.enabled = False
             if not self._warned:
@@ -132,6 +173,16 @@ def _arrays(grid: MapGrid, pads: list[int]) -> dict[str, np.ndarray]:
     for p in pads:
         out[f"distance_{p}"] = grid.distance_padded(p)
     return out
+
+
+def _read_arrays(path: Path) -> dict[str, np.ndarray] | None:
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {name: z[name] for name in z.files}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # damaged: rebuild
+        return None
 
 
 def _read(path: Path) -> MapGrid | None:

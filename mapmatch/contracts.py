@@ -228,6 +228,9 @@ class Capabilities:
         ``polish(image, pose=...)`` refines a given pose without a search.
     second_look : bool
         ``run(second_look=False)`` turns off the matcher's own retry of an unsure search.
+    geojson : bool
+        ``geojson(result)`` gives an RFC 7946 Feature of a result (e.g. with the camera's
+        footprint and uncertainty), which :meth:`~mapmatch.Locator.geojson` returns.
     """
 
     search_box: bool = False
@@ -239,6 +242,7 @@ class Capabilities:
     carry_attitude: bool = False
     polish: bool = False
     second_look: bool = False
+    geojson: bool = False
 
 
 @runtime_checkable

@@ -143,6 +143,27 @@ class Locator:
             raise MapmatchError(f"plugin '{self.plugin.name}' takes no attitude_deg (its matcher has no attitude prior)")
         return self.matcher.locate(image, heading_deg=heading_deg, rng=rng, attitude_reading=reading)
 
+    def geojson(self, result: LocateResult) -> dict[str, Any]:
+        """An RFC 7946 GeoJSON Feature of a result (longitude, latitude).
+
+        The matcher's own when its capabilities declare one (the aerial plugin's: the camera's
+        position, its image footprint and its 1-σ ellipse); else a Point at the result's
+        ``lat``/``lon`` with the result's values as properties.
+
+        Raises
+        ------
+        MapmatchError
+            When the result has no latitude/longitude (a map without a geographic frame).
+        """
+        if self.matcher.capabilities.geojson:
+            return self.matcher.geojson(result)  # type: ignore[attr-defined]
+        d = result.to_dict()
+        if "lat" not in d or "lon" not in d:
+            raise PluginError(f"GeoJSON needs a map with latitude/longitude; plugin '{self.plugin.name}' gives none")
+        props = {k: v for k, v in d.items() if k not in ("lat", "lon")}
+        return {"type": "Feature", "geometry": {"type": "Point", "coordinates": [d["lon"], d["lat"]]},
+                "properties": props}
+
     def trace(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
               record: bool = True, **search: Any) -> tuple[LocateResult, Trace]:
         """Like :meth:`locate`, also returning each stage's output (features, top view, swarm).

@@ -85,8 +85,10 @@ def _locate_parser(sub: Any) -> None:
 def _render_parser(sub: Any) -> None:
     p = sub.add_parser("render", help="render a camera frame at a pose")
     _plugin_args(p)
-    p.add_argument("--x", type=float, required=True, help="ground point x, metres")
-    p.add_argument("--y", type=float, required=True, help="ground point y, metres")
+    p.add_argument("--x", type=float, help="ground point x, metres (or --lat/--lon)")
+    p.add_argument("--y", type=float, help="ground point y, metres")
+    p.add_argument("--lat", type=float, help="ground point latitude, degrees (plugins with lat/lon: aerial)")
+    p.add_argument("--lon", type=float, help="ground point longitude, degrees")
     p.add_argument("--heading-deg", type=float, required=True, help="heading, degrees CCW from +x")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("-o", "--output", required=True, help="output image file (.png)")
@@ -142,29 +144,24 @@ def _finite(name: str, v: float | None) -> None:
         raise MapmatchError(f"{name} must be a finite number, got {v}")
 
 
-def _geojson(d: dict[str, Any]) -> dict[str, Any]:
-    if "lat" not in d or "lon" not in d:
-        raise PluginError("--geojson needs a plugin that reports lat/lon (e.g. aerial)")
-    props = {k: v for k, v in d.items() if k not in ("lat", "lon")}
-    return {"type": "Feature", "geometry": {"type": "Point", "coordinates": [d["lon"], d["lat"]]},
-            "properties": props}
-
-
 def _distance(metres: float) -> str:
     """A distance in the unit a reader expects: cm on a field, m from the air."""
     return f"{100 * metres:.1f} cm" if metres < 1.0 else f"{metres:.2f} m"
 
 
 def _print_result(res: Any, truth: tuple[float, float, float] | None, as_json: bool,
-                  as_geojson: bool = False) -> None:
+                  geojson: dict[str, Any] | None = None) -> None:
     d = res.to_dict()
+    checked: dict[str, Any] = {}
     if truth is not None:
         tx, ty, th = truth
-        d["truth"] = {"x": tx, "y": ty, "heading_deg": th}
-        d["position_error_m"] = round(math.hypot(res.x - tx, res.y - ty), 4)
-        d["heading_error_deg"] = round(abs(float(angle_diff_deg(res.heading_deg, th))), 3)
-    if as_geojson:
-        print(json.dumps(_geojson(d)))
+        checked["truth"] = {"x": tx, "y": ty, "heading_deg": th}
+        checked["position_error_m"] = round(math.hypot(res.x - tx, res.y - ty), 4)
+        checked["heading_error_deg"] = round(abs(float(angle_diff_deg(res.heading_deg, th))), 3)
+        d.update(checked)
+    if geojson is not None:
+        geojson["properties"].update(checked)
+        print(json.dumps(geojson))
         return
     if as_json:
         print(json.dumps(d))
@@ -209,7 +206,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)
     res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
-    _print_result(res, truth, args.json, args.geojson)
+    _print_result(res, truth, args.json, loc.geojson(res) if args.geojson else None)
     return 0
 
 
@@ -350,15 +347,25 @@ def _video_frames(path: Path) -> Any:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """``mapmatch render``."""
-    for name in ("x", "y", "heading_deg"):
+    for name in ("x", "y", "lat", "lon", "heading_deg"):
         _finite(f"--{name.replace('_', '-')}", getattr(args, name))
     registry = make_registry()
     plugin = registry.map(args.plugin)
     if plugin.render is None:
         raise PluginError(f"plugin '{args.plugin}' has no renderer")
+    place: dict[str, Any] = {"x": args.x, "y": args.y}
+    if args.lat is not None or args.lon is not None:
+        if not plugin.render_lonlat:
+            raise PluginError(f"plugin '{args.plugin}' renders at --x/--y only (no --lat/--lon)")
+        if args.x is not None or args.y is not None:
+            raise MapmatchError("give the position as --x/--y or as --lat/--lon, not both")
+        if args.lat is None or args.lon is None:
+            raise MapmatchError("--lat needs --lon (and --lon needs --lat)")
+        place = {"x": None, "y": None, "lat": args.lat, "lon": args.lon}
+    elif args.x is None or args.y is None:
+        raise MapmatchError("render needs --x and --y" + (" (or --lat and --lon)" if plugin.render_lonlat else ""))
     camera = args.camera or plugin.default_camera()
-    img = plugin.render(camera, x=args.x, y=args.y, heading_deg=args.heading_deg, rng=args.seed,
-                        **_options(args))
+    img = plugin.render(camera, heading_deg=args.heading_deg, rng=args.seed, **place, **_options(args))
     out = Path(args.output)
     ok = cv2.imwrite(str(out), img) if out.parent.is_dir() else False
     if not ok:

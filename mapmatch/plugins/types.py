@@ -53,6 +53,9 @@ class MapPlugin:
     map_cache : bool
         The ``matcher`` factory takes a ``cache`` keyword (a
         :class:`~mapmatch.cache.MapCache`, or None) for its map grids.
+    render_lonlat : bool
+        ``render`` also takes ``lat=, lon=`` (degrees, WGS 84) instead of ``x, y``
+        (``mapmatch render --lat --lon``).
     tracker : dict of str to object
         The plugin's calibrated :class:`~mapmatch.tracking.TrackerConfig` values, by flat
         name (e.g. its covariance scales); the rest keep the core defaults.
@@ -68,6 +71,7 @@ class MapPlugin:
     options: dict[str, str] = field(default_factory=dict)
     bench: Callable[[list[str]], int] | None = None
     map_cache: bool = False
+    render_lonlat: bool = False
     tracker: dict[str, Any] = field(default_factory=dict)
 
 

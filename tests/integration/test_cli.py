@@ -157,3 +157,12 @@ def test_locate_with_an_attitude_reading(capsys):
     assert abs(d["tilt_correction_deg"]) < 0.3 and abs(d["roll_correction_deg"]) < 0.3
     _err(capsys, ["locate", "--attitude-deg", "nan", "0"], "attitude_deg must be two finite")
     _err(capsys, ["locate", "--attitude-deg", "30", "0", "--attitude-sigma-deg", "0"], "attitude_sigma_deg")
+
+
+def test_render_at_lat_lon_needs_a_plugin_that_has_them(capsys, tmp_path):
+    out = str(tmp_path / "v.png")
+    assert main(["render", "--plugin", "soccer_field", "--lat", "47", "--lon", "-99", "--heading-deg", "0",
+                 "-o", out]) == 2
+    assert "--x/--y only" in capsys.readouterr().err
+    assert main(["render", "--plugin", "soccer_field", "--x", "1", "--heading-deg", "0", "-o", out]) == 2
+    assert "needs --x and --y" in capsys.readouterr().err

@@ -1,65 +1,41 @@
-"""Reading a georeferenced orthophoto into a metric working raster.
+"""Reading a georeferenced orthophoto, or the part of it a search needs, into a metric raster.
 
-A projected CRS in metres is used as is. Anything else (a geographic CRS such as
-EPSG:4326, a projected CRS in feet, a rotated geotransform) is resampled into a local
-metric frame: the UTM zone of the map's centre, built with pyproj. Degrees are never
-used as metres.
-
-Bands are read one at a time by GDAL's warper straight into the working resolution
-(``Resampling.average``), so a large map never needs a full-resolution float copy.
+:class:`MapFile` opens a GeoTIFF once (safely: :mod:`.rasterfile`), decides its working
+frame (:mod:`.mapframe`: the map's own CRS, a UTM zone it is resampled into, or a local
+frame) and lays a north-up grid of square cells over the whole map in that frame.
+:meth:`MapFile.read` then reads **a window** of that grid (a prior window with the camera's
+reach, say) at the working cell: straight from the file's blocks when the grid is the file's
+own pixel grid (north-up or south-up), else through GDAL's warper (``Resampling.average``)
+from the coarsest overview that is still finer than the cell. A tiled or Cloud-Optimized
+GeoTIFF is read block by block; a 20 000 × 20 000 map costs what its window costs.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from os import PathLike
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from mapmatch.bench.progress import progress
 from mapmatch.errors import MapError
 
-__all__ = ["GeoRaster", "read_geotiff", "native_cell_m", "local_metric_crs", "LonLat"]
+from .mapframe import MapFrame, choose_frame, corners, local_metric_crs
+from .rasterfile import open_raster
+
+__all__ = ["GeoRaster", "MapFile", "read_geotiff", "native_cell_m", "local_metric_crs", "MAX_CELLS"]
+
+MAX_CELLS = 40_000_000  # a working raster larger than this is refused (about 3 GB prepared)
+SNAP_CELLS = 64  # windows grow outwards to multiples of this many cells: nearby windows are one
 
 
-@dataclass(frozen=True)
-class LonLat:
-    """Conversions between a metric map frame and longitude/latitude (WGS 84).
-
-    Parameters
-    ----------
-    crs : pyproj.CRS
-        The metric map frame.
-    """
-
-    crs: Any
-
-    def to_lonlat(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[Any, Any]:
-        """Longitude, latitude (degrees) of map points ``x, y`` (metres)."""
-        return self._fwd.transform(x, y)
-
-    def from_lonlat(self, lon: np.ndarray | float, lat: np.ndarray | float) -> tuple[Any, Any]:
-        """Map ``x, y`` (metres) of longitude, latitude (degrees)."""
-        return self._inv.transform(lon, lat)
-
-    @property
-    def _fwd(self):
-        from pyproj import Transformer
-
-        return Transformer.from_crs(self.crs, "EPSG:4326", always_xy=True)
-
-    @property
-    def _inv(self):
-        from pyproj import Transformer
-
-        return Transformer.from_crs("EPSG:4326", self.crs, always_xy=True)
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GeoRaster:
-    """An orthophoto on a north-up grid of square cells in a metric frame.
+    """An orthophoto (or a part of one) on a north-up grid of square cells in a metric frame.
 
     Attributes
     ----------
@@ -67,17 +43,17 @@ class GeoRaster:
         Band values (the file's units, e.g. 0–255); uint8 files stay uint8, others are
         float32 with NaN where there is no data.
     valid : ndarray of bool, shape (rows, cols)
-        Cells where every chosen band has data.
+        Cells where the bands have data.
     cell_m : float
         Cell size, metres.
     left, top : float
-        Map ``x`` of the west edge and ``y`` of the north edge of the raster, metres.
-    crs : pyproj.CRS
-        The metric frame (the file's own CRS when it is projected in metres).
-    source_crs : str
-        The file's CRS as text (for reports).
+        Working-frame ``x`` of the west edge and ``y`` of the north edge, metres.
+    frame : MapFrame
+        The working frame and how it relates to the map's own CRS.
     name : str
         Where the map came from.
+    meta : dict
+        Facts for reports (bands, frame, native cell, the window read).
     """
 
     data: np.ndarray
@@ -85,10 +61,19 @@ class GeoRaster:
     cell_m: float
     left: float
     top: float
-    crs: Any
-    source_crs: str = ""
+    frame: MapFrame
     name: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def crs(self) -> Any:
+        """The working frame's pyproj CRS (None for a local frame)."""
+        return self.frame.crs
+
+    @property
+    def lonlat(self) -> MapFrame:
+        """Conversions to and from longitude/latitude (``to_lonlat``, ``from_lonlat``)."""
+        return self.frame
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -102,14 +87,18 @@ class GeoRaster:
         return np.array([[self.left, self.left + cols * self.cell_m],
                          [self.top - rows * self.cell_m, self.top]])
 
-    @property
-    def lonlat(self) -> LonLat:
-        """Conversions to and from longitude/latitude."""
-        return LonLat(self.crs)
-
     def world_to_pixel(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Continuous ``(col, row)`` of map points, integers at cell centres (for ``cv2.remap``)."""
         return (np.asarray(x) - self.left) / self.cell_m - 0.5, (self.top - np.asarray(y)) / self.cell_m - 0.5
+
+    def digest(self) -> str:
+        """A digest of the cells and their place (what a prepared map is built from)."""
+        h = hashlib.blake2b(digest_size=20)
+        h.update(np.ascontiguousarray(self.data).view(np.uint8).reshape(-1))
+        h.update(np.packbits(self.valid).tobytes())
+        h.update(repr((self.data.shape, str(self.data.dtype), float(self.cell_m), float(self.left),
+                       float(self.top), self.frame.name)).encode())
+        return h.hexdigest()
 
     def resampled(self, cell_m: float) -> "GeoRaster":
         """The same map at a coarser cell (area average), NaN-aware."""
@@ -129,135 +118,263 @@ class GeoRaster:
         valid = den > 0.5
         data = np.where(valid[..., None], num / np.maximum(den, 1e-6)[..., None], np.nan).astype(np.float32)
         # the same outer edges: the cell is the exact ratio of extent to count
-        return GeoRaster(data, valid, self.cell_m * cols / nc, self.left, self.top, self.crs,
-                         self.source_crs, self.name, dict(self.meta))
+        return replace(self, data=data, valid=valid, cell_m=self.cell_m * cols / nc, meta=dict(self.meta))
 
 
-def local_metric_crs(lon: float, lat: float) -> Any:
-    """The UTM CRS (WGS 84) of the zone holding ``lon, lat`` (degrees)."""
-    from pyproj import CRS
+@dataclass(frozen=True, eq=False)
+class MapFile:
+    """A map file opened for windowed reads (see the module docstring).
 
-    zone = int(math.floor((lon + 180.0) / 6.0)) % 60 + 1
-    return CRS.from_epsg((32600 if lat >= 0 else 32700) + zone)
+    Attributes
+    ----------
+    path : Path
+    frame : MapFrame
+    bands : tuple of int
+        1-based bands read.
+    native_cell_m : float
+        The file's pixel in ground metres (the larger side, at the map's centre).
+    extent : ndarray, shape (2, 2)
+        ``[[xmin, xmax], [ymin, ymax]]`` of the whole map in the working frame, metres.
+    """
+
+    path: Path
+    frame: MapFrame
+    bands: tuple[int, ...]
+    native_cell_m: float
+    extent: np.ndarray
+    allow_vrt: bool = False
+    crs_option: Any = None
+    _info: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def open(cls, path: str | PathLike[str], *, bands: Sequence[int] | int | None = None, crs: Any = None,
+             allow_vrt: bool = False, what: str = "map") -> "MapFile":
+        """Open ``path`` and work out its frame and extent (reads no pixels).
+
+        Parameters
+        ----------
+        path : path-like
+            A GeoTIFF (a VRT with ``allow_vrt``).
+        bands : sequence of int, optional, keyword-only
+            1-based bands (default: the first three, i.e. R, G, B; the only band of a grey image).
+        crs : str or None, keyword-only
+            The ``crs`` option (:func:`~mapmatch_aerial.mapframe.choose_frame`).
+        allow_vrt : bool, keyword-only
+            Open a VRT too.
+        what : str, keyword-only
+            ``"map"`` or ``"DEM"`` (for messages).
+
+        Raises
+        ------
+        MapError
+            On a path that is not a readable GeoTIFF, no geotransform, a bad CRS, bad bands.
+        """
+        with open_raster(path, allow_vrt=allow_vrt, what=what) as ds:
+            frame = choose_frame(ds, crs=crs, path=path)
+            band_list = _bands(ds, bands, path)
+            extent = _extent(ds, frame)
+            native = _native_pixel_m(ds, frame)
+            dtypes = {ds.dtypes[b - 1] for b in band_list}
+            info = {"width": ds.width, "height": ds.height, "transform": ds.transform, "nodata": ds.nodata,
+                    "compact": dtypes == {"uint8"}, "overviews": tuple(ds.overviews(band_list[0])),
+                    "file_crs": None if ds.crs is None else ds.crs.to_wkt(), "driver": ds.driver}
+        if not (math.isfinite(native) and native > 0):
+            raise MapError(f"map {path}: its pixel size in metres is {native!r}; is its CRS right?")
+        return cls(Path(path), frame, tuple(band_list), float(native), extent, bool(allow_vrt), crs, info)
+
+    def grid(self, cell_m: float) -> tuple[float, float, int, int]:
+        """``(left, top, cols, rows)`` of the whole map's working grid at ``cell_m``."""
+        (x0, x1), (y0, y1) = self.extent
+        cols = max(1, math.ceil((x1 - x0) / cell_m - 1e-9))
+        rows = max(1, math.ceil((y1 - y0) / cell_m - 1e-9))
+        return float(x0), float(y1), int(cols), int(rows)
+
+    def window(self, cell_m: float, bounds: np.ndarray | None = None, *, snap: int = SNAP_CELLS
+               ) -> tuple[int, int, int, int]:
+        """Cells ``(c0, c1, r0, r1)`` of the working grid covering ``bounds`` (metres; None: all),
+        grown outwards to multiples of ``snap`` cells and clipped to the map.
+
+        Raises
+        ------
+        MapError
+            When ``bounds`` does not overlap the map.
+        """
+        left, top, cols, rows = self.grid(cell_m)
+        if bounds is None:
+            return 0, cols, 0, rows
+        b = np.asarray(bounds, float)
+        c0 = math.floor((b[0, 0] - left) / cell_m / snap) * snap
+        c1 = math.ceil((b[0, 1] - left) / cell_m / snap) * snap
+        r0 = math.floor((top - b[1, 1]) / cell_m / snap) * snap
+        r1 = math.ceil((top - b[1, 0]) / cell_m / snap) * snap
+        c0, c1, r0, r1 = max(c0, 0), min(c1, cols), max(r0, 0), min(r1, rows)
+        if c1 <= c0 or r1 <= r0:
+            raise MapError(f"the window {b.tolist()} lies outside the map {self.path}")
+        return int(c0), int(c1), int(r0), int(r1)
+
+    def read(self, *, cell_m: float | None = None, bounds: np.ndarray | None = None,
+             max_cells: int = MAX_CELLS, show_progress: bool | None = None) -> GeoRaster:
+        """The map (or the window covering ``bounds``) at the working cell.
+
+        Parameters
+        ----------
+        cell_m : float, optional, keyword-only
+            Working cell, metres (default: the file's pixel).
+        bounds : ndarray, shape (2, 2), optional, keyword-only
+            ``[[xmin, xmax], [ymin, ymax]]`` (working frame, metres) to read; None: the whole map.
+        max_cells : int, keyword-only
+            Refuse a larger working raster (the message names the fix).
+        show_progress : bool, optional, keyword-only
+            A progress bar for large reads (default: on a terminal).
+
+        Raises
+        ------
+        MapError
+            Too large, outside the map, unreadable, or holding no data.
+        """
+        cell = self.native_cell_m if cell_m is None else float(cell_m)
+        if not (math.isfinite(cell) and cell > 0):
+            raise MapError(f"map cell size must be a positive number of metres, got {cell_m!r}")
+        left, top, _, _ = self.grid(cell)
+        c0, c1, r0, r1 = self.window(cell, bounds)
+        rows, cols = r1 - r0, c1 - c0
+        if rows * cols > max_cells:
+            what = "the window" if bounds is not None else "the whole map"
+            raise MapError(f"map {self.path} at {cell:g} m: {what} is {cols} × {rows} cells, more than {max_cells}; "
+                           "give a prior window (prior_x/prior_y or prior_lat/prior_lon, with prior_radius_m) or a "
+                           "coarser cell_m")
+        compact = self._info["compact"]
+        nodata = (self._info["nodata"] if self._info["nodata"] is not None else 0) if compact else np.nan
+        data = np.full((rows, cols, len(self.bands)), nodata, np.uint8 if compact else np.float32)
+        strips = [(s, min(s + 2048, rows)) for s in range(0, rows, 2048)]
+        label = f"reading {self.path.name}"
+        big = rows * cols > 4e6
+        with open_raster(self.path, allow_vrt=self.allow_vrt) as ds:
+            src = _Source(self, ds, cell, left, top, nodata)
+            try:
+                on = (None if big else False) if show_progress is None else bool(show_progress)
+                for a, b in progress(strips, desc=label, enabled=on):
+                    src.read_into(data[a:b], c0, r0 + a, cols, b - a)
+            finally:
+                src.close()
+        valid = (data != nodata).any(axis=2) if compact else np.isfinite(data).all(axis=2)
+        if not valid.any():
+            raise MapError(f"map {self.path} holds no data in band(s) {list(self.bands)}"
+                           + ("" if bounds is None else " inside the window read"))
+        meta = {"bands": list(self.bands), "frame": self.frame.reason, "native_cell_m": self.native_cell_m,
+                "window_cells": [c0, c1, r0, r1], "map_extent": self.extent.tolist()}
+        return GeoRaster(data, valid, cell, left + c0 * cell, top - r0 * cell, self.frame, str(self.path), meta)
 
 
-def native_cell_m(path: str | PathLike[str]) -> float:
-    """The file's pixel size in metres (the larger side; geographic pixels measured at the centre)."""
-    rasterio = _rasterio()
-    with _open(rasterio, path) as ds:
-        _check_georef(ds, path)
-        crs, _ = _metric_crs(ds)
-        return _native_metric_pixel(ds, crs)
+class _Source:
+    """Reads rows of the working grid from an open file: straight or through the warper."""
+
+    def __init__(self, mf: MapFile, ds: Any, cell: float, left: float, top: float, nodata: float) -> None:
+        self.mf, self.ds, self.cell, self.left, self.top, self.nodata = mf, ds, cell, left, top, nodata
+        t = ds.transform
+        self.flip = t.e > 0
+        own_grid = (mf.frame.kind != "metric" and t.b == 0 and t.d == 0 and abs(abs(t.e) - t.a) <= 1e-9 * t.a
+                    and abs(t.a - cell) <= 1e-9 * cell and abs(t.c - left) <= 1e-6 * cell
+                    and abs((t.f if not self.flip else t.f + t.e * ds.height) - top) <= 1e-6 * cell)
+        self.direct = own_grid
+        self._opened: list[Any] = []
+        self.vrt = None if own_grid else self._warped(cell, left, top)
+
+    def close(self) -> None:
+        """Close the warper and any overview opened for it."""
+        for obj in reversed(self._opened):
+            obj.close()
+        self._opened.clear()
+
+    def read_into(self, out: np.ndarray, c0: int, r0: int, cols: int, rows: int) -> None:
+        from rasterio.windows import Window
+
+        for i, b in enumerate(self.mf.bands):
+            if self.direct:
+                h = self.ds.height
+                if self.flip:  # south-up: working row r is file row h - 1 - r
+                    a = self.ds.read(b, window=Window(c0, h - r0 - rows, cols, rows))[::-1]
+                else:
+                    a = self.ds.read(b, window=Window(c0, r0, cols, rows))
+            else:
+                a = self.vrt.read(b, window=Window(c0, r0, cols, rows))
+            out[..., i] = a
+
+    def _warped(self, cell: float, left: float, top: float) -> Any:
+        import rasterio
+        from rasterio.enums import Resampling
+        from rasterio.transform import Affine
+        from rasterio.vrt import WarpedVRT
+
+        mf, ds = self.mf, self.ds
+        _, _, cols, rows = mf.grid(cell)
+        src = ds
+        factor = cell / mf.native_cell_m
+        # the coarsest overview at least twice as fine as the cell: far less to read, and the
+        # average over 2 × 2 or more of its pixels hides how it was made (often nearest-neighbour)
+        levels = [k for k, f in enumerate(mf._info["overviews"]) if 2 * f <= factor * (1 + 1e-6)]
+        if levels:
+            src = rasterio.open(ds.name, driver=ds.driver, overview_level=levels[-1])
+            self._opened.append(src)
+        kw: dict[str, Any] = {}
+        frame = mf.frame
+        if frame.kind == "local":
+            if src.crs is not None:  # its CRS is ignored: the coordinates are taken as they are
+                kw.update(src_crs=src.crs, crs=src.crs)
+        elif mf.crs_option is not None or src.crs is None:
+            kw.update(src_crs=frame.source_crs.to_wkt(), crs=frame.crs.to_wkt())
+        else:
+            kw.update(crs=frame.crs.to_wkt())
+        vrt = WarpedVRT(src, transform=Affine(cell, 0.0, left, 0.0, -cell, top), width=cols, height=rows,
+                        resampling=Resampling.average, src_nodata=ds.nodata, nodata=self.nodata, **kw)
+        self._opened.append(vrt)
+        return vrt
 
 
-def read_geotiff(
-    path: str | PathLike[str],
-    *,
-    cell_m: float | None = None,
-    bands: Sequence[int] | None = None,
-    max_cells: int = 40_000_000,
-) -> GeoRaster:
-    """Read a GeoTIFF (any CRS) into a metric, north-up :class:`GeoRaster`.
+def read_geotiff(path: str | PathLike[str], *, cell_m: float | None = None, bands: Sequence[int] | None = None,
+                 max_cells: int = MAX_CELLS, crs: Any = None, allow_vrt: bool = False,
+                 bounds: np.ndarray | None = None) -> GeoRaster:
+    """Read a GeoTIFF (any CRS, any orientation) into a metric, north-up :class:`GeoRaster`.
 
     Parameters
     ----------
     path : path-like
-        The GeoTIFF.
     cell_m : float, optional, keyword-only
         Working cell size in metres (default: the file's own pixel size in metres).
     bands : sequence of int, optional, keyword-only
-        1-based band numbers to read (default: the first three, i.e. R, G, B of NAIP;
-        the only band of a grey image).
+        1-based band numbers (default: the first three; the only band of a grey image).
     max_cells : int, keyword-only
-        Refuse a working raster larger than this (choose a coarser ``cell_m``).
-
-    Returns
-    -------
-    GeoRaster
+        Refuse a working raster larger than this.
+    crs : str or None, keyword-only
+        The ``crs`` option: ``"local"``, or the CRS of the file's coordinates.
+    allow_vrt : bool, keyword-only
+        Read a GDAL VRT too.
+    bounds : ndarray, shape (2, 2), optional, keyword-only
+        Read only the window covering ``[[xmin, xmax], [ymin, ymax]]`` (working frame, metres).
 
     Raises
     ------
     MapError
-        When the file is missing or unreadable, has no CRS or no geotransform, a band
-        does not exist, or nothing of it holds data.
+        When the file is missing or unreadable, its georeference is missing or contradicts
+        itself, a band does not exist, or nothing of it holds data.
     """
-    rasterio = _rasterio()
-    from rasterio.enums import Resampling
-    from rasterio.transform import Affine
-    from rasterio.warp import reproject, transform_bounds
+    mf = MapFile.open(path, bands=bands, crs=crs, allow_vrt=allow_vrt)
+    return mf.read(cell_m=cell_m, bounds=bounds, max_cells=max_cells)
 
-    with _open(rasterio, path) as ds:
-        _check_georef(ds, path)
-        band_list = _bands(ds, bands, path)
-        crs, reason = _metric_crs(ds)
-        native = _native_metric_pixel(ds, crs)
-        cell = native if cell_m is None else float(cell_m)
-        if not (math.isfinite(cell) and cell > 0):
-            raise MapError(f"map cell size must be a positive number of metres, got {cell_m!r}")
-        left, bottom, right, top = transform_bounds(ds.crs, crs, *ds.bounds, densify_pts=21)
-        cols, rows = max(1, math.ceil((right - left) / cell)), max(1, math.ceil((top - bottom) / cell))
-        if rows * cols > max_cells:
-            raise MapError(f"map {path} at {cell:g} m is {cols}×{rows} cells; choose a coarser cell_m")
-        dst_t = Affine(cell, 0.0, left, 0.0, -cell, top)
-        compact = all(ds.dtypes[b - 1] == "uint8" for b in band_list)
-        # uint8 bands stay uint8 (a quarter of float32); others become float32 with NaN
-        nodata = (ds.nodata if ds.nodata is not None else 0) if compact else np.nan
-        data = np.empty((rows, cols, len(band_list)), np.uint8 if compact else np.float32)
-        for i, b in enumerate(band_list):
-            out = np.full((rows, cols), nodata, data.dtype)
-            reproject(rasterio.band(ds, b), out, src_nodata=ds.nodata, dst_transform=dst_t, dst_crs=crs,
-                      dst_nodata=nodata, resampling=Resampling.average)
-            data[..., i] = out
-        src_crs = ds.crs.to_string()
-    if compact:
-        # a cell is missing when every band holds the no-data value (GDAL's per-pixel reading)
-        valid = (data != nodata).any(axis=2)
-    else:
-        valid = np.isfinite(data).all(axis=2)
-    if not valid.any():
-        raise MapError(f"map {path} holds no data in band(s) {band_list}")
-    return GeoRaster(data, valid, cell, left, top, crs, src_crs, str(path),
-                     {"bands": band_list, "frame": reason, "native_cell_m": native})
+
+def native_cell_m(path: str | PathLike[str], *, crs: Any = None, allow_vrt: bool = False) -> float:
+    """The file's pixel size in metres (the larger side; measured at the map's centre)."""
+    return MapFile.open(path, crs=crs, allow_vrt=allow_vrt).native_cell_m
 
 
 # ------------------------------------------------------------------ helpers
-def _rasterio():
-    try:
-        import rasterio
-    except ImportError as exc:  # pragma: no cover - a dependency of the plugin
-        raise MapError(f"reading GeoTIFF maps needs rasterio: {exc}") from None
-    return rasterio
-
-
-def _open(rasterio: Any, path: str | PathLike[str]):
-    p = Path(path)
-    if not p.exists():
-        raise MapError(f"map file not found: {p}")
-    if p.is_dir():
-        raise MapError(f"map path is a directory: {p}")
-    try:
-        import warnings
-
-        with warnings.catch_warnings():
-            # rasterio warns (NotGeoreferencedWarning) on files we reject anyway, with a clear error
-            warnings.simplefilter("ignore")
-            return rasterio.open(p)
-    except rasterio.errors.RasterioIOError as exc:
-        raise MapError(f"cannot read map {p}: {exc}") from None
-
-
-def _check_georef(ds: Any, path: Any) -> None:
-    if ds.crs is None:
-        raise MapError(f"map {path} has no CRS (need a georeferenced GeoTIFF)")
-    if ds.transform.is_identity or ds.transform.determinant == 0:
-        raise MapError(f"map {path} has no geotransform (need a georeferenced GeoTIFF)")
-
-
-def _bands(ds: Any, bands: Sequence[int] | None, path: Any) -> list[int]:
+def _bands(ds: Any, bands: Sequence[int] | int | None, path: Any) -> list[int]:
     if bands is None:
         return [1, 2, 3] if ds.count >= 3 else [1]
-    if isinstance(bands, (int, np.integer)):
+    if isinstance(bands, (int, np.integer)) and not isinstance(bands, bool):
         bands = [int(bands)]
+    if isinstance(bands, (str, bytes)) or not hasattr(bands, "__iter__"):
+        raise MapError(f"map bands must be a list of 1-based band numbers, got {bands!r}")
     out = []
     for b in bands:
         if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not 1 <= b <= ds.count:
@@ -268,32 +385,35 @@ def _bands(ds: Any, bands: Sequence[int] | None, path: Any) -> list[int]:
     return out
 
 
-def _metric_crs(ds: Any) -> tuple[Any, str]:
-    from pyproj import CRS
-
-    src = CRS.from_user_input(ds.crs.to_wkt())
+def _edge_points(ds: Any, n: int = 21) -> np.ndarray:
+    """Points along the raster's outline in its own coordinates, shape (4n, 2)."""
     t = ds.transform
-    rotated = abs(t.b) > 1e-12 or abs(t.d) > 1e-12
-    metres = src.is_projected and all(
-        (ax.unit_name or "").lower() in ("metre", "meter", "m") for ax in src.axis_info[:2])
-    if metres and not rotated:
-        return src, "map CRS (projected, metres)"
-    from rasterio.warp import transform_bounds
-
-    l, b, r, tp = transform_bounds(ds.crs, "EPSG:4326", *ds.bounds, densify_pts=21)
-    local = local_metric_crs((l + r) / 2, (b + tp) / 2)
-    why = "geographic CRS" if src.is_geographic else ("rotated geotransform" if rotated else "non-metre units")
-    return local, f"local metric frame {local.to_string()} ({why})"
+    s = np.linspace(0.0, 1.0, n, endpoint=False)
+    w, h = ds.width, ds.height
+    cr = np.concatenate([np.column_stack([s * w, 0 * s]), np.column_stack([w + 0 * s, s * h]),
+                         np.column_stack([w - s * w, h + 0 * s]), np.column_stack([0 * s, h - s * h])])
+    return np.column_stack([t.c + t.a * cr[:, 0] + t.b * cr[:, 1], t.f + t.d * cr[:, 0] + t.e * cr[:, 1]])
 
 
-def _native_metric_pixel(ds: Any, crs: Any) -> float:
-    """Pixel size of the file in the metric frame: the larger of the two sides."""
-    from rasterio.warp import transform
+def _extent(ds: Any, frame: MapFrame) -> np.ndarray:
+    if frame.kind == "metric":
+        pts = _edge_points(ds)
+        x, y = frame.from_map(pts[:, 0], pts[:, 1])
+        x, y = np.asarray(x, float), np.asarray(y, float)
+    else:
+        pts = corners(ds.transform, ds.width, ds.height)
+        x, y = pts[:, 0], pts[:, 1]
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise MapError(f"map {ds.name}: its outline has no place in {frame.name}; is its CRS right?")
+    return np.array([[x.min(), x.max()], [y.min(), y.max()]])
 
+
+def _native_pixel_m(ds: Any, frame: MapFrame) -> float:
+    """The file's pixel size in ground metres at the map's centre: the larger of the two sides."""
     t = ds.transform
     cx, cy = ds.width / 2, ds.height / 2
-    pts = [(t.c + t.a * c + t.b * r, t.f + t.d * c + t.e * r) for c, r in ((cx, cy), (cx + 1, cy), (cx, cy + 1))]
-    xs, ys = transform(ds.crs, crs, [p[0] for p in pts], [p[1] for p in pts])
-    dx = math.hypot(xs[1] - xs[0], ys[1] - ys[0])
-    dy = math.hypot(xs[2] - xs[0], ys[2] - ys[0])
-    return float(max(dx, dy))
+    pts = np.array([(t.c + t.a * c + t.b * r, t.f + t.d * c + t.e * r)
+                    for c, r in ((cx, cy), (cx + 1, cy), (cx, cy + 1))])
+    x, y = frame.from_map(pts[:, 0], pts[:, 1])
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return float(max(math.hypot(x[1] - x[0], y[1] - y[0]), math.hypot(x[2] - x[0], y[2] - y[0])))

@@ -9,16 +9,21 @@ success 57–83 % → 100 %, see ``docs/aerial.md``).
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from mapmatch.bench.progress import progress
+from mapmatch.cache import MapCache
 from mapmatch.errors import MapError
-from mapmatch.grid import MapGrid
+from mapmatch.grid import MapGrid, eq8_weights
 
-from .features import EdgeExtractor, EdgeField, orientation_weights
+from .features import EdgeExtractor, EdgeField, OrientedWeights, orientation_weights
 from .fitness import LevelMap
 from .georef import GeoRaster
 
@@ -80,39 +85,71 @@ def pool_edges(edges: EdgeField, factor: int) -> EdgeField:
 
 @dataclass
 class OrthoMap:
-    """An orthophoto ready for matching: fine edges and levels built on demand (cached).
+    """An orthophoto ready for matching: fine edges and pyramid levels, built once (or read
+    back from the on-disk cache).
 
     Parameters
     ----------
     raster : GeoRaster
-        The map at the fine working resolution.
+        The map (or the window of it a search needs) at the fine working resolution.
     extractor : EdgeExtractor
     weights : WeightSettings
     pool : bool
         Coarse levels pool the fine edges (default). False finds edges on a downsampled
         image instead (kept to measure what pooling buys).
+    cache : MapCache or None
+        Where the edges and levels are stored, keyed by :meth:`cache_key` (the raster's
+        digest and the settings) and the code that builds them: a second matcher on the
+        same map (another process, another day) reads them back. None: build every time.
+
+    Notes
+    -----
+    A :class:`~mapmatch.contracts.CacheableMapSource`: :meth:`cache_key` and
+    :meth:`cache_files` name what its grids are built from.
     """
 
     raster: GeoRaster
     extractor: EdgeExtractor = field(default_factory=EdgeExtractor)
     weights: WeightSettings = field(default_factory=WeightSettings)
     pool: bool = True
+    cache: MapCache | None = None
 
     def __post_init__(self) -> None:
         self._levels: dict[int, LevelMap] = {}
+        self._features: dict[int, np.ndarray] = {}
         self._edges: EdgeField | None = None
         self._grid: MapGrid | None = None
+        self._key: dict[str, Any] | None = None
 
     @property
     def cell_m(self) -> float:
         """Fine cell size, metres."""
         return self.raster.cell_m
 
+    def cache_key(self) -> dict[str, Any]:
+        """What the edges and levels are built from: the raster's cells and the settings."""
+        if self._key is None:
+            self._key = {"source": "OrthoMap", "raster": self.raster.digest(),
+                         "extractor": dataclasses.asdict(self.extractor),
+                         "weights": dataclasses.asdict(self.weights), "pool": self.pool}
+        return self._key
+
+    def cache_files(self) -> list[str]:
+        """The modules that build the edges and weights."""
+        from . import features
+
+        return [__file__, features.__file__, inspect.getfile(eq8_weights)]
+
     @property
     def edges(self) -> EdgeField:
         """Fine edges of the map (north-up)."""
         if self._edges is None:
-            self._edges = self.extractor.extract(self.raster.data, self.raster.valid)
+            def build() -> dict[str, np.ndarray]:
+                e = self.extractor.extract(self.raster.data, self.raster.valid)
+                return {"mask": e.mask, "theta": e.theta, "strength": e.strength}
+
+            a = self._cached({"part": "edges"}, build)
+            self._edges = EdgeField(a["mask"], a["theta"], a["strength"])
             if self._edges.mask.sum() < 20:
                 raise MapError(f"map {self.raster.name} has no usable edges (uniform image?)")
         return self._edges
@@ -121,28 +158,31 @@ class OrthoMap:
         """The pyramid level ``factor`` × the fine cell (1 = fine), built once."""
         f = int(factor)
         if f not in self._levels:
-            if self.pool or f == 1:
-                e = pool_edges(self.edges, f)
-            else:
-                r = self.raster.resampled(self.cell_m * f)
-                e = self.extractor.extract(r.data, r.valid)
-            w = self.weights
-            ew = None if w.straight <= 0 else w.straight_floor + e.straightness() ** w.straight
-            ow = orientation_weights(e, max_d=w.max_d, power=w.power, beta=w.beta, miss=w.miss, edge_weight=ew)
+            a = self._cached({"part": "level", "factor": f}, lambda: self._build_level(f))
+            ow = OrientedWeights(a["w0"], a["w1"], a["w2"], a["w"])
             cell = self.cell_m * f
-            origin = (self.raster.left, self.raster.top - e.mask.shape[0] * cell)
-            self._levels[f] = LevelMap(ow, cell_m=cell, origin=origin, pad=2, miss=w.miss)
+            origin = (self.raster.left, self.raster.top - a["w"].shape[0] * cell)
+            self._features[f] = a["features"]
+            self._levels[f] = LevelMap(ow, cell_m=cell, origin=origin, pad=2, miss=self.weights.miss)
         return self._levels[f]
+
+    def prepare(self, factors: Iterable[int], *, show_progress: bool | None = None) -> None:
+        """Build (or read back) the levels ``factors`` now, with a progress bar on a terminal
+        when the map is large (more than 4 million cells)."""
+        todo = [int(f) for f in dict.fromkeys(factors) if int(f) not in self._levels]
+        big = self.raster.valid.size > 4e6
+        on = (None if big else False) if show_progress is None else bool(show_progress)
+        for f in progress(todo, desc=f"preparing {Path(self.raster.name).name}", enabled=on):
+            self.level(f)
 
     def grid(self) -> MapGrid:
         """The fine level as a core :class:`~mapmatch.grid.MapGrid` (plain eq. 8 weights)."""
         if self._grid is None:
             lv = self.level(1)
-            feats = self.edges.mask[::-1]
-            self._grid = MapGrid(np.ascontiguousarray(feats), np.ascontiguousarray(lv.weights.w),
+            self._grid = MapGrid(np.ascontiguousarray(self._features[1]), np.ascontiguousarray(lv.weights.w),
                                  self.cell_m, lv.origin, self.raster.bounds.copy(), outside=self.weights.miss,
-                                 meta={"name": self.raster.name, "crs": self.raster.crs.to_string(),
-                                       **self.raster.meta})
+                                 meta={"name": self.raster.name, "crs": self.raster.frame.name,
+                                       "map_crs": self.raster.frame.source_name, **self.raster.meta})
         return self._grid
 
     def coarse_factor(self, footprint_m: float, *, cells_across: float = 45.0, lo: int = 2, hi: int = 4) -> int:
@@ -154,8 +194,26 @@ class OrthoMap:
         """Facts for reports."""
         rows, cols = self.raster.shape
         return {"name": self.raster.name, "cells": [cols, rows], "cell_m": self.cell_m,
-                "crs": self.raster.crs.to_string(), "frame": self.raster.meta.get("frame", ""),
+                "crs": self.raster.frame.name, "frame": self.raster.meta.get("frame", ""),
                 "area_km2": round(rows * cols * self.cell_m ** 2 / 1e6, 3)}
+
+    # ------------------------------------------------------------ internals
+    def _cached(self, part: dict[str, Any], build: Callable[[], dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        if self.cache is None:
+            return build()
+        return self.cache.arrays({**self.cache_key(), **part}, build, code=self.cache_files())
+
+    def _build_level(self, f: int) -> dict[str, np.ndarray]:
+        if self.pool or f == 1:
+            e = pool_edges(self.edges, f)
+        else:
+            r = self.raster.resampled(self.cell_m * f)
+            e = self.extractor.extract(r.data, r.valid)
+        w = self.weights
+        ew = None if w.straight <= 0 else w.straight_floor + e.straightness() ** w.straight
+        ow = orientation_weights(e, max_d=w.max_d, power=w.power, beta=w.beta, miss=w.miss, edge_weight=ew)
+        # the level's edge cells, rows growing with +y (as the MapGrid's features)
+        return {"w0": ow.w0, "w1": ow.w1, "w2": ow.w2, "w": ow.w, "features": np.ascontiguousarray(e.mask[::-1])}
 
 
 def working_cell_m(native_m: float, camera: Any, *, requested: float | None = None) -> float:

@@ -35,6 +35,7 @@ from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
 from .tuning import CALIBRATION
 from .footprint import footprint
+from .outputs import feature
 from .topview import GroundWarp
 
 __all__ = ["SearchSettings", "AerialMatcher", "AerialTrace"]
@@ -152,14 +153,26 @@ class AerialMatcher:
         self.coarse_warp = None
         if not self.ortho.pool:
             self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
+        self.ortho.prepare([1, self.coarse_factor])  # build the pyramid now, not in the first locate
         self.grid = self.ortho.grid()
-        self.ortho.level(self.coarse_factor)  # build the pyramid now, not in the first locate
         self.bounds = self._bounds()
+        self.max_range_m = rng_m
 
     @property
     def capabilities(self) -> Capabilities:
-        """A box around a prediction, nothing else: the coarse scan seeds its own fine stage."""
-        return Capabilities(search_box=True)
+        """A box around a prediction and a GeoJSON Feature: the coarse scan seeds its own fine stage."""
+        return Capabilities(search_box=True, geojson=True)
+
+    def geojson(self, result: LocateResult) -> dict[str, Any]:
+        """An RFC 7946 Feature of a result: the camera's ground point, its image footprint and
+        its 1-σ ellipse, in longitude/latitude (:func:`~mapmatch_aerial.outputs.feature`).
+
+        Raises
+        ------
+        MapError
+            For a map in a local frame.
+        """
+        return feature(result, camera=self.camera, frame=self.ortho.raster.frame, max_range_m=self.max_range_m)
 
     def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None = None,
                      wide: bool = False) -> "AerialMatcher":

@@ -7,18 +7,24 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mapmatch.cache import MapCache
 from mapmatch.geometry import Camera, load_camera
 from mapmatch.errors import MapError, PluginError
 from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
 
 from .features import EdgeExtractor
-from .georef import GeoRaster, native_cell_m, read_geotiff
+from .footprint import outline
+from .georef import GeoRaster, MapFile
 from .mapsource import OrthoMap, WeightSettings, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
+from .outputs import result_extras
 from .sim import demo_map, demo_options, render_view, sample_pose
+from .terrain import Terrain, TerrainMatcher
 from .tuning import TRACKER
+from .windows import prior_window, read_window
 
-__all__ = ["build_matcher", "default_camera", "render", "sample", "OPTIONS", "load_ortho", "result_extras"]
+__all__ = ["build_matcher", "default_camera", "render", "sample", "OPTIONS", "open_map", "load_ortho",
+           "make_ortho", "result_extras"]
 
 DEFAULT_CAMERA = {
     "width": 640, "height": 480, "fx": 500.0, "fy": 500.0, "cx": 319.5, "cy": 239.5,
@@ -27,6 +33,9 @@ DEFAULT_CAMERA = {
 
 OPTIONS: dict[str, str] = {
     "map": "orthophoto GeoTIFF (any CRS), or 'demo' for the built-in procedural map (default)",
+    "crs": "CRS of the map's coordinates when the file has none or a wrong one (e.g. EPSG:32615), "
+           "or 'local' for metres in a local frame (no lat/lon)",
+    "allow_vrt": "read a GDAL VRT map (it may make GDAL read the files it names; default false)",
     "bands": "1-based bands to read, e.g. [1,2,3] (default: the first three)",
     "cell_m": "fine working cell, metres (default: the map's pixel or the camera's ground sampling)",
     "coarse_factor": "coarse search cell in fine cells, 2-8 (default: from the camera footprint)",
@@ -34,11 +43,13 @@ OPTIONS: dict[str, str] = {
     "heading_step_deg": "coarse heading lattice, degrees (default 3)",
     "scale_range": "search the altitude error too, e.g. 0.2 for ±20 % (default 0: off)",
     "candidates": "coarse peaks refined at the fine level (default 2)",
-    "prior_x": "prior window centre easting, map metres (with prior_y, prior_radius_m)",
-    "prior_y": "prior window centre northing, map metres",
+    "prior_x": "prior window centre x, working frame metres (with prior_y, prior_radius_m)",
+    "prior_y": "prior window centre y, working frame metres",
     "prior_lat": "prior window centre latitude, degrees (with prior_lon, prior_radius_m)",
     "prior_lon": "prior window centre longitude, degrees",
-    "prior_radius_m": "prior window half-size, metres",
+    "prior_radius_m": "prior window half-size, metres; only the map this window needs is read",
+    "dem": "a DEM/DSM GeoTIFF (metres above a datum, any CRS): the ground elevation under the camera",
+    "altitude_m": "with dem: the camera's altitude above the DEM's datum (height above ground = altitude - DEM)",
     "max_d": "eq. 8 max distance, fine cells (default 6)",
     "power": "eq. 8 exponent (default 2)",
     "beta": "edge-direction weight, 0 = plain eq. 8 (default 1)",
@@ -55,15 +66,27 @@ def default_camera() -> Camera:
     return Camera.from_dict(DEFAULT_CAMERA)
 
 
-def load_ortho(map: Any = None, *, cell_m: float | None = None, bands: Any = None) -> GeoRaster:
-    """The map raster: the built-in demo (None or ``"demo"``), a :class:`GeoRaster` or a GeoTIFF path."""
+def open_map(map: Any = None, *, bands: Any = None, crs: Any = None, allow_vrt: bool = False) -> MapFile | GeoRaster:
+    """The map: a :class:`MapFile` for a GeoTIFF path (nothing read yet), or a raster in
+    memory (the built-in demo for None or ``"demo"``, a :class:`GeoRaster` as given)."""
+    if not isinstance(allow_vrt, bool):
+        raise PluginError(f"aerial option allow_vrt must be true or false, got {allow_vrt!r}")
     if isinstance(map, GeoRaster):
-        return map if cell_m is None or abs(cell_m - map.cell_m) < 1e-9 else map.resampled(float(cell_m))
+        return map
     if map is None or map == "demo":
-        return demo_map(season=0) if cell_m is None else demo_map(season=0).resampled(float(cell_m))
+        return demo_map(season=0)
     if not isinstance(map, (str, bytes)) and not hasattr(map, "__fspath__"):
         raise MapError(f"map must be a GeoTIFF path or 'demo', got {type(map).__name__}")
-    return read_geotiff(map, cell_m=cell_m, bands=bands)
+    return MapFile.open(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
+
+
+def load_ortho(map: Any = None, *, cell_m: float | None = None, bands: Any = None, crs: Any = None,
+               allow_vrt: bool = False, bounds: np.ndarray | None = None) -> GeoRaster:
+    """The map raster at ``cell_m`` (default: its own pixel), or the window covering ``bounds``."""
+    src = open_map(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
+    if isinstance(src, MapFile):
+        return src.read(cell_m=cell_m, bounds=bounds)
+    return src if cell_m is None or abs(cell_m - src.cell_m) < 1e-9 else src.resampled(float(cell_m))
 
 
 def build_matcher(
@@ -73,6 +96,8 @@ def build_matcher(
     optimiser: str = "pso",
     make_optimiser: Callable[..., Any],
     map: Any = None,
+    crs: Any = None,
+    allow_vrt: bool = False,
     bands: Any = None,
     cell_m: float | None = None,
     coarse_factor: int | None = None,
@@ -85,6 +110,8 @@ def build_matcher(
     prior_lat: float | None = None,
     prior_lon: float | None = None,
     prior_radius_m: float | None = None,
+    dem: Any = None,
+    altitude_m: float | None = None,
     max_d: float = 6.0,
     power: float = 2.0,
     beta: float = 1.0,
@@ -94,29 +121,53 @@ def build_matcher(
     straight: float = 2.0,
     map_straight: float = 1.0,
     ortho: OrthoMap | None = None,
-) -> AerialMatcher:
+    cache: MapCache | None = None,
+) -> AerialMatcher | TerrainMatcher:
     """A matcher for one camera on one orthophoto (options as in :data:`OPTIONS`).
 
-    ``ortho`` (not a CLI option) passes a prebuilt :class:`OrthoMap` to share between
-    matchers of several cameras.
+    With a prior window only the part of the map the window and the camera's reach need is
+    read and prepared (:mod:`.windows`). ``ortho`` (not a CLI option) passes a prebuilt
+    :class:`OrthoMap` to share between matchers of several cameras; ``cache`` (given by
+    :class:`~mapmatch.Locator`) stores the prepared map on disk. With ``dem`` the result is a
+    :class:`~mapmatch_aerial.terrain.TerrainMatcher`.
     """
     if preset not in PRESETS:
         raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     cam = load_camera(camera)
     _check_numbers(heading_range_deg=heading_range_deg, heading_step_deg=heading_step_deg,
                    scale_range=scale_range, max_d=max_d, power=power, edge_keep=edge_keep)
+    if altitude_m is not None and dem is None:
+        raise PluginError("altitude_m (above the DEM's datum) needs a dem")
+    window = None
     if ortho is None:
-        ortho = make_ortho(map, camera=cam, cell_m=cell_m, bands=bands, max_d=max_d, power=power, beta=beta,
-                           miss=miss, edge_keep=edge_keep, straight=map_straight)
-    bounds = _prior_bounds(ortho.raster, prior_x=prior_x, prior_y=prior_y, prior_lat=prior_lat,
-                           prior_lon=prior_lon, prior_radius_m=prior_radius_m)
+        source = open_map(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
+        prior = prior_window(source.frame, prior_x=prior_x, prior_y=prior_y, prior_lat=prior_lat,
+                             prior_lon=prior_lon, prior_radius_m=prior_radius_m)
+        if isinstance(source, MapFile):
+            cell = cell_m if cell_m is not None else working_cell_m(source.native_cell_m, cam)
+            if prior is not None:
+                window = read_window(prior, cam, cell_m=cell, scale_range=scale_range)
+            raster = source.read(cell_m=cell, bounds=window)
+        else:
+            raster = source if cell_m is None else source.resampled(float(cell_m))
+        ortho = OrthoMap(raster, EdgeExtractor(keep=float(edge_keep)),
+                         WeightSettings(max_d=float(max_d), power=float(power), beta=float(beta), miss=float(miss),
+                                        straight=float(map_straight)), cache=cache)
+    else:
+        prior = prior_window(ortho.raster.frame, prior_x=prior_x, prior_y=prior_y, prior_lat=prior_lat,
+                             prior_lon=prior_lon, prior_radius_m=prior_radius_m)
     settings = SearchSettings(heading_range_deg=float(heading_range_deg), heading_step_deg=float(heading_step_deg),
                               scale_range=float(scale_range), candidates=int(candidates), max_points=int(max_points),
-                              bounds=bounds, straight=float(straight))
+                              bounds=prior, straight=float(straight))
     opt = make_optimiser(**PRESETS[preset].get(optimiser, {}))
-    raster = ortho.raster
-    return AerialMatcher(cam, ortho, opt, settings, coarse_factor=coarse_factor,
-                         finish=lambda res: result_extras(raster, res))
+    frame = ortho.raster.frame
+    matcher = AerialMatcher(cam, ortho, opt, settings, coarse_factor=coarse_factor,
+                            finish=lambda res: result_extras(frame, res))
+    if dem is None:
+        return matcher
+    terrain = Terrain.read(dem, frame, bounds=ortho.raster.bounds if window is None else window,
+                           allow_vrt=allow_vrt)
+    return TerrainMatcher(matcher, terrain, altitude_m=altitude_m)
 
 
 # fine-level optimiser settings per preset: a small swarm seeded at the coarse peak
@@ -126,33 +177,47 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 
 
 def make_ortho(map: Any = None, *, camera: Camera | None = None, cell_m: float | None = None, bands: Any = None,
-               max_d: float = 6.0, power: float = 2.0, beta: float = 1.0, miss: float = -0.25,
-               edge_keep: float = 0.14, straight: float = 1.0) -> OrthoMap:
-    """Read the map at its working cell and wrap it for matching."""
-    if cell_m is None and camera is not None and not demo_options({"map": map}) and not isinstance(map, GeoRaster):
-        cell_m = working_cell_m(native_cell_m(map), camera)
-    raster = load_ortho(map, cell_m=cell_m, bands=bands)
+               crs: Any = None, allow_vrt: bool = False, bounds: np.ndarray | None = None, max_d: float = 6.0,
+               power: float = 2.0, beta: float = 1.0, miss: float = -0.25, edge_keep: float = 0.14,
+               straight: float = 1.0, cache: MapCache | None = None) -> OrthoMap:
+    """Read the map (or the window covering ``bounds``) at its working cell and wrap it for matching."""
+    source = open_map(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
+    if cell_m is None and camera is not None and isinstance(source, MapFile):
+        cell_m = working_cell_m(source.native_cell_m, camera)
+    if isinstance(source, MapFile):
+        raster = source.read(cell_m=cell_m, bounds=bounds)
+    else:
+        raster = source if cell_m is None else source.resampled(float(cell_m))
     return OrthoMap(raster, EdgeExtractor(keep=float(edge_keep)),
                     WeightSettings(max_d=float(max_d), power=float(power), beta=float(beta), miss=float(miss),
-                                   straight=float(straight)))
+                                   straight=float(straight)), cache=cache)
 
 
-def result_extras(raster: GeoRaster, res: Any) -> dict[str, Any]:
-    """Latitude/longitude (WGS 84), aviation heading and the map frame of a result."""
-    lon, lat = raster.lonlat.to_lonlat(res.x, res.y)
-    return {"lat": float(lat), "lon": float(lon), "easting": float(res.x), "northing": float(res.y),
-            "aviation_heading_deg": float((90.0 - res.heading_deg) % 360.0), "crs": raster.crs.to_string()}
-
-
-def render(camera: Any, *, x: float, y: float, heading_deg: float, rng: Any = None, map: Any = None,
-           bands: Any = None, interpolation: str = "linear", season: int = 0, **_: Any) -> np.ndarray:
-    """The camera's view of the map (BGR uint8); ``map`` is a GeoTIFF or the demo (``season``)."""
+def render(camera: Any, *, x: float | None = None, y: float | None = None, heading_deg: float,
+           lat: float | None = None, lon: float | None = None, rng: Any = None, map: Any = None, crs: Any = None,
+           allow_vrt: bool = False, bands: Any = None, interpolation: str = "linear", season: int = 0,
+           **_: Any) -> np.ndarray:
+    """The camera's view of the map (BGR uint8) at ``x, y`` (working frame, metres) or at
+    ``lat, lon``; ``map`` is a GeoTIFF (only the window the view needs is read) or the demo
+    (``season``)."""
     cam = load_camera(camera)
-    ortho = demo_map(season=int(season)) if demo_options({"map": map}) else load_ortho(map, bands=bands)
-    return render_view(ortho, cam, x=x, y=y, heading_deg=heading_deg, interpolation=interpolation)
+    source = demo_map(season=int(season)) if demo_options({"map": map}) else open_map(
+        map, bands=bands, crs=crs, allow_vrt=allow_vrt)
+    x, y = _render_place(source.frame, x=x, y=y, lat=lat, lon=lon)
+    if isinstance(source, MapFile):
+        fp = outline(cam, x=x, y=y, heading_deg=heading_deg, max_range_m=3.0 * cam.height_m)
+        pad = 4.0 * source.native_cell_m
+        bounds = np.array([[fp[:, 0].min() - pad, fp[:, 0].max() + pad], [fp[:, 1].min() - pad, fp[:, 1].max() + pad]])
+        try:
+            source = source.read(bounds=bounds)
+        except MapError as exc:
+            if "outside" in str(exc):
+                raise MapError(f"the view at ({x:.1f}, {y:.1f}) leaves the map (it lies outside it)") from None
+            raise
+    return render_view(source, cam, x=x, y=y, heading_deg=heading_deg, interpolation=interpolation)
 
 
-def sample(*, rng: Any = 0, map: Any = None, **_: Any) -> SampleFrame:
+def sample(*, rng: Any = 0, map: Any = None, crs: Any = None, allow_vrt: bool = False, **_: Any) -> SampleFrame:
     """The demo frame with its truth.
 
     Without a map: a view of the procedural map's *next* season, located on this
@@ -160,11 +225,31 @@ def sample(*, rng: Any = 0, map: Any = None, **_: Any) -> SampleFrame:
     """
     gen = np.random.default_rng(rng)
     cam = default_camera()
-    view_map = demo_map(season=1) if demo_options({"map": map}) else load_ortho(map)
+    view_map = demo_map(season=1) if demo_options({"map": map}) else load_ortho(map, crs=crs, allow_vrt=allow_vrt)
     x, y, h = sample_pose(view_map, cam, rng=gen)
     img = render_view(view_map, cam, x=x, y=y, heading_deg=h)
     prior = h + float(gen.normal(0.0, 5.0))
-    return SampleFrame(img, cam, x, y, h, prior, {"map": "demo" if map is None else map})
+    opts: dict[str, Any] = {"map": "demo" if map is None else map}
+    opts.update({k: v for k, v in (("crs", crs), ("allow_vrt", allow_vrt)) if v})
+    return SampleFrame(img, cam, x, y, h, prior, opts)
+
+
+def _render_place(frame: Any, *, x: float | None, y: float | None, lat: float | None,
+                  lon: float | None) -> tuple[float, float]:
+    if (lat is None) != (lon is None):
+        raise PluginError("render needs both --lat and --lon")
+    if lat is not None:
+        if x is not None or y is not None:
+            raise PluginError("give the render position as --x/--y or as --lat/--lon, not both")
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+            raise PluginError(f"latitude/longitude out of range: {lat}, {lon}")
+        if not frame.georeferenced:
+            raise PluginError("this map has a local frame (crs=local): give the position as --x/--y")
+        gx, gy = frame.from_lonlat(lon, lat)
+        return float(gx), float(gy)
+    if x is None or y is None:
+        raise PluginError("render needs --x and --y (working-frame metres) or --lat and --lon")
+    return float(x), float(y)
 
 
 def _check_numbers(**values: float) -> None:
@@ -177,32 +262,6 @@ def _check_numbers(**values: float) -> None:
         raise PluginError(f"aerial scale_range must be in [0, 0.9), got {values['scale_range']}")
     if not 0 < values["edge_keep"] < 1:
         raise PluginError(f"aerial edge_keep must be in (0, 1), got {values['edge_keep']}")
-
-
-def _prior_bounds(raster: GeoRaster, *, prior_x, prior_y, prior_lat, prior_lon, prior_radius_m) -> np.ndarray | None:
-    """The prior window ``[[xmin, xmax], [ymin, ymax]]`` in map metres, or None."""
-    given_xy = prior_x is not None or prior_y is not None
-    given_ll = prior_lat is not None or prior_lon is not None
-    if not (given_xy or given_ll or prior_radius_m is not None):
-        return None
-    if given_xy and given_ll:
-        raise PluginError("give the prior window as prior_x/prior_y or as prior_lat/prior_lon, not both")
-    if prior_radius_m is None or not (given_xy or given_ll):
-        raise PluginError("a prior window needs a centre (prior_x/prior_y or prior_lat/prior_lon) and prior_radius_m")
-    if given_ll:
-        if prior_lat is None or prior_lon is None:
-            raise PluginError("a prior window needs both prior_lat and prior_lon")
-        if not (-90 <= prior_lat <= 90 and -180 <= prior_lon <= 180):
-            raise PluginError(f"prior latitude/longitude out of range: {prior_lat}, {prior_lon}")
-        cx, cy = raster.lonlat.from_lonlat(prior_lon, prior_lat)
-    else:
-        if prior_x is None or prior_y is None:
-            raise PluginError("a prior window needs both prior_x and prior_y")
-        cx, cy = float(prior_x), float(prior_y)
-    r = float(prior_radius_m)
-    if not (math.isfinite(r) and r > 0):
-        raise PluginError(f"prior_radius_m must be positive, got {prior_radius_m}")
-    return np.array([[cx - r, cx + r], [cy - r, cy + r]])
 
 
 def _bench(argv: list[str]) -> int:
@@ -223,5 +282,7 @@ def mapmatch_maps():
         presets=tuple(PRESETS),
         options=OPTIONS,
         bench=_bench,
+        map_cache=True,
+        render_lonlat=True,
         tracker=TRACKER,
     )

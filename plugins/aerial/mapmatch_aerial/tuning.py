@@ -10,7 +10,7 @@ from typing import Any
 
 from mapmatch.uncertainty import Calibration, ConfidenceModel
 
-__all__ = ["CALIBRATION", "TRACKER"]
+__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH"]
 
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
@@ -22,3 +22,8 @@ CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05
 # Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw),
 # not yet refitted on flights.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75}
+
+# Terrain (a DEM): search again near the answer when the footprint's ground elevation there
+# changes the height above ground by more than this fraction of it. A choice, not fitted:
+# 2 % of the height is 2 % of the footprint's scale, about one fine cell across a 45-cell view.
+TERRAIN_RESEARCH = 0.02

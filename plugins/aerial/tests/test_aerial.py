@@ -81,7 +81,7 @@ def test_epsg4326_map_is_handled_in_a_local_metric_frame(tmp_path):
                 reproject(rasterio.band(ds, b), rasterio.band(out, b))
     geo = read_geotiff(dst)
     utm = read_geotiff(src)
-    assert geo.crs.to_epsg() == 32618 and "local metric frame" in geo.meta["frame"]
+    assert geo.crs.to_epsg() == 32618 and "resampled into EPSG:32618" in geo.meta["frame"]
     assert 250 < geo.cell_m < 350  # metres, not 0.0027 degrees
     # the same ground lands on the same metric coordinates: sample both at interior points
     gen = np.random.default_rng(0)
@@ -127,7 +127,13 @@ def test_demo_sample_is_located_with_lat_lon():
     assert -1.0 <= r.score <= 1.0 and r.evaluations > 0
     lon, lat = loc.matcher.ortho.raster.lonlat.to_lonlat(s.x, s.y)
     assert math.hypot((r.lon - lon) * 111e3 * math.cos(math.radians(lat)), (r.lat - lat) * 111e3) < 25.0
-    assert r.aviation_heading_deg == pytest.approx((90.0 - r.heading_deg) % 360.0)
+    # clockwise from true north: the geodesic azimuth of a step along the heading
+    from pyproj import Geod
+
+    h = math.radians(r.heading_deg)
+    lon1, lat1 = loc.matcher.ortho.raster.lonlat.to_lonlat(r.x + 100 * math.cos(h), r.y + 100 * math.sin(h))
+    assert r.aviation_heading_deg == pytest.approx(Geod(ellps="WGS84").inv(r.lon, r.lat, lon1, lat1)[0] % 360,
+                                                   abs=1e-3)
     r2 = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
     assert (r2.x, r2.y, r2.heading_deg) == (r.x, r.y, r.heading_deg)  # same seed, same answer
 
@@ -277,8 +283,9 @@ def test_cli_demo_prints_truth_and_geojson(capsys):
     assert "truth:" in out and "lat =" in out
     assert cli(["locate", "--plugin", "aerial", "--geojson", "--seed", "1"]) == 0
     feat = json.loads(capsys.readouterr().out)
-    assert feat["type"] == "Feature" and feat["geometry"]["type"] == "Point"
-    lon, lat = feat["geometry"]["coordinates"]
+    assert feat["type"] == "Feature" and feat["geometry"]["type"] == "GeometryCollection"
+    point, foot, ellipse = feat["geometry"]["geometries"]
+    lon, lat = point["coordinates"]
     assert -100 < lon < -99 and 46 < lat < 48
     assert feat["properties"]["position_error_m"] < 25.0
 

@@ -15,6 +15,7 @@ import math
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -202,7 +203,7 @@ def mosaic(r: GeoRaster, nx: int, ny: int) -> GeoRaster:
     """The map tiled ``nx`` × ``ny`` times (its top-left copy at its own place)."""
     data = np.tile(r.data, (ny, nx, 1))
     valid = np.tile(r.valid, (ny, nx))
-    return GeoRaster(data, valid, r.cell_m, r.left, r.top, r.crs, r.source_crs, f"{r.name} x{nx * ny}", dict(r.meta))
+    return replace(r, data=data, valid=valid, name=f"{r.name} x{nx * ny}", meta=dict(r.meta))
 
 
 def run_scaling(map_path: str, views_path: str, *, frames: int, seed: int, radius_m: float, optimiser: str,

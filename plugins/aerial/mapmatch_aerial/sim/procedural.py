@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from ..georef import GeoRaster
+from ..mapframe import MapFrame
 
 __all__ = ["demo_map", "DEMO_CRS", "DEMO_ORIGIN"]
 
@@ -50,9 +51,10 @@ def demo_map(*, season: int = 0, layout_seed: int = 7, cell_m: float = 5.0) -> G
     img = _lighting(sea, img)
     data = np.clip(img, 0, 255).astype(np.uint8)
     valid = np.ones((rows, cols), bool)
-    return GeoRaster(data, valid, float(cell_m), DEMO_ORIGIN[0], DEMO_ORIGIN[1], CRS.from_user_input(DEMO_CRS),
-                     DEMO_CRS, f"demo(season={season})", {"bands": [1, 2, 3], "frame": "map CRS (projected, metres)",
-                                                          "native_cell_m": float(cell_m)})
+    crs = CRS.from_user_input(DEMO_CRS)
+    frame = MapFrame("map", crs, crs, "map CRS (EPSG:26914, projected, metres)")
+    return GeoRaster(data, valid, float(cell_m), DEMO_ORIGIN[0], DEMO_ORIGIN[1], frame, f"demo(season={season})",
+                     {"bands": [1, 2, 3], "frame": frame.reason, "native_cell_m": float(cell_m)})
 
 
 _CROPS = np.array([[96, 128, 60], [120, 150, 70], [170, 160, 110], [190, 175, 130], [80, 110, 55],

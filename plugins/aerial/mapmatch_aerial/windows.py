@@ -16,7 +16,7 @@ import numpy as np
 from mapmatch.errors import PluginError
 from mapmatch.geometry import Camera
 
-from .footprint import footprint
+from .footprint import outline
 
 __all__ = ["prior_window", "reach_m", "read_window", "EDGE_MARGIN_CELLS"]
 
@@ -80,7 +80,7 @@ def prior_window(frame: Any, *, prior_x: float | None = None, prior_y: float | N
 def reach_m(camera: Camera, *, max_range_m: float | None = None, scale_range: float = 0.0) -> float:
     """How far from its ground point the camera sees (any heading, any searched scale), metres."""
     rng = 3.0 * camera.height_m if max_range_m is None else float(max_range_m)
-    fp = footprint(camera, max_range_m=rng)
+    fp = outline(camera, max_range_m=rng)  # rays beyond range (or the horizon) cut at the range
     r = float(np.max(np.hypot(fp[:, 0], fp[:, 1]))) if len(fp) else rng
     return min(r, rng) * (1.0 + float(scale_range))
 

@@ -48,6 +48,13 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--scaling", action="store_true", help="also run the mosaic scaling test (first map/view)")
     ap.add_argument("--scaling-frames", type=int, default=20, help="views per mosaic size (default 20)")
     ap.add_argument("--prior-radius-m", type=float, default=1000.0, help="scaling run's prior window (default 1000)")
+    ap.add_argument("--tilt-deg", type=float, nargs=2, default=(60.0, 90.0), metavar=("LO", "HI"),
+                    help="camera tilt drawn uniformly in [LO, HI] (default 60 90; 90 90: nadir)")
+    ap.add_argument("--altitude-m", type=float, nargs=2, default=(600.0, 1500.0), metavar=("LO", "HI"),
+                    help="camera altitude above ground drawn uniformly in [LO, HI] (default 600 1500)")
+    ap.add_argument("--variants", action="store_true",
+                    help="also locate the first pair's views on the first map rewritten as other CRSs, units and "
+                         "orientations (3857, feet, local, mislabelled, south-up, rotated, km; in a temporary folder)")
     ap.add_argument("--threads", type=int, default=1,
                     help="OpenCV threads (default 1: the per-frame times are one-core times)")
     ap.add_argument("--out", help="directory for report.md and report.json")
@@ -75,11 +82,18 @@ def _run(args: argparse.Namespace) -> int:
                                            "threads": args.threads,
                                            "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
                                            "options": opts}, "pairs": []}
+    cams = {"tilt_deg": tuple(args.tilt_deg), "altitude_m": tuple(args.altitude_m)}
+    report["settings"].update(cams)
     for m in args.map:
         for v in views:
-            r = run_pair(m, v, frames=args.frames, seed=args.seed, optimiser=args.optimiser, options=opts)
+            r = run_pair(m, v, frames=args.frames, seed=args.seed, optimiser=args.optimiser, options=opts, cameras=cams)
             report["pairs"].append(r)
             print(_pair_line(r), file=sys.stderr)
+    if args.variants:
+        from .variants import run_variants
+
+        report["variants"] = run_variants(args.map[0], views[0], frames=args.frames, seed=args.seed,
+                                          optimiser=args.optimiser, options=opts, cameras=cams)
     if args.scaling:
         report["scaling"] = run_scaling(args.map[0], views[0], frames=args.scaling_frames, seed=args.seed,
                                         radius_m=args.prior_radius_m, optimiser=args.optimiser, options=opts)
@@ -94,9 +108,12 @@ def _run(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------ frames
-def bench_camera(gen: np.random.Generator) -> Camera:
-    """640 × 480, fx = 500, altitude 600–1500 m, tilt 60–90°."""
-    return Camera(640, 480, 500.0, 500.0, 319.5, 239.5, float(gen.uniform(600, 1500)), float(gen.uniform(60, 90)))
+def bench_camera(gen: np.random.Generator, *, tilt_deg: tuple[float, float] = (60.0, 90.0),
+                 altitude_m: tuple[float, float] = (600.0, 1500.0)) -> Camera:
+    """640 × 480, fx = 500, altitude uniform in ``altitude_m`` (600–1500 m), tilt uniform in
+    ``tilt_deg`` (60–90°; ``(90, 90)``: nadir)."""
+    return Camera(640, 480, 500.0, 500.0, 319.5, 239.5, float(gen.uniform(*altitude_m)),
+                  float(gen.uniform(*tilt_deg)))
 
 
 def jitter(img: np.ndarray, gen: np.random.Generator) -> np.ndarray:
@@ -108,16 +125,17 @@ def jitter(img: np.ndarray, gen: np.random.Generator) -> np.ndarray:
 
 
 def make_frames(view_map: GeoRaster, n: int, *, rng: Any, also_on: GeoRaster | None = None,
-                region: np.ndarray | None = None) -> list[dict[str, Any]]:
+                region: np.ndarray | None = None, cameras: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """``n`` views with their truth: image, camera, pose and compass prior.
 
     ``also_on``: the pose must keep the view on this map's data too; ``region``
-    ``[[xmin, xmax], [ymin, ymax]]`` limits the footprint.
+    ``[[xmin, xmax], [ymin, ymax]]`` limits the footprint; ``cameras``: the
+    :func:`bench_camera` ranges (``tilt_deg``, ``altitude_m``).
     """
     gen = np.random.default_rng(rng)
     frames = []
     while len(frames) < n:
-        cam = bench_camera(gen)
+        cam = bench_camera(gen, **(cameras or {}))
         try:
             x, y, h = sample_pose(view_map, cam, rng=gen)
         except MapmatchError:
@@ -187,13 +205,13 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def run_pair(map_path: str, views_path: str, *, frames: int, seed: int, optimiser: str,
-             options: dict[str, Any]) -> dict[str, Any]:
+             options: dict[str, Any], cameras: dict[str, Any] | None = None) -> dict[str, Any]:
     """Views from ``views_path`` located on ``map_path``."""
     from ..plugin import make_ortho
 
     ortho = make_ortho(map_path, **_map_opts(options))
     view_map = _views(views_path)
-    fr = make_frames(view_map, frames, rng=[seed, _tag(views_path)], also_on=ortho.raster)
+    fr = make_frames(view_map, frames, rng=[seed, _tag(views_path)], also_on=ortho.raster, cameras=cameras)
     rows = locate_frames(ortho, fr, optimiser=optimiser, options=_search_opts(options), seed=seed,
                          desc=f"{Path(views_path).stem} on {Path(map_path).stem}")
     return {"map": str(map_path), "views": str(views_path), **summarise(rows), "rows": rows}
@@ -276,6 +294,17 @@ def markdown(report: dict[str, Any]) -> str:
         allcpu = [r["cpu_ms"] for p in pairs for r in p["rows"]]
         lines += ["", f"All frames: median {statistics.median(allms):.1f} ms wall, {statistics.median(allcpu):.1f} ms "
                       f"CPU per frame ({s.get('threads', 1)} OpenCV thread)."]
+    if report.get("variants"):
+        lines += ["", "Map variants (the first pair's views on the first map rewritten; error vs the same frame "
+                      "on the original):", "",
+                  "| variant | frame | result | success | mean err (m) | mean err on the original (m) |",
+                  "|---|---|---|---|---|---|"]
+        for r in report["variants"]:
+            if r["located"]:
+                lines.append(f"| {r['name']} | {r['frame']} | located | {100 * r['success']:.0f}% | "
+                             f"{f(r['mean_error_m'])} | {f(r['original_mean_error_m'])} |")
+            else:
+                lines.append(f"| {r['name']} | – | refused: {r['message']} | – | – | – |")
     if report.get("scaling"):
         lines += ["", "Scaling (same views, mosaicked map, fixed prior window):", "",
                   "| tiles | area (km²) | success | ms median | CPU ms median | CPU ratio to 1× |",
@@ -287,7 +316,7 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ helpers
-_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "edge_keep", "map_straight")
+_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "edge_keep", "map_straight", "crs", "allow_vrt")
 
 
 def _map_opts(options: dict[str, Any]) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["Variant", "VARIANTS", "write_variants", "LOCAL_OFFSET"]
+__all__ = ["Variant", "VARIANTS", "write_variants", "run_variants", "LOCAL_OFFSET"]
 
 VARIANTS = ("epsg3857", "feet", "local", "mislabelled", "mislabelled_fixed", "south_up", "rotated", "kilometres")
 LOCAL_OFFSET = (-480_000.0, -5_200_000.0)  # the local variant's coordinates: the source's, shifted
@@ -165,3 +165,54 @@ def write_variants(source: str | Path, directory: str | Path, *, names: Sequence
             v = Variant(v.name, v.path, v.options, v.located, v.fix, back_from(frame.crs))
         done.append(v)
     return done
+
+
+def run_variants(map_path: str, views_path: str, *, frames: int, seed: int, optimiser: str,
+                 options: dict[str, Any], cameras: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """The views of the pair ``(map_path, views_path)`` located on every variant of ``map_path``
+    (written to a temporary folder, deleted after): per variant, success and mean error
+    against the same frames' on the original, or the refusal's message."""
+    import sys
+    import tempfile
+
+    from mapmatch.errors import MapmatchError
+    from mapmatch.geometry import angle_diff_deg
+
+    from ..plugin import make_ortho
+    from .crossepoch import SUCCESS_DEG, SUCCESS_M, _map_opts, _matcher, _search_opts, _tag, _views, make_frames
+
+    ortho = make_ortho(map_path, **_map_opts(options))
+    fr = make_frames(_views(views_path), frames, rng=[seed, _tag(views_path)], also_on=ortho.raster,
+                     cameras=cameras)
+
+    def errors(o: Any, back: Callable[[Any], tuple[float, float]]) -> list[tuple[float, float]]:
+        out = []
+        for i, f in enumerate(fr):
+            res = _matcher(o, f["camera"], optimiser, _search_opts(options)).locate(
+                f["image"], heading_deg=f["prior_deg"], rng=seed + i)
+            x, y = back(res)
+            out.append((math.hypot(x - f["x"], y - f["y"]),
+                        abs(float(angle_diff_deg(res.heading_deg, f["heading_deg"])))))
+        return out
+
+    def mean_ok(e: list[tuple[float, float]]) -> tuple[float, float | None]:
+        ok = [m for m, d in e if m <= SUCCESS_M and d <= SUCCESS_DEG]
+        return len(ok) / len(e), (float(np.mean(ok)) if ok else None)
+
+    base = errors(ortho, lambda r: (float(r.x), float(r.y)))
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mapmatch-variants-") as tmp:
+        for v in write_variants(map_path, tmp):
+            try:
+                o = make_ortho(str(v.path), **{**_map_opts(options), **v.options})
+            except MapmatchError as exc:
+                rows.append({"name": v.name, "located": False, "expected": v.located, "message": str(exc)})
+                print(f"variant {v.name}: refused: {exc}", file=sys.stderr)
+                continue
+            e = errors(o, v.to_source)
+            succ, mean = mean_ok(e)
+            rows.append({"name": v.name, "located": True, "expected": v.located, "frame": o.raster.frame.reason,
+                         "success": succ, "mean_error_m": mean, "original_success": mean_ok(base)[0],
+                         "original_mean_error_m": mean_ok(base)[1]})
+            print(f"variant {v.name}: {100 * succ:.0f}% (original {100 * mean_ok(base)[0]:.0f}%)", file=sys.stderr)
+    return rows

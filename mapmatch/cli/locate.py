@@ -85,7 +85,7 @@ def _distance(metres: float) -> str:
 
 
 def _print_result(res: Any, record: dict[str, Any], truth: tuple[float, float, float] | None,
-                  args: argparse.Namespace) -> None:
+                  args: argparse.Namespace, *, locator: Locator | None = None) -> None:
     d = dict(record)
     if truth is not None:
         tx, ty, th = truth
@@ -95,7 +95,9 @@ def _print_result(res: Any, record: dict[str, Any], truth: tuple[float, float, f
     if args.geojson:
         if d.get("lat") is None:
             raise PluginError("--geojson needs a plugin that reports lat/lon (e.g. aerial)")
-        print(json.dumps(geojson_feature(d)))
+        feature = geojson_feature(d) if locator is None else locator.geojson(res)
+        feature["properties"].update({k: d[k] for k in ("truth", "position_error_m", "heading_error_deg") if k in d})
+        print(json.dumps(feature))
         return
     if args.json:
         print(json_line(d))
@@ -145,5 +147,5 @@ def cmd_locate(args: argparse.Namespace) -> int:
                   registry=registry, **opts)
     res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
     record = result_record(res, index=0, source=source, frame_id=args.frame_id, camera=loc.camera)
-    _print_result(res, record, truth, args)
+    _print_result(res, record, truth, args, locator=loc)
     return 0

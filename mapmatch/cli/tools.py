@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import ImageError, PluginError
+from ..errors import ImageError, MapmatchError, PluginError
 from ..plugins import make_registry
 from .common import finite, plugin_args, plugin_options
 
@@ -19,8 +19,10 @@ def add_parsers(sub: Any) -> None:
     """Add ``render``, ``plugins`` and ``bench`` to the subcommands."""
     p = sub.add_parser("render", help="render a camera frame at a pose")
     plugin_args(p)
-    p.add_argument("--x", type=float, required=True, help="ground point x, metres")
-    p.add_argument("--y", type=float, required=True, help="ground point y, metres")
+    p.add_argument("--x", type=float, help="ground point x, metres (or --lat/--lon)")
+    p.add_argument("--y", type=float, help="ground point y, metres")
+    p.add_argument("--lat", type=float, help="ground point latitude, degrees (plugins with lat/lon: aerial)")
+    p.add_argument("--lon", type=float, help="ground point longitude, degrees")
     p.add_argument("--heading-deg", type=float, required=True, help="heading, degrees CCW from +x")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("-o", "--output", required=True, help="output image file (.png)")
@@ -38,15 +40,25 @@ def cmd_render(args: argparse.Namespace) -> int:
     """``mapmatch render``."""
     import cv2
 
-    for name in ("x", "y", "heading_deg"):
+    for name in ("x", "y", "lat", "lon", "heading_deg"):
         finite(f"--{name.replace('_', '-')}", getattr(args, name))
     registry = make_registry()
     plugin = registry.map(args.plugin)
     if plugin.render is None:
         raise PluginError(f"plugin '{args.plugin}' has no renderer")
+    place: dict[str, Any] = {"x": args.x, "y": args.y}
+    if args.lat is not None or args.lon is not None:
+        if not plugin.render_lonlat:
+            raise PluginError(f"plugin '{args.plugin}' renders at --x/--y only (no --lat/--lon)")
+        if args.x is not None or args.y is not None:
+            raise MapmatchError("give the position as --x/--y or as --lat/--lon, not both")
+        if args.lat is None or args.lon is None:
+            raise MapmatchError("--lat needs --lon (and --lon needs --lat)")
+        place = {"x": None, "y": None, "lat": args.lat, "lon": args.lon}
+    elif args.x is None or args.y is None:
+        raise MapmatchError("render needs --x and --y" + (" (or --lat and --lon)" if plugin.render_lonlat else ""))
     camera = args.camera or plugin.default_camera()
-    img = plugin.render(camera, x=args.x, y=args.y, heading_deg=args.heading_deg, rng=args.seed,
-                        **plugin_options(args))
+    img = plugin.render(camera, heading_deg=args.heading_deg, rng=args.seed, **place, **plugin_options(args))
     out = Path(args.output)
     ok = cv2.imwrite(str(out), img) if out.parent.is_dir() else False
     if not ok:

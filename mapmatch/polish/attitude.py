@@ -72,8 +72,8 @@ class AttitudeFitness:
         self._pw = None if point_weights is None else np.asarray(point_weights, float) / np.sum(point_weights)
         self.n_points = len(uv)
         self.evaluations = 0
-        # what the compiled loops (the C kernels) take: camera and grid as numbers
-        self._cam = np.array([camera.tilt_deg, camera.roll_deg, camera.height_m, max_range_m], float)
+        # what the C kernels take: camera and grid as numbers
+        self._cam = np.array([*camera.attitude_deg, camera.height_m, max_range_m], float)
         self._geo = np.array([*grid.origin, grid.cell_m, self._pad], float)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ from typing import Any
 
 from mapmatch.uncertainty import Calibration, ConfidenceModel
 
-__all__ = ["CALIBRATION", "TRACKER"]
+__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH"]
 
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
@@ -25,3 +25,8 @@ CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05
 # (a survey camera's interval), not yet fitted on flights.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5}
+
+# Terrain (a DEM): search again near the answer when the footprint's ground elevation there
+# changes the height above ground by more than this fraction of it. A choice, not fitted:
+# 2 % of the height is 2 % of the footprint's scale, about one fine cell across a 45-cell view.
+TERRAIN_RESEARCH = 0.02

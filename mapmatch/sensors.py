@@ -7,7 +7,7 @@ from typing import Any
 
 from .errors import MapmatchError
 
-__all__ = ["attitude_reading", "compass_reading", "odometry_reading", "timestamp_reading"]
+__all__ = ["attitude_reading", "compass_reading", "odometry_reading", "timestamp_reading", "head_reading"]
 
 
 def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, float] | None:
@@ -92,3 +92,41 @@ def _reading(value: Any, problem: str) -> float | None:
     except (TypeError, ValueError):
         raise MapmatchError(f"{problem}, got {value!r}") from None
     return v if math.isfinite(v) else None
+
+
+def head_reading(camera: Any, head_deg: Any) -> tuple[tuple[float, float], float]:
+    """The camera's attitude and heading offset when the head's joints read ``head_deg``.
+
+    ``camera`` is the mount (``camera.json`` as ``mapmatch calibrate --frame-data`` fits it:
+    the camera when the head's joints read zero). The head turns it by its yaw about the
+    vertical, then tilts it by its pitch about its horizontal axis: the camera then has the
+    tilt ``tilt_deg + pitch``, the roll ``roll_deg`` and looks ``yaw`` degrees left of the
+    body (exactly, in the conventions' rotation order; the few centimetres the camera sits
+    off the joints' axes change its height by about a centimetre per 15° of pitch, which the
+    polish's height correction takes up).
+
+    Parameters
+    ----------
+    camera : Camera
+        The mount.
+    head_deg : (float, float)
+        ``(pitch, yaw)`` in degrees: pitch positive looking down, yaw positive turning left
+        (a NAO's HeadPitch and HeadYaw, in degrees).
+
+    Returns
+    -------
+    (tilt_deg, roll_deg), yaw_deg
+
+    Raises
+    ------
+    MapmatchError
+        When ``head_deg`` is not two finite numbers of degrees within ±180.
+    """
+    try:
+        pitch, yaw = (float(v) for v in head_deg)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"head_deg must be (pitch_deg, yaw_deg), got {head_deg!r}") from None
+    if not (math.isfinite(pitch) and math.isfinite(yaw) and abs(pitch) <= 180.0 and abs(yaw) <= 180.0):
+        raise MapmatchError(f"head_deg must be two finite numbers of degrees within ±180, got {head_deg!r}")
+    tilt, roll = camera.attitude_deg
+    return (tilt + pitch, roll), yaw

@@ -1,10 +1,11 @@
-"""The ``mapmatch`` command line: ``locate``, ``batch``, ``render``, ``plugins``, ``bench``.
+"""The ``mapmatch`` command line: ``locate``, ``batch``, ``calibrate``, ``render``, ``plugins``, ``bench``.
 
 Results go to stdout, messages to stderr; a bad input ends with a one-line error and
 exit status 2, never a traceback. A stream in which frames failed exits 1 (unless
 ``--allow-failures``). Each command lives in its own module: :mod:`.locate` (one frame, and
 the options of streams), :mod:`.stream` (``--images``, ``--bag``, the outputs),
-:mod:`.batch` (Dask), :mod:`.tools` (render, plugins, bench).
+:mod:`.batch` (Dask), :mod:`.calibrate` (camera.json from images at known poses), :mod:`.tools`
+(render, plugins, bench).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Sequence
 
 from .. import __version__
 from ..errors import MapmatchError
-from . import batch, locate, tools
+from . import batch, calibrate, locate, tools
 from .common import parse_key_values
 
 __all__ = ["main", "build_parser", "parse_key_values"]
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     locate.add_parser(sub)
     batch.add_parser(sub)
+    calibrate.add_parser(sub)
     tools.add_parsers(sub)
     return ap
 

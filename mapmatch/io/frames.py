@@ -27,7 +27,7 @@ __all__ = ["FrameInput", "natural_key", "image_files", "frame_source", "video_fr
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
 # what a frame's readings may hold (Tracker.step's keywords, and the camera on the robot)
 FRAME_KEYS = ("heading_deg", "heading_sigma_deg", "odometry", "timestamp", "attitude_deg", "attitude_sigma_deg",
-              "extrinsics")
+              "extrinsics", "head_deg")
 # a video whose reads fail this many times in a row has ended
 _MAX_FAILED_READS = 3
 

@@ -11,7 +11,10 @@ import numpy as np
 from .geometry import Camera
 from .errors import ImageError
 
-__all__ = ["read_image", "check_image", "declared_size", "MAX_PIXELS"]
+__all__ = ["read_image", "check_image", "declared_size", "yuv422_to_bgr", "MAX_PIXELS", "YUV_SUFFIXES"]
+
+# raw YUV 4:2:2 frames (YUYV byte order, as a NAO's camera driver delivers them)
+YUV_SUFFIXES = (".yuv", ".yuyv", ".yuv422")
 
 # the largest image decoded: a file of a megabyte can declare a gigapixel
 MAX_PIXELS = 50_000_000
@@ -102,6 +105,8 @@ def read_image(path: str | PathLike[str]) -> np.ndarray:
         raise ImageError(f"cannot read image {p}: {exc.strerror or exc}") from None
     if not data:
         raise ImageError(f"image file is empty: {p}")
+    if p.suffix.lower() in YUV_SUFFIXES:
+        return _raw_yuv422(data, str(p))
     size = declared_size(data)
     if size is not None and size[0] * size[1] > MAX_PIXELS:
         raise ImageError(f"image {p} declares {size[0]} × {size[1]} pixels: more than mapmatch reads "
@@ -115,13 +120,42 @@ def read_image(path: str | PathLike[str]) -> np.ndarray:
     return _to_uint8_bgr(img, str(p))
 
 
+def yuv422_to_bgr(image: np.ndarray) -> np.ndarray:
+    """A YUV 4:2:2 image in YUYV byte order (Y0 U Y1 V per pair of pixels, the NAO's native
+    format), shape (height, width, 2) uint8, as BGR uint8, shape (height, width, 3).
+
+    Raises
+    ------
+    ImageError
+        When the array is not (height, width, 2) uint8 with an even width.
+    """
+    if not (isinstance(image, np.ndarray) and image.ndim == 3 and image.shape[2] == 2 and image.dtype == np.uint8):
+        raise ImageError(f"a YUV 4:2:2 image must be a (height, width, 2) uint8 array, got "
+                         f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', type(image).__name__)}")
+    if image.shape[1] % 2:
+        raise ImageError(f"a YUV 4:2:2 image has an even width, got {image.shape[1]}")
+    return cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_YUV2BGR_YUYV)
+
+
+def _raw_yuv422(data: bytes, what: str) -> np.ndarray:
+    """A raw YUYV file of a 4:3 image: its size follows from its length (2 bytes a pixel)."""
+    pixels = len(data) // 2
+    w = int(round((pixels * 4 / 3) ** 0.5))
+    h = w * 3 // 4
+    if len(data) % 2 or w * h != pixels or w % 2 or pixels > MAX_PIXELS:
+        raise ImageError(f"{what}: a raw YUV 4:2:2 file holds 2 bytes per pixel of a 4:3 image "
+                         f"(e.g. 640 × 480: 614400 bytes); {len(data)} bytes is none")
+    return yuv422_to_bgr(np.frombuffer(data, np.uint8).reshape(h, w, 2))
+
+
 def check_image(image: object, camera: Camera | None = None) -> np.ndarray:
     """Check an in-memory image and return it as BGR uint8 (never modifying the input).
 
     Parameters
     ----------
-    image : ndarray, shape (height, width) or (height, width, 3 | 4)
-        uint8, uint16 or float in [0, 1].
+    image : ndarray, shape (height, width), (height, width, 3 | 4) or (height, width, 2)
+        uint8, uint16 or float in [0, 1]; ``(height, width, 2)`` uint8 is YUV 4:2:2 in YUYV
+        byte order (:func:`yuv422_to_bgr`).
     camera : Camera, optional
         If given, the image size must equal the camera's.
 
@@ -144,10 +178,13 @@ def check_image(image: object, camera: Camera | None = None) -> np.ndarray:
 
 
 def _to_uint8_bgr(img: np.ndarray, what: str) -> np.ndarray:
+    if img.ndim == 3 and img.shape[2] == 2 and img.dtype == np.uint8:
+        return yuv422_to_bgr(img)
     if img.ndim == 3 and img.shape[2] == 1:
         img = img[:, :, 0]
     if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
-        raise ImageError(f"{what} must have shape (h, w), (h, w, 3) or (h, w, 4), got {img.shape}")
+        raise ImageError(f"{what} must have shape (h, w), (h, w, 3), (h, w, 4) or (h, w, 2) (YUV 4:2:2), "
+                         f"got {img.shape}")
     if img.dtype == np.uint8:
         pass
     elif img.dtype == np.uint16:

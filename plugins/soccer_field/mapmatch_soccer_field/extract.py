@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import cv2
 import numpy as np
@@ -10,9 +11,10 @@ import numpy as np
 from mapmatch.geometry import Camera
 from mapmatch.errors import MapmatchError, NoFeaturesError
 from mapmatch.contracts import FeaturePixels
+from mapmatch.params import describe, fields_of, param, validate
 from ._kernels import line_runs
 
-__all__ = ["LineExtractor", "RunLimits", "line_run_limits"]
+__all__ = ["LineExtractor", "RunLimits", "line_run_limits", "describe_options"]
 
 
 @dataclass(frozen=True)
@@ -99,98 +101,137 @@ def line_run_limits(camera: Camera, *, line_width_m: float = 0.05, factor: float
 
 @dataclass(frozen=True)
 class LineExtractor:
-    """White-on-green line pixels (paper §3.1).
+    """White-on-green line pixels (paper §3.1), every threshold a declared parameter.
 
-    Steps: HSV thresholds give green (carpet) and white (low saturation, brighter than
-    the carpet); the field mask is the convex hull of the green region, so white things
-    above the field (goals' nets, walls, audience) are not lines; a small opening removes
-    speckle.
+    Steps: HSV thresholds give green (carpet) and white (paint: low saturation and brighter
+    than the carpet, or the min-channel test); the field mask keeps white things above the
+    field (goals' nets, walls, audience, a white floor beyond the carpet) out: the convex
+    hull of the green region, or the carpet's top edge found column by column
+    (``boundary="columns"``); the "white between green" run test (``runs``) keeps a white
+    pixel only where a run of white across it is no longer than a painted line at that row
+    and ends in carpet both ways; small blobs and a small opening remove speckle.
+
+    Every option but ``runs`` is declared with its unit and range (:func:`describe_options`
+    lists them; the plugin takes each as ``-O NAME=VALUE``, or a file of them as
+    ``-O extractor=FILE.toml``). Pixel options count pixels of the image the extractor
+    sees; levels are 8-bit (0–255).
 
     Parameters
     ----------
-    green_hue : tuple of int
-        OpenCV hue range (0–180) of the carpet.
-    green_min_sat : int
-        Least saturation of carpet pixels (0–255).
-    white_max_sat : int
-        Largest saturation of line pixels (0–255).
-    white_delta : int
-        At most how much brighter (V, 0–255) than the carpet's median a line pixel must be;
-        the margin used is 35 % of the room between the carpet and 255, within [15, this].
-    min_green_fraction : float
-        Fewer green pixels than this fraction of the image means no field in view.
-    open_px : int
-        Side of the square opening applied to the white mask (0 = none).
-    white_test : {"hsv", "min_channel"}
-        ``"hsv"``: low saturation and brighter than the carpet (the paper's colour test).
-        ``"min_channel"``: the darkest of B, G, R brighter than the carpet's by
-        ``min_channel_margin`` of the room up to 255: white paint is bright in every
-        channel, green carpet is dark in two, and a far line thinner than a pixel, blended
-        with the carpet, keeps half its contrast here while its saturation fails the HSV test.
-    min_channel_margin : float
-        Fraction of ``255 − carpet`` a ``"min_channel"`` line pixel must exceed the carpet by.
-    field_hull : bool
-        Keep only white pixels inside the convex hull of the green region (the paper's
-        field mask); a white spot on green-looking ground beyond the carpet stays out.
     runs : RunLimits or None
         If set, keep only white pixels on a run of white no longer than a painted line
         can be, vertically or horizontally, that ends in carpet (:func:`line_run_limits`,
         :meth:`_between_green`): lines are white *between green*; robots, posts, walls
-        and ad boards are not.
-        None: the paper's colour test alone.
-    halo_blocks : int
-        With ``runs``: also drop white blocks within this many blocks of a white block that
-        failed the test. A robot's outline has corners where its runs are short: they
-        would pass as paint, right beside the body that did not.
-    visible_grow_px : int or None
-        If set, report which pixels show the field's ground (``FeaturePixels.visible``:
-        carpet or accepted paint, dilated by this many pixels), so that the negative
-        evidence ignores what robots and goals hide. None: not reported (the paper).
-    carpet_blocks : int or None
-        With the ``"min_channel"`` test: judge each of ``carpet_blocks`` blocks across the
-        image (square blocks) against its own carpet where that is brighter than the
-        image's by more than ``carpet_rise``: a sunlit patch, or carpet seen through a
-        goal's net, is not paint, while its brightest pixels would pass the image-wide
-        level. None: one level for the whole image.
-    carpet_rise : float
-        How much brighter (min-channel levels, 0–255) a block's carpet must be than the
-        image's to get its own level; a carpet's texture stays below it.
+        and ad boards are not. None: the paper's colour test alone.
+        :meth:`for_camera` builds it from ``line_width_m`` and the ``run_*`` options.
     """
 
-    green_hue: tuple[int, int] = (30, 95)
-    green_min_sat: int = 50
-    white_max_sat: int = 70
-    white_delta: int = 45
-    min_green_fraction: float = 0.01
-    open_px: int = 2
-    white_test: str = "hsv"
-    min_channel_margin: float = 0.2
-    field_hull: bool = True
+    green_hue: tuple[int, int] = param((30, 95), tuple, length=2, item=int, low=0, high=180,
+                                       doc="OpenCV hue range (0–180) of the carpet")
+    green_min_sat: int = param(50, int, low=0, high=255, doc="least saturation of carpet pixels (0–255)")
+    green_min_value: int = param(25, int, low=0, high=255, doc="least brightness (V) of carpet pixels (0–255)")
+    white_max_sat: int = param(70, int, low=0, high=255,
+                               doc="hsv test: largest saturation of line pixels (0–255)")
+    white_delta: int = param(45, int, low=0, high=255,
+                             doc="hsv test: at most how much brighter (V levels) than the carpet's median a line pixel "
+                                 "must be; the margin used is 35 % of the room up to 255, within [15, this]")
+    min_green_fraction: float = param(0.01, float, "fraction", low=0, high=1,
+                                      doc="fewer green pixels than this share of the image: no field in view")
+    open_px: int = param(2, int, "px", low=0, high=15, doc="side of the square opening of the white mask (0: none)")
+    white_test: str = param("hsv", str, choices=("hsv", "min_channel"),
+                            doc="hsv: low saturation and brighter than the carpet (the paper); min_channel: the "
+                                "darkest of B, G, R above the carpet's by min_channel_margin of the room up to 255")
+    min_channel_margin: float = param(0.2, float, "fraction", low=0, high=1,
+                                      doc="min_channel test: share of 255 − carpet a line pixel exceeds the carpet by")
+    min_channel_floor: float = param(15.0, float, "levels", low=0, high=255,
+                                     doc="min_channel test: the least margin over the carpet, levels")
+    paint_max_sat: int = param(255, int, low=0, high=255,
+                               doc="min_channel test: also refuse pixels more saturated than this (0–255; 255: off); "
+                                   "sunlit carpet stays green, paint does not")
+    field_hull: bool = param(True, bool, doc="keep only white pixels inside the field mask (boundary)")
+    boundary: str = param("hull", str, choices=("hull", "columns"),
+                          doc="field mask: hull, the convex hull of all green; columns, below the carpet's top edge "
+                              "found in each column (green, with gaps no longer than boundary_gap), then its hull")
+    boundary_gap: float = param(0.04, float, "fraction", low=0, high=1,
+                                doc="columns boundary: the longest gap of non-green in a column still inside the "
+                                    "field, as a share of the image height")
+    halo_blocks: int = param(0, int, "blocks", low=0, high=50,
+                             doc="with runs: also drop white blocks within this many blocks of a white block that "
+                                 "failed the run test (a robot's outline)")
+    halo_min_blocks: int = param(1, int, "blocks", low=1, high=10_000,
+                                 doc="with halo_blocks: only rejected regions of at least this many blocks (a robot, "
+                                     "not the crossing of two lines) grow the halo")
+    upright: str = param("carpet_ends", str, choices=("carpet_ends", "line_ends"),
+                         doc="with runs: what may end the vertical run of an upright line (one along the view): "
+                             "carpet only, or also the lines across the view it meets and the field's boundary "
+                             "(line_ends)")
+    min_extent_px: int = param(0, int, "px", low=0, high=1000,
+                               doc="drop connected blobs of line pixels whose bounding box is smaller than this both "
+                                   "ways (speckle of the carpet's sheen; 0: keep all)")
+    visible_grow_px: int | None = param(None, int, "px", low=0, high=50, nullable=True,
+                                        doc="report the pixels showing the field's ground (carpet or paint) grown by "
+                                            "this (None: not reported)")
+    carpet_blocks: int | None = param(None, int, "blocks", low=1, high=256, nullable=True,
+                                      doc="min_channel test: judge each of this many blocks across the image against "
+                                          "its own carpet where that is brighter (or darker) than the image's by "
+                                          "carpet_rise (carpet_fall); None: one level for the image")
+    carpet_rise: float = param(35.0, float, "levels", low=0, high=255, high_open=True,
+                               doc="how much brighter than the image's a block's carpet must be to get its own level")
+    carpet_fall: float | None = param(None, float, "levels", low=0, high=255, high_open=True, nullable=True,
+                                      doc="how much darker than the image's a block's carpet must be to get its own "
+                                          "(lower) level: lines in a shadow (None: never)")
+    line_width_m: float = param(0.05, float, "m", low=0.005, high=0.5, doc="for_camera: width of the paint")
+    run_factor: float = param(2.0, float, low=1, high=20,
+                              doc="for_camera: a white run may be this many times a line's width at its row")
+    run_slack_px: float = param(3.0, float, "px", low=0, high=100, doc="for_camera: pixels added to that (blur)")
+    run_range_m: float = param(5.0, float, "m", low=0.5, high=100,
+                               doc="for_camera: rows whose nearest ground point is farther are not tested (nor kept)")
+    run_step: int = param(2, int, "px", low=1, high=8, doc="for_camera: block size of the run test")
     runs: RunLimits | None = None
-    halo_blocks: int = 0
-    visible_grow_px: int | None = None
-    carpet_blocks: int | None = None
-    carpet_rise: float = 35.0
 
     def __post_init__(self) -> None:
-        if self.white_test not in ("hsv", "min_channel"):
-            raise MapmatchError(f"white_test must be 'hsv' or 'min_channel', got {self.white_test!r}")
         n = self.carpet_blocks
         if n is not None and not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
             raise MapmatchError(f"carpet_blocks must be None or a positive integer, got {n!r}")
-        if not (isinstance(self.carpet_rise, (int, float)) and 0.0 <= self.carpet_rise < 255.0):
+        if not (isinstance(self.carpet_rise, (int, float)) and not isinstance(self.carpet_rise, bool)
+                and 0.0 <= self.carpet_rise < 255.0):
             raise MapmatchError(f"carpet_rise must be a number of levels in [0, 255), got {self.carpet_rise!r}")
+        if self.white_test not in ("hsv", "min_channel"):
+            raise MapmatchError(f"white_test must be 'hsv' or 'min_channel', got {self.white_test!r}")
+        validate(self)
+        if self.green_hue[0] > self.green_hue[1]:
+            raise MapmatchError(f"LineExtractor.green_hue must be (low, high) with low ≤ high, got {self.green_hue!r}")
 
     @classmethod
     def for_camera(cls, camera: Camera, *, white_test: str = "min_channel", open_px: int = 0,
                    halo_blocks: int = 3, visible_grow_px: int | None = 3, carpet_blocks: int | None = None,
-                   carpet_rise: float = 35.0, **limits: float) -> "LineExtractor":
+                   carpet_rise: float = 35.0, **options: Any) -> "LineExtractor":
         """An extractor with the "white between green" test for ``camera`` (see :func:`line_run_limits`),
         the min-channel white test, no opening (which would erase far lines one pixel thick) and
-        a halo of ``halo_blocks`` around what the test rejects, and the visible ground reported."""
-        return cls(runs=line_run_limits(camera, **limits), white_test=white_test, open_px=open_px,
-                   halo_blocks=halo_blocks, visible_grow_px=visible_grow_px, carpet_blocks=carpet_blocks,
-                   carpet_rise=carpet_rise)
+        a halo of ``halo_blocks`` around what the test rejects, and the visible ground reported.
+
+        ``options`` are any other declared options (:func:`describe_options`); ``factor``,
+        ``slack_px``, ``max_range_m`` and ``step`` are accepted for ``run_factor``,
+        ``run_slack_px``, ``run_range_m`` and ``run_step``.
+
+        Raises
+        ------
+        MapmatchError
+            On an unknown option or a value outside its declaration.
+        """
+        for old, new in (("factor", "run_factor"), ("slack_px", "run_slack_px"), ("max_range_m", "run_range_m"),
+                         ("step", "run_step")):
+            if old in options:
+                options[new] = options.pop(old)
+        unknown = sorted(set(options) - set(fields_of(cls)))
+        if unknown:
+            raise MapmatchError(f"unknown line extractor option(s) {', '.join(unknown)}; known: "
+                                f"{', '.join(fields_of(cls))}")
+        ext = cls(white_test=white_test, open_px=open_px, halo_blocks=halo_blocks, visible_grow_px=visible_grow_px,
+                  carpet_blocks=carpet_blocks, carpet_rise=carpet_rise, **options)
+        runs = line_run_limits(camera, line_width_m=ext.line_width_m, factor=ext.run_factor,
+                               slack_px=ext.run_slack_px, max_range_m=ext.run_range_m, step=ext.run_step)
+        return replace(ext, runs=runs)
 
     def extract(self, image: np.ndarray) -> FeaturePixels:
         """Line pixels of a BGR image, shape (height, width, 3), uint8.
@@ -204,21 +245,28 @@ class LineExtractor:
             image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
         # cv2.inRange and friends: one C pass each, far cheaper than numpy boolean algebra
-        green = cv2.inRange(hsv, (self.green_hue[0], self.green_min_sat, 25), (self.green_hue[1], 255, 255))
+        green = cv2.inRange(hsv, (self.green_hue[0], self.green_min_sat, self.green_min_value),
+                            (self.green_hue[1], 255, 255))
         small = green[::4, ::4]
         if cv2.countNonZero(small) < self.min_green_fraction * small.size:
             raise NoFeaturesError("no green field in view: cannot find line pixels")
         white = self._white(image, hsv, small > 0, green)
+        boundary = field_mask = None
         if self.field_hull:
-            white = cv2.bitwise_and(white, self._field_mask(green))
+            field_mask, boundary = self._field_mask(green)
+            white = cv2.bitwise_and(white, field_mask)
         if self.runs is not None:
-            white = self._between_green(green, white, self.runs, self.halo_blocks)
+            white = self._between_green(green, white, self.runs, self.halo_blocks, self.upright, field_mask,
+                                        self.halo_min_blocks)
         if self.open_px > 1:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
+        if self.min_extent_px > 1:
+            white = _without_specks(white, self.min_extent_px)
         pts = cv2.findNonZero(white)
         if pts is None:
             raise NoFeaturesError("no line pixels found in the image")
-        return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0, self._visible(green, white))
+        return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0, self._visible(green, white),
+                             boundary=boundary)
 
     def _visible(self, green: np.ndarray, lines: np.ndarray) -> np.ndarray | None:
         """Pixels showing the field's ground: carpet or paint, grown by ``visible_grow_px``
@@ -237,11 +285,16 @@ class LineExtractor:
         if self.white_test == "min_channel":
             m = _min_channel(image)
             carpet_m = _median_u8(m[::4, ::4][carpet])
+            out = None
             if self.carpet_blocks:
                 levels = self._block_levels(m, green, carpet_m)
                 if levels is not None:
-                    return cv2.compare(m, levels, cv2.CMP_GE)
-            return cv2.inRange(m, int(self._paint_level(carpet_m)), 255)
+                    out = cv2.compare(m, levels, cv2.CMP_GE)
+            if out is None:
+                out = cv2.inRange(m, int(self._paint_level(carpet_m)), 255)
+            if self.paint_max_sat < 255:
+                out = cv2.bitwise_and(out, cv2.inRange(hsv[:, :, 1], 0, self.paint_max_sat))
+            return out
         carpet_v = _median_u8(hsv[::4, ::4, 2][carpet])  # a 1/16 sample is plenty
         # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
         # brighter (a bright carpet leaves little room below 255 for light-grey paint)
@@ -251,11 +304,13 @@ class LineExtractor:
     def _paint_level(self, carpet_m: float | np.ndarray) -> float | np.ndarray:
         """Least min-channel value of paint over carpet of min-channel ``carpet_m`` (a number
         or an array of them; the callers truncate it to an integer level)."""
-        return np.minimum(carpet_m + np.maximum(15.0, self.min_channel_margin * (255.0 - carpet_m)), 250.0)
+        return np.minimum(carpet_m + np.maximum(self.min_channel_floor, self.min_channel_margin * (255.0 - carpet_m)),
+                          250.0)
 
     def _block_levels(self, m: np.ndarray, green: np.ndarray, carpet_m: float) -> np.ndarray | None:
         """Per-pixel paint levels (uint8, ``m``'s shape) where some block's carpet is brighter
-        than ``carpet_m`` by more than ``carpet_rise``; None when none is (one level serves)."""
+        than ``carpet_m`` by more than ``carpet_rise`` (or darker by more than ``carpet_fall``);
+        None when none is (one level serves)."""
         H, W = m.shape
         bw = int(self.carpet_blocks)
         bh = max(1, round(bw * H / W))
@@ -264,14 +319,20 @@ class LineExtractor:
         # the mean min-channel of a block's carpet pixels, where a quarter of the block is carpet
         enough = g >= 0.25 * 255
         local = np.where(enough, 255.0 * on_carpet / np.maximum(g, 1.0), carpet_m)
-        risen = local > carpet_m + self.carpet_rise
-        if not risen.any():
+        own = local > carpet_m + self.carpet_rise
+        if self.carpet_fall is not None:
+            own |= local < carpet_m - self.carpet_fall
+        if not own.any():
             return None
-        level = self._paint_level(np.where(risen, local, carpet_m)).astype(np.uint8)  # truncated, as int() does
+        level = self._paint_level(np.where(own, local, carpet_m)).astype(np.uint8)  # truncated, as int() does
+        if self.carpet_fall is not None:  # a smooth level: a shadow's edge is no step of the threshold
+            return cv2.resize(level, (W, H), interpolation=cv2.INTER_LINEAR)
         return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST)
 
     @staticmethod
-    def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0) -> np.ndarray:
+    def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0,
+                       upright: str = "carpet_ends", field_mask: np.ndarray | None = None,
+                       halo_min: int = 1) -> np.ndarray:
         """``white`` without the pixels that are not on a short white run between green.
 
         Tested on ``k × k`` blocks (``k = runs.step``): a block is white (green) when any of
@@ -279,8 +340,12 @@ class LineExtractor:
         longer than a line can be at that row and both blocks that end the run hold carpet
         (or lie beyond the image), or when that holds for its horizontal run and its
         vertical run, however long, ends in carpet both ways: an ad's shape ends at the
-        board's colour, a robot's leg at a grey joint. Blocks within ``halo`` blocks of a
-        rejected white block are dropped too.
+        board's colour, a robot's leg at a grey joint. With ``upright="line_ends"`` that
+        vertical run may also end at a line across the view (the blocks the first test
+        passed) or at the field's boundary (outside ``field_mask``): a touch line seen along
+        its length meets the far line, behind which the room's white begins. Blocks within
+        ``halo`` blocks of a rejected white region of at least ``halo_min`` blocks are
+        dropped too.
         """
         H, W = green.shape
         k, r0 = runs.step, runs.row0
@@ -289,12 +354,24 @@ class LineExtractor:
         w, g = _pool(white[r0:], k), _pool(green[r0:], k)
         short_v, ends_v = line_runs(w, g, runs.vertical[: len(w)], 0)
         short_h, ends_h = line_runs(w, g, runs.horizontal[: len(w)], 1)
+        across = w & short_v & ends_v
+        if upright == "line_ends":
+            # the upright run's ends, with the lines across the view and the field's edge counting as carpet
+            stop = g | across
+            if field_mask is not None:
+                stop |= ~_pool(field_mask[r0:], k)
+            _, ends_v = line_runs(w & ~across, stop, runs.vertical[: len(w)], 0)
         # a line across the view is a short vertical run; a line along it (upright in the
         # image) a short horizontal run whose long vertical run still ends in carpet, where
         # a robot's leg, as upright and as thin, ends at a grey knee or foot
-        ok = w & ((short_v & ends_v) | (short_h & ends_h & ends_v))
+        ok = across | (w & short_h & ends_h & ends_v)
         if halo > 0:
             rejected = (w & ~ok).astype(np.uint8)
+            if halo_min > 1:  # the blocks where two lines cross fail alone; a robot's body is a region
+                n, labels, stats, _ = cv2.connectedComponentsWithStats(rejected, connectivity=8)
+                big = stats[:, cv2.CC_STAT_AREA] >= halo_min
+                big[0] = False
+                rejected = big[labels].astype(np.uint8)
             ok &= cv2.dilate(rejected, np.ones((2 * halo + 1, 2 * halo + 1), np.uint8)) == 0
         keep = np.zeros((H, W), np.uint8)
         # each block's verdict covers its k × k pixels of the full-resolution mask
@@ -302,19 +379,78 @@ class LineExtractor:
         keep[r0:] = block[: H - r0, :W]
         return cv2.bitwise_and(white, keep)
 
-    @staticmethod
-    def _field_mask(green: np.ndarray) -> np.ndarray:
-        """Convex hull of the green region (found on a 4× smaller mask for speed), as a 0/255 mask."""
+    def _field_mask(self, green: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The field mask (0/255, the image's size) and its top edge as a polyline of pixels.
+
+        ``boundary="hull"``: the convex hull of the green region (found on a 4× smaller mask
+        for speed). ``"columns"``: in each column of that mask, the carpet from the bottom up
+        to its first gap of non-green longer than ``boundary_gap`` of the height (lines and
+        a robot's feet are shorter gaps; the room above the carpet is not green), and the
+        convex hull of those columns (a robot standing in front of the carpet's edge
+        interrupts a few columns; the hull spans them).
+        """
         small = cv2.resize(green, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
         small = cv2.morphologyEx(small, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        # the hull of a region is the hull of its outer boundary: far fewer points than its pixels
-        contours, _ = cv2.findContours(small, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         mask = np.zeros(green.shape, np.uint8)
-        if not contours:
-            return mask
-        hull = cv2.convexHull(np.concatenate([c.reshape(-1, 2) for c in contours]) * 4 + 2)
-        cv2.fillConvexPoly(mask, hull.astype(np.int32), 255)
-        return cv2.bitwise_or(mask, green)
+        if self.boundary == "columns":
+            pts = _carpet_tops(small > 127, max(1, int(round(self.boundary_gap * small.shape[0]))))
+        else:
+            # the hull of a region is the hull of its outer boundary: far fewer points than its pixels
+            contours, _ = cv2.findContours(small, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            pts = np.concatenate([c.reshape(-1, 2) for c in contours]) if contours else np.zeros((0, 2), np.int32)
+        if len(pts) == 0:
+            return mask, None
+        # the small mask's cells to full-size pixels (their centres), its edge cells to the image's edge
+        full = pts * 4 + 2
+        for axis, n_small, n_full in ((0, small.shape[1], green.shape[1]), (1, small.shape[0], green.shape[0])):
+            full[pts[:, axis] == 0, axis] = 0
+            full[pts[:, axis] == n_small - 1, axis] = n_full - 1
+        hull = cv2.convexHull(full.astype(np.int32)).reshape(-1, 2)
+        cv2.fillConvexPoly(mask, hull, 255)
+        return cv2.bitwise_or(mask, green), _top_edge(hull, green.shape[0])
+
+
+def describe_options() -> list[dict[str, Any]]:
+    """Every declared option of :class:`LineExtractor`: name, default, type, unit, valid values, meaning."""
+    return describe(LineExtractor)
+
+
+def _carpet_tops(green: np.ndarray, gap: int) -> np.ndarray:
+    """Per column of a bool mask, the topmost green cell reached from the bottom without a
+    non-green gap longer than ``gap``; as ``(col, row)`` points with the bottom corners, shape (k, 2)."""
+    rows, cols = green.shape
+    run = np.zeros(cols, np.int64)
+    alive = np.ones(cols, bool)
+    top = np.full(cols, -1, np.int64)
+    for r in range(rows - 1, -1, -1):
+        g = green[r]
+        run = np.where(g, 0, run + 1)
+        alive &= run <= gap
+        top = np.where(alive & g, r, top)
+    c = np.nonzero(top >= 0)[0]
+    if len(c) == 0:
+        return np.zeros((0, 2), np.int64)
+    # the hull's base: the bottom corners under the outermost carpet columns
+    base = np.array([[c[0], rows - 1], [c[-1], rows - 1]])
+    return np.vstack([np.column_stack([c, top[c]]), base])
+
+
+def _top_edge(hull: np.ndarray, height: int) -> np.ndarray:
+    """The part of a convex hull's outline above its bottom rows, left to right, shape (k, 2)."""
+    h = hull[np.argsort(hull[:, 0], kind="stable")]
+    upper = [p for p in h if p[1] < height - 4]
+    return np.asarray(upper, float).reshape(-1, 2) if len(upper) > 1 else h.astype(float)
+
+
+def _without_specks(mask: np.ndarray, extent: int) -> np.ndarray:
+    """``mask`` (0/255) without its 8-connected blobs whose bounding box is under ``extent``
+    pixels both ways."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    small = (stats[:, cv2.CC_STAT_WIDTH] < extent) & (stats[:, cv2.CC_STAT_HEIGHT] < extent)
+    small[0] = True  # the background
+    if not small[1:].any():
+        return mask
+    return np.where(small[labels], 0, mask).astype(np.uint8)
 
 
 def _min_channel(image: np.ndarray) -> np.ndarray:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import math
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -9,7 +12,8 @@ import numpy as np
 from mapmatch.cache import MapCache
 from mapmatch.geometry import Camera, load_camera
 from mapmatch.features import Downsampled
-from mapmatch.errors import PluginError
+from mapmatch.errors import MapmatchError, PluginError
+from mapmatch.params import describe, fields_of
 from mapmatch.heading import HoughHeading
 from mapmatch.levelling import LineLevelling
 from mapmatch.matcher import Matcher, MatchSettings
@@ -29,8 +33,14 @@ PRESETS: dict[str, dict[str, Any]] = {
         "map": {"search_margin_m": 0.3, "goal_frame": True},
         # a block of carpet far brighter than the image's (seen through a goal's net, a sunlit
         # patch) is judged against itself: its brightest texture is not paint
-        "extractor": {"between_green": True, "carpet_blocks": 16},
+        # each block of the image is judged against its own carpet (a far carpet seen at a
+        # grazing angle, a shadow, a sunlit patch); an upright line may end at a line across
+        # the view or the field's edge; the field's edge is found column by column; only a
+        # rejected region of 2 blocks or more (a robot, not a lone block where two lines cross) grows a halo
+        "extractor": {"between_green": True, "carpet_blocks": 16, "carpet_rise": 10.0, "carpet_fall": 10.0,
+                      "upright": "line_ends", "boundary": "columns", "halo_min_blocks": 2},
         "rectifier": {"max_feature_width_m": 0.15},
+        "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
         "heading": {"fit": True, "min_length_px": 20},
         "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
         "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image
@@ -78,8 +88,11 @@ def build_matcher(
     preset: str = "default",
     optimiser: str = "pso",
     make_optimiser: Callable[..., Any],
-    field: str = "spl",
+    field: Any = "spl",
     cache: MapCache | None = None,
+    extractor: Any = None,
+    range_m: float | None = None,
+    **extractor_options: Any,
 ) -> Matcher:
     """A matcher for a soccer field.
 
@@ -93,28 +106,76 @@ def build_matcher(
         Name of the optimiser ``make_optimiser`` builds (selects the preset's options for it).
     make_optimiser : callable, keyword-only
         ``make_optimiser(**options) -> Optimiser``.
-    field : {"spl", "kidsize"}, keyword-only
-        Field model.
+    field : str, path, mapping or FieldModel, keyword-only
+        Field model: ``"spl"`` (today's 9 × 6 m), ``"spl2013"`` (6 × 4 m), ``"kidsize"``, or a
+        ``field.toml`` / ``field.json`` of dimensions (:func:`~mapmatch_soccer_field.field.load_field`).
     cache : MapCache or None, keyword-only
         Where the field's grids are cached on disk (None: built every time).
+    extractor : mapping, path or None, keyword-only
+        Line extractor options (:func:`~mapmatch_soccer_field.extract.describe_options`) as a
+        mapping or a TOML / JSON file of them, over the preset's.
+    range_m : float or None, keyword-only
+        How far from the camera line pixels are used, metres (the rectifier's range and the
+        search's radius; the extractor tests rows half a metre beyond). None: the preset's
+        4.5 m (the paper's), or for the default preset :func:`camera_range_m`.
+    **extractor_options
+        Line extractor options one by one, over ``extractor``'s (the paper preset takes
+        them too: they then replace its colour test's thresholds).
+
+    Raises
+    ------
+    PluginError
+        On an unknown preset.
+    MapmatchError
+        On an unknown extractor option or a value outside its declaration, or a bad field.
     """
     if preset not in PRESETS:
         raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     p = PRESETS[preset]
+    user = {**extractor_file(extractor), **extractor_options}
+    if user:
+        p = {**p, "extractor": {**p["extractor"], **user}}
     model = field_model(field)
+    reach = _range(camera, range_m, p)
+    if reach != _PAPER_RANGE_M:
+        p = {**p, "settings": {**p["settings"], "radius_m": reach},
+             "extractor": {**p["extractor"], "run_range_m": reach + 0.5} if p["extractor"].get("between_green")
+             else p["extractor"]}
     return Matcher(
         camera=camera,
         map_source=FieldMap(model, **p["map"]),
         extractor=_extractor(camera, p),
         tracking_extractor=_tracking_extractor(camera, p),
-        rectifier=GroundRectifier(max_range_m=4.5, **p["rectifier"]),
-        heading=HoughHeading(symmetry_deg=90.0, **p["heading"]),  # the field's lines meet at right angles
+        rectifier=GroundRectifier(max_range_m=reach, **p["rectifier"]),
+        heading=HoughHeading(symmetry_deg=90.0, radius_m=reach, **p["heading"]),  # the lines meet at right angles
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
         settings=MatchSettings(**p["settings"]),
         levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),
         calibration=CALIBRATION,
         cache=cache,
     )
+
+
+_PAPER_RANGE_M = 4.5
+
+
+def camera_range_m(camera: Camera) -> float:
+    """How far a camera's line pixels are used, metres: the paper's 4.5 m for the bench's
+    camera (0.6 m high, fy 320), farther for one that resolves far lines as well there.
+
+    A row of pixels spans ``d² / (h · fy)`` of ground at distance ``d``; the range keeps that
+    span at the bench camera's at 4.5 m: ``4.5 · √(h · fy / 192)``, never below 4.5 m and at
+    most 8 m. A NAO's top camera (0.45 m, fy 598) reaches 5.3 m.
+    """
+    return float(min(8.0, _PAPER_RANGE_M * max(1.0, math.sqrt(camera.height_m * camera.fy / 192.0))))
+
+
+def _range(camera: Camera, range_m: float | None, preset: dict[str, Any]) -> float:
+    if range_m is not None:
+        if isinstance(range_m, bool) or not isinstance(range_m, (int, float)) or not 1.0 <= range_m <= 20.0:
+            raise MapmatchError(f"range_m must be a number of metres in [1, 20], got {range_m!r}")
+        return float(range_m)
+    return camera_range_m(camera) if preset.get("camera_range") else _PAPER_RANGE_M
 
 
 def _extractor(camera: Camera, preset: dict[str, Any], *, tracking: bool = False) -> LineExtractor:
@@ -125,7 +186,7 @@ def _extractor(camera: Camera, preset: dict[str, Any], *, tracking: bool = False
     if tracking:
         opts.update(preset.get("tracking_extractor", {}))
     if not opts.pop("between_green", False):
-        return LineExtractor()
+        return LineExtractor(**opts)
     return LineExtractor.for_camera(camera, **opts)
 
 
@@ -135,15 +196,56 @@ def _tracking_extractor(camera: Camera, preset: dict[str, Any]) -> Downsampled |
     k = preset.get("tracking_downsample")
     if not k or camera.width % k or camera.height % k:
         return None
-    return Downsampled(_extractor(camera.scaled(k), preset, tracking=True), factor=k)
+    # pixel sizes count pixels of the image the extractor sees: the shrunk one's are k times fewer
+    px = {n for n, spec in fields_of(LineExtractor).items() if spec.unit == "px"}
+    small = {**preset, "extractor": {key: (max(1, round(v / k)) if isinstance(v, int) else v / k)
+                                          if key in px and isinstance(v, (int, float)) and v and key != "run_step"
+                                          else v for key, v in preset["extractor"].items()}}
+    return Downsampled(_extractor(camera.scaled(k), small, tracking=True), factor=k)
+
+
+def extractor_file(spec: Any) -> dict[str, Any]:
+    """Line extractor options from a mapping or a TOML / JSON file of them (None: none).
+
+    Raises
+    ------
+    MapmatchError
+        When the file cannot be read or parsed, or it does not hold a table.
+    """
+    if spec is None:
+        return {}
+    if isinstance(spec, dict):
+        data = dict(spec)
+    else:
+        path = Path(spec)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise MapmatchError(f"cannot read extractor options {str(spec)!r}: {exc}") from None
+        try:
+            if path.suffix.lower() == ".json":
+                data = json.loads(text)
+            else:
+                try:
+                    import tomllib
+                except ImportError:  # pragma: no cover - Python 3.10
+                    import tomli as tomllib
+                data = tomllib.loads(text)
+        except ValueError as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
+            raise MapmatchError(f"extractor options {path} cannot be parsed: {exc}") from None
+        if not isinstance(data, dict):
+            raise MapmatchError(f"extractor options {path} must hold a table of options")
+    return {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()}
 
 
 def render(camera: Any, *, x: float, y: float, heading_deg: float, rng: Any = None,
-           field: str = "spl", **scene: Any) -> np.ndarray:
+           field: Any = "spl", extractor: Any = None, **scene: Any) -> np.ndarray:
     """Render a camera frame of the field (BGR uint8); ``scene`` options go to
-    :class:`~mapmatch_soccer_field.sim.Scene`."""
+    :class:`~mapmatch_soccer_field.sim.Scene` (the locator's extractor options, which the
+    command line passes to every command alike, are not the renderer's and are left out)."""
     from .sim import Scene, render_frame
 
+    scene = {k: v for k, v in scene.items() if k not in _EXTRACTOR_OPTIONS}
     return render_frame(field_model(field), load_camera(camera), x=x, y=y, heading_deg=heading_deg,
                         scene=Scene(**scene) if scene else None, rng=rng)
 
@@ -152,12 +254,13 @@ SAMPLE_POSE = (1.85, -1.10, 35.0)
 SAMPLE_PRIOR_ERROR_DEG = 8.0
 
 
-def sample(*, rng: Any = 0, field: str = "spl") -> SampleFrame:
-    """The built-in demo frame: a fixed pose with a compass prior 8° off."""
+def sample(*, rng: Any = 0, field: Any = "spl", **options: Any) -> SampleFrame:
+    """The built-in demo frame: a fixed pose with a compass prior 8° off (``options``, the
+    locator's, are handed on to it)."""
     cam = default_camera()
     x, y, h = SAMPLE_POSE
     img = render(cam, x=x, y=y, heading_deg=h, rng=rng, field=field)
-    return SampleFrame(img, cam, x, y, h, h + SAMPLE_PRIOR_ERROR_DEG, {"field": field})
+    return SampleFrame(img, cam, x, y, h, h + SAMPLE_PRIOR_ERROR_DEG, {"field": field, **options})
 
 
 def _bench(argv: list[str]) -> int:
@@ -165,6 +268,20 @@ def _bench(argv: list[str]) -> int:
     from .bench import main
 
     return main(argv)
+
+
+_EXTRACTOR_OPTIONS = {n for n in fields_of(LineExtractor) if n != "runs"} | {"extractor"}
+
+# the plugin's options (Locator keywords, -O KEY=VALUE): the field, and every declared option of
+# the line extractor with its unit and valid values
+OPTIONS: dict[str, str] = {
+    "field": "field model: spl (today's 9 × 6 m, default), spl2013 (6 × 4 m), kidsize, or a field.toml / .json",
+    "extractor": "line extractor options: a TOML / JSON file (or a mapping) of the options below",
+    "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "
+               "that resolves far lines well: 4.5·√(height·fy / 192), at most 8)",
+    **{d["name"]: f"line extractor: {d['doc']} ({d['valid']}; preset default {d['default']!r})"
+       for d in describe(LineExtractor)},
+}
 
 
 @hookimpl
@@ -177,7 +294,7 @@ def mapmatch_maps():
         render=render,
         sample=sample,
         presets=tuple(PRESETS),
-        options={"field": "field model: spl (default) or kidsize"},
+        options=OPTIONS,
         bench=_bench,
         tracker=TRACKER,
         map_cache=True,

@@ -224,7 +224,7 @@ def test_default_preset_judges_carpet_per_block_in_the_global_look_only():
     from mapmatch.locator import Locator
 
     m = Locator("soccer_field", camera=CAM, preset="default").matcher
-    assert m.extractor.carpet_blocks == 16 and m.extractor.carpet_rise == 35.0
+    assert m.extractor.carpet_blocks == 16 and m.extractor.carpet_rise == 10.0 and m.extractor.carpet_fall == 10.0
     assert m.tracking_extractor.inner.carpet_blocks is None  # the tracked frames' look
     assert Locator("soccer_field", camera=CAM, preset="paper").matcher.extractor.carpet_blocks is None
 
@@ -242,3 +242,45 @@ def test_line_runs_take_any_integer_limit_and_truthy_masks():
         assert all(np.array_equal(a, b) for a, b in zip(line_runs(w, g, lim, 1), want))
     with pytest.raises(ValueError, match="limit has shape"):
         line_runs(np.zeros((3, 4), bool), np.zeros((3, 4), bool), np.ones(2, np.int16), 0)
+
+
+def test_yuv422_frames_are_read_as_the_nao_delivers_them():
+    from mapmatch.imageio import check_image, yuv422_to_bgr
+
+    img = _frame()
+    b, g, r = (img[:, :, i].astype(float) for i in range(3))
+    # BT.601 studio range, as a camera's YUYV 4:2:2 holds it: Y per pixel, U and V per pair
+    y = 16 + 0.257 * r + 0.504 * g + 0.098 * b
+    u = 128 - 0.148 * r - 0.291 * g + 0.439 * b
+    v = 128 + 0.439 * r - 0.368 * g - 0.071 * b
+    packed = np.empty((480, 640, 2), np.uint8)
+    packed[:, :, 0] = np.rint(y)
+    packed[:, 0::2, 1] = np.rint(u.reshape(480, 320, 2).mean(axis=2))
+    packed[:, 1::2, 1] = np.rint(v.reshape(480, 320, 2).mean(axis=2))
+    bgr = check_image(packed)
+    assert bgr.shape == img.shape and np.array_equal(bgr, yuv422_to_bgr(packed))
+    assert np.abs(bgr.astype(int) - img.astype(int)).mean() < 4  # the chroma halved, little else
+    a = LineExtractor.for_camera(CAM).extract(img).mask
+    b = LineExtractor.for_camera(CAM).extract(bgr).mask
+    assert (a & b).sum() > 0.95 * a.sum()
+
+
+def test_every_threshold_is_a_declared_option_reachable_from_the_locator(tmp_path):
+    from mapmatch.locator import Locator
+    from mapmatch_soccer_field.extract import describe_options
+
+    opts = {d["name"]: d for d in describe_options()}
+    assert {"min_channel_margin", "carpet_blocks", "boundary", "upright", "run_factor", "paint_max_sat"} <= set(opts)
+    assert opts["run_slack_px"]["unit"] == "px" and opts["line_width_m"]["unit"] == "m"
+    loc = Locator("soccer_field", camera=CAM, min_channel_margin=0.3, run_slack_px=4.0, cache=False)
+    assert loc.matcher.extractor.min_channel_margin == 0.3 and loc.matcher.extractor.run_slack_px == 4.0
+    # the tracked frames' half-size look counts pixels of the half-size image
+    assert loc.matcher.tracking_extractor.inner.run_slack_px == 2.0
+    cfg = tmp_path / "lines.toml"
+    cfg.write_text('min_channel_margin = 0.25\nboundary = "hull"\n', encoding="utf-8")
+    loc = Locator("soccer_field", camera=CAM, extractor=str(cfg), cache=False)
+    assert loc.matcher.extractor.min_channel_margin == 0.25 and loc.matcher.extractor.boundary == "hull"
+    with pytest.raises(MapmatchError, match="min_channel_margin must be a number in \\[0, 1\\]"):
+        Locator("soccer_field", camera=CAM, min_channel_margin=2.0, cache=False)
+    with pytest.raises(MapmatchError, match="has no option"):
+        Locator("soccer_field", camera=CAM, min_chanel_margin=0.3, cache=False)

@@ -129,7 +129,8 @@ def test_input_image_is_not_modified(frames):
     [
         (np.zeros((480, 640, 3), np.int32), ImageError, "unsupported dtype int32"),
         (np.zeros((240, 320, 3), np.uint8), ImageError, "image is 320×240 but the camera is 640×480"),
-        (np.zeros((480, 640, 2), np.uint8), ImageError, "must have shape"),
+        (np.zeros((480, 640, 5), np.uint8), ImageError, "must have shape"),
+        (np.zeros((480, 639, 2), np.uint8), ImageError, "image is 639×480|even width"),
         (np.full((480, 640, 3), np.nan), ImageError, "NaN"),
         ("frame.png", ImageError, "numpy array"),
         (np.zeros((0, 640, 3), np.uint8), ImageError, "empty"),
@@ -190,15 +191,15 @@ def _without_second_look(loc):
 
 
 @pytest.mark.parametrize("x, y, h, tilt, roll", [
-    (3.48196, -0.79855, 157.054, 32.0, 0.0),
-    (3.05545, -0.617986, 157.054, 32.0, 0.0),
+    (2.87154, -1.15146, 155.888, 32.0, 0.0),
+    (3.06543, -0.32323, 161.031, 32.0, 0.0),
     (3.05545, -0.617986, 157.054, 32.5, -1.0),
 ])
 def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):
     """A near line and far, unsquared lines: the levelling sees no right angle, the 2–2.5°
-    of unannounced tilt stretch the top view and the first look is unsure, metres off (or,
-    in the first case, 8 cm off with the tilt taken for a roll); the second look, rectified
-    1.5° more tilted, finds the camera and its tilt, sure of it — within 2000 evaluations."""
+    of unannounced tilt stretch the top view and the first look is unsure, metres off (the
+    poses are ones where it is); the second look, rectified 1.5° more tilted, finds the
+    camera and its tilt, sure of it — within 2000 evaluations."""
     loc = Locator("soccer_field")
     img = render(loc.camera.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=0)
     first = _without_second_look(loc).locate(img, heading_deg=h + 5, rng=0)

@@ -32,6 +32,7 @@ __all__ = [
     "FeatureExtractor",
     "PerspectiveRectifier",
     "HeadingEstimator",
+    "HeadingCandidates",
     "Levelling",
     "Optimiser",
     "Capabilities",
@@ -58,12 +59,16 @@ class FeaturePixels:
         ``mask`` and ``visible`` are this many times smaller than the image: each of
         their pixels covers a ``scale × scale`` block (a shrunk look,
         :class:`~mapmatch.downsampling.Downsampled`). ``uv`` is always in image pixels.
+    boundary : ndarray of float, shape (k, 2), or None
+        The field's boundary as the extractor found it, a polyline of image pixels (for
+        display and debugging); None: not found or not reported.
     """
 
     uv: np.ndarray
     mask: np.ndarray | None = None
     visible: np.ndarray | None = None
     scale: int = 1
+    boundary: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -168,6 +173,16 @@ class HeadingEstimator(Protocol):
 
     def estimate(self, top: TopView, prior_deg: float) -> HeadingEstimate:
         """The heading of the camera whose top view is ``top``, given a prior in degrees."""
+        ...
+
+
+@runtime_checkable
+class HeadingCandidates(HeadingEstimator, Protocol):
+    """A heading estimator that also says which headings a view allows without a prior (no
+    compass): soccer's line heading, ``k·90° − angle`` for every ``k``."""
+
+    def candidates(self, top: TopView) -> np.ndarray:
+        """Every heading (degrees, shape (k,)) the view's lines allow; empty when none does."""
         ...
 
 

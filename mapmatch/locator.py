@@ -107,7 +107,7 @@ class Locator:
         """
         return TrackerConfig().with_values(**{**self.plugin.tracker, **options})
 
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
                attitude_deg: tuple[float, float] | None = None, attitude_sigma_deg: float = 0.5) -> LocateResult:
         """Locate the camera in one image.
 
@@ -115,8 +115,11 @@ class Locator:
         ----------
         image : ndarray, shape (height, width, 3)
             BGR uint8 camera image of the camera's size (not modified).
-        heading_deg : float, keyword-only
-            Compass prior, degrees counter-clockwise from the map's +x.
+        heading_deg : float or None, keyword-only
+            Compass prior, degrees counter-clockwise from the map's +x; None: no compass
+            (soccer_field: every heading the view's lines allow is searched; the answer and
+            its twin under the field's half turn come back as ``hypotheses`` of equal weight,
+            with ``ambiguous == "symmetry"``). A plugin whose matcher needs a compass raises.
         rng : int, Generator or None, keyword-only
             Seed of the optimiser; the same seed gives the same answer.
         attitude_deg : (tilt_deg, roll_deg) or None, keyword-only
@@ -166,7 +169,7 @@ class Locator:
         return {"type": "Feature", "geometry": {"type": "Point", "coordinates": [d["lon"], d["lat"]]},
                 "properties": props}
 
-    def trace(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def trace(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
               record: bool = True, **search: Any) -> tuple[LocateResult, Trace]:
         """Like :meth:`locate`, also returning each stage's output (features, top view, swarm).
 

@@ -48,6 +48,9 @@ class Hypothesis:
         the nominal camera).
     polished : bool
         Whether a polish (a local refinement of the full pose) found it.
+    weight : float or None
+        Its share of the belief among a result's ``hypotheses`` (the map's symmetric twins
+        share it equally); None: not weighed.
     """
 
     x: float
@@ -57,6 +60,7 @@ class Hypothesis:
     rank: float | None = None
     attitude: AttitudeCorrection | None = None
     polished: bool = False
+    weight: float | None = None
 
     @property
     def order(self) -> float:
@@ -64,8 +68,12 @@ class Hypothesis:
         return self.score if self.rank is None else self.rank
 
     def to_dict(self) -> dict[str, float]:
-        """``x``, ``y``, ``heading_deg`` and ``score`` as a JSON-ready mapping."""
-        return {"x": self.x, "y": self.y, "heading_deg": self.heading_deg, "score": self.score}
+        """``x``, ``y``, ``heading_deg`` and ``score`` (and ``weight``, when weighed) as a
+        JSON-ready mapping."""
+        d = {"x": self.x, "y": self.y, "heading_deg": self.heading_deg, "score": self.score}
+        if self.weight is not None:
+            d["weight"] = self.weight
+        return d
 
 
 @dataclass(frozen=True)
@@ -110,6 +118,14 @@ class LocateResult:
     protection_radius_m : float or None
         The radius the position error exceeds with probability at most 1 %, metres: a few σ
         of the covariance for a confident answer, the map's diagonal for any other.
+    hypotheses : tuple of Hypothesis
+        Without a compass on a symmetric map: the answer and its twins (a soccer field's
+        ``(−x, −y, h + 180°)``), of equal weight; empty otherwise (a tracker's: every live
+        hypothesis).
+    ambiguous : str or None
+        ``"symmetry"``: the pose is known only up to the map's symmetry (``hypotheses`` holds
+        the twins; ``confidence`` and ``confident`` judge the answer up to that symmetry,
+        against rivals elsewhere); None: not ambiguous.
     extra : dict
         Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps).
     """
@@ -131,6 +147,8 @@ class LocateResult:
     found: bool = True
     evidence: Any = None
     protection_radius_m: float | None = None
+    hypotheses: tuple[Hypothesis, ...] = ()
+    ambiguous: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:

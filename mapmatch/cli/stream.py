@@ -45,14 +45,14 @@ def _check(args: argparse.Namespace) -> None:
         raise MapmatchError("give either --images or --bag, not both")
     if args.image is not None:
         raise MapmatchError("give either --image or a stream (--images, --bag), not both")
+    if args.debug_image is not None:
+        raise MapmatchError("--debug-image is for one --image, not a stream")
     if args.bag is not None and args.image_topic is None:
         raise MapmatchError("--bag needs --image-topic")
     if args.bag is None:
         for flag in ("image_topic", "odom_topic", "imu_topic", "camera_info_topic"):
             if getattr(args, flag) is not None:
                 raise MapmatchError(f"--{flag.replace('_', '-')} needs --bag")
-    if args.heading_deg is None and args.frame_data is None:
-        raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required with a stream")
 
 
 def _check_outputs(args: argparse.Namespace) -> None:

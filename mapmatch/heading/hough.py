@@ -61,6 +61,15 @@ class HoughHeading:
         heading = wrap_deg(k * self.symmetry_deg - angle)
         return HeadingEstimate(heading, "hough", angle, length)
 
+    def candidates(self, top: TopView) -> np.ndarray:
+        """Every heading the longest line allows without a prior: ``k·symmetry − angle`` for
+        each ``k`` around the circle, degrees in (−180, 180], shape (k,); empty without a line."""
+        line = self.longest_line(top.points)
+        if line is None:
+            return np.zeros(0)
+        n = max(1, int(round(360.0 / self.symmetry_deg)))
+        return np.array([wrap_deg(k * self.symmetry_deg - line[0]) for k in range(n)], float)
+
     def longest_line(self, points: np.ndarray) -> tuple[float, float] | None:
         """Angle (degrees in [0, 180), camera ground frame) and length (cells) of the longest line."""
         img, inside = point_raster(points, cell_m=self.cell_m, radius_cells=int(round(self.radius_m / self.cell_m)))

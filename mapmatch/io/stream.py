@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from ..errors import MapmatchError
-from ..sensors import odometry_reading, timestamp_reading
+from ..sensors import head_reading, odometry_reading, timestamp_reading
 from .conventions import UNOBSERVED_VARIANCE
 from .frames import FrameInput
 from .poses import Extrinsics, compose_odometry
@@ -38,7 +38,7 @@ class StreamLocator:
         The tracker's options (default: the plugin's calibrated ones).
     heading_deg : float or None, keyword-only
         The compass prior of every frame without its own (with ``track``: of the first
-        frame, and of a lost track, only).
+        frame, and of a lost track, only); None: no compass.
     attitude : dict, keyword-only
         ``attitude_deg`` / ``attitude_sigma_deg`` for every frame (an IMU's fixed reading).
     seed : int, keyword-only
@@ -107,10 +107,15 @@ class StreamLocator:
                 where["stamp"] = timestamp_reading(data["timestamp"])  # the log's clock, when the frame has none
             image = frame.image()
             kw = {**self.attitude, **{k: data[k] for k in ("attitude_deg", "attitude_sigma_deg") if k in data}}
+            yaw = 0.0
+            if data.get("head_deg") is not None:  # the head's joints turn the calibrated mount
+                if data.get("attitude_deg") is not None:
+                    raise MapmatchError(f"frame {frame.index}: give head_deg or attitude_deg, not both")
+                kw["attitude_deg"], yaw = head_reading(self.locator.camera, data["head_deg"])
+                if data.get("heading_deg") is not None:
+                    data["heading_deg"] = float(data["heading_deg"]) + yaw  # the body's compass → the camera's
             if self.tracker is None:
-                heading = data.get("heading_deg", self.heading_deg)
-                if heading is None:
-                    raise MapmatchError(f"frame {frame.index} has no compass reading (heading_deg) to locate with")
+                heading = data.get("heading_deg", self.heading_deg)  # None: no compass
                 res = self.locator.locate(image, heading_deg=heading, rng=(self.seed, frame.index), **kw)
             else:
                 # without a compass reading per frame the prior seeds the track and the track carries

@@ -11,6 +11,7 @@ import copy
 import inspect
 import time
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, Callable
 
 import numpy as np
@@ -31,6 +32,7 @@ from ..search import OptimiseResult, ParticleSwarm, clip_box, heading_lattice, s
 from ..sensors import attitude_reading as attitude_reading_checked
 from ..uncertainty import Calibration, Uncertainty, peak_covariance
 from .assemble import assemble_result, confidence_of_hypotheses, second_of
+from .compassless import candidate_headings, with_twins
 from .observation import Look, Observation, Trace, checked_attitude, tilted
 from .evidence import gather_evidence
 from .refine import Polished, Refiner, with_position_prior
@@ -114,7 +116,7 @@ class Matcher:
         view.refiner = Refiner(self.camera, self.grid, self.fine_grid, view.settings)
         return view
 
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
                attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run`."""
         return self.run(image, heading_deg=heading_deg, rng=rng, attitude_reading=attitude_reading)[0]
@@ -123,7 +125,7 @@ class Matcher:
         self,
         image: np.ndarray,
         *,
-        heading_deg: float,
+        heading_deg: float | None,
         rng: Any = None,
         record: bool = False,
         box: np.ndarray | None = None,
@@ -140,8 +142,12 @@ class Matcher:
         ----------
         image : ndarray, shape (height, width[, 3])
             The camera image (BGR uint8, or as :func:`~mapmatch.imageio.check_image` accepts).
-        heading_deg : float, keyword-only
-            Compass prior, degrees counter-clockwise from +x.
+        heading_deg : float or None, keyword-only
+            Compass prior, degrees counter-clockwise from +x; None (no compass): every
+            heading the view's lines allow is searched (half a turn of them on a map that is
+            its own image under a half turn), and the answer's twins under the map's
+            symmetries come back as equal ``hypotheses`` with ``ambiguous`` set
+            (:func:`~mapmatch.matcher.compassless.with_twins`).
         rng : seed or Generator, keyword-only
             Randomness of the optimiser.
         record : bool, keyword-only
@@ -172,17 +178,48 @@ class Matcher:
         MapmatchError
             On a bad ``attitude_reading``.
         """
-        prior = finite_heading(heading_deg)
+        prior = None if heading_deg is None else finite_heading(heading_deg)
         obs = observed if observed is not None else self.observe(image, attitude_reading=attitude_reading)
         search = {"box": box, "seeds": seeds, "position_prior": position_prior}
         opti = optimiser if optimiser is not None else self.optimiser
-        passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti, **search)]
+        if prior is None:  # no compass: every heading the lines allow, over half a turn on a symmetric map
+            passes = self._compassless(obs, rng=rng, record=record, optimiser=opti, **search)
+            best = max(passes, key=lambda p: p.hyps[0].order)
+            prior = float(best.hyps[0].heading_deg)
+            passes.remove(best)
+            passes.insert(0, best)
+        else:
+            passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
+                                 **search)]
         if second_look and self._retry_wanted(passes[0], **search):
             try:
                 passes.append(self._second_look(obs, prior, rng=rng, record=record, optimiser=opti))
             except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                 pass
-        return self._finish(passes, obs)
+        result, trace = self._finish(passes, obs)
+        if heading_deg is None:
+            result = with_twins(result, self.symmetries)
+        return result, trace
+
+    @cached_property
+    def symmetries(self) -> tuple[Any, ...]:
+        """The map's rotations onto itself (:func:`~mapmatch.tracking.map_symmetries`: a soccer
+        field's half turn), found once."""
+        from ..tracking.symmetry import map_symmetries  # the tracker's module; it imports no matcher
+
+        return map_symmetries(self.grid)
+
+    def _compassless(self, obs: Observation, *, rng: Any, record: bool, optimiser: Optimiser,
+                     **search: Any) -> list[Look]:
+        """One look per heading the view's lines allow (:func:`candidate_headings`), or a sweep
+        of headings over half a turn (a whole one on a map without a half-turn symmetry)."""
+        half = any(abs(abs(s.angle_deg) - 180.0) < 1e-6 for s in self.symmetries)
+        cands = candidate_headings(self.heading, obs.top, half_turn=half)
+        if len(cands) == 0:
+            return [self._pass(obs, obs.top, obs.attitude, 0.0, rng=rng, record=record, optimiser=optimiser,
+                               sweep_deg=90.0 if half else 180.0, **search)]
+        return [self._pass(obs, obs.top, obs.attitude, float(h), rng=rng, record=record, optimiser=optimiser,
+                           head=HeadingEstimate(float(h), "hough"), **search) for h in cands]
 
     def observe(self, image: np.ndarray, *, attitude: tuple[float, float] | None = None,
                 tracking: bool = False,
@@ -345,21 +382,23 @@ class Matcher:
                           None if top.uv is None else top.uv[keep])
         return top
 
-    def _headings(self, head: HeadingEstimate, prior: float) -> np.ndarray:
+    def _headings(self, head: HeadingEstimate, prior: float, sweep_deg: float | None = None) -> np.ndarray:
         s = self.settings
-        if head.source != "prior" or s.heading_sweep_deg <= 0:
+        sweep = s.heading_sweep_deg if sweep_deg is None else sweep_deg
+        if head.source != "prior" or sweep <= 0:
             return np.array([head.heading_deg])
-        return heading_lattice(prior, s.heading_sweep_deg, s.heading_step_deg)
+        return heading_lattice(prior, sweep, s.heading_step_deg)
 
     def _pass(self, obs: Observation, top: TopView, attitude: tuple[float, float], prior: float, *, rng: Any,
               record: bool, optimiser: Optimiser, box: np.ndarray | None = None, seeds: np.ndarray | None = None,
               position_prior: tuple[float, ...] | None = None, hypotheses: int | None = None,
-              ipm_ms: float = 0.0) -> Look:
-        """One look at the frame: heading, global search and polish of ``top`` (rectified
-        with ``attitude``)."""
+              ipm_ms: float = 0.0, head: HeadingEstimate | None = None, sweep_deg: float | None = None) -> Look:
+        """One look at the frame: heading (``head``, when the caller has it), global search and
+        polish of ``top`` (rectified with ``attitude``); a heading from no line is swept over
+        ``± sweep_deg`` (default: the settings')."""
         t = [time.perf_counter()]
-        head = self.heading.estimate(top, prior)
-        headings = self._headings(head, prior)
+        head = self.heading.estimate(top, prior) if head is None else head
+        headings = self._headings(head, prior, sweep_deg)
         t.append(time.perf_counter())
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
                                           features=obs.features, attitude=attitude)

@@ -140,6 +140,10 @@ class Recovery:
                             doc="a track lost on its score to an unsure answer elsewhere is held as a rival")
     dead_reckon: bool = param(True, bool,
                               doc="a frame without features returns the odometry's prediction (mode 'predict')")
+    unsure_predicts: bool = param(False, bool,
+                                  doc="a lost track whose global search is unsure (not confident) elsewhere "
+                                      "returns the odometry's prediction instead (with dead_reckon): a view of "
+                                      "no line, or of unmapped white, says nothing of where the robot went")
 
 
 @dataclass(frozen=True)

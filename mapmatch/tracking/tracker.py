@@ -41,6 +41,7 @@ from .hypotheses import TrackHypothesis, contested, disambiguated, merged, publi
 from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, MotionLimits,
                        RecheckSchedule, RelocalisationDoubt, fix_attitude, held_rival)
 from .result import TrackResult
+from .start import start_region
 from .symmetry import Symmetry, map_symmetries
 
 __all__ = ["Tracker"]
@@ -79,6 +80,11 @@ class Tracker:
         (:func:`~mapmatch.tracking.map_symmetries`).
     rng : seed or Generator, keyword-only
         Default randomness for steps that pass no ``rng``.
+    start : str, sequence, StartRegion or None, keyword-only
+        Where the track starts (:func:`~mapmatch.tracking.start.start_region`: ``"own_half"``,
+        a box, a start pose): the first global search (and the first after :meth:`reset`)
+        keeps only the hypotheses in it, so that the map's twins are told apart without a
+        compass, as a team's game state tells them. None: no such knowledge.
     **options
         Any option of :class:`~mapmatch.tracking.TrackerConfig` by its flat name (e.g.
         ``lost_score=0.5``), over ``config``.
@@ -91,7 +97,8 @@ class Tracker:
     """
 
     def __init__(self, locator: Any, *, config: TrackerConfig | None = None,
-                 symmetries: Sequence[Symmetry] | None = None, rng: Any = None, **options: Any) -> None:
+                 symmetries: Sequence[Symmetry] | None = None, rng: Any = None, start: Any = None,
+                 **options: Any) -> None:
         if config is None:
             from ..locator import Locator  # the locator module imports this package's config
 
@@ -125,6 +132,7 @@ class Tracker:
         grid = getattr(self.matcher, "grid", None)
         ext = grid.extent if isinstance(grid, MapGrid) else None
         self._diagonal = math.inf if ext is None else float(math.hypot(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))
+        self._start = start_region(start, ext)
         self._fall = FallSearch(c.recovery, c.search.box_m)
         self._memory = AttitudeMemory(c.search, c.attitude)  # outlives reset(): the bias belongs to the sensor
         self._frame = 0
@@ -145,6 +153,7 @@ class Tracker:
         self._schedule = RecheckSchedule(c.recheck)
         self._compass = CompassMonitor()
         self._memory.expected = None
+        self._started = False  # the start region applies until a global search has started a track
 
     @property
     def steps(self) -> int:
@@ -177,8 +186,9 @@ class Tracker:
             The camera image (as :meth:`Locator.locate` accepts).
         heading_deg : float or None, keyword-only
             Compass reading, degrees counter-clockwise from the map's +x; None (or
-            non-finite) when there is none this frame. A global search needs one, or
-            falls back to the last tracked heading.
+            non-finite) when there is none this frame. A global search without one takes
+            the last tracked heading, or without a track searches every heading (the
+            matcher's own search without a compass; the ``start`` region picks the twin).
         odometry : (dx, dy, dtheta_deg) or None, keyword-only
             Motion since the previous frame in the previous robot frame (metres, degrees).
         timestamp : float or None, keyword-only
@@ -206,7 +216,8 @@ class Tracker:
         ------
         MapmatchError
             Bad odometry or attitude reading (or one for a matcher that takes none), or a
-            global search with neither compass nor track; image errors of the matcher,
+            global search with neither compass nor track on a matcher that needs a compass;
+            image errors of the matcher,
             and feature errors while there is no track (with a track and ``dead_reckon``,
             a frame without features returns the prediction). On an error the hypotheses
             keep their odometry prediction (dead reckoning) and the next box is larger.
@@ -247,7 +258,7 @@ class Tracker:
                 return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason="not-found")
             r = nf.result
             return TrackResult(**{**r.__dict__, "timings_ms": {**r.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)},
-                                  "confident": False}, mode="global", reason="not-found", hypotheses=(),
+                                  "confident": False, "hypotheses": ()}, mode="global", reason="not-found",
                                timestamp=timestamp, frame=frame, odometry_rejected=rejected)
         self._misses = 0
         cov = self._reported_covariance(res, mode)
@@ -265,12 +276,12 @@ class Tracker:
         confident = False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven()) \
             else res.confident
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
-        base = {**res.__dict__, "x": float(best.pose[0]), "y": float(best.pose[1]),
+        base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,
                 "protection_radius_m": radius}
-        return TrackResult(**base, mode=mode, reason=reason, hypotheses=self.hypotheses,
-                           predicted=pred, timestamp=timestamp, frame=frame, odometry_rejected=rejected)
+        return TrackResult(**base, mode=mode, reason=reason, predicted=pred, timestamp=timestamp, frame=frame,
+                           odometry_rejected=rejected)
 
     # --------------------------------------------------------------- stages
     def _predict(self, odometry: Sequence[float] | None) -> list[TrackHypothesis]:
@@ -487,9 +498,8 @@ class Tracker:
         """The locator's full search (or its answer ``found``, already run on this frame); its
         pose and its twins replace the hypotheses. The search where the track stood runs
         when the track was lost (``tracked``) or ``look_near``."""
+        # without compass or track: the matcher searches every heading (its twins, then the start region)
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
-        if prior is None:
-            raise MapmatchError("the first frame of a track (or a lost track) needs a compass heading_deg")
         res = self._locate(view, prior, gen) if found is None else found
         if not res.found:
             raise _NotFound(res)
@@ -506,9 +516,16 @@ class Tracker:
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
+        c = self.config.recovery
+        if (c.unsure_predicts and c.dead_reckon and tracked is not None and res is not tracked
+                and res.confident is not None and not bool(res.confident)):
+            raise _NotFound(res)  # no better than a guess: the odometry's prediction stands
         held = held_rival(self.config, res, tracked, self._hyps[0] if self._hyps else None)
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
+        if self._start is not None and not self._started:
+            self._hyps = self._start.chosen(self._hyps)  # the game state tells the twins apart
+        self._started = True
         for h in self._hyps:
             h.update(res.score, 1.0)
             if res.covariance is not None:
@@ -531,7 +548,7 @@ class Tracker:
         """The local swarm started at ``(x, y)``, for a matcher that runs a given optimiser."""
         return {"optimiser": self._local, "seeds": np.array([[x, y]])} if self._seeded else {}
 
-    def _locate(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
+    def _locate(self, view: _Frame, heading: float | None, gen: np.random.Generator) -> LocateResult:
         """The matcher's global search (on this step's observation when there is one)."""
         if view.observed is None:
             return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen))

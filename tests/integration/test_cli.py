@@ -124,8 +124,11 @@ def test_unknown_plugin_and_optimiser(capsys, frame):
          "unknown optimiser 'ga'; valid: exhaustive, pso")
 
 
-def test_heading_required_and_finite(capsys, frame):
-    _err(capsys, ["locate", "--image", str(frame)], "--heading-deg (the compass prior) is required")
+def test_without_heading_every_heading_is_searched_and_a_given_one_is_finite(capsys, frame):
+    assert main(["locate", "--image", str(frame), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["ambiguous"] == "symmetry" and len(d["hypotheses"]) == 2
+    assert any(abs(h["x"] + 2.0) < 0.3 and abs(h["y"] - 1.2) < 0.3 for h in d["hypotheses"])
     _err(capsys, ["locate", "--image", str(frame), "--heading-deg", "nan"], "--heading-deg must be a finite")
 
 

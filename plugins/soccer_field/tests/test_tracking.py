@@ -141,8 +141,6 @@ def test_tracked_covariance_is_the_fix_scaled_and_global_ones_are_not(loc, walk)
 def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
     poses, frames = walk
     tr = Tracker(loc, rng=2)
-    with pytest.raises(MapmatchError):
-        tr.step(frames[0], heading_deg=None)  # a global search needs a compass
     tr.step(frames[0], heading_deg=poses[0][2])
     before = tr.hypotheses[0]
     cov0 = tr._cov.copy()
@@ -798,3 +796,25 @@ def test_an_odometry_reading_no_camera_could_make_is_rejected():
     assert (r.mode, r.x, r.y, r.odometry_rejected) == ("track", 0.0, 0.0, True)
     r = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0, odometry=(0.05, 0.0, 0.0))
     assert r.mode == "track" and not r.odometry_rejected
+
+
+@pytest.mark.parametrize("start, half", [("own_half", -1), ("opponent_half", 1), ((-1.4, 0.9, -25.0), -1),
+                                         ((1.4, -0.9, 155.0), 1)])
+def test_without_a_compass_the_start_region_picks_the_twin(loc, walk, start, half):
+    """The walk starts at (−1.5, 0.8) in the own half; its twin (1.5, −0.8) is in the other.
+    No compass at all: the start region (a half, or a start pose) decides which is tracked."""
+    poses, frames = walk
+    gen = np.random.default_rng(4)
+    tr = Tracker(loc, rng=4, start=start)
+    for i in range(6):
+        odo = None if i == 0 else _noisy(gen, STEP)
+        r = tr.step(frames[i], heading_deg=None, odometry=odo)
+        want = poses[i] if half < 0 else np.array([-poses[i][0], -poses[i][1], poses[i][2] + 180.0])
+        assert _err(r, want) < 0.3 and abs(float(np.degrees(np.angle(np.exp(1j * np.radians(r.heading_deg - want[2])))))) < 10
+        assert r.x * half > 0
+
+
+def test_bad_start_regions_are_refused(loc):
+    for bad in ("left", (1.0, 2.0), (2.0, 1.0, 0.0, 1.0), ("a", 1, 2)):
+        with pytest.raises(MapmatchError, match="start region"):
+            Tracker(loc, start=bad)

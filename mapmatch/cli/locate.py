@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from ..errors import MapmatchError, PluginError
@@ -26,7 +27,9 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("locate", help="locate a camera image (or a stream of them) on a map")
     plugin_args(p)
     p.add_argument("--image", help="camera image; without it a built-in sample frame is rendered and located")
-    p.add_argument("--heading-deg", type=float, help="compass prior, degrees CCW from +x")
+    p.add_argument("--heading-deg", type=float,
+                   help="compass prior, degrees CCW from +x (without it: no compass, every heading is searched and "
+                        "the field's twins come back as equal hypotheses)")
     p.add_argument("--optimiser", default="pso", help="pso (default), exhaustive, ...")
     p.add_argument("--preset", help="plugin preset (soccer_field: default or paper)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -42,6 +45,9 @@ def add_parser(sub: Any) -> None:
                         "in a stream, for every frame")
     p.add_argument("--attitude-sigma-deg", type=float, default=0.5,
                    help="1-sigma error of --attitude-deg, degrees (default 0.5)")
+    p.add_argument("--debug-image", metavar="OUT.png",
+                   help="with --image: write the image with what the locator saw over it: the feature pixels, the "
+                        "map projected at the answer and at its rival, the horizon and the field boundary")
     s = p.add_argument_group("streams (one JSON record per input frame; exit 1 when frames failed)")
     s.add_argument("--images", metavar="DIR|GLOB|VIDEO",
                    help="a stream of frames: a directory or glob (natural order: frame_2 before frame_10) or a video")
@@ -125,6 +131,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
     for flag in ("out_bag", "mavlink", "image_topic", "extrinsics"):
         if getattr(args, flag) is not None:
             raise MapmatchError(f"--{flag.replace('_', '-')} is for streams: give --images or --bag")
+    debug = _debug_path(args.debug_image)
     registry = make_registry()
     plugin = registry.map(args.plugin)
     opts = plugin_options(args)
@@ -140,12 +147,64 @@ def cmd_locate(args: argparse.Namespace) -> int:
         print(f"no --image: located the built-in {args.plugin} sample frame", file=sys.stderr)
     else:
         image, camera, source = read_image(args.image), args.camera, args.image
-        if args.heading_deg is None:
-            raise MapmatchError("--heading-deg (the compass prior) is required with --image")
-        heading = args.heading_deg
+        heading = args.heading_deg  # None: no compass, every heading is searched
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)
-    res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
+    if debug is None:
+        res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
+    else:
+        res = _locate_with_debug(loc, image, heading, args.seed, reading, debug)
     record = result_record(res, index=0, source=source, frame_id=args.frame_id, camera=loc.camera)
     _print_result(res, record, truth, args, locator=loc)
     return 0
+
+
+def _debug_path(path: str | None) -> Path | None:
+    """``--debug-image``'s path, checked before any work (its folder must exist, a PNG or JPEG)."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise MapmatchError(f"--debug-image must name a .png or .jpg file, got {path!r}")
+    if not p.parent.is_dir():
+        raise MapmatchError(f"--debug-image {path}: {p.parent} is not a directory")
+    return p
+
+
+def _locate_with_debug(loc: Locator, image: Any, heading: float | None, seed: int, reading: dict[str, Any],
+                       out: Path) -> Any:
+    """Locate with the trace kept and write the debug overlay (also when the locate fails:
+    then the features the extractor found, if any, the horizon and the field boundary)."""
+    from ..imageio import check_image
+    from ..overlay import debug_image
+    from ..sensors import attitude_reading
+
+    att = attitude_reading(reading.get("attitude_deg"), reading.get("attitude_sigma_deg", 0.5))
+    grid = getattr(loc.matcher, "grid", None)
+    try:
+        res, trace = loc.trace(image, heading_deg=heading, rng=seed, record=False, attitude_reading=att)
+    except MapmatchError as exc:
+        feats = None
+        extractor = getattr(loc.matcher, "extractor", None)
+        if extractor is not None:
+            try:
+                feats = extractor.extract(check_image(image, loc.camera))
+            except MapmatchError:
+                feats = None
+        _write(out, debug_image(check_image(image, loc.camera), camera=loc.camera, grid=grid, features=feats,
+                                note=f"no answer: {exc}"))
+        raise
+    rival = res.second
+    note = (f"x {res.x:.2f} y {res.y:.2f} h {res.heading_deg:.1f} score {res.score:.2f}"
+            f"{'' if res.confident else ' (not confident)'}")
+    _write(out, debug_image(check_image(image, loc.camera), camera=loc.camera, grid=grid, features=trace.features,
+                            answer=res, rival=rival, note=note))
+    print(f"wrote {out}", file=sys.stderr)
+    return res
+
+
+def _write(out: Path, img: Any) -> None:
+    import cv2
+
+    if not cv2.imwrite(str(out), img):
+        raise MapmatchError(f"cannot write --debug-image {out}")

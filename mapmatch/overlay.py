@@ -110,7 +110,7 @@ def debug_image(image: np.ndarray, *, camera: Camera, grid: MapGrid | None = Non
         boundary = getattr(features, "boundary", None)
         if boundary is not None and len(boundary) > 1:
             cv2.polylines(out, [np.rint(np.asarray(boundary, float)).astype(np.int32)], False,
-                          COLOURS["boundary"], 1, cv2.LINE_AA)
+                          COLOURS["boundary"], 1, cv2.LINE_8)
     dot = max(1, int(round(min(W, H) / 240)))
     for pose, colour in ((rival, COLOURS["rival"]), (answer, COLOURS["answer"])):
         if pose is None or grid is None or not all(np.isfinite([pose.x, pose.y, pose.heading_deg])):
@@ -123,7 +123,7 @@ def debug_image(image: np.ndarray, *, camera: Camera, grid: MapGrid | None = Non
             cv2.circle(out, (int(u), int(v)), dot, colour, -1)
     hz = horizon_pixels(camera)
     if len(hz) > 1:
-        cv2.polylines(out, [np.rint(hz).astype(np.int32)], False, COLOURS["horizon"], 1, cv2.LINE_AA)
+        cv2.polylines(out, [np.rint(hz).astype(np.int32)], False, COLOURS["horizon"], 1, cv2.LINE_8)
     legend = [("features", "feature pixels"), ("answer", "map at the answer"), ("rival", "map at the rival"),
               ("horizon", "horizon"), ("boundary", "field boundary")]
     scale = max(0.3, min(W, H) / 1000.0)

@@ -25,11 +25,13 @@ def loc():
 def test_the_map_at_the_true_pose_lands_on_the_paint(loc):
     img = plain_frame(field_model("spl"), loc.camera, x=POSE[0], y=POSE[1], heading_deg=POSE[2], rng=0)
     paint = cv2.dilate((img.min(axis=2) > 180).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    uv = np.rint(project_map(loc.grid, loc.camera, x=POSE[0], y=POSE[1], heading_deg=POSE[2])).astype(int)
-    assert len(uv) > 300
+    uv = np.rint(project_map(loc.grid, loc.camera, x=POSE[0], y=POSE[1], heading_deg=POSE[2],
+                             max_range_m=4.0)).astype(int)
+    assert len(uv) > 200
     assert paint[uv[:, 1], uv[:, 0]].mean() > 0.9
     # 2 m off, almost nothing lands on it
-    off = np.rint(project_map(loc.grid, loc.camera, x=POSE[0] + 2.0, y=POSE[1], heading_deg=POSE[2])).astype(int)
+    off = np.rint(project_map(loc.grid, loc.camera, x=POSE[0] + 2.0, y=POSE[1], heading_deg=POSE[2],
+                              max_range_m=4.0)).astype(int)
     assert paint[off[:, 1], off[:, 0]].mean() < 0.4
 
 

@@ -21,6 +21,7 @@ and their summary), :mod:`.track` (sequence mode) and :mod:`.report`.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Sequence
 
 from mapmatch.bench.arguments import parse_or_exit_code
@@ -39,6 +40,11 @@ def main(argv: Sequence[str]) -> int:
     parsed = parse_or_exit_code(_parser(), argv)
     if isinstance(parsed, int):
         return parsed
+    if parsed.real is not None:
+        return _real(parsed)
+    if parsed.camera is not None or parsed.calibration_images is not None:
+        print("mapmatch bench: error: --camera and --calibration-images need --real", file=sys.stderr)
+        return 2
     cfg = config_from_args(parsed)
     if parsed.placement is not None and not cfg.track:
         print("mapmatch bench: error: --placement needs --track (single frames are placed one by one)",
@@ -67,6 +73,23 @@ def main(argv: Sequence[str]) -> int:
             report = run_integrity(cfg)
         else:
             report = run_track(cfg) if cfg.track else run(cfg)
+    except MapmatchError as exc:
+        print(f"mapmatch bench: error: {exc}", file=sys.stderr)
+        return 2
+    print(report["markdown_path"])
+    return 0
+
+
+def _real(parsed) -> int:
+    """``--real DIR``: the real images' bench (:mod:`.real`)."""
+    from .real import CALIBRATION_IMAGES, RealConfig, run_real
+
+    names = CALIBRATION_IMAGES if parsed.calibration_images is None else tuple(
+        n.strip() for n in parsed.calibration_images.split(",") if n.strip())
+    out = parsed.out if parsed.out != Path("bench-out") else Path("bench-real")
+    cfg = RealConfig(root=parsed.real, out=out, camera=parsed.camera, calibration=names, seed=parsed.seed)
+    try:
+        report = run_real(cfg)
     except MapmatchError as exc:
         print(f"mapmatch bench: error: {exc}", file=sys.stderr)
         return 2

@@ -14,7 +14,10 @@ from typing import Any
 from mapmatch.bench.arguments import BenchArgumentParser
 from mapmatch.bench.metrics import SUCCESS_DEG, SUCCESS_M
 
+from mapmatch.geometry import Camera
+
 from ..sim.match import MatchScenario
+from ..sim.profiles import PROFILES, camera_profile
 
 __all__ = ["SUMMARY", "BenchConfig", "config_from_args", "command_line"]
 
@@ -56,6 +59,19 @@ class BenchConfig:
         Sequence mode: each frame, the tracker gets an attitude reading (an IMU's) off the
         true tilt and roll by about this 1-σ (degrees): a constant bias and white noise of
         ``imu_deg / √2`` each. None: no reading (the attitude comes from the lines).
+    integrity : bool
+        The integrity run (:mod:`.integrity`) instead.
+    compass : bool
+        Single frames: locate with the compass prior (False: ``heading_deg=None``; a frame
+        counts when the truth is among the answer's hypotheses, its twin included).
+    profile : str
+        The camera profile (:data:`~mapmatch_soccer_field.sim.profiles.PROFILES`): the camera
+        and how it sways.
+    realism : bool
+        Add the renderer's sunlight, hard shadows and more balls
+        (:meth:`~mapmatch_soccer_field.sim.match.MatchScenario.realistic`).
+    tilt_deg : float or None
+        The profile's camera at this nominal tilt instead (negative: looking up).
     """
 
     frames: int = 2000
@@ -70,10 +86,22 @@ class BenchConfig:
     field: str = "spl"
     imu_deg: float | None = None
     integrity: bool = False
+    compass: bool = True
+    profile: str = "default"
+    realism: bool = False
+
+    tilt_deg: float | None = None
 
     def scenario(self) -> MatchScenario:
-        """The match scenario of this run."""
-        return MatchScenario(kidnaps=self.kidnaps)
+        """The match scenario of this run (the profile's sway; with ``realism``, the hall's)."""
+        p = camera_profile(self.profile)
+        knobs = {"kidnaps": self.kidnaps, "tilt_sigma_deg": p.tilt_sigma_deg, "roll_sigma_deg": p.roll_sigma_deg,
+                 "height_sigma_m": p.height_sigma_m}
+        return MatchScenario.realistic(**knobs) if self.realism else MatchScenario(**knobs)
+
+    def camera(self) -> Camera:
+        """The run's nominal camera: the profile's, at ``tilt_deg`` when given."""
+        return camera_profile(self.profile).nominal(tilt_deg=self.tilt_deg)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -99,6 +127,23 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--imu", type=float, default=None, metavar="DEG",
                     help="with --track: give the tracker the camera's tilt and roll each frame, "
                          "DEG 1-sigma off (half bias, half noise); default: none")
+    ap.add_argument("--camera-profile", choices=tuple(PROFILES), default="default",
+                    help="the robot's camera: " + "; ".join(f"{k}: {p.summary}" for k, p in PROFILES.items()))
+    ap.add_argument("--tilt-deg", type=float, default=None,
+                    help="the profile's camera at this nominal tilt (degrees; negative looks up)")
+    ap.add_argument("--realism", action="store_true",
+                    help="a hall with windows: sunlight patches and hard shadows on the carpet, more balls")
+    ap.add_argument("--no-compass", action="store_true",
+                    help="single frames: locate without a compass (heading_deg=None); success up to the field's "
+                         "symmetry, the twin among the hypotheses")
+    r = ap.add_argument_group("real images (--real)")
+    r.add_argument("--real", type=Path, metavar="DIR",
+                   help="instead of the simulated match: the real NAO images of robocup_dnt2013 in DIR (calibrate, "
+                        "locate the static images, track the walks)")
+    r.add_argument("--camera", type=Path, metavar="CAMERA.json",
+                   help="with --real: the mount to use instead of calibrating one")
+    r.add_argument("--calibration-images", metavar="N,N,...",
+                   help="with --real: the static images to calibrate on (default: the bench's eight)")
     return ap
 
 
@@ -123,7 +168,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     return BenchConfig(frames=args.frames, seed=args.seed, preset=args.preset, optimisers=opts,
                        workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps,
                        placement=args.placement or "view", field=args.field, imu_deg=args.imu,
-                       integrity=args.integrity)
+                       integrity=args.integrity, compass=not args.no_compass, profile=args.camera_profile,
+                       realism=args.realism, tilt_deg=args.tilt_deg)
 
 
 def command_line(cfg: BenchConfig) -> str:
@@ -141,13 +187,22 @@ def command_line(cfg: BenchConfig) -> str:
         s += f" --placement {cfg.placement}"
     if cfg.imu_deg is not None:
         s += f" --imu {cfg.imu_deg:g}"
+    if not cfg.compass:
+        s += " --no-compass"
+    if cfg.profile != "default":
+        s += f" --camera-profile {cfg.profile}"
+    if cfg.tilt_deg is not None:
+        s += f" --tilt-deg {cfg.tilt_deg:g}"
+    if cfg.realism:
+        s += " --realism"
     return s
 
 
 def _settings(cfg: BenchConfig, wall_s: float, n: int) -> dict[str, Any]:
     return {"frames": n, "seed": cfg.seed, "preset": cfg.preset, "optimisers": list(cfg.optimisers),
             "workers": cfg.workers, "field": cfg.field, "track": cfg.track, "kidnaps": cfg.kidnaps,
-            "placement": cfg.placement, "imu_deg": cfg.imu_deg,
+            "placement": cfg.placement, "imu_deg": cfg.imu_deg, "compass": cfg.compass,
+            "camera_profile": cfg.profile, "camera": cfg.camera().to_dict(), "realism": cfg.realism,
             "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg",
             "wall_s": wall_s, "date": _dt.datetime.now().isoformat(timespec="seconds"),
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}",

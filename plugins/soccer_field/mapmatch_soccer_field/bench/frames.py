@@ -38,13 +38,12 @@ class FrameWorker:
     def __init__(self, config: BenchConfig, *, locate: bool = True) -> None:
         from mapmatch.locator import Locator
 
-        from ..plugin import default_camera
-        from ..sim.jittered_camera import JitteredCamera
+        from ..sim.jittered_camera import jittered
 
         self.config, self.do_locate = config, locate
         self.field = field_model(config.field)
-        self.camera = default_camera()
-        self.jcam = JitteredCamera(self.field, self.camera)
+        self.camera = config.camera()
+        self.jcam = jittered(self.field, self.camera)
         self.oracle_grid = oracle_grid(self.field)
         self.locators = {} if not locate else {
             o: Locator("soccer_field", camera=self.camera, optimiser=o, preset=config.preset, field=config.field)
@@ -72,7 +71,8 @@ class FrameWorker:
             rec["image"] = img
             return rec
         for name, loc in self.locators.items():
-            rec[name] = locate_record(loc, img, prior_deg=f.prior_deg, rng=f.locate_seed)
+            rec[name] = locate_record(loc, img, prior_deg=f.prior_deg if self.config.compass else None,
+                                      rng=f.locate_seed, truth=(f.x, f.y, f.heading_deg))
         return rec
 
 
@@ -85,15 +85,30 @@ def frame_truth(f: MatchFrame) -> dict[str, Any]:
             "robots_near": sum(1 for o in f.obstacles if np.hypot(o[0] - f.x, o[1] - f.y) < 3.0)}
 
 
-def locate_record(loc: Any, img: np.ndarray, *, prior_deg: float, rng: int) -> dict[str, Any]:
-    """Locate one image; the answer's columns (NaN pose and ``error`` set when it raised)."""
+def locate_record(loc: Any, img: np.ndarray, *, prior_deg: float | None, rng: int,
+                  truth: tuple[float, float, float] | None = None) -> dict[str, Any]:
+    """Locate one image; the answer's columns (NaN pose and ``error`` set when it raised).
+
+    Without a compass (``prior_deg`` None) the pose columns are the answer's hypothesis
+    nearest ``truth`` (the field's twins are equal; the answer itself is ``answer_x``…),
+    and ``truth_listed`` says whether the truth is among the hypotheses.
+    """
     t0 = time.perf_counter()
     try:
         r = loc.locate(img, heading_deg=prior_deg, rng=rng)
     except MapmatchError as exc:
         return {"x": float("nan"), "y": float("nan"), "h": float("nan"), "error": type(exc).__name__,
                 "wall_ms": 1000 * (time.perf_counter() - t0)}
-    return result_record(r, wall_ms=1000 * (time.perf_counter() - t0))
+    rec = result_record(r, wall_ms=1000 * (time.perf_counter() - t0))
+    if prior_deg is None and truth is not None:
+        hyps = list(getattr(r, "hypotheses", ()) or ()) or [r]
+        pe = [float(position_error_m(h.x, h.y, truth[0], truth[1])) for h in hyps]
+        he = [float(angle_error_deg(h.heading_deg, truth[2])) for h in hyps]
+        k = int(np.argmin([p + e / 50.0 for p, e in zip(pe, he)]))
+        rec.update(answer_x=r.x, answer_y=r.y, answer_h=r.heading_deg, x=hyps[k].x, y=hyps[k].y,
+                   h=hyps[k].heading_deg, truth_listed=bool(success(pe[k], he[k])),
+                   ambiguous=getattr(r, "ambiguous", None), hypotheses=len(hyps))
+    return rec
 
 
 def result_record(r: Any, *, wall_ms: float) -> dict[str, Any]:
@@ -116,9 +131,7 @@ def _worker_factory(config: BenchConfig, locate: bool) -> FrameWorker:
 
 def make_match(cfg: BenchConfig) -> list[MatchFrame]:
     """The run's match (same config, same frames)."""
-    from ..plugin import default_camera
-
-    field_, camera = field_model(cfg.field), default_camera()
+    field_, camera = field_model(cfg.field), cfg.camera()
     check = view_check(field_, camera) if cfg.placement == "view" and cfg.track else None
     return simulate_match(field_, camera, frames=cfg.frames, scenario=cfg.scenario(), rng=cfg.seed,
                           place_check=check)

@@ -58,7 +58,9 @@ def markdown(s: dict[str, Any]) -> str:
     """The report of an independent-frames run."""
     st, P = s["settings"], s["paper"]
     opts = st["optimisers"]
-    L = [f"# Soccer-field bench — preset `{st['preset']}`", "",
+    L = [f"# Soccer-field bench — preset `{st['preset']}`"
+         + (f", camera `{st.get('camera_profile')}`" if st.get("camera_profile", "default") != "default" else "")
+         + (", realism" if st.get("realism") else "") + ("" if st.get("compass", True) else ", no compass"), "",
          f"`{st['command']}`", "",
          f"{st['frames']} frames, seed {st['seed']}, {st['date']}, {st['machine']}, {st['workers']} worker(s), "
          f"wall time {st['wall_s']:.0f} s. Success: {st['success']} (the paper's criterion). Each frame is located "
@@ -110,6 +112,11 @@ def markdown(s: dict[str, Any]) -> str:
     L += ["## Targets (issue 3, default preset)", "",
           md_table(["target", "measured", "goal", "met"],
                    [[t["target"], t["measured"], t["goal"], t["met"]] for t in s["targets"]], digits=3), ""]
+    if s.get("targets_real_robots"):
+        L += ["## Targets (issue 25: real robots)", "",
+              md_table(["target", "measured", "goal", "met"],
+                       [[t["target"], t["measured"], t["goal"], t["met"]] for t in s["targets_real_robots"]],
+                       digits=3), ""]
     L += ["## Failure classes", "", _failure_table(s), "",
           "A failed frame may be in several classes; see `frames.csv` for every frame.", ""]
     L += ["## Figures", ""] + ([f"- `{Path(p).name}`" for p in s["figures"].values()] if s.get("figures")

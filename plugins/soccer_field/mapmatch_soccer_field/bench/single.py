@@ -68,6 +68,7 @@ def summarise(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float)
     if set(cfg.optimisers) >= {"pso", "exhaustive"}:
         out["comparison"] = _comparison(out["optimisers"])
     out["targets"] = _targets(out, cfg)
+    out["targets_real_robots"] = _targets_real_robots(out, records, cfg, solv)
     return out
 
 
@@ -126,6 +127,31 @@ def _targets(s: dict[str, Any], cfg: BenchConfig) -> list[dict[str, Any]]:
                   c["success_ratio_solvable"] >= TARGETS["pso_vs_exhaustive"]),
                  ("PSO / exhaustive optimise-step median", c["optimise_median_ratio"], "<= 0.5",
                   c["optimise_median_ratio"] <= TARGETS["optimise_ratio"])]
+    return [{"target": t, "measured": m, "goal": g, "met": bool(ok)} for t, m, g, ok in rows]
+
+
+def _targets_real_robots(s: dict[str, Any], records: list[dict[str, Any]], cfg: BenchConfig,
+                         solv: np.ndarray) -> list[dict[str, Any]]:
+    """The targets of issue 25: the default camera ≥ 99 % of solvable frames at a median of at
+    most 5 ms, every other camera profile ≥ 97 %; without a compass ≥ 97 % up to the field's
+    symmetry, the truth among the hypotheses in every frame counted."""
+    name = "pso" if "pso" in s["optimisers"] else cfg.optimisers[0]
+    o = s["optimisers"][name]
+    rate = o["solvable"]["rate"]
+    rows = []
+    if not cfg.compass:
+        listed = np.array([bool(r[name].get("truth_listed")) for r in records], bool)
+        rows.append(("success over solvable frames, up to the field's symmetry", rate, ">= 0.97", rate >= 0.97))
+        rows.append(("frames whose hypotheses hold the truth (solvable frames)",
+                     float(listed[solv].mean()) if solv.any() else float("nan"), ">= 0.97",
+                     bool(solv.any() and listed[solv].mean() >= 0.97)))
+    elif cfg.profile == "default" and cfg.tilt_deg is None and not cfg.realism:
+        total = o["stages_ms"].get("total", {}).get("median")
+        rows.append(("success over solvable frames", rate, ">= 0.99", rate >= 0.99))
+        rows.append(("end-to-end median (ms, one core)", total, "<= 5", (total or np.inf) <= 5.0))
+    else:
+        rows.append((f"success over solvable frames ({cfg.profile}{', realism' if cfg.realism else ''})", rate,
+                     ">= 0.97", rate >= 0.97))
     return [{"target": t, "measured": m, "goal": g, "met": bool(ok)} for t, m, g, ok in rows]
 
 

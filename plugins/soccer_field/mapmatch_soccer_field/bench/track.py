@@ -33,11 +33,10 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
     from mapmatch.locator import Locator
     from mapmatch.tracking import Tracker
 
-    from ..plugin import default_camera
 
     t0 = time.perf_counter()
     match = make_match(cfg)
-    loc = Locator("soccer_field", camera=default_camera(), optimiser=cfg.optimisers[0], preset=cfg.preset,
+    loc = Locator("soccer_field", camera=cfg.camera(), optimiser=cfg.optimisers[0], preset=cfg.preset,
                   field=cfg.field)
     tracker = Tracker(loc, rng=cfg.seed)
     factory = functools.partial(_worker_factory, cfg, False)

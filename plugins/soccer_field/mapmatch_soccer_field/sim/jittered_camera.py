@@ -30,7 +30,7 @@ from mapmatch.geometry import Camera
 from ..field import FieldModel
 from .scene import Scene, render_frame
 
-__all__ = ["JitteredCamera"]
+__all__ = ["JitteredCamera", "DistortedJitteredCamera", "jittered"]
 
 # Rays pointing down by less than this (z of a unit-depth camera ray, ≈ 1.5°) take the
 # rotation warp: their ground points lie tens of metres away, where both warps agree.
@@ -131,3 +131,63 @@ class JitteredCamera:
         idx = np.frombuffer(rng.bytes(img.size), np.uint8).reshape(img.shape)
         noise = cv2.LUT(idx, _normal_table() * np.float32(sigma))
         return cv2.add(img.astype(np.float32), noise, dtype=cv2.CV_8U)
+
+
+@dataclass(frozen=True)
+class DistortedJitteredCamera:
+    """:class:`JitteredCamera` for a camera with lens distortion: each frame is rendered and
+    jittered by a pinhole camera wide enough to hold the whole distorted view, then mapped
+    through the lens (one cached remap: each distorted pixel's undistorted ray, projected
+    into the pinhole image). Noise is added after the lens map.
+
+    Parameters
+    ----------
+    field : FieldModel
+        The field.
+    camera : Camera
+        The nominal camera, with distortion.
+    margin_px : int
+        As :class:`JitteredCamera`'s, around the pinhole image.
+    """
+
+    field: FieldModel
+    camera: Camera
+    margin_px: int = 24
+    _inner: JitteredCamera = field(init=False, repr=False, compare=False)
+    _maps: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        c = self.camera
+        u, v = np.meshgrid(np.arange(c.width, dtype=np.float64), np.arange(c.height, dtype=np.float64))
+        n = c.undistort_pixels(np.column_stack([u.ravel(), v.ravel()])).reshape(c.height, c.width, 2)
+        f = float(c.fx)
+        lo, hi = n.reshape(-1, 2).min(axis=0), n.reshape(-1, 2).max(axis=0)
+        w = int(np.ceil(f * (hi[0] - lo[0]))) + 3
+        h = int(np.ceil(f * c.fy / c.fx * (hi[1] - lo[1]))) + 3
+        pin = c.with_(dist=None, width=w, height=h, fy=c.fy, cx=1.0 - f * lo[0], cy=1.0 - c.fy * lo[1])
+        maps = ((n[..., 0] * pin.fx + pin.cx).astype(np.float32), (n[..., 1] * pin.fy + pin.cy).astype(np.float32))
+        object.__setattr__(self, "_inner", JitteredCamera(self.field, pin, self.margin_px))
+        object.__setattr__(self, "_maps", maps)
+
+    def actual(self, *, tilt_deg: float, roll_deg: float, height_m: float) -> Camera:
+        """The camera as it really is in a frame (nominal intrinsics and lens, jittered pose)."""
+        return self.camera.with_(tilt_deg=float(tilt_deg), roll_deg=float(roll_deg), height_m=float(height_m))
+
+    def render(self, *, x: float, y: float, heading_deg: float, tilt_deg: float, roll_deg: float,
+               height_m: float, scene: Scene, rng: Any = None,
+               obstacles: Iterable[Sequence[float]] | None = None) -> np.ndarray:
+        """One frame seen by the jittered camera through its lens (as :meth:`JitteredCamera.render`)."""
+        render_rng, noise_rng = np.random.default_rng(rng).spawn(2)
+        pin = self._inner.render(x=x, y=y, heading_deg=heading_deg, tilt_deg=tilt_deg, roll_deg=roll_deg,
+                                 height_m=height_m, scene=replace(scene, noise_sigma=0.0), rng=render_rng,
+                                 obstacles=obstacles)
+        img = cv2.remap(pin, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return JitteredCamera._noise(img, scene.noise_sigma, noise_rng)
+
+
+def jittered(field: FieldModel, camera: Camera, *, margin_px: int = 24) -> JitteredCamera | DistortedJitteredCamera:
+    """The jittered renderer for ``camera``: :class:`JitteredCamera`, or for a camera with lens
+    distortion :class:`DistortedJitteredCamera`."""
+    if camera.has_distortion:
+        return DistortedJitteredCamera(field, camera, margin_px)
+    return JitteredCamera(field, camera, margin_px)

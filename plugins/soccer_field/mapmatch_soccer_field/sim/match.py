@@ -67,6 +67,9 @@ class MatchScenario:
         ``kidnaps`` teleports of the robot to a uniform random pose, spread over the match
         (:func:`simulate_match`'s ``place_check`` may ask for a pose it can see from, as
         it may for the start).
+    Realism (off by default; the bench's ``--realism``)
+        ``sun_patches`` windows' worth of sunlight and ``hard_shadows`` sharp shadows on the
+        carpet (:mod:`.light`, fixed in the venue), ``extra_balls`` more balls on the field.
     Rendering
         ``supersample`` anti-aliasing factor; ``world_seed`` the venue (carpet, wear, walls).
     """
@@ -112,8 +115,17 @@ class MatchScenario:
     odo_rot_scale_sigma: float = 0.1
     odo_rot_sigma_deg: float = 0.5
     kidnaps: int = 0
+    sun_patches: int = 0
+    hard_shadows: int = 0
+    extra_balls: int = 0
     supersample: int = 2
     world_seed: int = 0
+
+    @classmethod
+    def realistic(cls, **knobs: Any) -> "MatchScenario":
+        """The bench's ``--realism``: a hall with windows (five sun patches, six hard shadows)
+        and two more balls on the field; ``knobs`` over them."""
+        return cls(**{"sun_patches": 5, "hard_shadows": 6, "extra_balls": 2, **knobs})
 
     def knobs(self) -> dict[str, Any]:
         """All knobs as a JSON-ready mapping."""
@@ -393,7 +405,8 @@ def _scene(sc: MatchScenario, light: dict[str, float], turn_dps: float, speed: f
         "brightness": float(np.clip(gain, 0.05, 10.0)), "illumination_gradient": light["illumination_gradient"],
         "vignetting": sc.vignetting, "white_balance": sc.white_balance, "robots": 0, "ball": sc.ball,
         "line_wear": sc.line_wear, "blur_px": float(min(blur, 100.0)), "supersample": sc.supersample,
-        "world_seed": sc.world_seed,
+        "world_seed": sc.world_seed, "sun_patches": sc.sun_patches, "hard_shadows": sc.hard_shadows,
+        "extra_balls": sc.extra_balls,
     }
 
 

@@ -31,6 +31,7 @@ from mapmatch.geometry import Camera
 
 from ..field import FieldModel
 from .caster import _draw_objects
+from .light import draw_light, light_texture
 from .photometric import _photometric
 from .rays import _ray_grid
 from .room import _draw_walls, _room
@@ -76,6 +77,13 @@ class Scene:
         Soft contact shadows under robots and the ball.
     supersample : int
         Anti-aliasing factor: ``supersample²`` rays per pixel, 1..4.
+    sun_patches : int
+        Windows' worth of sunlight on the carpet (:mod:`.light`): bright striped
+        parallelograms, gain 1.7–2.5, overexposing the paint in them; fixed in the venue.
+    hard_shadows : int
+        Long shadows with sharp edges on the carpet (gain 0.35–0.6); fixed in the venue.
+    extra_balls : int
+        Balls besides ``ball`` lying on the field (a practice session's).
     world_seed : int
         Seed of the venue: carpet texture, worn patches and walls. They are properties of
         the room, the same in every frame (and cached); everything that changes between
@@ -95,6 +103,9 @@ class Scene:
     background: bool = True
     shadows: bool = True
     supersample: int = 2
+    sun_patches: int = 0
+    hard_shadows: int = 0
+    extra_balls: int = 0
     world_seed: int = 0
 
     def __post_init__(self) -> None:
@@ -110,6 +121,9 @@ class Scene:
             "blur_px": 0 <= self.blur_px <= 100,
             "supersample": isinstance(self.supersample, (int, np.integer)) and 1 <= self.supersample <= 4,
             "world_seed": isinstance(self.world_seed, (int, np.integer)) and self.world_seed >= 0,
+            "sun_patches": isinstance(self.sun_patches, (int, np.integer)) and 0 <= self.sun_patches <= 20,
+            "hard_shadows": isinstance(self.hard_shadows, (int, np.integer)) and 0 <= self.hard_shadows <= 50,
+            "extra_balls": isinstance(self.extra_balls, (int, np.integer)) and 0 <= self.extra_balls <= 20,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -167,6 +181,9 @@ def render_frame(
     buf = np.empty((grid.rows, grid.cols, 4), np.uint8)
     _draw_ground(buf, grid, _ground_texture(field, scene.carpet_texture, scene.line_wear,
                                             scene.world_seed), x, y, heading)
+    light = light_texture(field, int(scene.sun_patches), int(scene.hard_shadows), scene.world_seed)
+    if light is not None:
+        draw_light(buf, grid, light, x, y, heading)
     if scene.background:
         _draw_walls(buf, grid, _room(field, scene.world_seed), x, y, heading, camera.height_m)
     groups = list(_goal_groups(field)) + _random_objects(field, scene, objects_rng, x, y, obstacles)

@@ -287,12 +287,13 @@ def _random_objects(field: FieldModel, scene: Scene, rng: np.random.Generator, x
             px, py = _free_spot(rng, (ax0, ax1), (ay0, ay1), taken, 0.3)
             groups.append(_robot(px, py, rng.uniform(-180, 180)))
             taken.append((px, py, 0.3))
-    if scene.ball:
+    for _ in range(int(scene.ball) + int(scene.extra_balls)):
         (bx0, bx1), (by0, by1) = field.bounds
         px, py = _free_spot(rng, (bx0, bx1), (by0, by1), taken, 0.1)
         q, _ = np.linalg.qr(rng.standard_normal((3, 3)))  # random orientation of the pattern
         groups.append(_group([_Sphere((px, py, _BALL_RADIUS), _BALL_RADIUS, _WHITE, rot=q)],
                              shadow=(px, py, 0.06, 0.5)))
+        taken.append((px, py, 0.1))
     return groups
 
 

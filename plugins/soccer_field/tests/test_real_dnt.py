@@ -1,0 +1,75 @@
+"""Real NAO images (robocup_dnt2013): a camera calibrated on some images locates the others.
+
+The truth is the data set's: poses placed by hand (a few cm, a few degrees) and clicked field
+features. Skipped when ``../shared/data`` is not beside the repository.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator
+from mapmatch.testing import shared_data
+from mapmatch_soccer_field.bench.dnt import associated_landmarks, read_dnt
+from mapmatch_soccer_field.bench.real import (CALIBRATION_IMAGES, FIELD, calibrate_dnt, locate_static, seen_camera,
+                                              static_targets)
+from mapmatch_soccer_field.field import field_model
+
+ROOT = shared_data(__file__) / "robocup_dnt2013"
+pytestmark = pytest.mark.skipif(not (ROOT / "index.csv").is_file(),
+                                reason=f"the real NAO images are not at {ROOT} (shared/data beside the repository)")
+
+
+@pytest.fixture(scope="module")
+def images():
+    return read_dnt(ROOT)
+
+
+@pytest.fixture(scope="module")
+def calibrated(images):
+    return calibrate_dnt(images, CALIBRATION_IMAGES)
+
+
+def test_the_data_set_is_read_whole(images):
+    sets = {s: sum(i.set == s for i in images) for s in ("static_qvga", "straightwalk", "triwalk")}
+    assert sets == {"static_qvga": 64, "straightwalk": 30, "triwalk": 38}
+    assert len(static_targets(images)) == 32
+    first = next(i for i in images if i.set == "static_qvga" and i.index == 1)
+    assert (first.x, first.y, first.heading_deg) == (0.0, 0.0, 0.0)
+    assert first.head_deg[0] == pytest.approx(np.degrees(-0.541544))
+    assert [k for k, _, _ in first.clicks] == list("XLLTTGGUU")
+
+
+def test_calibration_on_other_images_fits_their_lines(images, calibrated):
+    assert not set(CALIBRATION_IMAGES) & {i.name for i in static_targets(images)}
+    v, s = calibrated.values, calibrated.sigma
+    cam = seen_camera(calibrated.camera, static_targets(images))
+    # the README's camera: 0.45–0.5 m high, 10–15° down at the images' head pitch, fx ≈ 272 px
+    assert 0.44 <= v["height_m"] <= 0.52 and 10.0 <= cam.tilt_deg <= 16.0 and 255 <= v["focal_px"] <= 305
+    assert calibrated.line_median_m < 0.025 and calibrated.line_inliers > 0.9
+    assert s["tilt_deg"] < 1.0 and s["height_m"] < 0.03
+
+
+def test_the_calibrated_camera_reprojects_the_clicked_features(images, calibrated):
+    """Independent of the lines: the clicked features of the evaluated images, at their placed
+    poses, reproject within a placement's error (a few degrees: ~15 px at 272 px)."""
+    field = field_model(FIELD)
+    err = []
+    for img in static_targets(images):
+        cam = calibrated.camera.with_attitude(calibrated.camera.tilt_deg + img.head_deg[0], calibrated.camera.roll_deg)
+        for lm in associated_landmarks(img, field, calibrated.camera):
+            uv, _ = cam.project(np.array([[lm.x, lm.y, lm.z]]), x=img.x, y=img.y,
+                                heading_deg=img.heading_deg + img.head_deg[1])
+            err.append(float(np.hypot(*(uv[0] - (lm.u, lm.v)))))
+    assert len(err) > 150 and np.median(err) < 15.0
+
+
+def test_static_images_are_located_with_the_calibrated_camera(images, calibrated):
+    targets = static_targets(images)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = locate_static(loc, calibrated.camera, targets, compass=True)
+    rate = np.mean([r["ok"] for r in recs])
+    assert rate >= 0.9, [r["image"] for r in recs if not r["ok"]]
+    good = [r["pos_err_m"] for r in recs if r["ok"]]
+    assert np.median(good) < 0.12

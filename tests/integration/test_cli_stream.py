@@ -78,8 +78,8 @@ def test_stream_errors_before_the_stream_exit_2(tmp_path, capsys):
     assert "no frames found" in capsys.readouterr().err
     assert main(["locate", "--track", "--heading-deg", "0"]) == 2
     assert "--track needs --images" in capsys.readouterr().err
-    assert main(["locate", "--images", str(tmp_path)]) == 2  # empty directory, no compass
-    assert "--heading-deg" in capsys.readouterr().err
+    assert main(["locate", "--images", str(tmp_path)]) == 2  # empty directory (no compass is no error)
+    assert "no frames found" in capsys.readouterr().err
 
 
 def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
@@ -105,7 +105,8 @@ def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
     assert _close(recs[0], poses[0]) and _close(recs[1], poses[1])  # an empty line: --heading-deg
     assert "north" in recs[2]["error"] and "heading" in recs[2]["error"]
     assert main(["locate", "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 1
-    assert "no compass reading" in _lines(capsys)[1]["error"]
+    recs = _lines(capsys)  # a frame without a compass reading is searched over every heading
+    assert recs[1]["ambiguous"] == "symmetry" and "north" in recs[2]["error"]
     log.write_text(json.dumps(lines[0]) + "\n[1, 2]\n")
     assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
     recs = _lines(capsys)

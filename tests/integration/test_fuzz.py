@@ -416,7 +416,7 @@ def test_known_bad_inputs_raise_mapmatch_errors():
     for a in (np.zeros((0, 3)), np.zeros((4, 4, 2)), np.full((4, 4), np.nan), np.zeros((4, 4), np.int32), None):
         with pytest.raises(MapmatchError):
             check_image(a)
-    for h in (float("nan"), float("inf"), "north", None):
+    for h in (float("nan"), float("inf"), "north"):  # None is no compass: every heading is searched
         with pytest.raises(MapmatchError):
             locator().locate(sample_frame(), heading_deg=h, rng=0)
     with pytest.raises(MapmatchError):

@@ -191,9 +191,9 @@ def _without_second_look(loc):
 
 
 @pytest.mark.parametrize("x, y, h, tilt, roll", [
-    (2.87154, -1.15146, 155.888, 32.0, 0.0),
     (3.06543, -0.32323, 161.031, 32.0, 0.0),
-    (3.05545, -0.617986, 157.054, 32.5, -1.0),
+    (3.5975, -0.84684, 156.984, 32.0, 0.0),
+    (2.65897, -1.0323, 157.027, 32.5, -1.0),
 ])
 def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):
     """A near line and far, unsquared lines: the levelling sees no right angle, the 2–2.5°

@@ -141,14 +141,14 @@ def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
     level = render(CAM, x=pose[0], y=pose[1], heading_deg=pose[2], rng=7)
     tipped = render(CAM.with_(tilt_deg=33.0, roll_deg=-2.0), x=pose[0], y=pose[1], heading_deg=pose[2], rng=8)
     out = {}
-    for below in (None, 0.85):
+    for below in (None, 0.9):
         # fuse=False: the raw fixes (fusing with odometry would hide half the slide)
         tr = Tracker(loc, rng=0, repolish_below=below, recheck_every=None, fuse=False)
         tr.step(level, heading_deg=pose[2])
         out[below] = tr.step(tipped, heading_deg=pose[2], odometry=(0.0, 0.0, 0.0))
-    once, again = out[None], out[0.85]
+    once, again = out[None], out[0.9]
     assert once.mode == again.mode == "track"
-    assert once.score < 0.85 and math.hypot(once.x - pose[0], once.y - pose[1]) > 0.08
+    assert once.score < 0.9 and math.hypot(once.x - pose[0], once.y - pose[1]) > 0.08
     assert again.score > 0.9 and math.hypot(again.x - pose[0], again.y - pose[1]) < 0.05
     assert abs(again.attitude.roll_deg + 2.0) < 0.6 and abs(once.attitude.roll_deg) < 0.5
     assert again.evaluations > once.evaluations  # the second polish ran

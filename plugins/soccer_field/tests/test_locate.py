@@ -192,7 +192,7 @@ def _without_second_look(loc):
 
 @pytest.mark.parametrize("x, y, h, tilt, roll", [
     (3.06543, -0.32323, 161.031, 32.0, 0.0),
-    (3.5975, -0.84684, 156.984, 32.0, 0.0),
+    (2.83133, -0.79943, 157.099, 32.0, 0.0),
     (2.65897, -1.0323, 157.027, 32.5, -1.0),
 ])
 def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):

@@ -367,7 +367,11 @@ class LineExtractor:
         ok = across | (w & short_h & ends_h & ends_v)
         if halo > 0:
             rejected = (w & ~ok).astype(np.uint8)
-            if halo_min > 1:  # the blocks where two lines cross fail alone; a robot's body is a region
+            if halo_min == 2:  # a lone block has no rejected neighbour (one pass, no labelling)
+                ring = np.ones((3, 3), np.uint8)
+                ring[1, 1] = 0
+                rejected &= cv2.dilate(rejected, ring)
+            elif halo_min > 2:  # the blocks where two lines cross fail alone; a robot's body is a region
                 n, labels, stats, _ = cv2.connectedComponentsWithStats(rejected, connectivity=8)
                 big = stats[:, cv2.CC_STAT_AREA] >= halo_min
                 big[0] = False
@@ -419,20 +423,26 @@ def _carpet_tops(green: np.ndarray, gap: int) -> np.ndarray:
     """Per column of a bool mask, the topmost green cell reached from the bottom without a
     non-green gap longer than ``gap``; as ``(col, row)`` points with the bottom corners, shape (k, 2)."""
     rows, cols = green.shape
-    run = np.zeros(cols, np.int64)
-    alive = np.ones(cols, bool)
-    top = np.full(cols, -1, np.int64)
-    for r in range(rows - 1, -1, -1):
-        g = green[r]
-        run = np.where(g, 0, run + 1)
-        alive &= run <= gap
-        top = np.where(alive & g, r, top)
-    c = np.nonzero(top >= 0)[0]
+    # the cells of vertical non-green runs longer than the gap: an opening by a (gap + 1)-tall bar
+    # (padded with carpet above and below: outside the image is no gap)
+    pad = np.pad((~green).astype(np.uint8), ((gap + 1, gap + 1), (0, 0)))
+    bar = np.ones((gap + 1, 1), np.uint8)
+    # erode from each cell down, dilate back up: an exact opening for any bar length (one
+    # anchor for both, as cv2's MORPH_OPEN uses, shifts it by a cell for even lengths)
+    starts = cv2.erode(pad, bar, anchor=(0, 0), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    long_gap = cv2.dilate(starts, bar, anchor=(0, gap), borderType=cv2.BORDER_CONSTANT,
+                          borderValue=0)[gap + 1: gap + 1 + rows] > 0
+    r = np.arange(rows)[:, None]
+    stop = np.where(long_gap, r, -1).max(axis=0)  # the lowest long gap of each column
+    reach = green & (r > stop)
+    has = reach.any(axis=0)
+    c = np.nonzero(has)[0]
     if len(c) == 0:
         return np.zeros((0, 2), np.int64)
+    top = np.argmax(reach, axis=0)[c]
     # the hull's base: the bottom corners under the outermost carpet columns
     base = np.array([[c[0], rows - 1], [c[-1], rows - 1]])
-    return np.vstack([np.column_stack([c, top[c]]), base])
+    return np.vstack([np.column_stack([c, top]), base])
 
 
 def _top_edge(hull: np.ndarray, height: int) -> np.ndarray:

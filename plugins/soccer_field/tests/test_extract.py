@@ -284,3 +284,51 @@ def test_every_threshold_is_a_declared_option_reachable_from_the_locator(tmp_pat
         Locator("soccer_field", camera=CAM, min_channel_margin=2.0, cache=False)
     with pytest.raises(MapmatchError, match="has no option"):
         Locator("soccer_field", camera=CAM, min_chanel_margin=0.3, cache=False)
+
+
+def test_carpet_tops_equal_the_column_scan():
+    from mapmatch_soccer_field.extract import _carpet_tops
+
+    def scan(green, gap):  # up each column from the bottom, until a gap longer than ``gap``
+        rows, cols = green.shape
+        out = []
+        for c in range(cols):
+            top, run = -1, 0
+            for r in range(rows - 1, -1, -1):
+                run = 0 if green[r, c] else run + 1
+                if run > gap:
+                    break
+                if green[r, c]:
+                    top = r
+            if top >= 0:
+                out.append((c, top))
+        return out
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        g = rng.random((30, 20)) < rng.uniform(0.3, 0.9)
+        gap = int(rng.integers(1, 6))
+        want = scan(g, gap)
+        got = _carpet_tops(g, gap)
+        assert [tuple(p) for p in got[:-2]] == want
+        if want:
+            assert got[-2:].tolist() == [[want[0][0], 29], [want[-1][0], 29]]
+
+
+def test_a_lone_rejected_block_grows_no_halo_a_region_does():
+    from mapmatch_soccer_field.extract import LineExtractor, RunLimits
+
+    w = np.zeros((20, 20), bool)   # blocks of 2 × 2 pixels
+    w[5, 5] = True                 # a lone block that fails the run test (where two lines cross)
+    w[14:18, 10:16] = True         # a region that fails it (a robot)
+    w[3, :] = w[12, :] = True      # two lines across the view, near each
+    vertical = np.zeros(20, np.int16)
+    vertical[[3, 12]] = 2          # only the lines' rows allow a run
+    limits = RunLimits(0, 2, vertical, np.zeros(20, np.int16))
+    white = (np.kron(w, np.ones((2, 2))) * 255).astype(np.uint8)
+    green = 255 - white
+    out = {m: LineExtractor._between_green(green, white, limits, 2, halo_min=m) > 0 for m in (1, 2, 3)}
+    line1, line2 = out[1][6:8], out[2][6:8]
+    assert not line1[:, 6:16].any() and line2.all()   # the lone block's halo (min 1) cut the first line
+    assert np.array_equal(out[2], out[3])             # the one-pass path for 2 equals the labelling
+    assert not out[2][24:26, 16:36].any() and out[2][24:26, :12].all()  # the region's halo cuts the second

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from mapmatch import Locator
+from mapmatch.errors import MapmatchError
 from mapmatch.testing import shared_data
 from mapmatch_soccer_field.bench.dnt import associated_landmarks, read_dnt
-from mapmatch_soccer_field.bench.real import (CALIBRATION_IMAGES, FIELD, calibrate_dnt, locate_static, seen_camera,
-                                              static_targets)
+from mapmatch_soccer_field.bench.real import (CALIBRATION_IMAGES, FIELD, RealConfig, calibrate_dnt, locate_static,
+                                              seen_camera, static_targets, track_walk)
 from mapmatch_soccer_field.field import field_model
 
 ROOT = shared_data(__file__) / "robocup_dnt2013"
@@ -73,3 +74,31 @@ def test_static_images_are_located_with_the_calibrated_camera(images, calibrated
     assert rate >= 0.9, [r["image"] for r in recs if not r["ok"]]
     good = [r["pos_err_m"] for r in recs if r["ok"]]
     assert np.median(good) < 0.12
+
+
+def test_without_a_compass_the_right_pose_or_its_twin_is_found(images, calibrated):
+    """No compass: every heading is searched; the placed pose is the answer, one of its
+    hypotheses, or the twin of one under the field's half turn."""
+    targets = static_targets(images)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = locate_static(loc, calibrated.camera, targets, compass=False)
+    assert np.mean([r["up_to_symmetry"] for r in recs]) >= 0.9, [r["image"] for r in recs if not r["ok"]]
+
+
+def test_the_straight_walk_is_tracked_with_noisy_odometry(images, calibrated):
+    """The walk along the x axis: the first frame with the placed heading as its compass, the
+    others with odometry from the placed poses' differences plus noise (the end of the walk,
+    past the goal's penalty area, sees no line: not every frame holds)."""
+    targets = static_targets(images)
+    seq = sorted((i for i in images if i.set == "straightwalk"), key=lambda i: i.index)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0)
+    assert len(recs) == 30 and np.mean([r["ok"] for r in recs[:25]]) >= 0.9
+    assert np.median([r["pos_err_m"] for r in recs if r["ok"]]) < 0.2
+
+
+def test_the_real_bench_states_its_options_and_refuses_a_bad_frame_time(tmp_path):
+    cfg = RealConfig(root=ROOT, out=tmp_path, options={"min_extent_px": 5}, frame_s=0.5)
+    assert cfg.command().endswith("-O min_extent_px=5 --frame-s 0.5")
+    with pytest.raises(MapmatchError, match="frame_s"):
+        RealConfig(root=ROOT, frame_s=0.0)

@@ -82,13 +82,16 @@ def main(argv: Sequence[str]) -> int:
 
 def _real(parsed) -> int:
     """``--real DIR``: the real images' bench (:mod:`.real`)."""
+    from mapmatch.cli.common import parse_key_values
+
     from .real import CALIBRATION_IMAGES, RealConfig, run_real
 
     names = CALIBRATION_IMAGES if parsed.calibration_images is None else tuple(
         n.strip() for n in parsed.calibration_images.split(",") if n.strip())
     out = parsed.out if parsed.out != Path("bench-out") else Path("bench-real")
-    cfg = RealConfig(root=parsed.real, out=out, camera=parsed.camera, calibration=names, seed=parsed.seed)
     try:
+        cfg = RealConfig(root=parsed.real, out=out, camera=parsed.camera, calibration=names, seed=parsed.seed,
+                         options=parse_key_values(parsed.option, flag="-O"), frame_s=parsed.frame_s)
         report = run_real(cfg)
     except MapmatchError as exc:
         print(f"mapmatch bench: error: {exc}", file=sys.stderr)

@@ -144,6 +144,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="with --real: the mount to use instead of calibrating one")
     r.add_argument("--calibration-images", metavar="N,N,...",
                    help="with --real: the static images to calibrate on (default: the bench's eight)")
+    r.add_argument("--option", "-O", action="append", default=[], metavar="KEY=VALUE",
+                   help="with --real: a locator option (repeatable; VALUE parsed as JSON when it can be), as "
+                        "`mapmatch locate -O` takes it")
+    r.add_argument("--frame-s", type=float, default=1.0, metavar="S",
+                   help="with --real: the time between the walks' frames, seconds (the tracker's frame_s; the "
+                        "walks' frames lie 20 cm apart, about a second of a NAO's walk; default 1.0)")
     return ap
 
 

@@ -14,7 +14,8 @@ The Dutch Nao Team's pictures of 2013 (:mod:`.dnt`; an SPL field of 6 × 4 m, th
    camera's attitude (``attitude_deg``);
 3. **walks** — the two walking sequences are tracked (:class:`~mapmatch.tracking.Tracker`)
    with odometry from the placed poses' differences plus noise, as a robot's would be: the
-   first frame with the placed heading as its compass, the others without.
+   first frame with the placed heading as its compass, the others without; the frames are
+   ``frame_s`` apart (20 cm of walk: about a second).
 
 Success is the paper's: within 30 cm and 15° of the placed pose.
 """
@@ -25,7 +26,8 @@ import datetime as _dt
 import math
 import platform
 import time
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -75,6 +77,12 @@ class RealConfig:
         1-σ of the head angles' attitude reading, degrees.
     odometry_sigma : (float, float, float)
         Odometry noise per frame: metres, fraction of the step, degrees.
+    options : dict
+        Locator options (as ``mapmatch locate -O`` takes them), e.g. the extractor's.
+    frame_s : float
+        The time between the walks' frames, seconds (the tracker's ``frame_s``: its limits of
+        a frame's motion). The walks' frames lie 20 cm apart and turn up to 67° at a corner:
+        about a second of a NAO's walk, not a video's 80 ms.
     """
 
     root: Path
@@ -84,6 +92,12 @@ class RealConfig:
     seed: int = 0
     attitude_sigma_deg: float = 1.0
     odometry_sigma: tuple[float, float, float] = (0.02, 0.1, 2.0)
+    options: dict[str, Any] = field(default_factory=dict)
+    frame_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.frame_s, (int, float)) and math.isfinite(self.frame_s) and self.frame_s > 0):
+            raise MapmatchError(f"frame_s must be a positive number of seconds, got {self.frame_s!r}")
 
     def command(self) -> str:
         """The command that reproduces this run."""
@@ -92,6 +106,10 @@ class RealConfig:
             s += f" --camera {self.camera}"
         if self.calibration != CALIBRATION_IMAGES:
             s += f" --calibration-images {','.join(self.calibration)}"
+        for k, v in self.options.items():
+            s += f" -O {k}={json.dumps(v) if not isinstance(v, str) else v}"
+        if self.frame_s != 1.0:
+            s += f" --frame-s {self.frame_s:g}"
         return s
 
 
@@ -249,7 +267,7 @@ def run_real(cfg: RealConfig) -> dict[str, Any]:
         mount = res.camera
         calib = res.to_dict()
         calib["images"] = list(cfg.calibration)
-    loc = Locator("soccer_field", camera=seen_camera(mount, targets), field=FIELD)
+    loc = Locator("soccer_field", camera=seen_camera(mount, targets), field=FIELD, **cfg.options)
     runs = {
         "compass": locate_static(loc, mount, targets, compass=True, attitude_sigma_deg=cfg.attitude_sigma_deg,
                                  seed=cfg.seed),
@@ -262,22 +280,29 @@ def run_real(cfg: RealConfig) -> dict[str, Any]:
     for name in ("straightwalk", "triwalk"):
         seq = sorted((i for i in images if i.set == name), key=lambda i: i.index)
         walks[name] = track_walk(loc, mount, seq, seed=cfg.seed, odometry_sigma=cfg.odometry_sigma,
-                                 attitude_sigma_deg=cfg.attitude_sigma_deg)
+                                 attitude_sigma_deg=cfg.attitude_sigma_deg, frame_s=cfg.frame_s)
     summary = {
         "settings": {"command": cfg.command(), "field": FIELD, "seed": cfg.seed, "date":
                      _dt.datetime.now().isoformat(timespec="seconds"), "machine": f"{platform.machine()}",
                      "python": platform.python_version(), "wall_s": time.perf_counter() - t0,
                      "attitude_sigma_deg": cfg.attitude_sigma_deg, "odometry_sigma": list(cfg.odometry_sigma),
+                     "options": dict(cfg.options), "frame_s": cfg.frame_s,
                      "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg"},
         "camera": mount.to_dict(), "calibration": calib,
         "static": {k: {"frames": len(v), "rate": _rate(v), "median_pos_err_cm": _median_cm(v),
-                       "median_wall_ms": float(np.median([r["wall_ms"] for r in v])), "records": v}
+                       "median_wall_ms": float(np.median([r["wall_ms"] for r in v])), **_flags(v), "records": v}
                    for k, v in runs.items()},
-        "walks": {k: {"frames": len(v), "rate": _rate(v), "median_pos_err_cm": _median_cm(v), "records": v}
-                  for k, v in walks.items()},
+        "walks": {k: {"frames": len(v), "rate": _rate(v), "median_pos_err_cm": _median_cm(v), **_flags(v),
+                      "records": v} for k, v in walks.items()},
     }
     summary["markdown_path"] = str(write_report(cfg.out, markdown=_markdown(summary), data=summary)["markdown"])
     return summary
+
+
+def _flags(records: Sequence[dict[str, Any]]) -> dict[str, int]:
+    """How the 'confident' flag fared: wrong answers flagged confident, right ones not."""
+    return {"wrong_confident": sum(1 for r in records if not r.get("ok") and r.get("confident")),
+            "right_unconfident": sum(1 for r in records if r.get("ok") and not r.get("confident"))}
 
 
 def _median_cm(records: Sequence[dict[str, Any]]) -> float:
@@ -299,14 +324,18 @@ def _markdown(s: dict[str, Any]) -> str:
         L += ["", f"Line residual: median {100 * c['line_median_m']:.2f} cm, rms {100 * c['line_rms_m']:.2f} cm "
               f"({100 * c['line_inliers']:.0f} % of the points within 12 cm).", ""]
     L += ["## Static images (≥ 3 annotated features)", ""]
-    rows = [[k, v["frames"], f"{100 * v['rate']:.1f}", fmt(v["median_pos_err_cm"]), fmt(v["median_wall_ms"])]
-            for k, v in s["static"].items()]
-    L.append(md_table(["mode", "images", "success (%)", "median position error (cm)", "median wall (ms)"], rows))
+    rows = [[k, v["frames"], f"{100 * v['rate']:.1f}", fmt(v["median_pos_err_cm"]), v["wrong_confident"],
+             v["right_unconfident"], fmt(v["median_wall_ms"])] for k, v in s["static"].items()]
+    L.append(md_table(["mode", "images", "success (%)", "median position error (cm)", "wrong, flagged confident",
+                       "right, not confident", "median wall (ms)"], rows))
     L += ["", "Without a compass a frame counts when the answer, a hypothesis or its twin under the field's half "
-          "turn is right.", "", "## Walks (tracked, odometry from the poses' differences plus noise)", ""]
-    L.append(md_table(["walk", "frames", "tracked (%)", "median position error (cm)"],
-                      [[k, v["frames"], f"{100 * v['rate']:.1f}", fmt(v["median_pos_err_cm"])]
-                       for k, v in s["walks"].items()]))
+          "turn is right.", "", "## Walks (tracked, odometry from the poses' differences plus noise)", "",
+          f"The tracker is told the frames are {st['frame_s']:g} s apart (its `frame_s`); locator options: "
+          f"{st['options'] or 'none'}.", ""]
+    L.append(md_table(["walk", "frames", "tracked (%)", "median position error (cm)", "wrong, flagged confident",
+                       "right, not confident"],
+                      [[k, v["frames"], f"{100 * v['rate']:.1f}", fmt(v["median_pos_err_cm"]), v["wrong_confident"],
+                        v["right_unconfident"]] for k, v in s["walks"].items()]))
     L += ["", "## Per image (compass)", ""]
     L.append(md_table(["image", "placed pose", "error (cm, °)", "confident"],
                       [[r["image"], f"{r['x']:.2f}, {r['y']:.2f}, {r['heading_deg']:.0f}",

@@ -20,7 +20,8 @@ def plugin_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plugin", default="soccer_field", help="map plugin (default: soccer_field)")
     p.add_argument("--camera", help="camera.json (default: the plugin's default camera)")
     p.add_argument("--map", dest="map_path", help="map file, for plugins that read one (aerial)")
-    p.add_argument("--field", help="field model of soccer_field: spl or kidsize")
+    p.add_argument("--field", help="field model of soccer_field: spl (9 × 6 m), spl2013 (6 × 4 m), kidsize, or a "
+                                    "field.toml / field.json of its dimensions")
     p.add_argument("--option", "-O", action="append", default=[], metavar="KEY=VALUE",
                    help="a plugin option (repeatable); VALUE is parsed as JSON when it can be")
 

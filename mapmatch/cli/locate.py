@@ -53,6 +53,10 @@ def add_parser(sub: Any) -> None:
                    help="a stream of frames: a directory or glob (natural order: frame_2 before frame_10) or a video")
     s.add_argument("--track", action="store_true",
                    help="track frame to frame (--heading-deg is the first frame's compass)")
+    s.add_argument("--start", metavar="REGION",
+                   help="with --track: where the track starts, as a game state knows it: own_half (x below the "
+                        "map's middle), opponent_half, XMIN,XMAX,YMIN,YMAX or X,Y,HEADING (metres, degrees); "
+                        "without a compass it picks the field's twin")
     s.add_argument("--frame-data", metavar="FILE.jsonl",
                    help="line i holds input frame i's readings as a JSON object, any of " + ", ".join(FRAME_KEYS))
     tracker_args(s)
@@ -124,6 +128,8 @@ def cmd_locate(args: argparse.Namespace) -> int:
     reading = attitude_keywords(args)  # checked before any frame is read
     if args.frame_data is not None and args.images is None and args.bag is None:
         raise MapmatchError("--frame-data needs --images DIR|GLOB|VIDEO or --bag")
+    if args.start is not None and not args.track:
+        raise MapmatchError("--start is where a track starts: it needs --track")
     if args.images is not None or args.bag is not None or args.track:
         from .stream import cmd_stream
 

@@ -145,7 +145,8 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     config = loc.tracker_config(**options) if args.track else None  # checked before the first frame
     _note_placement(loc, extrinsics)
     engine = StreamLocator(loc, track=args.track, tracker_config=config, heading_deg=args.heading_deg,
-                           attitude=reading, seed=args.seed, frame_id=args.frame_id, extrinsics=extrinsics)
+                           attitude=reading, seed=args.seed, frame_id=args.frame_id, extrinsics=extrinsics,
+                           start=getattr(args, "start", None))
     sinks, closers = _sinks(args, stamped)
     total = failed = 0
     try:

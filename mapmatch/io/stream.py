@@ -49,12 +49,16 @@ class StreamLocator:
         The camera on the robot: records' ``pose6`` is then the base's.
     unobserved : float, keyword-only
         The variance ``pose6`` gives z, roll and pitch.
+    start : str, sequence or None, keyword-only
+        With ``track``: where the track starts (``"own_half"``, a box, a start pose;
+        :func:`~mapmatch.tracking.start.start_region`), which tells the map's twins apart
+        without a compass. None: no such knowledge.
     """
 
     def __init__(self, locator: Any, *, track: bool = False, tracker_config: Any = None,
                  heading_deg: float | None = None, attitude: Mapping[str, Any] | None = None, seed: int = 0,
                  frame_id: str = "map", extrinsics: Extrinsics | None = None,
-                 unobserved: float = UNOBSERVED_VARIANCE) -> None:
+                 unobserved: float = UNOBSERVED_VARIANCE, start: Any = None) -> None:
         self.locator = locator
         self.heading_deg = heading_deg
         self.attitude = dict(attitude or {})
@@ -66,7 +70,7 @@ class StreamLocator:
         if track:
             from ..tracking import Tracker
 
-            self.tracker = Tracker(locator, config=tracker_config, rng=self.seed)
+            self.tracker = Tracker(locator, config=tracker_config, rng=self.seed, start=start)
         self._pending: tuple[float, float, float] | None = None  # odometry of failed frames, composed
 
     @property

@@ -132,3 +132,23 @@ def test_video_stream(stream_dir, tmp_path, capsys):
     assert [r["index"] for r in recs] == [0, 1, 2]
     assert [r["stamp"] for r in recs] == pytest.approx([0.0, 0.1, 0.2])  # the container's clock
     assert "error" not in recs[0] and _close(recs[0], poses[0])
+
+
+@pytest.mark.parametrize("start, side", [("own_half", -1), ("opponent_half", 1), ("1.5,-0.8,160", 1)])
+def test_start_region_picks_the_twin_without_a_compass(stream_dir, capsys, start, side):
+    """No compass: the walk at (−1.5, 0.8) and its twin under the field's half turn fit alike;
+    ``--start`` (a half, or a start pose near the twin) decides which one is tracked."""
+    d, poses = stream_dir
+    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--start", start, "--seed", "1"]) == 0
+    recs = _lines(capsys)
+    assert len(recs) == 3
+    for r, (x, y, _) in zip(recs, poses):
+        assert math.hypot(r["x"] - side * -x, r["y"] - side * -y) < 0.3, (r["x"], r["y"])
+
+
+def test_start_region_errors_exit_2(stream_dir, capsys):
+    d, _ = stream_dir
+    assert main(["locate", "--images", str(d / "f?.png"), "--start", "own_half"]) == 2
+    assert "it needs --track" in capsys.readouterr().err
+    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--start", "left"]) == 2
+    assert "start region" in capsys.readouterr().err

@@ -102,3 +102,30 @@ def test_the_real_bench_states_its_options_and_refuses_a_bad_frame_time(tmp_path
     assert cfg.command().endswith("-O min_extent_px=5 --frame-s 0.5")
     with pytest.raises(MapmatchError, match="frame_s"):
         RealConfig(root=ROOT, frame_s=0.0)
+
+
+def test_head_angles_per_frame_turn_the_calibrated_mount(images, calibrated, tmp_path, capsys):
+    """``--frame-data`` with each frame's head pitch and yaw and a camera.json of the mount (the
+    camera at head angles zero, 45° down): the images, taken 31° above it, are located; the
+    same mount without the head angles is 31° off and mostly wrong."""
+    import json
+    import math
+
+    from mapmatch.cli import main
+
+    picked = static_targets(images)[::4]
+    for k, img in enumerate(picked):
+        (tmp_path / f"f{k}.png").symlink_to(img.path)
+    (tmp_path / "mount.json").write_text(json.dumps(calibrated.camera.to_dict()))
+
+    def located(rows):
+        (tmp_path / "frames.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        main(["locate", "--images", str(tmp_path / "f?.png"), "--camera", str(tmp_path / "mount.json"),
+              "--field", FIELD, "--frame-data", str(tmp_path / "frames.jsonl"), "--json"])
+        recs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+        return [("error" not in r and math.hypot(r["x"] - i.x, r["y"] - i.y) <= 0.3
+                 and abs((r["heading_deg"] - i.heading_deg + 180) % 360 - 180) <= 15) for r, i in zip(recs, picked)]
+
+    with_head = located([{"heading_deg": i.heading_deg, "head_deg": list(i.head_deg)} for i in picked])
+    without = located([{"heading_deg": i.heading_deg} for i in picked])
+    assert sum(with_head) >= 6 and sum(without) <= 3, (with_head, without)

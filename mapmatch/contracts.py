@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from .grid import MapGrid
     from .result import LocateResult
     from .search import OptimiseResult
+    from .search.result import Objective
 
 __all__ = [
     "FeaturePixels",

@@ -35,7 +35,7 @@ from .matcher import Matcher, MatchSettings
 from .plugins import MapPlugin, SampleFrame, hookimpl
 
 __all__ = ["WORKED_CAMERA", "shared_data", "DEMO_SEGMENTS", "LINES_CAMERA", "LineMap", "TapeExtractor",
-           "render_lines", "lines_plugin"]
+           "render_lines", "lines_plugin", "camera_file"]
 
 # The example camera of ``conventions.md`` (its worked projection values).
 WORKED_CAMERA = {
@@ -124,6 +124,24 @@ class LineMap:
     def at_resolution(self, cell_m: float) -> LineMap:
         """The same lines on cells of ``cell_m`` metres."""
         return LineMap(self.segments, cell_m, self.width_m, self.margin_m)
+
+
+def camera_file(folder: str | os.PathLike[str], plugin: str = "soccer_field") -> str:
+    """Write ``plugin``'s default camera as a ``camera.json`` in a ``cameras`` folder inside
+    ``folder`` (a stream of ``folder`` does not read it); its path.
+
+    The command line takes a user's images only with a ``--camera``: tests of it that use
+    the plugin's own frames pass this file.
+    """
+    import json
+
+    from .plugins import make_registry
+
+    cam = make_registry().map(plugin).default_camera()
+    path = Path(folder) / "cameras" / f"{plugin}-camera.json"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(load_camera(cam).to_dict()), encoding="utf-8")
+    return str(path)
 
 
 def segment_distance(p: np.ndarray, segments: np.ndarray) -> np.ndarray:

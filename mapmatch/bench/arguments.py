@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import NoReturn, Sequence
 
-__all__ = ["BenchArgumentParser", "BenchUsageError", "parse_or_exit_code"]
+__all__ = ["BenchArgumentParser", "BenchUsageError", "output_dir", "parse_or_exit_code"]
 
 
 class BenchUsageError(Exception):
@@ -18,6 +19,21 @@ class BenchArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse's hook
         raise BenchUsageError(f"{self.prog}: error: {message}")
+
+
+def output_dir(text: str) -> Path:
+    """``--out DIR``: a folder that exists or can be made (argparse ``type``).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        When the path or one of its parents is a file.
+    """
+    p = Path(text)
+    for q in (p, *p.parents):
+        if q.exists() and not q.is_dir():
+            raise argparse.ArgumentTypeError(f"{text!r} is not a folder ({q} is a file)")
+    return p
 
 
 def parse_or_exit_code(parser: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.Namespace | int:

@@ -9,8 +9,9 @@ from typing import Any
 
 from ..errors import MapmatchError
 from ..geometry import load_camera
+from ..plugins import make_registry
 from ..io.frames import image_files
-from .common import attitude_keywords, finite, plugin_args, plugin_options
+from .common import attitude_keywords, finite, plugin_args, plugin_options, require_user_inputs
 
 __all__ = ["add_parser", "cmd_batch"]
 
@@ -93,8 +94,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
     else:
         files = image_files(args.images)
         items, total = image_items(files, frame_data=args.frame_data), len(files)
-    if camera is not None:
-        camera = load_camera(camera).to_dict()  # checked here, shipped as a mapping
+    require_user_inputs(make_registry().map(args.plugin), plugin_options(args), camera=camera,
+                        images="--images" if args.bag is None else "--bag")
+    camera = load_camera(camera).to_dict()  # checked here, shipped as a mapping
     spec = BatchSpec(plugin=args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                      options=plugin_options(args), heading_deg=args.heading_deg, attitude=attitude_keywords(args),
                      seed=args.seed, frame_id=args.frame_id, extrinsics=extrinsics)

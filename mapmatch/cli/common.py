@@ -11,14 +11,15 @@ from typing import Any, Sequence
 from ..errors import MapmatchError, PluginError
 from ..sensors import attitude_reading
 
-__all__ = ["plugin_args", "plugin_options", "parse_key_values", "finite", "attitude_keywords", "tracker_args",
+__all__ = ["plugin_args", "plugin_options", "require_user_inputs", "parse_key_values", "finite", "attitude_keywords", "tracker_args",
            "tracker_options", "read_tracker_file"]
 
 
 def plugin_args(p: argparse.ArgumentParser) -> None:
     """``--plugin``, ``--camera``, ``--map``, ``--field`` and ``-O KEY=VALUE``."""
     p.add_argument("--plugin", default="soccer_field", help="map plugin (default: soccer_field)")
-    p.add_argument("--camera", help="camera.json (default: the plugin's default camera)")
+    p.add_argument("--camera", help="camera.json (required with your own images; without --image the "
+                                    "built-in sample's camera)")
     p.add_argument("--map", dest="map_path", help="map file, for plugins that read one (aerial)")
     p.add_argument("--field", help="field model of soccer_field: spl or kidsize")
     p.add_argument("--option", "-O", action="append", default=[], metavar="KEY=VALUE",
@@ -48,6 +49,38 @@ def plugin_options(args: argparse.Namespace) -> dict[str, Any]:
             opts[key] = value
     opts.update(parse_key_values(getattr(args, "option", []), flag="--option"))
     return opts
+
+
+def require_user_inputs(plugin: Any, options: dict[str, Any], *, camera: Any, images: str) -> None:
+    """Refuse a user's images without the inputs only the built-in sample may do without.
+
+    The plugin's default camera and demo map describe its sample frame, not the user's
+    camera or place: located with them, a real image gives a pose that looks real and is not.
+
+    Parameters
+    ----------
+    plugin : MapPlugin
+        The plugin (its ``required`` options).
+    options : dict
+        The plugin options given (``--map``, ``-O``, ...).
+    camera : object or None
+        The camera given (``--camera``, or one from a bag's CameraInfo).
+    images : str
+        The option that gave the images, for the message (``--image``, ``--images``, ``--bag``).
+
+    Raises
+    ------
+    MapmatchError
+        Naming the missing option.
+    """
+    if camera is None:
+        raise MapmatchError(f"--camera CAMERA.json is required with {images} (the built-in camera describes "
+                            "only the built-in sample; see docs/conventions in the README for camera.json)")
+    for key in getattr(plugin, "required", ()):
+        if options.get(key) is None:
+            flag = "--map" if key == "map" else f"-O {key}=..."
+            raise MapmatchError(f"{flag} is required with {images} for plugin '{plugin.name}' (its built-in "
+                                f"default serves only the built-in sample)")
 
 
 def parse_key_values(items: Sequence[str], *, flag: str = "--option") -> dict[str, Any]:

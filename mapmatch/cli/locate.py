@@ -16,7 +16,7 @@ from ..io.mavlink import MESSAGES
 from ..io.records import geojson_feature, json_line, result_record
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import attitude_keywords, finite, plugin_args, plugin_options, tracker_args
+from .common import require_user_inputs, attitude_keywords, finite, plugin_args, plugin_options, tracker_args
 
 __all__ = ["add_parser", "cmd_locate"]
 
@@ -139,6 +139,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
         truth = (s.x, s.y, s.heading_deg)
         print(f"no --image: located the built-in {args.plugin} sample frame", file=sys.stderr)
     else:
+        require_user_inputs(plugin, opts, camera=args.camera, images="--image")
         image, camera, source = read_image(args.image), args.camera, args.image
         if args.heading_deg is None:
             raise MapmatchError("--heading-deg (the compass prior) is required with --image")

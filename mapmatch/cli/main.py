@@ -10,6 +10,7 @@ the options of streams), :mod:`.stream` (``--images``, ``--bag``, the outputs),
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Sequence
 
@@ -45,11 +46,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MapmatchError as exc:
         print(f"mapmatch: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return 0
+    except OSError as exc:  # a file the user named cannot be read or written
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"mapmatch: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("mapmatch: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
+    except Exception as exc:  # a bug: one line for the user, the traceback on request
+        if os.environ.get("MAPMATCH_DEBUG"):
+            raise
+        print(f"mapmatch: internal error: {type(exc).__name__}: {exc} (please report it; MAPMATCH_DEBUG=1 "
+              "shows the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

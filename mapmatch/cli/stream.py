@@ -21,7 +21,7 @@ from ..io.records import geojson_sequence_item, json_line
 from ..io.stream import StreamLocator
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import plugin_options, tracker_options
+from .common import plugin_options, require_user_inputs, tracker_options
 
 __all__ = ["cmd_stream", "open_frame_data"]
 
@@ -139,9 +139,13 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     _check_outputs(args)
     extrinsics = Extrinsics.from_spec(args.extrinsics) if args.extrinsics is not None else None
     options = tracker_options(args)
+    registry = make_registry()
+    opts = plugin_options(args)
+    require_user_inputs(registry.map(args.plugin), opts, camera=args.camera if args.bag is None or
+                        not args.camera_info_topic else "camera_info", images="--images" if args.bag is None else "--bag")
     frames, camera, stamped = _frames_and_camera(args, extrinsics)
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
-                  registry=make_registry(), **plugin_options(args))
+                  registry=registry, **opts)
     config = loc.tracker_config(**options) if args.track else None  # checked before the first frame
     _note_placement(loc, extrinsics)
     engine = StreamLocator(loc, track=args.track, tracker_config=config, heading_deg=args.heading_deg,

@@ -60,6 +60,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     camera = args.camera or plugin.default_camera()
     img = plugin.render(camera, heading_deg=args.heading_deg, rng=args.seed, **place, **plugin_options(args))
     out = Path(args.output)
+    if not cv2.haveImageWriter(str(out)):
+        raise ImageError(f"cannot write {out}: not an image format OpenCV writes (use .png, .jpg, .tif, ...)")
     ok = cv2.imwrite(str(out), img) if out.parent.is_dir() else False
     if not ok:
         raise ImageError(f"cannot write image to {out}")

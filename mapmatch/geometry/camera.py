@@ -215,7 +215,8 @@ class Camera:
         except FileNotFoundError:
             raise CameraError(f"camera file not found: {p}") from None
         except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL in the path
-            raise CameraError(f"cannot read camera file {p!r}: {exc}") from None
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise CameraError(f"cannot read camera file {str(p)!r}: {why}") from None
         if len(text) > _MAX_FILE_CHARS:
             raise CameraError(f"camera file {p} is {len(text)} characters long; a camera.json is a few hundred")
         try:

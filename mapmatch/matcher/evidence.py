@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..fitness import Fitness, PositionPrior
+from ..fitness import PositionPrior
 from ..fitness.cells import bilinear
 from ..grid import MapGrid
 from ..result import Hypothesis

@@ -59,6 +59,9 @@ class MapPlugin:
     tracker : dict of str to object
         The plugin's calibrated :class:`~mapmatch.tracking.TrackerConfig` values, by flat
         name (e.g. its covariance scales); the rest keep the core defaults.
+    required : tuple of str
+        Options a user's own image needs (the aerial plugin's ``map``): their defaults
+        serve only the built-in sample, so the CLI refuses a user's image without them.
     """
 
     name: str
@@ -73,6 +76,7 @@ class MapPlugin:
     map_cache: bool = False
     render_lonlat: bool = False
     tracker: dict[str, Any] = field(default_factory=dict)
+    required: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 from .._native import f8 as _f8
 from . import _ckernels as _c

@@ -11,7 +11,7 @@ import pytest
 from mapmatch.cli import main
 from mapmatch_soccer_field import field_model
 
-from mapmatch.testing import WORKED_CAMERA
+from mapmatch.testing import WORKED_CAMERA, camera_file
 from mapmatch_soccer_field.sim import plain_frame
 
 
@@ -68,25 +68,25 @@ def test_render_then_locate(tmp_path, capsys, camfile):
 
 
 def test_missing_image(capsys, tmp_path):
-    _err(capsys, ["locate", "--image", str(tmp_path / "none.png"), "--heading-deg", "0"], "image file not found")
+    _err(capsys, ["locate", "--camera", camera_file(tmp_path), "--image", str(tmp_path / "none.png"), "--heading-deg", "0"], "image file not found")
 
 
 def test_empty_image(capsys, tmp_path):
     p = tmp_path / "empty.png"
     p.write_bytes(b"")
-    _err(capsys, ["locate", "--image", str(p), "--heading-deg", "0"], "image file is empty")
+    _err(capsys, ["locate", "--camera", camera_file(tmp_path), "--image", str(p), "--heading-deg", "0"], "image file is empty")
 
 
 def test_corrupt_image(capsys, tmp_path):
     p = tmp_path / "bad.png"
     p.write_bytes(b"\x89PNG\r\n\x1a\n" + b"garbage" * 50)
-    _err(capsys, ["locate", "--image", str(p), "--heading-deg", "0"], "cannot decode image")
+    _err(capsys, ["locate", "--camera", camera_file(tmp_path), "--image", str(p), "--heading-deg", "0"], "cannot decode image")
 
 
 def test_wrong_size(capsys, tmp_path, frame):
     small = tmp_path / "small.png"
     cv2.imwrite(str(small), cv2.resize(cv2.imread(str(frame)), (320, 240)))
-    _err(capsys, ["locate", "--image", str(small), "--heading-deg", "0"], "image is 320×240 but the camera is 640×480")
+    _err(capsys, ["locate", "--camera", camera_file(tmp_path), "--image", str(small), "--heading-deg", "0"], "image is 320×240 but the camera is 640×480")
 
 
 @pytest.mark.parametrize(
@@ -108,30 +108,30 @@ def test_no_line_pixels(capsys, tmp_path):
     green[:] = (40, 140, 50)
     p = tmp_path / "green.png"
     cv2.imwrite(str(p), green)
-    _err(capsys, ["locate", "--image", str(p), "--heading-deg", "0"], "no line pixels found")
+    _err(capsys, ["locate", "--camera", camera_file(tmp_path), "--image", str(p), "--heading-deg", "0"], "no line pixels found")
 
 
 def test_no_field(capsys, tmp_path):
     p = tmp_path / "grey.png"
     cv2.imwrite(str(p), np.full((480, 640, 3), 128, np.uint8))
-    _err(capsys, ["locate", "--image", str(p), "--heading-deg", "0"], "no green field in view")
+    _err(capsys, ["locate", "--camera", camera_file(tmp_path), "--image", str(p), "--heading-deg", "0"], "no green field in view")
 
 
 def test_unknown_plugin_and_optimiser(capsys, frame):
-    _err(capsys, ["locate", "--plugin", "golf", "--image", str(frame), "--heading-deg", "0"],
+    _err(capsys, ["locate", "--camera", camera_file(frame.parent), "--plugin", "golf", "--image", str(frame), "--heading-deg", "0"],
          "unknown plugin 'golf'; valid:")
-    _err(capsys, ["locate", "--image", str(frame), "--heading-deg", "0", "--optimiser", "ga"],
+    _err(capsys, ["locate", "--camera", camera_file(frame.parent), "--image", str(frame), "--heading-deg", "0", "--optimiser", "ga"],
          "unknown optimiser 'ga'; valid: exhaustive, pso")
 
 
 def test_heading_required_and_finite(capsys, frame):
-    _err(capsys, ["locate", "--image", str(frame)], "--heading-deg (the compass prior) is required")
-    _err(capsys, ["locate", "--image", str(frame), "--heading-deg", "nan"], "--heading-deg must be a finite")
+    _err(capsys, ["locate", "--camera", camera_file(frame.parent), "--image", str(frame)], "--heading-deg (the compass prior) is required")
+    _err(capsys, ["locate", "--camera", camera_file(frame.parent), "--image", str(frame), "--heading-deg", "nan"], "--heading-deg must be a finite")
 
 
 def test_input_file_untouched(frame, capsys):
     before = frame.read_bytes()
-    main(["locate", "--image", str(frame), "--heading-deg", "-30"])
+    main(["locate", "--camera", camera_file(frame.parent, "soccer_field"), "--image", str(frame), "--heading-deg", "-30"])
     assert frame.read_bytes() == before
 
 
@@ -166,3 +166,42 @@ def test_render_at_lat_lon_needs_a_plugin_that_has_them(capsys, tmp_path):
     assert "--x/--y only" in capsys.readouterr().err
     assert main(["render", "--plugin", "soccer_field", "--x", "1", "--heading-deg", "0", "-o", out]) == 2
     assert "needs --x and --y" in capsys.readouterr().err
+
+
+def test_a_users_image_needs_its_camera_and_map(capsys, frame, tmp_path):
+    """The built-in camera and demo map describe the sample frame only: a user's image
+    without them is refused, naming the option."""
+    _err(capsys, ["locate", "--image", str(frame), "--heading-deg", "0"], "--camera CAMERA.json is required with --image")
+    _err(capsys, ["locate", "--plugin", "aerial", "--camera", camera_file(tmp_path, "aerial"), "--image", str(frame),
+                  "--heading-deg", "0"], "--map is required with --image for plugin 'aerial'")
+    _err(capsys, ["locate", "--images", str(frame), "--heading-deg", "0"], "--camera CAMERA.json is required with --images")
+
+
+def test_render_to_an_unknown_format_and_bench_onto_a_file(capsys, tmp_path):
+    _err(capsys, ["render", "--x", "0", "--y", "0", "--heading-deg", "0", "-o", str(tmp_path / "x.xyz")],
+         "not an image format OpenCV writes")
+    afile = tmp_path / "afile"
+    afile.write_text("keep me")
+    assert main(["bench", "--plugin", "soccer_field", "--frames", "2", "--out", str(afile)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not a folder" in err and "Traceback" not in err
+    assert afile.read_text() == "keep me"
+    assert main(["bench", "--plugin", "aerial", "--frames", "2", "--out", str(afile / "sub")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+
+
+def test_file_system_errors_and_bugs_are_one_line(capsys, monkeypatch):
+    """What no check caught is still one line: a file system error exits 2, a bug 1."""
+    from mapmatch.cli import tools
+
+    def denied(args):
+        raise PermissionError(13, "Permission denied", "/root/x.png")
+
+    monkeypatch.setattr(tools, "cmd_plugins", denied)
+    assert main(["plugins"]) == 2
+    assert capsys.readouterr().err == "mapmatch: error: Permission denied: /root/x.png\n"
+    monkeypatch.setattr(tools, "cmd_plugins", lambda args: 1 / 0)
+    monkeypatch.delenv("MAPMATCH_DEBUG", raising=False)
+    assert main(["plugins"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("mapmatch: internal error: ZeroDivisionError") and err.count("\n") == 1

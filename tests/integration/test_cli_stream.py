@@ -12,6 +12,7 @@ import pytest
 from mapmatch.cli import main
 from mapmatch.tracking import predict_pose
 from mapmatch_soccer_field.plugin import default_camera, render
+from mapmatch.testing import camera_file
 
 START = (-1.5, 0.8, -20.0)
 STEP = (0.15, 0.0, 3.0)
@@ -41,7 +42,7 @@ def _close(rec, pose):
 
 def test_directory_stream_with_a_corrupt_file(stream_dir, capsys):
     d, poses = stream_dir
-    assert main(["locate", "--images", str(d), "--heading-deg", "-15", "--seed", "1"]) == 1
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--images", str(d), "--heading-deg", "-15", "--seed", "1"]) == 1
     out = capsys.readouterr()
     recs = [json.loads(ln) for ln in out.out.splitlines() if ln.strip()]
     assert "1 of 4 frames failed" in out.err
@@ -57,7 +58,7 @@ def test_directory_stream_with_a_corrupt_file(stream_dir, capsys):
 
 def test_glob_stream(stream_dir, capsys):
     d, poses = stream_dir
-    assert main(["locate", "--images", str(d / "f[02].png"), "--heading-deg", "-15"]) == 0
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--images", str(d / "f[02].png"), "--heading-deg", "-15"]) == 0
     recs = _lines(capsys)
     assert [r["source"].rsplit("/", 1)[1] for r in recs] == ["f0.png", "f2.png"]
     assert "error" not in recs[0] and _close(recs[0], poses[0])
@@ -65,7 +66,7 @@ def test_glob_stream(stream_dir, capsys):
 
 def test_track_stream_uses_the_tracker(stream_dir, capsys):
     d, poses = stream_dir
-    assert main(["locate", "--images", str(d / "f?.png"), "--heading-deg", "-15", "--track"]) == 0
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--images", str(d / "f?.png"), "--heading-deg", "-15", "--track"]) == 0
     recs = _lines(capsys)
     assert [r["mode"] for r in recs] == ["global", "track", "track"]
     assert all(_close(r, p) for r, p in zip(recs, poses)), recs
@@ -74,11 +75,11 @@ def test_track_stream_uses_the_tracker(stream_dir, capsys):
 
 
 def test_stream_errors_before_the_stream_exit_2(tmp_path, capsys):
-    assert main(["locate", "--images", str(tmp_path / "none*.png"), "--heading-deg", "0"]) == 2
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path / "none*.png"), "--heading-deg", "0"]) == 2
     assert "no frames found" in capsys.readouterr().err
     assert main(["locate", "--track", "--heading-deg", "0"]) == 2
     assert "--track needs --images" in capsys.readouterr().err
-    assert main(["locate", "--images", str(tmp_path)]) == 2  # empty directory, no compass
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path)]) == 2  # empty directory, no compass
     assert "--heading-deg" in capsys.readouterr().err
 
 
@@ -91,7 +92,7 @@ def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
     lines[1].update(odometry=list(STEP), attitude_deg=[30.0, 0.0], attitude_sigma_deg=0.5)
     lines[2].update(odometry=list(STEP), bogus=1)
     log.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
-    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
     recs = _lines(capsys)
     assert [r.get("mode") for r in recs] == ["global", "track", None]
     assert all(_close(r, p) for r, p in zip(recs[:2], poses)) and recs[1]["timestamp"] == 0.1
@@ -99,18 +100,18 @@ def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
     assert [r["index"] for r in recs] == [0, 1, 2] and recs[1]["track_step"] == 1
     # without --track each frame is located with its own compass reading; a short log runs out
     log.write_text(json.dumps(lines[0]) + "\n\n" + json.dumps({"heading_deg": "north"}) + "\n")
-    assert main(["locate", "--images", str(d / "f?.png"), "--heading-deg", str(poses[1][2]),
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"), "--heading-deg", str(poses[1][2]),
                  "--frame-data", str(log), "--allow-failures"]) == 0
     recs = _lines(capsys)
     assert _close(recs[0], poses[0]) and _close(recs[1], poses[1])  # an empty line: --heading-deg
     assert "north" in recs[2]["error"] and "heading" in recs[2]["error"]
-    assert main(["locate", "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 1
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 1
     assert "no compass reading" in _lines(capsys)[1]["error"]
     log.write_text(json.dumps(lines[0]) + "\n[1, 2]\n")
-    assert main(["locate", "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
     recs = _lines(capsys)
     assert "must be a JSON object" in recs[1]["error"] and "no line for frame 2" in recs[2]["error"]
-    assert main(["locate", "--images", str(d), "--frame-data", str(tmp_path / "missing.jsonl")]) == 2
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d), "--frame-data", str(tmp_path / "missing.jsonl")]) == 2
     assert "cannot read --frame-data" in capsys.readouterr().err
     assert main(["locate", "--heading-deg", "0", "--frame-data", str(log)]) == 2
     assert "--frame-data needs --images" in capsys.readouterr().err
@@ -125,7 +126,7 @@ def test_video_stream(stream_dir, tmp_path, capsys):
     for i in range(3):
         writer.write(cv2.imread(str(d / f"f{i}.png")))
     writer.release()
-    assert main(["locate", "--images", str(path), "--heading-deg", "-15", "--track"]) == 0
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(path), "--heading-deg", "-15", "--track"]) == 0
     recs = _lines(capsys)
     assert [r["source"].rsplit("#", 1)[1] for r in recs] == ["0", "1", "2"]
     assert [r["index"] for r in recs] == [0, 1, 2]

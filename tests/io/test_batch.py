@@ -20,6 +20,7 @@ from mapmatch.io.batch import BatchSpec, image_items, read_output, run_batch  # 
 from mapmatch.io.frames import frame_source  # noqa: E402
 from mapmatch.io.stream import StreamLocator  # noqa: E402
 from mapmatch.tracking import predict_pose  # noqa: E402
+from mapmatch.testing import camera_file
 
 N = 14
 SPEC = BatchSpec(plugin="soccer_field", heading_deg=-12.0, seed=5)
@@ -108,11 +109,14 @@ def test_a_killed_worker_loses_nothing(client, frames, tmp_path):
 
 def test_batch_command_line(frames, tmp_path, capsys):
     out = tmp_path / "r.jsonl"
-    base = ["batch", "--images", str(frames / "frame_*.png"), "--heading-deg", "-12", "--seed", "5", "--out", str(out)]
+    base = ["batch", "--camera", camera_file(tmp_path), "--images", str(frames / "frame_*.png"), "--heading-deg", "-12",
+            "--seed", "5", "--out", str(out)]
     assert main(base + ["--out", str(tmp_path / "r.csv")]) == 2
     assert "must end in .jsonl or .parquet" in capsys.readouterr().err
-    assert main(["batch", "--images", str(frames / "frame_*.png"), "--out", str(out)]) == 2
+    assert main(["batch", "--images", str(frames / "frame_*.png"), "--out", str(out)]) == 2  # no compass
     assert "--heading-deg" in capsys.readouterr().err
+    assert main(["batch", "--images", str(frames / "frame_*.png"), "--heading-deg", "0", "--out", str(out)]) == 2
+    assert "--camera CAMERA.json is required with --images" in capsys.readouterr().err
     assert main(base + ["-O", "bogus=1"]) == 2
     assert "no option(s) bogus" in capsys.readouterr().err
     # everything done already (written here by hand): nothing to start, exit 1 for the failed frame

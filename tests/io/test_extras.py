@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from mapmatch.cli import main
+from mapmatch.testing import camera_file
 
 EXTRAS = ("rosbags", "pymavlink", "dask", "distributed", "pyarrow", "jsonschema")
 
@@ -23,15 +24,19 @@ def test_importing_mapmatch_imports_no_extra():
 
 
 @pytest.mark.parametrize("argv, module, extra", [
-    (["locate", "--bag", "b", "--image-topic", "/i", "--heading-deg", "0"], "rosbags.highlevel", "ros"),
-    (["batch", "--images", "{d}/*.png", "--heading-deg", "0", "--out", "{d}/o.jsonl"], "distributed", "batch"),
-    (["locate", "--images", "{d}/f.png", "--heading-deg", "0", "--mavlink", "udpout:127.0.0.1:9"],
+    (["locate", "--camera", "{cam}", "--bag", "b", "--image-topic", "/i", "--heading-deg", "0"], "rosbags.highlevel",
+     "ros"),
+    (["batch", "--camera", "{cam}", "--images", "{d}/*.png", "--heading-deg", "0", "--out", "{d}/o.jsonl"],
+     "distributed", "batch"),
+    (["locate", "--camera", "{cam}", "--images", "{d}/f.png", "--heading-deg", "0", "--mavlink",
+      "udpout:127.0.0.1:9"],
      "pymavlink.dialects.v20.common", "mavlink"),
 ])
 def test_a_missing_extra_is_one_line(argv, module, extra, tmp_path, monkeypatch, capsys):
     (tmp_path / "f.png").write_bytes(b"")
     monkeypatch.setitem(sys.modules, module, None)  # as if not installed
-    assert main([a.replace("{d}", str(tmp_path)) for a in argv]) == 2
+    cam = camera_file(tmp_path)
+    assert main([a.replace("{d}", str(tmp_path)).replace("{cam}", cam) for a in argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"pip install 'mapmatch[{extra}]'" in err, err
 

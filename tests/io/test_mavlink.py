@@ -17,6 +17,7 @@ from mapmatch.cli import main  # noqa: E402
 from mapmatch.io.conventions import horizontal_accuracy_m, true_north_in_grid_deg  # noqa: E402
 from mapmatch.io.mavlink import gps_input_fields, local_ned_fields  # noqa: E402
 from mapmatch.io.poses import body_rotation, quaternion_from_matrix  # noqa: E402
+from mapmatch.testing import camera_file
 
 T0 = 1704067200.0  # as the flight fixture (conftest): 2024-01-01T00:00:00Z, GPS week 2295
 
@@ -57,7 +58,7 @@ def _records(out: str) -> list[dict]:
 
 def test_gps_input_carries_the_json_answer(flight, listener, capsys):
     d = flight
-    assert main(["locate", "--plugin", "aerial", "--images", str(d / "v*.png"), "--frame-data", str(d / "log.jsonl"),
+    assert main(["locate", "--camera", camera_file(d, "aerial"), "--map", "demo", "--plugin", "aerial", "--images", str(d / "v*.png"), "--frame-data", str(d / "log.jsonl"),
                  "--mavlink", listener.url, "--mavlink-time", "stamp", "--ground-alt-m", "400"]) == 0
     recs = _records(capsys.readouterr().out)
     msgs = listener.messages()
@@ -85,7 +86,7 @@ def test_gps_input_carries_the_json_answer(flight, listener, capsys):
 
 def test_local_ned_messages_and_their_conventions(flight, listener, capsys):
     d = flight
-    assert main(["locate", "--plugin", "aerial", "--images", str(d / "v0.png"), "--heading-deg", "72",
+    assert main(["locate", "--camera", camera_file(d, "aerial"), "--map", "demo", "--plugin", "aerial", "--images", str(d / "v0.png"), "--heading-deg", "72",
                  "--mavlink", listener.url, "--mavlink-message", "odometry", "--mavlink-origin", "0,0"]) == 0
     r = _records(capsys.readouterr().out)[0]
     odo = [m for m in listener.messages() if m.get_type() == "ODOMETRY"]
@@ -101,7 +102,7 @@ def test_local_ned_messages_and_their_conventions(flight, listener, capsys):
     assert m.pose_covariance[5] == pytest.approx(-C[1, 5], rel=1e-6)  # cov(north, yaw) = −cov(y, yaw_ENU)
     assert m.estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VISION and 1 <= m.quality <= 100
     assert math.isnan(m.vx) and math.isnan(m.velocity_covariance[0])
-    assert main(["locate", "--plugin", "aerial", "--images", str(d / "v0.png"), "--heading-deg", "72",
+    assert main(["locate", "--camera", camera_file(d, "aerial"), "--map", "demo", "--plugin", "aerial", "--images", str(d / "v0.png"), "--heading-deg", "72",
                  "--mavlink", listener.url, "--mavlink-message", "vision_position_estimate"]) == 0
     r = _records(capsys.readouterr().out)[0]
     v = [m for m in listener.messages() if m.get_type() == "VISION_POSITION_ESTIMATE"][0]
@@ -136,10 +137,10 @@ def test_mavlink_errors_are_one_line(tmp_path, capsys):
     from mapmatch_soccer_field.plugin import default_camera, render
 
     cv2.imwrite(str(tmp_path / "f.png"), render(default_camera(), x=0.5, y=0.5, heading_deg=10.0, rng=0))
-    assert main(["locate", "--images", str(tmp_path / "f.png"), "--heading-deg", "10", "--mavlink",
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path / "f.png"), "--heading-deg", "10", "--mavlink",
                  "udpout:127.0.0.1:9"]) == 2  # GPS_INPUT on a map without lat/lon
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "GPS_INPUT needs lat/lon" in err
-    assert main(["locate", "--images", str(tmp_path / "f.png"), "--heading-deg", "10", "--mavlink",
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path / "f.png"), "--heading-deg", "10", "--mavlink",
                  "udpout:127.0.0.1:9", "--mavlink-message", "odometry", "--mavlink-origin", "1,x"]) == 2
     assert "--mavlink-origin needs X,Y" in capsys.readouterr().err

@@ -19,6 +19,7 @@ from mapmatch.io.conventions import pose_covariance_6x6  # noqa: E402
 from mapmatch.io.poses import Extrinsics, quaternion_from_matrix, rpy_matrix  # noqa: E402
 from mapmatch.io.ros import BagFrames, camera_from_info, image_from_msg, read_pose_bag  # noqa: E402
 from mapmatch.tracking import predict_pose  # noqa: E402
+from mapmatch.testing import camera_file
 
 soccer = pytest.importorskip("mapmatch_soccer_field.plugin")
 
@@ -105,7 +106,7 @@ def test_bag_round_trip_matches_the_truth_and_the_json_path(walk, capsys):
     d, truth = walk
     argv = ["--camera", str(d / "camera.json"), "--extrinsics", EXTRINSICS, "--track", "--heading-deg",
             str(START[2] + 5.0), "--seed", "3"]
-    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--odom-topic", "/odom",
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--odom-topic", "/odom",
                  "--camera-info-topic", "/cam/info", "--out-bag", str(d / "out"), "--frame-id", "map", *argv]) == 0
     recs = _records(capsys.readouterr().out)
     poses = read_pose_bag(d / "out")
@@ -137,7 +138,7 @@ def test_bag_round_trip_matches_the_truth_and_the_json_path(walk, capsys):
     log.write_text("".join(json.dumps({k: v for k, v in {"odometry": f.readings.get("odometry"),
                                                          "timestamp": f.stamp}.items() if v is not None}) + "\n"
                            for f in frames))
-    assert main(["locate", "--images", str(d / "f*.png"), "--frame-data", str(log), *argv]) == 0
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--images", str(d / "f*.png"), "--frame-data", str(log), *argv]) == 0
     again = _records(capsys.readouterr().out)
     for a, b in zip(recs, again):
         assert (a["x"], a["y"], a["heading_deg"], a["covariance"], a["pose6"]) == \
@@ -192,13 +193,13 @@ def test_image_encodings_and_camera_info():
 
 def test_bag_errors_are_one_line(walk, capsys):
     d, _ = walk
-    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/nope", "--heading-deg", "0"]) == 2
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--bag", str(d / "walk"), "--image-topic", "/nope", "--heading-deg", "0"]) == 2
     err = capsys.readouterr().err
     assert "no topic /nope" in err and "/cam/image" in err and "Traceback" not in err
-    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/odom", "--heading-deg", "0"]) == 2
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--bag", str(d / "walk"), "--image-topic", "/odom", "--heading-deg", "0"]) == 2
     assert "expected sensor_msgs/msg/Image" in capsys.readouterr().err
-    assert main(["locate", "--bag", str(d / "missing"), "--image-topic", "/x", "--heading-deg", "0"]) == 2
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--bag", str(d / "missing"), "--image-topic", "/x", "--heading-deg", "0"]) == 2
     assert "cannot open bag" in capsys.readouterr().err
-    assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--heading-deg", "0",
+    assert main(["locate", "--camera", camera_file(d, "soccer_field"), "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--heading-deg", "0",
                  "--out-bag", str(d / "walk")]) == 2
     assert "exists already" in capsys.readouterr().err

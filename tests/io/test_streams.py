@@ -20,11 +20,12 @@ from mapmatch.cli.common import read_tracker_file, tracker_options
 from mapmatch.geometry import Camera
 from mapmatch.io.frames import FrameInput, frame_readings, frame_source, natural_key
 from mapmatch.io.poses import compose_odometry
-from mapmatch.io.records import RECORD_SEPARATOR, result_record
+from mapmatch.io.records import RECORD_SEPARATOR
 from mapmatch.io.schema import OUTPUT_SCHEMA, schema_text
 from mapmatch.io.stream import StreamLocator
 from mapmatch.result import AttitudeCorrection
 from mapmatch.tracking import predict_pose
+from mapmatch.testing import camera_file
 
 jsonschema = pytest.importorskip("jsonschema")
 VALIDATOR = jsonschema.Draft202012Validator(OUTPUT_SCHEMA)
@@ -83,11 +84,11 @@ def test_real_records_validate(tmp_path, capsys):
     for i, pose in enumerate([(-1.5, 0.8, -20.0), (-1.35, 0.75, -17.0)]):
         cv2.imwrite(str(tmp_path / f"frame_{i}.png"), render(default_camera(), x=pose[0], y=pose[1],
                                                              heading_deg=pose[2], rng=i))
-    assert main(["locate", "--image", str(tmp_path / "frame_0.png"), "--heading-deg", "-15", "--json"]) == 0
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--image", str(tmp_path / "frame_0.png"), "--heading-deg", "-15", "--json"]) == 0
     one = _valid(json.loads(capsys.readouterr().out))
     assert one["index"] == 0 and one["source"].endswith("frame_0.png")
     (tmp_path / "frame_1b.png").write_bytes(b"not a png")
-    assert main(["locate", "--images", str(tmp_path), "--heading-deg", "-15", "--track",
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path), "--heading-deg", "-15", "--track",
                  "-T", "recheck_every=null"]) == 1
     recs = [_valid(r) for r in _lines(capsys.readouterr().out)]
     assert [r["index"] for r in recs] == [0, 1, 2] and "error" in recs[2]
@@ -223,7 +224,8 @@ def test_tracker_options_from_the_command_line_and_a_file(tmp_path, capsys):
                               tracker_config=str(tmp_path / "t.json"))
     assert tracker_options(args) == {"jump_m": 0.9, "box_m": 1.0, "recheck_every": None}
     (tmp_path / "f.png").write_bytes(b"")
-    base = ["locate", "--images", str(tmp_path / "f.png"), "--heading-deg", "0", "--track"]
+    base = ["locate", "--camera", camera_file(tmp_path), "--images", str(tmp_path / "f.png"), "--heading-deg", "0",
+            "--track"]
     for extra, needle in [(["-T", "box=1"], "unknown tracker option 'box' (did you mean 'box_m'?)"),
                           (["-T", "lost_score=high"], "lost_score must be a number"),
                           (["-T", "lost_score"], "-T needs KEY=VALUE"),
@@ -236,14 +238,14 @@ def test_tracker_options_from_the_command_line_and_a_file(tmp_path, capsys):
     bad.write_text("[nogroup]\nx = 1\n")
     assert main(base + ["--tracker-config", str(bad)]) == 2
     assert "unknown group [nogroup]" in capsys.readouterr().err
-    assert main(["locate", "--images", str(tmp_path / "f.png"), "--heading-deg", "0", "-T", "box_m=1"]) == 2
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path / "f.png"), "--heading-deg", "0", "-T", "box_m=1"]) == 2
     assert "need --track" in capsys.readouterr().err
 
 
 def test_geojson_stream_is_an_rfc8142_text_sequence(flight, tmp_path, capsys):
     (tmp_path / "v0.png").write_bytes((flight / "v0.png").read_bytes())
     (tmp_path / "v1.png").write_bytes(b"corrupt")
-    assert main(["locate", "--plugin", "aerial", "--images", str(tmp_path), "--heading-deg", "72", "--geojson"]) == 1
+    assert main(["locate", "--camera", camera_file(tmp_path, "aerial"), "--map", "demo", "--plugin", "aerial", "--images", str(tmp_path), "--heading-deg", "72", "--geojson"]) == 1
     out = capsys.readouterr().out
     assert out.startswith(RECORD_SEPARATOR) and out.endswith("\n")
     items = [json.loads(t) for t in out.split(RECORD_SEPARATOR)[1:]]

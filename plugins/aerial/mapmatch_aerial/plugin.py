@@ -285,4 +285,5 @@ def mapmatch_maps():
         map_cache=True,
         render_lonlat=True,
         tracker=TRACKER,
+        required=("map",),  # the demo map serves only the sample frame
     )

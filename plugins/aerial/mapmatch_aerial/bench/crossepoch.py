@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from mapmatch.geometry import Camera
+from mapmatch.bench.arguments import BenchArgumentParser, output_dir, parse_or_exit_code
 from mapmatch.bench.progress import progress
 from mapmatch.errors import MapmatchError
 from mapmatch.geometry import angle_diff_deg
@@ -37,7 +38,7 @@ SUCCESS_DEG = 5.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
+    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
     ap.add_argument("--map", nargs="+", default=["demo"],
                     help="map GeoTIFF(s) (several: a success matrix; default: the built-in demo map)")
     ap.add_argument("--views-from", nargs="+",
@@ -57,14 +58,16 @@ def _parser() -> argparse.ArgumentParser:
                          "orientations (3857, feet, local, mislabelled, south-up, rotated, km; in a temporary folder)")
     ap.add_argument("--threads", type=int, default=1,
                     help="OpenCV threads (default 1: the per-frame times are one-core times)")
-    ap.add_argument("--out", help="directory for report.md and report.json")
+    ap.add_argument("--out", type=output_dir, help="directory for report.md and report.json")
     ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
     return ap
 
 
 def main(argv: list[str]) -> int:
     """Run the benchmark; returns the exit status."""
-    args = _parser().parse_args(argv)
+    args = parse_or_exit_code(_parser(), argv)
+    if isinstance(args, int):
+        return args
     import cv2
 
     before = cv2.getNumThreads()

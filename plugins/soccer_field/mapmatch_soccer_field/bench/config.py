@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mapmatch.bench.arguments import BenchArgumentParser
+from mapmatch.bench.arguments import BenchArgumentParser, output_dir
 from mapmatch.bench.metrics import SUCCESS_DEG, SUCCESS_M
 
 from ..sim.match import MatchScenario
@@ -85,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--optimiser", choices=("pso", "exhaustive", "both"), default="pso",
                     help="optimiser(s); 'both' runs them on the same frames (default pso)")
     ap.add_argument("--workers", type=_positive, default=1, help="worker processes (default 1)")
-    ap.add_argument("--out", type=Path, default=Path("bench-out"), help="report folder (default ./bench-out)")
+    ap.add_argument("--out", type=output_dir, default=Path("bench-out"), help="report folder (default ./bench-out)")
     ap.add_argument("--track", action="store_true", help="sequence mode: track with odometry and kidnaps")
     ap.add_argument("--kidnaps", type=_non_negative, default=None,
                     help="teleports of the robot (default: 0, or 3 with --track)")

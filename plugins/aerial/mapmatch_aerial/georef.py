@@ -25,7 +25,7 @@ from mapmatch.bench.progress import progress
 from mapmatch.errors import MapError
 
 from .mapframe import MapFrame, choose_frame, corners, local_metric_crs
-from .rasterfile import open_raster
+from .rasterfile import WindowReader, open_raster
 
 __all__ = ["GeoRaster", "MapFile", "read_geotiff", "native_cell_m", "local_metric_crs", "MAX_CELLS"]
 
@@ -250,7 +250,10 @@ class MapFile:
         label = f"reading {self.path.name}"
         big = rows * cols > 4e6
         with open_raster(self.path, allow_vrt=self.allow_vrt) as ds:
-            src = _Source(self, ds, cell, left, top, nodata)
+            _, _, gcols, grows = self.grid(cell)
+            src = WindowReader(ds, self.frame, bands=self.bands, cell_m=cell, origin=(left, top),
+                               shape=(grows, gcols), nodata=nodata, native_cell_m=self.native_cell_m,
+                               crs_given=self.crs_option is not None)
             try:
                 on = (None if big else False) if show_progress is None else bool(show_progress)
                 for a, b in progress(strips, desc=label, enabled=on):
@@ -264,71 +267,6 @@ class MapFile:
         meta = {"bands": list(self.bands), "frame": self.frame.reason, "native_cell_m": self.native_cell_m,
                 "window_cells": [c0, c1, r0, r1], "map_extent": self.extent.tolist()}
         return GeoRaster(data, valid, cell, left + c0 * cell, top - r0 * cell, self.frame, str(self.path), meta)
-
-
-class _Source:
-    """Reads rows of the working grid from an open file: straight or through the warper."""
-
-    def __init__(self, mf: MapFile, ds: Any, cell: float, left: float, top: float, nodata: float) -> None:
-        self.mf, self.ds, self.cell, self.left, self.top, self.nodata = mf, ds, cell, left, top, nodata
-        t = ds.transform
-        self.flip = t.e > 0
-        own_grid = (mf.frame.kind != "metric" and t.b == 0 and t.d == 0 and abs(abs(t.e) - t.a) <= 1e-9 * t.a
-                    and abs(t.a - cell) <= 1e-9 * cell and abs(t.c - left) <= 1e-6 * cell
-                    and abs((t.f if not self.flip else t.f + t.e * ds.height) - top) <= 1e-6 * cell)
-        self.direct = own_grid
-        self._opened: list[Any] = []
-        self.vrt = None if own_grid else self._warped(cell, left, top)
-
-    def close(self) -> None:
-        """Close the warper and any overview opened for it."""
-        for obj in reversed(self._opened):
-            obj.close()
-        self._opened.clear()
-
-    def read_into(self, out: np.ndarray, c0: int, r0: int, cols: int, rows: int) -> None:
-        from rasterio.windows import Window
-
-        for i, b in enumerate(self.mf.bands):
-            if self.direct:
-                h = self.ds.height
-                if self.flip:  # south-up: working row r is file row h - 1 - r
-                    a = self.ds.read(b, window=Window(c0, h - r0 - rows, cols, rows))[::-1]
-                else:
-                    a = self.ds.read(b, window=Window(c0, r0, cols, rows))
-            else:
-                a = self.vrt.read(b, window=Window(c0, r0, cols, rows))
-            out[..., i] = a
-
-    def _warped(self, cell: float, left: float, top: float) -> Any:
-        import rasterio
-        from rasterio.enums import Resampling
-        from rasterio.transform import Affine
-        from rasterio.vrt import WarpedVRT
-
-        mf, ds = self.mf, self.ds
-        _, _, cols, rows = mf.grid(cell)
-        src = ds
-        factor = cell / mf.native_cell_m
-        # the coarsest overview at least twice as fine as the cell: far less to read, and the
-        # average over 2 × 2 or more of its pixels hides how it was made (often nearest-neighbour)
-        levels = [k for k, f in enumerate(mf._info["overviews"]) if 2 * f <= factor * (1 + 1e-6)]
-        if levels:
-            src = rasterio.open(ds.name, driver=ds.driver, overview_level=levels[-1])
-            self._opened.append(src)
-        kw: dict[str, Any] = {}
-        frame = mf.frame
-        if frame.kind == "local":
-            if src.crs is not None:  # its CRS is ignored: the coordinates are taken as they are
-                kw.update(src_crs=src.crs, crs=src.crs)
-        elif mf.crs_option is not None or src.crs is None:
-            kw.update(src_crs=frame.source_crs.to_wkt(), crs=frame.crs.to_wkt())
-        else:
-            kw.update(crs=frame.crs.to_wkt())
-        vrt = WarpedVRT(src, transform=Affine(cell, 0.0, left, 0.0, -cell, top), width=cols, height=rows,
-                        resampling=Resampling.average, src_nodata=ds.nodata, nodata=self.nodata, **kw)
-        self._opened.append(vrt)
-        return vrt
 
 
 def read_geotiff(path: str | PathLike[str], *, cell_m: float | None = None, bands: Sequence[int] | None = None,

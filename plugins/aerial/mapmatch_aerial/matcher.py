@@ -14,9 +14,8 @@
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
@@ -164,14 +163,8 @@ class AerialMatcher:
         return Capabilities(search_box=True, geojson=True)
 
     def geojson(self, result: LocateResult) -> dict[str, Any]:
-        """An RFC 7946 Feature of a result: the camera's ground point, its image footprint and
-        its 1-σ ellipse, in longitude/latitude (:func:`~mapmatch_aerial.outputs.feature`).
-
-        Raises
-        ------
-        MapError
-            For a map in a local frame.
-        """
+        """The RFC 7946 Feature of a result (:func:`~mapmatch_aerial.outputs.feature`; MapError
+        for a map in a local frame)."""
         return feature(result, camera=self.camera, frame=self.ortho.raster.frame, max_range_m=self.max_range_m)
 
     def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None = None,

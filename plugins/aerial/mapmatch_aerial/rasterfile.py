@@ -18,9 +18,11 @@ from os import PathLike, fspath
 from pathlib import Path
 from typing import Any, Iterator
 
+import numpy as np
+
 from mapmatch.errors import MapError
 
-__all__ = ["GDAL_CONFIG", "open_raster", "checked_path"]
+__all__ = ["GDAL_CONFIG", "open_raster", "checked_path", "WindowReader"]
 
 # GDAL configuration of every read (scoped by rasterio.Env, never set globally)
 GDAL_CONFIG: dict[str, str] = {
@@ -104,6 +106,94 @@ def open_raster(path: Any, *, allow_vrt: bool = False, what: str = "map") -> Ite
             raise MapError(f"cannot read {what} {p} as a GeoTIFF: {error}") from None
         with ds:
             yield ds
+
+
+class WindowReader:
+    """Reads rows of a working grid from an open raster: straight from its blocks when the grid
+    is the file's own pixel grid (north-up or south-up), else through GDAL's warper from the
+    coarsest overview at least twice as fine as the cell.
+
+    Parameters
+    ----------
+    ds : rasterio.DatasetReader
+        Open inside :func:`open_raster` (the overviews it opens share that scope).
+    frame : MapFrame
+        The working frame (``kind``, ``crs``, ``source_crs``).
+    bands : sequence of int, keyword-only
+    cell_m : float, keyword-only
+        The working cell, metres.
+    origin : (left, top), keyword-only
+        The working grid's west and north edges (the whole map's), metres.
+    shape : (rows, cols), keyword-only
+        The whole map's working grid.
+    nodata : float, keyword-only
+        Fill of cells without data.
+    native_cell_m : float, keyword-only
+        The file's pixel in ground metres (which overview is fine enough).
+    crs_given : bool, keyword-only
+        The frame's source CRS overrides the file's.
+    """
+
+    def __init__(self, ds: Any, frame: Any, *, bands: Any, cell_m: float, origin: tuple[float, float],
+                 shape: tuple[int, int], nodata: float, native_cell_m: float, crs_given: bool = False) -> None:
+        self.ds, self.frame, self.bands, self.nodata = ds, frame, tuple(bands), nodata
+        cell, (left, top) = float(cell_m), origin
+        t = ds.transform
+        self.flip = t.e > 0
+        north = t.f if not self.flip else t.f + t.e * ds.height
+        self.direct = (frame.kind != "metric" and t.b == 0 and t.d == 0 and abs(abs(t.e) - t.a) <= 1e-9 * t.a
+                       and abs(t.a - cell) <= 1e-9 * cell and abs(t.c - left) <= 1e-6 * cell
+                       and abs(north - top) <= 1e-6 * cell)
+        self._opened: list[Any] = []
+        self.vrt = None if self.direct else self._warped(cell, left, top, shape, native_cell_m, crs_given)
+
+    def read_into(self, out: np.ndarray, c0: int, r0: int, cols: int, rows: int) -> None:
+        """Fill ``out`` (rows, cols, bands) with the grid's cells from column ``c0``, row ``r0``."""
+        from rasterio.windows import Window
+
+        for i, b in enumerate(self.bands):
+            if self.direct:
+                if self.flip:  # south-up: working row r is file row height − 1 − r
+                    a = self.ds.read(b, window=Window(c0, self.ds.height - r0 - rows, cols, rows))[::-1]
+                else:
+                    a = self.ds.read(b, window=Window(c0, r0, cols, rows))
+            else:
+                a = self.vrt.read(b, window=Window(c0, r0, cols, rows))
+            out[..., i] = a
+
+    def close(self) -> None:
+        """Close the warper and any overview opened for it."""
+        for obj in reversed(self._opened):
+            obj.close()
+        self._opened.clear()
+
+    def _warped(self, cell: float, left: float, top: float, shape: tuple[int, int], native: float,
+                crs_given: bool) -> Any:
+        import rasterio
+        from rasterio.enums import Resampling
+        from rasterio.transform import Affine
+        from rasterio.vrt import WarpedVRT
+
+        ds, frame, src = self.ds, self.frame, self.ds
+        # the coarsest overview at least twice as fine as the cell: far less to read, and the
+        # average over 2 × 2 or more of its pixels hides how it was made (often nearest-neighbour)
+        levels = [k for k, f in enumerate(ds.overviews(self.bands[0])) if 2 * f <= cell / native * (1 + 1e-6)]
+        if levels:
+            src = rasterio.open(ds.name, driver=ds.driver, overview_level=levels[-1])
+            self._opened.append(src)
+        kw: dict[str, Any] = {}
+        if frame.kind == "local":
+            if src.crs is not None:  # its CRS is ignored: the coordinates are taken as they are
+                kw.update(src_crs=src.crs, crs=src.crs)
+        elif crs_given or src.crs is None:
+            kw.update(src_crs=frame.source_crs.to_wkt(), crs=frame.crs.to_wkt())
+        else:
+            kw.update(crs=frame.crs.to_wkt())
+        rows, cols = shape
+        vrt = WarpedVRT(src, transform=Affine(cell, 0.0, left, 0.0, -cell, top), width=cols, height=rows,
+                        resampling=Resampling.average, src_nodata=ds.nodata, nodata=self.nodata, **kw)
+        self._opened.append(vrt)
+        return vrt
 
 
 def _looks_like_vrt(p: Path) -> bool:

@@ -129,8 +129,8 @@ def test_gdal_reads_no_network_no_vsi_path_and_a_vrt_only_when_asked(tmp_path, v
             MapFile.open(bad)
     src = variants["south_up"].path
     vrt = tmp_path / "map.tif"  # a VRT whatever its name says
-    vrt.write_text(f'<VRTDataset rasterXSize="64" rasterYSize="64"><SRS>EPSG:26914</SRS>'
-                   f'<GeoTransform>485900.6, 5.0, 0.0, 5209246.2, 0.0, -5.0</GeoTransform>'
+    vrt.write_text('<VRTDataset rasterXSize="64" rasterYSize="64"><SRS>EPSG:26914</SRS>'
+                   '<GeoTransform>485900.6, 5.0, 0.0, 5209246.2, 0.0, -5.0</GeoTransform>'
                    + "".join(f'<VRTRasterBand dataType="Byte" band="{b}"><SimpleSource><SourceFilename>{src}'
                              f'</SourceFilename><SourceBand>{b}</SourceBand></SimpleSource></VRTRasterBand>'
                              for b in (1, 2, 3)) + "</VRTDataset>")
@@ -182,3 +182,16 @@ def test_a_prior_window_reads_only_its_part_and_a_second_locator_reads_the_cache
     # another map (or another window) is another entry: never a stale grid
     Locator("aerial", camera=f["camera"], cache=cache, **{**opts, "map": str(need(NAIP_2015))})
     assert len(list((tmp_path / "cache" / "arrays").glob("*.npz"))) == 6
+
+
+def test_a_coarse_cell_is_read_from_an_overview(monkeypatch):
+    src = need(NAIP_2016)  # 5 m, with an internal overview at 10 m
+    fine = read_geotiff(src)
+    opened = []
+    real = rasterio.open
+    monkeypatch.setattr(rasterio, "open", lambda *a, **kw: opened.append(kw.get("overview_level")) or real(*a, **kw))
+    coarse = read_geotiff(src, cell_m=20.0)
+    assert 0 in opened  # the 10 m overview: half the cell or finer
+    ref = fine.resampled(20.0)  # the 5 m pixels averaged
+    both = coarse.valid & ref.valid
+    assert coarse.shape == ref.shape and np.mean(np.abs(coarse.data[both] - ref.data[both])) < 2.0

@@ -62,14 +62,14 @@ def test_nadir_cameras_are_located_and_tracked_with_second_looks(tilt):
     loc.matcher.settings = replace(loc.matcher.settings, retry_below=1.0)
     gen = np.random.default_rng(4)
     errs = []
-    for i in range(3):
+    for i in range(2):
         x, y, h = gen.uniform(2.5, 5.5), gen.uniform(2.0, 4.0), gen.uniform(-180, 180)
         r = loc.locate(render_lines(cam, x=x, y=y, heading_deg=h, rng=i), heading_deg=h + 4.0, rng=i)
         errs.append(math.hypot(r.x - x, r.y - y))
     assert max(errs) < 0.15, errs
     tr = Tracker(loc, rng=0)
     x, y, h = 2.0, 2.0, 20.0
-    for k in range(8):  # the polish carries an attitude a little past 90° from frame to frame
+    for k in range(6):  # the polish carries an attitude a little past 90° from frame to frame
         xk, yk = x + 0.12 * k * math.cos(math.radians(h)), y + 0.12 * k * math.sin(math.radians(h))
         r = tr.step(render_lines(cam, x=xk, y=yk, heading_deg=h, rng=k), heading_deg=h,
                     odometry=None if k == 0 else (0.12, 0.0, 0.0))

@@ -209,7 +209,9 @@ class MapFile:
         r1 = math.ceil((top - b[1, 0]) / cell_m / snap) * snap
         c0, c1, r0, r1 = max(c0, 0), min(c1, cols), max(r0, 0), min(r1, rows)
         if c1 <= c0 or r1 <= r0:
-            raise MapError(f"the window {b.tolist()} lies outside the map {self.path}")
+            raise MapError(f"the area x {b[0, 0]:.1f}…{b[0, 1]:.1f}, y {b[1, 0]:.1f}…{b[1, 1]:.1f} lies outside the "
+                           f"map {self.path} (x {self.extent[0, 0]:.1f}…{self.extent[0, 1]:.1f}, "
+                           f"y {self.extent[1, 0]:.1f}…{self.extent[1, 1]:.1f})")
         return int(c0), int(c1), int(r0), int(r1)
 
     def read(self, *, cell_m: float | None = None, bounds: np.ndarray | None = None,

@@ -146,6 +146,11 @@ def build_matcher(
         if isinstance(source, MapFile):
             cell = cell_m if cell_m is not None else working_cell_m(source.native_cell_m, cam)
             if prior is not None:
+                ext = source.extent
+                if prior[0, 1] <= ext[0, 0] or prior[0, 0] >= ext[0, 1] or prior[1, 1] <= ext[1, 0] \
+                        or prior[1, 0] >= ext[1, 1]:
+                    raise MapError(f"the prior window lies outside the map (x {ext[0, 0]:.1f}…{ext[0, 1]:.1f}, "
+                                   f"y {ext[1, 0]:.1f}…{ext[1, 1]:.1f} in {source.frame.name})")
                 window = read_window(prior, cam, cell_m=cell, scale_range=scale_range)
             raster = source.read(cell_m=cell, bounds=window)
         else:

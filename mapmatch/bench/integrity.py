@@ -16,11 +16,52 @@ import numpy as np
 
 from .report import md_table
 
-__all__ = ["summarise_integrity", "integrity_markdown", "reliability", "TARGETS"]
+__all__ = ["summarise_integrity", "integrity_markdown", "reliability", "row_of", "TARGETS"]
 
 # the targets every plugin's integrity bench is held to
 TARGETS = {"confident_wrong_pooled": 0.01, "confident_wrong_group": 0.02, "right_confident_ordinary": 0.95,
            "ellipse_low": 0.63, "ellipse_high": 0.73, "protection": 0.99}
+
+
+def row_of(group: str, truth: tuple[float, float, float] | None, result: Any, *, success_m: float,
+           success_deg: float, error: str = "") -> dict[str, Any]:
+    """The integrity row of one answer.
+
+    Parameters
+    ----------
+    group : str
+        The failure mode.
+    truth : (x, y, heading_deg) or None
+        The true pose; None when no pose is right (the view is not of this map).
+    result : LocateResult or None
+        The answer (None: the call raised).
+    success_m, success_deg : float
+        An answer is right within these of the truth (metres, degrees).
+    error : str
+        The exception's name when the call raised.
+    """
+    found = result is not None and bool(getattr(result, "found", True))
+    confident = bool(found and result.confident)
+    row: dict[str, Any] = {"group": group, "found": found, "confident": confident, "truth": truth is not None,
+                           "confidence": None if result is None else result.confidence, "error": error,
+                           "right": False, "pos_err_m": math.nan}
+    if result is None:
+        return row
+    cov = getattr(result, "covariance", None)
+    row["cov_xy"] = None if cov is None else np.asarray(cov, float)[:2, :2].tolist()
+    row["protection_m"] = getattr(result, "protection_radius_m", None)
+    ev = getattr(result, "evidence", None)
+    if ev is not None:
+        row.update({f"ev_{k}": v for k, v in ev.to_dict().items()})
+    if truth is None:
+        row["pos_err_m"] = math.inf  # no place is right
+        return row
+    x, y, h = truth
+    d = (result.heading_deg - h + 180.0) % 360.0 - 180.0
+    row.update(dx=result.x - x, dy=result.y - y, pos_err_m=math.hypot(result.x - x, result.y - y),
+               head_err_deg=abs(d))
+    row["right"] = bool(found and row["pos_err_m"] <= success_m and row["head_err_deg"] <= success_deg)
+    return row
 
 
 def reliability(confidence: np.ndarray, right: np.ndarray, *, bins: int = 10) -> list[dict[str, float]]:
@@ -99,7 +140,7 @@ def summarise_integrity(rows: Iterable[Mapping[str, Any]], *, ordinary: Sequence
     return {"groups": per, "pooled_failure": pooled, "reliability": rel, "targets": targets}
 
 
-def integrity_markdown(summary: Mapping[str, Any], *, title: str, command: str) -> str:
+def integrity_markdown(summary: Mapping[str, Any], *, title: str, command: str, success: str = "30 cm and 15°") -> str:
     """The report: one row per group, the pooled failure modes, the targets, the reliability diagram."""
     rows = []
     for g, p in list(summary["groups"].items()) + [("failure modes pooled", summary["pooled_failure"])]:
@@ -109,7 +150,7 @@ def integrity_markdown(summary: Mapping[str, Any], *, title: str, command: str) 
                      "n/a" if not math.isfinite(p["ellipse_inside"]) else f"{p['ellipse_inside']:.1%}",
                      "n/a" if not math.isfinite(p["protection_holds"]) else f"{p['protection_holds']:.1%}"])
     L = [f"# {title}", "", f"`{command}`", "",
-         "An answer is right within 30 cm and 15° of the truth; a frame without a right answer (it "
+         f"An answer is right within {success} of the truth; a frame without a right answer (it "
          "shows no field, or a place that is not on the map) is wrong whenever it is found.", "",
          md_table(["group", "frames", "answers", "not found", "right", "wrong", "confident", "confident & wrong",
                    "of confident", "right ones confident", "1-σ ellipse", "protection radius"], rows), "",

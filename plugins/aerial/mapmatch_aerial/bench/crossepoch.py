@@ -58,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
                          "orientations (3857, feet, local, mislabelled, south-up, rotated, km; in a temporary folder)")
     ap.add_argument("--threads", type=int, default=1,
                     help="OpenCV threads (default 1: the per-frame times are one-core times)")
+    ap.add_argument("--integrity", action="store_true",
+                    help="the ways an answer goes wrong (views of other epochs, altitude and tilt not as told, off "
+                         "the map, a prior that misses, images of something else): --frames per group")
     ap.add_argument("--out", type=output_dir, help="directory for report.md and report.json")
     ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
     return ap
@@ -80,6 +83,12 @@ def main(argv: list[str]) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     opts = _options(args.option)
+    if args.integrity:
+        from .integrity import run_integrity
+
+        summary = run_integrity(frames_per_group=args.frames, seed=args.seed, out=args.out, options=opts)
+        print(summary["markdown"])
+        return 0
     views = args.views_from or [("demo:1" if m == "demo" else m) for m in args.map]
     report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,
                                            "threads": args.threads,

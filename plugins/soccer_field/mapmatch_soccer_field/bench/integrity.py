@@ -174,33 +174,17 @@ def judge(frame: IntegrityFrame, result: Any) -> dict[str, Any]:
     return row
 
 
-TRACK_GROUPS = ("track_ordinary", "track_no_odometry", "track_odometry_outliers", "track_other_camera")
+TRACK_GROUPS = ("track_ordinary", "track_no_odometry", "track_no_odometry_fast", "track_odometry_outliers",
+                "track_other_camera")
 
 
 def row_of(frame_group: str, truth: tuple[float, float, float] | None, result: Any, *,
            error: str = "") -> dict[str, Any]:
-    """The integrity row of one answer (see :func:`mapmatch.bench.integrity.summarise_integrity`)."""
-    found = result is not None and bool(getattr(result, "found", True))
-    confident = bool(found and result.confident)
-    row: dict[str, Any] = {"group": frame_group, "found": found, "confident": confident, "truth": truth is not None,
-                           "confidence": None if result is None else result.confidence, "error": error,
-                           "right": False, "pos_err_m": math.nan}
-    if result is None:
-        return row
-    cov = getattr(result, "covariance", None)
-    row["cov_xy"] = None if cov is None else np.asarray(cov, float)[:2, :2].tolist()
-    row["protection_m"] = getattr(result, "protection_radius_m", None)
-    ev = getattr(result, "evidence", None)
-    if ev is not None:
-        row.update({f"ev_{k}": v for k, v in ev.to_dict().items()})
-    if truth is None:
-        row["pos_err_m"] = math.inf  # no place is right
-        return row
-    x, y, h = truth
-    row.update(dx=result.x - x, dy=result.y - y, pos_err_m=math.hypot(result.x - x, result.y - y),
-               head_err_deg=float(angle_error_deg(result.heading_deg, h)))
-    row["right"] = bool(found and row["pos_err_m"] <= SUCCESS_M and row["head_err_deg"] <= SUCCESS_DEG)
-    return row
+    """The integrity row of one answer, right within 30 cm and 15°
+    (:func:`mapmatch.bench.integrity.row_of`)."""
+    from mapmatch.bench.integrity import row_of as core_row
+
+    return core_row(frame_group, truth, result, success_m=SUCCESS_M, success_deg=SUCCESS_DEG, error=error)
 
 
 def single_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
@@ -223,8 +207,9 @@ def single_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str
 
 def track_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
     """Every tracked group: the same simulated match of ``n`` frames, tracked as it is, with
-    no odometry, with an odometry outlier every 100 frames, and with another camera's frame
-    every 50 frames; one row per frame."""
+    no odometry (every frame, and every fourth frame: a faster robot), with an odometry
+    outlier every 100 frames, and with another camera's frame every 50 frames; one row per
+    frame."""
     from mapmatch.locator import Locator
     from mapmatch.tracking import Tracker
 
@@ -241,10 +226,12 @@ def track_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str,
     rows = []
     for g in TRACK_GROUPS:
         tr = Tracker(loc, rng=seed)
-        bar = range(n) if progress_bar is None else progress_bar(range(n), total=n, desc=g)
+        # every fourth frame: the robot moves ~10 cm and turns up to ~15° between frames
+        index = range(0, n, 4) if g == "track_no_odometry_fast" else range(n)
+        bar = index if progress_bar is None else progress_bar(index, total=len(index), desc=g)
         for i in bar:
             f, img, odo = match[i], images[i], match[i].odometry
-            if g == "track_no_odometry":
+            if g in ("track_no_odometry", "track_no_odometry_fast"):
                 odo = None
             elif g == "track_odometry_outliers" and i % 100 == 50 and odo is not None:
                 odo = (float(gen.uniform(2.0, 50.0)), float(gen.uniform(-5, 5)), float(gen.uniform(-90, 90)))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, Callable
 
 import numpy as np
@@ -17,6 +16,7 @@ from .footprint import outline
 from .georef import GeoRaster, MapFile
 from .mapsource import OrthoMap, WeightSettings, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
+from .options import check_options
 from .outputs import result_extras
 from .sim import demo_map, demo_options, render_view, sample_pose
 from .terrain import Terrain, TerrainMatcher
@@ -134,8 +134,10 @@ def build_matcher(
     if preset not in PRESETS:
         raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     cam = load_camera(camera)
-    _check_numbers(heading_range_deg=heading_range_deg, heading_step_deg=heading_step_deg,
-                   scale_range=scale_range, max_d=max_d, power=power, edge_keep=edge_keep)
+    check_options(cell_m=cell_m, coarse_factor=coarse_factor, heading_range_deg=heading_range_deg,
+                  heading_step_deg=heading_step_deg, scale_range=scale_range, candidates=candidates, max_d=max_d,
+                  power=power, beta=beta, miss=miss, edge_keep=edge_keep, max_points=max_points, straight=straight,
+                  map_straight=map_straight, prior_radius_m=prior_radius_m, altitude_m=altitude_m)
     if altitude_m is not None and dem is None:
         raise PluginError("altitude_m (above the DEM's datum) needs a dem")
     window = None
@@ -186,6 +188,8 @@ def make_ortho(map: Any = None, *, camera: Camera | None = None, cell_m: float |
                power: float = 2.0, beta: float = 1.0, miss: float = -0.25, edge_keep: float = 0.14,
                straight: float = 1.0, cache: MapCache | None = None) -> OrthoMap:
     """Read the map (or the window covering ``bounds``) at its working cell and wrap it for matching."""
+    check_options(cell_m=cell_m, max_d=max_d, power=power, beta=beta, miss=miss, edge_keep=edge_keep,
+                  map_straight=straight)
     source = open_map(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
     if cell_m is None and camera is not None and isinstance(source, MapFile):
         cell_m = working_cell_m(source.native_cell_m, camera)
@@ -255,18 +259,6 @@ def _render_place(frame: Any, *, x: float | None, y: float | None, lat: float | 
     if x is None or y is None:
         raise PluginError("render needs --x and --y (working-frame metres) or --lat and --lon")
     return float(x), float(y)
-
-
-def _check_numbers(**values: float) -> None:
-    for k, v in values.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise PluginError(f"aerial option {k} must be a finite number, got {v!r}")
-    if values["heading_step_deg"] <= 0 or values["heading_range_deg"] < 0:
-        raise PluginError("aerial heading_step_deg must be > 0 and heading_range_deg ≥ 0")
-    if not 0 <= values["scale_range"] < 0.9:
-        raise PluginError(f"aerial scale_range must be in [0, 0.9), got {values['scale_range']}")
-    if not 0 < values["edge_keep"] < 1:
-        raise PluginError(f"aerial edge_keep must be in (0, 1), got {values['edge_keep']}")
 
 
 def _bench(argv: list[str]) -> int:

@@ -105,7 +105,12 @@ def open_raster(path: Any, *, allow_vrt: bool = False, what: str = "map") -> Ite
                                f"pass -O allow_vrt=true (allow_vrt=True) if you trust it") from None
             raise MapError(f"cannot read {what} {p} as a GeoTIFF: {error}") from None
         with ds:
-            yield ds
+            try:
+                yield ds
+            except rasterio.errors.RasterioError as exc:
+                # a file that opens but cannot be read to its end: truncated or damaged
+                why = str(exc.__cause__ or exc).strip().splitlines()[0][:200]
+                raise MapError(f"cannot read {what} {p}: the file is damaged or truncated ({why})") from None
 
 
 class WindowReader:

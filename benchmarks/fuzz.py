@@ -1,4 +1,4 @@
-"""Run the bounded fuzz campaign of ``tests/test_fuzz.py`` and print its counts.
+"""Run the bounded fuzz campaign of ``tests/integration/test_fuzz.py`` and print its counts.
 
 Usage::
 
@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["MAPMATCH_FUZZ_KNOWN"] = "1"
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     warnings.simplefilter("ignore", RuntimeWarning)  # numpy's on NaN maps; errors are what count
-    from tests.test_fuzz import fuzz_campaign
+    from tests.integration.test_fuzz import fuzz_campaign
 
     t0 = time.perf_counter()
     res = fuzz_campaign(args.examples, seed=args.seed)

@@ -71,10 +71,7 @@ class Locator:
             )
         self.registry.optimiser(optimiser)  # fail early, naming the valid ones
         self.optimiser_name = optimiser
-        unknown = sorted(set(options) - set(self.plugin.options))
-        if unknown:
-            valid = ", ".join(self.plugin.options) or "none"
-            raise PluginError(f"plugin '{plugin}' has no option(s) {', '.join(unknown)}; valid: {valid}")
+        self.plugin.check_options(options)
 
         def make_optimiser(**kw: Any) -> Any:
             return self.registry.optimiser(optimiser, **kw)

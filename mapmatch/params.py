@@ -122,9 +122,12 @@ class Param:
     def _number_ok(self, v: Any, kind: type) -> bool:
         if isinstance(v, bool) or not isinstance(v, (int, float)) and not _is_numpy_number(v):
             return False
-        if kind is int and not float(v).is_integer():
+        try:
+            x = float(v)
+        except OverflowError:  # an integer beyond any float: outside every range
             return False
-        x = float(v)
+        if kind is int and not x.is_integer():
+            return False
         if math.isnan(x) or (self.finite and math.isinf(x)):
             return False
         if self.low is not None and (x < self.low or (self.low_open and x == self.low)):

@@ -94,17 +94,21 @@ class LocateResult:
     second : Hypothesis or None
         Best evaluated pose at least ``separation_m`` away from this one.
     confidence : float or None
-        In [0, 1]: how likely the pose is right (peak height and margin over ``second``).
+        In [0, 1]: the probability that the pose is right (within the plugin's success
+        tolerance), from the evidence behind it (:class:`~mapmatch.uncertainty.Evidence`),
+        calibrated on the plugin's benches, failure modes included.
     confident : bool or None
-        ``confidence ≥ 0.5``; False means "do not trust this pose".
+        ``confidence`` at or above the plugin's calibrated threshold (and found); False
+        means "do not trust this pose".
     covariance : ndarray, shape (3, 3), or None
         Covariance of ``(x, y, heading_deg)`` in m², m·deg and deg², from the fitness peak.
     attitude : AttitudeCorrection or None
         The camera attitude the polish found with the pose (None without a polish).
     found : bool
-        False: there is no answer (the view does not match the map significantly, or
-        explains too little of it); then ``x``, ``y`` and ``heading_deg`` mean nothing and
-        ``confident`` is False.
+        False: there is no answer (the view fits the map nowhere well enough, explains too
+        little of it, or shows too little of what the map holds there); then ``x``, ``y``
+        and ``heading_deg`` are NaN, ``covariance`` is None, ``confidence`` is 0 and the
+        search's best place is in ``extra["rejected_pose"]`` (for debugging, not for use).
     evidence : Evidence or None
         What the answer rests on (:class:`~mapmatch.uncertainty.Evidence`).
     protection_radius_m : float or None

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import NoReturn, Sequence
 
-__all__ = ["BenchArgumentParser", "BenchUsageError", "output_dir", "parse_or_exit_code"]
+__all__ = ["BenchArgumentParser", "BenchUsageError", "finite_float", "non_negative_int", "output_dir",
+           "parse_or_exit_code", "positive_int"]
 
 
 class BenchUsageError(Exception):
@@ -19,6 +21,40 @@ class BenchArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse's hook
         raise BenchUsageError(f"{self.prog}: error: {message}")
+
+
+def positive_int(text: str) -> int:
+    """An integer ≥ 1 (argparse ``type``)."""
+    v = _int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return v
+
+
+def non_negative_int(text: str) -> int:
+    """An integer ≥ 0 (argparse ``type``): counts and seeds."""
+    v = _int(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    """A finite number (argparse ``type``)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return v
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
 
 
 def output_dir(text: str) -> Path:

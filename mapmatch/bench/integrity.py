@@ -96,8 +96,9 @@ def _group(rows: list[Mapping[str, Any]]) -> dict[str, Any]:
                 inside.append(float(d @ np.linalg.solve(np.asarray(cov, float), d)) <= 2.30)
             except np.linalg.LinAlgError:
                 inside.append(False)
-        if r.get("protection_m") is not None and r.get("truth", True):
-            err = r.get("pos_err_m", math.nan)
+        if r.get("protection_m") is not None:
+            # a confident answer for a view of no place on the map is off by more than any radius
+            err = r.get("pos_err_m", math.nan) if r.get("truth", True) else math.inf
             prot.append(math.isfinite(err) and err <= r["protection_m"])
     out["ellipse_inside"] = float(np.mean(inside)) if inside else math.nan
     out["ellipse_answers"] = len(inside)

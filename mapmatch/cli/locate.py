@@ -128,6 +128,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
     registry = make_registry()
     plugin = registry.map(args.plugin)
     opts = plugin_options(args)
+    plugin.check_options(opts)
     truth = None
     if args.image is None:
         if plugin.sample is None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from .. import __version__
 from ..errors import MapmatchError
@@ -22,9 +22,16 @@ from .common import parse_key_values
 __all__ = ["main", "build_parser", "parse_key_values"]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2), not a usage block."""
+
+    def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse's hook
+        self.exit(2, f"mapmatch: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mapmatch`` command."""
-    ap = argparse.ArgumentParser(prog="mapmatch", description="Find where a camera is by matching its view to a map.")
+    ap = OneLineParser(prog="mapmatch", description="Find where a camera is by matching its view to a map.")
     ap.add_argument("--version", action="version", version=f"mapmatch {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     locate.add_parser(sub)

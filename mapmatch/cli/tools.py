@@ -58,7 +58,9 @@ def cmd_render(args: argparse.Namespace) -> int:
     elif args.x is None or args.y is None:
         raise MapmatchError("render needs --x and --y" + (" (or --lat and --lon)" if plugin.render_lonlat else ""))
     camera = args.camera or plugin.default_camera()
-    img = plugin.render(camera, heading_deg=args.heading_deg, rng=args.seed, **place, **plugin_options(args))
+    opts = plugin_options(args)
+    plugin.check_options(opts)
+    img = plugin.render(camera, heading_deg=args.heading_deg, rng=args.seed, **place, **opts)
     out = Path(args.output)
     if not cv2.haveImageWriter(str(out)):
         raise ImageError(f"cannot write {out}: not an image format OpenCV writes (use .png, .jpg, .tif, ...)")

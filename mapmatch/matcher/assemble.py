@@ -67,7 +67,9 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
     finish : callable, optional
         ``finish(result) -> dict`` of more plugin values (lat/lon of a georeferenced map).
     found : bool
-        Whether there is an answer at all (False: the pose means nothing).
+        Whether there is an answer at all. False: ``x``, ``y``, ``heading_deg`` are NaN, the
+        covariance None, the confidence 0, and the search's best place is kept in
+        ``extra["rejected_pose"]`` (for debugging only).
     evidence : Evidence, optional
         What the answer rests on.
     confident_at : float
@@ -79,13 +81,20 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
     confident = bool(found and confidence >= confident_at)
     radius = None if protection_k is None else protection_radius(covariance, confident=confident, k=protection_k,
                                                                   unbounded_m=unbounded_m)
+    extra = dict(extra or {})
+    x, y, heading = float(best.x), float(best.y), float(wrap_deg(best.heading_deg))
+    if not found:
+        # no pose that looks real: the search's best place goes where only a debugger looks
+        extra["rejected_pose"] = public(best).to_dict()
+        x = y = heading = math.nan
+        covariance, confidence, finish = None, 0.0, None
     res = LocateResult(
-        x=float(best.x), y=float(best.y), heading_deg=float(wrap_deg(best.heading_deg)), score=float(best.score),
+        x=x, y=y, heading_deg=heading, score=float(best.score),
         evaluations=int(evaluations), heading_source=source, n_points=int(n_points), optimiser=optimiser,
         timings_ms=timings_ms, second=None if second is None else public(second),
         confidence=confidence, confident=confident, covariance=covariance,
         attitude=best.attitude, found=bool(found), evidence=evidence, protection_radius_m=radius,
-        extra=dict(extra or {}),
+        extra=extra,
     )
     if finish is not None:
         res = LocateResult(**{**res.__dict__, "extra": {**res.extra, **finish(res)}})

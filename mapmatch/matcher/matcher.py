@@ -32,7 +32,7 @@ from ..sensors import attitude_reading as attitude_reading_checked
 from ..uncertainty import Calibration, Uncertainty, peak_covariance
 from .assemble import assemble_result, confidence_of_hypotheses, second_of
 from .observation import Look, Observation, Trace, checked_attitude, tilted
-from .evidence import gather_evidence
+from .evidence import gather_evidence, map_points
 from .refine import Polished, Refiner, with_position_prior
 from .settings import MatchSettings
 
@@ -76,6 +76,7 @@ class Matcher:
         self.refiner = Refiner(self.camera, self.grid, self.fine_grid, s)
         ext = self.grid.extent
         self._diagonal = float(np.hypot(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))
+        self._mapped = map_points(self.grid)  # what the recall projects into a view
         self.capabilities = Capabilities(search_box=True, seeds=True, position_prior=True, attitude_reading=True,
                                          observe=True, tracking_look=True, carry_attitude=True, polish=s.refine,
                                          second_look=True)
@@ -319,7 +320,7 @@ class Matcher:
         start_hyp = Hypothesis(float(start[0]), float(start[1]), float(start[2]), -np.inf, rank=-np.inf)
         hyps, evals, fit = self.refiner.refine_all(top, [start_hyp], coverage, position_prior, first,
                                                    reading=obs.reading)
-        unc = self._uncertainty(top, hyps, fit)
+        unc = self._uncertainty(top, hyps, fit, features=obs.features)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
         return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc)
 
@@ -414,7 +415,7 @@ class Matcher:
             win = next(p for p in passes if any(h is hyps[0] for h in p.hyps))
         t0 = time.perf_counter()
         unc = self._uncertainty(win.trace.top, hyps, win.polish, search=win.trace.fitness, bounds=win.bounds,
-                                headings=win.headings)
+                                headings=win.headings, features=obs.features)
         ms = {k: sum(p.ms[k] for p in passes) for k in passes[0].ms}
         ms["refine"] += 1000.0 * (time.perf_counter() - t0)
         result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc)
@@ -485,7 +486,8 @@ class Matcher:
                           for r in peaks]
 
     def _uncertainty(self, top: TopView, hyps: list[Hypothesis], polish: Polished | None, *, search: Any = None,
-                     bounds: np.ndarray | None = None, headings: int = 1) -> Uncertainty:
+                     bounds: np.ndarray | None = None, headings: int = 1,
+                     features: FeaturePixels | None = None) -> Uncertainty:
         """Covariance from the curvature of the polish objective (or a sub-cell eq. 11); the
         evidence behind the answer, and the confidence the calibration gives it."""
         best = hyps[0]
@@ -499,7 +501,8 @@ class Matcher:
         cal = self.calibration
         cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa)
         ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
-                             points=top.points, polished=polish, search=search, bounds=bounds, headings=headings)
+                             points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
+                             camera=self.camera, features=features, mapped=self._mapped)
         if cal.use_integrity:
             found = cal.integrity.found(ev)
             conf = cal.integrity.confidence(ev)

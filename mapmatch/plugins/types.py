@@ -78,6 +78,21 @@ class MapPlugin:
     tracker: dict[str, Any] = field(default_factory=dict)
     required: tuple[str, ...] = ()
 
+    def check_options(self, options: dict[str, Any]) -> None:
+        """Refuse option names the plugin does not declare.
+
+        Raises
+        ------
+        PluginError
+            Naming the unknown options and the valid ones.
+        """
+        from ..errors import PluginError
+
+        unknown = sorted(set(options) - set(self.options))
+        if unknown:
+            valid = ", ".join(self.options) or "none"
+            raise PluginError(f"plugin '{self.name}' has no option(s) {', '.join(unknown)}; valid: {valid}")
+
 
 @dataclass(frozen=True)
 class OptimiserPlugin:

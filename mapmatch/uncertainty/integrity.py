@@ -10,8 +10,12 @@ independent evidence (:class:`Evidence`):
   false alarms ``NFA = N · P(fit ≥ f | chance)`` over the ``N`` placements the search
   tried. An answer with NFA ≥ 1 is no better than what chance gives somewhere.
 * **explained share**: the share of the view's feature points that lie on a map feature
-  at the answer (within a tolerance that grows with range). A right pose with the right
-  camera explains most of them; a wrong camera leaves the far ones off.
+  at the answer (within a tolerance that grows with range), at a loose and at a tight
+  tolerance. A right pose with the right camera explains most of them tightly; a wrong
+  camera or a wrong map leaves some off, or near but not on.
+* **recall**: the other way round — the share of the map's features the camera should see
+  at the answer that it does see. A view that fits a place only because it shows little
+  of it (one line fits every place along a line) leaves the rest of the map unseen.
 * **margin** over the best separated rival (two places that fit alike);
 * **the camera the polish needed**: how far its tilt, roll and height had to move from
   the nominal camera, in units of their priors (a camera that cannot be what
@@ -19,8 +23,10 @@ independent evidence (:class:`Evidence`):
 
 An :class:`IntegrityModel` (each plugin calibrates its own on its benches, failure modes
 included) turns the evidence into ``confidence`` = the probability that the answer is
-right, and decides ``found``: an answer without significance, or that explains too little
-of the view, is *not found* — no pose, however good its score looks.
+right, and decides ``found``: an answer that fits nowhere well, explains too little of the
+view or sees too little of what the map shows there is *not found* — no pose, however good
+its score looks. The significance is reported with every answer (``chance_z``,
+``log10_nfa``) for users who want an a-contrario test of their own.
 """
 
 from __future__ import annotations
@@ -33,7 +39,8 @@ import numpy as np
 
 from ..params import param, validate
 
-__all__ = ["Evidence", "IntegrityModel", "chance_scores", "significance", "explained_share", "halton"]
+__all__ = ["Evidence", "IntegrityModel", "chance_scores", "significance", "explained_share", "forward_recall",
+           "halton"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +59,11 @@ class Evidence:
         log10 of the number of false alarms over the placements searched (< 0: significant).
     explained : float
         Share of the view's feature points on a map feature at the answer, in [0, 1].
+    tight : float
+        The same share at the model's tight tolerance.
+    recall : float
+        Share of the map's features in view at the answer that the frame shows, in [0, 1];
+        NaN when too little of the map is in view to tell.
     attitude_sigmas : float
         How far the polish moved the camera's tilt, roll and height from the nominal one,
         as the root sum of squares of (correction / prior σ); 0 without a polish.
@@ -66,6 +78,8 @@ class Evidence:
     explained: float
     attitude_sigmas: float
     points: int
+    tight: float = math.nan
+    recall: float = math.nan
 
     def to_dict(self) -> dict[str, float]:
         """The evidence as a JSON-ready mapping."""
@@ -124,6 +138,37 @@ def significance(best: float, chance: np.ndarray, tests: float) -> tuple[float, 
     return float(z), float(math.log10(max(tests, 1.0)) + tail)
 
 
+def forward_recall(predicted_uv: np.ndarray, seen: np.ndarray, *, visible: np.ndarray | None = None,
+                   min_points: int = 20) -> float:
+    """Share of predicted map pixels that the frame shows.
+
+    Parameters
+    ----------
+    predicted_uv : ndarray, shape (n, 2)
+        Where the map's features project at the answer, in the pixels of ``seen``.
+    seen : ndarray, shape (rows, cols)
+        Non-zero where a feature pixel is near enough to count a map feature there as seen.
+    visible : ndarray of bool, shape (rows, cols), optional
+        Pixels that show the mapped ground (a map feature behind a robot is not missed).
+    min_points : int
+        Fewer predicted pixels than this in view (and visible): NaN.
+
+    Returns
+    -------
+    float
+        In [0, 1], or NaN.
+    """
+    uv = np.asarray(predicted_uv, float).reshape(-1, 2)
+    rows, cols = seen.shape
+    q = np.rint(uv[np.isfinite(uv).all(axis=1)]).astype(np.int64)
+    q = q[(q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)]
+    if visible is not None and len(q):
+        q = q[visible[q[:, 1], q[:, 0]]]
+    if len(q) < min_points:
+        return math.nan
+    return float(np.count_nonzero(seen[q[:, 1], q[:, 0]]) / len(q))
+
+
 def explained_share(distances_m: np.ndarray, ranges_m: np.ndarray, *, tolerance_m: float, slope: float) -> float:
     """Share of points whose distance to the nearest map feature is within
     ``tolerance_m + slope · range`` (points off the map or beyond range count as unexplained)."""
@@ -138,40 +183,57 @@ def explained_share(distances_m: np.ndarray, ranges_m: np.ndarray, *, tolerance_
 class IntegrityModel:
     """A plugin's verdict on an answer's :class:`Evidence`: found, and how likely right.
 
-    ``found`` needs significance (``log10_nfa ≤ max_log10_nfa``) and an explained share of
-    at least ``min_explained``. ``confidence = σ(b + Σ wᵢ gᵢ)`` (a logistic) of the
-    evidence's terms ``g`` = (margin, chance z, explained share, score, attitude σ's), each
-    clipped to its range so that an extreme value cannot buy trust; 0 when not found. The
-    weights are fitted on the plugin's bench (ordinary frames and its failure modes) and
-    checked on a reliability diagram: among answers of confidence ≈ p, a share ≈ p is right.
+    ``found`` needs a score of at least ``min_score``, an explained share of at least
+    ``min_explained`` and (when enough of the map is in view to tell) a recall of at least
+    ``min_recall``: a frame that fits nowhere well, or fits only by showing little, is not
+    an answer. ``confidence = σ(b + Σ wᵢ gᵢ)`` (a logistic) of the evidence's terms ``g`` =
+    (score, margin, explained, tight, recall, attitude σ's), each clipped to its range so
+    that an extreme value cannot buy trust; 0 when not found. The weights are fitted on the
+    plugin's bench (ordinary frames and its failure modes together) and checked on a
+    reliability diagram: among answers of confidence ≈ p, a share ≈ p is right.
     """
 
-    max_log10_nfa: float = param(0.0, float, doc="largest log10 NFA of a found answer (0: one false alarm)")
+    min_score: float = param(0.0, float, low=-1, high=1, doc="smallest score of a found answer (eq. 11 units)")
     min_explained: float = param(0.3, float, low=0, high=1, doc="smallest explained share of a found answer")
+    min_recall: float = param(0.0, float, low=0, high=1, doc="smallest recall of a found answer (when known)")
     tolerance_m: float = param(0.05, float, "m", low=0, doc="distance to a map feature that counts as on it")
     tolerance_slope: float = param(0.02, float, "m/m", low=0, doc="growth of that tolerance with range")
+    tight_m: float = param(0.025, float, "m", low=0, doc="the tight tolerance of the tight share")
+    tight_slope: float = param(0.005, float, "m/m", low=0, doc="growth of the tight tolerance with range")
+    recall_range_m: tuple[float, float] = param((0.3, 3.5), tuple, "m", length=2, low=0,
+                                                doc="map features this far from the camera count for the recall")
+    recall_tolerance_px: float = param(3.0, float, "px", low=0, low_open=True,
+                                       doc="a map feature within this of a feature pixel is seen")
     bias: float = param(-6.0, float, doc="logistic bias")
-    w_margin: float = param(30.0, float, low=0, doc="weight of the rival margin (eq. 11 units, clipped to [0, 0.3])")
-    w_chance: float = param(0.4, float, low=0, doc="weight of the chance z (clipped to [0, 15])")
-    w_explained: float = param(4.0, float, low=0, doc="weight of the explained share")
-    w_score: float = param(4.0, float, low=0, doc="weight of the score (clipped to [0, 1])")
-    w_attitude: float = param(0.8, float, low=0, doc="penalty per prior σ of attitude correction (clipped to [0, 6])")
+    w_score: float = param(4.0, float, doc="weight of the score (clipped to [0, 1])")
+    w_margin: float = param(30.0, float, doc="weight of the rival margin (eq. 11 units, clipped to [0, 0.3])")
+    w_explained: float = param(4.0, float, doc="weight of the explained share")
+    w_tight: float = param(0.0, float, doc="weight of the tight share")
+    w_recall: float = param(0.0, float, doc="weight of the recall (0.5 when not known)")
+    w_attitude: float = param(0.0, float, doc="weight of the attitude correction in prior σ's (clipped to [0, 6])")
 
     def __post_init__(self) -> None:
         validate(self)
 
     def found(self, e: Evidence) -> bool:
-        """Whether the answer is significant and explains enough of the view to be an answer."""
-        return e.log10_nfa <= self.max_log10_nfa and e.explained >= self.min_explained
+        """Whether the answer fits well enough, and explains and recalls enough of the view."""
+        recall_ok = not math.isfinite(e.recall) or e.recall >= self.min_recall
+        return e.score >= self.min_score and e.explained >= self.min_explained and recall_ok
+
+    def terms(self, e: Evidence) -> np.ndarray:
+        """The clipped terms ``g`` of the logistic, shape (6,)."""
+        margin = min(max(e.margin, 0.0), 0.3) if math.isfinite(e.margin) else 0.3
+        tight = e.tight if math.isfinite(e.tight) else e.explained
+        recall = e.recall if math.isfinite(e.recall) else 0.5
+        return np.array([min(max(e.score, 0.0), 1.0), margin, e.explained, tight, recall,
+                         min(max(e.attitude_sigmas, 0.0), 6.0)])
 
     def confidence(self, e: Evidence) -> float:
         """The probability that the answer is right, in [0, 1] (0 when not found)."""
         if not self.found(e):
             return 0.0
-        margin = min(max(e.margin, 0.0), 0.3) if math.isfinite(e.margin) else 0.3
-        t = (self.bias + self.w_margin * margin + self.w_chance * min(max(e.chance_z, 0.0), 15.0)
-             + self.w_explained * e.explained + self.w_score * min(max(e.score, 0.0), 1.0)
-             - self.w_attitude * min(e.attitude_sigmas, 6.0))
+        w = np.array([self.w_score, self.w_margin, self.w_explained, self.w_tight, self.w_recall, self.w_attitude])
+        t = self.bias + float(w @ self.terms(e))
         return 1.0 / (1.0 + math.exp(-min(max(t, -700.0), 700.0)))
 
 

@@ -343,6 +343,153 @@ def check_reading(attitude: Any, sigma: Any, track: bool) -> None:
     assert math.isfinite(r.x) and math.isfinite(r.y) and math.isfinite(r.heading_deg)
 
 
+# ------------------------------------------------------------------ the command line
+@lru_cache(maxsize=1)
+def cli_files() -> dict[str, str]:
+    """Files a fuzzed command line names: a real frame and camera, junk, an empty file, a
+    folder, a path that does not exist (made once per process in a temporary folder)."""
+    d = Path(tempfile.mkdtemp(prefix="mapmatch-fuzz-"))
+    cv2.imwrite(str(d / "frame.png"), sample_frame())
+    from mapmatch_soccer_field.plugin import default_camera
+
+    (d / "camera.json").write_text(json.dumps(load_camera(default_camera()).to_dict()))
+    (d / "huge.json").write_text('{"width": ' + "9" * 5000 + "}")
+    (d / "deep.json").write_text("[" * 5000 + "]" * 5000)
+    (d / "junk.png").write_bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes())
+    (d / "junk.tif").write_bytes(b"II*\x00" + bytes(200))
+    (d / "empty.png").write_bytes(b"")
+    (d / "frames").mkdir()
+    cv2.imwrite(str(d / "frames" / "a.png"), sample_frame())
+    (d / "frames" / "b.png").write_bytes(b"not a png")
+    (d / "log.jsonl").write_text('{"heading_deg": 10}\n{"odometry": [1, 2]}\nnot json\n')
+    return {"frame": str(d / "frame.png"), "camera": str(d / "camera.json"), "huge": str(d / "huge.json"),
+            "deep": str(d / "deep.json"), "junk": str(d / "junk.png"), "tif": str(d / "junk.tif"),
+            "empty": str(d / "empty.png"), "dir": str(d / "frames"), "glob": str(d / "frames" / "*.png"),
+            "missing": str(d / "none.png"), "log": str(d / "log.jsonl"), "out": str(d / "out"),
+            "outfile": str(d / "frame.png"), "xyz": str(d / "x.xyz"), "nul": "a\x00b"}
+
+
+_NUMBERS = ["0", "-1", "1", "45", "-30.5", "nan", "inf", "-inf", "1e308", "abc", "", "9" * 400, "0x10", "1_000"]
+
+
+def _file(*keys: str) -> Any:
+    return st.sampled_from(keys).map(lambda k: cli_files()[k])
+
+
+_num = st.sampled_from(_NUMBERS)
+_OPTION_KEYS = ["field", "map", "crs", "candidates", "coarse_factor", "heading_step_deg", "heading_range_deg",
+                "miss", "max_points", "cell_m", "power", "beta", "bogus", "prior_radius_m", "dem", "allow_vrt"]
+_option = st.tuples(st.sampled_from(_OPTION_KEYS), st.sampled_from(_NUMBERS + ["true", "[1,2]", "null", "\"x\"",
+                                                                            "spl", "kidsize", "local", "EPSG:3857"]))
+_tracker_option = st.tuples(st.sampled_from(["lost_score", "box_m", "bogus", "recheck_every", "fuse"]),
+                            st.sampled_from(_NUMBERS + ["true", "null"]))
+_FLAGS: dict[str, dict[str, Any]] = {
+    "locate": {"--plugin": st.sampled_from(["soccer_field", "aerial", "golf", ""]),
+               "--image": _file("frame", "junk", "empty", "dir", "missing", "tif", "nul"),
+               "--images": _file("dir", "glob", "missing", "junk"),
+               "--camera": _file("camera", "huge", "deep", "junk", "missing", "dir"),
+               "--map": _file("tif", "missing", "junk") | st.just("demo"),
+               "--heading-deg": _num, "--seed": _num, "--optimiser": st.sampled_from(["pso", "exhaustive", "ga"]),
+               "--preset": st.sampled_from(["default", "paper", "x"]), "--json": None, "--geojson": None,
+               "--track": None, "--attitude-deg": st.tuples(_num, _num), "--attitude-sigma-deg": _num,
+               "--frame-data": _file("log", "missing", "junk"), "--prior-lat": _num, "--prior-lon": _num,
+               "--prior-radius-m": _num, "--field": st.sampled_from(["spl", "kidsize", "x"])},
+    "render": {"--plugin": st.sampled_from(["soccer_field", "aerial", "golf"]), "--x": _num, "--y": _num,
+               "--lat": _num, "--lon": _num, "--heading-deg": _num, "--seed": _num,
+               "-o": _file("out", "xyz", "dir", "missing") | st.just("/nonexistent/x.png"),
+               "--camera": _file("camera", "huge", "junk")},
+    "plugins": {"--json": None},
+    "bench": {"--plugin": st.sampled_from(["soccer_field", "aerial"]), "--frames": st.sampled_from(["0", "-1", "abc",
+              "1"]), "--seed": _num, "--out": _file("out", "outfile"), "--track": None,
+              "--optimiser": st.sampled_from(["pso", "both", "x"]), "--workers": st.sampled_from(["0", "-3", "abc"])},
+    "batch": {"--images": _file("glob", "missing", "junk"), "--camera": _file("camera", "junk"),
+              "--heading-deg": _num, "--out": _file("outfile", "xyz", "missing"),
+              "--workers": st.sampled_from(["0", "-1", "abc"])},
+}
+
+
+@st.composite
+def command_lines(draw) -> list[str]:
+    """A ``mapmatch`` command line: a command, some of its options with odd values, ``-O``/``-T``."""
+    cmd = draw(st.sampled_from(list(_FLAGS) + ["", "--version", "frobnicate"]))
+    argv = [cmd] if cmd else []
+    flags = _FLAGS.get(cmd, {})
+    for flag in draw(st.lists(st.sampled_from(sorted(flags)), max_size=6, unique=True)) if flags else []:
+        value = flags[flag]
+        argv.append(flag)
+        if value is not None:
+            v = draw(value)
+            argv.extend(v if isinstance(v, tuple) else [v])
+    if cmd in ("locate", "render", "batch"):
+        for k, v in draw(st.lists(_option, max_size=2)):
+            argv += ["-O", f"{k}={v}"]
+    if cmd == "locate":
+        for k, v in draw(st.lists(_tracker_option, max_size=1)):
+            argv += ["-T", f"{k}={v}"]
+    if cmd == "locate" and "--image" not in argv and "--images" not in argv and draw(st.integers(0, 9)) > 0:
+        argv += ["--image", cli_files()["junk"]]  # most runs: no 1.5 s sample render
+    if cmd == "bench" and "--frames" not in argv:
+        argv += ["--frames", "0"]  # a bench is a long run by design; its arguments are what is fuzzed
+    return argv
+
+
+def _one_line_errors(argv: list[str], code: Any, err: str) -> None:
+    assert "Traceback" not in err and "internal error" not in err, (argv, err[-2000:])
+    assert code in (0, 1, 2), (argv, code, err[-2000:])
+    if code == 2:
+        errors = [ln for ln in err.splitlines() if ": error:" in ln]
+        assert len(errors) == 1 and errors[0].startswith("mapmatch"), (argv, err[-2000:])
+
+
+def check_cli(argv: list[str]) -> None:
+    """Any command line ends with exit status 0, 1 or 2; a 2 has exactly one error line."""
+    import contextlib
+    import io
+
+    from mapmatch.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as exc:  # argparse: --help, --version, a bad argument
+            code = exc.code if isinstance(exc.code, int) else 2
+    _one_line_errors(argv, code, err.getvalue())
+
+
+def check_cli_process(argv: list[str]) -> None:
+    """As :func:`check_cli`, through a real ``python -m mapmatch`` process."""
+    import subprocess
+    import sys
+
+    argv = [a for a in argv if "\x00" not in a]  # a NUL cannot be an argument of a process
+    p = subprocess.run([sys.executable, "-m", "mapmatch", *argv], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "MAPMATCH_DEBUG": ""})
+    _one_line_errors(argv, p.returncode, p.stderr)
+
+
+_PLUGIN_OPTION_VALUES = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12), st.lists(st.floats(-1e3, 1e3), max_size=4), st.sampled_from([10**400, -(10**400), "demo",
+                                                                                      "local", "EPSG:3857", [1, 2, 3]]))
+
+
+def _plugin_options() -> list[tuple[str, str]]:
+    from mapmatch.plugins import make_registry
+
+    reg = make_registry()
+    return [(name, key) for name, m in sorted(reg.maps().items()) for key in [*m.options, "bogus"]]
+
+
+def check_plugin_option(which: tuple[str, str], value: Any) -> None:
+    """Every ``-O`` option of every plugin, any value: a Locator, or a MapmatchError."""
+    plugin, key = which
+    try:
+        Locator(plugin, **{key: value})
+    except MapmatchError:
+        pass
+
+
 @dataclass
 class Property:
     """A checked property: its strategies, default-run and campaign example counts."""
@@ -374,6 +521,10 @@ PROPERTIES: dict[str, Property] = {
     "locate": Property(check_locate, (frames(), headings, st.integers(0, 2**31)), 12, 900),
     "polish": Property(check_polish, (frames(), poses, attitudes, st.booleans()), 12, 600),
     "reading": Property(check_reading, (readings, reading_sigmas, st.booleans()), 12, 600),
+    "cli": Property(check_cli, (command_lines(),), 15, 500),
+    "cli_process": Property(check_cli_process, (command_lines(),), 2, 40),
+    "plugin_option": Property(check_plugin_option, (st.sampled_from(_plugin_options()), _PLUGIN_OPTION_VALUES), 20,
+                              600),
     "tracker": Property(check_tracker, (st.lists(st.tuples(headings, odometries, sigmas, timestamps), min_size=1,
                                                  max_size=3),), 4, 300),
 }

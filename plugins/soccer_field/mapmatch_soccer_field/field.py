@@ -193,5 +193,5 @@ def field_model(name: str) -> FieldModel:
     """
     try:
         return FIELDS[name]
-    except KeyError:
-        raise MapError(f"unknown field '{name}'; known fields: {', '.join(sorted(FIELDS))}") from None
+    except (KeyError, TypeError):  # TypeError: not a name at all (a list, a dict)
+        raise MapError(f"unknown field {name!r}; known fields: {', '.join(sorted(FIELDS))}") from None

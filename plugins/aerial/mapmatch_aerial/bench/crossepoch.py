@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from mapmatch.geometry import Camera
-from mapmatch.bench.arguments import BenchArgumentParser, output_dir, parse_or_exit_code
+from mapmatch.bench.arguments import (BenchArgumentParser, finite_float, non_negative_int, output_dir,
+                                      parse_or_exit_code, positive_int)
 from mapmatch.bench.progress import progress
 from mapmatch.errors import MapmatchError
 from mapmatch.geometry import angle_diff_deg
@@ -43,20 +44,20 @@ def _parser() -> argparse.ArgumentParser:
                     help="map GeoTIFF(s) (several: a success matrix; default: the built-in demo map)")
     ap.add_argument("--views-from", nargs="+",
                     help="GeoTIFF(s) the views are rendered from (default: --map; for the demo: its next season)")
-    ap.add_argument("--frames", type=int, default=30, help="views per pair (default 30)")
-    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ap.add_argument("--frames", type=positive_int, default=30, help="views per pair (default 30)")
+    ap.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default 0)")
     ap.add_argument("--optimiser", default="pso", choices=["pso", "exhaustive"], help="fine-level optimiser")
     ap.add_argument("--scaling", action="store_true", help="also run the mosaic scaling test (first map/view)")
-    ap.add_argument("--scaling-frames", type=int, default=20, help="views per mosaic size (default 20)")
-    ap.add_argument("--prior-radius-m", type=float, default=1000.0, help="scaling run's prior window (default 1000)")
-    ap.add_argument("--tilt-deg", type=float, nargs=2, default=(60.0, 90.0), metavar=("LO", "HI"),
+    ap.add_argument("--scaling-frames", type=positive_int, default=20, help="views per mosaic size (default 20)")
+    ap.add_argument("--prior-radius-m", type=finite_float, default=1000.0, help="scaling run's prior window (default 1000)")
+    ap.add_argument("--tilt-deg", type=finite_float, nargs=2, default=(60.0, 90.0), metavar=("LO", "HI"),
                     help="camera tilt drawn uniformly in [LO, HI] (default 60 90; 90 90: nadir)")
-    ap.add_argument("--altitude-m", type=float, nargs=2, default=(600.0, 1500.0), metavar=("LO", "HI"),
+    ap.add_argument("--altitude-m", type=finite_float, nargs=2, default=(600.0, 1500.0), metavar=("LO", "HI"),
                     help="camera altitude above ground drawn uniformly in [LO, HI] (default 600 1500)")
     ap.add_argument("--variants", action="store_true",
                     help="also locate the first pair's views on the first map rewritten as other CRSs, units and "
                          "orientations (3857, feet, local, mislabelled, south-up, rotated, km; in a temporary folder)")
-    ap.add_argument("--threads", type=int, default=1,
+    ap.add_argument("--threads", type=positive_int, default=1,
                     help="OpenCV threads (default 1: the per-frame times are one-core times)")
     ap.add_argument("--integrity", action="store_true",
                     help="the ways an answer goes wrong (views of other epochs, altitude and tilt not as told, off "

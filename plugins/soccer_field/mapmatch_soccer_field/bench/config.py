@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mapmatch.bench.arguments import BenchArgumentParser, output_dir
+from mapmatch.bench.arguments import BenchArgumentParser, non_negative_int, output_dir, positive_int
 from mapmatch.bench.metrics import SUCCESS_DEG, SUCCESS_M
 
 from ..sim.match import MatchScenario
@@ -79,15 +79,15 @@ class BenchConfig:
 def _parser() -> argparse.ArgumentParser:
     ap = BenchArgumentParser(prog="mapmatch bench --plugin soccer_field",
                              description=SUMMARY)
-    ap.add_argument("--frames", type=_positive, default=2000, help="frames of the match (default 2000)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the match and the optimisers (default 0)")
+    ap.add_argument("--frames", type=positive_int, default=2000, help="frames of the match (default 2000)")
+    ap.add_argument("--seed", type=non_negative_int, default=0, help="seed of the match and the optimisers (default 0)")
     ap.add_argument("--preset", choices=("default", "paper"), default="default", help="locator preset")
     ap.add_argument("--optimiser", choices=("pso", "exhaustive", "both"), default="pso",
                     help="optimiser(s); 'both' runs them on the same frames (default pso)")
-    ap.add_argument("--workers", type=_positive, default=1, help="worker processes (default 1)")
+    ap.add_argument("--workers", type=positive_int, default=1, help="worker processes (default 1)")
     ap.add_argument("--out", type=output_dir, default=Path("bench-out"), help="report folder (default ./bench-out)")
     ap.add_argument("--track", action="store_true", help="sequence mode: track with odometry and kidnaps")
-    ap.add_argument("--kidnaps", type=_non_negative, default=None,
+    ap.add_argument("--kidnaps", type=non_negative_int, default=None,
                     help="teleports of the robot (default: 0, or 3 with --track)")
     ap.add_argument("--placement", choices=("view", "anywhere"), default=None,
                     help="with --track: where the robot starts and kidnaps put it: where its view alone "
@@ -100,20 +100,6 @@ def _parser() -> argparse.ArgumentParser:
                     help="with --track: give the tracker the camera's tilt and roll each frame, "
                          "DEG 1-sigma off (half bias, half noise); default: none")
     return ap
-
-
-def _positive(s: str) -> int:
-    v = int(s)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s}")
-    return v
-
-
-def _non_negative(s: str) -> int:
-    v = int(s)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {s}")
-    return v
 
 
 def config_from_args(args: argparse.Namespace) -> BenchConfig:

@@ -1,0 +1,108 @@
+"""The evidence behind an answer and the verdict on it, against brute-force truths."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch.bench.integrity import reliability, row_of, summarise_integrity
+from mapmatch.uncertainty import protection_radius
+from mapmatch.uncertainty.integrity import Evidence, IntegrityModel, explained_share, forward_recall, significance
+
+
+def _evidence(**kw):
+    base = dict(score=0.95, margin=0.3, chance_z=5.0, log10_nfa=-3.0, explained=1.0, attitude_sigmas=0.2,
+                points=500, tight=0.98, recall=0.9)
+    return Evidence(**{**base, **kw})
+
+
+def test_forward_recall_counts_the_predicted_pixels_that_are_seen():
+    seen = np.zeros((10, 20), np.uint8)
+    seen[:, :10] = 1  # the left half shows features
+    uv = np.array([[2.2, 3.0], [8.6, 9.4], [12.0, 1.0], [19.4, 0.2], [25.0, 3.0], [np.nan, 1.0]] * 5)
+    # 4 of every 6 are in the image (one beyond the right edge, one NaN); 2 of those 4 are seen
+    assert forward_recall(uv, seen, min_points=20) == pytest.approx(0.5)
+    assert math.isnan(forward_recall(uv, seen, min_points=21))  # too few in view to tell
+    visible = np.ones((10, 20), bool)
+    visible[:, 10:] = False  # a map feature behind a robot is not missed
+    assert forward_recall(uv, seen, visible=visible, min_points=5) == 1.0
+
+
+def test_explained_share_uses_a_tolerance_that_grows_with_range():
+    d = np.array([0.04, 0.06, 0.10, np.inf])
+    r = np.array([0.0, 1.0, 1.0, 1.0])
+    assert explained_share(d, r, tolerance_m=0.05, slope=0.0) == 0.25
+    assert explained_share(d, r, tolerance_m=0.05, slope=0.02) == 0.5  # 0.06 ≤ 0.05 + 0.02·1
+    assert explained_share(np.zeros(0), np.zeros(0), tolerance_m=1, slope=0) == 0.0
+
+
+def test_significance_of_a_fit_far_above_chance():
+    chance = np.random.default_rng(0).normal(0.2, 0.05, 256)
+    z, nfa = significance(0.7, chance, tests=1e4)
+    assert z == pytest.approx(10.0, rel=0.15)
+    assert nfa < -10  # 1e4 placements, a 10-σ fit: no false alarm
+    z0, nfa0 = significance(0.2, chance, tests=1e4)
+    assert abs(z0) < 0.3 and nfa0 == pytest.approx(math.log10(1e4) + math.log10(0.5), abs=0.1)
+
+
+def test_the_verdict_finds_only_answers_that_fit_explain_and_recall():
+    m = IntegrityModel(min_score=0.5, min_explained=0.6, min_recall=0.3)
+    assert m.found(_evidence())
+    assert not m.found(_evidence(score=0.4))
+    assert not m.found(_evidence(explained=0.5))
+    assert not m.found(_evidence(recall=0.2))
+    assert m.found(_evidence(recall=math.nan))  # too little of the map in view to tell: not held against it
+    assert m.confidence(_evidence(score=0.4)) == 0.0
+
+
+def test_confidence_is_the_logistic_of_the_clipped_terms():
+    m = IntegrityModel(bias=-10.0, w_score=5.0, w_margin=10.0, w_explained=2.0, w_tight=1.0, w_recall=3.0,
+                       w_attitude=-0.5)
+    e = _evidence(margin=math.inf, attitude_sigmas=9.0)  # no rival: the margin's cap; attitude capped at 6
+    t = -10 + 5 * 0.95 + 10 * 0.3 + 2 * 1.0 + 1 * 0.98 + 3 * 0.9 - 0.5 * 6.0
+    assert m.confidence(e) == pytest.approx(1 / (1 + math.exp(-t)))
+    assert m.confidence(_evidence(margin=5.0)) == m.confidence(_evidence(margin=0.3))  # no buying trust
+    assert m.confidence(_evidence(margin=0.0)) < m.confidence(_evidence(margin=0.2))
+
+
+def test_protection_radius_is_k_sigma_of_the_larger_axis_or_the_map():
+    cov = np.diag([0.04 ** 2, 0.01 ** 2, 1.0])
+    assert protection_radius(cov, confident=True, k=3.5, unbounded_m=12.0) == pytest.approx(0.14)
+    assert protection_radius(cov, confident=False, k=3.5, unbounded_m=12.0) == 12.0
+    assert protection_radius(np.full((3, 3), np.nan), confident=True, k=3.5, unbounded_m=12.0) == 12.0
+
+
+class _Result:
+    def __init__(self, x, y, h, confident, found=True, cov=0.01):
+        self.x, self.y, self.heading_deg, self.confident, self.found = x, y, h, confident, found
+        self.confidence = 0.9 if confident else 0.1
+        self.covariance = np.diag([cov ** 2, cov ** 2, 1.0])
+        self.protection_radius_m = 3.5 * cov if confident else 50.0
+        self.evidence = None
+
+
+def test_the_integrity_summary_counts_confident_and_wrong_per_group():
+    truth = (0.0, 0.0, 0.0)
+    rows = [row_of("ordinary", truth, _Result(0.01, 0.0, 1.0, True), success_m=0.3, success_deg=15)
+            for _ in range(9)]
+    rows.append(row_of("ordinary", truth, _Result(2.0, 0.0, 1.0, False), success_m=0.3, success_deg=15))
+    rows += [row_of("off_map", None, _Result(1.0, 1.0, 0.0, True), success_m=0.3, success_deg=15),
+             row_of("off_map", None, _Result(1.0, 1.0, 0.0, False), success_m=0.3, success_deg=15),
+             row_of("off_map", None, None, success_m=0.3, success_deg=15, error="NoFeaturesError")]
+    s = summarise_integrity(rows, ordinary=("ordinary",))
+    o, f = s["groups"]["ordinary"], s["groups"]["off_map"]
+    assert (o["right"], o["confident"], o["confident_wrong"], o["right_confident_share"]) == (9, 9, 0, 1.0)
+    assert (f["answers"], f["not_found"], f["confident_wrong"], f["confident_wrong_share"]) == (2, 1, 1, 1.0)
+    assert s["pooled_failure"]["confident_wrong"] == 1
+    assert f["protection_holds"] == 0.0  # a confident answer of a place that is not there bounds nothing
+    met = {t["target"]: t["met"] for t in s["targets"]}
+    assert met["right answers confident, ordinary groups"] and not met["confident and wrong, worst failure group"]
+
+
+def test_reliability_bins_hold_the_share_right():
+    c = np.array([0.05, 0.05, 0.95, 0.95, 0.95, 0.95])
+    r = np.array([False, False, True, True, True, False])
+    rel = reliability(c, r, bins=10)
+    assert [(b["answers"], b["right"]) for b in rel] == [(2, 0.0), (4, 0.75)]

@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     import distributed
 
-    from mapmatch.io.batch import BatchSpec, image_items, read_output, run_batch, throughput
+    from mapmatch.io.batch import BatchSpec, image_items, local_cluster, read_output, run_batch, throughput
 
     spec = BatchSpec(plugin="aerial", seed=args.seed)
     with tempfile.TemporaryDirectory() as td:
@@ -106,10 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             out = d / f"batch_{r}.jsonl"
             # the LocalCluster run_batch would start, started here to read its workers' CPU times
             t = time.perf_counter()
-            cluster = distributed.LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.ERROR,
-                                               env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-                                                    "MKL_NUM_THREADS": "1"})
+            cluster = local_cluster(args.workers, silence_logs=logging.ERROR)
             client = distributed.Client(cluster)
             start = time.perf_counter() - t
             try:

@@ -16,7 +16,8 @@ MODULES = [
     "mapmatch.levelling", "mapmatch.fitness", "mapmatch.search", "mapmatch.polish", "mapmatch.uncertainty",
     "mapmatch.matcher", "mapmatch.tracking", "mapmatch.tracking.kalman", "mapmatch.plugins", "mapmatch.params", "mapmatch.cache", "mapmatch.testing",
     "mapmatch.io.frames", "mapmatch.io.stream", "mapmatch.io.records", "mapmatch.io.schema",
-    "mapmatch.io.poses", "mapmatch.io.conventions", "mapmatch.io.ros", "mapmatch.io.mavlink", "mapmatch.io.batch",
+    "mapmatch.io.poses", "mapmatch.io.conventions", "mapmatch.io.rosmsg", "mapmatch.io.ros", "mapmatch.io.mavlink", "mapmatch.io.batch",
+    "mapmatch.io.batch_output",
     "mapmatch.io.extras",
 ]
 

@@ -17,7 +17,6 @@ Needs the ``batch`` extra (``pip install 'mapmatch[batch]'``: dask, distributed,
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import os
 import time
@@ -27,19 +26,12 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
 from ..errors import MapmatchError
+from .batch_output import PARQUET_COLUMNS, OrderedWriter, done_indices, output_kind, read_output
 from .extras import require_extra
 from .poses import Extrinsics
-from .records import json_line
 
-__all__ = ["BatchSpec", "BatchSummary", "run_batch", "throughput", "done_indices", "image_items", "bag_items", "read_output",
-           "PARQUET_COLUMNS"]
-
-# typed Parquet columns (the whole record is in record_json too)
-PARQUET_COLUMNS = (("index", "int64"), ("source", "string"), ("stamp", "float64"), ("frame_id", "string"),
-                   ("error", "string"), ("x", "float64"), ("y", "float64"), ("heading_deg", "float64"),
-                   ("score", "float64"), ("confidence", "float64"), ("confident", "bool_"), ("evaluations", "int64"),
-                   ("lat", "float64"), ("lon", "float64"), ("record_json", "string"))
-
+__all__ = ["BatchSpec", "BatchSummary", "run_batch", "throughput", "local_cluster", "WORKER_ENV", "done_indices",
+           "image_items", "bag_items", "read_output", "PARQUET_COLUMNS"]
 
 @dataclass(frozen=True)
 class BatchSpec:
@@ -133,141 +125,6 @@ def bag_items(frames: Iterable[Any], *, frame_data: str | None = None) -> Iterat
             lines.close()
 
 
-# ------------------------------------------------------------------ outputs
-def _kind(out: Path) -> str:
-    suffix = out.suffix.lower()
-    if suffix in (".jsonl", ".ndjson", ".json"):
-        return "jsonl"
-    if suffix in (".parquet", ".pq"):
-        return "parquet"
-    raise MapmatchError(f"--out {out}: the name must end in .jsonl or .parquet")
-
-
-def _journal(out: Path) -> Path:
-    return out.with_name(out.name + ".partial.jsonl")
-
-
-def _jsonl_records(path: Path) -> Iterator[dict[str, Any]]:
-    if not path.exists():
-        return
-    with open(path, encoding="utf-8") as fh:
-        for line in fh:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut by a kill: its frame is done again
-            if isinstance(rec, dict) and isinstance(rec.get("index"), int):
-                yield rec
-
-
-def read_output(out: str | Path) -> list[dict[str, Any]]:
-    """The records of a batch output (JSON lines or Parquet, with an unfinished run's
-    journal), in the order stored."""
-    out = Path(out)
-    if _kind(out) == "jsonl":
-        return list(_jsonl_records(out))
-    recs: list[dict[str, Any]] = []
-    if out.exists():
-        pq = require_extra("pyarrow.parquet", "batch", "reading Parquet")
-        try:
-            table = pq.read_table(out, columns=["record_json"])
-        except Exception as exc:
-            raise MapmatchError(f"cannot read {out}: {exc}") from None
-        recs = [json.loads(s) for s in table.column("record_json").to_pylist()]
-    return recs + list(_jsonl_records(_journal(out)))
-
-
-def done_indices(out: str | Path) -> set[int]:
-    """Indices of the frames whose record is in the output already (they are skipped)."""
-    return {int(r["index"]) for r in read_output(out)}
-
-
-class _OrderedWriter:
-    """Appends records in input order (chunks arrive in any order), each index once."""
-
-    def __init__(self, out: Path, done: set[int]) -> None:
-        self.out, self.kind = out, _kind(out)
-        self.path = out if self.kind == "jsonl" else _journal(out)
-        self.written = set(done)
-        self.pending: dict[int, list[dict[str, Any]]] = {}
-        self.next = 0
-        cut = False
-        if self.path.exists() and self.path.stat().st_size:
-            with open(self.path, "rb") as fh:
-                fh.seek(-1, os.SEEK_END)
-                cut = fh.read(1) != b"\n"  # a line cut by a kill: the next record starts on its own line
-        self.fh = open(self.path, "a", encoding="utf-8")
-        if cut:
-            self.fh.write("\n")
-        self.count = self.failed = 0
-
-    def add(self, seq: int, records: list[dict[str, Any]] | None) -> None:
-        """Chunk ``seq``'s records (None: the chunk was lost); writes what is now in order."""
-        self.pending[seq] = records or []
-        while self.next in self.pending:
-            for rec in self.pending.pop(self.next):
-                if rec["index"] in self.written:
-                    continue
-                self.fh.write(json_line(rec) + "\n")
-                self.written.add(rec["index"])
-                self.count += 1
-                self.failed += "error" in rec
-            self.fh.flush()
-            self.next += 1
-
-    def finish(self) -> None:
-        """Close; Parquet: merge the old file and the journal into one file, in input order;
-        JSON lines: sort the file when a resumed run left it out of order."""
-        self.fh.close()
-        if self.kind == "jsonl":
-            recs = list(_jsonl_records(self.out))
-            idx = [r["index"] for r in recs]
-            if idx != sorted(idx) or len(idx) != len(set(idx)):
-                _atomic_jsonl(self.out, _unique_sorted(recs))
-            return
-        recs = _unique_sorted(read_output(self.out))
-        _write_parquet(self.out, recs)
-        self.path.unlink(missing_ok=True)
-
-
-def _unique_sorted(recs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    seen: dict[int, dict[str, Any]] = {}
-    for r in recs:
-        seen.setdefault(int(r["index"]), r)
-    return [seen[i] for i in sorted(seen)]
-
-
-def _atomic_jsonl(path: Path, recs: list[dict[str, Any]]) -> None:
-    tmp = path.with_name(path.name + f".tmp-{uuid.uuid4().hex}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        for r in recs:
-            fh.write(json_line(r) + "\n")
-    os.replace(tmp, path)
-
-
-def _write_parquet(path: Path, recs: list[dict[str, Any]]) -> None:
-    pa = require_extra("pyarrow", "batch", "writing Parquet")
-    pq = require_extra("pyarrow.parquet", "batch", "writing Parquet")
-    cols: dict[str, list[Any]] = {name: [] for name, _ in PARQUET_COLUMNS}
-    for r in recs:
-        for name, kind in PARQUET_COLUMNS:
-            if name == "record_json":
-                cols[name].append(json_line(r))
-                continue
-            v = r.get(name)
-            if kind == "float64" and v is not None:
-                v = float(v)
-            cols[name].append(v)
-    schema = pa.schema([(n, getattr(pa, k)()) for n, k in PARQUET_COLUMNS])
-    table = pa.table(cols, schema=schema)
-    tmp = path.with_name(path.name + f".tmp-{uuid.uuid4().hex}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
-
-
 # --------------------------------------------------------------------- run
 def _chunks(items: Iterable[dict[str, Any]], size: int) -> Iterator[list[dict[str, Any]]]:
     chunk: list[dict[str, Any]] = []
@@ -326,7 +183,7 @@ def run_batch(items: Iterable[dict[str, Any]], *, spec: BatchSpec, out: str | Pa
     from ._dask_worker import LocatorPlugin, locate_chunk
 
     out = Path(out)
-    _kind(out)
+    output_kind(out)
     summary = BatchSummary(t_start=time.perf_counter())
     done = done_indices(out)
     summary.skipped = len(done)
@@ -351,7 +208,7 @@ def run_batch(items: Iterable[dict[str, Any]], *, spec: BatchSpec, out: str | Pa
         summary.workers = len(client.scheduler_info().get("workers", {}))
         summary.t_ready = time.perf_counter()
         window = in_flight or 2 * (sum(client.nthreads().values()) or 1)
-        writer = _OrderedWriter(out, done)
+        writer = OrderedWriter(out, done)
         to_do = max(0, total - len(done)) if total is not None else 0
         pending = distributed.as_completed()
         seq_of: dict[Any, tuple[int, int]] = {}
@@ -399,17 +256,42 @@ def run_batch(items: Iterable[dict[str, Any]], *, spec: BatchSpec, out: str | Pa
             cluster.close()
 
 
+# The environment of LocalCluster workers, set before they start. Dask's own default
+# (distributed.nanny.pre-spawn-environ) sets MALLOC_TRIM_THRESHOLD_=65536, which also fixes
+# glibc's mmap threshold at 128 KiB: every large array is then mapped and unmapped again, and
+# an aerial frame cost 251 ms of CPU instead of 126 (one process, same frames, 2026-12-20).
+# Arrays below 32 MiB from the heap and a 128 MiB trim threshold: 133 ms.
+WORKER_ENV = {"MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_": str(128 << 20),
+              "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def local_cluster(n_workers: int | None = None, **options: Any) -> Any:
+    """The LocalCluster ``mapmatch batch`` starts: ``n_workers`` processes (default: the
+    cores) of one thread each, started with :data:`WORKER_ENV` (dask's nanny also puts these
+    variables into this process's environment).
+
+    Raises
+    ------
+    MissingExtraError
+        Without the ``batch`` extra.
+    """
+    distributed = require_extra("distributed", "batch", "mapmatch batch")
+    import dask
+
+    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
+    opts = {"n_workers": n_workers or os.cpu_count() or 1, "threads_per_worker": 1, "processes": True,
+            "dashboard_address": None, **options}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return distributed.LocalCluster(**opts)
+
+
 def _connect(distributed: Any, scheduler: str | None, n_workers: int | None,
              cluster_options: Mapping[str, Any] | None) -> tuple[Any, Any]:
-    """A client of the scheduler, or of a new LocalCluster (one thread per worker process)."""
+    """A client of the scheduler, or of a new :func:`local_cluster`."""
     try:
         if scheduler is not None:
             return distributed.Client(scheduler, timeout="20s"), None
-        opts = {"n_workers": n_workers or os.cpu_count() or 1, "threads_per_worker": 1, "processes": True,
-                "dashboard_address": None,
-                "env": {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-                **dict(cluster_options or {})}
-        cluster = distributed.LocalCluster(**opts)
+        cluster = local_cluster(n_workers, **dict(cluster_options or {}))
         return distributed.Client(cluster), cluster
     except OSError as exc:  # connection refused, a timeout
         raise MapmatchError(f"cannot reach the Dask scheduler {scheduler or '(local)'}: {exc}") from None

@@ -16,7 +16,7 @@ distributed = pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
 from mapmatch.cli import main  # noqa: E402
-from mapmatch.io.batch import BatchSpec, image_items, read_output, run_batch  # noqa: E402
+from mapmatch.io.batch import BatchSpec, image_items, local_cluster, read_output, run_batch  # noqa: E402
 from mapmatch.io.frames import frame_source  # noqa: E402
 from mapmatch.io.stream import StreamLocator  # noqa: E402
 from mapmatch.tracking import predict_pose  # noqa: E402
@@ -28,8 +28,7 @@ SPEC = BatchSpec(plugin="soccer_field", heading_deg=-12.0, seed=5)
 @pytest.fixture(scope="module")
 def client():
     """Two worker processes of one thread, as `mapmatch batch --workers 2` starts them."""
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+    cluster = local_cluster(2, silence_logs=logging.ERROR)
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -120,3 +119,24 @@ def test_batch_command_line(frames, tmp_path, capsys):
                                       {"index": i, "source": "x"}) + "\n" for i in range(N)))
     assert main(base) == 0  # the failures were counted by the run that wrote them
     assert f"0 frames written to {out} ({N} already there" in capsys.readouterr().err
+
+
+def test_a_bags_frames_travel_to_the_workers(client, frames, ros, loc, tmp_path):
+    from mapmatch.io.batch import bag_items
+    from mapmatch.io.frames import FrameInput
+    from mapmatch.io.ros import BagFrames
+
+    t0 = 1_700_000_000 * 10**9
+    imgs = [cv2.imread(str(frames / f"frame_{i}.png")) for i in (0, 1, 2, 4)]
+    ros.write(tmp_path / "bag", [("/cam", t0 + i * 10**8, ros.image(img, t0 + i * 10**8)) for i, img in enumerate(imgs)])
+    out = tmp_path / "bag.jsonl"
+    s = run_batch(bag_items(BagFrames(tmp_path / "bag", image_topic="/cam")), spec=SPEC, out=out, client=client,
+                  chunk_size=3)
+    recs = read_output(out)
+    assert (s.written, s.total) == (4, 4) and [r["index"] for r in recs] == [0, 1, 2, 3]
+    assert [r["stamp_ns"] for r in recs] == [t0 + i * 10**8 for i in range(4)]
+    engine = StreamLocator(loc, heading_deg=-12.0, seed=5)
+    for i, (img, rec) in enumerate(zip(imgs, recs)):
+        mine = engine.process(FrameInput(i, rec["source"], lambda img=img: img, stamp=rec["stamp"],
+                                         stamp_ns=rec["stamp_ns"]))
+        assert _strip(mine) == _strip(rec)

@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from mapmatch.cli import main  # noqa: E402
 from mapmatch.io.conventions import horizontal_accuracy_m, true_north_in_grid_deg  # noqa: E402
-from mapmatch.io.mavlink import gps_input_fields, local_ned_fields  # noqa: E402
+from mapmatch.io.mavlink import MavlinkSender, gps_input_fields, local_ned_fields  # noqa: E402
 from mapmatch.io.poses import body_rotation, quaternion_from_matrix  # noqa: E402
 
 T0 = 1704067200.0  # as the flight fixture (conftest): 2024-01-01T00:00:00Z, GPS week 2295
@@ -101,9 +101,9 @@ def test_local_ned_messages_and_their_conventions(flight, listener, capsys):
     assert m.pose_covariance[5] == pytest.approx(-C[1, 5], rel=1e-6)  # cov(north, yaw) = −cov(y, yaw_ENU)
     assert m.estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VISION and 1 <= m.quality <= 100
     assert math.isnan(m.vx) and math.isnan(m.velocity_covariance[0])
-    assert main(["locate", "--plugin", "aerial", "--images", str(d / "v0.png"), "--heading-deg", "72",
-                 "--mavlink", listener.url, "--mavlink-message", "vision_position_estimate"]) == 0
-    r = _records(capsys.readouterr().out)[0]
+    sender = MavlinkSender(listener.url, message="vision_position_estimate")  # the CLI's sink, on that record
+    assert sender.send(r) == "VISION_POSITION_ESTIMATE"
+    sender.close()
     v = [m for m in listener.messages() if m.get_type() == "VISION_POSITION_ESTIMATE"][0]
     origin = [round(c) for c in r["pose6"]["position_m"][:2]]  # the first fix, rounded
     assert (v.x, v.y) == pytest.approx((r["pose6"]["position_m"][1] - origin[1],

@@ -10,69 +10,23 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rosbags")
-from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
-from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from mapmatch import MapmatchError  # noqa: E402
 from mapmatch.cli import main  # noqa: E402
 from mapmatch.io.conventions import pose_covariance_6x6  # noqa: E402
-from mapmatch.io.poses import Extrinsics, quaternion_from_matrix, rpy_matrix  # noqa: E402
+from mapmatch.io.poses import Extrinsics  # noqa: E402
 from mapmatch.io.ros import BagFrames, camera_from_info, image_from_msg, read_pose_bag  # noqa: E402
 from mapmatch.tracking import predict_pose  # noqa: E402
 
 soccer = pytest.importorskip("mapmatch_soccer_field.plugin")
 
-TS = get_typestore(Stores.ROS2_HUMBLE)
-T = TS.types
 T0 = 1_700_000_000 * 10**9  # image i at T0 + i · 100 ms
 EXTRINSICS = "0.05,0,0.6,0,30,0"  # the camera 5 cm ahead of the base, 0.6 m up, 30° down
 START, STEP, N = (-1.5, 0.8, -20.0), (0.15, 0.0, 3.0), 4
 
 
-def _header(ns: int, frame: str = "") -> object:
-    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
-                                    frame_id=frame)
-
-
-def _image(img: np.ndarray, ns: int, encoding: str = "bgr8") -> object:
-    h, w = img.shape[:2]
-    data = np.ascontiguousarray(img).reshape(-1).view(np.uint8)
-    return T["sensor_msgs/msg/Image"](header=_header(ns, "camera_optical"), height=h, width=w, encoding=encoding,
-                                      is_bigendian=0, step=data.size // h, data=data)
-
-
-def _odometry(pose, ns: int) -> object:
-    x, y, h = pose
-    q = quaternion_from_matrix(rpy_matrix(0.0, 0.0, math.radians(h)))
-    P, Q = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
-    pw = T["geometry_msgs/msg/PoseWithCovariance"](pose=T["geometry_msgs/msg/Pose"](
-        position=P(x=float(x), y=float(y), z=0.0), orientation=Q(x=q[0], y=q[1], z=q[2], w=q[3])),
-        covariance=np.zeros(36))
-    V = T["geometry_msgs/msg/Vector3"]
-    tw = T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](
-        linear=V(x=0.0, y=0.0, z=0.0), angular=V(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36))
-    return T["nav_msgs/msg/Odometry"](header=_header(ns, "odom"), child_frame_id="base_link", pose=pw, twist=tw)
-
-
-def _camera_info(cam, ns: int) -> object:
-    k = np.array([cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1], float)
-    roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
-    return T["sensor_msgs/msg/CameraInfo"](header=_header(ns, "camera_optical"), height=cam.height, width=cam.width,
-                                           distortion_model="plumb_bob", d=np.zeros(5), k=k, r=np.eye(3).reshape(-1),
-                                           p=np.zeros(12), binning_x=0, binning_y=0, roi=roi)
-
-
-def _write(path, topic_msgs):
-    with Writer(path, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP) as w:
-        cons = {}
-        for topic, ns, msg in sorted(topic_msgs, key=lambda m: m[1]):
-            if topic not in cons:
-                cons[topic] = w.add_connection(topic, msg.__msgtype__, typestore=TS)
-            w.write(cons[topic], ns, TS.serialize_cdr(msg, msg.__msgtype__))
-
-
 @pytest.fixture(scope="module")
-def walk(tmp_path_factory):
+def walk(tmp_path_factory, ros):
     """A bag of a robot walking: images (rendered by the soccer plugin), odometry at twice the
     image rate, one CameraInfo; and the same frames as PNG files."""
     d = tmp_path_factory.mktemp("bag")
@@ -84,15 +38,15 @@ def walk(tmp_path_factory):
         cpose = predict_pose(base, ext.planar())  # the camera = base ∘ E
         img = soccer.render(cam, x=cpose[0], y=cpose[1], heading_deg=cpose[2], rng=i)
         cv2.imwrite(str(d / f"f{i}.png"), img)
-        msgs.append(("/cam/image", ns, _image(img, ns)))
-        msgs.append(("/odom", ns, _odometry(base, ns)))
+        msgs.append(("/cam/image", ns, ros.image(img, ns)))
+        msgs.append(("/odom", ns, ros.odometry(base, ns)))
         nxt = predict_pose(base, STEP)
         half = predict_pose(base, (STEP[0] / 2, 0.0, STEP[2] / 2))  # a sample between the images
-        msgs.append(("/odom", ns + 50_000_000, _odometry(half, ns + 50_000_000)))
+        msgs.append(("/odom", ns + 50_000_000, ros.odometry(half, ns + 50_000_000)))
         truth.append((base.copy(), cpose))
         base = nxt
-    msgs.append(("/cam/info", T0 - 1, _camera_info(cam, T0 - 1)))
-    _write(d / "walk", msgs)
+    msgs.append(("/cam/info", T0 - 1, ros.camera_info(cam, T0 - 1)))
+    ros.write(d / "walk", msgs)
     (d / "camera.json").write_text(json.dumps(cam.to_dict()))
     return d, truth
 
@@ -154,33 +108,33 @@ def test_odometry_between_frames_is_the_cameras_motion(walk):
         assert np.allclose(moved, truth[i][1], atol=1e-9)  # the camera, not the base, moved by it
 
 
-def test_image_encodings_and_camera_info():
+def test_image_encodings_and_camera_info(ros):
     rng = np.random.default_rng(0)
     bgr = rng.integers(0, 256, (6, 8, 3), dtype=np.uint8)
-    assert np.array_equal(image_from_msg(_image(bgr, 0)), bgr)
-    assert np.array_equal(image_from_msg(_image(bgr[:, :, ::-1], 0, "rgb8")), bgr)
+    assert np.array_equal(image_from_msg(ros.image(bgr, 0)), bgr)
+    assert np.array_equal(image_from_msg(ros.image(bgr[:, :, ::-1], 0, "rgb8")), bgr)
     grey = bgr[:, :, 0].copy()
-    assert np.array_equal(image_from_msg(_image(grey, 0, "mono8")), np.dstack([grey] * 3))
+    assert np.array_equal(image_from_msg(ros.image(grey, 0, "mono8")), np.dstack([grey] * 3))
     uyvy = cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV_UYVY) if hasattr(cv2, "COLOR_BGR2YUV_UYVY") else None
     if uyvy is not None:
-        assert image_from_msg(_image(uyvy, 0, "yuv422")).shape == (6, 8, 3)
+        assert image_from_msg(ros.image(uyvy, 0, "yuv422")).shape == (6, 8, 3)
     else:  # build UYVY by hand: U Y0 V Y1 per pixel pair
         yuv = np.zeros((6, 8, 2), np.uint8)
         yuv[:, :, 0], yuv[:, :, 1] = 128, 100
-        out = image_from_msg(_image(yuv, 0, "yuv422"))
+        out = image_from_msg(ros.image(yuv, 0, "yuv422"))
         assert out.shape == (6, 8, 3) and np.all(np.abs(out.astype(int) - 100) <= 2)
     padded = np.zeros((6, 8 * 3 + 4), np.uint8)  # rows padded to a larger step
     padded[:, :24] = bgr.reshape(6, 24)
-    m = _image(bgr, 0)
+    m = ros.image(bgr, 0)
     m.step, m.data = 28, padded.reshape(-1)
     assert np.array_equal(image_from_msg(m), bgr)
     ok, png = cv2.imencode(".png", bgr)
-    comp = T["sensor_msgs/msg/CompressedImage"](header=_header(0), format="png", data=png.reshape(-1))
+    comp = ros.types["sensor_msgs/msg/CompressedImage"](header=ros.header(0), format="png", data=png.reshape(-1))
     assert np.array_equal(image_from_msg(comp), bgr)
     with pytest.raises(MapmatchError, match="not supported"):
-        image_from_msg(_image(bgr, 0, "32FC1"))
+        image_from_msg(ros.image(bgr, 0, "32FC1"))
     cam = soccer.default_camera()
-    info = _camera_info(cam, 0)
+    info = ros.camera_info(cam, 0)
     got = camera_from_info(info, extrinsics=Extrinsics.from_spec(EXTRINSICS))
     assert (got.fx, got.cx, got.width, got.height_m) == (cam.fx, cam.cx, cam.width, 0.6)
     assert got.tilt_deg == pytest.approx(30.0)

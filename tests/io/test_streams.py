@@ -20,7 +20,7 @@ from mapmatch.cli.common import read_tracker_file, tracker_options
 from mapmatch.geometry import Camera
 from mapmatch.io.frames import FrameInput, frame_readings, frame_source, natural_key
 from mapmatch.io.poses import compose_odometry
-from mapmatch.io.records import RECORD_SEPARATOR, result_record
+from mapmatch.io.records import RECORD_SEPARATOR
 from mapmatch.io.schema import OUTPUT_SCHEMA, schema_text
 from mapmatch.io.stream import StreamLocator
 from mapmatch.result import AttitudeCorrection

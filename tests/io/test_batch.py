@@ -105,7 +105,7 @@ def test_a_killed_worker_loses_nothing(client, frames, tmp_path):
     assert str(table.schema.field("x").type) == "double" and table.column("error").to_pylist()[3]
 
 
-def test_batch_command_line(frames, tmp_path, capsys):
+def test_batch_command_line(client, frames, tmp_path, capsys):
     out = tmp_path / "r.jsonl"
     base = ["batch", "--images", str(frames / "frame_*.png"), "--heading-deg", "-12", "--seed", "5", "--out", str(out)]
     assert main(base + ["--out", str(tmp_path / "r.csv")]) == 2
@@ -114,7 +114,14 @@ def test_batch_command_line(frames, tmp_path, capsys):
     assert "--heading-deg" in capsys.readouterr().err
     assert main(base + ["-O", "bogus=1"]) == 2
     assert "no option(s) bogus" in capsys.readouterr().err
-    # everything done already (written here by hand): nothing to start, exit 1 for the failed frame
+    # a running cluster, given by its scheduler's address, as a real one is
+    assert main(base + ["--scheduler", client.scheduler.address, "--out", str(tmp_path / "s.parquet")]) == 1
+    err = capsys.readouterr().err
+    assert f"{N} frames written" in err and "1 failed" in err and "2 workers" in err
+    assert [r["index"] for r in read_output(tmp_path / "s.parquet")] == list(range(N))
+    plugins = client.run(lambda dask_worker: list(dask_worker.plugins))
+    assert not any(n.startswith("mapmatch-locator") for names in plugins.values() for n in names)  # dropped
+    # everything done already (written here by hand): nothing to start
     out.write_text("".join(json.dumps({"index": i, "source": "x", "error": "e"} if i == 3 else
                                       {"index": i, "source": "x"}) + "\n" for i in range(N)))
     assert main(base) == 0  # the failures were counted by the run that wrote them

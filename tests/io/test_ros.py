@@ -156,3 +156,24 @@ def test_bag_errors_are_one_line(walk, capsys):
     assert main(["locate", "--bag", str(d / "walk"), "--image-topic", "/cam/image", "--heading-deg", "0",
                  "--out-bag", str(d / "walk")]) == 2
     assert "exists already" in capsys.readouterr().err
+
+
+def test_imu_orientation_is_the_cameras_tilt_and_roll(ros):
+    """A base pitched 2° nose-down and rolled 1°, a camera 30° down on it: R_imu · R_base_camera
+    has tilt 31.995° and roll 1.178° (camera.json's angles of the composed rotation)."""
+    from mapmatch.io.poses import quaternion_from_matrix, rpy_matrix
+    from mapmatch.io.ros import imu_attitude_deg
+
+    q = quaternion_from_matrix(rpy_matrix(math.radians(1.0), math.radians(2.0), math.radians(50.0)))
+    Q, V = ros.types["geometry_msgs/msg/Quaternion"], ros.types["geometry_msgs/msg/Vector3"]
+    imu = ros.types["sensor_msgs/msg/Imu"](header=ros.header(0), orientation=Q(x=q[0], y=q[1], z=q[2], w=q[3]),
+                                           orientation_covariance=np.zeros(9), angular_velocity=V(x=0.0, y=0.0, z=0.0),
+                                           angular_velocity_covariance=np.zeros(9),
+                                           linear_acceleration=V(x=0.0, y=0.0, z=0.0),
+                                           linear_acceleration_covariance=np.zeros(9))
+    tilt, roll = imu_attitude_deg(imu, Extrinsics.from_spec(EXTRINSICS))
+    assert tilt == pytest.approx(31.99486, abs=1e-4) and roll == pytest.approx(1.17842, abs=1e-4)
+    assert imu_attitude_deg(imu) == pytest.approx((2.0, 1.0))  # no extrinsics: the IMU's own
+    imu.orientation_covariance[0] = -1.0
+    with pytest.raises(MapmatchError, match="no orientation"):
+        imu_attitude_deg(imu)

@@ -108,8 +108,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     rate = throughput(s)
+    workers = f"{s.workers} worker" + ("s" if s.workers != 1 else "")
     print(f"mapmatch: {s.written} frames written to {args.out} ({s.skipped} already there, {s.failed} failed, "
-          f"{s.lost} lost) on {s.workers} workers, {rate:.1f} frames/s", file=sys.stderr)
+          f"{s.lost} lost) on {workers}, {rate:.1f} frames/s", file=sys.stderr)
     for e in s.errors:
         print(f"mapmatch: {e}", file=sys.stderr)
     if s.lost:

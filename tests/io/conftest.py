@@ -80,7 +80,8 @@ def ros():
         k = np.array([cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1], float)
         roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
         return T["sensor_msgs/msg/CameraInfo"](header=_header(ns, "camera_optical"), height=cam.height, width=cam.width,
-                                               distortion_model="plumb_bob", d=np.zeros(5), k=k, r=np.eye(3).reshape(-1),
+                                               distortion_model="plumb_bob", d=np.zeros(5), k=k,
+                                               r=np.eye(3).reshape(-1),
                                                p=np.zeros(12), binning_x=0, binning_y=0, roi=roi)
 
     def _write(path, topic_msgs):

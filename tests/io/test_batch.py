@@ -115,6 +115,7 @@ def test_batch_command_line(client, frames, tmp_path, capsys):
     assert main(base + ["-O", "bogus=1"]) == 2
     assert "no option(s) bogus" in capsys.readouterr().err
     # a running cluster, given by its scheduler's address, as a real one is
+    client.wait_for_workers(2, timeout=60)  # the worker killed above is back
     assert main(base + ["--scheduler", client.scheduler.address, "--out", str(tmp_path / "s.parquet")]) == 1
     err = capsys.readouterr().err
     assert f"{N} frames written" in err and "1 failed" in err and "2 workers" in err
@@ -135,7 +136,8 @@ def test_a_bags_frames_travel_to_the_workers(client, frames, ros, loc, tmp_path)
 
     t0 = 1_700_000_000 * 10**9
     imgs = [cv2.imread(str(frames / f"frame_{i}.png")) for i in (0, 1, 2, 4)]
-    ros.write(tmp_path / "bag", [("/cam", t0 + i * 10**8, ros.image(img, t0 + i * 10**8)) for i, img in enumerate(imgs)])
+    stamps = [t0 + i * 10**8 for i in range(len(imgs))]
+    ros.write(tmp_path / "bag", [("/cam", t, ros.image(img, t)) for t, img in zip(stamps, imgs)])
     out = tmp_path / "bag.jsonl"
     s = run_batch(bag_items(BagFrames(tmp_path / "bag", image_topic="/cam")), spec=SPEC, out=out, client=client,
                   chunk_size=3)

@@ -59,6 +59,10 @@ class MapCache:
         The cache folder (created when needed); None: :func:`default_cache_dir`.
     enabled : bool, keyword-only
         False: build every time, store nothing.
+    notify : callable, optional, keyword-only
+        ``notify(message)`` before a map that is not cached yet is built (a command-line
+        tool tells its user why the first run takes longer; the library itself prints
+        nothing).
 
     Notes
     -----
@@ -66,10 +70,17 @@ class MapCache:
     place, so a reader sees a whole file or none. A damaged file is rebuilt.
     """
 
-    def __init__(self, directory: str | os.PathLike[str] | None = None, *, enabled: bool = True) -> None:
+    def __init__(self, directory: str | os.PathLike[str] | None = None, *, enabled: bool = True,
+                 notify: Callable[[str], None] | None = None) -> None:
         self.directory = Path(directory) if directory is not None else default_cache_dir()
         self.enabled = enabled and self.directory is not None
-        self._warned = False
+        self.notify = notify
+        self._warned = self._told = False
+
+    def _building(self) -> None:
+        if self.notify is not None and not self._told:
+            self._told = True
+            self.notify(f"preparing the map (once; kept in {self.directory})")
 
     def grid(self, key: Mapping[str, Any], build: Callable[[], MapGrid], *, code: Iterable[str] = (),
              distance_pads: Callable[[MapGrid], Iterable[int]] | None = None) -> MapGrid:
@@ -94,6 +105,7 @@ class MapCache:
         grid = _read(path)
         if grid is not None:
             return grid
+        self._building()
         grid = build()
         pads = sorted({int(p) for p in distance_pads(grid)}) if distance_pads is not None else []
         self._write(path, grid, pads)
@@ -126,6 +138,7 @@ class MapCache:
         got = _read_arrays(path)
         if got is not None:
             return got
+        self._building()
         out = dict(build())
         self._store(path, out)
         return out

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -13,6 +14,13 @@ from ..sensors import attitude_reading
 
 __all__ = ["plugin_args", "plugin_options", "require_user_inputs", "parse_key_values", "finite", "attitude_keywords", "tracker_args",
            "tracker_options", "read_tracker_file"]
+
+
+def cli_cache() -> Any:
+    """The map cache of a command: it tells the user (stderr) when a first run prepares a map."""
+    from ..cache import MapCache
+
+    return MapCache(notify=lambda message: print(f"mapmatch: {message}", file=sys.stderr, flush=True))
 
 
 def plugin_args(p: argparse.ArgumentParser) -> None:

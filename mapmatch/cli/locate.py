@@ -16,7 +16,7 @@ from ..io.mavlink import MESSAGES
 from ..io.records import geojson_feature, json_line, result_record
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import require_user_inputs, attitude_keywords, finite, plugin_args, plugin_options, tracker_args
+from .common import cli_cache, require_user_inputs, attitude_keywords, finite, plugin_args, plugin_options, tracker_args
 
 __all__ = ["add_parser", "cmd_locate"]
 
@@ -146,7 +146,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
             raise MapmatchError("--heading-deg (the compass prior) is required with --image")
         heading = args.heading_deg
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
-                  registry=registry, **opts)
+                  registry=registry, cache=cli_cache(), **opts)
     res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
     record = result_record(res, index=0, source=source, frame_id=args.frame_id, camera=loc.camera)
     _print_result(res, record, truth, args, locator=loc)

@@ -21,7 +21,7 @@ from ..io.records import geojson_sequence_item, json_line
 from ..io.stream import StreamLocator
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import plugin_options, require_user_inputs, tracker_options
+from .common import cli_cache, plugin_options, require_user_inputs, tracker_options
 
 __all__ = ["cmd_stream", "open_frame_data"]
 
@@ -145,7 +145,7 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
                         not args.camera_info_topic else "camera_info", images="--images" if args.bag is None else "--bag")
     frames, camera, stamped = _frames_and_camera(args, extrinsics)
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
-                  registry=registry, **opts)
+                  registry=registry, cache=cli_cache(), **opts)
     config = loc.tracker_config(**options) if args.track else None  # checked before the first frame
     _note_placement(loc, extrinsics)
     engine = StreamLocator(loc, track=args.track, tracker_config=config, heading_deg=args.heading_deg,

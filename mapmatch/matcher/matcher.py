@@ -320,7 +320,9 @@ class Matcher:
         start_hyp = Hypothesis(float(start[0]), float(start[1]), float(start[2]), -np.inf, rank=-np.inf)
         hyps, evals, fit = self.refiner.refine_all(top, [start_hyp], coverage, position_prior, first,
                                                    reading=obs.reading)
-        unc = self._uncertainty(top, hyps, fit, features=obs.features)
+        # a polish starts from a pose the caller (a tracker) already trusts and checks by its
+        # own gate: judged by the calibration's confidence model, not the global integrity test
+        unc = self._uncertainty(top, hyps, fit, features=obs.features, integrity=False)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
         return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc)
 
@@ -487,9 +489,10 @@ class Matcher:
 
     def _uncertainty(self, top: TopView, hyps: list[Hypothesis], polish: Polished | None, *, search: Any = None,
                      bounds: np.ndarray | None = None, headings: int = 1,
-                     features: FeaturePixels | None = None) -> Uncertainty:
+                     features: FeaturePixels | None = None, integrity: bool = True) -> Uncertainty:
         """Covariance from the curvature of the polish objective (or a sub-cell eq. 11); the
-        evidence behind the answer, and the confidence the calibration gives it."""
+        evidence behind the answer, and the confidence the calibration gives it (with
+        ``integrity`` False, the calibration's confidence model, and always found)."""
         best = hyps[0]
         if polish is not None and best.polished:
             a = best.attitude
@@ -503,12 +506,11 @@ class Matcher:
         ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)
-        if cal.use_integrity:
-            found = cal.integrity.found(ev)
-            conf = cal.integrity.confidence(ev)
+        if cal.use_integrity and integrity:
+            found, conf, at = cal.integrity.found(ev), cal.integrity.confidence(ev), cal.confident_at
         else:
-            found, conf = True, self._confidence(hyps)
-        return Uncertainty(cov, conf, conf >= cal.confident_at, found=found, evidence=ev)
+            found, conf, at = True, self._confidence(hyps), 0.5  # the confidence model's own midpoint
+        return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)
 
     def _confidence(self, hyps: list[Hypothesis]) -> float:
         """Confidence of the best hypothesis against the best separated rival."""
@@ -525,5 +527,5 @@ class Matcher:
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
-                               evidence=unc.evidence, confident_at=self.calibration.confident_at,
+                               evidence=unc.evidence, confident_at=unc.confident_at,
                                protection_k=self.calibration.protection_k, unbounded_m=self._diagonal)

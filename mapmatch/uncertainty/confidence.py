@@ -59,7 +59,8 @@ class Calibration:
     use_integrity : bool
         Whether the integrity model gives the confidence (and decides ``found``).
     confident_at : float
-        The confidence from which an answer is flagged ``confident``.
+        The integrity model's confidence from which an answer is flagged ``confident``
+        (the confidence model's answers are confident from 0.5).
     protection_k : float
         The protection radius of a confident answer in σ of its covariance's larger axis.
     """
@@ -69,7 +70,8 @@ class Calibration:
     integrity: IntegrityModel = IntegrityModel()
     use_integrity: bool = param(False, bool, doc="confidence and found from the integrity model "
                                                  "(False: the confidence model, every answer found)")
-    confident_at: float = param(0.5, float, low=0, high=1, doc="an answer is confident at this confidence and above")
+    confident_at: float = param(0.5, float, low=0, high=1, doc="an answer judged by the integrity model is confident at this "
+                                                                "confidence and above")
     protection_k: float = param(3.5, float, low=1, high=100,
                                 doc="the protection radius of a confident answer is this many σ of its position "
                                     "covariance's larger axis (fitted so that it holds in 99 % of answers)")
@@ -80,14 +82,15 @@ class Calibration:
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1], its flag,
-    whether there is an answer at all, and the evidence behind it."""
+    """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1], its flag
+    (set from ``confident_at``), whether there is an answer at all, and the evidence behind it."""
 
     covariance: np.ndarray
     confidence: float
     confident: bool
     found: bool = True
     evidence: Evidence | None = None
+    confident_at: float = 0.5
 
 
 def confidence_of(score: float, second_score: float | None, *, margin_mid: float, margin_gain: float,

@@ -235,8 +235,11 @@ def check_locate(image: Any, heading: Any, seed: int) -> None:
         r = locator().locate(image, heading_deg=heading, rng=seed)
     except MapmatchError:
         return
-    assert math.isfinite(r.x) and math.isfinite(r.y) and -180.0 < r.heading_deg <= 180.0
     assert -1.0 - 1e-9 <= r.score <= 1.0 + 1e-9 and r.evaluations > 0
+    if not r.found:  # "not found" is an answer: no pose that looks real, no trust
+        assert math.isnan(r.x) and math.isnan(r.y) and r.covariance is None and r.confidence == 0 and not r.confident
+        return
+    assert math.isfinite(r.x) and math.isfinite(r.y) and -180.0 < r.heading_deg <= 180.0
 
 
 @dataclass(frozen=True)
@@ -284,8 +287,11 @@ def check_tracker(steps: list) -> None:
             r = tr.step(sample_frame(), heading_deg=heading, odometry=odometry, heading_sigma_deg=sigma, timestamp=t)
         except MapmatchError:
             continue
-        assert r.mode in ("track", "global") and len(r.hypotheses) >= 1
-        assert math.isfinite(r.x) and math.isfinite(r.y)
+        assert r.mode in ("track", "global", "predict")
+        if r.mode == "predict" or not r.found:  # nothing matched: the prediction, or no pose at all
+            assert not r.confident
+            continue
+        assert len(r.hypotheses) >= 1 and math.isfinite(r.x) and math.isfinite(r.y)
 
 
 def check_polish(image: Any, pose: Any, attitude: Any, tracking: bool) -> None:

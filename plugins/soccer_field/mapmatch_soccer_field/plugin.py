@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -19,7 +20,7 @@ from mapmatch.features import GroundRectifier
 from .extract import LineExtractor
 from .field import field_model
 from .mapsource import FieldMap
-from .tuning import CALIBRATION, TRACKER
+from .tuning import CALIBRATION, PAPER_CALIBRATION, TRACKER
 
 __all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
 
@@ -112,7 +113,7 @@ def build_matcher(
         optimiser=make_optimiser(**p["optimisers"].get(optimiser, {})),
         settings=MatchSettings(**p["settings"]),
         levelling=None if p["levelling"] is None else LineLevelling(**p["levelling"]),
-        calibration=CALIBRATION,
+        calibration=PAPER_CALIBRATION if preset == "paper" else CALIBRATION,
         cache=cache,
     )
 
@@ -156,7 +157,19 @@ def sample(*, rng: Any = 0, field: str = "spl") -> SampleFrame:
     """The built-in demo frame: a fixed pose with a compass prior 8° off."""
     cam = default_camera()
     x, y, h = SAMPLE_POSE
-    img = render(cam, x=x, y=y, heading_deg=h, rng=rng, field=field)
+
+    def build() -> dict[str, np.ndarray]:
+        return {"image": render(cam, x=x, y=y, heading_deg=h, rng=rng, field=field)}
+
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        # the same seed renders the same frame: keep it with the cached maps, so the
+        # README's one-shot demo does not spend a second rendering it again
+        here = Path(__file__).parent
+        code = [__file__, str(here / "field.py"), *(str(f) for f in sorted((here / "sim").glob("*.py")))]
+        img = MapCache().arrays({"demo_frame": "soccer_field", "pose": [x, y, h], "rng": int(rng), "field": field},
+                                build, code=code)["image"]
+    else:
+        img = build()["image"]
     return SampleFrame(img, cam, x, y, h, h + SAMPLE_PRIOR_ERROR_DEG, {"field": field})
 
 

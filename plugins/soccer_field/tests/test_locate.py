@@ -206,7 +206,7 @@ def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt
     assert first_err > 0.07 and first.confidence < 0.9
     r = loc.locate(img, heading_deg=h + 5, rng=0)
     assert math.hypot(r.x - x, r.y - y) < min(0.1, first_err) and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
-    assert r.score > first.score and r.confidence >= 0.9
+    assert r.score > first.score and r.confident
     assert abs(r.attitude.tilt_deg - (tilt - 30.0)) < 0.5
     # 50 × 30 rounds and three polished hypotheses, then 25 × 12 rounds and one polish
     assert first.evaluations < r.evaluations <= 2000

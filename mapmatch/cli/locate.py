@@ -17,7 +17,7 @@ from ..io.mavlink import MESSAGES
 from ..io.records import geojson_feature, json_line, result_record
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import attitude_keywords, finite, plugin_args, plugin_options, tracker_args
+from .common import cli_cache, require_user_inputs, attitude_keywords, finite, plugin_args, plugin_options, tracker_args
 
 __all__ = ["add_parser", "cmd_locate"]
 
@@ -141,6 +141,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
     registry = make_registry()
     plugin = registry.map(args.plugin)
     opts = plugin_options(args)
+    plugin.check_options(opts)
     truth = None
     if args.image is None:
         if plugin.sample is None:
@@ -152,10 +153,11 @@ def cmd_locate(args: argparse.Namespace) -> int:
         truth = (s.x, s.y, s.heading_deg)
         print(f"no --image: located the built-in {args.plugin} sample frame", file=sys.stderr)
     else:
+        require_user_inputs(plugin, opts, camera=args.camera, images="--image")
         image, camera, source = read_image(args.image), args.camera, args.image
         heading = args.heading_deg  # None: no compass, every heading is searched
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
-                  registry=registry, **opts)
+                  registry=registry, cache=cli_cache(), **opts)
     if debug is None:
         res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
     else:

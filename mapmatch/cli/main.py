@@ -11,8 +11,9 @@ the options of streams), :mod:`.stream` (``--images``, ``--bag``, the outputs),
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from .. import __version__
 from ..errors import MapmatchError
@@ -22,9 +23,16 @@ from .common import parse_key_values
 __all__ = ["main", "build_parser", "parse_key_values"]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2), not a usage block."""
+
+    def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse's hook
+        self.exit(2, f"mapmatch: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mapmatch`` command."""
-    ap = argparse.ArgumentParser(prog="mapmatch", description="Find where a camera is by matching its view to a map.")
+    ap = OneLineParser(prog="mapmatch", description="Find where a camera is by matching its view to a map.")
     ap.add_argument("--version", action="version", version=f"mapmatch {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     locate.add_parser(sub)
@@ -47,11 +55,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MapmatchError as exc:
         print(f"mapmatch: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return 0
+    except OSError as exc:  # a file the user named cannot be read or written
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"mapmatch: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("mapmatch: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
+    except Exception as exc:  # a bug: one line for the user, the traceback on request
+        if os.environ.get("MAPMATCH_DEBUG"):
+            raise
+        print(f"mapmatch: internal error: {type(exc).__name__}: {exc} (please report it; MAPMATCH_DEBUG=1 "
+              "shows the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

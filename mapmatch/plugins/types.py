@@ -59,6 +59,9 @@ class MapPlugin:
     tracker : dict of str to object
         The plugin's calibrated :class:`~mapmatch.tracking.TrackerConfig` values, by flat
         name (e.g. its covariance scales); the rest keep the core defaults.
+    required : tuple of str
+        Options a user's own image needs (the aerial plugin's ``map``): their defaults
+        serve only the built-in sample, so the CLI refuses a user's image without them.
     """
 
     name: str
@@ -73,6 +76,22 @@ class MapPlugin:
     map_cache: bool = False
     render_lonlat: bool = False
     tracker: dict[str, Any] = field(default_factory=dict)
+    required: tuple[str, ...] = ()
+
+    def check_options(self, options: dict[str, Any]) -> None:
+        """Refuse option names the plugin does not declare.
+
+        Raises
+        ------
+        PluginError
+            Naming the unknown options and the valid ones.
+        """
+        from ..errors import PluginError
+
+        unknown = sorted(set(options) - set(self.options))
+        if unknown:
+            valid = ", ".join(self.options) or "none"
+            raise PluginError(f"plugin '{self.name}' has no option(s) {', '.join(unknown)}; valid: {valid}")
 
 
 @dataclass(frozen=True)

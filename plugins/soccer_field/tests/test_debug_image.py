@@ -10,6 +10,7 @@ import pytest
 
 from mapmatch import Locator
 from mapmatch.cli import main
+from mapmatch.testing import camera_file
 from mapmatch.overlay import COLOURS, debug_image, horizon_pixels, project_map
 from mapmatch_soccer_field import field_model
 from mapmatch_soccer_field.sim import plain_frame
@@ -60,11 +61,12 @@ def test_cli_writes_the_debug_image_also_when_the_locate_fails(tmp_path, capsys)
                       heading_deg=POSE[2], rng=0)
     src, out = tmp_path / "f.png", tmp_path / "dbg.png"
     cv2.imwrite(str(src), img)
-    assert main(["locate", "--image", str(src), "--heading-deg", "110", "--debug-image", str(out)]) == 0
+    cam = camera_file(tmp_path)
+    assert main(["locate", "--camera", cam, "--image", str(src), "--heading-deg", "110", "--debug-image", str(out)]) == 0
     assert cv2.imread(str(out)).shape == img.shape
     black, out2 = tmp_path / "black.png", tmp_path / "dbg2.png"
     cv2.imwrite(str(black), np.zeros_like(img))
-    assert main(["locate", "--image", str(black), "--debug-image", str(out2)]) == 2
+    assert main(["locate", "--camera", cam, "--image", str(black), "--debug-image", str(out2)]) == 2
     assert "no green field" in capsys.readouterr().err and cv2.imread(str(out2)) is not None
-    assert main(["locate", "--image", str(src), "--debug-image", str(tmp_path / "dbg.gif")]) == 2
+    assert main(["locate", "--camera", cam, "--image", str(src), "--debug-image", str(tmp_path / "dbg.gif")]) == 2
     assert "must name a .png or .jpg" in capsys.readouterr().err

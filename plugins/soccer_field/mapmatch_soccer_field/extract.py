@@ -148,6 +148,10 @@ class LineExtractor:
     paint_max_sat: int = param(255, int, low=0, high=255,
                                doc="min_channel test: also refuse pixels more saturated than this (0–255; 255: off); "
                                    "sunlit carpet stays green, paint does not")
+    paint_sat_ratio: float | None = param(None, float, "fraction", low=0, low_open=True, high=1, nullable=True,
+                                          doc="min_channel test: also refuse pixels more saturated than this share of "
+                                              "the carpet's median saturation (a sunlit patch of carpet keeps most "
+                                              "of its colour, paint has little; None: off)")
     field_hull: bool = param(True, bool, doc="keep only white pixels inside the field mask (boundary)")
     boundary: str = param("hull", str, choices=("hull", "columns"),
                           doc="field mask: hull, the convex hull of all green; columns, below the carpet's top edge "
@@ -292,8 +296,13 @@ class LineExtractor:
                     out = cv2.compare(m, levels, cv2.CMP_GE)
             if out is None:
                 out = cv2.inRange(m, int(self._paint_level(carpet_m)), 255)
-            if self.paint_max_sat < 255:
-                out = cv2.bitwise_and(out, cv2.inRange(hsv[:, :, 1], 0, self.paint_max_sat))
+            cap = self.paint_max_sat
+            if self.paint_sat_ratio is not None:
+                carpet_s = _median_u8(hsv[::4, ::4, 1][carpet])
+                if carpet_s == carpet_s:  # not nan: some carpet in the sample
+                    cap = min(cap, int(self.paint_sat_ratio * carpet_s))
+            if cap < 255:
+                out = cv2.bitwise_and(out, cv2.inRange(hsv[:, :, 1], 0, cap))
             return out
         carpet_v = _median_u8(hsv[::4, ::4, 2][carpet])  # a 1/16 sample is plenty
         # lines must be brighter than the carpet by a margin that shrinks as the carpet gets

@@ -37,8 +37,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         # grazing angle, a shadow, a sunlit patch); an upright line may end at a line across
         # the view or the field's edge; the field's edge is found column by column; only a
         # rejected region of 2 blocks or more (a robot, not a lone block where two lines cross) grows a halo
+        # a sunlit patch of carpet is brighter than the carpet around it but keeps most of its
+        # colour: paint is refused where it is more than 0.6 of the carpet's saturation (the
+        # lines' own pixels, blurred into the carpet, stay under it)
         "extractor": {"between_green": True, "carpet_blocks": 16, "carpet_rise": 10.0, "carpet_fall": 10.0,
-                      "upright": "line_ends", "boundary": "columns", "halo_min_blocks": 2},
+                      "upright": "line_ends", "boundary": "columns", "halo_min_blocks": 2, "paint_sat_ratio": 0.6},
         "rectifier": {"max_feature_width_m": 0.15},
         "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
         "heading": {"fit": True, "min_length_px": 20},

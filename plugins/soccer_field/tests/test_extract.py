@@ -332,3 +332,28 @@ def test_a_lone_rejected_block_grows_no_halo_a_region_does():
     assert not line1[:, 6:16].any() and line2.all()   # the lone block's halo (min 1) cut the first line
     assert np.array_equal(out[2], out[3])             # the one-pass path for 2 equals the labelling
     assert not out[2][24:26, 16:36].any() and out[2][24:26, :12].all()  # the region's halo cuts the second
+
+
+def test_paint_sat_ratio_refuses_a_sunlit_patch_and_keeps_the_lines_in_it():
+    """A patch of sun: the carpet there far brighter yet still green (saturation 0.66 of the
+    carpet's), a line crossing it brighter still and grey. With one level for the image the
+    patch passes as paint; refused above 0.6 of the carpet's saturation, only the line stays."""
+    img = np.zeros((480, 640, 3), np.uint8)
+    img[:] = (40, 140, 40)  # carpet: saturation 181
+    img[120:360, 240:480] = (130, 250, 130)  # sunlit: saturation 122, min channel 130
+    img[236:244, :] = (205, 210, 205)
+    img[236:244, 240:480] = (245, 250, 245)  # the line in the sun
+    plain = LineExtractor(white_test="min_channel", open_px=0).extract(img).mask
+    capped = LineExtractor(white_test="min_channel", open_px=0, paint_sat_ratio=0.6).extract(img).mask
+    line = np.zeros_like(plain)
+    line[236:244, :] = True
+    assert plain[160:200, 280:440].all() and plain[236:244, 8:-8].all()
+    assert not capped[~line].any() and capped[236:244, 8:-8].all()
+    with pytest.raises(MapmatchError, match="paint_sat_ratio"):
+        LineExtractor(white_test="min_channel", paint_sat_ratio=1.5)
+
+
+def test_default_preset_caps_paint_saturation():
+    from mapmatch.locator import Locator
+
+    assert Locator("soccer_field", camera=CAM).matcher.extractor.paint_sat_ratio == 0.6

@@ -203,11 +203,12 @@ def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt
     loc = Locator("soccer_field")
     img = render(loc.camera.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=0)
     first = _without_second_look(loc).locate(img, heading_deg=h + 5, rng=0)
-    first_err = math.hypot(first.x - x, first.y - y)
-    assert first_err > 0.07 and first.confidence < 0.9
+    # the first look is metres off, or judged no fit at all (no pose)
+    first_err = math.hypot(first.x - x, first.y - y) if first.found else math.inf
+    assert first_err > 0.07 and not first.confidence >= 0.9
     r = loc.locate(img, heading_deg=h + 5, rng=0)
     assert math.hypot(r.x - x, r.y - y) < min(0.1, first_err) and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
-    assert r.score > first.score and r.confident
+    assert (not first.found or r.score > first.score) and r.confident
     assert abs(r.attitude.tilt_deg - (tilt - 30.0)) < 0.5
     # 50 × 30 rounds and three polished hypotheses, then 25 × 12 rounds and one polish
     assert first.evaluations < r.evaluations <= 2000

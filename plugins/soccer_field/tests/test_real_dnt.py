@@ -123,7 +123,7 @@ def test_head_angles_per_frame_turn_the_calibrated_mount(images, calibrated, tmp
         main(["locate", "--images", str(tmp_path / "f?.png"), "--camera", str(tmp_path / "mount.json"),
               "--field", FIELD, "--frame-data", str(tmp_path / "frames.jsonl"), "--json"])
         recs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
-        return [("error" not in r and math.hypot(r["x"] - i.x, r["y"] - i.y) <= 0.3
+        return [("error" not in r and r.get("x") is not None and math.hypot(r["x"] - i.x, r["y"] - i.y) <= 0.3
                  and abs((r["heading_deg"] - i.heading_deg + 180) % 360 - 180) <= 15) for r, i in zip(recs, picked)]
 
     with_head = located([{"heading_deg": i.heading_deg, "head_deg": list(i.head_deg)} for i in picked])

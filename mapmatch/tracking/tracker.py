@@ -525,6 +525,10 @@ class Tracker:
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
         if self._start is not None and not self._started:
             self._hyps = self._start.chosen(self._hyps)  # the game state tells the twins apart
+        elif compass is None and prior is not None:
+            # no compass: the search ran at the track's own heading, which the odometry carried;
+            # a twin turned half round from it is what the track already ruled out
+            self._hyps = [h for h in self._hyps if abs(float(wrap_deg(h.pose[2] - prior))) <= 90.0] or self._hyps
         self._started = True
         for h in self._hyps:
             h.update(res.score, 1.0)

@@ -818,3 +818,22 @@ def test_bad_start_regions_are_refused(loc):
     for bad in ("left", (1.0, 2.0), (2.0, 1.0, 0.0, 1.0), ("a", 1, 2)):
         with pytest.raises(MapmatchError, match="start region"):
             Tracker(loc, start=bad)
+
+
+def test_without_a_compass_a_relocalisation_keeps_no_twin_turned_half_round(loc, walk):
+    """The first frame has a compass, the others none; a gap in the timestamps sends frame 5
+    to a global search at the track's own heading. Its twin under the field's half turn faces
+    the other way from the heading the odometry carried: it is not kept (it could take the
+    track over on noise later), and the walk goes on right."""
+    poses, frames = walk
+    gen = np.random.default_rng(2)
+    tr = Tracker(loc, rng=2)
+    for i in range(9):
+        odo = None if i == 0 else _noisy(gen, STEP)
+        r = tr.step(frames[i], heading_deg=poses[0][2] if i == 0 else None, odometry=odo,
+                    timestamp=0.1 * i + (3.0 if i >= 5 else 0.0))
+        assert _err(r, poses[i]) < 0.3, (i, r.x, r.y)
+        if i == 5:
+            assert r.mode == "global" and r.reason == "gap"
+        if i >= 5:
+            assert all(abs((h.heading_deg - poses[i][2] + 180) % 360 - 180) < 90 for h in tr.hypotheses)

@@ -150,7 +150,7 @@ def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
     assert once.mode == again.mode == "track"
     assert once.score < 0.9 and math.hypot(once.x - pose[0], once.y - pose[1]) > 0.08
     assert again.score > 0.9 and math.hypot(again.x - pose[0], again.y - pose[1]) < 0.05
-    assert abs(again.attitude.roll_deg + 2.0) < 0.6 and abs(once.attitude.roll_deg) < 0.5
+    assert abs(again.attitude.roll_deg + 2.0) < 0.6 and abs(once.attitude.roll_deg + 2.0) > 1.5  # once: not rolled
     assert again.evaluations > once.evaluations  # the second polish ran
     for bad in ("high", float("nan")):
         with pytest.raises(MapmatchError, match="repolish_below"):

@@ -151,7 +151,8 @@ class LineExtractor:
     paint_sat_ratio: float | None = param(None, float, "fraction", low=0, low_open=True, high=1, nullable=True,
                                           doc="min_channel test: also refuse pixels more saturated than this share of "
                                               "the carpet's median saturation (a sunlit patch of carpet keeps most "
-                                              "of its colour, paint has little; None: off)")
+                                              "of its colour, paint has little); with carpet_blocks only in and "
+                                              "beside the blocks brighter than the image's carpet (None: off)")
     field_hull: bool = param(True, bool, doc="keep only white pixels inside the field mask (boundary)")
     boundary: str = param("hull", str, choices=("hull", "columns"),
                           doc="field mask: hull, the convex hull of all green; columns, below the carpet's top edge "
@@ -289,20 +290,25 @@ class LineExtractor:
         if self.white_test == "min_channel":
             m = _min_channel(image)
             carpet_m = _median_u8(m[::4, ::4][carpet])
-            out = None
+            out = bright = None
             if self.carpet_blocks:
-                levels = self._block_levels(m, green, carpet_m)
+                levels, bright = self._block_levels(m, green, carpet_m)
                 if levels is not None:
                     out = cv2.compare(m, levels, cv2.CMP_GE)
             if out is None:
                 out = cv2.inRange(m, int(self._paint_level(carpet_m)), 255)
-            cap = self.paint_max_sat
-            if self.paint_sat_ratio is not None:
+            if self.paint_max_sat < 255:
+                out = cv2.bitwise_and(out, cv2.inRange(hsv[:, :, 1], 0, self.paint_max_sat))
+            if self.paint_sat_ratio is not None and (bright is not None or not self.carpet_blocks):
                 carpet_s = _median_u8(hsv[::4, ::4, 1][carpet])
                 if carpet_s == carpet_s:  # not nan: some carpet in the sample
-                    cap = min(cap, int(self.paint_sat_ratio * carpet_s))
-            if cap < 255:
-                out = cv2.bitwise_and(out, cv2.inRange(hsv[:, :, 1], 0, cap))
+                    # paint is unsaturated; a sunlit patch of carpet keeps its colour (with
+                    # carpet_blocks: tested only in the blocks brighter than the image's carpet,
+                    # so the blurred rims of lines elsewhere keep their pixels)
+                    capped = cv2.inRange(hsv[:, :, 1], 0, int(self.paint_sat_ratio * carpet_s))
+                    if bright is not None:
+                        capped = cv2.bitwise_or(capped, cv2.bitwise_not(bright))
+                    out = cv2.bitwise_and(out, capped)
             return out
         carpet_v = _median_u8(hsv[::4, ::4, 2][carpet])  # a 1/16 sample is plenty
         # lines must be brighter than the carpet by a margin that shrinks as the carpet gets
@@ -316,10 +322,12 @@ class LineExtractor:
         return np.minimum(carpet_m + np.maximum(self.min_channel_floor, self.min_channel_margin * (255.0 - carpet_m)),
                           250.0)
 
-    def _block_levels(self, m: np.ndarray, green: np.ndarray, carpet_m: float) -> np.ndarray | None:
+    def _block_levels(self, m: np.ndarray, green: np.ndarray, carpet_m: float
+                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Per-pixel paint levels (uint8, ``m``'s shape) where some block's carpet is brighter
-        than ``carpet_m`` by more than ``carpet_rise`` (or darker by more than ``carpet_fall``);
-        None when none is (one level serves)."""
+        than ``carpet_m`` by more than ``carpet_rise`` (or darker by more than ``carpet_fall``),
+        None when none is (one level serves); and the mask (0/255, ``m``'s shape) of the
+        brighter blocks and their neighbours (None when none is brighter)."""
         H, W = m.shape
         bw = int(self.carpet_blocks)
         bh = max(1, round(bw * H / W))
@@ -328,15 +336,20 @@ class LineExtractor:
         # the mean min-channel of a block's carpet pixels, where a quarter of the block is carpet
         enough = g >= 0.25 * 255
         local = np.where(enough, 255.0 * on_carpet / np.maximum(g, 1.0), carpet_m)
-        own = local > carpet_m + self.carpet_rise
+        brighter = local > carpet_m + self.carpet_rise
+        own = brighter.copy()
         if self.carpet_fall is not None:
             own |= local < carpet_m - self.carpet_fall
+        bright = None
+        if brighter.any():  # a patch's rim blocks are half carpet: its neighbours count too
+            near = cv2.dilate(brighter.astype(np.uint8) * 255, np.ones((3, 3), np.uint8))
+            bright = cv2.resize(near, (W, H), interpolation=cv2.INTER_NEAREST)
         if not own.any():
-            return None
+            return None, bright
         level = self._paint_level(np.where(own, local, carpet_m)).astype(np.uint8)  # truncated, as int() does
         if self.carpet_fall is not None:  # a smooth level: a shadow's edge is no step of the threshold
-            return cv2.resize(level, (W, H), interpolation=cv2.INTER_LINEAR)
-        return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST)
+            return cv2.resize(level, (W, H), interpolation=cv2.INTER_LINEAR), bright
+        return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST), bright
 
     @staticmethod
     def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0,

@@ -337,7 +337,8 @@ def test_a_lone_rejected_block_grows_no_halo_a_region_does():
 def test_paint_sat_ratio_refuses_a_sunlit_patch_and_keeps_the_lines_in_it():
     """A patch of sun: the carpet there far brighter yet still green (saturation 0.66 of the
     carpet's), a line crossing it brighter still and grey. With one level for the image the
-    patch passes as paint; refused above 0.6 of the carpet's saturation, only the line stays."""
+    patch passes as paint; refused above 0.6 of the carpet's saturation, only the line stays
+    (with carpet_blocks the cap holds in and beside the sunlit blocks only)."""
     img = np.zeros((480, 640, 3), np.uint8)
     img[:] = (40, 140, 40)  # carpet: saturation 181
     img[120:360, 240:480] = (130, 250, 130)  # sunlit: saturation 122, min channel 130
@@ -349,6 +350,13 @@ def test_paint_sat_ratio_refuses_a_sunlit_patch_and_keeps_the_lines_in_it():
     line[236:244, :] = True
     assert plain[160:200, 280:440].all() and plain[236:244, 8:-8].all()
     assert not capped[~line].any() and capped[236:244, 8:-8].all()
+    # a line's blurred rim away from the sun (0.7 of the carpet's saturation, bright enough for
+    # paint): refused by the cap over the whole image, kept when only the sunlit blocks are capped
+    img[400:404, 20:620] = (100, 200, 100)
+    whole = LineExtractor(white_test="min_channel", open_px=0, paint_sat_ratio=0.6).extract(img).mask
+    blocks = LineExtractor(white_test="min_channel", open_px=0, paint_sat_ratio=0.6, carpet_blocks=16).extract(img).mask
+    assert not whole[400:404, 40:600].any() and blocks[400:404, 40:600].all()
+    assert not blocks[160:200, 280:440].any() and blocks[236:244, 8:-8].all()
     with pytest.raises(MapmatchError, match="paint_sat_ratio"):
         LineExtractor(white_test="min_channel", paint_sat_ratio=1.5)
 

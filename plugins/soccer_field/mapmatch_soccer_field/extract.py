@@ -152,7 +152,10 @@ class LineExtractor:
                                           doc="min_channel test: also refuse pixels more saturated than this share of "
                                               "the carpet's median saturation (a sunlit patch of carpet keeps most "
                                               "of its colour, paint has little); with carpet_blocks only in and "
-                                              "beside the blocks brighter than the image's carpet (None: off)")
+                                              "beside the sunlit blocks (sunlit_rise; None: off)")
+    sunlit_rise: float = param(30.0, float, "levels", low=0, high=255, high_open=True,
+                               doc="with carpet_blocks, paint_sat_ratio holds in the blocks whose carpet is this much "
+                                   "brighter than the image's (and their neighbours): sun, not the carpet's sheen")
     field_hull: bool = param(True, bool, doc="keep only white pixels inside the field mask (boundary)")
     boundary: str = param("hull", str, choices=("hull", "columns"),
                           doc="field mask: hull, the convex hull of all green; columns, below the carpet's top edge "
@@ -303,7 +306,7 @@ class LineExtractor:
                 carpet_s = _median_u8(hsv[::4, ::4, 1][carpet])
                 if carpet_s == carpet_s:  # not nan: some carpet in the sample
                     # paint is unsaturated; a sunlit patch of carpet keeps its colour (with
-                    # carpet_blocks: tested only in the blocks brighter than the image's carpet,
+                    # carpet_blocks: tested only in and beside the sunlit blocks (sunlit_rise),
                     # so the blurred rims of lines elsewhere keep their pixels)
                     capped = cv2.inRange(hsv[:, :, 1], 0, int(self.paint_sat_ratio * carpet_s))
                     if bright is not None:
@@ -326,8 +329,8 @@ class LineExtractor:
                       ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Per-pixel paint levels (uint8, ``m``'s shape) where some block's carpet is brighter
         than ``carpet_m`` by more than ``carpet_rise`` (or darker by more than ``carpet_fall``),
-        None when none is (one level serves); and the mask (0/255, ``m``'s shape) of the
-        brighter blocks and their neighbours (None when none is brighter)."""
+        None when none is (one level serves); and the mask (0/255, ``m``'s shape) of the blocks
+        brighter by more than ``sunlit_rise`` and their neighbours (None when none is)."""
         H, W = m.shape
         bw = int(self.carpet_blocks)
         bh = max(1, round(bw * H / W))
@@ -336,8 +339,8 @@ class LineExtractor:
         # the mean min-channel of a block's carpet pixels, where a quarter of the block is carpet
         enough = g >= 0.25 * 255
         local = np.where(enough, 255.0 * on_carpet / np.maximum(g, 1.0), carpet_m)
-        brighter = local > carpet_m + self.carpet_rise
-        own = brighter.copy()
+        own = local > carpet_m + self.carpet_rise
+        brighter = local > carpet_m + self.sunlit_rise
         if self.carpet_fall is not None:
             own |= local < carpet_m - self.carpet_fall
         bright = None

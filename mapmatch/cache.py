@@ -63,6 +63,9 @@ class MapCache:
         ``notify(message)`` before a map that is not cached yet is built (a command-line
         tool tells its user why the first run takes longer; the library itself prints
         nothing).
+    quiet : bool, keyword-only
+        True: a folder that cannot be written is skipped without the ``RuntimeWarning``
+        (for what is cheap to rebuild).
 
     Notes
     -----
@@ -71,16 +74,16 @@ class MapCache:
     """
 
     def __init__(self, directory: str | os.PathLike[str] | None = None, *, enabled: bool = True,
-                 notify: Callable[[str], None] | None = None) -> None:
+                 notify: Callable[[str], None] | None = None, quiet: bool = False) -> None:
         self.directory = Path(directory) if directory is not None else default_cache_dir()
         self.enabled = enabled and self.directory is not None
         self.notify = notify
-        self._warned = self._told = False
+        self._warned, self._told = quiet, False
 
     def _building(self) -> None:
         if self.notify is not None and not self._told:
             self._told = True
-            self.notify(f"preparing the map (once; kept in {self.directory})")
+            self.notify(f"preparing the map (once: it is kept in {self.directory} for the next runs)")
 
     def grid(self, key: Mapping[str, Any], build: Callable[[], MapGrid], *, code: Iterable[str] = (),
              distance_pads: Callable[[MapGrid], Iterable[int]] | None = None) -> MapGrid:

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import warnings
 import sys
-from typing import NoReturn, Sequence
+from typing import Any, NoReturn, Sequence
 
 from .. import __version__
 from ..errors import MapmatchError
@@ -48,6 +49,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.func = lambda a: tools.cmd_bench(a, rest)
     elif rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    with warnings.catch_warnings():
+        # a command's warnings are one line each, shown once (the library's stay Python's)
+        warnings.simplefilter("once")
+        warnings.showwarning = _one_line_warning
+        return _run(args)
+
+
+def _one_line_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                      file: Any = None, line: str | None = None) -> None:
+    text = str(message)
+    print(text if text.startswith("mapmatch:") else f"mapmatch: warning: {text}", file=sys.stderr)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args) or 0)
     except MapmatchError as exc:

@@ -89,7 +89,9 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
         x = y = heading = math.nan
         covariance, confidence, finish = None, 0.0, None
     res = LocateResult(
-        x=x, y=y, heading_deg=heading, score=float(best.score),
+        # eq. 11 less the negative evidence can dip below −1 where nothing fits: the result's
+        # score stays in eq. 11's range, as documented
+        x=x, y=y, heading_deg=heading, score=min(max(float(best.score), -1.0), 1.0),
         evaluations=int(evaluations), heading_source=source, n_points=int(n_points), optimiser=optimiser,
         timings_ms=timings_ms, second=None if second is None else public(second),
         confidence=confidence, confident=confident, covariance=covariance,

@@ -187,7 +187,7 @@ class IntegrityModel:
     ``min_explained`` and (when enough of the map is in view to tell) a recall of at least
     ``min_recall``: a frame that fits nowhere well, or fits only by showing little, is not
     an answer. ``confidence = σ(b + Σ wᵢ gᵢ)`` (a logistic) of the evidence's terms ``g`` =
-    (score, margin, explained, tight, recall, attitude σ's), each clipped to its range so
+    (score, margin, explained, tight, recall, attitude σ's; see :meth:`terms`), each clipped so
     that an extreme value cannot buy trust; 0 when not found. The weights are fitted on the
     plugin's bench (ordinary frames and its failure modes together) and checked on a
     reliability diagram: among answers of confidence ≈ p, a share ≈ p is right.
@@ -205,10 +205,10 @@ class IntegrityModel:
     recall_tolerance_px: float = param(3.0, float, "px", low=0, low_open=True,
                                        doc="a map feature within this of a feature pixel is seen")
     bias: float = param(-6.0, float, doc="logistic bias")
-    w_score: float = param(4.0, float, doc="weight of the score (clipped to [0, 1])")
+    w_score: float = param(4.0, float, doc="weight of −ln(1 − score), score clipped to [0, 1]")
     w_margin: float = param(30.0, float, doc="weight of the rival margin (eq. 11 units, clipped to [0, 0.3])")
-    w_explained: float = param(4.0, float, doc="weight of the explained share")
-    w_tight: float = param(0.0, float, doc="weight of the tight share")
+    w_explained: float = param(4.0, float, doc="weight of −ln(1 − explained share)")
+    w_tight: float = param(0.0, float, doc="weight of −ln(1 − tight share)")
     w_recall: float = param(0.0, float, doc="weight of the recall (0.5 when not known)")
     w_attitude: float = param(0.0, float, doc="weight of the attitude correction in prior σ's (clipped to [0, 6])")
 
@@ -221,11 +221,16 @@ class IntegrityModel:
         return e.score >= self.min_score and e.explained >= self.min_explained and recall_ok
 
     def terms(self, e: Evidence) -> np.ndarray:
-        """The clipped terms ``g`` of the logistic, shape (6,)."""
+        """The clipped terms ``g`` of the logistic, shape (6,).
+
+        Score, explained and tight share enter as ``−ln(1 − v)`` (at most ``−ln 10⁻³``): the
+        difference between a fit of 0.99 and one of 0.9 is what tells a right camera from a
+        nearly right one, and a linear term would weigh it like that between 0.2 and 0.11.
+        """
         margin = min(max(e.margin, 0.0), 0.3) if math.isfinite(e.margin) else 0.3
         tight = e.tight if math.isfinite(e.tight) else e.explained
         recall = e.recall if math.isfinite(e.recall) else 0.5
-        return np.array([min(max(e.score, 0.0), 1.0), margin, e.explained, tight, recall,
+        return np.array([_lack(e.score), margin, _lack(e.explained), _lack(tight), recall,
                          min(max(e.attitude_sigmas, 0.0), 6.0)])
 
     def confidence(self, e: Evidence) -> float:
@@ -235,6 +240,13 @@ class IntegrityModel:
         w = np.array([self.w_score, self.w_margin, self.w_explained, self.w_tight, self.w_recall, self.w_attitude])
         t = self.bias + float(w @ self.terms(e))
         return 1.0 / (1.0 + math.exp(-min(max(t, -700.0), 700.0)))
+
+
+def _lack(v: float) -> float:
+    """``−ln(1 − v)`` of a share in [0, 1], at most ``−ln 10⁻³`` (0 for NaN)."""
+    if not math.isfinite(v):
+        return 0.0
+    return -math.log(max(1.0 - min(max(v, 0.0), 1.0), 1e-3))
 
 
 def log10_tests(bounds: np.ndarray, cell_m: float, headings: int) -> float:

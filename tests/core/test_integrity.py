@@ -61,7 +61,8 @@ def test_confidence_is_the_logistic_of_the_clipped_terms():
     m = IntegrityModel(bias=-10.0, w_score=5.0, w_margin=10.0, w_explained=2.0, w_tight=1.0, w_recall=3.0,
                        w_attitude=-0.5)
     e = _evidence(margin=math.inf, attitude_sigmas=9.0)  # no rival: the margin's cap; attitude capped at 6
-    t = -10 + 5 * 0.95 + 10 * 0.3 + 2 * 1.0 + 1 * 0.98 + 3 * 0.9 - 0.5 * 6.0
+    lack = lambda v: -math.log(max(1.0 - v, 1e-3))  # noqa: E731  (a share of 1 is capped at 10⁻³)
+    t = -10 + 5 * lack(0.95) + 10 * 0.3 + 2 * lack(1.0) + 1 * lack(0.98) + 3 * 0.9 - 0.5 * 6.0
     assert m.confidence(e) == pytest.approx(1 / (1 + math.exp(-t)))
     assert m.confidence(_evidence(margin=5.0)) == m.confidence(_evidence(margin=0.3))  # no buying trust
     assert m.confidence(_evidence(margin=0.0)) < m.confidence(_evidence(margin=0.2))

@@ -346,6 +346,9 @@ def check_reading(attitude: Any, sigma: Any, track: bool) -> None:
                                  attitude_sigma_deg=sigma)
     except MapmatchError:
         return
+    if not r.found or getattr(r, "mode", "") == "predict":  # nothing matched: no pose, or the prediction
+        assert not r.confident
+        return
     assert math.isfinite(r.x) and math.isfinite(r.y) and math.isfinite(r.heading_deg)
 
 

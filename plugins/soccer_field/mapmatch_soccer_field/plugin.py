@@ -166,7 +166,7 @@ def sample(*, rng: Any = 0, field: str = "spl") -> SampleFrame:
         # README's one-shot demo does not spend a second rendering it again
         here = Path(__file__).parent
         code = [__file__, str(here / "field.py"), *(str(f) for f in sorted((here / "sim").glob("*.py")))]
-        img = MapCache().arrays({"demo_frame": "soccer_field", "pose": [x, y, h], "rng": int(rng), "field": field},
+        img = MapCache(quiet=True).arrays({"demo_frame": "soccer_field", "pose": [x, y, h], "rng": int(rng), "field": field},
                                 build, code=code)["image"]
     else:
         img = build()["image"]

@@ -19,13 +19,12 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # fitted by `fit_integrity` on the single-frame groups of `mapmatch bench --plugin
 # soccer_field --integrity` (150 frames per group, seeds 0 and 1: ordinary frames, camera
 # tilt and height off, the wrong field, something else, off the field). Out of sample
-# (fitted on seed 0, judged on seed 1) the reliability diagram is within 0.1 of the diagonal.
-# ``explained`` and ``tight`` carry almost no weight: what they say, the score says already.
+# (judged on seed 3) answers of confidence 0.6–1 are right as often as it says or more.
 CALIBRATION = Calibration(
     kappa=1.4, use_integrity=True, confident_at=0.8,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
-    integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-17.8, w_score=15.34,
-                             w_margin=11.96, w_explained=-0.75, w_tight=-0.2, w_recall=2.76, w_attitude=0.98))
+    integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-9.05, w_score=0.243,
+                             w_margin=12.65, w_explained=0.421, w_tight=0.157, w_recall=3.56, w_attitude=1.39))
 
 # The `paper` preset reproduces the paper, which answers every frame: its unpolished answers
 # are not the ones the integrity model was fitted on, so they keep the confidence model.

@@ -27,6 +27,10 @@ def add_parser(sub: Any) -> None:
     plugin_args(p)
     p.add_argument("--image", help="camera image; without it a built-in sample frame is rendered and located")
     p.add_argument("--heading-deg", type=float, help="compass prior, degrees CCW from +x")
+    p.add_argument("--prior-from-exif", action="store_true",
+                   help="with --image: the photo's own metadata (aerial: EXIF GPS, DJI gimbal yaw/pitch/roll, "
+                        "relative altitude) as the prior window, heading prior and camera attitude/height; "
+                        "--camera gives the intrinsics, explicit --heading-deg/--prior-* win")
     p.add_argument("--optimiser", default="pso", help="pso (default), exhaustive, ...")
     p.add_argument("--preset", help="plugin preset (soccer_field: default or paper)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -112,12 +116,27 @@ def _print_result(res: Any, record: dict[str, Any], truth: tuple[float, float, f
               f"error: {_distance(d['position_error_m'])}, {d['heading_error_deg']:.2f} deg")
 
 
+def _exif_prior(plugin: Any, args: argparse.Namespace, opts: dict[str, Any]) -> tuple[Any, float, dict[str, Any]]:
+    """The camera, heading prior and options of ``--prior-from-exif``: the photo's, then the
+    user's explicit ones on top."""
+    if plugin.image_prior is None:
+        raise PluginError(f"plugin '{plugin.name}' reads no priors from photos (--prior-from-exif)")
+    prior = plugin.image_prior(args.image, camera=args.camera, options=opts)
+    for note in prior.notes:
+        print(f"mapmatch: {note}", file=sys.stderr)
+    heading = prior.heading_deg if args.heading_deg is None else args.heading_deg
+    return prior.camera, heading, {**prior.options, **opts}
+
+
 def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
     finite("--heading-deg", args.heading_deg)
     reading = attitude_keywords(args)  # checked before any frame is read
     if args.frame_data is not None and args.images is None and args.bag is None:
         raise MapmatchError("--frame-data needs --images DIR|GLOB|VIDEO or --bag")
+    if args.prior_from_exif and args.image is None:
+        raise MapmatchError("--prior-from-exif reads one photo's metadata: give it with --image (many photos: "
+                            "mapmatch bench --plugin aerial --cases, or the API mapmatch_aerial.exif)")
     if args.images is not None or args.bag is not None or args.track:
         from .stream import cmd_stream
 
@@ -141,9 +160,11 @@ def cmd_locate(args: argparse.Namespace) -> int:
     else:
         require_user_inputs(plugin, opts, camera=args.camera, images="--image")
         image, camera, source = read_image(args.image), args.camera, args.image
-        if args.heading_deg is None:
-            raise MapmatchError("--heading-deg (the compass prior) is required with --image")
         heading = args.heading_deg
+        if args.prior_from_exif:
+            camera, heading, opts = _exif_prior(plugin, args, opts)
+        if heading is None:
+            raise MapmatchError("--heading-deg (the compass prior) is required with --image")
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)
     res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)

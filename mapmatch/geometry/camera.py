@@ -564,7 +564,14 @@ def _validate(cam: Camera) -> None:
     if cam.height_m <= 0:
         raise CameraError(f"camera height_m must be positive, got {cam.height_m}")
     if not -90.0 < cam.tilt_deg <= 90.0:
-        raise CameraError(f"camera tilt_deg must be in (-90, 90], got {cam.tilt_deg}")
+        hint = ""
+        if 90.0 < cam.tilt_deg < 180.0:  # a camera leaning past nadir (a refined near-nadir pose): name the fix
+            _, t2, r2 = equivalent_attitude(0.0, cam.tilt_deg, cam.roll_deg)
+            hint = (f"; a tilt past nadir is the same camera as tilt_deg {t2:.6g}, roll_deg {r2:.6g} with every heading "
+                    f"turned by 180° (in Python: Camera.with_attitude({cam.tilt_deg:.6g}, {cam.roll_deg:.6g}) keeps "
+                    f"the headings), or, looking straight down, tilt_deg 90, roll_deg 0 with the heading the image "
+                    f"top faces")
+        raise CameraError(f"camera tilt_deg must be in (-90, 90], got {cam.tilt_deg}{hint}")
     if not isinstance(cam.turned, bool):
         raise CameraError(f"camera 'turned' must be True or False, got {cam.turned!r}")
     if cam.dist is not None:

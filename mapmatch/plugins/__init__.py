@@ -6,9 +6,9 @@ distribution through the entry-point group ``mapmatch.plugins``.
 
 from .hookspec import PROJECT, hookimpl, hookspec
 from .manager import PluginRegistry, make_registry
-from .types import MapPlugin, OptimiserPlugin, SampleFrame
+from .types import ImagePrior, MapPlugin, OptimiserPlugin, SampleFrame
 
 __all__ = [
     "PROJECT", "hookimpl", "hookspec", "PluginRegistry", "make_registry",
-    "MapPlugin", "OptimiserPlugin", "SampleFrame",
+    "ImagePrior", "MapPlugin", "OptimiserPlugin", "SampleFrame",
 ]

@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["MapPlugin", "OptimiserPlugin", "SampleFrame"]
+__all__ = ["ImagePrior", "MapPlugin", "OptimiserPlugin", "SampleFrame"]
 
 
 @dataclass(frozen=True)
@@ -21,6 +21,28 @@ class SampleFrame:
     heading_deg: float
     prior_heading_deg: float
     options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ImagePrior:
+    """What a photo's own metadata says about where it was taken (``--prior-from-exif``).
+
+    Attributes
+    ----------
+    camera : Camera
+        The camera with the recorded attitude and height.
+    heading_deg : float
+        The heading prior, degrees CCW from the map's +x.
+    options : dict
+        Plugin options of the prior (e.g. the aerial prior window).
+    notes : list of str
+        What was assumed where the photo records nothing.
+    """
+
+    camera: Any
+    heading_deg: float
+    options: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -62,6 +84,9 @@ class MapPlugin:
     required : tuple of str
         Options a user's own image needs (the aerial plugin's ``map``): their defaults
         serve only the built-in sample, so the CLI refuses a user's image without them.
+    image_prior : callable or None
+        ``image_prior(path, *, camera, options) -> ImagePrior``: the priors a photo records
+        about itself (``mapmatch locate --prior-from-exif``); None: the plugin reads none.
     """
 
     name: str
@@ -77,6 +102,7 @@ class MapPlugin:
     render_lonlat: bool = False
     tracker: dict[str, Any] = field(default_factory=dict)
     required: tuple[str, ...] = ()
+    image_prior: Callable[..., ImagePrior] | None = None
 
 
 @dataclass(frozen=True)

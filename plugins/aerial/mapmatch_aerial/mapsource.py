@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -26,6 +27,7 @@ from mapmatch.grid import MapGrid, eq8_weights
 from .features import EdgeExtractor, EdgeField, OrientedWeights, orientation_weights
 from .fitness import LevelMap
 from .georef import GeoRaster
+from .keypoints import KeypointSettings, MapKeypoints
 
 __all__ = ["WeightSettings", "OrthoMap", "pool_edges"]
 
@@ -43,14 +45,20 @@ class WeightSettings:
     beta : float
         Direction weight (0 = plain eq. 8; 1 = times ``cos²`` of the direction difference).
     miss : float
-        Weight far from any edge and outside the map (the paper: −1; −0.25 measured better
-        across seasons, where many edges of the camera have no counterpart in the map).
+        Weight far from any edge of the map (the paper: −1; −0.25 measured better across
+        seasons, where many edges of the camera have no counterpart in the map).
+    unknown : float
+        Weight where the map has no data (holes: trees and water missing from a survey's
+        point cloud) and outside the map: 0 neither rewards nor penalises what the map does
+        not show, so a view that covers holes or reaches past the map's edge is scored on what
+        overlaps.
     """
 
     max_d: float = 6.0
     power: float = 2.0
     beta: float = 1.0
     miss: float = -0.25
+    unknown: float = 0.0
     straight: float = 1.0
     straight_floor: float = 0.2
 
@@ -120,6 +128,8 @@ class OrthoMap:
         self._edges: EdgeField | None = None
         self._grid: MapGrid | None = None
         self._key: dict[str, Any] | None = None
+        self._keypoints: dict[tuple[float, KeypointSettings], MapKeypoints] = {}
+        self._kp_lock = threading.Lock()
 
     @property
     def cell_m(self) -> float:
@@ -163,7 +173,7 @@ class OrthoMap:
             cell = self.cell_m * f
             origin = (self.raster.left, self.raster.top - a["w"].shape[0] * cell)
             self._features[f] = a["features"]
-            self._levels[f] = LevelMap(ow, cell_m=cell, origin=origin, pad=2, miss=self.weights.miss)
+            self._levels[f] = LevelMap(ow, cell_m=cell, origin=origin, pad=2, miss=self.weights.unknown)
         return self._levels[f]
 
     def prepare(self, factors: Iterable[int], *, show_progress: bool | None = None) -> None:
@@ -174,6 +184,28 @@ class OrthoMap:
         on = (None if big else False) if show_progress is None else bool(show_progress)
         for f in progress(todo, desc=f"preparing {Path(self.raster.name).name}", enabled=on):
             self.level(f)
+
+    def keypoints(self, cell_m: float, settings: KeypointSettings) -> MapKeypoints:
+        """The map's local features at ``cell_m`` (the working raster, or a coarser resampling
+        of it), for the fine stage: one :class:`~mapmatch_aerial.keypoints.MapKeypoints` per
+        cell and settings, shared by every matcher on this map; its tiles are found on first
+        use (and stored in the cache)."""
+        key = (round(float(cell_m), 9), settings)
+        with self._kp_lock:
+            kp = self._keypoints.get(key)
+            if kp is None:
+                r = self.raster if cell_m <= self.cell_m * (1 + 1e-6) else self.raster.resampled(float(cell_m))
+                cached = None
+                if self.cache is not None:
+                    from . import keypoints as kp_module
+
+                    base = {**self.cache_key(), "cell_m": float(r.cell_m)}
+                    cached = lambda part, build: self.cache.arrays({**base, **part}, build,  # noqa: E731
+                                                                   code=[kp_module.__file__])
+                kp = MapKeypoints(r.data, r.valid, left=r.left, top=r.top, cell_m=r.cell_m, settings=settings,
+                                  cached=cached)
+                self._keypoints[key] = kp
+        return kp
 
     def grid(self) -> MapGrid:
         """The fine level as a core :class:`~mapmatch.grid.MapGrid` (plain eq. 8 weights)."""
@@ -212,12 +244,48 @@ class OrthoMap:
         w = self.weights
         ew = None if w.straight <= 0 else w.straight_floor + e.straightness() ** w.straight
         ow = orientation_weights(e, max_d=w.max_d, power=w.power, beta=w.beta, miss=w.miss, edge_weight=ew)
+        # no data far from any edge: unknown, not a miss (rows grow with +y in the weights)
+        hole = (~_block_valid(self.raster.valid, f, e.mask.shape))[::-1] & (ow.w0 < 0)
+        w0 = np.where(hole, np.float32(w.unknown), ow.w0).astype(np.float32)
+        w1 = np.where(hole, np.float32(0.0), ow.w1).astype(np.float32)
+        w2 = np.where(hole, np.float32(0.0), ow.w2).astype(np.float32)
         # the level's edge cells, rows growing with +y (as the MapGrid's features)
-        return {"w0": ow.w0, "w1": ow.w1, "w2": ow.w2, "w": ow.w, "features": np.ascontiguousarray(e.mask[::-1])}
+        return {"w0": w0, "w1": w1, "w2": w2, "w": ow.w, "features": np.ascontiguousarray(e.mask[::-1])}
+
+
+def _block_valid(valid: np.ndarray, f: int, shape: tuple[int, int]) -> np.ndarray:
+    """Cells of a level ``f`` times coarser (``shape``) that are mostly map data."""
+    if f <= 1 and valid.shape == tuple(shape):
+        return valid
+    R, C = shape
+    pad = np.zeros((R * f, C * f), np.float32)
+    r, c = valid.shape
+    pad[:min(r, R * f), :min(c, C * f)] = valid[:R * f, :C * f]
+    return pad.reshape(R, f, C, f).mean(axis=(1, 3)) >= 0.5
+
+
+# the working cell spans at most this many cells across the camera's footprint (its larger
+# side): finer cells add cost, not accuracy, once the fine stage fits the pose to sub-cell
+# precision (a 38 m drone over a 5 cm map works at 10 cm, not 6.5 cm)
+FOOTPRINT_CELLS = 640
+# the local-feature stage's cell: the footprint's larger side spans at most this many cells
+# (SIFT's first octave doubles the raster: a 384-cell view is detected at 768)
+FEATURE_CELLS = 384
+
+
+def footprint_span_m(camera: Any, *, max_range_m: float | None = None) -> float:
+    """The larger side of the camera's ground footprint (rays cut at ``max_range_m``, default
+    three times the height), metres."""
+    from .footprint import outline
+
+    rng = 3.0 * camera.height_m if max_range_m is None else float(max_range_m)
+    fp = outline(camera, max_range_m=rng)
+    return float((fp.max(axis=0) - fp.min(axis=0)).max()) if len(fp) >= 3 else rng
 
 
 def working_cell_m(native_m: float, camera: Any, *, requested: float | None = None) -> float:
-    """The fine working cell: the map's pixel or the camera's ground sampling, whichever is coarser.
+    """The fine working cell: the map's pixel, the camera's ground sampling or the footprint's
+    larger side over :data:`FOOTPRINT_CELLS`, whichever is coarsest.
 
     Parameters
     ----------
@@ -231,4 +299,12 @@ def working_cell_m(native_m: float, camera: Any, *, requested: float | None = No
     if requested is not None:
         return float(requested)
     gsd = camera.height_m / (camera.fy * max(math.sin(math.radians(camera.tilt_deg)), 0.2))
-    return float(max(native_m, gsd))
+    return float(max(native_m, gsd, footprint_span_m(camera) / FOOTPRINT_CELLS))
+
+
+def feature_cell_m(working_m: float, camera: Any) -> float:
+    """The fine stage's cell: the working cell times the whole factor that brings the
+    footprint's larger side nearest to :data:`FEATURE_CELLS` cells (never finer), metres —
+    whole factors, so that cameras of many altitudes share a few keypoint sets of a map."""
+    f = max(1, int(round(footprint_span_m(camera) / FEATURE_CELLS / float(working_m))))
+    return float(working_m) * f

@@ -10,6 +10,13 @@
 3. **Fine level**: around each peak the chosen optimiser (PSO by default, eq. 6–7)
    searches ``(x, y, heading[, scale])`` on the sub-cell fitness, then a pattern search
    polishes; the best fine score wins.
+
+With a :class:`~mapmatch_aerial.fine.FeatureStage` (the default of the plugin), local
+features decide the answer whenever they find it (:mod:`.fine`): over the whole search area
+before the coarse scan when that area is a few footprints (a prior window, a small map, a
+tracker's box), else around the coarse peaks; the edge fine level answers only when they do
+not. Views larger than the map and maps with holes are searched on what overlaps; the
+result says how much did (``extra["overlap"]``, :mod:`.overlap`).
 """
 
 from __future__ import annotations
@@ -18,11 +25,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+import cv2
 import numpy as np
 
 from mapmatch.contracts import Capabilities, FeaturePixels, HeadingEstimate, TopView
 from mapmatch.errors import CameraError, MapError, NoFeaturesError
-from mapmatch.geometry import Camera, finite_heading, wrap_deg
+from mapmatch.geometry import Camera, angle_diff_deg, finite_heading, wrap_deg
 from mapmatch.imageio import check_image
 from mapmatch.matcher import assemble_result
 from mapmatch.result import AttitudeCorrection, Hypothesis, LocateResult
@@ -30,14 +38,20 @@ from mapmatch.search import (OptimiseResult, clip_box, grid_peaks, heading_latti
                              separated_peaks)
 from mapmatch.uncertainty import Calibration, peak_covariance
 
+from .fine import FeatureStage, FineFit, HeadingPrior
 from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
+from .overlap import overlap_share, similarity_to_map
 from .tuning import CALIBRATION
 from .footprint import footprint
 from .outputs import feature
 from .topview import GroundWarp
 
-__all__ = ["SearchSettings", "AerialMatcher", "AerialTrace"]
+__all__ = ["SearchSettings", "AerialMatcher", "AerialTrace", "MIN_MAP_SHARE"]
+
+# a view larger than the map is searched on what overlaps, down to a map this share of the
+# view's area (below it a few map edges could be placed anywhere in the view)
+MIN_MAP_SHARE = 0.05
 
 
 @dataclass(frozen=True)
@@ -76,6 +90,9 @@ class SearchSettings:
         (0 = all equal): straight roads and field boundaries outlast winding shorelines.
     straight_floor : float
         The weight of the least straight points.
+    heading_flip : bool
+        The heading prior may be half a turn off (a drone's recorded yaw on a strip flown
+        backwards): the headings around ``prior + 180°`` are searched and accepted too.
     """
 
     heading_range_deg: float = 15.0
@@ -92,6 +109,7 @@ class SearchSettings:
     refine_rounds: int = 8
     straight: float = 2.0
     straight_floor: float = 0.2
+    heading_flip: bool = False
 
 
 @dataclass
@@ -125,6 +143,8 @@ class AerialMatcher:
         Adds plugin extras (lat, lon, ...) to the result.
     calibration : Calibration
         Covariance scale and confidence model (:data:`~mapmatch_aerial.tuning.CALIBRATION`).
+    features : FeatureStage or None
+        The local-feature fine stage (:mod:`.fine`); None: the edge fine level only.
     """
 
     camera: Camera
@@ -134,6 +154,7 @@ class AerialMatcher:
     coarse_factor: int | None = None
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
     calibration: Calibration = CALIBRATION
+    features: FeatureStage | None = None
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -143,16 +164,22 @@ class AerialMatcher:
             raise CameraError("the camera looks above the horizon: its image border sees no ground")
         size = fp.max(axis=0) - fp.min(axis=0)
         ext = self.ortho.raster.bounds
-        if (size > (ext[:, 1] - ext[:, 0]) * 1.05).any():
-            raise MapError(f"the camera's view ({size[0]:.0f} × {size[1]:.0f} m) is larger than the map "
-                           f"({ext[0, 1] - ext[0, 0]:.0f} × {ext[1, 1] - ext[1, 0]:.0f} m)")
+        share = float(np.prod(ext[:, 1] - ext[:, 0])) / max(float(cv2.contourArea(fp.astype(np.float32))), 1e-9)
+        if share < MIN_MAP_SHARE:
+            raise MapError(f"the map ({ext[0, 1] - ext[0, 0]:.0f} × {ext[1, 1] - ext[1, 0]:.0f} m) would cover at most "
+                           f"{100 * share:.1f} % of the camera's view ({size[0]:.0f} × {size[1]:.0f} m): too little to "
+                           f"locate on (at least {100 * MIN_MAP_SHARE:.0f} %); check the camera's height_m")
+        self._reach = float(np.hypot(fp[:, 0], fp[:, 1]).max())
+        self._outside = outside_m(size, self._reach, self.ortho.raster.bounds)
         self.warp = GroundWarp(self.camera, self.ortho.cell_m, max_range_m=rng_m)
         if self.coarse_factor is None:
             self.coarse_factor = self.ortho.coarse_factor(float(min(size)))
         self.coarse_warp = None
         if not self.ortho.pool:
             self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
-        self.ortho.prepare([1, self.coarse_factor])  # build the pyramid now, not in the first locate
+        # the fine stage's answers are scored on the level of its own cell
+        self._fit_level = 1 if self.features is None else max(1, int(round(self.features.cell_m / self.ortho.cell_m)))
+        self.ortho.prepare([1, self.coarse_factor, self._fit_level])  # build the pyramid now, not in the first locate
         self.grid = self.ortho.grid()
         self.bounds = self._bounds()
         self.max_range_m = rng_m
@@ -174,7 +201,8 @@ class AerialMatcher:
 
     def with_camera(self, camera: Camera) -> "AerialMatcher":
         """The same map and settings for another camera (altitude or attitude changed)."""
-        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration)
+        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
+                             None if self.features is None else self.features.with_camera(camera))
 
     # ------------------------------------------------------------------ API
     def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
@@ -215,27 +243,72 @@ class AerialMatcher:
         gen = np.random.default_rng(rng)
         t = [time.perf_counter()]
         img = check_image(image, self.camera)
-        fine, coarse_pts = self._view_points(img)
+        bounds = self.bounds if box is None else self._clip(box)
+        weak: FineFit | None = None  # a pose of the local features too weak to be the answer
+        tried = False
+        if self.features is not None and self.features.covers(bounds):
+            # a few footprints: match the whole area at once, the coarse scan only if that fails
+            fit, ftv = self.features.search(img, [(self.features.window_region(bounds), "window")],
+                                            heading=self._accept(prior), bounds=bounds, rng=gen)
+            tried = True
+            t.append(time.perf_counter())
+            if fit is not None and self.features.strong(fit):
+                # equation (11) on the stage's own top view: the fine edges are not needed
+                return self._fit_answer(fit, self._edge_points(ftv, "the fine stage's view"), self._fit_level, [],
+                                        ftv, 0, t + [t[-1]] * 3)
+            weak = fit
+        else:
+            t.append(time.perf_counter())
+        top, fine, coarse_pts = self._view_points(img)
         t.append(time.perf_counter())
-        coarse, coarse_evals = self._coarse(coarse_pts, prior, self.bounds if box is None else self._clip(box))
+        coarse, coarse_evals = self._coarse(coarse_pts, prior, bounds)
         t.append(time.perf_counter())
-        best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        if self.features is not None and not tried and self._coarse_confidence(coarse) < \
+                self.features.settings.skip_confidence:
+            regions = [(self.features.peak_region(p.x, p.y, p.heading_deg), "peak") for p in coarse]
+            fit, ftv = self.features.search(img, regions, heading=self._accept(prior), bounds=bounds, rng=gen)
+            tried = True
+            if fit is not None and self.features.strong(fit):
+                t.append(time.perf_counter())
+                return self._fit_answer(fit, fine, 1, coarse, ftv, coarse_evals, t)
+            weak = fit if fit is not None else weak
         t.append(time.perf_counter())
-        res = self._result(best, evals + coarse_evals, fit.view, coarse, t, fit)
+        best, fitness, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        t.append(time.perf_counter())
+        res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top, unverified=tried,
+                           weak=weak)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
-        return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fit, opt, coarse)
+        return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fitness, opt, coarse)
+
+    def _coarse_confidence(self, coarse: list[Hypothesis]) -> float:
+        """The calibrated confidence of the coarse scan's best peak over its rival."""
+        rival = coarse[1].score if len(coarse) > 1 else None
+        return float(self.calibration.confidence(float(coarse[0].score), None if rival is None else float(rival)))
+
+    def _accept(self, prior: float) -> HeadingPrior:
+        """Which headings agree with the prior: within the searched range (plus one lattice
+        step) of it, or of ``prior + 180°`` with ``heading_flip``."""
+        s = self.settings
+        centres = (prior,) + ((prior + 180.0,) if s.heading_flip else ())
+        return HeadingPrior(centres, s.heading_range_deg + s.heading_step_deg)
 
     def _bounds(self) -> np.ndarray:
+        """Where the camera's ground point may be: the map (grown by :func:`outside_m` when the
+        view is larger than the map), or the prior window on the map grown by the camera's
+        reach (a camera off the map may still see it)."""
         ext = self.ortho.raster.bounds
+        g = self._outside
+        area = ext + np.array([[-g, g], [-g, g]])
         if self.settings.bounds is None:
-            return ext.copy()
+            return area
+        r = max(g, self._reach)
         try:
-            return clip_box(self.settings.bounds, ext, error=MapError)
+            return clip_box(self.settings.bounds, ext + np.array([[-r, r], [-r, r]]), error=MapError)
         except MapError:
             raise MapError("the prior window lies outside the map") from None
 
-    def _view_points(self, img: np.ndarray) -> tuple[ViewPoints, ViewPoints]:
+    def _view_points(self, img: np.ndarray) -> tuple[Any, ViewPoints, ViewPoints]:
         tv = self.warp.warp(img)
         e = self.ortho.extractor.extract(tv.data, tv.valid)
         pts, th, st = e.points()
@@ -255,16 +328,19 @@ class AerialMatcher:
         _, first = np.unique(key[order], axis=0, return_index=True)
         sel = order[np.sort(first)]
         if self.coarse_warp is not None:
-            return fine.subsample(self.settings.max_points), self._unpooled(img)
-        return fine.subsample(self.settings.max_points), ViewPoints(xy[sel], fine.theta[sel], wt[sel])
+            return tv, fine.subsample(self.settings.max_points), self._unpooled(img)
+        return tv, fine.subsample(self.settings.max_points), ViewPoints(xy[sel], fine.theta[sel], wt[sel])
 
     def _unpooled(self, img: np.ndarray) -> ViewPoints:
         """Coarse points from edges of the image warped at the coarse cell (no pooling)."""
-        tv = self.coarse_warp.warp(img)
+        return self._edge_points(self.coarse_warp.warp(img), "the coarse level")
+
+    def _edge_points(self, tv: Any, where: str) -> ViewPoints:
+        """Edge points of a top view at a level's cell (not pooled)."""
         e = self.ortho.extractor.extract(tv.data, tv.valid)
         pts, th, _ = e.points()
         if len(pts) == 0:
-            raise NoFeaturesError("the image has no usable edges at the coarse level")
+            raise NoFeaturesError(f"the image has no usable edges at {where}")
         wt = np.ones(len(pts))
         if self.settings.straight > 0:
             r, c = pts[:, 1].astype(int), pts[:, 0].astype(int)
@@ -273,7 +349,10 @@ class AerialMatcher:
 
     def _headings(self, prior: float) -> np.ndarray:
         s = self.settings
-        return heading_lattice(prior, s.heading_range_deg, s.heading_step_deg)
+        h = heading_lattice(prior, s.heading_range_deg, s.heading_step_deg)
+        if s.heading_flip and s.heading_range_deg < 90.0:
+            h = np.concatenate([h, heading_lattice(prior + 180.0, s.heading_range_deg, s.heading_step_deg)])
+        return h
 
     def _scales(self) -> np.ndarray:
         return scale_lattice(self.settings.scale_range, self.settings.scale_step)
@@ -361,18 +440,88 @@ class AerialMatcher:
         return cov, conf
 
     def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
-                fit: Any) -> LocateResult:
+                fit: Any, top: Any, *, unverified: bool = False, weak: FineFit | None = None) -> LocateResult:
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
-        timings = {"extract": t[1] - t[0], "ipm": 0.0, "heading": 0.0, "optimise": t[3] - t[1],
-                   "coarse": t[2] - t[1], "fine": t[3] - t[2], "total": t[3] - t[0]}
         cov, conf = self._uncertainty(fit, best, coarse)
+        if unverified and self.features is not None and self.features.settings.unverified_confidence is not None:
+            # the local features found nothing: the edge answer alone is not trusted beyond this
+            conf = min(conf, self.features.settings.unverified_confidence)
+        overlap = overlap_share(top, self._on_map, similarity_to_map(x, y, h, k))
         return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1])), evaluations=evals,
                                source="search", n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
-                               timings_ms={n: 1000.0 * v for n, v in timings.items()},
-                               second=coarse[1] if len(coarse) > 1 else None, confidence=conf, covariance=cov,
-                               extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k)},
+                               timings_ms=_timings(t), second=coarse[1] if len(coarse) > 1 else None, confidence=conf,
+                               covariance=cov, extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
+                                                      "overlap": overlap,
+                                                      "fine": None if weak is None else {**weak.evidence(),
+                                                                                         "used": False}},
                                finish=self.finish)
+
+    def _fit_answer(self, fit: FineFit, view: ViewPoints, level: int, coarse: list[Hypothesis], top: Any,
+                    evals: int, t: list[float]) -> tuple[LocateResult, AerialTrace]:
+        res = self._fit_result(fit, view, level, coarse, top, evals, t)
+        head = HeadingEstimate(float(wrap_deg(fit.heading_deg)), "features")
+        return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), TopView(view.xy, view.weight), head, None, None,
+                                coarse)
+
+    def _fit_result(self, fit: FineFit, view: ViewPoints, level: int, coarse: list[Hypothesis], top: Any,
+                    evals: int, t: list[float]) -> LocateResult:
+        """The answer of the local-feature stage: its pose, equation (11) there (on pyramid
+        level ``level``, the cell of ``view``), its own confidence and covariance, and its
+        evidence (``extra["fine"]``)."""
+        k = fit.height_m / self.camera.height_m
+        score = OrientedFitness(self.ortho.level(level), view.subsample(self.settings.max_points), heading_deg=None,
+                                scale=True)
+        value = float(score(np.array([[fit.x, fit.y, fit.heading_deg, k]]))[0])
+        cell = self.ortho.cell_m
+        cov = np.asarray(fit.covariance, float) + np.diag([(cell / 4) ** 2, (cell / 4) ** 2, 0.01 ** 2])
+        conf = self.features.confidence(fit)
+        to_map = lambda g: _apply_homography(fit.homography, g)  # noqa: E731
+        overlap = overlap_share(top, self.features.map.is_valid, to_map)
+        t = t + [time.perf_counter()]
+        return assemble_result(Hypothesis(fit.x, fit.y, fit.heading_deg, value), evaluations=evals + 1,
+                               source="features", n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
+                               timings_ms=_timings(t), second=coarse[1] if len(coarse) > 1 else None, confidence=conf,
+                               covariance=cov, extra={"scale": float(k), "altitude_m": float(fit.height_m),
+                                                      "overlap": overlap, "fine": {**fit.evidence(), "used": True}},
+                               finish=self.finish)
+
+    def _on_map(self, xy: np.ndarray) -> np.ndarray:
+        r = self.ortho.raster
+        c = np.floor((xy[:, 0] - r.left) / r.cell_m).astype(np.int64)
+        rr = np.floor((r.top - xy[:, 1]) / r.cell_m).astype(np.int64)
+        rows, cols = r.shape
+        inside = (c >= 0) & (c < cols) & (rr >= 0) & (rr < rows)
+        out = np.zeros(len(xy), bool)
+        out[inside] = r.valid[rr[inside], c[inside]]
+        return out
+
+
+def outside_m(size: np.ndarray, reach_m: float, extent: np.ndarray) -> float:
+    """How far off the map the camera's ground point may lie, metres: 0 while the footprint
+    (``size``, its sides at heading 0) is smaller than the map's shorter side, else far enough
+    that every placement seeing the map's centre is searched (``reach − side / 2``)."""
+    side = float(np.min(extent[:, 1] - extent[:, 0]))
+    if float(np.max(size)) < side:
+        return 0.0
+    return max(0.0, float(reach_m) - side / 2.0)
+
+
+def _timings(t: list[float]) -> dict[str, float]:
+    """Milliseconds per stage from the marks of :meth:`AerialMatcher.run`: before the coarse
+    scan (whole-area features), edges, coarse scan, features around its peaks, fine level."""
+    t = list(t) + [t[-1]] * (6 - len(t))
+    ms = {"features": (t[1] - t[0]) + (t[4] - t[3]), "extract": t[2] - t[1], "coarse": t[3] - t[2],
+          "fine": t[5] - t[4], "ipm": 0.0, "heading": 0.0}
+    ms["optimise"] = ms["coarse"] + ms["fine"]
+    ms["total"] = t[5] - t[0]
+    return {n: 1000.0 * v for n, v in ms.items()}
+
+
+def _apply_homography(H: np.ndarray, g: np.ndarray) -> np.ndarray:
+    p = np.column_stack([np.asarray(g, float), np.ones(len(g))]) @ H.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return p[:, :2] / p[:, 2:3]
 
 
 class _DenseObjective:

@@ -10,21 +10,24 @@ import numpy as np
 from mapmatch.cache import MapCache
 from mapmatch.geometry import Camera, load_camera
 from mapmatch.errors import MapError, PluginError
-from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
+from mapmatch.params import describe
+from mapmatch.plugins import ImagePrior, MapPlugin, SampleFrame, hookimpl
 
 from .features import EdgeExtractor
+from .fine import FeatureStage, FineSettings
+from .keypoints import KeypointSettings
 from .footprint import outline
 from .georef import GeoRaster, MapFile
-from .mapsource import OrthoMap, WeightSettings, working_cell_m
+from .mapsource import OrthoMap, WeightSettings, feature_cell_m, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
 from .outputs import result_extras
 from .sim import demo_map, demo_options, render_view, sample_pose
 from .terrain import Terrain, TerrainMatcher
 from .tuning import TRACKER
-from .windows import prior_window, read_window
+from .windows import prior_window, reach_m, read_window
 
 __all__ = ["build_matcher", "default_camera", "render", "sample", "OPTIONS", "open_map", "load_ortho",
-           "make_ortho", "result_extras"]
+           "make_ortho", "result_extras", "image_prior"]
 
 DEFAULT_CAMERA = {
     "width": 640, "height": 480, "fx": 500.0, "fy": 500.0, "cx": 319.5, "cy": 239.5,
@@ -54,11 +57,43 @@ OPTIONS: dict[str, str] = {
     "power": "eq. 8 exponent (default 2)",
     "beta": "edge-direction weight, 0 = plain eq. 8 (default 1)",
     "miss": "weight far from map edges (default -0.25; the paper: -1)",
+    "unknown": "weight where the map has no data and outside it (default 0: neither for nor against)",
     "edge_keep": "fraction of cells seeding edges (default 0.14)",
     "max_points": "fine edge points used (default 1000)",
     "straight": "weight camera edges by 0.2 + straightness**straight (default 2; 0: off)",
     "map_straight": "weight map edges by 0.2 + straightness**map_straight (default 1; 0: off)",
+    "heading_flip": "the heading prior may be half a turn off (a drone's yaw on a strip flown backwards): "
+                    "search and accept prior + 180° too (default false; --prior-from-exif sets it)",
 }
+
+
+def _fine_options() -> dict[str, str]:
+    """``fine_<name>`` options: every :class:`FineSettings` and :class:`KeypointSettings` field."""
+    out = {}
+    for cls in (FineSettings, KeypointSettings):
+        for d in describe(cls):
+            out[f"fine_{d['name']}"] = f"local-feature fine stage: {d['doc']} ({d['valid']}; default {d['default']})"
+    return out
+
+
+OPTIONS.update(_fine_options())
+
+
+def fine_settings(**options: Any) -> FineSettings:
+    """The :class:`FineSettings` of ``fine_<name>`` options (names without the prefix).
+
+    Raises
+    ------
+    PluginError
+        On an unknown name; MapmatchError on a value outside its declaration.
+    """
+    kp_names = {d["name"] for d in describe(KeypointSettings)}
+    fine_names = {d["name"] for d in describe(FineSettings)}
+    unknown = sorted(set(options) - kp_names - fine_names)
+    if unknown:
+        raise PluginError(f"unknown fine-stage option(s): {', '.join('fine_' + k for k in unknown)}")
+    kp = KeypointSettings(**{k: v for k, v in options.items() if k in kp_names})
+    return FineSettings(**{k: v for k, v in options.items() if k in fine_names}, keypoints=kp)
 
 
 def default_camera() -> Camera:
@@ -116,12 +151,15 @@ def build_matcher(
     power: float = 2.0,
     beta: float = 1.0,
     miss: float = -0.25,
+    unknown: float = 0.0,
     edge_keep: float = 0.14,
     max_points: int = 1000,
     straight: float = 2.0,
     map_straight: float = 1.0,
+    heading_flip: bool = False,
     ortho: OrthoMap | None = None,
     cache: MapCache | None = None,
+    **fine: Any,
 ) -> AerialMatcher | TerrainMatcher:
     """A matcher for one camera on one orthophoto (options as in :data:`OPTIONS`).
 
@@ -129,15 +167,23 @@ def build_matcher(
     read and prepared (:mod:`.windows`). ``ortho`` (not a CLI option) passes a prebuilt
     :class:`OrthoMap` to share between matchers of several cameras; ``cache`` (given by
     :class:`~mapmatch.Locator`) stores the prepared map on disk. With ``dem`` the result is a
-    :class:`~mapmatch_aerial.terrain.TerrainMatcher`.
+    :class:`~mapmatch_aerial.terrain.TerrainMatcher` (and the fine stage fits the camera to
+    the DEM's heights). ``fine_<name>`` options set the local-feature fine stage
+    (:class:`~mapmatch_aerial.fine.FineSettings`, :class:`~mapmatch_aerial.keypoints.KeypointSettings`).
     """
     if preset not in PRESETS:
         raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     cam = load_camera(camera)
     _check_numbers(heading_range_deg=heading_range_deg, heading_step_deg=heading_step_deg,
-                   scale_range=scale_range, max_d=max_d, power=power, edge_keep=edge_keep)
+                   scale_range=scale_range, max_d=max_d, power=power, edge_keep=edge_keep, unknown=unknown)
     if altitude_m is not None and dem is None:
         raise PluginError("altitude_m (above the DEM's datum) needs a dem")
+    if not isinstance(heading_flip, bool):
+        raise PluginError(f"aerial option heading_flip must be true or false, got {heading_flip!r}")
+    stray = sorted(k for k in fine if not k.startswith("fine_"))
+    if stray:
+        raise PluginError(f"unknown aerial option(s): {', '.join(stray)}")
+    fine_cfg = fine_settings(**{k[len("fine_"):]: v for k, v in fine.items()})
     window = None
     if ortho is None:
         source = open_map(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
@@ -147,8 +193,9 @@ def build_matcher(
             cell = cell_m if cell_m is not None else working_cell_m(source.native_cell_m, cam)
             if prior is not None:
                 ext = source.extent
-                if prior[0, 1] <= ext[0, 0] or prior[0, 0] >= ext[0, 1] or prior[1, 1] <= ext[1, 0] \
-                        or prior[1, 0] >= ext[1, 1]:
+                reach = reach_m(cam, scale_range=scale_range)  # a camera off the map may still see it
+                if prior[0, 1] <= ext[0, 0] - reach or prior[0, 0] >= ext[0, 1] + reach \
+                        or prior[1, 1] <= ext[1, 0] - reach or prior[1, 0] >= ext[1, 1] + reach:
                     raise MapError(f"the prior window lies outside the map (x {ext[0, 0]:.1f}…{ext[0, 1]:.1f}, "
                                    f"y {ext[1, 0]:.1f}…{ext[1, 1]:.1f} in {source.frame.name})")
                 window = read_window(prior, cam, cell_m=cell, scale_range=scale_range)
@@ -157,21 +204,30 @@ def build_matcher(
             raster = source if cell_m is None else source.resampled(float(cell_m))
         ortho = OrthoMap(raster, EdgeExtractor(keep=float(edge_keep)),
                          WeightSettings(max_d=float(max_d), power=float(power), beta=float(beta), miss=float(miss),
-                                        straight=float(map_straight)), cache=cache)
+                                        unknown=float(unknown), straight=float(map_straight)), cache=cache)
     else:
         prior = prior_window(ortho.raster.frame, prior_x=prior_x, prior_y=prior_y, prior_lat=prior_lat,
                              prior_lon=prior_lon, prior_radius_m=prior_radius_m)
     settings = SearchSettings(heading_range_deg=float(heading_range_deg), heading_step_deg=float(heading_step_deg),
                               scale_range=float(scale_range), candidates=int(candidates), max_points=int(max_points),
-                              bounds=prior, straight=float(straight))
+                              bounds=prior, straight=float(straight), heading_flip=heading_flip)
     opt = make_optimiser(**PRESETS[preset].get(optimiser, {}))
     frame = ortho.raster.frame
+    terrain = None
+    if dem is not None:
+        terrain = Terrain.read(dem, frame, bounds=ortho.raster.bounds if window is None else window,
+                               allow_vrt=allow_vrt)
+    features = None
+    if fine_cfg.enabled:
+        fcell = feature_cell_m(ortho.cell_m, cam)
+        features = FeatureStage(cam, ortho.keypoints(fcell, fine_cfg.keypoints), cell_m=fcell, settings=fine_cfg,
+                                heights=None if terrain is None else terrain.heights_at)
     matcher = AerialMatcher(cam, ortho, opt, settings, coarse_factor=coarse_factor,
-                            finish=lambda res: result_extras(frame, res))
-    if dem is None:
+                            finish=lambda res: result_extras(frame, res), features=features)
+    if features is not None:
+        features.prepare(matcher.bounds)
+    if terrain is None:
         return matcher
-    terrain = Terrain.read(dem, frame, bounds=ortho.raster.bounds if window is None else window,
-                           allow_vrt=allow_vrt)
     return TerrainMatcher(matcher, terrain, altitude_m=altitude_m)
 
 
@@ -184,7 +240,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 def make_ortho(map: Any = None, *, camera: Camera | None = None, cell_m: float | None = None, bands: Any = None,
                crs: Any = None, allow_vrt: bool = False, bounds: np.ndarray | None = None, max_d: float = 6.0,
                power: float = 2.0, beta: float = 1.0, miss: float = -0.25, edge_keep: float = 0.14,
-               straight: float = 1.0, cache: MapCache | None = None) -> OrthoMap:
+               straight: float = 1.0, unknown: float = 0.0, cache: MapCache | None = None) -> OrthoMap:
     """Read the map (or the window covering ``bounds``) at its working cell and wrap it for matching."""
     source = open_map(map, bands=bands, crs=crs, allow_vrt=allow_vrt)
     if cell_m is None and camera is not None and isinstance(source, MapFile):
@@ -195,7 +251,7 @@ def make_ortho(map: Any = None, *, camera: Camera | None = None, cell_m: float |
         raster = source if cell_m is None else source.resampled(float(cell_m))
     return OrthoMap(raster, EdgeExtractor(keep=float(edge_keep)),
                     WeightSettings(max_d=float(max_d), power=float(power), beta=float(beta), miss=float(miss),
-                                   straight=float(straight)), cache=cache)
+                                   unknown=float(unknown), straight=float(straight)), cache=cache)
 
 
 def render(camera: Any, *, x: float | None = None, y: float | None = None, heading_deg: float,
@@ -269,7 +325,25 @@ def _check_numbers(**values: float) -> None:
         raise PluginError(f"aerial edge_keep must be in (0, 1), got {values['edge_keep']}")
 
 
+def image_prior(path: Any, *, camera: Any, options: dict[str, Any]) -> ImagePrior:
+    """A photo's EXIF/XMP priors on the map of ``options`` (:func:`mapmatch_aerial.exif.photo_prior`):
+    the camera with the recorded attitude and height, the yaw as heading prior (and half a
+    turn from it), the GPS position as the prior window (``prior_radius_m`` if given)."""
+    from .exif import photo_prior, read_metadata
+
+    if camera is None:
+        raise PluginError("--prior-from-exif needs --camera CAMERA.json for the intrinsics")
+    src = open_map(options.get("map"), bands=options.get("bands"), crs=options.get("crs"),
+                   allow_vrt=bool(options.get("allow_vrt", False)))
+    p = photo_prior(read_metadata(path), camera, frame=src.frame, radius_m=options.get("prior_radius_m"))
+    return ImagePrior(p.camera, p.heading_deg, dict(p.options), list(p.notes))
+
+
 def _bench(argv: list[str]) -> int:
+    if any(a == "--cases" or a.startswith("--cases=") for a in argv):  # real photos with known poses
+        from .bench.cases import main as cases_main
+
+        return cases_main(argv)
     from .bench import main
 
     return main(argv)
@@ -291,4 +365,5 @@ def mapmatch_maps():
         render_lonlat=True,
         tracker=TRACKER,
         required=("map",),  # the demo map serves only the sample frame
+        image_prior=image_prior,
     )

@@ -109,7 +109,8 @@ class GroundWarp:
             When no valid ground cell remains.
         """
         img = image if image.ndim == 3 else np.repeat(image[..., None], 3, axis=2)
-        nodata = (img.max(axis=2) == 0).astype(np.uint8)
+        # (a max over the last axis of size 3 is slow in numpy; OpenCV's per-band max is not)
+        nodata = (cv2.max(cv2.max(img[..., 0], img[..., 1]), img[..., 2]) == 0).astype(np.uint8)
         src = img.astype(np.float32)
         for _ in range(self._level):  # type: ignore[attr-defined]
             src = cv2.pyrDown(src)

@@ -242,9 +242,9 @@ def test_view_leaving_the_map_is_an_error(tmp_path, capsys):
     (x0, _), (y0, _) = m.bounds
     with pytest.raises(MapError, match="leaves the map"):
         render_view(m, default_camera(), x=x0 + 10, y=y0 + 10, heading_deg=-135.0)
-    big = default_camera().with_(height_m=20000.0)
-    with pytest.raises(MapError, match="larger than the map"):
-        Locator("aerial", camera=big)
+    huge = default_camera().with_(height_m=20000.0)  # the map would be 3 % of its view
+    with pytest.raises(MapError, match=r"cover at most 2\.9 % of the camera's view"):
+        Locator("aerial", camera=huge)
     out = tmp_path / "v.png"
     assert cli(["render", "--plugin", "aerial", "--x", str(x0), "--y", str(y0), "--heading-deg", "0",
                 "-o", str(out)]) == 2

@@ -319,7 +319,8 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ helpers
-_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "edge_keep", "map_straight", "crs", "allow_vrt")
+_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "unknown", "edge_keep", "map_straight", "crs",
+             "allow_vrt")
 
 
 def _map_opts(options: dict[str, Any]) -> dict[str, Any]:

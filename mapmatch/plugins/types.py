@@ -104,6 +104,21 @@ class MapPlugin:
     required: tuple[str, ...] = ()
     image_prior: Callable[..., ImagePrior] | None = None
 
+    def check_options(self, options: dict[str, Any]) -> None:
+        """Refuse option names the plugin does not declare.
+
+        Raises
+        ------
+        PluginError
+            Naming the unknown options and the valid ones.
+        """
+        from ..errors import PluginError
+
+        unknown = sorted(set(options) - set(self.options))
+        if unknown:
+            valid = ", ".join(self.options) or "none"
+            raise PluginError(f"plugin '{self.name}' has no option(s) {', '.join(unknown)}; valid: {valid}")
+
 
 @dataclass(frozen=True)
 class OptimiserPlugin:

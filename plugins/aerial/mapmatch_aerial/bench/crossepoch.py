@@ -39,7 +39,8 @@ SUCCESS_DEG = 5.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
+    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0],
+                             epilog="real photos with known poses: mapmatch bench --plugin aerial --cases CASES.json (--cases --help)")
     ap.add_argument("--map", nargs="+", default=["demo"],
                     help="map GeoTIFF(s) (several: a success matrix; default: the built-in demo map)")
     ap.add_argument("--views-from", nargs="+",

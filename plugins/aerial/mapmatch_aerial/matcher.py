@@ -453,6 +453,7 @@ class AerialMatcher:
                                timings_ms=_timings(t), second=coarse[1] if len(coarse) > 1 else None, confidence=conf,
                                covariance=cov, extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
                                                       "overlap": overlap,
+                                                      "fine_stage": _stage(self.features, unverified, weak),
                                                       "fine": None if weak is None else {**weak.evidence(),
                                                                                          "used": False}},
                                finish=self.finish)
@@ -483,7 +484,8 @@ class AerialMatcher:
                                source="features", n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
                                timings_ms=_timings(t), second=coarse[1] if len(coarse) > 1 else None, confidence=conf,
                                covariance=cov, extra={"scale": float(k), "altitude_m": float(fit.height_m),
-                                                      "overlap": overlap, "fine": {**fit.evidence(), "used": True}},
+                                                      "overlap": overlap, "fine_stage": "used",
+                                                      "fine": {**fit.evidence(), "used": True}},
                                finish=self.finish)
 
     def _on_map(self, xy: np.ndarray) -> np.ndarray:
@@ -505,6 +507,17 @@ def outside_m(size: np.ndarray, reach_m: float, extent: np.ndarray) -> float:
     if float(np.max(size)) < side:
         return 0.0
     return max(0.0, float(reach_m) - side / 2.0)
+
+
+def _stage(features: Any, ran: bool, weak: FineFit | None) -> str:
+    """What the local-feature stage did for an edge answer (``extra["fine_stage"]``): ``off``
+    (no stage), ``skipped`` (the coarse scan was confident), ``none`` (it ran and found no pose)
+    or ``weak`` (its pose was below its confidence)."""
+    if features is None:
+        return "off"
+    if not ran:
+        return "skipped"
+    return "none" if weak is None else "weak"
 
 
 def _timings(t: list[float]) -> dict[str, float]:

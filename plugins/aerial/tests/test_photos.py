@@ -100,7 +100,7 @@ def test_real_photos_are_located_within_a_metre_with_the_true_camera_and_a_compa
     r = loc.locate(read_image(str(root / c["image"])), heading_deg=t["heading_deg"] - 5.0, rng=0)
     assert math.hypot(r.x - t["x"], r.y - t["y"]) < 1.0
     assert abs(angle_diff_deg(r.heading_deg, t["heading_deg"])) < 2.0
-    assert r.confident and r.heading_source == "features"
+    assert r.confident and r.heading_source == "features" and r.extra["fine_stage"] == "used"
     f = r.extra["fine"]
     assert f["used"] and f["inliers"] >= 25 and 0 < f["inlier_ratio"] <= 1 and f["rms_px"] < 10
     # the share of the view on map data, against the set's own measure of it
@@ -279,6 +279,9 @@ def test_a_map_with_holes_is_matched_on_what_it_has(naip):
             ok += right
             if unknown == 0.0:
                 assert right or not r.confident
+                # the answer's source and what the local features did agree
+                assert (r.extra["fine_stage"] == "used") == (r.heading_source == "features")
+                assert r.extra["fine_stage"] in ("used", "weak", "none", "skipped")
                 if right:
                     assert 0.5 < r.extra["overlap"] < 0.9  # the holes are not counted as seen
         located[unknown] = ok
@@ -298,6 +301,12 @@ def test_fine_stage_options_are_declared_and_checked(capsys):
         assert "Traceback" not in err
     loc = Locator("aerial", fine_enabled=False)  # the edge fine level only
     assert loc.matcher.features is None
+    from mapmatch_aerial.plugin import sample
+
+    s = sample(rng=0)
+    r = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    assert r.heading_source == "search" and r.extra["fine_stage"] == "off" and r.extra["fine"] is None
+    assert math.hypot(r.x - s.x, r.y - s.y) < 25.0
 
 
 def test_a_bad_case_file_is_one_line(tmp_path, capsys):

@@ -233,7 +233,7 @@ def run_cases(cases: list[dict[str, Any]], root: Path, *, prior: str = "compass"
         row.update({"status": "located", "error_m": err, "heading_error_deg": herr,
                     "confident": bool(res.confident), "confidence": float(res.confidence or 0.0),
                     "found": bool(res.found), "source": res.heading_source, "overlap": res.extra.get("overlap"),
-                    "fine": fine, "prior_source": s["prior_source"],
+                    "fine": fine, "fine_stage": res.extra.get("fine_stage"), "prior_source": s["prior_source"],
                     "wrong": bool(err > wrong[0] or herr > wrong[1])})
         for k in ("prior_offset_m", "prior_heading_error_deg"):
             if k in s:

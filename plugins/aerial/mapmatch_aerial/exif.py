@@ -17,6 +17,8 @@ gimbal pitch and roll are the camera's tilt and roll; the relative altitude is i
 the ground (the ground is taken at the take-off's level: a DEM does not change that, because
 absolute altitudes are often tens of metres off a DEM's datum — the fine stage fits the height
 anyway, and ``-O altitude_m=`` is there for an altitude the user trusts).
+A photo without a relative altitude (an aircraft's camera) keeps the ``camera.json`` height, or,
+with a DEM, gives its GPS altitude as the altitude above the DEM's datum.
 
 The intrinsics are not in the metadata (EXIF focal lengths describe the full sensor, not the
 picture's crop or resampling): they come from the user's ``camera.json``, whose height, tilt
@@ -200,7 +202,8 @@ def read_metadata(path: str | PathLike[str]) -> DroneMetadata:
     return DroneMetadata(**v, source=str(p))
 
 
-def photo_prior(metadata: DroneMetadata, camera: Any, *, frame: Any, radius_m: float | None = None) -> PhotoPrior:
+def photo_prior(metadata: DroneMetadata, camera: Any, *, frame: Any, radius_m: float | None = None,
+                dem: bool = False) -> PhotoPrior:
     """The priors of a photo on a map.
 
     Parameters
@@ -215,6 +218,9 @@ def photo_prior(metadata: DroneMetadata, camera: Any, *, frame: Any, radius_m: f
     radius_m : float, optional, keyword-only
         The prior window's half-size (default: three times the GPS accuracy the photo gives,
         at least 5 m, else :data:`DEFAULT_RADIUS_M`).
+    dem : bool, keyword-only
+        Whether the locate has a DEM: a photo without a relative altitude (an aircraft's) then
+        gives its GPS altitude as ``altitude_m`` above the DEM's datum.
 
     Raises
     ------
@@ -249,6 +255,9 @@ def photo_prior(metadata: DroneMetadata, camera: Any, *, frame: Any, radius_m: f
             raise MapmatchError(f"{m.source or 'the photo'} records a relative altitude of {m.relative_alt_m:g} m: "
                                 "not above its take-off point; give the height in camera.json without the flag")
         height = float(m.relative_alt_m)
+    elif dem and m.gps_alt_m is not None:
+        notes.append(f"no relative altitude recorded: the GPS altitude {m.gps_alt_m:g} m is the altitude above "
+                     "the DEM's datum")
     else:
         notes.append("no relative altitude recorded: the camera.json height_m is kept")
     try:
@@ -262,6 +271,8 @@ def photo_prior(metadata: DroneMetadata, camera: Any, *, frame: Any, radius_m: f
     heading = (heading + 180.0) % 360.0 - 180.0
     opts = {"prior_lat": float(m.lat), "prior_lon": float(m.lon), "prior_radius_m": float(radius_m),
             "heading_flip": True}
+    if m.relative_alt_m is None and dem and m.gps_alt_m is not None:
+        opts["altitude_m"] = float(m.gps_alt_m)
     return PhotoPrior(cam, float(heading), opts, m, notes)
 
 

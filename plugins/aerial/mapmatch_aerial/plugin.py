@@ -327,7 +327,8 @@ def image_prior(path: Any, *, camera: Any, options: dict[str, Any]) -> ImagePrio
         raise PluginError("--prior-from-exif needs --camera CAMERA.json for the intrinsics")
     src = open_map(options.get("map"), bands=options.get("bands"), crs=options.get("crs"),
                    allow_vrt=bool(options.get("allow_vrt", False)))
-    p = photo_prior(read_metadata(path), camera, frame=src.frame, radius_m=options.get("prior_radius_m"))
+    p = photo_prior(read_metadata(path), camera, frame=src.frame, radius_m=options.get("prior_radius_m"),
+                    dem=options.get("dem") is not None)
     return ImagePrior(p.camera, p.heading_deg, dict(p.options), list(p.notes))
 
 

@@ -175,6 +175,24 @@ def test_a_photo_located_from_its_own_exif_with_a_yaw_half_a_turn_off(brighton, 
     assert out["confident"] and out["fine"]["used"]
 
 
+def test_an_aircraft_photo_without_relative_altitude_takes_its_gps_altitude_with_a_dem():
+    frame = MapFile.open(need(NAIP_2016)).frame
+    lon, lat = frame.to_lonlat(488000.0, 5207000.0)
+    m = DroneMetadata.from_mapping({"lat": float(lat), "lon": float(lon), "gps_alt": 5400.0,
+                                    "flight_yaw_pitch_roll": [30.0, 0.0, 0.0]})
+    cam = {"width": 640, "height": 480, "fx": 500.0, "fy": 500.0, "cx": 319.5, "cy": 239.5, "height_m": 4900.0,
+           "tilt_deg": 90.0}
+    flat = photo_prior(m, cam, frame=frame)
+    assert "altitude_m" not in flat.options and flat.camera.height_m == 4900.0  # camera.json's height kept
+    assert any("camera.json height_m is kept" in n for n in flat.notes)
+    on_dem = photo_prior(m, cam, frame=frame, dem=True)
+    assert on_dem.options["altitude_m"] == 5400.0  # above the DEM's datum
+    # the airframe's yaw (a fixed camera), clockwise from true north → CCW from the grid's +x
+    conv = frame.convergence_deg(488000.0, 5207000.0)
+    assert on_dem.heading_deg == pytest.approx(90.0 - 30.0 + conv, abs=1e-6)
+    assert on_dem.options["prior_radius_m"] == 15.0
+
+
 def test_exif_priors_refuse_what_they_cannot_use(tmp_path, capsys):
     from PIL import Image
 

@@ -156,7 +156,7 @@ def case_camera(data: dict[str, Any]) -> Camera:
 
 
 def _setup(case: dict[str, Any], root: Path, *, prior: str, camera: str, compass_deg: float,
-           gen: np.random.Generator) -> dict[str, Any]:
+           gen: np.random.Generator, dem: bool = False) -> dict[str, Any]:
     """The camera, options, heading prior and truth a case is run and scored with."""
     from ..exif import DroneMetadata, photo_prior, read_metadata
     from ..plugin import open_map
@@ -184,7 +184,7 @@ def _setup(case: dict[str, Any], root: Path, *, prior: str, camera: str, compass
             raise MapmatchError(f"case {case['id']}: its photo records no GPS/yaw and the case has no prior_exif")
         meta, source = DroneMetadata.from_mapping(case["prior_exif"], source=f"{case['id']} prior_exif"), "case"
     frame = open_map(str(root / case["map"])).frame
-    p = photo_prior(meta, cam, frame=frame)
+    p = photo_prior(meta, cam, frame=frame, dem=dem)
     # the heading the recorded camera needs to look as the true one does
     heading_truth = yaw_alignment(R, p.camera.rotation(0.0)) if R is not None else float(truth["heading_deg"])
     gx, gy = frame.from_lonlat(meta.lon, meta.lat)
@@ -206,7 +206,8 @@ def run_cases(cases: list[dict[str, Any]], root: Path, *, prior: str = "compass"
         gen = np.random.default_rng([seed, i])
         row: dict[str, Any] = {"id": case["id"]}
         try:
-            s = _setup(case, root, prior=prior, camera=camera, compass_deg=compass_deg, gen=gen)
+            has_dem = dem not in ("none", "case") or (dem == "case" and bool(case.get("dem")))
+            s = _setup(case, root, prior=prior, camera=camera, compass_deg=compass_deg, gen=gen, dem=has_dem)
             opts = {"map": str(root / case["map"]), **s["options"], **(options or {})}
             if dem not in ("none", "case"):
                 opts["dem"] = dem

@@ -35,6 +35,8 @@ class AerialOptions:
     power: float = param(2.0, float, low=0.1, high=10.0, doc="eq. 8's exponent")
     beta: float = param(1.0, float, low=0.0, high=1.0, doc="edge-direction weight (0: plain eq. 8)")
     miss: float = param(-0.25, float, low=-1.0, high=0.0, doc="weight far from map edges (the paper: -1)")
+    unknown: float = param(0.0, float, low=-1.0, high=0.0,
+                           doc="weight where the map has no data and outside it (0: neither for nor against)")
     edge_keep: float = param(0.14, float, low=0.0, high=1.0, low_open=True, high_open=True,
                              doc="fraction of cells seeding edges")
     max_points: int = param(1000, int, low=16, high=100_000, doc="fine edge points used")

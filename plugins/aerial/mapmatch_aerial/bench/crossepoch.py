@@ -39,7 +39,8 @@ SUCCESS_DEG = 5.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
+    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0],
+                             epilog="real photos with known poses: mapmatch bench --plugin aerial --cases CASES.json (--cases --help)")
     ap.add_argument("--map", nargs="+", default=["demo"],
                     help="map GeoTIFF(s) (several: a success matrix; default: the built-in demo map)")
     ap.add_argument("--views-from", nargs="+",
@@ -329,7 +330,8 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ helpers
-_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "edge_keep", "map_straight", "crs", "allow_vrt")
+_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "unknown", "edge_keep", "map_straight", "crs",
+             "allow_vrt")
 
 
 def _map_opts(options: dict[str, Any]) -> dict[str, Any]:

@@ -456,7 +456,14 @@ class AerialMatcher:
                                                       "fine_stage": _stage(self.features, unverified, weak),
                                                       "fine": None if weak is None else {**weak.evidence(),
                                                                                          "used": False}},
-                               finish=self.finish)
+                               finish=self.finish, **self._trust())
+
+    def _trust(self) -> dict[str, float]:
+        """The calibration's flag threshold and protection radius (k σ of a confident answer's
+        position covariance, the map's diagonal for any other)."""
+        ext = self.ortho.raster.bounds
+        return {"confident_at": self.calibration.confident_at, "protection_k": self.calibration.protection_k,
+                "unbounded_m": float(np.hypot(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))}
 
     def _fit_answer(self, fit: FineFit, view: ViewPoints, level: int, coarse: list[Hypothesis], top: Any,
                     evals: int, t: list[float]) -> tuple[LocateResult, AerialTrace]:
@@ -486,7 +493,7 @@ class AerialMatcher:
                                covariance=cov, extra={"scale": float(k), "altitude_m": float(fit.height_m),
                                                       "overlap": overlap, "fine_stage": "used",
                                                       "fine": {**fit.evidence(), "used": True}},
-                               finish=self.finish)
+                               finish=self.finish, **self._trust())
 
     def _on_map(self, xy: np.ndarray) -> np.ndarray:
         r = self.ortho.raster

@@ -15,9 +15,13 @@ __all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH"]
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
 # κ = 25 is the covariance scale first fitted on the soccer bench, not yet refitted on
-# aerial views.
-CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
-                                                                 score_gain=20.0, relative=True))
+# aerial views. Confident from 0.8: on the integrity groups (`mapmatch bench --plugin aerial
+# --integrity --frames 12`, seeds 0 and 1) views of other places, prior windows that miss
+# and images of something else reach 0.77 at most, right answers one and seven years apart
+# 0.89–1.0 (one of 48 at 0.6).
+CALIBRATION = Calibration(kappa=25.0, confident_at=0.8,
+                          confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
+                                                     score_gain=20.0, relative=True))
 
 # Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw),
 # not yet refitted on flights.

@@ -58,10 +58,13 @@ def test_located_result_carries_uncertainty():
     from mapmatch_soccer_field.plugin import sample
 
     s = sample(rng=0)
-    r = Locator("soccer_field").locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    loc = Locator("soccer_field")
+    r = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
     C = r.covariance
     assert C.shape == (3, 3) and np.allclose(C, C.T) and np.all(np.linalg.eigvalsh(C) > 0)
-    assert 0.0 <= r.confidence <= 1.0 and r.confident == (r.confidence >= 0.5)
+    # confident from the integrity model's threshold (the plugin's calibration), not a fixed 0.5
+    at = loc.matcher.calibration.confident_at
+    assert 0.0 <= r.confidence <= 1.0 and r.confident == (r.confidence >= at)
     d = r.to_dict()
     assert len(d["covariance"]) == 3 and isinstance(d["confident"], bool)
 

@@ -29,7 +29,8 @@ def plugin_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", help="camera.json (required with your own images; without --image the "
                                     "built-in sample's camera)")
     p.add_argument("--map", dest="map_path", help="map file, for plugins that read one (aerial)")
-    p.add_argument("--field", help="field model of soccer_field: spl or kidsize")
+    p.add_argument("--field", help="field model of soccer_field: spl (9 × 6 m), spl2013 (6 × 4 m), kidsize, or a "
+                                    "field.toml / field.json of its dimensions")
     p.add_argument("--option", "-O", action="append", default=[], metavar="KEY=VALUE",
                    help="a plugin option (repeatable); VALUE is parsed as JSON when it can be")
 

@@ -45,14 +45,14 @@ def _check(args: argparse.Namespace) -> None:
         raise MapmatchError("give either --images or --bag, not both")
     if args.image is not None:
         raise MapmatchError("give either --image or a stream (--images, --bag), not both")
+    if args.debug_image is not None:
+        raise MapmatchError("--debug-image is for one --image, not a stream")
     if args.bag is not None and args.image_topic is None:
         raise MapmatchError("--bag needs --image-topic")
     if args.bag is None:
         for flag in ("image_topic", "odom_topic", "imu_topic", "camera_info_topic"):
             if getattr(args, flag) is not None:
                 raise MapmatchError(f"--{flag.replace('_', '-')} needs --bag")
-    if args.heading_deg is None and args.frame_data is None:
-        raise MapmatchError("--heading-deg (the compass prior) or --frame-data is required with a stream")
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
@@ -149,7 +149,8 @@ def cmd_stream(args: argparse.Namespace, reading: dict[str, Any]) -> int:
     config = loc.tracker_config(**options) if args.track else None  # checked before the first frame
     _note_placement(loc, extrinsics)
     engine = StreamLocator(loc, track=args.track, tracker_config=config, heading_deg=args.heading_deg,
-                           attitude=reading, seed=args.seed, frame_id=args.frame_id, extrinsics=extrinsics)
+                           attitude=reading, seed=args.seed, frame_id=args.frame_id, extrinsics=extrinsics,
+                           start=getattr(args, "start", None))
     sinks, closers = _sinks(args, stamped)
     total = failed = 0
     try:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from ..errors import MapmatchError
-from ..sensors import odometry_reading, timestamp_reading
+from ..sensors import head_reading, odometry_reading, timestamp_reading
 from .conventions import UNOBSERVED_VARIANCE
 from .frames import FrameInput
 from .poses import Extrinsics, compose_odometry
@@ -38,7 +38,7 @@ class StreamLocator:
         The tracker's options (default: the plugin's calibrated ones).
     heading_deg : float or None, keyword-only
         The compass prior of every frame without its own (with ``track``: of the first
-        frame, and of a lost track, only).
+        frame, and of a lost track, only); None: no compass.
     attitude : dict, keyword-only
         ``attitude_deg`` / ``attitude_sigma_deg`` for every frame (an IMU's fixed reading).
     seed : int, keyword-only
@@ -49,12 +49,16 @@ class StreamLocator:
         The camera on the robot: records' ``pose6`` is then the base's.
     unobserved : float, keyword-only
         The variance ``pose6`` gives z, roll and pitch.
+    start : str, sequence or None, keyword-only
+        With ``track``: where the track starts (``"own_half"``, a box, a start pose;
+        :func:`~mapmatch.tracking.start.start_region`), which tells the map's twins apart
+        without a compass. None: no such knowledge.
     """
 
     def __init__(self, locator: Any, *, track: bool = False, tracker_config: Any = None,
                  heading_deg: float | None = None, attitude: Mapping[str, Any] | None = None, seed: int = 0,
                  frame_id: str = "map", extrinsics: Extrinsics | None = None,
-                 unobserved: float = UNOBSERVED_VARIANCE) -> None:
+                 unobserved: float = UNOBSERVED_VARIANCE, start: Any = None) -> None:
         self.locator = locator
         self.heading_deg = heading_deg
         self.attitude = dict(attitude or {})
@@ -66,7 +70,7 @@ class StreamLocator:
         if track:
             from ..tracking import Tracker
 
-            self.tracker = Tracker(locator, config=tracker_config, rng=self.seed)
+            self.tracker = Tracker(locator, config=tracker_config, rng=self.seed, start=start)
         self._pending: tuple[float, float, float] | None = None  # odometry of failed frames, composed
 
     @property
@@ -107,10 +111,15 @@ class StreamLocator:
                 where["stamp"] = timestamp_reading(data["timestamp"])  # the log's clock, when the frame has none
             image = frame.image()
             kw = {**self.attitude, **{k: data[k] for k in ("attitude_deg", "attitude_sigma_deg") if k in data}}
+            yaw = 0.0
+            if data.get("head_deg") is not None:  # the head's joints turn the calibrated mount
+                if data.get("attitude_deg") is not None:
+                    raise MapmatchError(f"frame {frame.index}: give head_deg or attitude_deg, not both")
+                kw["attitude_deg"], yaw = head_reading(self.locator.camera, data["head_deg"])
+                if data.get("heading_deg") is not None:
+                    data["heading_deg"] = float(data["heading_deg"]) + yaw  # the body's compass → the camera's
             if self.tracker is None:
-                heading = data.get("heading_deg", self.heading_deg)
-                if heading is None:
-                    raise MapmatchError(f"frame {frame.index} has no compass reading (heading_deg) to locate with")
+                heading = data.get("heading_deg", self.heading_deg)  # None: no compass
                 res = self.locator.locate(image, heading_deg=heading, rng=(self.seed, frame.index), **kw)
             else:
                 # without a compass reading per frame the prior seeds the track and the track carries

@@ -79,8 +79,8 @@ def test_stream_errors_before_the_stream_exit_2(tmp_path, capsys):
     assert "no frames found" in capsys.readouterr().err
     assert main(["locate", "--track", "--heading-deg", "0"]) == 2
     assert "--track needs --images" in capsys.readouterr().err
-    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path)]) == 2  # empty directory, no compass
-    assert "--heading-deg" in capsys.readouterr().err
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(tmp_path)]) == 2
+    assert "no frames found" in capsys.readouterr().err  # an empty directory (no compass is no error)
 
 
 def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
@@ -105,8 +105,10 @@ def test_frame_data_gives_each_frame_its_readings(stream_dir, tmp_path, capsys):
     recs = _lines(capsys)
     assert _close(recs[0], poses[0]) and _close(recs[1], poses[1])  # an empty line: --heading-deg
     assert "north" in recs[2]["error"] and "heading" in recs[2]["error"]
-    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"), "--frame-data", str(log)]) == 1
-    assert "no compass reading" in _lines(capsys)[1]["error"]
+    assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"),
+                 "--frame-data", str(log)]) == 1
+    recs = _lines(capsys)  # a frame without a compass reading is searched over every heading
+    assert recs[1]["ambiguous"] == "symmetry" and "north" in recs[2]["error"]
     log.write_text(json.dumps(lines[0]) + "\n[1, 2]\n")
     assert main(["locate", "--camera", camera_file(tmp_path, "soccer_field"), "--images", str(d / "f?.png"), "--track", "--frame-data", str(log)]) == 1
     recs = _lines(capsys)
@@ -132,3 +134,25 @@ def test_video_stream(stream_dir, tmp_path, capsys):
     assert [r["index"] for r in recs] == [0, 1, 2]
     assert [r["stamp"] for r in recs] == pytest.approx([0.0, 0.1, 0.2])  # the container's clock
     assert "error" not in recs[0] and _close(recs[0], poses[0])
+
+
+@pytest.mark.parametrize("start, side", [("own_half", -1), ("opponent_half", 1), ("1.5,-0.8,160", 1)])
+def test_start_region_picks_the_twin_without_a_compass(stream_dir, capsys, start, side):
+    """No compass: the walk at (−1.5, 0.8) and its twin under the field's half turn fit alike;
+    ``--start`` (a half, or a start pose near the twin) decides which one is tracked."""
+    d, poses = stream_dir
+    assert main(["locate", "--camera", camera_file(d.parent, "soccer_field"), "--images", str(d / "f?.png"), "--track",
+                 "--start", start, "--seed", "1"]) == 0
+    recs = _lines(capsys)
+    assert len(recs) == 3
+    for r, (x, y, _) in zip(recs, poses):
+        assert math.hypot(r["x"] - side * -x, r["y"] - side * -y) < 0.3, (r["x"], r["y"])
+
+
+def test_start_region_errors_exit_2(stream_dir, capsys):
+    d, _ = stream_dir
+    cam = camera_file(d.parent, "soccer_field")
+    assert main(["locate", "--camera", cam, "--images", str(d / "f?.png"), "--start", "own_half"]) == 2
+    assert "it needs --track" in capsys.readouterr().err
+    assert main(["locate", "--camera", cam, "--images", str(d / "f?.png"), "--track", "--start", "left"]) == 2
+    assert "start region" in capsys.readouterr().err

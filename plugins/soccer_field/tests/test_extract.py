@@ -224,7 +224,7 @@ def test_default_preset_judges_carpet_per_block_in_the_global_look_only():
     from mapmatch.locator import Locator
 
     m = Locator("soccer_field", camera=CAM, preset="default").matcher
-    assert m.extractor.carpet_blocks == 16 and m.extractor.carpet_rise == 35.0
+    assert m.extractor.carpet_blocks == 16 and m.extractor.carpet_rise == 10.0 and m.extractor.carpet_fall == 10.0
     assert m.tracking_extractor.inner.carpet_blocks is None  # the tracked frames' look
     assert Locator("soccer_field", camera=CAM, preset="paper").matcher.extractor.carpet_blocks is None
 
@@ -242,3 +242,126 @@ def test_line_runs_take_any_integer_limit_and_truthy_masks():
         assert all(np.array_equal(a, b) for a, b in zip(line_runs(w, g, lim, 1), want))
     with pytest.raises(ValueError, match="limit has shape"):
         line_runs(np.zeros((3, 4), bool), np.zeros((3, 4), bool), np.ones(2, np.int16), 0)
+
+
+def test_yuv422_frames_are_read_as_the_nao_delivers_them():
+    from mapmatch.imageio import check_image, yuv422_to_bgr
+
+    img = _frame()
+    b, g, r = (img[:, :, i].astype(float) for i in range(3))
+    # BT.601 studio range, as a camera's YUYV 4:2:2 holds it: Y per pixel, U and V per pair
+    y = 16 + 0.257 * r + 0.504 * g + 0.098 * b
+    u = 128 - 0.148 * r - 0.291 * g + 0.439 * b
+    v = 128 + 0.439 * r - 0.368 * g - 0.071 * b
+    packed = np.empty((480, 640, 2), np.uint8)
+    packed[:, :, 0] = np.rint(y)
+    packed[:, 0::2, 1] = np.rint(u.reshape(480, 320, 2).mean(axis=2))
+    packed[:, 1::2, 1] = np.rint(v.reshape(480, 320, 2).mean(axis=2))
+    bgr = check_image(packed)
+    assert bgr.shape == img.shape and np.array_equal(bgr, yuv422_to_bgr(packed))
+    assert np.abs(bgr.astype(int) - img.astype(int)).mean() < 4  # the chroma halved, little else
+    a = LineExtractor.for_camera(CAM).extract(img).mask
+    b = LineExtractor.for_camera(CAM).extract(bgr).mask
+    assert (a & b).sum() > 0.95 * a.sum()
+
+
+def test_every_threshold_is_a_declared_option_reachable_from_the_locator(tmp_path):
+    from mapmatch.locator import Locator
+    from mapmatch_soccer_field.extract import describe_options
+
+    opts = {d["name"]: d for d in describe_options()}
+    assert {"min_channel_margin", "carpet_blocks", "boundary", "upright", "run_factor", "paint_max_sat"} <= set(opts)
+    assert opts["run_slack_px"]["unit"] == "px" and opts["line_width_m"]["unit"] == "m"
+    loc = Locator("soccer_field", camera=CAM, min_channel_margin=0.3, run_slack_px=4.0, cache=False)
+    assert loc.matcher.extractor.min_channel_margin == 0.3 and loc.matcher.extractor.run_slack_px == 4.0
+    # the tracked frames' half-size look counts pixels of the half-size image
+    assert loc.matcher.tracking_extractor.inner.run_slack_px == 2.0
+    cfg = tmp_path / "lines.toml"
+    cfg.write_text('min_channel_margin = 0.25\nboundary = "hull"\n', encoding="utf-8")
+    loc = Locator("soccer_field", camera=CAM, extractor=str(cfg), cache=False)
+    assert loc.matcher.extractor.min_channel_margin == 0.25 and loc.matcher.extractor.boundary == "hull"
+    with pytest.raises(MapmatchError, match="min_channel_margin must be a number in \\[0, 1\\]"):
+        Locator("soccer_field", camera=CAM, min_channel_margin=2.0, cache=False)
+    with pytest.raises(MapmatchError, match="has no option"):
+        Locator("soccer_field", camera=CAM, min_chanel_margin=0.3, cache=False)
+
+
+def test_carpet_tops_equal_the_column_scan():
+    from mapmatch_soccer_field.extract import _carpet_tops
+
+    def scan(green, gap):  # up each column from the bottom, until a gap longer than ``gap``
+        rows, cols = green.shape
+        out = []
+        for c in range(cols):
+            top, run = -1, 0
+            for r in range(rows - 1, -1, -1):
+                run = 0 if green[r, c] else run + 1
+                if run > gap:
+                    break
+                if green[r, c]:
+                    top = r
+            if top >= 0:
+                out.append((c, top))
+        return out
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        g = rng.random((30, 20)) < rng.uniform(0.3, 0.9)
+        gap = int(rng.integers(1, 6))
+        want = scan(g, gap)
+        got = _carpet_tops(g, gap)
+        assert [tuple(p) for p in got[:-2]] == want
+        if want:
+            assert got[-2:].tolist() == [[want[0][0], 29], [want[-1][0], 29]]
+
+
+def test_a_lone_rejected_block_grows_no_halo_a_region_does():
+    from mapmatch_soccer_field.extract import LineExtractor, RunLimits
+
+    w = np.zeros((20, 20), bool)   # blocks of 2 × 2 pixels
+    w[5, 5] = True                 # a lone block that fails the run test (where two lines cross)
+    w[14:18, 10:16] = True         # a region that fails it (a robot)
+    w[3, :] = w[12, :] = True      # two lines across the view, near each
+    vertical = np.zeros(20, np.int16)
+    vertical[[3, 12]] = 2          # only the lines' rows allow a run
+    limits = RunLimits(0, 2, vertical, np.zeros(20, np.int16))
+    white = (np.kron(w, np.ones((2, 2))) * 255).astype(np.uint8)
+    green = 255 - white
+    out = {m: LineExtractor._between_green(green, white, limits, 2, halo_min=m) > 0 for m in (1, 2, 3)}
+    line1, line2 = out[1][6:8], out[2][6:8]
+    assert not line1[:, 6:16].any() and line2.all()   # the lone block's halo (min 1) cut the first line
+    assert np.array_equal(out[2], out[3])             # the one-pass path for 2 equals the labelling
+    assert not out[2][24:26, 16:36].any() and out[2][24:26, :12].all()  # the region's halo cuts the second
+
+
+def test_paint_sat_ratio_refuses_a_sunlit_patch_and_keeps_the_lines_in_it():
+    """A patch of sun: the carpet there far brighter yet still green (saturation 0.66 of the
+    carpet's), a line crossing it brighter still and grey. With one level for the image the
+    patch passes as paint; refused above 0.6 of the carpet's saturation, only the line stays
+    (with carpet_blocks the cap holds in and beside the sunlit blocks only)."""
+    img = np.zeros((480, 640, 3), np.uint8)
+    img[:] = (40, 140, 40)  # carpet: saturation 181
+    img[120:360, 240:480] = (130, 250, 130)  # sunlit: saturation 122, min channel 130
+    img[236:244, :] = (205, 210, 205)
+    img[236:244, 240:480] = (245, 250, 245)  # the line in the sun
+    plain = LineExtractor(white_test="min_channel", open_px=0).extract(img).mask
+    capped = LineExtractor(white_test="min_channel", open_px=0, paint_sat_ratio=0.6).extract(img).mask
+    line = np.zeros_like(plain)
+    line[236:244, :] = True
+    assert plain[160:200, 280:440].all() and plain[236:244, 8:-8].all()
+    assert not capped[~line].any() and capped[236:244, 8:-8].all()
+    # a line's blurred rim away from the sun (0.7 of the carpet's saturation, bright enough for
+    # paint): refused by the cap over the whole image, kept when only the sunlit blocks are capped
+    img[400:404, 20:620] = (100, 200, 100)
+    whole = LineExtractor(white_test="min_channel", open_px=0, paint_sat_ratio=0.6).extract(img).mask
+    blocks = LineExtractor(white_test="min_channel", open_px=0, paint_sat_ratio=0.6, carpet_blocks=16).extract(img).mask
+    assert not whole[400:404, 40:600].any() and blocks[400:404, 40:600].all()
+    assert not blocks[160:200, 280:440].any() and blocks[236:244, 8:-8].all()
+    with pytest.raises(MapmatchError, match="paint_sat_ratio"):
+        LineExtractor(white_test="min_channel", paint_sat_ratio=1.5)
+
+
+def test_default_preset_caps_paint_saturation():
+    from mapmatch.locator import Locator
+
+    assert Locator("soccer_field", camera=CAM).matcher.extractor.paint_sat_ratio == 0.6

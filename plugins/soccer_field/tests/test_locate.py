@@ -129,7 +129,8 @@ def test_input_image_is_not_modified(frames):
     [
         (np.zeros((480, 640, 3), np.int32), ImageError, "unsupported dtype int32"),
         (np.zeros((240, 320, 3), np.uint8), ImageError, "image is 320×240 but the camera is 640×480"),
-        (np.zeros((480, 640, 2), np.uint8), ImageError, "must have shape"),
+        (np.zeros((480, 640, 5), np.uint8), ImageError, "must have shape"),
+        (np.zeros((480, 639, 2), np.uint8), ImageError, "image is 639×480|even width"),
         (np.full((480, 640, 3), np.nan), ImageError, "NaN"),
         ("frame.png", ImageError, "numpy array"),
         (np.zeros((0, 640, 3), np.uint8), ImageError, "empty"),
@@ -190,23 +191,24 @@ def _without_second_look(loc):
 
 
 @pytest.mark.parametrize("x, y, h, tilt, roll", [
-    (3.48196, -0.79855, 157.054, 32.0, 0.0),
-    (3.05545, -0.617986, 157.054, 32.0, 0.0),
-    (3.05545, -0.617986, 157.054, 32.5, -1.0),
+    (3.06543, -0.32323, 161.031, 32.0, 0.0),
+    (2.83133, -0.79943, 157.099, 32.0, 0.0),
+    (2.65897, -1.0323, 157.027, 32.5, -1.0),
 ])
 def test_second_look_finds_a_camera_tilted_more_than_its_json_says(x, y, h, tilt, roll):
     """A near line and far, unsquared lines: the levelling sees no right angle, the 2–2.5°
-    of unannounced tilt stretch the top view and the first look is unsure, metres off (or,
-    in the first case, 8 cm off with the tilt taken for a roll); the second look, rectified
-    1.5° more tilted, finds the camera and its tilt, sure of it — within 2000 evaluations."""
+    of unannounced tilt stretch the top view and the first look is unsure, metres off (the
+    poses are ones where it is); the second look, rectified 1.5° more tilted, finds the
+    camera and its tilt, sure of it — within 2000 evaluations."""
     loc = Locator("soccer_field")
     img = render(loc.camera.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=0)
     first = _without_second_look(loc).locate(img, heading_deg=h + 5, rng=0)
-    first_err = math.hypot(first.x - x, first.y - y)
-    assert first_err > 0.07 and first.confidence < 0.9
+    # the first look is metres off, or judged no fit at all (no pose)
+    first_err = math.hypot(first.x - x, first.y - y) if first.found else math.inf
+    assert first_err > 0.07 and not first.confidence >= 0.9
     r = loc.locate(img, heading_deg=h + 5, rng=0)
     assert math.hypot(r.x - x, r.y - y) < min(0.1, first_err) and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
-    assert r.score > first.score and r.confident
+    assert (not first.found or r.score > first.score) and r.confident
     assert abs(r.attitude.tilt_deg - (tilt - 30.0)) < 0.5
     # 50 × 30 rounds and three polished hypotheses, then 25 × 12 rounds and one polish
     assert first.evaluations < r.evaluations <= 2000

@@ -1,0 +1,131 @@
+"""Real NAO images (robocup_dnt2013): a camera calibrated on some images locates the others.
+
+The truth is the data set's: poses placed by hand (a few cm, a few degrees) and clicked field
+features. Skipped when ``../shared/data`` is not beside the repository.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator
+from mapmatch.errors import MapmatchError
+from mapmatch.testing import shared_data
+from mapmatch_soccer_field.bench.dnt import associated_landmarks, read_dnt
+from mapmatch_soccer_field.bench.real import (CALIBRATION_IMAGES, FIELD, RealConfig, calibrate_dnt, locate_static,
+                                              seen_camera, static_targets, track_walk)
+from mapmatch_soccer_field.field import field_model
+
+ROOT = shared_data(__file__) / "robocup_dnt2013"
+pytestmark = pytest.mark.skipif(not (ROOT / "index.csv").is_file(),
+                                reason=f"the real NAO images are not at {ROOT} (shared/data beside the repository)")
+
+
+@pytest.fixture(scope="module")
+def images():
+    return read_dnt(ROOT)
+
+
+@pytest.fixture(scope="module")
+def calibrated(images):
+    return calibrate_dnt(images, CALIBRATION_IMAGES)
+
+
+def test_the_data_set_is_read_whole(images):
+    sets = {s: sum(i.set == s for i in images) for s in ("static_qvga", "straightwalk", "triwalk")}
+    assert sets == {"static_qvga": 64, "straightwalk": 30, "triwalk": 38}
+    assert len(static_targets(images)) == 32
+    first = next(i for i in images if i.set == "static_qvga" and i.index == 1)
+    assert (first.x, first.y, first.heading_deg) == (0.0, 0.0, 0.0)
+    assert first.head_deg[0] == pytest.approx(np.degrees(-0.541544))
+    assert [k for k, _, _ in first.clicks] == list("XLLTTGGUU")
+
+
+def test_calibration_on_other_images_fits_their_lines(images, calibrated):
+    assert not set(CALIBRATION_IMAGES) & {i.name for i in static_targets(images)}
+    v, s = calibrated.values, calibrated.sigma
+    cam = seen_camera(calibrated.camera, static_targets(images))
+    # the README's camera: 0.45–0.5 m high, 10–15° down at the images' head pitch, fx ≈ 272 px
+    assert 0.44 <= v["height_m"] <= 0.52 and 10.0 <= cam.tilt_deg <= 16.0 and 255 <= v["focal_px"] <= 305
+    assert calibrated.line_median_m < 0.025 and calibrated.line_inliers > 0.9
+    assert s["tilt_deg"] < 1.0 and s["height_m"] < 0.03
+
+
+def test_the_calibrated_camera_reprojects_the_clicked_features(images, calibrated):
+    """Independent of the lines: the clicked features of the evaluated images, at their placed
+    poses, reproject within a placement's error (a few degrees: ~15 px at 272 px)."""
+    field = field_model(FIELD)
+    err = []
+    for img in static_targets(images):
+        cam = calibrated.camera.with_attitude(calibrated.camera.tilt_deg + img.head_deg[0], calibrated.camera.roll_deg)
+        for lm in associated_landmarks(img, field, calibrated.camera):
+            uv, _ = cam.project(np.array([[lm.x, lm.y, lm.z]]), x=img.x, y=img.y,
+                                heading_deg=img.heading_deg + img.head_deg[1])
+            err.append(float(np.hypot(*(uv[0] - (lm.u, lm.v)))))
+    assert len(err) > 150 and np.median(err) < 15.0
+
+
+def test_static_images_are_located_with_the_calibrated_camera(images, calibrated):
+    targets = static_targets(images)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = locate_static(loc, calibrated.camera, targets, compass=True)
+    rate = np.mean([r["ok"] for r in recs])
+    assert rate >= 0.9, [r["image"] for r in recs if not r["ok"]]
+    good = [r["pos_err_m"] for r in recs if r["ok"]]
+    assert np.median(good) < 0.12
+
+
+def test_without_a_compass_the_right_pose_or_its_twin_is_found(images, calibrated):
+    """No compass: every heading is searched; the placed pose is the answer, one of its
+    hypotheses, or the twin of one under the field's half turn."""
+    targets = static_targets(images)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = locate_static(loc, calibrated.camera, targets, compass=False)
+    assert np.mean([r["up_to_symmetry"] for r in recs]) >= 0.9, [r["image"] for r in recs if not r["ok"]]
+
+
+def test_the_straight_walk_is_tracked_with_noisy_odometry(images, calibrated):
+    """The walk along the x axis: the first frame with the placed heading as its compass, the
+    others with odometry from the placed poses' differences plus noise (the end of the walk,
+    past the goal's penalty area, sees no line: not every frame holds)."""
+    targets = static_targets(images)
+    seq = sorted((i for i in images if i.set == "straightwalk"), key=lambda i: i.index)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0)
+    assert len(recs) == 30 and np.mean([r["ok"] for r in recs[:25]]) >= 0.9
+    assert np.median([r["pos_err_m"] for r in recs if r["ok"]]) < 0.2
+
+
+def test_the_real_bench_states_its_options_and_refuses_a_bad_frame_time(tmp_path):
+    cfg = RealConfig(root=ROOT, out=tmp_path, options={"min_extent_px": 5}, frame_s=0.5)
+    assert cfg.command().endswith("-O min_extent_px=5 --frame-s 0.5")
+    with pytest.raises(MapmatchError, match="frame_s"):
+        RealConfig(root=ROOT, frame_s=0.0)
+
+
+def test_head_angles_per_frame_turn_the_calibrated_mount(images, calibrated, tmp_path, capsys):
+    """``--frame-data`` with each frame's head pitch and yaw and a camera.json of the mount (the
+    camera at head angles zero, 45° down): the images, taken 31° above it, are located; the
+    same mount without the head angles is 31° off and mostly wrong."""
+    import json
+    import math
+
+    from mapmatch.cli import main
+
+    picked = static_targets(images)[::4]
+    for k, img in enumerate(picked):
+        (tmp_path / f"f{k}.png").symlink_to(img.path)
+    (tmp_path / "mount.json").write_text(json.dumps(calibrated.camera.to_dict()))
+
+    def located(rows):
+        (tmp_path / "frames.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        main(["locate", "--images", str(tmp_path / "f?.png"), "--camera", str(tmp_path / "mount.json"),
+              "--field", FIELD, "--frame-data", str(tmp_path / "frames.jsonl"), "--json"])
+        recs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+        return [("error" not in r and r.get("x") is not None and math.hypot(r["x"] - i.x, r["y"] - i.y) <= 0.3
+                 and abs((r["heading_deg"] - i.heading_deg + 180) % 360 - 180) <= 15) for r, i in zip(recs, picked)]
+
+    with_head = located([{"heading_deg": i.heading_deg, "head_deg": list(i.head_deg)} for i in picked])
+    without = located([{"heading_deg": i.heading_deg} for i in picked])
+    assert sum(with_head) >= 6 and sum(without) <= 3, (with_head, without)

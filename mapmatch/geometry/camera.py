@@ -35,7 +35,9 @@ __all__ = [
 ]
 
 _REQUIRED = ("width", "height", "fx", "fy", "cx", "cy", "height_m", "tilt_deg")
-_OPTIONAL = ("dist", "roll_deg")
+_OPTIONAL = ("dist", "roll_deg", "height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg")
+# how well the told height and attitude are known: 1-σ, optional, never negative
+_SIGMAS = ("height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg")
 _B = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
@@ -148,6 +150,11 @@ class Camera:
         Rotation about the optical axis, degrees.
     dist : tuple of float or None
         OpenCV distortion coefficients ``(k1, k2, p1, p2[, k3 ...])``; ``None`` for none.
+    height_sigma_m, tilt_sigma_deg, roll_sigma_deg : float or None
+        1-σ of ``height_m`` (metres), ``tilt_deg`` and ``roll_deg`` (degrees) as told: how
+        well the aircraft knows them (a barometer over uneven ground, a gimbal's IMU). A
+        matcher that estimates them with the pose starts from the told values and pays for
+        leaving them by these; None: the matcher's own default, 0: exact.
     turned : bool
         Not a ``camera.json`` key: set by :meth:`with_attitude` for a camera whose attitude
         was corrected past nadir (tilt beyond 90°). Such a camera is stored as its
@@ -173,6 +180,9 @@ class Camera:
     tilt_deg: float
     roll_deg: float = 0.0
     dist: tuple[float, ...] | None = field(default=None)
+    height_sigma_m: float | None = None
+    tilt_sigma_deg: float | None = None
+    roll_sigma_deg: float | None = None
     turned: bool = False
 
     def __post_init__(self) -> None:
@@ -204,7 +214,8 @@ class Camera:
             values[k] = int(values[k])
         roll = _number("roll_deg", data.get("roll_deg", 0.0))
         dist = _dist(data.get("dist"))
-        return cls(**values, roll_deg=roll, dist=dist)
+        sigmas = {k: _number(k, data[k]) for k in _SIGMAS if data.get(k) is not None}
+        return cls(**values, roll_deg=roll, dist=dist, **sigmas)
 
     @classmethod
     def from_file(cls, path: str | PathLike[str]) -> "Camera":
@@ -246,6 +257,7 @@ class Camera:
         }
         if self.dist is not None:
             out["dist"] = list(self.dist)
+        out.update({k: getattr(self, k) for k in _SIGMAS if getattr(self, k) is not None})
         return out
 
     def with_(self, **changes: Any) -> "Camera":
@@ -565,6 +577,10 @@ def _validate(cam: Camera) -> None:
         raise CameraError(f"camera height_m must be positive, got {cam.height_m}")
     if not -90.0 < cam.tilt_deg <= 90.0:
         raise CameraError(f"camera tilt_deg must be in (-90, 90], got {cam.tilt_deg}")
+    for k in _SIGMAS:
+        v = getattr(cam, k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
+            raise CameraError(f"camera key '{k}' must be a finite number ≥ 0, got {v!r}")
     if not isinstance(cam.turned, bool):
         raise CameraError(f"camera 'turned' must be True or False, got {cam.turned!r}")
     if cam.dist is not None:

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..errors import NoFeaturesError
+from ..errors import MapError, NoFeaturesError
 from ..geometry import Camera
 from ..grid import MapGrid
 from . import _kernels as kernels
@@ -55,19 +55,33 @@ class AttitudeFitness:
         attitude throws towards the horizon).
     point_weights : ndarray, shape (m,), optional, keyword-only
         Per-point weights.
+    pad : int or None, keyword-only
+        Cells of padding of the rasters read (None: :func:`padding_cells`, enough for every
+        point within range). Points beyond a smaller padding read its border: the
+        ``outside`` weight, and the distance there.
+    distance : ndarray, shape (rows + 2·pad, cols + 2·pad), optional, keyword-only
+        The distance field (metres, padded by ``pad``) the polish reads instead of the
+        grid's centre-line distances (:meth:`~mapmatch.grid.MapGrid.distance_padded`): e.g.
+        the distance to thin edges that need no skeleton.
     """
 
     dims = 6
 
     def __init__(self, grid: MapGrid, camera: Camera, uv: np.ndarray, *, max_range_m: float = 6.0,
-                 point_weights: np.ndarray | None = None) -> None:
+                 point_weights: np.ndarray | None = None, pad: int | None = None,
+                 distance: np.ndarray | None = None) -> None:
         uv = np.asarray(uv, float).reshape(-1, 2)
         if len(uv) == 0:
             raise NoFeaturesError("no feature pixel to re-project")
         self._rays_ct = camera_rays(camera, uv)
         self.grid, self.camera = grid, camera
         self.max_range_m = max_range_m
-        self._pad = padding_cells(grid, max_range_m)
+        self._pad = padding_cells(grid, max_range_m) if pad is None else int(pad)
+        if distance is not None:
+            want = (grid.weights.shape[0] + 2 * self._pad, grid.weights.shape[1] + 2 * self._pad)
+            if np.shape(distance) != want:
+                raise MapError(f"distance field of shape {np.shape(distance)}, expected {want} (pad {self._pad})")
+        self._distance = distance
         self._w = grid.padded(self._pad)
         self._pw = None if point_weights is None else np.asarray(point_weights, float) / np.sum(point_weights)
         self.n_points = len(uv)
@@ -132,7 +146,10 @@ class AttitudeFitness:
 
     @property
     def distance_field(self) -> np.ndarray:
-        """The grid's padded distance field the polish reads, metres (float32, read-only)."""
+        """The padded distance field the polish reads, metres (float32, read-only): the one
+        given, else the grid's."""
+        if self._distance is not None:
+            return self._distance
         return self.grid.distance_padded(self._pad)
 
 

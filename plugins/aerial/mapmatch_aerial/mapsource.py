@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+import cv2
 import numpy as np
 
 from mapmatch.bench.progress import progress
@@ -120,6 +121,7 @@ class OrthoMap:
         self._edges: EdgeField | None = None
         self._grid: MapGrid | None = None
         self._key: dict[str, Any] | None = None
+        self._distances: dict[int, np.ndarray] = {}
 
     @property
     def cell_m(self) -> float:
@@ -184,6 +186,24 @@ class OrthoMap:
                                  meta={"name": self.raster.name, "crs": self.raster.frame.name,
                                        "map_crs": self.raster.frame.source_name, **self.raster.meta})
         return self._grid
+
+    def edge_distance(self, pad: int) -> np.ndarray:
+        """Distance from every fine cell to the nearest fine edge cell, metres, rows growing
+        with +y (as :meth:`grid`), padded by ``pad`` cells of a distance beyond any weight's
+        reach (a point off the map pulls no way). Built once (or read back from the cache);
+        float32, read-only. The edges are thin already: no skeleton is needed."""
+        if pad not in self._distances:  # two threads may both build it: harmless, the same array
+            def build() -> dict[str, np.ndarray]:
+                src = np.where(self.edges.mask[::-1], 0, 255).astype(np.uint8)
+                d = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+                return {"distance": (d * self.cell_m).astype(np.float32)}
+
+            d = self._cached({"part": "edge_distance"}, build)["distance"]
+            far = 4.0 * self.weights.max_d * self.cell_m
+            a = np.pad(np.minimum(d, far), int(pad), constant_values=far).astype(np.float32)
+            a.setflags(write=False)
+            self._distances[pad] = a
+        return self._distances[pad]
 
     def coarse_factor(self, footprint_m: float, *, cells_across: float = 45.0, lo: int = 2, hi: int = 4) -> int:
         """Coarse level factor so that the camera's footprint spans about ``cells_across`` cells."""

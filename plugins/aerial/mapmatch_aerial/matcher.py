@@ -30,9 +30,11 @@ from mapmatch.search import (OptimiseResult, clip_box, grid_peaks, heading_latti
                              separated_peaks)
 from mapmatch.uncertainty import Calibration, peak_covariance
 
+from .camerafit import CameraPolish, CameraPrior
+from .coarse import Lattice, SweepSearch, pooled
 from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
-from .tuning import CALIBRATION
+from .tuning import CALIBRATION, POLISH
 from .footprint import footprint
 from .outputs import feature
 from .topview import GroundWarp
@@ -50,8 +52,9 @@ class SearchSettings:
         Headings within ± this of the prior are searched (180 = all).
     heading_step_deg : float
         Heading lattice of the coarse scan.
-    scale_range : float
-        Relative altitude error searched, e.g. 0.2 for ±20 % (0 = altitude trusted).
+    scale_range : float or None
+        Relative altitude error searched, e.g. 0.2 for ±20 % (0 = altitude trusted; None:
+        two σ of the camera's height, :class:`~mapmatch_aerial.camerafit.CameraPrior`).
     scale_step : float
         Scale lattice of the coarse scan.
     candidates : int
@@ -76,11 +79,22 @@ class SearchSettings:
         (0 = all equal): straight roads and field boundaries outlast winding shorelines.
     straight_floor : float
         The weight of the least straight points.
+    sweep : int
+        The global search sweeps a level this many times coarser than the coarse one, with
+        lattices this many times coarser, and checks its peaks at the coarse level
+        (:mod:`~mapmatch_aerial.coarse`); 1: the coarse level's scan alone.
+    sweep_peaks : int
+        Distinct sweep peaks checked at the coarse level (twice as many without a compass).
+    polish : bool
+        When the camera is not exact (its prior, :class:`~mapmatch_aerial.camerafit.CameraPrior`),
+        the fine search is the camera polish from each coarse peak: the pose with the
+        camera's tilt, roll and height (:class:`~mapmatch_aerial.camerafit.CameraPolish`).
+        False: the fine swarm with the told camera.
     """
 
     heading_range_deg: float = 15.0
     heading_step_deg: float = 3.0
-    scale_range: float = 0.0
+    scale_range: float | None = None
     scale_step: float = 0.05
     candidates: int = 2
     candidate_ratio: float = 0.85
@@ -92,6 +106,9 @@ class SearchSettings:
     refine_rounds: int = 8
     straight: float = 2.0
     straight_floor: float = 0.2
+    sweep: int = 2
+    sweep_peaks: int = 4
+    polish: bool = True
 
 
 @dataclass
@@ -125,6 +142,9 @@ class AerialMatcher:
         Adds plugin extras (lat, lon, ...) to the result.
     calibration : Calibration
         Covariance scale and confidence model (:data:`~mapmatch_aerial.tuning.CALIBRATION`).
+    prior : CameraPrior or None
+        How well the camera's height, tilt and roll are known (None: from ``camera.json``'s
+        σ keys and the defaults, :meth:`CameraPrior.of`).
     """
 
     camera: Camera
@@ -134,6 +154,7 @@ class AerialMatcher:
     coarse_factor: int | None = None
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
     calibration: Calibration = CALIBRATION
+    prior: CameraPrior | None = None
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -152,10 +173,21 @@ class AerialMatcher:
         self.coarse_warp = None
         if not self.ortho.pool:
             self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
-        self.ortho.prepare([1, self.coarse_factor])  # build the pyramid now, not in the first locate
+        if self.prior is None:
+            self.prior = CameraPrior.of(self.camera)
+        self.scale_range = s.scale_range if s.scale_range is not None else self.prior.scale_range
+        # the exhaustive optimiser scans the coarse level itself (the reference), no sweep
+        self.sweep_factor = self.coarse_factor * s.sweep if s.sweep > 1 and not self._exhaustive else None
+        self.ortho.prepare([1, self.coarse_factor] + ([self.sweep_factor] if self.sweep_factor else []))
         self.grid = self.ortho.grid()
         self.bounds = self._bounds()
         self.max_range_m = rng_m
+        self.polisher = CameraPolish(self.ortho, self.camera, self.prior, max_range_m=rng_m) \
+            if s.polish and not self.prior.exact else None
+
+    @property
+    def _exhaustive(self) -> bool:
+        return getattr(self.optimiser, "name", "") == "exhaustive"
 
     @property
     def capabilities(self) -> Capabilities:
@@ -173,11 +205,12 @@ class AerialMatcher:
         return self
 
     def with_camera(self, camera: Camera) -> "AerialMatcher":
-        """The same map and settings for another camera (altitude or attitude changed)."""
-        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration)
+        """The same map, settings and camera prior for another camera (altitude or attitude changed)."""
+        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
+                             self.prior)
 
     # ------------------------------------------------------------------ API
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
                attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run` (no attitude reading is taken:
         the capabilities say so)."""
@@ -185,7 +218,7 @@ class AerialMatcher:
             raise MapError("the aerial matcher takes no attitude reading")
         return self.run(image, heading_deg=heading_deg, rng=rng)[0]
 
-    def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def run(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
             record: bool = False, box: np.ndarray | None = None) -> tuple[LocateResult, AerialTrace]:
         """Locate the camera in one image.
 
@@ -193,8 +226,9 @@ class AerialMatcher:
         ----------
         image : ndarray, shape (height, width[, 3])
             BGR uint8 camera image (pure black pixels count as no data).
-        heading_deg : float, keyword-only
-            Compass prior, degrees counter-clockwise from east (+x).
+        heading_deg : float or None, keyword-only
+            Compass prior, degrees counter-clockwise from east (+x); headings within
+            ``heading_range_deg`` of it are searched. None: no compass, every heading.
         rng : seed or Generator, keyword-only
             Randomness of the optimiser.
         record : bool, keyword-only
@@ -211,17 +245,26 @@ class AerialMatcher:
         ------
         ImageError, NoFeaturesError
         """
-        prior = finite_heading(heading_deg)
+        prior = None if heading_deg is None else finite_heading(heading_deg)
         gen = np.random.default_rng(rng)
         t = [time.perf_counter()]
         img = check_image(image, self.camera)
-        fine, coarse_pts = self._view_points(img)
+        every, coarse_pts = self._view_points(img)
+        fine = every.subsample(self.settings.max_points)
         t.append(time.perf_counter())
-        coarse, coarse_evals = self._coarse(coarse_pts, prior, self.bounds if box is None else self._clip(box))
+        bounds = self.bounds if box is None else self._clip(box)
+        if self.sweep_factor is None:
+            coarse, coarse_evals = self._coarse(coarse_pts, prior, bounds)
+        else:
+            coarse, coarse_evals = self._sweep(coarse_pts, prior, bounds)
         t.append(time.perf_counter())
-        best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        correction, opt = None, None
+        if self.polisher is None:
+            best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
+            best, fit, correction, evals = self._polished(every.subsample(POLISH["points"]), coarse)
         t.append(time.perf_counter())
-        res = self._result(best, evals + coarse_evals, fit.view, coarse, t, fit)
+        res = self._result(best, evals + coarse_evals, fit.view, coarse, t, fit, correction)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fit, opt, coarse)
@@ -236,6 +279,7 @@ class AerialMatcher:
             raise MapError("the prior window lies outside the map") from None
 
     def _view_points(self, img: np.ndarray) -> tuple[ViewPoints, ViewPoints]:
+        """Every fine edge point of the view, and the points pooled to the coarse cell."""
         tv = self.warp.warp(img)
         e = self.ortho.extractor.extract(tv.data, tv.valid)
         pts, th, st = e.points()
@@ -255,8 +299,8 @@ class AerialMatcher:
         _, first = np.unique(key[order], axis=0, return_index=True)
         sel = order[np.sort(first)]
         if self.coarse_warp is not None:
-            return fine.subsample(self.settings.max_points), self._unpooled(img)
-        return fine.subsample(self.settings.max_points), ViewPoints(xy[sel], fine.theta[sel], wt[sel])
+            return fine, self._unpooled(img)
+        return fine, ViewPoints(xy[sel], fine.theta[sel], wt[sel])
 
     def _unpooled(self, img: np.ndarray) -> ViewPoints:
         """Coarse points from edges of the image warped at the coarse cell (no pooling)."""
@@ -271,12 +315,29 @@ class AerialMatcher:
             wt = self.settings.straight_floor + e.straightness()[r, c].astype(np.float64) ** self.settings.straight
         return ViewPoints(tv.cell_to_ground(pts), th.astype(np.float64), wt)
 
-    def _headings(self, prior: float) -> np.ndarray:
+    def _headings(self, prior: float | None, step: float | None = None) -> np.ndarray:
         s = self.settings
-        return heading_lattice(prior, s.heading_range_deg, s.heading_step_deg)
+        step = s.heading_step_deg if step is None else step
+        if prior is None:  # no compass: the whole circle
+            return heading_lattice(0.0, 180.0, step)
+        return heading_lattice(prior, s.heading_range_deg, step)
 
-    def _scales(self) -> np.ndarray:
-        return scale_lattice(self.settings.scale_range, self.settings.scale_step)
+    def _scales(self, step: float | None = None) -> np.ndarray:
+        return scale_lattice(self.scale_range, self.settings.scale_step if step is None else step)
+
+    def _sweep(self, view: ViewPoints, prior: float | None, bounds: np.ndarray) -> tuple[list[Hypothesis], int]:
+        """The global search through the sweep level (:class:`~mapmatch_aerial.coarse.SweepSearch`)."""
+        s = self.settings
+        k = s.sweep
+        search = SweepSearch(self.ortho.level(self.sweep_factor), self.ortho.level(self.coarse_factor),
+                             peaks=max(s.sweep_peaks * (2 if prior is None else 1), s.candidates), keep=s.candidates,
+                             separation_m=s.separation_m,
+                             scale_limits=(1.0 - self.scale_range, 1.0 + self.scale_range))
+        searched = self.scale_range > 0
+        lattice = Lattice(self._headings(prior, k * s.heading_step_deg), self._scales(k * s.scale_step),
+                          k * s.heading_step_deg, k * s.scale_step if searched else 0.0)
+        fine = Lattice(lattice.headings[:0], lattice.scales[:0], s.heading_step_deg, s.scale_step if searched else 0.0)
+        return search.run(pooled(view, self.ortho.level(self.sweep_factor).cell_m), view, lattice, fine, bounds)
 
     def _clip(self, box: np.ndarray) -> np.ndarray:
         return clip_box(box, self.bounds, error=MapError)
@@ -302,7 +363,7 @@ class AerialMatcher:
                            attitude=AttitudeCorrection(height_scale=float(r[4]))) for r in keep], evals
 
     def _dense(self, level: LevelMap, view: ViewPoints, heading: float, box, scale: float) -> np.ndarray:
-        if getattr(self.optimiser, "name", "") != "exhaustive":
+        if not self._exhaustive:
             return level.dense(view, heading, box, scale)
         # the core exhaustive optimiser, one heading at a time, through its dense path
         obj = _DenseObjective(level, view, heading, box, scale)
@@ -313,7 +374,7 @@ class AerialMatcher:
               record: bool) -> tuple[tuple[float, ...], OrientedFitness, OptimiseResult, int]:
         s = self.settings
         level = self.ortho.level(1)
-        search_scale = s.scale_range > 0
+        search_scale = self.scale_range > 0
         fit = OrientedFitness(level, view, heading_deg=None, scale=search_scale)
         cc = self.ortho.cell_m * self.coarse_factor
         step = np.array([self.ortho.cell_m, self.ortho.cell_m, 0.25] + ([0.01] if search_scale else []))
@@ -326,7 +387,7 @@ class AerialMatcher:
             half = np.array([1.5 * cc, 1.5 * cc, s.heading_step_deg] + ([s.scale_step] if search_scale else []))
             lo, hi = centre - half, centre + half
             if search_scale:  # never beyond the altitude error the user allowed
-                lo[3], hi[3] = max(lo[3], 1.0 - s.scale_range), min(hi[3], 1.0 + s.scale_range)
+                lo[3], hi[3] = max(lo[3], 1.0 - self.scale_range), min(hi[3], 1.0 + self.scale_range)
             box = np.column_stack([lo, hi])
             opt = self._optimise(fit, box, centre, gen, record, step)
             x1, f1, n = pattern_search(fit, opt.x, opt.value, lo, hi, step * 2, s.refine_rounds)
@@ -360,19 +421,66 @@ class AerialMatcher:
         conf = cal.confidence(float(coarse[0].score), None if rival is None else float(rival))
         return cov, conf
 
+    def _polished(self, view: ViewPoints, coarse: list[Hypothesis]
+                  ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
+        """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
+        of the best; the best by the fine score (eq. 11 with direction) of the view as its
+        corrected camera sees it.
+
+        Returns
+        -------
+        best : tuple
+            ``(x, y, heading, score)``.
+        fit : OrientedFitness
+            The fitness of the answer's view.
+        correction : ndarray, shape (3,)
+            ``(Δtilt, Δroll, height scale)``.
+        evaluations : int
+
+        Raises
+        ------
+        NoFeaturesError
+            When every corrected camera loses the view's points.
+        """
+        best, evals = None, 0
+        for peak in coarse:
+            if peak.score < self.settings.candidate_ratio * coarse[0].score:
+                continue
+            k = peak.attitude.height_scale if peak.attitude is not None else 1.0
+            pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]))
+            seen = self.polisher.corrected_view(view, pose[3:])
+            evals += n + 1
+            if len(seen) < self.settings.min_points:
+                continue
+            cfit = OrientedFitness(self.ortho.level(1), seen, heading_deg=None)
+            score = float(cfit(pose[None, :3])[0])
+            if best is None or score > best[0][-1]:
+                best = ((float(pose[0]), float(pose[1]), float(pose[2]), score), cfit, pose[3:].copy())
+        if best is None:
+            raise NoFeaturesError("the view's edges leave the ground under every camera the polish tried")
+        return best[0], best[1], best[2], evals
+
     def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
-                fit: Any) -> LocateResult:
+                fit: Any, correction: np.ndarray | None = None) -> LocateResult:
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
         timings = {"extract": t[1] - t[0], "ipm": 0.0, "heading": 0.0, "optimise": t[3] - t[1],
                    "coarse": t[2] - t[1], "fine": t[3] - t[2], "total": t[3] - t[0]}
         cov, conf = self._uncertainty(fit, best, coarse)
-        return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1])), evaluations=evals,
-                               source="search", n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
+        tilt, roll = self.camera.attitude_deg
+        att = None
+        if correction is not None:
+            k = float(correction[2])
+            att = AttitudeCorrection(float(correction[0]), float(correction[1]), k)
+            tilt, roll = tilt + att.tilt_deg, roll + att.roll_deg
+        extra = {"scale": float(k), "altitude_m": float(self.camera.height_m * k), "tilt_deg": float(tilt),
+                 "roll_deg": float(roll)}
+        return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1]), attitude=att),
+                               evaluations=evals, source="search", n_points=len(view),
+                               optimiser=getattr(self.optimiser, "name", ""),
                                timings_ms={n: 1000.0 * v for n, v in timings.items()},
                                second=coarse[1] if len(coarse) > 1 else None, confidence=conf, covariance=cov,
-                               extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k)},
-                               finish=self.finish)
+                               extra=extra, finish=self.finish)
 
 
 class _DenseObjective:

@@ -71,6 +71,8 @@ def feature(res: LocateResult, *, camera: Camera, frame: MapFrame, max_range_m: 
         raise MapError("GeoJSON needs latitude/longitude; this map has a local frame (crs=local)")
     k = float(res.extra.get("scale", 1.0))
     cam = camera.with_(height_m=float(res.extra.get("height_above_ground_m", camera.height_m * k)))
+    if "tilt_deg" in res.extra:  # the attitude the matcher estimated with the pose
+        cam = cam.with_attitude(float(res.extra["tilt_deg"]), float(res.extra.get("roll_deg", 0.0)))
     reach = 3.0 * cam.height_m if max_range_m is None else max_range_m
     fp = outline(cam, x=res.x, y=res.y, heading_deg=res.heading_deg, max_range_m=reach)
     geoms: list[dict[str, Any]] = [{"type": "Point", "coordinates": _lonlat(frame, [[res.x, res.y]])[0]}]

@@ -15,6 +15,7 @@ from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
 from .features import EdgeExtractor
 from .footprint import outline
 from .georef import GeoRaster, MapFile
+from .camerafit import SEARCH_SIGMAS, CameraPrior
 from .mapsource import OrthoMap, WeightSettings, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
 from .outputs import result_extras
@@ -41,7 +42,10 @@ OPTIONS: dict[str, str] = {
     "coarse_factor": "coarse search cell in fine cells, 2-8 (default: from the camera footprint)",
     "heading_range_deg": "search headings within ± this of the prior (default 15; 180 = all)",
     "heading_step_deg": "coarse heading lattice, degrees (default 3)",
-    "scale_range": "search the altitude error too, e.g. 0.2 for ±20 % (default 0: off)",
+    "scale_range": "altitude error searched, e.g. 0.2 for ±20 % (default: 2.5 σ of the height; 0: trusted)",
+    "height_sigma_m": "1-σ of the camera's height, metres (default: camera.json's, else 7.5 % of the height; 0: exact)",
+    "tilt_sigma_deg": "1-σ of the camera's tilt, degrees (default: camera.json's, else 1.5; 0: exact)",
+    "roll_sigma_deg": "1-σ of the camera's roll, degrees (default: camera.json's, else 1.5; 0: exact)",
     "candidates": "coarse peaks refined at the fine level (default 2)",
     "prior_x": "prior window centre x, working frame metres (with prior_y, prior_radius_m)",
     "prior_y": "prior window centre y, working frame metres",
@@ -103,7 +107,10 @@ def build_matcher(
     coarse_factor: int | None = None,
     heading_range_deg: float = 15.0,
     heading_step_deg: float = 3.0,
-    scale_range: float = 0.0,
+    scale_range: float | None = None,
+    height_sigma_m: float | None = None,
+    tilt_sigma_deg: float | None = None,
+    roll_sigma_deg: float | None = None,
     candidates: int = 2,
     prior_x: float | None = None,
     prior_y: float | None = None,
@@ -134,6 +141,10 @@ def build_matcher(
     if preset not in PRESETS:
         raise PluginError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     cam = load_camera(camera)
+    camera_prior = CameraPrior.of(cam, height_sigma_m=height_sigma_m, tilt_sigma_deg=tilt_sigma_deg,
+                                  roll_sigma_deg=roll_sigma_deg)
+    if scale_range is None:
+        scale_range = camera_prior.scale_range
     _check_numbers(heading_range_deg=heading_range_deg, heading_step_deg=heading_step_deg,
                    scale_range=scale_range, max_d=max_d, power=power, edge_keep=edge_keep)
     if altitude_m is not None and dem is None:
@@ -151,7 +162,8 @@ def build_matcher(
                         or prior[1, 0] >= ext[1, 1]:
                     raise MapError(f"the prior window lies outside the map (x {ext[0, 0]:.1f}…{ext[0, 1]:.1f}, "
                                    f"y {ext[1, 0]:.1f}…{ext[1, 1]:.1f} in {source.frame.name})")
-                window = read_window(prior, cam, cell_m=cell, scale_range=scale_range)
+                window = read_window(prior, cam, cell_m=cell, scale_range=scale_range,
+                                     shift_m=camera_prior.shift_m(cam, sigmas=SEARCH_SIGMAS))
             raster = source.read(cell_m=cell, bounds=window)
         else:
             raster = source if cell_m is None else source.resampled(float(cell_m))
@@ -167,7 +179,7 @@ def build_matcher(
     opt = make_optimiser(**PRESETS[preset].get(optimiser, {}))
     frame = ortho.raster.frame
     matcher = AerialMatcher(cam, ortho, opt, settings, coarse_factor=coarse_factor,
-                            finish=lambda res: result_extras(frame, res))
+                            finish=lambda res: result_extras(frame, res), prior=camera_prior)
     if dem is None:
         return matcher
     terrain = Terrain.read(dem, frame, bounds=ortho.raster.bounds if window is None else window,

@@ -10,7 +10,7 @@ from typing import Any
 
 from mapmatch.uncertainty import Calibration, ConfidenceModel
 
-__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH"]
+__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH"]
 
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
@@ -30,3 +30,20 @@ TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw
 # changes the height above ground by more than this fraction of it. A choice, not fitted:
 # 2 % of the height is 2 % of the footprint's scale, about one fine cell across a 45-cell view.
 TERRAIN_RESEARCH = 0.02
+
+# The told camera's 1-σ when neither camera.json nor an option states it: a barometer's
+# height above uneven ground (±15 % is two of these), a gimbal's tilt and roll (±3°). A
+# choice of what an aircraft typically knows, not fitted; 0 in camera.json means exact.
+CAMERA_PRIOR: dict[str, float] = {"height": 0.075, "tilt_deg": 1.5, "roll_deg": 1.5}
+
+# The camera polish (camerafit.CameraPolish), fitted on NAIP cross-epoch views with a camera
+# off by up to ±15 % / ±3° (`mapmatch bench --plugin aerial ... --camera-error 0.15 3 3`):
+# first every point under wide Cauchy losses (``wide_cells``, fine cells: a start a coarse
+# cell off reaches the basin), then ``rounds`` rounds of the points that lie near a map edge
+# of their own direction (within ``agree_deg``) under ``loss_cells``; Levenberg–Marquardt
+# steps per loss; the priors weigh ``prior_gain`` times their σ's worth (the points' errors
+# are correlated); the box (σ of each attitude axis, heading degrees, extra cells of
+# position); the view points it takes; the distance field's padding (cells).
+POLISH: dict[str, Any] = {"wide_cells": (8.0, 4.0), "loss_cells": (3.0, 1.2), "rounds": 2, "agree_deg": 30.0,
+                          "iterations": 10, "prior_gain": 3.0, "box_sigmas": 4.0, "box_heading_deg": 5.0,
+                          "box_cells": 6.0, "points": 2500, "pad_cells": 16}

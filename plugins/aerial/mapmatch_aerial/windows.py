@@ -86,10 +86,11 @@ def reach_m(camera: Camera, *, max_range_m: float | None = None, scale_range: fl
 
 
 def read_window(prior: np.ndarray, camera: Camera, *, cell_m: float, max_range_m: float | None = None,
-                scale_range: float = 0.0, coarse_cells: int = 4) -> np.ndarray:
+                scale_range: float = 0.0, coarse_cells: int = 4, shift_m: float = 0.0) -> np.ndarray:
     """The map window ``[[xmin, xmax], [ymin, ymax]]`` (metres) a search of ``prior`` reads:
     the prior window grown by the camera's reach, ``coarse_cells`` coarse cells (the fine
-    search's box) and :data:`EDGE_MARGIN_CELLS` fine cells."""
+    search's box), :data:`EDGE_MARGIN_CELLS` fine cells and ``shift_m`` (how far an uncertain
+    tilt or roll moves the view from the camera's ground point)."""
     grow = reach_m(camera, max_range_m=max_range_m, scale_range=scale_range) + (
-        EDGE_MARGIN_CELLS + 4 * coarse_cells) * cell_m
+        EDGE_MARGIN_CELLS + 4 * coarse_cells) * cell_m + float(shift_m)
     return np.asarray(prior, float) + np.array([[-grow, grow], [-grow, grow]])

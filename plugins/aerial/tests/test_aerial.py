@@ -192,7 +192,9 @@ def test_prior_window_keeps_the_work_flat_on_a_larger_map():
         r = m.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
         assert math.hypot(r.x - s.x, r.y - s.y) < 25.0
         evals.append(r.evaluations)
-    assert evals[1] == evals[0]  # the same window costs the same on a 6× larger map
+    # the same window costs the same on a 6× larger map (the camera polish stops when it
+    # converges: the map around the window's rim may cost it an iteration more or less)
+    assert abs(evals[1] - evals[0]) <= 0.01 * evals[0]
 
 
 def _write_tif(path: Path, *, crs, transform) -> Path:

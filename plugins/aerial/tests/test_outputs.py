@@ -59,7 +59,10 @@ def test_geojson_is_a_feature_with_position_footprint_and_one_sigma_ellipse():
     assert along.max() > 3 * -along.min() > 0
     p = feat["properties"]
     assert p["geometries"] == ["camera ground point", "image footprint", "1-sigma position ellipse"]
-    assert p["height_above_ground_m"] == pytest.approx(s.camera.height_m) and p["tilt_deg"] == 75.0
+    # the camera as the matcher estimated it with the pose (it starts from the told one)
+    assert p["height_above_ground_m"] == pytest.approx(r.altitude_m, abs=1e-3)
+    assert p["height_above_ground_m"] == pytest.approx(s.camera.height_m, rel=0.03)
+    assert p["tilt_deg"] == pytest.approx(r.extra["tilt_deg"], abs=1e-3) and p["tilt_deg"] == pytest.approx(75.0, abs=1.5)
     assert np.asarray(p["covariance"]).shape == (3, 3) and len(p["sigma_m"]) == 2
     assert p["crs"] == p["map_crs"] == "EPSG:26914"
 

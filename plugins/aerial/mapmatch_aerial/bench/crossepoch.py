@@ -53,6 +53,12 @@ def _parser() -> argparse.ArgumentParser:
                     help="camera tilt drawn uniformly in [LO, HI] (default 60 90; 90 90: nadir)")
     ap.add_argument("--altitude-m", type=float, nargs=2, default=(600.0, 1500.0), metavar=("LO", "HI"),
                     help="camera altitude above ground drawn uniformly in [LO, HI] (default 600 1500)")
+    ap.add_argument("--camera-error", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                    metavar=("HEIGHT", "TILT", "ROLL"),
+                    help="the camera the matcher is told is off the true one by up to these: a fraction of the "
+                         "altitude, degrees of tilt and of roll, each uniform (e.g. 0.15 3 3; default 0 0 0)")
+    ap.add_argument("--no-compass", action="store_true",
+                    help="locate without a compass (heading_deg=None) instead of the truth + N(0, 5 deg)")
     ap.add_argument("--variants", action="store_true",
                     help="also locate the first pair's views on the first map rewritten as other CRSs, units and "
                          "orientations (3857, feet, local, mislabelled, south-up, rotated, km; in a temporary folder)")
@@ -85,11 +91,15 @@ def _run(args: argparse.Namespace) -> int:
                                            "threads": args.threads,
                                            "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
                                            "options": opts}, "pairs": []}
-    cams = {"tilt_deg": tuple(args.tilt_deg), "altitude_m": tuple(args.altitude_m)}
+    cams: dict[str, Any] = {"tilt_deg": tuple(args.tilt_deg), "altitude_m": tuple(args.altitude_m)}
+    if any(args.camera_error):
+        cams["error"] = tuple(args.camera_error)
     report["settings"].update(cams)
+    report["settings"]["compass"] = not args.no_compass
     for m in args.map:
         for v in views:
-            r = run_pair(m, v, frames=args.frames, seed=args.seed, optimiser=args.optimiser, options=opts, cameras=cams)
+            r = run_pair(m, v, frames=args.frames, seed=args.seed, optimiser=args.optimiser, options=opts, cameras=cams,
+                         compass=not args.no_compass)
             report["pairs"].append(r)
             print(_pair_line(r), file=sys.stderr)
     if args.variants:
@@ -133,12 +143,20 @@ def make_frames(view_map: GeoRaster, n: int, *, rng: Any, also_on: GeoRaster | N
 
     ``also_on``: the pose must keep the view on this map's data too; ``region``
     ``[[xmin, xmax], [ymin, ymax]]`` limits the footprint; ``cameras``: the
-    :func:`bench_camera` ranges (``tilt_deg``, ``altitude_m``).
+    :func:`bench_camera` ranges (``tilt_deg``, ``altitude_m``) and ``error``, the largest
+    errors of the told camera (:func:`told_camera`). ``camera`` is the camera the matcher is
+    told, ``true_camera`` the one that took the view.
     """
     gen = np.random.default_rng(rng)
+    cams = dict(cameras or {})
+    error = cams.pop("error", None)
     frames = []
     while len(frames) < n:
-        cam = bench_camera(gen, **(cameras or {}))
+        cam = bench_camera(gen, **cams)
+        # without errors the matcher is told the true camera and that it is exact
+        told = cam.with_(height_sigma_m=0.0, tilt_sigma_deg=0.0, roll_sigma_deg=0.0)
+        if error is not None:
+            cam, told = told_camera(cam, error, gen)
         try:
             x, y, h = sample_pose(view_map, cam, rng=gen)
         except MapmatchError:
@@ -147,9 +165,30 @@ def make_frames(view_map: GeoRaster, n: int, *, rng: Any, also_on: GeoRaster | N
             continue
         interp = str(gen.choice(["linear", "cubic", "nearest"]))
         img = jitter(render_view(view_map, cam, x=x, y=y, heading_deg=h, interpolation=interp), gen)
-        frames.append({"image": img, "camera": cam, "x": x, "y": y, "heading_deg": h,
+        frames.append({"image": img, "camera": told, "true_camera": cam, "x": x, "y": y, "heading_deg": h,
                        "prior_deg": h + float(gen.normal(0, 5.0)), "interp": interp})
     return frames
+
+
+def told_camera(camera: Camera, error: tuple[float, float, float], gen: np.random.Generator) -> tuple[Camera, Camera]:
+    """A true camera with an unannounced roll, and the camera a matcher is told.
+
+    ``error`` = ``(height, tilt, roll)``: the told altitude is the true one times
+    ``1 + U(−height, height)``, the told tilt the true one ``+ U(−tilt, tilt)`` degrees
+    (at most 90: a gimbal reports no tilt past nadir), and the true camera rolls by
+    ``U(−roll, roll)`` degrees that the told one (roll 0) does not know of. The told camera
+    states no σ: the matcher's defaults apply.
+
+    Returns
+    -------
+    (true, told) : (Camera, Camera)
+    """
+    eh, et, er = (float(v) for v in error)
+    true = camera.with_(roll_deg=float(gen.uniform(-er, er)))
+    told_tilt = min(camera.tilt_deg + float(gen.uniform(-et, et)), 90.0)
+    told = camera.with_(height_m=camera.height_m * (1.0 + float(gen.uniform(-eh, eh))), tilt_deg=told_tilt,
+                        roll_deg=0.0)
+    return true, told
 
 
 def _inside(ortho: GeoRaster, cam: Camera, x: float, y: float, h: float) -> bool:
@@ -174,20 +213,25 @@ def _matcher(ortho, cam, optimiser: str, options: dict[str, Any]):
 
 
 def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, options: dict[str, Any],
-                  seed: int, desc: str = "") -> list[dict[str, Any]]:
-    """Locate each frame; per-frame error, heading error, success and milliseconds."""
+                  seed: int, desc: str = "", compass: bool = True) -> list[dict[str, Any]]:
+    """Locate each frame (``compass``: with its compass prior, else with none); per-frame
+    error, heading error, success, milliseconds, and the true and estimated altitude and tilt."""
     rows = []
     for i, fr in enumerate(progress(frames, desc=desc)):
         m = _matcher(ortho, fr["camera"], optimiser, options)
         t0, c0 = time.perf_counter(), time.process_time()
-        res = m.locate(fr["image"], heading_deg=fr["prior_deg"], rng=seed + i)
+        res = m.locate(fr["image"], heading_deg=fr["prior_deg"] if compass else None, rng=seed + i)
         ms = 1000.0 * (time.perf_counter() - t0)
         cpu_ms = 1000.0 * (time.process_time() - c0)  # immune to other jobs on a shared machine
         err = math.hypot(res.x - fr["x"], res.y - fr["y"])
         herr = abs(float(angle_diff_deg(res.heading_deg, fr["heading_deg"])))
+        true = fr.get("true_camera", fr["camera"])
         rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu_ms, "score": res.score,
                      "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
-                     "altitude_m": fr["camera"].height_m, "tilt_deg": fr["camera"].tilt_deg})
+                     "altitude_m": true.height_m, "tilt_deg": true.attitude_deg[0], "roll_deg": true.attitude_deg[1],
+                     "told_altitude_m": fr["camera"].height_m, "told_tilt_deg": fr["camera"].tilt_deg,
+                     "est_altitude_m": res.extra.get("altitude_m"), "est_tilt_deg": res.extra.get("tilt_deg"),
+                     "est_roll_deg": res.extra.get("roll_deg")})
     return rows
 
 
@@ -208,15 +252,15 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def run_pair(map_path: str, views_path: str, *, frames: int, seed: int, optimiser: str,
-             options: dict[str, Any], cameras: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Views from ``views_path`` located on ``map_path``."""
+             options: dict[str, Any], cameras: dict[str, Any] | None = None, compass: bool = True) -> dict[str, Any]:
+    """Views from ``views_path`` located on ``map_path`` (``compass``: with a compass prior)."""
     from ..plugin import make_ortho
 
     ortho = make_ortho(map_path, **_map_opts(options))
     view_map = _views(views_path)
     fr = make_frames(view_map, frames, rng=[seed, _tag(views_path)], also_on=ortho.raster, cameras=cameras)
     rows = locate_frames(ortho, fr, optimiser=optimiser, options=_search_opts(options), seed=seed,
-                         desc=f"{Path(views_path).stem} on {Path(map_path).stem}")
+                         desc=f"{Path(views_path).stem} on {Path(map_path).stem}", compass=compass)
     return {"map": str(map_path), "views": str(views_path), **summarise(rows), "rows": rows}
 
 

@@ -1,0 +1,82 @@
+"""The camera as an aircraft knows it: height, tilt and roll estimated with the pose; no compass."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator
+from mapmatch.errors import CameraError, PluginError
+from mapmatch.geometry import Camera, angle_diff_deg
+
+pytest.importorskip("rasterio")
+
+from mapmatch_aerial.camerafit import CameraPrior  # noqa: E402
+from mapmatch_aerial.plugin import default_camera, make_ortho  # noqa: E402
+from mapmatch_aerial.scan import SpectralScan, template_extent  # noqa: E402
+from mapmatch_aerial.sim import demo_map, render_view, sample_pose  # noqa: E402
+
+
+def _view(true: Camera, rng: int):
+    """A view of the demo map's next season taken by ``true``, and its pose."""
+    gen = np.random.default_rng(rng)
+    season = demo_map(season=1)
+    x, y, h = sample_pose(season, true, rng=gen)
+    return render_view(season, true, x=x, y=y, heading_deg=h), (x, y, h)
+
+
+def test_camera_json_sigmas_round_trip_and_bad_ones_are_refused():
+    d = {**default_camera().to_dict(), "height_sigma_m": 50.0, "tilt_sigma_deg": 2.0}
+    cam = Camera.from_dict(d)
+    assert (cam.height_sigma_m, cam.tilt_sigma_deg, cam.roll_sigma_deg) == (50.0, 2.0, None)
+    assert Camera.from_dict(cam.to_dict()) == cam
+    for bad in (-1.0, float("nan"), "x"):
+        with pytest.raises(CameraError, match="height_sigma_m"):
+            Camera.from_dict({**d, "height_sigma_m": bad})
+    prior = CameraPrior.of(cam, roll_sigma_deg=0.5)  # an option over camera.json's, else the default
+    assert prior.height == pytest.approx(50.0 / cam.height_m) and prior.tilt_deg == 2.0 and prior.roll_deg == 0.5
+    with pytest.raises(PluginError, match="height_sigma_m"):
+        CameraPrior.of(cam, height_sigma_m=cam.height_m)
+
+
+def test_the_spectral_scan_scores_as_the_direct_correlation():
+    ortho = make_ortho("demo")
+    cam = default_camera()
+    img, _ = _view(cam, 1)
+    m = Locator("aerial", camera=cam, map="demo").matcher
+    _, pts = m._view_points(img)
+    level = ortho.level(m.coarse_factor)
+    box = level.cell_box(m.bounds)
+    heads, scales = [10.0, 77.0, -150.0], [0.9, 1.0, 1.1]
+    scan = SpectralScan(level, box, extent=template_extent(pts, heads, scales, level.cell_m))
+    for h, k in zip(heads, scales):
+        direct = level.dense(pts, h, box, k)
+        assert np.abs(scan.dense(pts, h, k) - direct).max() < 1e-4 * np.abs(direct).max()
+
+
+@pytest.mark.parametrize("rng", [2, 5])
+def test_a_camera_told_wrong_is_estimated_with_the_pose(rng):
+    told = default_camera()
+    true = told.with_(height_m=told.height_m * 1.12).with_attitude(told.tilt_deg - 2.5, 2.0)
+    img, (x, y, h) = _view(true, rng)
+    exact = Locator("aerial", camera=told, map="demo", height_sigma_m=0, tilt_sigma_deg=0, roll_sigma_deg=0)
+    r0 = exact.locate(img, heading_deg=h + 3.0, rng=0)
+    loc = Locator("aerial", camera=told, map="demo")  # the default σ: 7.5 % of the height, 1.5°
+    r = loc.locate(img, heading_deg=h + 3.0, rng=0)
+    assert r0.extra["altitude_m"] == told.height_m and r0.extra["tilt_deg"] == told.tilt_deg  # trusted: kept
+    err = math.hypot(r.x - x, r.y - y)
+    assert err < 15.0 and err < math.hypot(r0.x - x, r0.y - y)
+    assert abs(float(angle_diff_deg(r.heading_deg, h))) < 2.0
+    assert r.extra["altitude_m"] == pytest.approx(true.height_m, rel=0.04)
+    assert r.extra["tilt_deg"] == pytest.approx(true.tilt_deg, abs=1.5)
+    assert r.attitude is not None and r.attitude.height_scale == pytest.approx(r.extra["scale"])
+
+
+def test_without_a_compass_every_heading_is_searched():
+    cam = default_camera()
+    img, (x, y, h) = _view(cam, 3)
+    loc = Locator("aerial", camera=cam, map="demo")
+    r = loc.locate(img, heading_deg=None, rng=0)
+    assert math.hypot(r.x - x, r.y - y) < 25.0 and abs(float(angle_diff_deg(r.heading_deg, h))) < 3.0

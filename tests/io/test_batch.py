@@ -16,7 +16,7 @@ distributed = pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
 from mapmatch.cli import main  # noqa: E402
-from mapmatch.io.batch import BatchSpec, image_items, read_output, run_batch  # noqa: E402
+from mapmatch.io.batch import BatchSpec, image_items, local_cluster, read_output, run_batch  # noqa: E402
 from mapmatch.io.frames import frame_source  # noqa: E402
 from mapmatch.io.stream import StreamLocator  # noqa: E402
 from mapmatch.tracking import predict_pose  # noqa: E402
@@ -29,8 +29,7 @@ SPEC = BatchSpec(plugin="soccer_field", heading_deg=-12.0, seed=5)
 @pytest.fixture(scope="module")
 def client():
     """Two worker processes of one thread, as `mapmatch batch --workers 2` starts them."""
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+    cluster = local_cluster(2, silence_logs=logging.ERROR)
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -107,7 +106,7 @@ def test_a_killed_worker_loses_nothing(client, frames, tmp_path):
     assert str(table.schema.field("x").type) == "double" and table.column("error").to_pylist()[3]
 
 
-def test_batch_command_line(frames, tmp_path, capsys):
+def test_batch_command_line(client, frames, tmp_path, capsys):
     out = tmp_path / "r.jsonl"
     base = ["batch", "--camera", camera_file(tmp_path), "--images", str(frames / "frame_*.png"), "--heading-deg", "-12",
             "--seed", "5", "--out", str(out)]
@@ -119,8 +118,38 @@ def test_batch_command_line(frames, tmp_path, capsys):
     assert "--camera CAMERA.json is required with --images" in capsys.readouterr().err
     assert main(base + ["-O", "bogus=1"]) == 2
     assert "no option(s) bogus" in capsys.readouterr().err
-    # everything done already (written here by hand): nothing to start, exit 1 for the failed frame
+    # a running cluster, given by its scheduler's address, as a real one is
+    client.wait_for_workers(2, timeout=60)  # the worker killed above is back
+    assert main(base + ["--scheduler", client.scheduler.address, "--out", str(tmp_path / "s.parquet")]) == 1
+    err = capsys.readouterr().err
+    assert f"{N} frames written" in err and "1 failed" in err and "2 workers" in err
+    assert [r["index"] for r in read_output(tmp_path / "s.parquet")] == list(range(N))
+    plugins = client.run(lambda dask_worker: list(dask_worker.plugins))
+    assert not any(n.startswith("mapmatch-locator") for names in plugins.values() for n in names)  # dropped
+    # everything done already (written here by hand): nothing to start
     out.write_text("".join(json.dumps({"index": i, "source": "x", "error": "e"} if i == 3 else
                                       {"index": i, "source": "x"}) + "\n" for i in range(N)))
     assert main(base) == 0  # the failures were counted by the run that wrote them
     assert f"0 frames written to {out} ({N} already there" in capsys.readouterr().err
+
+
+def test_a_bags_frames_travel_to_the_workers(client, frames, ros, loc, tmp_path):
+    from mapmatch.io.batch import bag_items
+    from mapmatch.io.frames import FrameInput
+    from mapmatch.io.ros import BagFrames
+
+    t0 = 1_700_000_000 * 10**9
+    imgs = [cv2.imread(str(frames / f"frame_{i}.png")) for i in (0, 1, 2, 4)]
+    stamps = [t0 + i * 10**8 for i in range(len(imgs))]
+    ros.write(tmp_path / "bag", [("/cam", t, ros.image(img, t)) for t, img in zip(stamps, imgs)])
+    out = tmp_path / "bag.jsonl"
+    s = run_batch(bag_items(BagFrames(tmp_path / "bag", image_topic="/cam")), spec=SPEC, out=out, client=client,
+                  chunk_size=3)
+    recs = read_output(out)
+    assert (s.written, s.total) == (4, 4) and [r["index"] for r in recs] == [0, 1, 2, 3]
+    assert [r["stamp_ns"] for r in recs] == [t0 + i * 10**8 for i in range(4)]
+    engine = StreamLocator(loc, heading_deg=-12.0, seed=5)
+    for i, (img, rec) in enumerate(zip(imgs, recs)):
+        mine = engine.process(FrameInput(i, rec["source"], lambda img=img: img, stamp=rec["stamp"],
+                                         stamp_ns=rec["stamp_ns"]))
+        assert _strip(mine) == _strip(rec)

@@ -60,7 +60,8 @@ class CameraPrior:
         Raises
         ------
         PluginError
-            For a σ that is not a finite number ≥ 0 (or a height σ of half the height or more).
+            For a σ that is not a finite number ≥ 0 (or a height σ of half the height or more,
+            a tilt or roll σ above 30°).
         """
         def pick(name: str, option: Any, told: float | None, default: float) -> float:
             v = option if option is not None else told
@@ -74,9 +75,12 @@ class CameraPrior:
         if h >= 0.5 * camera.height_m:
             raise PluginError(f"aerial option height_sigma_m must be below half the height ({camera.height_m:g} m), "
                               f"got {h:g}")
-        return cls(h / camera.height_m, pick("tilt_sigma_deg", tilt_sigma_deg, camera.tilt_sigma_deg,
-                                             CAMERA_PRIOR["tilt_deg"]),
-                   pick("roll_sigma_deg", roll_sigma_deg, camera.roll_sigma_deg, CAMERA_PRIOR["roll_deg"]))
+        t = pick("tilt_sigma_deg", tilt_sigma_deg, camera.tilt_sigma_deg, CAMERA_PRIOR["tilt_deg"])
+        r = pick("roll_sigma_deg", roll_sigma_deg, camera.roll_sigma_deg, CAMERA_PRIOR["roll_deg"])
+        for name, v in (("tilt_sigma_deg", t), ("roll_sigma_deg", r)):
+            if v > 30.0:  # beyond that the attitude is unknown, not uncertain
+                raise PluginError(f"aerial option {name} must be at most 30 degrees, got {v:g}")
+        return cls(h / camera.height_m, t, r)
 
     @property
     def exact(self) -> bool:

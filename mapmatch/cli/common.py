@@ -109,6 +109,31 @@ def finite(name: str, v: float | None) -> None:
         raise MapmatchError(f"{name} must be a finite number, got {v}")
 
 
+def compass_prior(args: argparse.Namespace) -> float | None:
+    """The compass prior in mapmatch's convention (degrees counter-clockwise from the map's
+    +x), from ``--heading-deg`` read in ``--heading-convention`` or from ``--compass-deg``
+    (clockwise from the map's north, +y); None when neither is given.
+
+    Raises
+    ------
+    MapmatchError
+        For a reading that is not finite, or two readings (or one and ``--no-compass``).
+    """
+    from ..io.conventions import aviation_to_heading_deg
+
+    given = [f for f, v in (("--heading-deg", args.heading_deg), ("--compass-deg", args.compass_deg),
+                            ("--no-compass", args.no_compass or None)) if v is not None]
+    if len(given) > 1:
+        raise MapmatchError(f"give one compass prior: {' or '.join(given)}, not both")
+    finite("--heading-deg", args.heading_deg)
+    finite("--compass-deg", args.compass_deg)
+    if args.compass_deg is not None:
+        return aviation_to_heading_deg(args.compass_deg)
+    if args.heading_deg is not None and args.heading_convention == "aviation":
+        return aviation_to_heading_deg(args.heading_deg)
+    return args.heading_deg
+
+
 def attitude_keywords(args: argparse.Namespace) -> dict[str, Any]:
     """``attitude_deg`` / ``attitude_sigma_deg`` of ``--attitude-deg`` (checked), or none."""
     if getattr(args, "attitude_deg", None) is None:

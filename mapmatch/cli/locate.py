@@ -16,7 +16,8 @@ from ..io.mavlink import MESSAGES
 from ..io.records import geojson_feature, json_line, result_record
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import require_user_inputs, attitude_keywords, finite, plugin_args, plugin_options, tracker_args
+from .common import (attitude_keywords, compass_prior, plugin_args, plugin_options, require_user_inputs,
+                     tracker_args)
 
 __all__ = ["add_parser", "cmd_locate"]
 
@@ -26,7 +27,16 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("locate", help="locate a camera image (or a stream of them) on a map")
     plugin_args(p)
     p.add_argument("--image", help="camera image; without it a built-in sample frame is rendered and located")
-    p.add_argument("--heading-deg", type=float, help="compass prior, degrees CCW from +x")
+    p.add_argument("--heading-deg", type=float,
+                   help="compass prior, degrees (--heading-convention: math, CCW from the map's +x, the default; "
+                        "aviation, clockwise from north)")
+    p.add_argument("--heading-convention", choices=("math", "aviation"), default="math",
+                   help="how --heading-deg reads: math (CCW from +x/east, default) or aviation (clockwise from the "
+                        "map's grid north, +y: a compass)")
+    p.add_argument("--compass-deg", type=float,
+                   help="compass prior clockwise from the map's grid north (aviation), instead of --heading-deg")
+    p.add_argument("--no-compass", action="store_true",
+                   help="one --image without a compass prior: every heading is searched (aerial)")
     p.add_argument("--optimiser", default="pso", help="pso (default), exhaustive, ...")
     p.add_argument("--preset", help="plugin preset (soccer_field: default or paper)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -114,11 +124,14 @@ def _print_result(res: Any, record: dict[str, Any], truth: tuple[float, float, f
 
 def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
-    finite("--heading-deg", args.heading_deg)
+    # one convention from here on: degrees counter-clockwise from the map's +x
+    args.heading_deg, args.compass_deg = compass_prior(args), None
     reading = attitude_keywords(args)  # checked before any frame is read
     if args.frame_data is not None and args.images is None and args.bag is None:
         raise MapmatchError("--frame-data needs --images DIR|GLOB|VIDEO or --bag")
     if args.images is not None or args.bag is not None or args.track:
+        if args.no_compass:
+            raise MapmatchError("--no-compass is for one --image (a stream takes --heading-deg or --frame-data)")
         from .stream import cmd_stream
 
         return cmd_stream(args, reading)
@@ -136,14 +149,15 @@ def cmd_locate(args: argparse.Namespace) -> int:
         s = plugin.sample(rng=args.seed, **opts)
         image, camera, source = s.image, args.camera or s.camera, f"sample:{args.plugin}"
         opts = {**s.options, **opts}
-        heading = s.prior_heading_deg if args.heading_deg is None else args.heading_deg
+        heading = None if args.no_compass else s.prior_heading_deg if args.heading_deg is None else args.heading_deg
         truth = (s.x, s.y, s.heading_deg)
         print(f"no --image: located the built-in {args.plugin} sample frame", file=sys.stderr)
     else:
         require_user_inputs(plugin, opts, camera=args.camera, images="--image")
         image, camera, source = read_image(args.image), args.camera, args.image
-        if args.heading_deg is None:
-            raise MapmatchError("--heading-deg (the compass prior) is required with --image")
+        if args.heading_deg is None and not args.no_compass:
+            raise MapmatchError("--heading-deg (the compass prior) is required with --image (or --compass-deg, "
+                                "clockwise from north; --no-compass: every heading, aerial)")
         heading = args.heading_deg
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, **opts)

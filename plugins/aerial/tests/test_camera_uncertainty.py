@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -80,3 +81,28 @@ def test_without_a_compass_every_heading_is_searched():
     loc = Locator("aerial", camera=cam, map="demo")
     r = loc.locate(img, heading_deg=None, rng=0)
     assert math.hypot(r.x - x, r.y - y) < 25.0 and abs(float(angle_diff_deg(r.heading_deg, h))) < 3.0
+
+
+def _located(capsys, *flags: str) -> dict:
+    from mapmatch.cli import main as cli
+
+    assert cli(["locate", "--plugin", "aerial", "--json", *flags]) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_cli_reads_a_compass_clockwise_from_north_or_none_at_all(capsys):
+    from mapmatch.cli import main as cli
+    from mapmatch_aerial.plugin import sample
+
+    s = sample(rng=0)
+    h = s.prior_heading_deg
+    math_ = _located(capsys, "--heading-deg", str(h))
+    for flags in (["--compass-deg", str(90.0 - h)], ["--heading-deg", str(90.0 - h), "--heading-convention", "aviation"]):
+        r = _located(capsys, *flags)
+        assert (r["x"], r["y"], r["heading_deg"]) == pytest.approx((math_["x"], math_["y"], math_["heading_deg"]))
+    assert math.hypot(math_["x"] - s.x, math_["y"] - s.y) < 25.0
+    free = _located(capsys, "--no-compass")
+    assert math.hypot(free["x"] - s.x, free["y"] - s.y) < 25.0
+    assert abs(float(angle_diff_deg(free["heading_deg"], s.heading_deg))) < 3.0
+    assert cli(["locate", "--plugin", "aerial", "--heading-deg", "10", "--compass-deg", "80"]) == 2
+    assert "give one compass prior" in capsys.readouterr().err

@@ -131,7 +131,7 @@ class CameraPolish:
         self._sigma = np.array([prior.tilt_deg, prior.roll_deg, prior.height])
 
     def polish(self, view: ViewPoints, pose: np.ndarray, *, attitude: tuple[float, float] = (0.0, 0.0),
-               centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, int]:
+               centre: tuple[float, float] = (0.0, 0.0), rounds: int | None = None) -> tuple[np.ndarray, int]:
         """Polish ``pose`` = ``(x, y, heading[, scale])`` (metres, degrees) of ``view``.
 
         Parameters
@@ -144,6 +144,8 @@ class CameraPolish:
             ``(Δtilt, Δroll)`` to start from, degrees.
         centre : (float, float), keyword-only
             ``(Δtilt, Δroll)`` the priors are centred on (an attitude reading's offset).
+        rounds : int or None, keyword-only
+            Rounds of the agreeing points (None: ``POLISH["rounds"]``).
 
         Returns
         -------
@@ -164,7 +166,7 @@ class CameraPolish:
             wide = tuple(float(c) * self.ortho.cell_m for c in POLISH["wide_cells"])
             x, n = refine_least_squares(self._fitness(view), x, lo, hi, iterations=int(POLISH["iterations"]),
                                         scale_m=wide, attitude_sigma=tuple(sigma), attitude_mean=tuple(centre))
-        for _ in range(int(POLISH["rounds"])):
+        for _ in range(int(POLISH["rounds"] if rounds is None else rounds)):
             # ICP-style: each round pulls only the points that lie near a map edge of their
             # own direction at the current pose (the nearest edge of any direction is, on a
             # map of another year, as often a stranger's)

@@ -15,7 +15,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -155,6 +155,7 @@ class AerialMatcher:
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
     calibration: Calibration = CALIBRATION
     prior: CameraPrior | None = None
+    tracking: bool = False
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -201,13 +202,21 @@ class AerialMatcher:
 
     def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None = None,
                      wide: bool = False) -> "AerialMatcher":
-        """The same matcher: its box search is already what a tracker needs."""
-        return self
+        """The matcher a tracker searches its box with. With a camera polish (a camera not
+        told exactly) a box search is the polish alone, from the box's centre (the odometry's
+        prediction) at the prior heading and the told height, with
+        ``POLISH["tracking_points"]`` points and ``["tracking_rounds"]`` rounds: its basin is
+        a few cells wide, as far as a prediction errs. Otherwise the box is scanned with
+        headings within half the gate of the prediction and one coarse peak."""
+        s = self.settings
+        settings = replace(s, heading_range_deg=min(s.heading_range_deg, 0.5 * float(heading_gate_deg)),
+                           candidates=1)
+        return replace(self, settings=settings, tracking=True)
 
     def with_camera(self, camera: Camera) -> "AerialMatcher":
         """The same map, settings and camera prior for another camera (altitude or attitude changed)."""
         return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
-                             self.prior)
+                             self.prior, self.tracking)
 
     # ------------------------------------------------------------------ API
     def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
@@ -253,16 +262,26 @@ class AerialMatcher:
         fine = every.subsample(self.settings.max_points)
         t.append(time.perf_counter())
         bounds = self.bounds if box is None else self._clip(box)
-        if self.sweep_factor is None:
+        start = self.tracking and box is not None and self.polisher is not None and prior is not None
+        if start:  # a tracked frame: the polish from the prediction (the box's centre) is the search
+            c = bounds.mean(axis=1)
+            coarse, coarse_evals = [Hypothesis(float(c[0]), float(c[1]), prior, 0.0)], 0
+        elif self.sweep_factor is None:
             coarse, coarse_evals = self._coarse(coarse_pts, prior, bounds)
         else:
             coarse, coarse_evals = self._sweep(coarse_pts, prior, bounds)
         t.append(time.perf_counter())
         correction, opt = None, None
-        if self.polisher is None:
+        if start:
+            best, fit, correction, evals = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
+                                                          rounds=POLISH["tracking_rounds"])
+            # no coarse scan to rank rivals: the polished fit's own score stands for it
+            coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
+        elif self.polisher is None:
             best, fit, opt, evals = self._fine(fine, coarse, prior, gen, record)
         else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
-            best, fit, correction, evals = self._polished(every.subsample(POLISH["points"]), coarse)
+            best, fit, correction, evals = self._polished(every.subsample(POLISH["points"]), coarse,
+                                                          rounds=POLISH["rounds"])
         t.append(time.perf_counter())
         res = self._result(best, evals + coarse_evals, fit.view, coarse, t, fit, correction)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
@@ -421,7 +440,7 @@ class AerialMatcher:
         conf = cal.confidence(float(coarse[0].score), None if rival is None else float(rival))
         return cov, conf
 
-    def _polished(self, view: ViewPoints, coarse: list[Hypothesis]
+    def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int
                   ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
         """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
         of the best; the best by the fine score (eq. 11 with direction) of the view as its
@@ -447,7 +466,7 @@ class AerialMatcher:
             if peak.score < self.settings.candidate_ratio * coarse[0].score:
                 continue
             k = peak.attitude.height_scale if peak.attitude is not None else 1.0
-            pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]))
+            pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]), rounds=rounds)
             seen = self.polisher.corrected_view(view, pose[3:])
             evals += n + 1
             if len(seen) < self.settings.min_points:

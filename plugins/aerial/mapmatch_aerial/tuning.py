@@ -23,8 +23,18 @@ CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05
 # not yet refitted on flights.
 # The motion limits of an aircraft: 100 m/s, 90°/s, a frame every 0.5 s without timestamps
 # (a survey camera's interval), not yet fitted on flights.
+# A flight's scale, chosen on the flight bench (`mapmatch bench --plugin aerial --track`,
+# NAIP 2015/2009 views tracked on the 2016 map): cross-epoch scores of right answers run
+# 0.2–0.5 (soccer's lost_score 0.45 lost every frame), so a track is lost below 0.08 (0.12
+# while a guess) or below 25 % of its recent mean; the box around the odometry's prediction
+# is ± 50 m (a few coarse cells) and a fix 80 m from it is a jump; a survey camera's 1–3 s
+# between frames is no gap (10 s is); odometry (VIO or autopilot velocity × dt) errs by
+# 0.5 m + 3 % of the distance and 0.5°; a global recheck every 10 frames.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 100.0,
-                           "max_turn_dps": 90.0, "frame_s": 0.5}
+                           "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
+                           "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,
+                           "score_drop": 0.25, "recheck_every": 10, "odometry_sigma": (0.5, 0.03, 0.5, 0.05),
+                           "predict_sigma": (2.0, 2.0, 1.0)}
 
 # Terrain (a DEM): search again near the answer when the footprint's ground elevation there
 # changes the height above ground by more than this fraction of it. A choice, not fitted:
@@ -43,7 +53,10 @@ CAMERA_PRIOR: dict[str, float] = {"height": 0.075, "tilt_deg": 1.5, "roll_deg": 
 # of their own direction (within ``agree_deg``) under ``loss_cells``; Levenberg–Marquardt
 # steps per loss; the priors weigh ``prior_gain`` times their σ's worth (the points' errors
 # are correlated); the box (σ of each attitude axis, heading degrees, extra cells of
-# position); the view points it takes; the distance field's padding (cells).
+# position); the view points it takes; the distance field's padding (cells). A tracked
+# frame (a box around the odometry's prediction) takes fewer points and rounds: a choice
+# for the flight bench's step time (`mapmatch bench --plugin aerial --track`).
 POLISH: dict[str, Any] = {"wide_cells": (8.0, 4.0), "loss_cells": (3.0, 1.2), "rounds": 2, "agree_deg": 30.0,
                           "iterations": 10, "prior_gain": 3.0, "box_sigmas": 4.0, "box_heading_deg": 5.0,
-                          "box_cells": 6.0, "points": 2500, "pad_cells": 16}
+                          "box_cells": 6.0, "points": 2500, "pad_cells": 16, "tracking_points": 800,
+                          "tracking_rounds": 1}

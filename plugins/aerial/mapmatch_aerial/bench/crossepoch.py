@@ -68,6 +68,13 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--integrity", action="store_true",
                     help="the ways an answer goes wrong (views of other epochs, altitude and tilt not as told, off "
                          "the map, a prior that misses, images of something else): --frames per group")
+    ap.add_argument("--track", action="store_true",
+                    help="instead of single views: simulated flights (a lawn-mower survey and a straight transect, "
+                         "wind, height changes, noisy odometry) rendered from each --views-from epoch and tracked "
+                         "frame to frame on each --map")
+    ap.add_argument("--flights", nargs="+", default=["lawnmower", "transect"], choices=["lawnmower", "transect"],
+                    help="the flights --track flies (default both)")
+    ap.add_argument("--flight-frames", type=positive_int, help="at most this many frames of each flight")
     ap.add_argument("--out", type=output_dir, help="directory for report.md and report.json")
     ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
     return ap
@@ -97,6 +104,8 @@ def _run(args: argparse.Namespace) -> int:
         print(summary["markdown"])
         return 0
     views = args.views_from or [("demo:1" if m == "demo" else m) for m in args.map]
+    if args.track:
+        return _run_track(args, views, opts)
     report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,
                                            "threads": args.threads,
                                            "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
@@ -127,6 +136,22 @@ def _run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         (out / "report.md").write_text(md, encoding="utf-8")
         (out / "report.json").write_text(json.dumps(report, indent=1), encoding="utf-8")
+    return 0
+
+
+def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any]) -> int:
+    from .flight import flight_markdown, run_flight
+
+    flights = [run_flight(m, v, kind=k, seed=args.seed, options=opts, frames=args.flight_frames)
+               for m in args.map for v in views for k in args.flights]
+    md = flight_markdown(flights)
+    print(md)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report.md").write_text(md, encoding="utf-8")
+        (out / "report.json").write_text(json.dumps({"settings": {"seed": args.seed, "options": opts},
+                                                     "flights": flights}, indent=1), encoding="utf-8")
     return 0
 
 

@@ -1,0 +1,107 @@
+"""``mapmatch bench --plugin aerial --track``: simulated flights tracked frame to frame.
+
+Each flight (a lawn-mower survey and a straight transect, :mod:`mapmatch_aerial.sim.flight`)
+is rendered from a view epoch and tracked on the map epoch with the core
+:class:`~mapmatch.tracking.Tracker` under the plugin's calibrated options
+(:data:`~mapmatch_aerial.tuning.TRACKER`), fed each frame's odometry (velocity × dt with
+noise and bias), compass and timestamp. The matcher is told the nominal camera; the
+flight's height wanders and its gimbal wobbles. Reported: the share of frames within
+25 m and 5° of the truth, the step's time (median, one core), and how the frames were
+searched (tracked, global).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mapmatch.bench.progress import progress
+from mapmatch.geometry import Camera, angle_diff_deg
+from mapmatch.tracking import Tracker, TrackerConfig
+
+from ..sim.flight import FlightPlan, simulate_flight
+from ..tuning import TRACKER
+
+__all__ = ["FLIGHT_CAMERA", "run_flight", "flight_markdown"]
+
+SUCCESS_M, SUCCESS_DEG = 25.0, 5.0
+
+# a survey camera: 640 × 480, 65° across, 700 m above the ground, 10° off nadir
+FLIGHT_CAMERA = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, 700.0, 80.0)
+
+
+class _Holder:
+    """What a Tracker needs of a locator: its matcher (the bench builds one per map)."""
+
+    def __init__(self, matcher: Any) -> None:
+        self.matcher = matcher
+
+
+def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options: dict[str, Any],
+               frames: int | None = None, camera: Camera = FLIGHT_CAMERA) -> dict[str, Any]:
+    """One flight of ``kind`` over ``views_path``'s epoch, tracked on ``map_path``.
+
+    Returns
+    -------
+    dict
+        ``success`` (share within 25 m and 5°), ``step_ms_median`` / ``step_cpu_ms_median``,
+        ``step_ms_p90``, ``modes`` (frames per search mode), ``max_error_m`` and per-frame
+        ``rows``.
+    """
+    from .crossepoch import _map_opts, _matcher, _search_opts, _tag, _views, jitter
+    from ..plugin import make_ortho
+
+    ortho = make_ortho(map_path, **_map_opts(options))
+    view_map = _views(views_path)
+    fl = simulate_flight(view_map, camera, FlightPlan(kind=kind), rng=[seed, _tag(views_path), len(kind)],
+                         also_on=ortho.raster, max_frames=frames, jitter=jitter)
+    matcher = _matcher(ortho, camera, "pso", _search_opts(options))
+    tracker = Tracker(_Holder(matcher), config=TrackerConfig().with_values(**TRACKER), rng=seed)
+    rows = []
+    for f in progress(fl, desc=f"{kind}: {Path(views_path).stem} on {Path(map_path).stem}"):
+        t0, c0 = time.perf_counter(), time.process_time()
+        r = tracker.step(f.image, heading_deg=f.compass_deg, odometry=f.odometry, timestamp=f.timestamp)
+        ms, cpu = 1000.0 * (time.perf_counter() - t0), 1000.0 * (time.process_time() - c0)
+        err = math.hypot(r.x - f.x, r.y - f.y)
+        herr = abs(float(angle_diff_deg(r.heading_deg, f.heading_deg)))
+        rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu, "mode": r.mode,
+                     "reason": r.reason, "score": r.score, "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
+                     "altitude_m": f.camera.height_m, "est_altitude_m": r.extra.get("altitude_m")})
+    modes: dict[str, int] = {}
+    for r in rows:
+        modes[r["mode"]] = modes.get(r["mode"], 0) + 1
+    out = {"map": str(map_path), "views": str(views_path), "kind": kind, "frames": len(rows),
+           "success": sum(r["ok"] for r in rows) / max(len(rows), 1),
+           "max_error_m": max(r["error_m"] for r in rows),
+           "median_error_m": statistics.median(r["error_m"] for r in rows),
+           "step_ms_median": statistics.median(r["ms"] for r in rows),
+           "step_ms_p90": float(np.percentile([r["ms"] for r in rows], 90)),
+           "step_cpu_ms_median": statistics.median(r["cpu_ms"] for r in rows), "modes": modes, "rows": rows}
+    print(f"{kind} {Path(views_path).stem} on {Path(map_path).stem}: {100 * out['success']:.1f}% within "
+          f"{SUCCESS_M:g} m, step {out['step_ms_median']:.0f} ms ({out['step_cpu_ms_median']:.0f} CPU), {modes}",
+          file=sys.stderr)
+    return out
+
+
+def flight_markdown(flights: list[dict[str, Any]]) -> str:
+    """The flights as a Markdown table."""
+    from .crossepoch import _epoch
+
+    lines = [f"Flights tracked frame to frame (success: ≤ {SUCCESS_M:g} m and ≤ {SUCCESS_DEG:g}°; step times "
+             "on one core):", "",
+             "| flight | map | views | frames | success | median err (m) | max err (m) | step ms median | "
+             "step ms p90 | step CPU ms median | tracked / global / predicted |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in flights:
+        m = r["modes"]
+        lines.append(f"| {r['kind']} | {_epoch(r['map'])} | {_epoch(r['views'])} | {r['frames']} | "
+                     f"{100 * r['success']:.1f}% | {r['median_error_m']:.1f} | {r['max_error_m']:.1f} | "
+                     f"{r['step_ms_median']:.1f} | {r['step_ms_p90']:.1f} | {r['step_cpu_ms_median']:.1f} | "
+                     f"{m.get('track', 0)} / {m.get('global', 0)} / {m.get('predict', 0)} |")
+    return "\n".join(lines) + "\n"

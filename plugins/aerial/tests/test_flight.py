@@ -1,0 +1,72 @@
+"""Simulated flights, and the tracker following one with the aerial plugin's options."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch.errors import MapError
+from mapmatch.geometry import Camera, angle_diff_deg
+from mapmatch.tracking import Tracker, TrackerConfig
+from mapmatch.tracking.kalman import predict_pose
+
+pytest.importorskip("rasterio")
+
+from mapmatch_aerial.plugin import make_ortho  # noqa: E402
+from mapmatch_aerial.sim import demo_map  # noqa: E402
+from mapmatch_aerial.sim.flight import FlightPlan, flight_path, simulate_flight  # noqa: E402
+from mapmatch_aerial.tuning import TRACKER  # noqa: E402
+
+CAM = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, 500.0, 80.0)
+
+
+def test_a_survey_holds_its_lines_crabbed_into_the_wind():
+    plan = FlightPlan(lines=3, line_spacing_m=400.0, airspeed_mps=40.0, frame_s=1.0)
+    wind = np.array([0.0, 10.0])  # across lines that run along x
+    poses = flight_path(plan, np.array([[0.0, 3000.0], [0.0, 1000.0]]), wind=wind, rng=0)
+    ys = np.round(poses[:, 1])
+    lines = [v for v in (100.0, 500.0, 900.0) if np.sum(ys == v) > 20]
+    assert len(lines) == 3  # three straight lines 400 m apart, centred in the region
+    on = np.isin(ys, lines)
+    step = np.diff(poses[:, :2], axis=0)
+    track = np.degrees(np.arctan2(step[:, 1], step[:, 0]))[on[:-1] & on[1:]]
+    crab = np.asarray(angle_diff_deg(poses[:-1, 2][on[:-1] & on[1:]], track))
+    # holding a line against a 10 m/s cross wind at 40 m/s: asin(10/40) = 14.5° into it
+    assert np.allclose(np.abs(crab), math.degrees(math.asin(10 / 40)), atol=0.01)
+    with pytest.raises(MapError, match="do not fit"):
+        flight_path(FlightPlan(lines=9), np.array([[0.0, 3000.0], [0.0, 1000.0]]), wind=wind, rng=0)
+
+
+def test_the_reported_odometry_carries_each_frame_to_the_next():
+    plan = FlightPlan(kind="transect", odometry_noise=(0.0, 0.0, 0.0), odometry_bias=0.0, compass_sigma_deg=0.0)
+    fl = simulate_flight(demo_map(season=1), CAM, plan, rng=1, max_frames=6)
+    for a, b in zip(fl[:-1], fl[1:]):
+        p = predict_pose(np.array([a.x, a.y, a.heading_deg]), b.odometry)
+        assert p == pytest.approx([b.x, b.y, b.heading_deg], abs=1e-6)
+        assert b.timestamp - a.timestamp == plan.frame_s and b.compass_deg == pytest.approx(b.heading_deg)
+    assert fl[0].odometry is None and fl[0].image.shape == (480, 640, 3)
+
+
+class _Holder:
+    def __init__(self, matcher):
+        self.matcher = matcher
+
+
+def test_the_tracker_follows_a_flight_on_another_season():
+    from mapmatch_aerial.bench.crossepoch import _matcher
+
+    ortho = make_ortho("demo")
+    fl = simulate_flight(demo_map(season=1), CAM, FlightPlan(kind="transect", airspeed_mps=60.0), rng=2,
+                         also_on=ortho.raster, max_frames=16)
+    tr = Tracker(_Holder(_matcher(ortho, CAM, "pso", {})), config=TrackerConfig().with_values(**TRACKER), rng=0)
+    out = [tr.step(f.image, heading_deg=f.compass_deg, odometry=f.odometry, timestamp=f.timestamp) for f in fl]
+    errs = [math.hypot(r.x - f.x, r.y - f.y) for r, f in zip(out, fl)]
+    assert max(errs) < 25.0
+    assert sum(r.mode == "track" for r in out) >= len(out) - 3  # tracked, not searched globally every frame
+    # soccer's gate loses a cross-epoch aerial track at once: every frame is a global search
+    soccer = Tracker(_Holder(_matcher(ortho, CAM, "pso", {})), rng=0)
+    modes = [soccer.step(f.image, heading_deg=f.compass_deg, odometry=f.odometry, timestamp=f.timestamp).mode
+             for f in fl[:4]]
+    assert modes.count("track") == 0

@@ -85,6 +85,10 @@ class SearchSettings:
         (:mod:`~mapmatch_aerial.coarse`); 1: the coarse level's scan alone.
     sweep_peaks : int
         Distinct sweep peaks checked at the coarse level (twice as many without a compass).
+    free_heading_step_deg : float
+        Without a compass, the heading lattice of the coarse level in place of
+        ``heading_step_deg`` (the sweep's is ``sweep`` times it): the whole circle at 9° a
+        step at the sweep level still moves the view's rim by under a sweep cell.
     polish : bool
         When the camera is not exact (its prior, :class:`~mapmatch_aerial.camerafit.CameraPrior`),
         the fine search is the camera polish from each coarse peak: the pose with the
@@ -108,6 +112,7 @@ class SearchSettings:
     straight_floor: float = 0.2
     sweep: int = 2
     sweep_peaks: int = 4
+    free_heading_step_deg: float = 4.5
     polish: bool = True
 
 
@@ -353,9 +358,10 @@ class AerialMatcher:
                              separation_m=s.separation_m,
                              scale_limits=(1.0 - self.scale_range, 1.0 + self.scale_range))
         searched = self.scale_range > 0
-        lattice = Lattice(self._headings(prior, k * s.heading_step_deg), self._scales(k * s.scale_step),
-                          k * s.heading_step_deg, k * s.scale_step if searched else 0.0)
-        fine = Lattice(lattice.headings[:0], lattice.scales[:0], s.heading_step_deg, s.scale_step if searched else 0.0)
+        hstep = s.heading_step_deg if prior is not None else s.free_heading_step_deg
+        lattice = Lattice(self._headings(prior, k * hstep), self._scales(k * s.scale_step),
+                          k * hstep, k * s.scale_step if searched else 0.0)
+        fine = Lattice(lattice.headings[:0], lattice.scales[:0], hstep, s.scale_step if searched else 0.0)
         return search.run(pooled(view, self.ortho.level(self.sweep_factor).cell_m), view, lattice, fine, bounds)
 
     def _clip(self, box: np.ndarray) -> np.ndarray:

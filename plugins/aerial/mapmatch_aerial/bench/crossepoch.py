@@ -54,10 +54,11 @@ def _parser() -> argparse.ArgumentParser:
                     help="camera tilt drawn uniformly in [LO, HI] (default 60 90; 90 90: nadir)")
     ap.add_argument("--altitude-m", type=finite_float, nargs=2, default=(600.0, 1500.0), metavar=("LO", "HI"),
                     help="camera altitude above ground drawn uniformly in [LO, HI] (default 600 1500)")
-    ap.add_argument("--camera-error", type=float, nargs=3, default=(0.0, 0.0, 0.0),
-                    metavar=("HEIGHT", "TILT", "ROLL"),
+    ap.add_argument("--camera-error", type=finite_float, nargs=3, metavar=("HEIGHT", "TILT", "ROLL"),
                     help="the camera the matcher is told is off the true one by up to these: a fraction of the "
-                         "altitude, degrees of tilt and of roll, each uniform (e.g. 0.15 3 3; default 0 0 0)")
+                         "altitude, degrees of tilt and of roll, each uniform (e.g. 0.15 3 3), and states no σ "
+                         "(the plugin's defaults apply; 0 0 0: the true camera, not said to be exact). Without "
+                         "it: the true camera, said to be exact (σ 0)")
     ap.add_argument("--no-compass", action="store_true",
                     help="locate without a compass (heading_deg=None) instead of the truth + N(0, 5 deg)")
     ap.add_argument("--variants", action="store_true",
@@ -111,7 +112,11 @@ def _run(args: argparse.Namespace) -> int:
                                            "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
                                            "options": opts}, "pairs": []}
     cams: dict[str, Any] = {"tilt_deg": tuple(args.tilt_deg), "altitude_m": tuple(args.altitude_m)}
-    if any(args.camera_error):
+    if args.camera_error is not None:
+        if any(v < 0 for v in args.camera_error) or args.camera_error[0] >= 0.5:
+            print("mapmatch: error: --camera-error takes a height fraction in [0, 0.5) and degrees ≥ 0",
+                  file=sys.stderr)
+            return 2
         cams["error"] = tuple(args.camera_error)
     report["settings"].update(cams)
     report["settings"]["compass"] = not args.no_compass
@@ -129,14 +134,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.scaling:
         report["scaling"] = run_scaling(args.map[0], views[0], frames=args.scaling_frames, seed=args.seed,
                                         radius_m=args.prior_radius_m, optimiser=args.optimiser, options=opts)
-    md = markdown(report)
-    print(md)
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "report.md").write_text(md, encoding="utf-8")
-        (out / "report.json").write_text(json.dumps(report, indent=1), encoding="utf-8")
-    return 0
+    return _report(args.out, markdown(report), report)
 
 
 def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any]) -> int:
@@ -144,14 +142,18 @@ def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any])
 
     flights = [run_flight(m, v, kind=k, seed=args.seed, options=opts, frames=args.flight_frames)
                for m in args.map for v in views for k in args.flights]
-    md = flight_markdown(flights)
+    return _report(args.out, flight_markdown(flights), {"settings": {"seed": args.seed, "options": opts},
+                                                        "flights": flights})
+
+
+def _report(out_dir: str | None, md: str, report: dict[str, Any]) -> int:
+    """Print the Markdown; with ``out_dir``, write it and the JSON report there."""
     print(md)
-    if args.out:
-        out = Path(args.out)
+    if out_dir:
+        out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         (out / "report.md").write_text(md, encoding="utf-8")
-        (out / "report.json").write_text(json.dumps({"settings": {"seed": args.seed, "options": opts},
-                                                     "flights": flights}, indent=1), encoding="utf-8")
+        (out / "report.json").write_text(json.dumps(report, indent=1), encoding="utf-8")
     return 0
 
 

@@ -131,7 +131,8 @@ class CameraPolish:
         self._sigma = np.array([prior.tilt_deg, prior.roll_deg, prior.height])
 
     def polish(self, view: ViewPoints, pose: np.ndarray, *, attitude: tuple[float, float] = (0.0, 0.0),
-               centre: tuple[float, float] = (0.0, 0.0), rounds: int | None = None) -> tuple[np.ndarray, int]:
+               centre: tuple[float, float] = (0.0, 0.0), rounds: int | None = None,
+               within: np.ndarray | None = None) -> tuple[np.ndarray, int]:
         """Polish ``pose`` = ``(x, y, heading[, scale])`` (metres, degrees) of ``view``.
 
         Parameters
@@ -146,6 +147,9 @@ class CameraPolish:
             ``(Δtilt, Δroll)`` the priors are centred on (an attitude reading's offset).
         rounds : int or None, keyword-only
             Rounds of the agreeing points (None: ``POLISH["rounds"]``).
+        within : ndarray, shape (2, 2), optional, keyword-only
+            ``[[xmin, xmax], [ymin, ymax]]`` the position stays in besides the polish's own
+            box (a tracker's search box), metres.
 
         Returns
         -------
@@ -156,6 +160,10 @@ class CameraPolish:
         p = np.asarray(pose, float)
         x = np.array([p[0], p[1], p[2], attitude[0], attitude[1], p[3] if len(p) > 3 else 1.0])
         lo, hi = self._box(x, centre)
+        if within is not None:
+            w = np.asarray(within, float)
+            lo[:2], hi[:2] = np.maximum(lo[:2], w[:, 0]), np.minimum(hi[:2], w[:, 1])
+            hi[:2] = np.maximum(hi[:2], lo[:2])
         x = np.clip(x, lo, hi)
         # the view's points are not independent (an edge of another epoch misleads all its
         # cells alike): their sum is worth fewer points, so the priors weigh ``prior_gain`` more

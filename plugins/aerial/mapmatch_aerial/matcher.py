@@ -279,7 +279,7 @@ class AerialMatcher:
         correction, opt = None, None
         if start:
             best, fit, correction, evals = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
-                                                          rounds=POLISH["tracking_rounds"])
+                                                          rounds=POLISH["tracking_rounds"], within=bounds)
             # no coarse scan to rank rivals: the polished fit's own score stands for it
             coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
         elif self.polisher is None:
@@ -446,8 +446,8 @@ class AerialMatcher:
         conf = cal.confidence(float(coarse[0].score), None if rival is None else float(rival))
         return cov, conf
 
-    def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int
-                  ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
+    def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int,
+                  within: np.ndarray | None = None) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
         """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
         of the best; the best by the fine score (eq. 11 with direction) of the view as its
         corrected camera sees it.
@@ -472,7 +472,8 @@ class AerialMatcher:
             if peak.score < self.settings.candidate_ratio * coarse[0].score:
                 continue
             k = peak.attitude.height_scale if peak.attitude is not None else 1.0
-            pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]), rounds=rounds)
+            pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]), rounds=rounds,
+                                           within=within)
             seen = self.polisher.corrected_view(view, pose[3:])
             evals += n + 1
             if len(seen) < self.settings.min_points:

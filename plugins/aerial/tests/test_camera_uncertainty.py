@@ -106,3 +106,16 @@ def test_cli_reads_a_compass_clockwise_from_north_or_none_at_all(capsys):
     assert abs(float(angle_diff_deg(free["heading_deg"], s.heading_deg))) < 3.0
     assert cli(["locate", "--plugin", "aerial", "--heading-deg", "10", "--compass-deg", "80"]) == 2
     assert "give one compass prior" in capsys.readouterr().err
+
+
+def test_a_tracked_frame_is_polished_from_the_prediction_inside_its_box():
+    told = default_camera()
+    true = told.with_(height_m=told.height_m * 1.06).with_attitude(told.tilt_deg + 1.5, -1.0)
+    img, (x, y, h) = _view(true, 4)
+    m = Locator("aerial", camera=told, map="demo").matcher.for_tracking(heading_gate_deg=12.0)
+    near, _ = m.run(img, heading_deg=h + 1.0, box=np.array([[x - 20, x + 40], [y - 30, y + 30]]), rng=0)
+    assert math.hypot(near.x - x, near.y - y) < 15.0 and near.extra["altitude_m"] == pytest.approx(true.height_m,
+                                                                                                   rel=0.05)
+    box = np.array([[x + 200, x + 260], [y - 30, y + 30]])  # a prediction 230 m off: the fix stays in its box
+    far, _ = m.run(img, heading_deg=h + 1.0, box=box, rng=0)
+    assert box[0, 0] <= far.x <= box[0, 1] and box[1, 0] <= far.y <= box[1, 1] and far.score < near.score

@@ -132,7 +132,8 @@ class CameraPolish:
 
     def polish(self, view: ViewPoints, pose: np.ndarray, *, attitude: tuple[float, float] = (0.0, 0.0),
                centre: tuple[float, float] = (0.0, 0.0), rounds: int | None = None,
-               within: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+               within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None
+               ) -> tuple[np.ndarray, int]:
         """Polish ``pose`` = ``(x, y, heading[, scale])`` (metres, degrees) of ``view``.
 
         Parameters
@@ -150,6 +151,9 @@ class CameraPolish:
         within : ndarray, shape (2, 2), optional, keyword-only
             ``[[xmin, xmax], [ymin, ymax]]`` the position stays in besides the polish's own
             box (a tracker's search box), metres.
+        wide_cells : tuple of float or None, keyword-only
+            The first stage's loss scales, fine cells (None: ``POLISH["wide_cells"]``; empty:
+            no such stage).
 
         Returns
         -------
@@ -170,8 +174,9 @@ class CameraPolish:
         sigma = np.maximum(self._sigma, 1e-3) / math.sqrt(POLISH["prior_gain"])  # exact axes: held by the box
         scales = tuple(float(s) * self.ortho.cell_m for s in POLISH["loss_cells"])
         n = 0
-        if POLISH["wide_cells"]:  # a start a few cells off: every point, a wide loss, into the basin
-            wide = tuple(float(c) * self.ortho.cell_m for c in POLISH["wide_cells"])
+        wide_cells = POLISH["wide_cells"] if wide_cells is None else wide_cells
+        if wide_cells:  # a start a few cells off: every point, a wide loss, into the basin
+            wide = tuple(float(c) * self.ortho.cell_m for c in wide_cells)
             x, n = refine_least_squares(self._fitness(view), x, lo, hi, iterations=int(POLISH["iterations"]),
                                         scale_m=wide, attitude_sigma=tuple(sigma), attitude_mean=tuple(centre))
         for _ in range(int(POLISH["rounds"] if rounds is None else rounds)):

@@ -263,11 +263,11 @@ class AerialMatcher:
         gen = np.random.default_rng(rng)
         t = [time.perf_counter()]
         img = check_image(image, self.camera)
-        every, coarse_pts = self._view_points(img)
+        start = self.tracking and box is not None and self.polisher is not None and prior is not None
+        every, coarse_pts = self._view_points(img, coarse=not start)
         fine = every.subsample(self.settings.max_points)
         t.append(time.perf_counter())
         bounds = self.bounds if box is None else self._clip(box)
-        start = self.tracking and box is not None and self.polisher is not None and prior is not None
         if start:  # a tracked frame: the polish from the prediction (the box's centre) is the search
             c = bounds.mean(axis=1)
             coarse, coarse_evals = [Hypothesis(float(c[0]), float(c[1]), prior, 0.0)], 0
@@ -279,7 +279,8 @@ class AerialMatcher:
         correction, opt = None, None
         if start:
             best, fit, correction, evals = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
-                                                          rounds=POLISH["tracking_rounds"], within=bounds)
+                                                          rounds=POLISH["tracking_rounds"], within=bounds,
+                                                          wide_cells=POLISH["tracking_wide_cells"])
             # no coarse scan to rank rivals: the polished fit's own score stands for it
             coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
         elif self.polisher is None:
@@ -302,8 +303,9 @@ class AerialMatcher:
         except MapError:
             raise MapError("the prior window lies outside the map") from None
 
-    def _view_points(self, img: np.ndarray) -> tuple[ViewPoints, ViewPoints]:
-        """Every fine edge point of the view, and the points pooled to the coarse cell."""
+    def _view_points(self, img: np.ndarray, *, coarse: bool = True) -> tuple[ViewPoints, ViewPoints | None]:
+        """Every fine edge point of the view, and the points pooled to the coarse cell
+        (``coarse`` False: None, for a search without a coarse stage)."""
         tv = self.warp.warp(img)
         e = self.ortho.extractor.extract(tv.data, tv.valid)
         pts, th, st = e.points()
@@ -316,14 +318,16 @@ class AerialMatcher:
             r, c = pts[:, 1].astype(int), pts[:, 0].astype(int)
             wt = self.settings.straight_floor + e.straightness()[r, c].astype(np.float64) ** self.settings.straight
         fine = ViewPoints(xy, th.astype(np.float64), wt)
+        if not coarse:
+            return fine, None
+        if self.coarse_warp is not None:
+            return fine, self._unpooled(img)
         # pool to the coarse cell: one point per coarse cell, the strongest (as the map)
         cell = self.ortho.cell_m * self.coarse_factor
         key = np.floor(xy / cell).astype(np.int64)
         order = np.argsort(-st, kind="stable")
         _, first = np.unique(key[order], axis=0, return_index=True)
         sel = order[np.sort(first)]
-        if self.coarse_warp is not None:
-            return fine, self._unpooled(img)
         return fine, ViewPoints(xy[sel], fine.theta[sel], wt[sel])
 
     def _unpooled(self, img: np.ndarray) -> ViewPoints:
@@ -447,7 +451,8 @@ class AerialMatcher:
         return cov, conf
 
     def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int,
-                  within: np.ndarray | None = None) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
+                  within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None
+                  ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
         """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
         of the best; the best by the fine score (eq. 11 with direction) of the view as its
         corrected camera sees it.
@@ -473,7 +478,7 @@ class AerialMatcher:
                 continue
             k = peak.attitude.height_scale if peak.attitude is not None else 1.0
             pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]), rounds=rounds,
-                                           within=within)
+                                           within=within, wide_cells=wide_cells)
             seen = self.polisher.corrected_view(view, pose[3:])
             evals += n + 1
             if len(seen) < self.settings.min_points:

@@ -54,9 +54,11 @@ CAMERA_PRIOR: dict[str, float] = {"height": 0.075, "tilt_deg": 1.5, "roll_deg": 
 # steps per loss; the priors weigh ``prior_gain`` times their σ's worth (the points' errors
 # are correlated); the box (σ of each attitude axis, heading degrees, extra cells of
 # position); the view points it takes; the distance field's padding (cells). A tracked
-# frame (a box around the odometry's prediction) takes fewer points and rounds: a choice
-# for the flight bench's step time (`mapmatch bench --plugin aerial --track`).
+# frame (the odometry's prediction a few cells off) takes 800 points, one round and one
+# wide loss of 4 cells: on the flight bench (`mapmatch bench --plugin aerial --track`) as
+# many frames within 25 m as the global search's stages (98 % of the 2015 survey, 80 % of
+# the 2009 transect) at ~25 ms of CPU a step instead of ~31.
 POLISH: dict[str, Any] = {"wide_cells": (8.0, 4.0), "loss_cells": (3.0, 1.2), "rounds": 2, "agree_deg": 30.0,
                           "iterations": 10, "prior_gain": 3.0, "box_sigmas": 4.0, "box_heading_deg": 5.0,
                           "box_cells": 6.0, "points": 2500, "pad_cells": 16, "tracking_points": 800,
-                          "tracking_rounds": 1}
+                          "tracking_rounds": 1, "tracking_wide_cells": (4.0,)}

@@ -16,7 +16,7 @@ from ..io.mavlink import MESSAGES
 from ..io.records import geojson_feature, json_line, result_record
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import (attitude_keywords, compass_prior, plugin_args, plugin_options, require_user_inputs,
+from .common import (attitude_keywords, cli_cache, compass_prior, plugin_args, plugin_options, require_user_inputs,
                      tracker_args)
 
 __all__ = ["add_parser", "cmd_locate"]
@@ -160,7 +160,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
                                 "clockwise from north; --no-compass: every heading, aerial)")
         heading = args.heading_deg
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
-                  registry=registry, **opts)
+                  registry=registry, cache=cli_cache(), **opts)
     res = loc.locate(image, heading_deg=heading, rng=args.seed, **reading)
     record = result_record(res, index=0, source=source, frame_id=args.frame_id, camera=loc.camera)
     _print_result(res, record, truth, args, locator=loc)

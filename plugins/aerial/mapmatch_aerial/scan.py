@@ -116,21 +116,28 @@ class _Tile:
         rows, cols = self.shape[0] + rh - rl, self.shape[1] + ch - cl
         self.size = (cv2.getOptimalDFTSize(rows), cv2.getOptimalDFTSize(cols))
         p = level.pad
+        # real spectra in OpenCV's packed (CCS) layout: half the work of complex ones
         self.spectra = []
         for k in range(3):
             crop = np.zeros(self.size, np.float32)
             crop[:rows, :cols] = _crop(level.padded[k], r0 + rl + p, r1 + rh + p, c0 + cl + p, c1 + ch + p,
                                        level.miss if k == 0 else 0.0)
-            self.spectra.append(cv2.dft(crop, flags=cv2.DFT_COMPLEX_OUTPUT))
+            self.spectra.append(cv2.dft(crop))
+        # the template's buffer: every plane of a scan has the extent's shape, so the zeros
+        # around it stay zeros (a scan is one search's, never shared between threads)
+        self._buffer = np.zeros(self.size, np.float32)
 
     def correlate(self, planes: list[np.ndarray]) -> np.ndarray:
         """The three template planes correlated with the crop and summed, shape of the tile."""
         acc = None
         n = planes[0].shape[0]
+        t = self._buffer
         for spectrum, plane in zip(self.spectra, planes):
-            t = np.zeros(self.size, np.float32)
             t[:plane.shape[0], :plane.shape[1]] = plane
-            s = cv2.mulSpectrums(spectrum, cv2.dft(t, flags=cv2.DFT_COMPLEX_OUTPUT, nonzeroRows=n), 0, conjB=True)
-            acc = s if acc is None else acc + s
+            s = cv2.mulSpectrums(spectrum, cv2.dft(t, nonzeroRows=n), 0, conjB=True)
+            if acc is None:
+                acc = s
+            else:
+                cv2.add(acc, s, dst=acc)
         out = cv2.dft(acc, flags=cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE)
         return out[:self.shape[0], :self.shape[1]]

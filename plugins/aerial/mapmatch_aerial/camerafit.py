@@ -28,7 +28,7 @@ from .fitness import ViewPoints
 from .mapsource import OrthoMap
 from .tuning import CAMERA_PRIOR, POLISH
 
-__all__ = ["CameraPrior", "CameraPolish", "corrected_camera", "SEARCH_SIGMAS"]
+__all__ = ["CameraPrior", "CameraPolish", "corrected_camera", "typical_sigmas", "SEARCH_SIGMAS"]
 
 # the global search covers the told height, tilt and roll ± this many σ (the scales it
 # scans, the map it reads); the polish may go as far as ``POLISH["box_sigmas"]``
@@ -54,8 +54,8 @@ class CameraPrior:
     @classmethod
     def of(cls, camera: Camera, *, height_sigma_m: float | None = None, tilt_sigma_deg: float | None = None,
            roll_sigma_deg: float | None = None) -> "CameraPrior":
-        """The prior of a camera: each σ from the option given, else ``camera.json``'s, else
-        :data:`~mapmatch_aerial.tuning.CAMERA_PRIOR`.
+        """The prior of a camera: each σ from the option given, else ``camera.json``'s, else 0
+        (a camera that states no σ is trusted as told).
 
         Raises
         ------
@@ -71,12 +71,12 @@ class CameraPrior:
                 raise PluginError(f"aerial option {name} must be a finite number ≥ 0, got {v!r}")
             return float(v)
 
-        h = pick("height_sigma_m", height_sigma_m, camera.height_sigma_m, CAMERA_PRIOR["height"] * camera.height_m)
+        h = pick("height_sigma_m", height_sigma_m, camera.height_sigma_m, 0.0)
         if h >= 0.5 * camera.height_m:
             raise PluginError(f"aerial option height_sigma_m must be below half the height ({camera.height_m:g} m), "
                               f"got {h:g}")
-        t = pick("tilt_sigma_deg", tilt_sigma_deg, camera.tilt_sigma_deg, CAMERA_PRIOR["tilt_deg"])
-        r = pick("roll_sigma_deg", roll_sigma_deg, camera.roll_sigma_deg, CAMERA_PRIOR["roll_deg"])
+        t = pick("tilt_sigma_deg", tilt_sigma_deg, camera.tilt_sigma_deg, 0.0)
+        r = pick("roll_sigma_deg", roll_sigma_deg, camera.roll_sigma_deg, 0.0)
         for name, v in (("tilt_sigma_deg", t), ("roll_sigma_deg", r)):
             if v > 30.0:  # beyond that the attitude is unknown, not uncertain
                 raise PluginError(f"aerial option {name} must be at most 30 degrees, got {v:g}")
@@ -100,6 +100,14 @@ class CameraPrior:
         k = POLISH["box_sigmas"] if sigmas is None else float(sigmas)
         worst = k * max(self.tilt_deg, self.roll_deg)
         return float(camera.height_m * (1.0 + k * self.height) * math.tan(math.radians(min(worst, 30.0))))
+
+
+def typical_sigmas(camera: Camera) -> dict[str, float]:
+    """The σ keys of a camera as an aircraft typically knows it
+    (:data:`~mapmatch_aerial.tuning.CAMERA_PRIOR`: 7.5 % of the height, 1.5° of tilt and
+    roll), for ``camera.with_(**typical_sigmas(camera))``."""
+    return {"height_sigma_m": CAMERA_PRIOR["height"] * camera.height_m, "tilt_sigma_deg": CAMERA_PRIOR["tilt_deg"],
+            "roll_sigma_deg": CAMERA_PRIOR["roll_deg"]}
 
 
 def corrected_camera(camera: Camera, correction: np.ndarray) -> Camera:

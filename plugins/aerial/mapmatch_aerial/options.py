@@ -32,17 +32,18 @@ class AerialOptions:
                                       doc="relative altitude error searched (0.2: ±20 %; 0: altitude trusted; "
                                           "None: 2.5 σ of the height)")
     height_sigma_m: float | None = param(None, float, "m", low=0.0, high=1e5, nullable=True,
-                                         doc="1-σ of the told height (None: camera.json's, else 7.5 % of the "
-                                             "height; 0: exact)")
+                                         doc="1-σ of the told height (None: camera.json's, else 0: exact)")
     tilt_sigma_deg: float | None = param(None, float, "deg", low=0.0, high=30.0, nullable=True,
-                                         doc="1-σ of the told tilt (None: camera.json's, else 1.5; 0: exact)")
+                                         doc="1-σ of the told tilt (None: camera.json's, else 0: exact)")
     roll_sigma_deg: float | None = param(None, float, "deg", low=0.0, high=30.0, nullable=True,
-                                         doc="1-σ of the told roll (None: camera.json's, else 1.5; 0: exact)")
+                                         doc="1-σ of the told roll (None: camera.json's, else 0: exact)")
     candidates: int = param(2, int, low=1, high=50, doc="coarse peaks refined at the fine level")
     max_d: float = param(6.0, float, "cells", low=0.5, high=200.0, doc="eq. 8's largest tolerated distance")
     power: float = param(2.0, float, low=0.1, high=10.0, doc="eq. 8's exponent")
     beta: float = param(1.0, float, low=0.0, high=1.0, doc="edge-direction weight (0: plain eq. 8)")
     miss: float = param(-0.25, float, low=-1.0, high=0.0, doc="weight far from map edges (the paper: -1)")
+    unknown: float = param(0.0, float, low=-1.0, high=0.0,
+                           doc="weight where the map has no data and outside it (0: neither for nor against)")
     edge_keep: float = param(0.14, float, low=0.0, high=1.0, low_open=True, high_open=True,
                              doc="fraction of cells seeding edges")
     max_points: int = param(1000, int, low=16, high=100_000, doc="fine edge points used")

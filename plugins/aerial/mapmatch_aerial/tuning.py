@@ -15,9 +15,13 @@ __all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
 # κ = 25 is the covariance scale first fitted on the soccer bench, not yet refitted on
-# aerial views.
-CALIBRATION = Calibration(kappa=25.0, confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
-                                                                 score_gain=20.0, relative=True))
+# aerial views. Confident from 0.8: on the integrity groups (`mapmatch bench --plugin aerial
+# --integrity --frames 12`, seeds 0 and 1) views of other places, prior windows that miss
+# and images of something else reach 0.77 at most, right answers one and seven years apart
+# 0.89–1.0 (one of 48 at 0.6).
+CALIBRATION = Calibration(kappa=25.0, confident_at=0.8,
+                          confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
+                                                     score_gain=20.0, relative=True))
 
 # Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw),
 # not yet refitted on flights.
@@ -41,9 +45,10 @@ TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw
 # 2 % of the height is 2 % of the footprint's scale, about one fine cell across a 45-cell view.
 TERRAIN_RESEARCH = 0.02
 
-# The told camera's 1-σ when neither camera.json nor an option states it: a barometer's
-# height above uneven ground (±15 % is two of these), a gimbal's tilt and roll (±3°). A
-# choice of what an aircraft typically knows, not fitted; 0 in camera.json means exact.
+# The 1-σ of a camera as an aircraft typically knows it: a barometer's height above uneven
+# ground (±15 % is two of these), a gimbal's tilt and roll (±3°). A choice, not fitted; the
+# benches' told cameras state it (`--camera-error`, `--track`), and so may a user
+# (camera.json or -O: camerafit.typical_sigmas). A camera that states no σ is exact.
 CAMERA_PRIOR: dict[str, float] = {"height": 0.075, "tilt_deg": 1.5, "roll_deg": 1.5}
 
 # The camera polish (camerafit.CameraPolish), fitted on NAIP cross-epoch views with a camera

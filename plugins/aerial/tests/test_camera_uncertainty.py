@@ -14,7 +14,7 @@ from mapmatch.geometry import Camera, angle_diff_deg
 
 pytest.importorskip("rasterio")
 
-from mapmatch_aerial.camerafit import CameraPrior  # noqa: E402
+from mapmatch_aerial.camerafit import CameraPrior, typical_sigmas  # noqa: E402
 from mapmatch_aerial.plugin import default_camera, make_ortho  # noqa: E402
 from mapmatch_aerial.scan import SpectralScan, template_extent  # noqa: E402
 from mapmatch_aerial.sim import demo_map, render_view, sample_pose  # noqa: E402
@@ -47,7 +47,7 @@ def test_the_spectral_scan_scores_as_the_direct_correlation():
     cam = default_camera()
     img, _ = _view(cam, 1)
     m = Locator("aerial", camera=cam, map="demo").matcher
-    _, pts = m._view_points(img)
+    _, _, pts = m._view_points(img)
     level = ortho.level(m.coarse_factor)
     box = level.cell_box(m.bounds)
     heads, scales = [10.0, 77.0, -150.0], [0.9, 1.0, 1.1]
@@ -62,9 +62,9 @@ def test_a_camera_told_wrong_is_estimated_with_the_pose(rng):
     told = default_camera()
     true = told.with_(height_m=told.height_m * 1.12).with_attitude(told.tilt_deg - 2.5, 2.0)
     img, (x, y, h) = _view(true, rng)
-    exact = Locator("aerial", camera=told, map="demo", height_sigma_m=0, tilt_sigma_deg=0, roll_sigma_deg=0)
+    exact = Locator("aerial", camera=told, map="demo")  # no σ stated: trusted as told
     r0 = exact.locate(img, heading_deg=h + 3.0, rng=0)
-    loc = Locator("aerial", camera=told, map="demo")  # the default σ: 7.5 % of the height, 1.5°
+    loc = Locator("aerial", camera=told.with_(**typical_sigmas(told)), map="demo")  # σ 7.5 % of the height, 1.5°
     r = loc.locate(img, heading_deg=h + 3.0, rng=0)
     assert r0.extra["altitude_m"] == told.height_m and r0.extra["tilt_deg"] == told.tilt_deg  # trusted: kept
     err = math.hypot(r.x - x, r.y - y)
@@ -112,7 +112,8 @@ def test_a_tracked_frame_is_polished_from_the_prediction_inside_its_box():
     told = default_camera()
     true = told.with_(height_m=told.height_m * 1.06).with_attitude(told.tilt_deg + 1.5, -1.0)
     img, (x, y, h) = _view(true, 4)
-    m = Locator("aerial", camera=told, map="demo").matcher.for_tracking(heading_gate_deg=12.0)
+    m = Locator("aerial", camera=told.with_(**typical_sigmas(told)), map="demo").matcher.for_tracking(
+        heading_gate_deg=12.0)
     near, _ = m.run(img, heading_deg=h + 1.0, box=np.array([[x - 20, x + 40], [y - 30, y + 30]]), rng=0)
     assert math.hypot(near.x - x, near.y - y) < 15.0 and near.extra["altitude_m"] == pytest.approx(true.height_m,
                                                                                                    rel=0.05)

@@ -19,7 +19,8 @@ from mapmatch_aerial.sim import demo_map  # noqa: E402
 from mapmatch_aerial.sim.flight import FlightPlan, flight_path, simulate_flight  # noqa: E402
 from mapmatch_aerial.tuning import TRACKER  # noqa: E402
 
-CAM = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, 500.0, 80.0)
+CAM = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, 500.0, 80.0, height_sigma_m=37.5, tilt_sigma_deg=1.5,
+             roll_sigma_deg=1.5)  # as an aircraft knows it: 7.5 % of the height, 1.5°
 
 
 def test_a_survey_holds_its_lines_crabbed_into_the_wind():

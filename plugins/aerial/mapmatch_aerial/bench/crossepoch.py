@@ -39,7 +39,8 @@ SUCCESS_DEG = 5.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0])
+    ap = BenchArgumentParser(prog="mapmatch bench --plugin aerial", description=__doc__.splitlines()[0],
+                             epilog="real photos with known poses: mapmatch bench --plugin aerial --cases CASES.json (--cases --help)")
     ap.add_argument("--map", nargs="+", default=["demo"],
                     help="map GeoTIFF(s) (several: a success matrix; default: the built-in demo map)")
     ap.add_argument("--views-from", nargs="+",
@@ -56,8 +57,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="camera altitude above ground drawn uniformly in [LO, HI] (default 600 1500)")
     ap.add_argument("--camera-error", type=finite_float, nargs=3, metavar=("HEIGHT", "TILT", "ROLL"),
                     help="the camera the matcher is told is off the true one by up to these: a fraction of the "
-                         "altitude, degrees of tilt and of roll, each uniform (e.g. 0.15 3 3), and states no σ "
-                         "(the plugin's defaults apply; 0 0 0: the true camera, not said to be exact). Without "
+                         "altitude, degrees of tilt and of roll, each uniform (e.g. 0.15 3 3), and states the "
+                         "typical σ (7.5 %% of the height, 1.5 deg; 0 0 0: the true camera with those σ). Without "
                          "it: the true camera, said to be exact (σ 0)")
     ap.add_argument("--no-compass", action="store_true",
                     help="locate without a compass (heading_deg=None) instead of the truth + N(0, 5 deg)")
@@ -214,7 +215,7 @@ def told_camera(camera: Camera, error: tuple[float, float, float], gen: np.rando
     ``1 + U(−height, height)``, the told tilt the true one ``+ U(−tilt, tilt)`` degrees
     (at most 90: a gimbal reports no tilt past nadir), and the true camera rolls by
     ``U(−roll, roll)`` degrees that the told one (roll 0) does not know of. The told camera
-    states no σ: the matcher's defaults apply.
+    states the typical σ (:func:`~mapmatch_aerial.camerafit.typical_sigmas`), not the errors.
 
     Returns
     -------
@@ -223,9 +224,11 @@ def told_camera(camera: Camera, error: tuple[float, float, float], gen: np.rando
     eh, et, er = (float(v) for v in error)
     true = camera.with_(roll_deg=float(gen.uniform(-er, er)))
     told_tilt = min(camera.tilt_deg + float(gen.uniform(-et, et)), 90.0)
+    from ..camerafit import typical_sigmas
+
     told = camera.with_(height_m=camera.height_m * (1.0 + float(gen.uniform(-eh, eh))), tilt_deg=told_tilt,
                         roll_deg=0.0)
-    return true, told
+    return true, told.with_(**typical_sigmas(told))
 
 
 def _inside(ortho: GeoRaster, cam: Camera, x: float, y: float, h: float) -> bool:
@@ -400,7 +403,8 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ helpers
-_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "edge_keep", "map_straight", "crs", "allow_vrt")
+_MAP_KEYS = ("cell_m", "bands", "max_d", "power", "beta", "miss", "unknown", "edge_keep", "map_straight", "crs",
+             "allow_vrt")
 
 
 def _map_opts(options: dict[str, Any]) -> dict[str, Any]:

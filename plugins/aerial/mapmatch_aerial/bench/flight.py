@@ -25,6 +25,7 @@ from mapmatch.bench.progress import progress
 from mapmatch.geometry import Camera, angle_diff_deg
 from mapmatch.tracking import Tracker, TrackerConfig
 
+from ..camerafit import typical_sigmas
 from ..sim.flight import FlightPlan, simulate_flight
 from ..tuning import TRACKER
 
@@ -32,8 +33,10 @@ __all__ = ["FLIGHT_CAMERA", "run_flight", "flight_markdown"]
 
 SUCCESS_M, SUCCESS_DEG = 25.0, 5.0
 
-# a survey camera: 640 × 480, 65° across, 700 m above the ground, 10° off nadir
-FLIGHT_CAMERA = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, 700.0, 80.0)
+# a survey camera: 640 × 480, 65° across, 700 m above the ground, 10° off nadir, known as an
+# aircraft typically knows it (σ 7.5 % of the height, 1.5°: its height wanders, its gimbal wobbles)
+_NOMINAL = Camera(640, 480, 500.0, 500.0, 319.5, 239.5, 700.0, 80.0)
+FLIGHT_CAMERA = _NOMINAL.with_(**typical_sigmas(_NOMINAL))
 
 
 class _Holder:

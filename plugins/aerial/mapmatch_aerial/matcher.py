@@ -94,10 +94,10 @@ class SearchSettings:
     straight_floor : float
         The weight of the least straight points.
     sweep : int
-        Without a compass the global search sweeps a level this many times coarser than the
-        coarse one, with lattices this many times coarser, and checks its peaks at the coarse
-        level (:mod:`~mapmatch_aerial.coarse`); 1: the coarse level's scan alone (as always
-        with a compass).
+        Without a compass, or with an uncertain height (scales to search), the global search
+        sweeps a level this many times coarser than the coarse one, with lattices this many
+        times coarser, and checks its peaks at the coarse level (:mod:`~mapmatch_aerial.coarse`);
+        1: the coarse level's scan alone (as always with a compass and a trusted height).
     sweep_peaks : int
         Distinct sweep peaks checked at the coarse level (twice as many without a compass).
     free_heading_step_deg : float
@@ -318,9 +318,9 @@ class AerialMatcher:
         if start:
             c = bounds.mean(axis=1)
             coarse, coarse_evals = [Hypothesis(float(c[0]), float(c[1]), prior, 0.0)], 0
-        elif self.sweep_factor is None or prior is not None:
-            # with a compass the coarse scan of the few headings it allows (a map with holes
-            # loses its small patches at the sweep's cell)
+        elif self.sweep_factor is None or (prior is not None and self.scale_range == 0):
+            # a compass and a trusted height leave few headings and one scale: the coarse scan
+            # of them (a map with holes keeps its small patches, which the sweep's cell loses)
             coarse, coarse_evals = self._coarse(coarse_pts, prior, bounds)
         else:
             coarse, coarse_evals = self._sweep(coarse_pts, prior, bounds)

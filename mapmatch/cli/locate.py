@@ -17,7 +17,8 @@ from ..io.mavlink import MESSAGES
 from ..io.records import geojson_feature, json_line, result_record
 from ..locator import Locator
 from ..plugins import make_registry
-from .common import cli_cache, require_user_inputs, attitude_keywords, finite, plugin_args, plugin_options, tracker_args
+from .common import (attitude_keywords, cli_cache, compass_prior, plugin_args, plugin_options, require_user_inputs,
+                     tracker_args)
 
 __all__ = ["add_parser", "cmd_locate"]
 
@@ -28,8 +29,16 @@ def add_parser(sub: Any) -> None:
     plugin_args(p)
     p.add_argument("--image", help="camera image; without it a built-in sample frame is rendered and located")
     p.add_argument("--heading-deg", type=float,
-                   help="compass prior, degrees CCW from +x (without it: no compass, every heading is searched and "
-                        "the field's twins come back as equal hypotheses)")
+                   help="compass prior, degrees (--heading-convention: math, CCW from the map's +x, the default; "
+                        "aviation, clockwise from north); without it every heading is searched (soccer: the "
+                        "field's twins come back as equal hypotheses)")
+    p.add_argument("--heading-convention", choices=("math", "aviation"), default="math",
+                   help="how --heading-deg reads: math (CCW from +x/east, default) or aviation (clockwise from the "
+                        "map's grid north, +y: a compass)")
+    p.add_argument("--compass-deg", type=float,
+                   help="compass prior clockwise from the map's grid north (aviation), instead of --heading-deg")
+    p.add_argument("--no-compass", action="store_true",
+                   help="no compass prior: every heading is searched (the same as giving no --heading-deg)")
     p.add_argument("--prior-from-exif", action="store_true",
                    help="with --image: the photo's own metadata (aerial: EXIF GPS, DJI gimbal yaw/pitch/roll, "
                         "relative altitude) as the prior window, heading prior and camera attitude/height; "
@@ -140,7 +149,8 @@ def _exif_prior(plugin: Any, args: argparse.Namespace, opts: dict[str, Any]) -> 
 
 def cmd_locate(args: argparse.Namespace) -> int:
     """``mapmatch locate``."""
-    finite("--heading-deg", args.heading_deg)
+    # one convention from here on: degrees counter-clockwise from the map's +x
+    args.heading_deg, args.compass_deg = compass_prior(args), None
     reading = attitude_keywords(args)  # checked before any frame is read
     if args.frame_data is not None and args.images is None and args.bag is None:
         raise MapmatchError("--frame-data needs --images DIR|GLOB|VIDEO or --bag")
@@ -150,6 +160,8 @@ def cmd_locate(args: argparse.Namespace) -> int:
         raise MapmatchError("--prior-from-exif reads one photo's metadata: give it with --image (many photos: "
                             "mapmatch bench --plugin aerial --cases, or the API mapmatch_aerial.exif)")
     if args.images is not None or args.bag is not None or args.track:
+        if args.no_compass:
+            raise MapmatchError("--no-compass is for one --image (a stream takes --heading-deg or --frame-data)")
         from .stream import cmd_stream
 
         return cmd_stream(args, reading)
@@ -168,7 +180,7 @@ def cmd_locate(args: argparse.Namespace) -> int:
         s = plugin.sample(rng=args.seed, **opts)
         image, camera, source = s.image, args.camera or s.camera, f"sample:{args.plugin}"
         opts = {**s.options, **opts}
-        heading = s.prior_heading_deg if args.heading_deg is None else args.heading_deg
+        heading = None if args.no_compass else s.prior_heading_deg if args.heading_deg is None else args.heading_deg
         truth = (s.x, s.y, s.heading_deg)
         print(f"no --image: located the built-in {args.plugin} sample frame", file=sys.stderr)
     else:
@@ -177,6 +189,8 @@ def cmd_locate(args: argparse.Namespace) -> int:
         heading = args.heading_deg  # None: no compass, every heading is searched
         if args.prior_from_exif:
             camera, heading, opts = _exif_prior(plugin, args, opts)
+        if args.no_compass:
+            heading = None
     loc = Locator(args.plugin, camera=camera, optimiser=args.optimiser, preset=args.preset,
                   registry=registry, cache=cli_cache(), **opts)
     if debug is None:

@@ -22,7 +22,7 @@ result says how much did (``extra["overlap"]``, :mod:`.overlap`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import cv2
@@ -38,11 +38,13 @@ from mapmatch.search import (OptimiseResult, clip_box, grid_peaks, heading_latti
                              separated_peaks)
 from mapmatch.uncertainty import Calibration, peak_covariance
 
+from .camerafit import CameraPolish, CameraPrior
+from .coarse import Lattice, SweepSearch, pooled
 from .fine import FeatureStage, FineFit, HeadingPrior
 from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
 from .overlap import overlap_share, similarity_to_map
-from .tuning import CALIBRATION
+from .tuning import CALIBRATION, POLISH
 from .footprint import footprint
 from .outputs import feature
 from .topview import GroundWarp
@@ -64,8 +66,9 @@ class SearchSettings:
         Headings within ± this of the prior are searched (180 = all).
     heading_step_deg : float
         Heading lattice of the coarse scan.
-    scale_range : float
-        Relative altitude error searched, e.g. 0.2 for ±20 % (0 = altitude trusted).
+    scale_range : float or None
+        Relative altitude error searched, e.g. 0.2 for ±20 % (0 = altitude trusted; None:
+        two σ of the camera's height, :class:`~mapmatch_aerial.camerafit.CameraPrior`).
     scale_step : float
         Scale lattice of the coarse scan.
     candidates : int
@@ -90,6 +93,22 @@ class SearchSettings:
         (0 = all equal): straight roads and field boundaries outlast winding shorelines.
     straight_floor : float
         The weight of the least straight points.
+    sweep : int
+        Without a compass, or with an uncertain height (scales to search), the global search
+        sweeps a level this many times coarser than the coarse one, with lattices this many
+        times coarser, and checks its peaks at the coarse level (:mod:`~mapmatch_aerial.coarse`);
+        1: the coarse level's scan alone (as always with a compass and a trusted height).
+    sweep_peaks : int
+        Distinct sweep peaks checked at the coarse level (twice as many without a compass).
+    free_heading_step_deg : float
+        Without a compass, the heading lattice of the coarse level in place of
+        ``heading_step_deg`` (the sweep's is ``sweep`` times it): the whole circle at 9° a
+        step at the sweep level still moves the view's rim by under a sweep cell.
+    polish : bool
+        When the camera is not exact (its prior, :class:`~mapmatch_aerial.camerafit.CameraPrior`),
+        the fine search is the camera polish from each coarse peak: the pose with the
+        camera's tilt, roll and height (:class:`~mapmatch_aerial.camerafit.CameraPolish`).
+        False: the fine swarm with the told camera.
     heading_flip : bool
         The heading prior may be half a turn off (a drone's recorded yaw on a strip flown
         backwards): the headings around ``prior + 180°`` are searched and accepted too.
@@ -97,7 +116,7 @@ class SearchSettings:
 
     heading_range_deg: float = 15.0
     heading_step_deg: float = 3.0
-    scale_range: float = 0.0
+    scale_range: float | None = None
     scale_step: float = 0.05
     candidates: int = 2
     candidate_ratio: float = 0.85
@@ -109,6 +128,10 @@ class SearchSettings:
     refine_rounds: int = 8
     straight: float = 2.0
     straight_floor: float = 0.2
+    sweep: int = 2
+    sweep_peaks: int = 4
+    free_heading_step_deg: float = 4.5
+    polish: bool = True
     heading_flip: bool = False
 
 
@@ -143,6 +166,9 @@ class AerialMatcher:
         Adds plugin extras (lat, lon, ...) to the result.
     calibration : Calibration
         Covariance scale and confidence model (:data:`~mapmatch_aerial.tuning.CALIBRATION`).
+    prior : CameraPrior or None
+        How well the camera's height, tilt and roll are known (None: from ``camera.json``'s
+        σ keys and the defaults, :meth:`CameraPrior.of`).
     features : FeatureStage or None
         The local-feature fine stage (:mod:`.fine`); None: the edge fine level only.
     """
@@ -155,6 +181,8 @@ class AerialMatcher:
     finish: Callable[[LocateResult], dict[str, Any]] | None = None
     calibration: Calibration = CALIBRATION
     features: FeatureStage | None = None
+    prior: CameraPrior | None = None
+    tracking: bool = False
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -177,12 +205,24 @@ class AerialMatcher:
         self.coarse_warp = None
         if not self.ortho.pool:
             self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
+        if self.prior is None:
+            self.prior = CameraPrior.of(self.camera)
+        self.scale_range = s.scale_range if s.scale_range is not None else self.prior.scale_range
+        # the exhaustive optimiser scans the coarse level itself (the reference), no sweep
+        self.sweep_factor = self.coarse_factor * s.sweep if s.sweep > 1 and not self._exhaustive else None
         # the fine stage's answers are scored on the level of its own cell
         self._fit_level = 1 if self.features is None else max(1, int(round(self.features.cell_m / self.ortho.cell_m)))
-        self.ortho.prepare([1, self.coarse_factor, self._fit_level])  # build the pyramid now, not in the first locate
+        # build the pyramid now, not in the first locate
+        self.ortho.prepare([1, self.coarse_factor, self._fit_level] + ([self.sweep_factor] if self.sweep_factor else []))
         self.grid = self.ortho.grid()
         self.bounds = self._bounds()
         self.max_range_m = rng_m
+        self.polisher = CameraPolish(self.ortho, self.camera, self.prior, max_range_m=rng_m) \
+            if s.polish and not self.prior.exact else None
+
+    @property
+    def _exhaustive(self) -> bool:
+        return getattr(self.optimiser, "name", "") == "exhaustive"
 
     @property
     def capabilities(self) -> Capabilities:
@@ -196,16 +236,25 @@ class AerialMatcher:
 
     def for_tracking(self, *, heading_gate_deg: float, prior_weight: float | None = None,
                      wide: bool = False) -> "AerialMatcher":
-        """The same matcher: its box search is already what a tracker needs."""
-        return self
+        """The matcher a tracker searches its box with. With a camera polish (a camera not
+        told exactly) a box search is the polish alone, from the box's centre (the odometry's
+        prediction) at the prior heading and the told height, with
+        ``POLISH["tracking_points"]`` points and ``["tracking_rounds"]`` rounds: its basin is
+        a few cells wide, as far as a prediction errs. Otherwise the box is scanned with
+        headings within half the gate of the prediction and one coarse peak."""
+        s = self.settings
+        settings = replace(s, heading_range_deg=min(s.heading_range_deg, 0.5 * float(heading_gate_deg)),
+                           candidates=1)
+        return replace(self, settings=settings, tracking=True)
 
     def with_camera(self, camera: Camera) -> "AerialMatcher":
-        """The same map and settings for another camera (altitude or attitude changed)."""
+        """The same map, settings and camera prior for another camera (altitude or attitude changed)."""
         return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
-                             None if self.features is None else self.features.with_camera(camera))
+                             None if self.features is None else self.features.with_camera(camera), self.prior,
+                             self.tracking)
 
     # ------------------------------------------------------------------ API
-    def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
                attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run` (no attitude reading is taken:
         the capabilities say so)."""
@@ -213,7 +262,7 @@ class AerialMatcher:
             raise MapError("the aerial matcher takes no attitude reading")
         return self.run(image, heading_deg=heading_deg, rng=rng)[0]
 
-    def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
+    def run(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
             record: bool = False, box: np.ndarray | None = None) -> tuple[LocateResult, AerialTrace]:
         """Locate the camera in one image.
 
@@ -221,8 +270,9 @@ class AerialMatcher:
         ----------
         image : ndarray, shape (height, width[, 3])
             BGR uint8 camera image (pure black pixels count as no data).
-        heading_deg : float, keyword-only
-            Compass prior, degrees counter-clockwise from east (+x).
+        heading_deg : float or None, keyword-only
+            Compass prior, degrees counter-clockwise from east (+x); headings within
+            ``heading_range_deg`` of it are searched. None: no compass, every heading.
         rng : seed or Generator, keyword-only
             Randomness of the optimiser.
         record : bool, keyword-only
@@ -239,44 +289,66 @@ class AerialMatcher:
         ------
         ImageError, NoFeaturesError
         """
-        prior = finite_heading(heading_deg)
+        prior = None if heading_deg is None else finite_heading(heading_deg)
         gen = np.random.default_rng(rng)
         t = [time.perf_counter()]
         img = check_image(image, self.camera)
         bounds = self.bounds if box is None else self._clip(box)
+        # a tracked frame: the camera polish from the prediction (the box's centre) is the search
+        start = self.tracking and box is not None and self.polisher is not None and prior is not None
+        features = self.features if not start and prior is not None else None
         weak: FineFit | None = None  # a pose of the local features too weak to be the answer
         tried = False
-        if self.features is not None and self.features.covers(bounds):
+        if features is not None and features.covers(bounds):
             # a few footprints: match the whole area at once, the coarse scan only if that fails
-            fit, ftv = self.features.search(img, [(self.features.window_region(bounds), "window")],
-                                            heading=self._accept(prior), bounds=bounds, rng=gen)
+            fit, ftv = features.search(img, [(features.window_region(bounds), "window")],
+                                       heading=self._accept(prior), bounds=bounds, rng=gen)
             tried = True
             t.append(time.perf_counter())
-            if fit is not None and self.features.strong(fit):
+            if fit is not None and features.strong(fit):
                 # equation (11) on the stage's own top view: the fine edges are not needed
                 return self._fit_answer(fit, self._edge_points(ftv, "the fine stage's view"), self._fit_level, [],
                                         ftv, 0, t + [t[-1]] * 3)
             weak = fit
         else:
             t.append(time.perf_counter())
-        top, fine, coarse_pts = self._view_points(img)
+        top, every, coarse_pts = self._view_points(img, coarse=not start)
+        fine = every.subsample(self.settings.max_points)
         t.append(time.perf_counter())
-        coarse, coarse_evals = self._coarse(coarse_pts, prior, bounds)
+        if start:
+            c = bounds.mean(axis=1)
+            coarse, coarse_evals = [Hypothesis(float(c[0]), float(c[1]), prior, 0.0)], 0
+        elif self.sweep_factor is None or (prior is not None and self.scale_range == 0):
+            # a compass and a trusted height leave few headings and one scale: the coarse scan
+            # of them (a map with holes keeps its small patches, which the sweep's cell loses)
+            coarse, coarse_evals = self._coarse(coarse_pts, prior, bounds)
+        else:
+            coarse, coarse_evals = self._sweep(coarse_pts, prior, bounds)
         t.append(time.perf_counter())
-        if self.features is not None and not tried and self._coarse_confidence(coarse) < \
-                self.features.settings.skip_confidence:
-            regions = [(self.features.peak_region(p.x, p.y, p.heading_deg), "peak") for p in coarse]
-            fit, ftv = self.features.search(img, regions, heading=self._accept(prior), bounds=bounds, rng=gen)
+        if features is not None and not tried and self._coarse_confidence(coarse) < features.settings.skip_confidence:
+            regions = [(features.peak_region(p.x, p.y, p.heading_deg), "peak") for p in coarse]
+            fit, ftv = features.search(img, regions, heading=self._accept(prior), bounds=bounds, rng=gen)
             tried = True
-            if fit is not None and self.features.strong(fit):
+            if fit is not None and features.strong(fit):
                 t.append(time.perf_counter())
                 return self._fit_answer(fit, fine, 1, coarse, ftv, coarse_evals, t)
             weak = fit if fit is not None else weak
         t.append(time.perf_counter())
-        best, fitness, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        correction, opt = None, None
+        if start:
+            best, fitness, correction, evals = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
+                                                              rounds=POLISH["tracking_rounds"], within=bounds,
+                                                              wide_cells=POLISH["tracking_wide_cells"])
+            # no coarse scan to rank rivals: the polished fit's own score stands for it
+            coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
+        elif self.polisher is None:
+            best, fitness, opt, evals = self._fine(fine, coarse, prior, gen, record)
+        else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
+            best, fitness, correction, evals = self._polished(every.subsample(POLISH["points"]), coarse,
+                                                              rounds=POLISH["rounds"])
         t.append(time.perf_counter())
         res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top, unverified=tried,
-                           weak=weak)
+                           weak=weak, correction=correction)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fitness, opt, coarse)
@@ -308,7 +380,9 @@ class AerialMatcher:
         except MapError:
             raise MapError("the prior window lies outside the map") from None
 
-    def _view_points(self, img: np.ndarray) -> tuple[Any, ViewPoints, ViewPoints]:
+    def _view_points(self, img: np.ndarray, *, coarse: bool = True) -> tuple[Any, ViewPoints, ViewPoints | None]:
+        """The view's top view, every fine edge point of it, and the points pooled to the
+        coarse cell (``coarse`` False: None, for a search without a coarse stage)."""
         tv = self.warp.warp(img)
         e = self.ortho.extractor.extract(tv.data, tv.valid)
         pts, th, st = e.points()
@@ -321,15 +395,17 @@ class AerialMatcher:
             r, c = pts[:, 1].astype(int), pts[:, 0].astype(int)
             wt = self.settings.straight_floor + e.straightness()[r, c].astype(np.float64) ** self.settings.straight
         fine = ViewPoints(xy, th.astype(np.float64), wt)
+        if not coarse:
+            return tv, fine, None
+        if self.coarse_warp is not None:
+            return tv, fine, self._unpooled(img)
         # pool to the coarse cell: one point per coarse cell, the strongest (as the map)
         cell = self.ortho.cell_m * self.coarse_factor
         key = np.floor(xy / cell).astype(np.int64)
         order = np.argsort(-st, kind="stable")
         _, first = np.unique(key[order], axis=0, return_index=True)
         sel = order[np.sort(first)]
-        if self.coarse_warp is not None:
-            return tv, fine.subsample(self.settings.max_points), self._unpooled(img)
-        return tv, fine.subsample(self.settings.max_points), ViewPoints(xy[sel], fine.theta[sel], wt[sel])
+        return tv, fine, ViewPoints(xy[sel], fine.theta[sel], wt[sel])
 
     def _unpooled(self, img: np.ndarray) -> ViewPoints:
         """Coarse points from edges of the image warped at the coarse cell (no pooling)."""
@@ -347,15 +423,33 @@ class AerialMatcher:
             wt = self.settings.straight_floor + e.straightness()[r, c].astype(np.float64) ** self.settings.straight
         return ViewPoints(tv.cell_to_ground(pts), th.astype(np.float64), wt)
 
-    def _headings(self, prior: float) -> np.ndarray:
+    def _headings(self, prior: float | None, step: float | None = None) -> np.ndarray:
         s = self.settings
-        h = heading_lattice(prior, s.heading_range_deg, s.heading_step_deg)
+        step = s.heading_step_deg if step is None else step
+        if prior is None:  # no compass: the whole circle
+            return heading_lattice(0.0, 180.0, step)
+        h = heading_lattice(prior, s.heading_range_deg, step)
         if s.heading_flip and s.heading_range_deg < 90.0:
-            h = np.concatenate([h, heading_lattice(prior + 180.0, s.heading_range_deg, s.heading_step_deg)])
+            h = np.concatenate([h, heading_lattice(prior + 180.0, s.heading_range_deg, step)])
         return h
 
-    def _scales(self) -> np.ndarray:
-        return scale_lattice(self.settings.scale_range, self.settings.scale_step)
+    def _scales(self, step: float | None = None) -> np.ndarray:
+        return scale_lattice(self.scale_range, self.settings.scale_step if step is None else step)
+
+    def _sweep(self, view: ViewPoints, prior: float | None, bounds: np.ndarray) -> tuple[list[Hypothesis], int]:
+        """The global search through the sweep level (:class:`~mapmatch_aerial.coarse.SweepSearch`)."""
+        s = self.settings
+        k = s.sweep
+        search = SweepSearch(self.ortho.level(self.sweep_factor), self.ortho.level(self.coarse_factor),
+                             peaks=max(s.sweep_peaks * (2 if prior is None else 1), s.candidates), keep=s.candidates,
+                             separation_m=s.separation_m,
+                             scale_limits=(1.0 - self.scale_range, 1.0 + self.scale_range))
+        searched = self.scale_range > 0
+        hstep = s.heading_step_deg if prior is not None else s.free_heading_step_deg
+        lattice = Lattice(self._headings(prior, k * hstep), self._scales(k * s.scale_step),
+                          k * hstep, k * s.scale_step if searched else 0.0)
+        fine = Lattice(lattice.headings[:0], lattice.scales[:0], hstep, s.scale_step if searched else 0.0)
+        return search.run(pooled(view, self.ortho.level(self.sweep_factor).cell_m), view, lattice, fine, bounds)
 
     def _clip(self, box: np.ndarray) -> np.ndarray:
         return clip_box(box, self.bounds, error=MapError)
@@ -381,7 +475,7 @@ class AerialMatcher:
                            attitude=AttitudeCorrection(height_scale=float(r[4]))) for r in keep], evals
 
     def _dense(self, level: LevelMap, view: ViewPoints, heading: float, box, scale: float) -> np.ndarray:
-        if getattr(self.optimiser, "name", "") != "exhaustive":
+        if not self._exhaustive:
             return level.dense(view, heading, box, scale)
         # the core exhaustive optimiser, one heading at a time, through its dense path
         obj = _DenseObjective(level, view, heading, box, scale)
@@ -392,7 +486,7 @@ class AerialMatcher:
               record: bool) -> tuple[tuple[float, ...], OrientedFitness, OptimiseResult, int]:
         s = self.settings
         level = self.ortho.level(1)
-        search_scale = s.scale_range > 0
+        search_scale = self.scale_range > 0
         fit = OrientedFitness(level, view, heading_deg=None, scale=search_scale)
         cc = self.ortho.cell_m * self.coarse_factor
         step = np.array([self.ortho.cell_m, self.ortho.cell_m, 0.25] + ([0.01] if search_scale else []))
@@ -405,7 +499,7 @@ class AerialMatcher:
             half = np.array([1.5 * cc, 1.5 * cc, s.heading_step_deg] + ([s.scale_step] if search_scale else []))
             lo, hi = centre - half, centre + half
             if search_scale:  # never beyond the altitude error the user allowed
-                lo[3], hi[3] = max(lo[3], 1.0 - s.scale_range), min(hi[3], 1.0 + s.scale_range)
+                lo[3], hi[3] = max(lo[3], 1.0 - self.scale_range), min(hi[3], 1.0 + self.scale_range)
             box = np.column_stack([lo, hi])
             opt = self._optimise(fit, box, centre, gen, record, step)
             x1, f1, n = pattern_search(fit, opt.x, opt.value, lo, hi, step * 2, s.refine_rounds)
@@ -439,23 +533,71 @@ class AerialMatcher:
         conf = cal.confidence(float(coarse[0].score), None if rival is None else float(rival))
         return cov, conf
 
+    def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int,
+                  within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None
+                  ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
+        """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
+        of the best; the best by the fine score (eq. 11 with direction) of the view as its
+        corrected camera sees it.
+
+        Returns
+        -------
+        best : tuple
+            ``(x, y, heading, score)``.
+        fit : OrientedFitness
+            The fitness of the answer's view.
+        correction : ndarray, shape (3,)
+            ``(Δtilt, Δroll, height scale)``.
+        evaluations : int
+
+        Raises
+        ------
+        NoFeaturesError
+            When every corrected camera loses the view's points.
+        """
+        best, evals = None, 0
+        for peak in coarse:
+            if peak.score < self.settings.candidate_ratio * coarse[0].score:
+                continue
+            k = peak.attitude.height_scale if peak.attitude is not None else 1.0
+            pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]), rounds=rounds,
+                                           within=within, wide_cells=wide_cells)
+            seen = self.polisher.corrected_view(view, pose[3:])
+            evals += n + 1
+            if len(seen) < self.settings.min_points:
+                continue
+            cfit = OrientedFitness(self.ortho.level(1), seen, heading_deg=None)
+            score = float(cfit(pose[None, :3])[0])
+            if best is None or score > best[0][-1]:
+                best = ((float(pose[0]), float(pose[1]), float(pose[2]), score), cfit, pose[3:].copy())
+        if best is None:
+            raise NoFeaturesError("the view's edges leave the ground under every camera the polish tried")
+        return best[0], best[1], best[2], evals
+
     def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
-                fit: Any, top: Any, *, unverified: bool = False, weak: FineFit | None = None) -> LocateResult:
+                fit: Any, top: Any, *, unverified: bool = False, weak: FineFit | None = None,
+                correction: np.ndarray | None = None) -> LocateResult:
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
         cov, conf = self._uncertainty(fit, best, coarse)
         if unverified and self.features is not None and self.features.settings.unverified_confidence is not None:
             # the local features found nothing: the edge answer alone is not trusted beyond this
             conf = min(conf, self.features.settings.unverified_confidence)
+        tilt, roll = self.camera.attitude_deg
+        att = None
+        if correction is not None:  # the camera the polish estimated with the pose
+            k = float(correction[2])
+            att = AttitudeCorrection(float(correction[0]), float(correction[1]), k)
+            tilt, roll = tilt + att.tilt_deg, roll + att.roll_deg
         overlap = overlap_share(top, self._on_map, similarity_to_map(x, y, h, k))
-        return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1])), evaluations=evals,
-                               source="search", n_points=len(view), optimiser=getattr(self.optimiser, "name", ""),
-                               timings_ms=_timings(t), second=coarse[1] if len(coarse) > 1 else None, confidence=conf,
-                               covariance=cov, extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
-                                                      "overlap": overlap,
-                                                      "fine_stage": _stage(self.features, unverified, weak),
-                                                      "fine": None if weak is None else {**weak.evidence(),
-                                                                                         "used": False}},
+        return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1]), attitude=att),
+                               evaluations=evals, source="search", n_points=len(view),
+                               optimiser=getattr(self.optimiser, "name", ""), timings_ms=_timings(t),
+                               second=coarse[1] if len(coarse) > 1 else None, confidence=conf, covariance=cov,
+                               extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
+                                      "tilt_deg": float(tilt), "roll_deg": float(roll), "overlap": overlap,
+                                      "fine_stage": _stage(self.features, unverified, weak),
+                                      "fine": None if weak is None else {**weak.evidence(), "used": False}},
                                finish=self.finish, **self._trust())
 
     def _trust(self) -> dict[str, float]:

@@ -28,8 +28,15 @@ class AerialOptions:
     heading_range_deg: float = param(15.0, float, "deg", low=0.0, high=180.0,
                                      doc="headings within ± this of the prior are searched (180: all)")
     heading_step_deg: float = param(3.0, float, "deg", low=0.1, high=90.0, doc="coarse heading lattice")
-    scale_range: float = param(0.0, float, low=0.0, high=0.9, high_open=True,
-                               doc="relative altitude error searched (0.2: ±20 %; 0: altitude trusted)")
+    scale_range: float | None = param(None, float, low=0.0, high=0.9, high_open=True, nullable=True,
+                                      doc="relative altitude error searched (0.2: ±20 %; 0: altitude trusted; "
+                                          "None: 2.5 σ of the height)")
+    height_sigma_m: float | None = param(None, float, "m", low=0.0, high=1e5, nullable=True,
+                                         doc="1-σ of the told height (None: camera.json's, else 0: exact)")
+    tilt_sigma_deg: float | None = param(None, float, "deg", low=0.0, high=30.0, nullable=True,
+                                         doc="1-σ of the told tilt (None: camera.json's, else 0: exact)")
+    roll_sigma_deg: float | None = param(None, float, "deg", low=0.0, high=30.0, nullable=True,
+                                         doc="1-σ of the told roll (None: camera.json's, else 0: exact)")
     candidates: int = param(2, int, low=1, high=50, doc="coarse peaks refined at the fine level")
     max_d: float = param(6.0, float, "cells", low=0.5, high=200.0, doc="eq. 8's largest tolerated distance")
     power: float = param(2.0, float, low=0.1, high=10.0, doc="eq. 8's exponent")

@@ -17,6 +17,7 @@ from .fine import FeatureStage, FineSettings
 from .keypoints import KeypointSettings
 from .footprint import outline
 from .georef import GeoRaster, MapFile
+from .camerafit import SEARCH_SIGMAS, CameraPrior
 from .mapsource import OrthoMap, WeightSettings, feature_cell_m, working_cell_m
 from .matcher import AerialMatcher, SearchSettings
 from .options import check_options
@@ -44,7 +45,11 @@ OPTIONS: dict[str, str] = {
     "coarse_factor": "coarse search cell in fine cells, 2-8 (default: from the camera footprint)",
     "heading_range_deg": "search headings within ± this of the prior (default 15; 180 = all)",
     "heading_step_deg": "coarse heading lattice, degrees (default 3)",
-    "scale_range": "search the altitude error too, e.g. 0.2 for ±20 % (default 0: off)",
+    "scale_range": "altitude error searched, e.g. 0.2 for ±20 % (default: 2.5 σ of the height; 0: trusted)",
+    "height_sigma_m": "1-σ of the camera's height, metres: estimated with the pose (default: camera.json's, else 0: "
+                      "exact; an aircraft's barometer: ~7.5 % of the height)",
+    "tilt_sigma_deg": "1-σ of the camera's tilt, degrees (default: camera.json's, else 0: exact; a gimbal: ~1.5)",
+    "roll_sigma_deg": "1-σ of the camera's roll, degrees (default: camera.json's, else 0: exact; a gimbal: ~1.5)",
     "candidates": "coarse peaks refined at the fine level (default 2)",
     "prior_x": "prior window centre x, working frame metres (with prior_y, prior_radius_m)",
     "prior_y": "prior window centre y, working frame metres",
@@ -138,7 +143,10 @@ def build_matcher(
     coarse_factor: int | None = None,
     heading_range_deg: float = 15.0,
     heading_step_deg: float = 3.0,
-    scale_range: float = 0.0,
+    scale_range: float | None = None,
+    height_sigma_m: float | None = None,
+    tilt_sigma_deg: float | None = None,
+    roll_sigma_deg: float | None = None,
     candidates: int = 2,
     prior_x: float | None = None,
     prior_y: float | None = None,
@@ -177,7 +185,12 @@ def build_matcher(
     check_options(cell_m=cell_m, coarse_factor=coarse_factor, heading_range_deg=heading_range_deg,
                   heading_step_deg=heading_step_deg, scale_range=scale_range, candidates=candidates, max_d=max_d,
                   power=power, beta=beta, miss=miss, unknown=unknown, edge_keep=edge_keep, max_points=max_points,
-                  straight=straight, map_straight=map_straight, prior_radius_m=prior_radius_m, altitude_m=altitude_m)
+                  straight=straight, map_straight=map_straight, prior_radius_m=prior_radius_m, altitude_m=altitude_m,
+                  height_sigma_m=height_sigma_m, tilt_sigma_deg=tilt_sigma_deg, roll_sigma_deg=roll_sigma_deg)
+    camera_prior = CameraPrior.of(cam, height_sigma_m=height_sigma_m, tilt_sigma_deg=tilt_sigma_deg,
+                                  roll_sigma_deg=roll_sigma_deg)
+    if scale_range is None:
+        scale_range = camera_prior.scale_range
     if altitude_m is not None and dem is None:
         raise PluginError("altitude_m (above the DEM's datum) needs a dem")
     if not isinstance(heading_flip, bool):
@@ -200,7 +213,8 @@ def build_matcher(
                         or prior[1, 1] <= ext[1, 0] - reach or prior[1, 0] >= ext[1, 1] + reach:
                     raise MapError(f"the prior window lies outside the map (x {ext[0, 0]:.1f}…{ext[0, 1]:.1f}, "
                                    f"y {ext[1, 0]:.1f}…{ext[1, 1]:.1f} in {source.frame.name})")
-                window = read_window(prior, cam, cell_m=cell, scale_range=scale_range)
+                window = read_window(prior, cam, cell_m=cell, scale_range=scale_range,
+                                     shift_m=camera_prior.shift_m(cam, sigmas=SEARCH_SIGMAS))
             raster = source.read(cell_m=cell, bounds=window)
         else:
             raster = source if cell_m is None else source.resampled(float(cell_m))
@@ -225,7 +239,7 @@ def build_matcher(
         features = FeatureStage(cam, ortho.keypoints(fcell, fine_cfg.keypoints), cell_m=fcell, settings=fine_cfg,
                                 heights=None if terrain is None else terrain.heights_at)
     matcher = AerialMatcher(cam, ortho, opt, settings, coarse_factor=coarse_factor,
-                            finish=lambda res: result_extras(frame, res), features=features)
+                            finish=lambda res: result_extras(frame, res), features=features, prior=camera_prior)
     if features is not None:
         features.prepare(matcher.bounds)
     if terrain is None:

@@ -10,7 +10,7 @@ from typing import Any
 
 from mapmatch.uncertainty import Calibration, ConfidenceModel
 
-__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH"]
+__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH"]
 
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
@@ -27,10 +27,43 @@ CALIBRATION = Calibration(kappa=25.0, confident_at=0.8,
 # not yet refitted on flights.
 # The motion limits of an aircraft: 100 m/s, 90°/s, a frame every 0.5 s without timestamps
 # (a survey camera's interval), not yet fitted on flights.
+# A flight's scale, chosen on the flight bench (`mapmatch bench --plugin aerial --track`,
+# NAIP 2015/2009 views tracked on the 2016 map): cross-epoch scores of right answers run
+# 0.2–0.5 (soccer's lost_score 0.45 lost every frame), so a track is lost below 0.08 (0.12
+# while a guess) or below 25 % of its recent mean; the box around the odometry's prediction
+# is ± 50 m (a few coarse cells) and a fix 80 m from it is a jump; a survey camera's 1–3 s
+# between frames is no gap (10 s is); odometry (VIO or autopilot velocity × dt) errs by
+# 0.5 m + 3 % of the distance and 0.5°; a global recheck every 10 frames.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 100.0,
-                           "max_turn_dps": 90.0, "frame_s": 0.5}
+                           "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
+                           "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,
+                           "score_drop": 0.25, "recheck_every": 10, "odometry_sigma": (0.5, 0.03, 0.5, 0.05),
+                           "predict_sigma": (2.0, 2.0, 1.0)}
 
 # Terrain (a DEM): search again near the answer when the footprint's ground elevation there
 # changes the height above ground by more than this fraction of it. A choice, not fitted:
 # 2 % of the height is 2 % of the footprint's scale, about one fine cell across a 45-cell view.
 TERRAIN_RESEARCH = 0.02
+
+# The 1-σ of a camera as an aircraft typically knows it: a barometer's height above uneven
+# ground (±15 % is two of these), a gimbal's tilt and roll (±3°). A choice, not fitted; the
+# benches' told cameras state it (`--camera-error`, `--track`), and so may a user
+# (camera.json or -O: camerafit.typical_sigmas). A camera that states no σ is exact.
+CAMERA_PRIOR: dict[str, float] = {"height": 0.075, "tilt_deg": 1.5, "roll_deg": 1.5}
+
+# The camera polish (camerafit.CameraPolish), fitted on NAIP cross-epoch views with a camera
+# off by up to ±15 % / ±3° (`mapmatch bench --plugin aerial ... --camera-error 0.15 3 3`):
+# first every point under wide Cauchy losses (``wide_cells``, fine cells: a start a coarse
+# cell off reaches the basin), then ``rounds`` rounds of the points that lie near a map edge
+# of their own direction (within ``agree_deg``) under ``loss_cells``; Levenberg–Marquardt
+# steps per loss; the priors weigh ``prior_gain`` times their σ's worth (the points' errors
+# are correlated); the box (σ of each attitude axis, heading degrees, extra cells of
+# position); the view points it takes; the distance field's padding (cells). A tracked
+# frame (the odometry's prediction a few cells off) takes 800 points, one round and one
+# wide loss of 4 cells: on the flight bench (`mapmatch bench --plugin aerial --track`) as
+# many frames within 25 m as the global search's stages (98 % of the 2015 survey, 80 % of
+# the 2009 transect) at ~25 ms of CPU a step instead of ~31.
+POLISH: dict[str, Any] = {"wide_cells": (8.0, 4.0), "loss_cells": (3.0, 1.2), "rounds": 2, "agree_deg": 30.0,
+                          "iterations": 10, "prior_gain": 3.0, "box_sigmas": 4.0, "box_heading_deg": 5.0,
+                          "box_cells": 6.0, "points": 2500, "pad_cells": 16, "tracking_points": 800,
+                          "tracking_rounds": 1, "tracking_wide_cells": (4.0,)}

@@ -171,8 +171,9 @@ def test_a_prior_window_reads_only_its_part_and_a_second_locator_reads_the_cache
     t2 = time.perf_counter()
     whole = read_geotiff(need(NAIP_2016))
     assert first.matcher.ortho.raster.valid.size < 0.5 * whole.valid.size  # the window, not the map
-    # edges, fine and coarse levels, the map keypoints of the fine stage (one tile)
-    assert len(list((tmp_path / "cache" / "arrays").glob("*.npz"))) == 4
+    count = lambda: len(list((tmp_path / "cache" / "arrays").glob("*.npz")))  # noqa: E731
+    n0 = count()
+    assert n0 == 5  # edges, fine, coarse and sweep levels, the map keypoints of the fine stage (one tile)
     assert t2 - t1 < 0.6 * (t1 - t0)
     a, b = first.matcher.ortho.level(1).weights, second.matcher.ortho.level(1).weights
     assert np.array_equal(a.w0, b.w0) and np.array_equal(a.w, b.w)
@@ -180,9 +181,11 @@ def test_a_prior_window_reads_only_its_part_and_a_second_locator_reads_the_cache
     r2 = second.locate(f["image"], heading_deg=f["h"] + 6.0, rng=0)
     assert (r1.x, r1.y, r1.heading_deg) == (r2.x, r2.y, r2.heading_deg)
     assert math.hypot(r1.x - f["x"], r1.y - f["y"]) < 25.0
+    n1 = count()  # and the camera polish's distance field, when the first locate polished
+    assert n1 in (n0, n0 + 1)
     # another map (or another window) is another entry: never a stale grid
     Locator("aerial", camera=f["camera"], cache=cache, **{**opts, "map": str(need(NAIP_2015))})
-    assert len(list((tmp_path / "cache" / "arrays").glob("*.npz"))) == 8
+    assert count() == n1 + n0
 
 
 def test_a_coarse_cell_is_read_from_an_overview(monkeypatch):

@@ -1,0 +1,122 @@
+"""The camera as an aircraft knows it: height, tilt and roll estimated with the pose; no compass."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator
+from mapmatch.errors import CameraError, PluginError
+from mapmatch.geometry import Camera, angle_diff_deg
+
+pytest.importorskip("rasterio")
+
+from mapmatch_aerial.camerafit import CameraPrior, typical_sigmas  # noqa: E402
+from mapmatch_aerial.plugin import default_camera, make_ortho  # noqa: E402
+from mapmatch_aerial.scan import SpectralScan, template_extent  # noqa: E402
+from mapmatch_aerial.sim import demo_map, render_view, sample_pose  # noqa: E402
+
+
+def _view(true: Camera, rng: int):
+    """A view of the demo map's next season taken by ``true``, and its pose."""
+    gen = np.random.default_rng(rng)
+    season = demo_map(season=1)
+    x, y, h = sample_pose(season, true, rng=gen)
+    return render_view(season, true, x=x, y=y, heading_deg=h), (x, y, h)
+
+
+def test_camera_json_sigmas_round_trip_and_bad_ones_are_refused():
+    d = {**default_camera().to_dict(), "height_sigma_m": 50.0, "tilt_sigma_deg": 2.0}
+    cam = Camera.from_dict(d)
+    assert (cam.height_sigma_m, cam.tilt_sigma_deg, cam.roll_sigma_deg) == (50.0, 2.0, None)
+    assert Camera.from_dict(cam.to_dict()) == cam
+    for bad in (-1.0, float("nan"), "x"):
+        with pytest.raises(CameraError, match="height_sigma_m"):
+            Camera.from_dict({**d, "height_sigma_m": bad})
+    prior = CameraPrior.of(cam, roll_sigma_deg=0.5)  # an option over camera.json's, else the default
+    assert prior.height == pytest.approx(50.0 / cam.height_m) and prior.tilt_deg == 2.0 and prior.roll_deg == 0.5
+    with pytest.raises(PluginError, match="height_sigma_m"):
+        CameraPrior.of(cam, height_sigma_m=cam.height_m)
+
+
+def test_the_spectral_scan_scores_as_the_direct_correlation():
+    ortho = make_ortho("demo")
+    cam = default_camera()
+    img, _ = _view(cam, 1)
+    m = Locator("aerial", camera=cam, map="demo").matcher
+    _, _, pts = m._view_points(img)
+    level = ortho.level(m.coarse_factor)
+    box = level.cell_box(m.bounds)
+    heads, scales = [10.0, 77.0, -150.0], [0.9, 1.0, 1.1]
+    scan = SpectralScan(level, box, extent=template_extent(pts, heads, scales, level.cell_m))
+    for h, k in zip(heads, scales):
+        direct = level.dense(pts, h, box, k)
+        assert np.abs(scan.dense(pts, h, k) - direct).max() < 1e-4 * np.abs(direct).max()
+
+
+@pytest.mark.parametrize("rng", [2, 5])
+def test_a_camera_told_wrong_is_estimated_with_the_pose(rng):
+    told = default_camera()
+    true = told.with_(height_m=told.height_m * 1.12).with_attitude(told.tilt_deg - 2.5, 2.0)
+    img, (x, y, h) = _view(true, rng)
+    exact = Locator("aerial", camera=told, map="demo")  # no σ stated: trusted as told
+    r0 = exact.locate(img, heading_deg=h + 3.0, rng=0)
+    loc = Locator("aerial", camera=told.with_(**typical_sigmas(told)), map="demo")  # σ 7.5 % of the height, 1.5°
+    r = loc.locate(img, heading_deg=h + 3.0, rng=0)
+    assert r0.extra["altitude_m"] == told.height_m and r0.extra["tilt_deg"] == told.tilt_deg  # trusted: kept
+    err = math.hypot(r.x - x, r.y - y)
+    assert err < 15.0 and err < math.hypot(r0.x - x, r0.y - y)
+    assert abs(float(angle_diff_deg(r.heading_deg, h))) < 2.0
+    assert r.extra["altitude_m"] == pytest.approx(true.height_m, rel=0.04)
+    assert r.extra["tilt_deg"] == pytest.approx(true.tilt_deg, abs=1.5)
+    assert r.attitude is not None and r.attitude.height_scale == pytest.approx(r.extra["scale"])
+
+
+def test_without_a_compass_every_heading_is_searched():
+    cam = default_camera()
+    img, (x, y, h) = _view(cam, 3)
+    loc = Locator("aerial", camera=cam, map="demo")
+    r = loc.locate(img, heading_deg=None, rng=0)
+    assert math.hypot(r.x - x, r.y - y) < 25.0 and abs(float(angle_diff_deg(r.heading_deg, h))) < 3.0
+
+
+def _located(capsys, *flags: str) -> dict:
+    from mapmatch.cli import main as cli
+
+    assert cli(["locate", "--plugin", "aerial", "--json", *flags]) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_cli_reads_a_compass_clockwise_from_north_or_none_at_all(capsys):
+    from mapmatch.cli import main as cli
+    from mapmatch_aerial.plugin import sample
+
+    s = sample(rng=0)
+    h = s.prior_heading_deg
+    math_ = _located(capsys, "--heading-deg", str(h))
+    for flags in (["--compass-deg", str(90.0 - h)], ["--heading-deg", str(90.0 - h), "--heading-convention", "aviation"]):
+        r = _located(capsys, *flags)
+        assert (r["x"], r["y"], r["heading_deg"]) == pytest.approx((math_["x"], math_["y"], math_["heading_deg"]))
+    assert math.hypot(math_["x"] - s.x, math_["y"] - s.y) < 25.0
+    free = _located(capsys, "--no-compass")
+    assert math.hypot(free["x"] - s.x, free["y"] - s.y) < 25.0
+    assert abs(float(angle_diff_deg(free["heading_deg"], s.heading_deg))) < 3.0
+    assert cli(["locate", "--plugin", "aerial", "--heading-deg", "10", "--compass-deg", "80"]) == 2
+    assert "give one compass prior" in capsys.readouterr().err
+
+
+def test_a_tracked_frame_is_polished_from_the_prediction_inside_its_box():
+    told = default_camera()
+    true = told.with_(height_m=told.height_m * 1.06).with_attitude(told.tilt_deg + 1.5, -1.0)
+    img, (x, y, h) = _view(true, 4)
+    m = Locator("aerial", camera=told.with_(**typical_sigmas(told)), map="demo").matcher.for_tracking(
+        heading_gate_deg=12.0)
+    near, _ = m.run(img, heading_deg=h + 1.0, box=np.array([[x - 20, x + 40], [y - 30, y + 30]]), rng=0)
+    assert math.hypot(near.x - x, near.y - y) < 15.0 and near.extra["altitude_m"] == pytest.approx(true.height_m,
+                                                                                                   rel=0.05)
+    box = np.array([[x + 200, x + 260], [y - 30, y + 30]])  # a prediction 230 m off: the fix stays in its box
+    far, _ = m.run(img, heading_deg=h + 1.0, box=box, rng=0)
+    assert box[0, 0] <= far.x <= box[0, 1] and box[1, 0] <= far.y <= box[1, 1] and far.score < near.score

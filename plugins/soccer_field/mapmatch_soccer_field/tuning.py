@@ -23,8 +23,8 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 CALIBRATION = Calibration(
     kappa=1.4, use_integrity=True, confident_at=0.8,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
-    integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-9.05, w_score=0.243,
-                             w_margin=12.65, w_explained=0.421, w_tight=0.157, w_recall=3.56, w_attitude=1.39))
+    integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-10.42, w_score=0.554,
+                             w_margin=12.07, w_explained=0.297, w_tight=0.406, w_recall=4.37, w_attitude=1.53))
 
 # The `paper` preset reproduces the paper, which answers every frame: its unpolished answers
 # are not the ones the integrity model was fitted on, so they keep the confidence model.

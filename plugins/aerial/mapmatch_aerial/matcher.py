@@ -30,7 +30,7 @@ import numpy as np
 
 from mapmatch.contracts import Capabilities, FeaturePixels, HeadingEstimate, TopView
 from mapmatch.errors import CameraError, MapError, NoFeaturesError
-from mapmatch.geometry import Camera, angle_diff_deg, finite_heading, wrap_deg
+from mapmatch.geometry import Camera, finite_heading, wrap_deg
 from mapmatch.imageio import check_image
 from mapmatch.matcher import assemble_result
 from mapmatch.result import AttitudeCorrection, Hypothesis, LocateResult
@@ -38,7 +38,7 @@ from mapmatch.search import (OptimiseResult, clip_box, grid_peaks, heading_latti
                              separated_peaks)
 from mapmatch.uncertainty import Calibration, peak_covariance
 
-from .camerafit import CameraPolish, CameraPrior
+from .camerafit import CameraPolish, CameraPrior, typical_sigmas
 from .coarse import Lattice, SweepSearch, pooled
 from .fine import FeatureStage, FineFit, HeadingPrior
 from .fitness import LevelMap, OrientedFitness, ViewPoints
@@ -133,6 +133,7 @@ class SearchSettings:
     free_heading_step_deg: float = 4.5
     polish: bool = True
     heading_flip: bool = False
+    camera_check_m: float | None = 15.0
 
 
 @dataclass
@@ -219,6 +220,12 @@ class AerialMatcher:
         self.max_range_m = rng_m
         self.polisher = CameraPolish(self.ortho, self.camera, self.prior, max_range_m=rng_m) \
             if s.polish and not self.prior.exact else None
+        # a camera told exact is checked: polished with typical σ's from the answer, does the
+        # view fit better somewhere else? (a tilt a few degrees off fits as well as the truth,
+        # 60-260 m away, on the integrity bench)
+        self.checker = CameraPolish(self.ortho, self.camera, CameraPrior.of(self.camera, **typical_sigmas(self.camera)),
+                                    max_range_m=rng_m) \
+            if s.polish and self.prior.exact and s.camera_check_m is not None else None
 
     @property
     def _exhaustive(self) -> bool:
@@ -334,7 +341,7 @@ class AerialMatcher:
                 return self._fit_answer(fit, fine, 1, coarse, ftv, coarse_evals, t)
             weak = fit if fit is not None else weak
         t.append(time.perf_counter())
-        correction, opt = None, None
+        correction, opt, check = None, None, None
         if start:
             best, fitness, correction, evals = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
                                                               rounds=POLISH["tracking_rounds"], within=bounds,
@@ -343,15 +350,28 @@ class AerialMatcher:
             coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
         elif self.polisher is None:
             best, fitness, opt, evals = self._fine(fine, coarse, prior, gen, record)
+            if self.checker is not None and not self.tracking:
+                check = self._camera_check(every, best)
+                evals += check.pop("evaluations")
         else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
             best, fitness, correction, evals = self._polished(every.subsample(POLISH["points"]), coarse,
                                                               rounds=POLISH["rounds"])
         t.append(time.perf_counter())
         res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top, unverified=tried,
-                           weak=weak, correction=correction)
+                           weak=weak, correction=correction, check=check)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fitness, opt, coarse)
+
+    def _camera_check(self, every: ViewPoints, best: tuple[float, ...]) -> dict[str, float]:
+        """How far the answer moves when the told camera may be off by typical σ's: the
+        polished pose's shift (m) and the camera it found (Δtilt, Δroll in degrees, height
+        scale), and the evaluations spent."""
+        k = best[3] if len(best) == 5 else 1.0
+        pose, n = self.checker.polish(every.subsample(POLISH["points"]), np.array([best[0], best[1], best[2], k]),
+                                      rounds=POLISH["rounds"])
+        return {"shift_m": float(np.hypot(pose[0] - best[0], pose[1] - best[1])), "tilt_deg": float(pose[3]),
+                "roll_deg": float(pose[4]), "height_scale": float(pose[5]), "evaluations": int(n)}
 
     def _coarse_confidence(self, coarse: list[Hypothesis]) -> float:
         """The calibrated confidence of the coarse scan's best peak over its rival."""
@@ -576,10 +596,14 @@ class AerialMatcher:
 
     def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
                 fit: Any, top: Any, *, unverified: bool = False, weak: FineFit | None = None,
-                correction: np.ndarray | None = None) -> LocateResult:
+                correction: np.ndarray | None = None, check: dict[str, float] | None = None) -> LocateResult:
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
         cov, conf = self._uncertainty(fit, best, coarse)
+        if check is not None and check["shift_m"] > self.settings.camera_check_m:
+            # the view fits as well or better under a camera a few degrees off the told one,
+            # elsewhere: the answer rests on camera.json being exact
+            conf = min(conf, 0.5)
         if unverified and self.features is not None and self.features.settings.unverified_confidence is not None:
             # the local features found nothing: the edge answer alone is not trusted beyond this
             conf = min(conf, self.features.settings.unverified_confidence)
@@ -597,6 +621,7 @@ class AerialMatcher:
                                extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
                                       "tilt_deg": float(tilt), "roll_deg": float(roll), "overlap": overlap,
                                       "fine_stage": _stage(self.features, unverified, weak),
+                                      "camera_check": check,
                                       "fine": None if weak is None else {**weak.evidence(), "used": False}},
                                finish=self.finish, **self._trust())
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
-from mapmatch import Locator, MapmatchError
+from mapmatch import Locator
 from mapmatch.geometry import angle_diff_deg
 from mapmatch.matcher.compassless import candidate_headings
 from mapmatch_soccer_field import field_model

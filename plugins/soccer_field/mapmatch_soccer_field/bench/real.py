@@ -40,7 +40,6 @@ from mapmatch.errors import MapmatchError
 from mapmatch.geometry import Camera, angle_diff_deg, load_camera
 from mapmatch.imageio import read_image
 
-from ..field import field_model
 from .dnt import DntImage, read_dnt
 
 __all__ = ["CALIBRATION_IMAGES", "GUESS", "FIELD", "RealConfig", "calibrate_dnt", "locate_static", "track_walk",

@@ -200,6 +200,7 @@ class AerialMatcher:
                            f"locate on (at least {100 * MIN_MAP_SHARE:.0f} %); check the camera's height_m")
         self._reach = float(np.hypot(fp[:, 0], fp[:, 1]).max())
         self._outside = outside_m(size, self._reach, self.ortho.raster.bounds)
+        self._diagonal = float(np.hypot(*np.diff(self.ortho.raster.bounds, axis=1).ravel()))  # m
         self.warp = GroundWarp(self.camera, self.ortho.cell_m, max_range_m=rng_m)
         if self.coarse_factor is None:
             self.coarse_factor = self.ortho.coarse_factor(float(min(size)))
@@ -628,9 +629,8 @@ class AerialMatcher:
     def _trust(self) -> dict[str, float]:
         """The calibration's flag threshold and protection radius (k σ of a confident answer's
         position covariance, the map's diagonal for any other)."""
-        ext = self.ortho.raster.bounds
         return {"confident_at": self.calibration.confident_at, "protection_k": self.calibration.protection_k,
-                "unbounded_m": float(np.hypot(ext[0, 1] - ext[0, 0], ext[1, 1] - ext[1, 0]))}
+                "unbounded_m": self._diagonal}
 
     def _fit_answer(self, fit: FineFit, view: ViewPoints, level: int, coarse: list[Hypothesis], top: Any,
                     evals: int, t: list[float]) -> tuple[LocateResult, AerialTrace]:

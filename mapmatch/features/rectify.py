@@ -65,12 +65,16 @@ class GroundRectifier:
         """Which points lie in (or next to) a solid region wider than ``max_feature_width_m``."""
         cell = self.blob_cell_m
         R = int(np.ceil(self.max_range_m / cell)) + 1
-        idx = np.clip(np.floor(pts / cell).astype(np.int64) + R, 0, 2 * R)
-        img = np.zeros((2 * R + 1, 2 * R + 1), np.uint8)
-        img[idx[:, 1], idx[:, 0]] = 1
+        n = 2 * R + 1
+        idx = np.floor(pts / cell).astype(np.int64) + R
+        # each point's cell, clamped onto the raster, as a flat index: np.clip and indexing by
+        # two strided columns are several times slower
+        flat = np.minimum(np.maximum(idx[:, 1], 0), 2 * R) * n + np.minimum(np.maximum(idx[:, 0], 0), 2 * R)
+        img = np.zeros(n * n, np.uint8)
+        img[flat] = 1
         k = int(np.ceil(self.max_feature_width_m / cell)) + 1
-        blobs = cv2.morphologyEx(img, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
-        if not blobs.any():
+        blobs = cv2.morphologyEx(img.reshape(n, n), cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+        if not cv2.countNonZero(blobs):
             return np.zeros(len(pts), bool)
         blobs = cv2.dilate(blobs, np.ones((5, 5), np.uint8))
-        return blobs[idx[:, 1], idx[:, 0]].astype(bool)
+        return blobs.reshape(-1)[flat].astype(bool)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -117,12 +118,19 @@ class LineLevelling:
             return 0.0, 0.0
         rays = camera_rays(camera, ends.reshape(-1, 2))  # the endpoints', (3, 2k)
         best = np.zeros(2)
-        for step, span in ((self.step_deg, self.span_deg), (self.fine_step_deg, 0.75 * self.step_deg)):
-            cand = _lattice(best, span, step, self.span_deg)
+        for offsets in self._lattices:
+            cand = _lattice(best, offsets, self.span_deg)
             best = cand[int(np.argmin(self.costs(cand, rays, camera)))]
         if np.abs(best).max() < self.min_correction_deg:  # within the estimate's own noise
             return 0.0, 0.0
         return float(best[0]), float(best[1])
+
+    @cached_property
+    def _lattices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The coarse lattice's offsets, and the fine one's around the coarse best, (n, 2) each
+        (the same every frame: built once)."""
+        return (_lattice_offsets(self.span_deg, self.step_deg),
+                _lattice_offsets(0.75 * self.step_deg, self.fine_step_deg))
 
     def pixel_segments(self, top: TopView) -> np.ndarray:
         """Straight segments of the top view, refined in the image: pixel endpoints
@@ -179,9 +187,16 @@ def _distinct(segs: np.ndarray, tol_px: float) -> np.ndarray:
     return segs[sorted(kept)]
 
 
-def _lattice(centre: np.ndarray, span: float, step: float, limit: float) -> np.ndarray:
-    """A square lattice of corrections around ``centre``, within ±``limit``, shape (n, 2)."""
+def _lattice_offsets(span: float, step: float) -> np.ndarray:
+    """A square lattice's offsets from its centre, ±``span`` at ``step``, shape (n, 2), read-only."""
     g = np.arange(-span, span + 1e-9, step)
-    a, b = np.meshgrid(centre[0] + g, centre[1] + g, indexing="ij")
-    cand = np.column_stack([a.ravel(), b.ravel()])
+    a, b = np.meshgrid(g, g, indexing="ij")
+    out = np.column_stack([a.ravel(), b.ravel()])
+    out.setflags(write=False)
+    return out
+
+
+def _lattice(centre: np.ndarray, offsets: np.ndarray, limit: float) -> np.ndarray:
+    """The lattice ``offsets`` around ``centre``, within ±``limit``, shape (n, 2)."""
+    cand = centre + offsets
     return cand[(np.abs(cand) <= limit + 1e-9).all(axis=1)]

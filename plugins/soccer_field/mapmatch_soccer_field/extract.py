@@ -450,7 +450,7 @@ def _carpet_tops(green: np.ndarray, gap: int) -> np.ndarray:
     rows, cols = green.shape
     # the cells of vertical non-green runs longer than the gap: an opening by a (gap + 1)-tall bar
     # (padded with carpet above and below: outside the image is no gap)
-    pad = np.pad((~green).astype(np.uint8), ((gap + 1, gap + 1), (0, 0)))
+    pad = cv2.copyMakeBorder((~green).view(np.uint8), gap + 1, gap + 1, 0, 0, cv2.BORDER_CONSTANT, value=0)
     bar = np.ones((gap + 1, 1), np.uint8)
     # erode from each cell down, dilate back up: an exact opening for any bar length (one
     # anchor for both, as cv2's MORPH_OPEN uses, shifts it by a cell for even lengths)
@@ -508,6 +508,12 @@ def _median_u8(values: np.ndarray) -> float:
 
 
 def _pool(mask: np.ndarray, k: int) -> np.ndarray:
-    """Whether any pixel of each ``k × k`` block of a 0/255 mask is set, shape (⌈h/k⌉, ⌈w/k⌉)."""
-    # a k × k dilation anchored at the block's first pixel, read every k-th pixel: the block's max
-    return cv2.dilate(mask, np.ones((k, k), np.uint8), anchor=(0, 0))[::k, ::k] > 0
+    """Whether any pixel of each ``k × k`` block of a 0/255 mask is set, shape (⌈h/k⌉, ⌈w/k⌉)
+    (``1 ≤ k ≤ 8``; the blocks the bottom and right edges cut hold only the pixels there)."""
+    h, w = mask.shape
+    if h % k or w % k:  # cut blocks: completed with unset pixels
+        mask = cv2.copyMakeBorder(mask, 0, -h % k, 0, -w % k, cv2.BORDER_CONSTANT, value=0)
+    # a block's mean is 0 only when none of its pixels is set (at least 255 / k² ≥ 3.98 otherwise,
+    # which rounds up): an area resize at an integer factor, a third of the time of a k × k
+    # dilation read every k-th pixel, which gives the same
+    return cv2.resize(mask, (mask.shape[1] // k, mask.shape[0] // k), interpolation=cv2.INTER_AREA) > 0

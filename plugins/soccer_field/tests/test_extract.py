@@ -365,3 +365,19 @@ def test_default_preset_caps_paint_saturation():
     from mapmatch.locator import Locator
 
     assert Locator("soccer_field", camera=CAM).matcher.extractor.paint_sat_ratio == 0.6
+
+
+@pytest.mark.parametrize("k", range(1, 9))
+def test_block_pooling_equals_a_dilation_read_every_kth_pixel(k):
+    from mapmatch_soccer_field.extract import _pool
+
+    rng = np.random.default_rng(k)
+    for h, w in ((1, 1), (k, k), (37, 53), (378, 640), (5 * k + 1, 3 * k - 1 if k > 1 else 7)):
+        for density in (0.0, 0.002, 0.05, 1.0):
+            mask = ((rng.random((h, w)) < density) * 255).astype(np.uint8)
+            ref = cv2.dilate(mask, np.ones((k, k), np.uint8), anchor=(0, 0))[::k, ::k] > 0
+            got = _pool(mask, k)
+            assert got.shape == (-(-h // k), -(-w // k)) and np.array_equal(got, ref)
+            if density == 0.002 and mask.any():  # a lone set pixel still marks its block
+                r, c = np.argwhere(mask)[0]
+                assert got[r // k, c // k]

@@ -407,4 +407,84 @@ static inline int resolve_indices(int64_t b, const int64_t *off, Py_ssize_t k, P
     return 0;
 }
 
+/* Flat indices for a candidate whose cells do not all lie plainly inside the raster:
+ * resolved as numba reads them (see resolve_indices) into *idx (allocated on first use). */
+static inline const int64_t *slow_offsets(int64_t b, const int64_t *off, Py_ssize_t k, Py_ssize_t size, int64_t **idx,
+                                          Py_ssize_t cap, int *err)
+{
+    if (!*idx) {
+        *idx = (int64_t *)malloc((size_t)(cap > 0 ? cap : 1) * sizeof(int64_t));
+        if (!*idx) {
+            *err = E_NO_MEMORY;
+            return NULL;
+        }
+    }
+    if (resolve_indices(b, off, k, size, *idx)) {
+        *err = E_INDEX;
+        return NULL;
+    }
+    return *idx;
+}
+
+/* ------------------------------------------------------------------ eq. (11) less the negative evidence */
+
+/* What penalised_cells reads: the grid's geometry (x0, y0, cell, rows, cols, pad), w and the
+ * search matrix's offsets and weights, the feature raster L and the footprint's offsets and
+ * unseen flags, epsilon and the weight; the offsets' ranges; a scratch index buffer. */
+typedef struct {
+    double x0, y0, cell;
+    int64_t rows, cols, pad, width;
+    flat_t wf, lf;
+    const int64_t *po, *pf;
+    const double *pw, *pu;
+    Py_ssize_t k, kf;
+    int uniform;
+    double epsilon, weight;
+    int64_t wlo, whi, llo, lhi;
+    int64_t *idx; /* freed by the caller */
+} cells_t;
+
+/* The offsets' ranges of T (after its other fields are set). */
+MM_INLINE void cells_ranges(cells_t *T)
+{
+    T->width = wadd(T->cols, wmul(2, T->pad));
+    offset_range(T->po, T->k, &T->wlo, &T->whi);
+    offset_range(T->pf, T->kf, &T->llo, &T->lhi);
+    T->idx = NULL;
+}
+
+/* One candidate (px, py): rounded to its cell (half to even) and clamped onto the grid, then
+ * cell_score minus weight x missed_share; *err set on an error (the result is then 0). */
+MM_INLINE double penalised_score(cells_t *T, double px, double py, int *err)
+{
+    if (T->cell == 0.0) {
+        *err = E_ZERO_DIV;
+        return 0.0;
+    }
+    double c = rint((px - T->x0) / T->cell - 0.5);
+    double r = rint((py - T->y0) / T->cell - 0.5);
+    int64_t b = wadd(wadd(wmul(wadd(trunc_i64(cell_clamp(r, T->rows)), T->pad), T->width),
+                          trunc_i64(cell_clamp(c, T->cols))), T->pad);
+    const int64_t *o = T->po, *of = T->pf;
+    int64_t bw = b, bl = b;
+    Py_ssize_t cap = T->k > T->kf ? T->k : T->kf;
+    if (!flat_range_ok(b, T->wlo, T->whi, T->wf.size)) {
+        if (!(o = slow_offsets(b, T->po, T->k, T->wf.size, &T->idx, cap, err)))
+            return 0.0;
+        bw = 0;
+    }
+    double s = cell_score(&T->wf, bw, o, T->pw, T->k, T->uniform, err);
+    if (*err)
+        return 0.0;
+    if (!flat_range_ok(b, T->llo, T->lhi, T->lf.size)) {
+        if (!(of = slow_offsets(b, T->pf, T->kf, T->lf.size, &T->idx, cap, err)))
+            return 0.0;
+        bl = 0;
+    }
+    double m = missed_share(&T->lf, bl, of, T->pu, T->kf, T->epsilon, err);
+    if (*err)
+        return 0.0;
+    return s - T->weight * m;
+}
+
 #endif /* MAPMATCH_NATIVE_COMMON_H */

@@ -9,25 +9,6 @@
 #include <stdlib.h>
 
 
-/* Flat indices for a candidate whose cells do not all lie plainly inside the raster:
- * resolved as numba reads them (see resolve_indices) into *idx (allocated on first use). */
-static const int64_t *slow_offsets(int64_t b, const int64_t *off, Py_ssize_t k, Py_ssize_t size, int64_t **idx,
-                                   Py_ssize_t cap, int *err)
-{
-    if (!*idx) {
-        *idx = (int64_t *)malloc((size_t)(cap > 0 ? cap : 1) * sizeof(int64_t));
-        if (!*idx) {
-            *err = E_NO_MEMORY;
-            return NULL;
-        }
-    }
-    if (resolve_indices(b, off, k, size, *idx)) {
-        *err = E_INDEX;
-        return NULL;
-    }
-    return *idx;
-}
-
 /* cell_scores(wflat, base, off, weights, hidx, uniform, out) */
 MM_INLINE PyObject *cell_scores_body(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -176,46 +157,21 @@ MM_INLINE PyObject *penalised_cells_body(PyObject *self, PyObject *const *args, 
         need_dim(&A, unseen, "unseen", 0, kf, "a value per footprint offset") ||
         need_dim(&A, out, "out", 0, n, "a value per candidate"))
         goto done;
-    const double *px = (const double *)X->buf, *g = (const double *)geo->buf, *pw = (const double *)weights->buf,
-                 *pu = (const double *)unseen->buf;
-    const int64_t *po = (const int64_t *)off->buf, *pf = (const int64_t *)foff->buf;
+    const double *px = (const double *)X->buf, *g = (const double *)geo->buf;
     double *pout = (double *)out->buf;
+    cells_t T = {.x0 = g[0], .y0 = g[1], .cell = g[2], .rows = trunc_i64(g[3]), .cols = trunc_i64(g[4]),
+                 .pad = trunc_i64(g[5]), .wf = wf, .lf = lf, .po = (const int64_t *)off->buf,
+                 .pf = (const int64_t *)foff->buf, .pw = (const double *)weights->buf,
+                 .pu = (const double *)unseen->buf, .k = k, .kf = kf, .uniform = uniform, .epsilon = epsilon,
+                 .weight = weight};
     Py_BEGIN_ALLOW_THREADS
-    double x0 = g[0], y0 = g[1], cell = g[2];
-    int64_t rows = trunc_i64(g[3]), cols = trunc_i64(g[4]), pad = trunc_i64(g[5]);
-    int64_t width = wadd(cols, wmul(2, pad));
-    int64_t wlo = 0, whi = 0, llo = 0, lhi = 0;
-    offset_range(po, k, &wlo, &whi);
-    offset_range(pf, kf, &llo, &lhi);
+    cells_ranges(&T);
     for (Py_ssize_t i = 0; i < n; i++) {
-        if (cell == 0.0) {
-            err = E_ZERO_DIV;
-            break;
-        }
-        double c = rint((px[i * d] - x0) / cell - 0.5);
-        double r = rint((px[i * d + 1] - y0) / cell - 0.5);
-        int64_t b = wadd(wadd(wmul(wadd(trunc_i64(cell_clamp(r, rows)), pad), width), trunc_i64(cell_clamp(c, cols))),
-                         pad);
-        const int64_t *o = po, *of = pf;
-        int64_t bw = b, bl = b;
-        if (!flat_range_ok(b, wlo, whi, wf.size)) {
-            if (!(o = slow_offsets(b, po, k, wf.size, &idx, k > kf ? k : kf, &err)))
-                break;
-            bw = 0;
-        }
-        double s = cell_score(&wf, bw, o, pw, k, uniform, &err);
+        pout[i] = penalised_score(&T, px[i * d], px[i * d + 1], &err);
         if (err)
             break;
-        if (!flat_range_ok(b, llo, lhi, lf.size)) {
-            if (!(of = slow_offsets(b, pf, kf, lf.size, &idx, k > kf ? k : kf, &err)))
-                break;
-            bl = 0;
-        }
-        double m = missed_share(&lf, bl, of, pu, kf, epsilon, &err);
-        if (err)
-            break;
-        pout[i] = s - weight * m;
     }
+    idx = T.idx;
     Py_END_ALLOW_THREADS
     if (err) {
         raise_loop_error(&A, err);

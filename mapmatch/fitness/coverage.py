@@ -268,6 +268,16 @@ class Penalised(PenalisedObjective):
             return kernels.penalised_cells(np.ascontiguousarray(X), *terms)
         return obj(X) - self.penalty(X)
 
+    def cell_terms(self) -> tuple | None:
+        """The C kernel's arguments after the candidates for this objective of ``(x, y)`` on
+        map cells (:class:`~mapmatch.search.CellObjective`), or None."""
+        return self._fused()
+
+    def add_evaluations(self, n: int) -> None:
+        """Count ``n`` evaluations made by the kernel, as :meth:`__call__` counts them."""
+        self.objective.evaluations += int(n)
+        self.coverage.evaluations += int(n)
+
     def _fused(self) -> tuple | None:
         """The arguments of the C kernel for this objective, or
         None when it is not a one-heading ``"nearest"`` fitness on the coverage's raster

@@ -56,6 +56,15 @@ class PenalisedObjective:
         X = np.atleast_2d(np.asarray(X, float))
         return self.objective(X) - self.penalty(X)
 
+    def cell_terms(self) -> tuple | None:
+        """None: a penalty of its own has no compiled kernel (a subclass with one returns its
+        arguments; see :class:`~mapmatch.search.CellObjective`)."""
+        return None
+
+    def add_evaluations(self, n: int) -> None:
+        """Count ``n`` evaluations made outside :meth:`__call__`."""
+        self.objective.evaluations += int(n)
+
     def dense(self) -> np.ndarray:
         """The penalised objective at every cell (and candidate heading)."""
         base = self.objective.dense()

@@ -12,8 +12,8 @@ from .exhaustive import Exhaustive
 from .lattice import clip_box, heading_lattice, scale_lattice
 from .pattern import pattern_search
 from .peaks import grid_peaks, separated_peaks
-from .result import Objective, OptimiseResult, check_bounds
+from .result import CellObjective, Objective, OptimiseResult, check_bounds
 from .swarm import ParticleSwarm
 
-__all__ = ["Exhaustive", "Objective", "OptimiseResult", "ParticleSwarm", "check_bounds", "clip_box", "grid_peaks",
+__all__ = ["CellObjective", "Exhaustive", "Objective", "OptimiseResult", "ParticleSwarm", "check_bounds", "clip_box", "grid_peaks",
            "heading_lattice", "pattern_search", "scale_lattice", "separated_peaks"]

@@ -1,5 +1,5 @@
-"""Compiled moves of the particle swarm: equations (6)–(7) and the personal bests
-(``_ckernels.c``, built at install time)."""
+"""Compiled moves of the particle swarm: equations (6)–(7), the personal bests, and whole
+rounds of both on the penalised fitness of map cells (``_ckernels.c``, built at install time)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from .._native import f8 as _f8
 from . import _ckernels as _c
 
 
-__all__ = ["swarm_move", "swarm_remember"]
+__all__ = ["swarm_move", "swarm_remember", "swarm_cells"]
 
 
 # ----------------------------------------------------------------- the swarm
@@ -37,3 +37,19 @@ def swarm_remember(x, fx, pbest, pval):
         return _c.swarm_remember(x, fx, pbest, pval)
     except TypeError:
         return _c.swarm_remember(_f8(x), _f8(fx), pbest, pval)
+
+
+def swarm_cells(x, v, pbest, pval, gbest, gval, r, inertia, c1, c2, lo, hi, vmax, neighbours, reflect, terms):
+    """``len(r)`` rounds of the swarm on the penalised fitness of positions on map cells, in one
+    compiled call; returns the best value after them.
+
+    Each round is :func:`swarm_move` with the draws ``r[t]`` (shape (rounds, 2, n, d)),
+    :func:`~mapmatch.fitness._kernels.penalised_cells` of the positions (its arguments after
+    ``X`` are ``terms``), :func:`swarm_remember`, and ``gbest`` (d,) ← the best personal best
+    when it beats ``gval`` (in place): the arithmetic of those kernels called one after the
+    other, without a trip through Python each round. ``x``, ``v``, ``pbest``, ``pval`` and
+    ``gbest`` are updated in place (C-contiguous float64).
+    """
+    geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight = terms
+    return _c.swarm_cells(x, v, pbest, pval, gbest, float(gval), r, inertia, c1, c2, lo, hi, vmax, neighbours,
+                          reflect, geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight)

@@ -3,15 +3,31 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import OptimiserError
 
-__all__ = ["Objective", "OptimiseResult", "check_bounds"]
+__all__ = ["CellObjective", "Objective", "OptimiseResult", "check_bounds"]
 
 Objective = Callable[[np.ndarray], np.ndarray]
+
+
+@runtime_checkable
+class CellObjective(Protocol):
+    """An objective of positions ``(x, y)`` whose value a compiled kernel can compute itself
+    (:class:`~mapmatch.fitness.Penalised` on map cells): a swarm then runs its rounds in one call.
+    """
+
+    def cell_terms(self) -> tuple | None:
+        """The compiled kernel's arguments after the candidates
+        (:func:`mapmatch.fitness._kernels.penalised_cells`), or None when this objective has none."""
+        ...
+
+    def add_evaluations(self, n: int) -> None:
+        """Count ``n`` evaluations made by the kernel (as calling the objective counts them)."""
+        ...
 
 
 @dataclass

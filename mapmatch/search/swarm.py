@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import OptimiserError
 from . import _kernels as kernels
 from .pattern import pattern_search
-from .result import Objective, OptimiseResult, check_bounds
+from .result import CellObjective, Objective, OptimiseResult, check_bounds
 
 __all__ = ["ParticleSwarm"]
 
@@ -110,7 +110,9 @@ class ParticleSwarm:
         history = [self._snap(x, gbest, gval)] if record else []
         vmax = np.empty(0) if self.velocity_clamp is None else self.velocity_clamp * width
         stale = 0
-        for it in range(1, self.iterations):
+        terms = self._compiled_terms(obj, x, record)
+        it = 1
+        while it < self.iterations:
             if coarse is not None and it == self.coarse_iterations:
                 # leave the smooth landscape: re-score what the swarm learnt on the real one
                 obj, coarse = f, None
@@ -118,6 +120,20 @@ class ParticleSwarm:
                 evals += len(pbest)
                 g = int(np.argmax(pval))
                 gbest, gval = pbest[g].copy(), float(pval[g])
+                terms = self._compiled_terms(obj, x, record)
+            if terms is not None:
+                # the rounds until the objective changes (or the end)
+                end = min(self.coarse_iterations, self.iterations) if coarse is not None else self.iterations
+                # all of them in one compiled call: the same draws (one block of the stream is
+                # the rounds' draws one after the other), moves and scores as the loop below
+                r = gen.random((end - it, 2, *x.shape))
+                gval = kernels.swarm_cells(x, v, pbest, pval, gbest, gval, r, float(self.inertia), float(self.c1),
+                                           float(self.c2), lo, hi, vmax, int(self.neighbours or 0),
+                                           self.boundary == "reflect", terms)
+                obj.add_evaluations((end - it) * len(x))
+                evals += (end - it) * len(x)
+                it = end
+                continue
             r = gen.random((2, *x.shape))  # the same stream as two draws of x.shape
             kernels.swarm_move(x, v, pbest, pval, gbest, r, float(self.inertia), float(self.c1), float(self.c2), lo, hi,
                                vmax, int(self.neighbours or 0), self.boundary == "reflect")
@@ -132,10 +148,18 @@ class ParticleSwarm:
                 history.append(self._snap(x, gbest, gval))
             if self.patience is not None and stale >= self.patience:
                 break
+            it += 1
         if self.polish:
             gbest, gval, extra = pattern_search(f, gbest, gval, lo, hi, steps, self.polish)
             evals += extra
         return OptimiseResult(gbest, gval, evals, history, samples=(pbest, pval))
+
+    def _compiled_terms(self, obj: Any, x: np.ndarray, record: bool) -> tuple | None:
+        """The kernel arguments when ``obj``'s rounds may run compiled (an objective of
+        positions on map cells, no history to record, no early stop to watch), else None."""
+        if record or self.patience is not None or x.shape[1] != 2 or not isinstance(obj, CellObjective):
+            return None
+        return obj.cell_terms()
 
     def _start(self, gen: np.random.Generator, d: int) -> np.ndarray:
         """Start positions in the unit box, shape (particles, d)."""

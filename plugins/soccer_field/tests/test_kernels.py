@@ -110,6 +110,43 @@ def test_the_swarms_fused_path_equals_fitness_minus_penalty():
         np.testing.assert_allclose(fit.score_cells(base), ref, atol=1e-6)
 
 
+
+@pytest.mark.parametrize("options", [{}, {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29,
+                                          "neighbours": 5, "init": "latin"},
+                                     {"coarse_iterations": 40, "iterations": 12, "velocity_clamp": 0.2},
+                                     {"coarse_iterations": 1, "particles": 7, "iterations": 5}])
+def test_the_swarms_compiled_rounds_equal_its_loop(options):
+    """The swarm's rounds in one compiled call (a penalised objective on map cells) give the
+    bits of its round-by-round loop: same best, value, evaluations, personal bests, and
+    counts on the objective."""
+    from mapmatch.fitness import Coverage, Fitness, Footprint, Penalised
+    from mapmatch.search import CellObjective, ParticleSwarm
+    from mapmatch_soccer_field.sim import visible_line_points
+
+    grid = FieldMap(field_model("spl"), search_margin_m=0.3).grid()
+    pose = (-2.35, 0.9, -60.0)
+    pts = visible_line_points(field_model("spl"), CAM, x=pose[0], y=pose[1], heading_deg=pose[2], spacing_m=0.02,
+                              max_range_m=4.5)
+    foot = Footprint.of(CAM, range_m=3.5, spacing_m=0.15)
+
+    def objective() -> Penalised:
+        fit = Fitness(grid, pts, heading_deg=pose[2], point_weights=np.linspace(0.3, 1.0, len(pts)))
+        fit.coarse = fit.on(grid.reweighted(max_d=30.0))
+        return Penalised(fit, Coverage(grid, foot, pts, pad=fit.pad), 0.5, pose[2])
+
+    swarm = ParticleSwarm(**options)
+    fast_f, loop_f = objective(), objective()
+    assert isinstance(fast_f, CellObjective) and fast_f.cell_terms() is not None
+    fast = swarm.maximise(fast_f, grid.search_bounds, rng=7)
+    loop = swarm.maximise(loop_f, grid.search_bounds, rng=7, record=True)  # recording runs round by round
+    assert np.array_equal(fast.x, loop.x) and fast.value == loop.value and fast.evaluations == loop.evaluations
+    assert all(np.array_equal(a, b) for a, b in zip(fast.samples, loop.samples))
+    for f, g in ((fast_f, loop_f), (fast_f.coarse, loop_f.coarse)):
+        assert f.objective.evaluations == g.objective.evaluations and f.coverage.evaluations == g.coverage.evaluations
+    assert fast_f.objective.evaluations + fast_f.coarse.objective.evaluations == fast.evaluations
+    if swarm.iterations > swarm.coarse_iterations >= 0 and swarm.particles >= 50:  # a search that can find it did
+        assert np.hypot(fast.x[0] - pose[0], fast.x[1] - pose[1]) < 0.3
+
 def _numpy_move(x, v, pbest, pval, gbest, r, inertia, c1, c2, lo, hi, vmax, k, reflect):
     """The swarm's move written with whole-array numpy (the reference)."""
     n = len(x)

@@ -50,6 +50,7 @@ def row_of(group: str, truth: tuple[float, float, float] | None, result: Any, *,
     cov = getattr(result, "covariance", None)
     row["cov_xy"] = None if cov is None else np.asarray(cov, float)[:2, :2].tolist()
     row["protection_m"] = getattr(result, "protection_radius_m", None)
+    row["mode"] = getattr(result, "mode", None)  # a tracker's: track, global or predict
     ev = getattr(result, "evidence", None)
     if ev is not None:
         row.update({f"ev_{k}": v for k, v in ev.to_dict().items()})
@@ -106,10 +107,25 @@ def _group(rows: list[Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def summarise_integrity(rows: Iterable[Mapping[str, Any]], *, ordinary: Sequence[str] = ("ordinary",)) -> dict[str, Any]:
+def summarise_integrity(rows: Iterable[Mapping[str, Any]], *, ordinary: Sequence[str] = ("ordinary",),
+                        modes: Sequence[str] | None = None) -> dict[str, Any]:
     """Per group and pooled: answers, not found, right, wrong, confident, confident and
     wrong, the share of right answers that are confident, the 1-σ ellipse's and the
-    protection radius's hit rates, the reliability diagram, and the targets met."""
+    protection radius's hit rates, the reliability diagram, and the targets met.
+
+    Parameters
+    ----------
+    rows : iterable of mapping
+        :func:`row_of` rows.
+    ordinary : sequence of str, keyword-only
+        The groups of frames as the camera was told (the rest are failure modes).
+    modes : sequence of str or None, keyword-only
+        One group per mode of use (single frame, tracked with and without odometry) on
+        which the covariance's targets (1-σ ellipse, protection radius) are judged;
+        default ``ordinary``. The failure groups' hit rates are reported beside them: a
+        camera that is not what it was told biases the answer beyond any covariance
+        fitted to the camera as told.
+    """
     rows = list(rows)
     groups = list(dict.fromkeys(r["group"] for r in rows))
     per = {g: _group([r for r in rows if r["group"] == g]) for g in groups}
@@ -129,16 +145,18 @@ def summarise_integrity(rows: Iterable[Mapping[str, Any]], *, ordinary: Sequence
          "goal": f"≥ {TARGETS['right_confident_ordinary']:.0%}",
          "met": bool(ordinary_right) and min(ordinary_right) >= TARGETS["right_confident_ordinary"]},
     ]
-    ell = [p["ellipse_inside"] for p in per.values() if math.isfinite(p["ellipse_inside"]) and p["ellipse_answers"] >= 20]
+    judged = [per[g] for g in (ordinary if modes is None else modes) if g in per]
+    ell = [p["ellipse_inside"] for p in judged if math.isfinite(p["ellipse_inside"]) and p["ellipse_answers"] >= 20]
     if ell:
-        targets.append({"target": "1-σ ellipse holds the truth (groups with ≥ 20 confident right answers)",
+        targets.append({"target": "1-σ ellipse holds the truth, per mode (≥ 20 confident right answers)",
                         "measured": f"{min(ell):.1%}–{max(ell):.1%}", "goal": "68 ± 5 %",
                         "met": TARGETS["ellipse_low"] <= min(ell) and max(ell) <= TARGETS["ellipse_high"]})
-    prot = [p["protection_holds"] for p in per.values() if math.isfinite(p["protection_holds"])]
+    prot = [p["protection_holds"] for p in judged if math.isfinite(p["protection_holds"])]
     if prot:
-        targets.append({"target": "protection radius holds (confident answers)", "measured": min(prot),
+        targets.append({"target": "protection radius holds, per mode (confident answers)", "measured": min(prot),
                         "goal": f"≥ {TARGETS['protection']:.0%}", "met": min(prot) >= TARGETS["protection"]})
-    return {"groups": per, "pooled_failure": pooled, "reliability": rel, "targets": targets}
+    return {"groups": per, "pooled_failure": pooled, "reliability": rel, "targets": targets,
+            "modes": [g for g in (ordinary if modes is None else modes) if g in per]}
 
 
 def integrity_markdown(summary: Mapping[str, Any], *, title: str, command: str, success: str = "30 cm and 15°") -> str:
@@ -156,6 +174,9 @@ def integrity_markdown(summary: Mapping[str, Any], *, title: str, command: str, 
          md_table(["group", "frames", "answers", "not found", "right", "wrong", "confident", "confident & wrong",
                    "of confident", "right ones confident", "1-σ ellipse", "protection radius"], rows), "",
          "## Targets", "",
+         "The covariance's targets are judged per mode, on "
+         + ", ".join(f"`{g}`" for g in summary.get("modes", ())) + "; the failure groups' hit rates are in the "
+         "table above.", "",
          md_table(["target", "measured", "goal", "met"],
                   [[t["target"], t["measured"] if isinstance(t["measured"], str) else f"{t['measured']:.1%}",
                     t["goal"], t["met"]] for t in summary["targets"]]), "",

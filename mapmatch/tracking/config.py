@@ -174,6 +174,20 @@ class MotionModel:
                                 doc="the fastest the camera turns (as max_speed_mps, for the heading)")
     frame_s: float = param(0.08, float, "s", low=1e-4, high=60,
                            doc="the time between frames when the steps carry no timestamps")
+    constant_velocity: bool = param(False, bool,
+                                    doc="without odometry, move each hypothesis by the motion between the last "
+                                        "two tracked fixes (per second); the process noise still covers the "
+                                        "fastest motion of a frame")
+    confident_within_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                             doc="a tracked answer's confidence is multiplied by the chance its "
+                                                 "covariance gives the truth of lying within this radius (a view "
+                                                 "that fixes only some directions is not confident); None: not")
+    confident_within_share: float = param(0.9, float, "fraction", low=0, high=1,
+                                          doc="the chance (of confident_within_m) a confident tracked answer needs")
+    report_posterior: bool = param(False, bool,
+                                   doc="report a tracked frame's posterior covariance (the fix fused with the "
+                                       "prediction: what odometry adds along a line the view cannot fix) instead of "
+                                       "the fix's own; both times covariance_scale")
     odometry_gate: float = param(3.0, float, low=1, high=1000,
                                  doc="odometry moving more than this many times the fastest motion in a frame is "
                                      "rejected as an outlier (the frame is predicted without it)")

@@ -17,7 +17,7 @@ import numpy as np
 from ..geometry import angle_diff_deg, wrap_deg
 from ..sensors import odometry_reading
 
-__all__ = ["predict_pose", "motion_noise", "predict", "update", "OVERSHOOT_M"]
+__all__ = ["predict_pose", "relative_motion", "motion_noise", "predict", "update", "OVERSHOOT_M"]
 
 # below this the update's step is noise, whatever its direction
 OVERSHOOT_M = 0.05
@@ -46,6 +46,22 @@ def predict_pose(pose: np.ndarray, odometry: Sequence[float] | None) -> np.ndarr
     return np.array([p[0] + dx * math.cos(h) - dy * math.sin(h),
                      p[1] + dx * math.sin(h) + dy * math.cos(h),
                      wrap_deg(p[2] + dth)])
+
+
+def relative_motion(start: np.ndarray, end: np.ndarray) -> tuple[float, float, float]:
+    """The odometry ``(dx, dy, dtheta_deg)`` that moves pose ``start`` to ``end``: the
+    inverse of :func:`predict_pose`.
+
+    Examples
+    --------
+    >>> [round(v, 6) for v in relative_motion(np.array([1.0, 2.0, 90.0]), np.array([1.0, 2.5, 100.0]))]
+    [0.5, 0.0, 10.0]
+    """
+    a, b = np.asarray(start, float), np.asarray(end, float)
+    h = math.radians(a[2])
+    wx, wy = b[0] - a[0], b[1] - a[1]
+    return (float(wx * math.cos(h) + wy * math.sin(h)), float(-wx * math.sin(h) + wy * math.cos(h)),
+            float(wrap_deg(b[2] - a[2])))
 
 
 def motion_noise(odometry: Sequence[float] | None, sigma: Sequence[float]) -> np.ndarray:

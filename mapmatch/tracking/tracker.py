@@ -33,7 +33,7 @@ from ..grid import MapGrid
 from ..params import checked_rng
 from ..result import Hypothesis, LocateResult
 from ..search import ParticleSwarm
-from ..uncertainty import protection_radius
+from ..uncertainty import protection_radius, within_probability
 from ..sensors import attitude_reading, compass_reading, timestamp_reading
 from . import kalman
 from .config import TrackerConfig
@@ -153,6 +153,8 @@ class Tracker:
         self._schedule = RecheckSchedule(c.recheck)
         self._compass = CompassMonitor()
         self._memory.expected = None
+        self._velocity: tuple[float, float, float] | None = None  # per second, robot frame (constant_velocity)
+        self._last_fix: np.ndarray | None = None  # the previous frame's fix, when it gave one
         self._started = False  # the start region applies until a global search has started a track
 
     @property
@@ -239,7 +241,10 @@ class Tracker:
         if rejected:
             odometry = None  # no camera moves like that: predict as without odometry
         self._free = self._limits.free(dt) if odometry is None else (0.0, 0.0)
-        predicted = self._predict(odometry)
+        guess = None
+        if odometry is None and c.motion.constant_velocity and self._velocity is not None and not gap:
+            guess = tuple(v * dt for v in self._velocity)  # the last fixes' motion, still uncertain
+        predicted = self._predict(odometry if guess is None else guess, guessed=guess is not None)
         self._misses += 1  # cleared below once this frame gives a fix
         sig = c.hypotheses.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
         self._compass.observe(compass, sig, self._hyps)
@@ -252,8 +257,10 @@ class Tracker:
         except NoFeaturesError:
             if not (c.recovery.dead_reckon and self._hyps):
                 raise
+            self._last_fix = None
             return self._dead_reckoned(predicted, frame, timestamp, t0, rejected)
         except _NotFound as nf:  # the view does not match the map (another camera's frame, a blur)
+            self._last_fix = None
             if self._hyps and c.recovery.dead_reckon:
                 return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason="not-found")
             r = nf.result
@@ -261,52 +268,78 @@ class Tracker:
                                   "confident": False, "hypotheses": ()}, mode="global", reason="not-found",
                                timestamp=timestamp, frame=frame, odometry_rejected=rejected)
         self._misses = 0
-        cov = self._reported_covariance(res, mode)
-        if cov is not None:
-            self._cov = cov
         self._memory.remember(res, mode)
         self._memory.learn(res, mode, None if view.observed is None else getattr(view.observed, "reading", None))
         hs = c.hypotheses
         self._hyps = disambiguated(self._hyps, compass, hs.compass_sigma_deg if heading_sigma_deg is None
                                    else heading_sigma_deg, view_margin=hs.view_margin)
         best = self._hyps[0]
+        cov = self._reported_covariance(res, mode, best)
+        if cov is not None:
+            self._cov = cov
         self._doubt.confirm(mode, predicted, best, res, c.gate.jump_m)
         pred = public(predicted[0]) if predicted and mode == "track" else None
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
         confident = False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven()) \
             else res.confident
+        confidence = res.confidence
+        if c.motion.confident_within_m is not None and confidence is not None:
+            # a view that fixes the pose only across a line says nothing of where along it
+            inside = within_probability(cov, c.motion.confident_within_m)
+            confidence = float(confidence) * inside
+            confident = bool(confident) and inside >= c.motion.confident_within_share
+        self._moved(mode, best.pose, gap, bool(confident))
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,
-                "protection_radius_m": radius}
+                "confidence": confidence, "protection_radius_m": radius}
         return TrackResult(**base, mode=mode, reason=reason, predicted=pred, timestamp=timestamp, frame=frame,
                            odometry_rejected=rejected)
 
     # --------------------------------------------------------------- stages
-    def _predict(self, odometry: Sequence[float] | None) -> list[TrackHypothesis]:
+    def _predict(self, odometry: Sequence[float] | None, *, guessed: bool = False) -> list[TrackHypothesis]:
         """Move every hypothesis by the odometry (dead reckoning survives a failed frame);
         return the predictions as they were before this frame's search. Without odometry
-        the process noise covers the fastest motion of a frame."""
+        (or with a ``guessed`` one, the constant-velocity model's) the process noise covers
+        the fastest motion of a frame."""
         m = self.config.motion
         Q = None
         if m.fuse:
             t, r = self._free
-            Q = kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None else np.diag([t * t, t * t, r * r])
+            Q = kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None and not guessed \
+                else np.diag([t * t, t * t, r * r])
         predicted = []
         for h in self._hyps:
             h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
         return predicted
 
-    def _reported_covariance(self, res: LocateResult, mode: str) -> np.ndarray | None:
-        """The result's covariance as reported: a tracked fix's scaled by ``covariance_scale``."""
+    def _moved(self, mode: str, pose: np.ndarray, gap: bool, confident: bool) -> None:
+        """Keep the velocity of the constant-velocity model: the motion between this frame's
+        confident tracked fix and the previous frame's fix, per second (none after a
+        relocalisation, a gap, a fix that is not confident, or a motion no camera makes: a
+        view that fixes the pose only across a line would carry its drift along the line
+        on, frame after frame)."""
+        dt = self._limits.interval(self._clock.dt)
+        if mode == "track" and confident and self._last_fix is not None and not gap and dt > 0:
+            rel = kalman.relative_motion(self._last_fix, pose)
+            self._velocity = tuple(v / dt for v in rel) if self._limits.plausible(rel, dt) else None
+        else:
+            self._velocity = None
+        self._last_fix = np.asarray(pose, float).copy()
+
+    def _reported_covariance(self, res: LocateResult, mode: str, best: TrackHypothesis) -> np.ndarray | None:
+        """The result's covariance as reported: a tracked fix's (or with ``report_posterior``
+        the track's posterior after it) scaled by ``covariance_scale``."""
         if res.covariance is None:
             return None
         cov = np.asarray(res.covariance, float)
         if mode != "track":
             return cov
         m = self.config.motion
+        if m.report_posterior and m.fuse and best.cov is not None and np.isfinite(best.cov).all():
+            cov = np.asarray(best.cov, float)
         scale = m.covariance_scale
         if scale is None:
             scale = m.covariance_scale_fused if m.fuse else m.covariance_scale_raw

@@ -16,7 +16,7 @@ import numpy as np
 from ..params import param, validate
 from .integrity import Evidence, IntegrityModel
 
-__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of", "protection_radius"]
+__all__ = ["Calibration", "ConfidenceModel", "Uncertainty", "confidence_of", "protection_radius", "within_probability"]
 
 
 @dataclass(frozen=True)
@@ -123,3 +123,33 @@ def protection_radius(covariance: np.ndarray | None, *, confident: bool, k: floa
         return float(unbounded_m)
     lam = float(np.linalg.eigvalsh(0.5 * (c + c.T)).max())
     return float(min(k * math.sqrt(max(lam, 0.0)), unbounded_m))
+
+
+def within_probability(covariance: np.ndarray | None, radius_m: float) -> float:
+    """A lower bound on the chance that the position error lies within ``radius_m``.
+
+    The position covariance's larger axis ``σ`` stands for both axes (a rounder, wider
+    spread than the ellipse's): ``1 − exp(−r² / 2σ²)``, the circular Gaussian's. 0 without
+    a finite covariance.
+
+    Parameters
+    ----------
+    covariance : ndarray, shape (≥2, ≥2), or None
+        Covariance whose top-left 2 × 2 block is the position's, m².
+    radius_m : float
+        The radius, metres.
+
+    Returns
+    -------
+    float
+        In [0, 1].
+    """
+    if covariance is None:
+        return 0.0
+    c = np.asarray(covariance, float)[:2, :2]
+    if not np.isfinite(c).all():
+        return 0.0
+    lam = float(np.linalg.eigvalsh(0.5 * (c + c.T)).max())
+    if lam <= 0.0:
+        return 1.0
+    return float(-math.expm1(-radius_m * radius_m / (2.0 * lam)))

@@ -107,3 +107,23 @@ def test_reliability_bins_hold_the_share_right():
     r = np.array([False, False, True, True, True, False])
     rel = reliability(c, r, bins=10)
     assert [(b["answers"], b["right"]) for b in rel] == [(2, 0.0), (4, 0.75)]
+
+
+def test_within_probability_is_the_circular_gaussian_bound():
+    from mapmatch.uncertainty import within_probability
+
+    # isotropic: exactly the Rayleigh distribution's CDF
+    assert within_probability(np.diag([0.01, 0.01, 4.0]), 0.1) == pytest.approx(1 - math.exp(-0.5))
+    assert within_probability(np.diag([0.01, 0.01]), 0.3) == pytest.approx(1 - math.exp(-4.5))
+    # an ellipse: a lower bound on the Monte-Carlo share, and the larger axis decides
+    cov = np.array([[0.04, 0.015], [0.015, 0.01]])
+    gen = np.random.default_rng(0)
+    e = gen.multivariate_normal([0, 0], cov, 200_000)
+    share = float(np.mean(np.hypot(e[:, 0], e[:, 1]) <= 0.25))
+    bound = within_probability(cov, 0.25)
+    lam = np.linalg.eigvalsh(cov)
+    assert bound == pytest.approx(1 - math.exp(-0.25 ** 2 / (2 * lam.max())))
+    assert bound <= share <= 1 - math.exp(-0.25 ** 2 / (2 * lam.min()))  # between the two circles
+    assert within_probability(None, 1.0) == 0.0
+    assert within_probability(np.full((2, 2), np.nan), 1.0) == 0.0
+    assert within_probability(np.diag([25.0, 1e-6]), 0.3) < 0.01  # metres along a line: nowhere near

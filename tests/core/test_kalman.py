@@ -69,3 +69,15 @@ def test_update_takes_the_fix_when_it_would_overshoot_it():
     # without the correlation the update stays short of the fix, and is kept
     x, _ = kalman.update(x0, np.diag(np.diag(P)), z, R)
     assert x[1] == pytest.approx(1.412 + 0.146 * 0.5, abs=1e-3) and x[0] == pytest.approx(-1.912, abs=1e-3)
+
+
+def test_relative_motion_is_the_inverse_of_predict_pose():
+    gen = np.random.default_rng(4)
+    for _ in range(50):
+        start = np.array([*gen.uniform(-5, 5, 2), gen.uniform(-180, 180)])
+        odo = (float(gen.uniform(-1, 1)), float(gen.uniform(-1, 1)), float(gen.uniform(-179, 179)))
+        back = kalman.relative_motion(start, kalman.predict_pose(start, odo))
+        np.testing.assert_allclose(back, odo, atol=1e-9)
+    # 1 m north of a robot facing north is 1 m ahead of it
+    np.testing.assert_allclose(kalman.relative_motion(np.array([2.0, 0.0, 90.0]), np.array([2.0, 1.0, 80.0])),
+                               [1.0, 0.0, -10.0], atol=1e-12)

@@ -14,14 +14,18 @@ from mapmatch.uncertainty import Calibration, ConfidenceModel, IntegrityModel
 
 __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 
-# Single frames: the peak covariance's scale κ (fitted on `mapmatch bench --plugin
-# soccer_field --frames 2000`), and the integrity model: ``found`` thresholds and the logistic of the evidence,
+# Single frames: the peak covariance's scale κ, so that the 1-σ ellipse of a confident
+# answer holds the truth in 68 % of the ordinary frames, and the protection radius in σ of
+# its larger axis, so that it holds in 99 % of them (`covariance_factor` and the 99th
+# percentile of error / σ over the ordinary groups of `mapmatch bench --plugin soccer_field
+# --integrity --frames 600`, seeds 0–3: the errors are heavy-tailed, a few confident answers
+# lie 10–50 σ out), and the integrity model: ``found`` thresholds and the logistic of the evidence,
 # fitted by `fit_integrity` on the single-frame groups of `mapmatch bench --plugin
 # soccer_field --integrity` (150 frames per group, seeds 0 and 1: ordinary frames, camera
 # tilt and height off, the wrong field, something else, off the field). Out of sample
 # (judged on seed 3) answers of confidence 0.6–1 are right as often as it says or more.
 CALIBRATION = Calibration(
-    kappa=1.4, use_integrity=True, confident_at=0.8,
+    kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-10.42, w_score=0.554,
                              w_margin=12.07, w_explained=0.297, w_tight=0.406, w_recall=4.37, w_attitude=1.53))
@@ -30,13 +34,18 @@ CALIBRATION = Calibration(
 # are not the ones the integrity model was fitted on, so they keep the confidence model.
 PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 
-# Tracking (flat TrackerConfig names): a tracked fix's reported covariance is the lone
-# frame's peak covariance times these, so that its 1-σ ellipse holds the truth in ≈ 68 % of
-# tracked frames, and its protection radius is `protection_k` σ of the larger axis, so that
-# it holds in ≥ 99 % (fitted with `covariance_factor` on the tracked groups of `mapmatch
-# bench --plugin soccer_field --integrity --frames 600 --seed 2`: the errors of tracked
-# frames are heavy-tailed, a few lag behind a turn by several σ);
+# Tracking (flat TrackerConfig names): a tracked frame reports the track's posterior
+# covariance (the fix fused with the odometry's prediction: a view of one line leaves the
+# position along it to odometry) times `covariance_scale_fused`, so that its 1-σ ellipse
+# holds the truth in ≈ 68 % of tracked frames with odometry, and its protection radius is
+# `protection_k` σ of the larger axis, so that it holds in ≥ 99 % (fitted on the tracked
+# groups of `mapmatch bench --plugin soccer_field --integrity --frames 600`, seeds 0, 3 and
+# 13: fused fixes of one view are correlated, and the scale that holds 68 % varies 2.4–10.6
+# between matches; the errors are heavy-tailed). A tracked answer is confident only where
+# that covariance puts the truth within 30 cm with 90 % chance, and without odometry the
+# track moves on at the velocity of its last confident fixes (constant velocity);
 # and the motion limits of a humanoid's head camera: 1.5 m/s (walking, turning the head,
 # being carried), 360°/s, 12.5 frames a second without timestamps (the paper's rate).
-TRACKER: dict[str, Any] = {"covariance_scale_fused": 3.1, "covariance_scale_raw": 4.1, "protection_k": 8.0,
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 4.0, "covariance_scale_raw": 4.1, "protection_k": 20.0,
+                           "report_posterior": True, "constant_velocity": True, "confident_within_m": 0.3,
                            "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08}

@@ -122,7 +122,7 @@ def test_tracked_covariance_is_the_fix_scaled_and_global_ones_are_not(loc, walk)
     poses, frames = walk
     runs = {}
     for scale in (1.0, 0.25):
-        tr = Tracker(loc, rng=3, covariance_scale=scale)
+        tr = Tracker(loc, rng=3, covariance_scale=scale, report_posterior=False)
         runs[scale] = [tr.step(frames[i], heading_deg=poses[i][2], odometry=None if i == 0 else STEP)
                        for i in range(3)]
     full, quarter = runs[1.0], runs[0.25]
@@ -842,3 +842,48 @@ def test_without_a_compass_a_relocalisation_keeps_no_twin_turned_half_round(loc,
             assert r.mode == "global" and r.reason == "gap"
         if i >= 5:
             assert all(abs((h.heading_deg - poses[i][2] + 180) % 360 - 180) < 90 for h in tr.hypotheses)
+
+
+def _run_blind(loc, poses, frames, n, **opts):
+    """The walk's first ``n`` frames without odometry."""
+    tr = Tracker(loc, rng=5, **opts)
+    return [tr.step(frames[i], heading_deg=poses[i][2], timestamp=0.1 * i) for i in range(n)]
+
+
+def test_without_odometry_the_constant_velocity_model_predicts_the_walk(loc, walk):
+    """15 cm and 3° a frame: the last fixes' motion predicts the next pose; without the
+    model the prediction stays where the last fix was, a step behind."""
+    poses, frames = walk
+    still = _run_blind(loc, poses, frames, 8, constant_velocity=False)
+    moving = _run_blind(loc, poses, frames, 8, constant_velocity=True)
+    for runs in (still, moving):
+        assert all(r.mode == "track" for r in runs[1:]) and max(_err(r, p) for r, p in zip(runs, poses)) < 0.1
+    lag = [math.hypot(r.predicted.x - p[0], r.predicted.y - p[1]) for r, p in zip(still[3:], poses[3:])]
+    ahead = [math.hypot(r.predicted.x - p[0], r.predicted.y - p[1]) for r, p in zip(moving[3:], poses[3:])]
+    assert min(lag) > 0.1 and max(ahead) < 0.05, (lag, ahead)
+    with pytest.raises(MapmatchError, match="constant_velocity"):
+        Tracker(loc, constant_velocity="yes")
+
+
+def test_a_tracked_answer_is_confident_only_where_its_covariance_says_it_is_near(loc, walk):
+    poses, frames = walk
+    # (without the constant-velocity model, which moves on only from confident fixes)
+    plain = _run_blind(loc, poses, frames, 4, confident_within_m=None, constant_velocity=False)
+    strict = _run_blind(loc, poses, frames, 4, confident_within_m=0.001, constant_velocity=False)  # 1 mm: none
+    assert all(r.confident for r in plain[1:])
+    for a, b in zip(plain[1:], strict[1:]):
+        assert (a.x, a.y) == (b.x, b.y) and not b.confident and b.confidence < 0.01 * a.confidence
+    for bad in (0.0, -1.0, "far"):
+        with pytest.raises(MapmatchError, match="confident_within_m"):
+            Tracker(loc, confident_within_m=bad)
+
+
+def test_the_posterior_covariance_reported_is_no_wider_than_the_fix(loc, walk):
+    """Fused with the prediction, a tracked frame knows at least what its fix knows."""
+    poses, frames = walk
+    fix = _run(loc, poses[:6], frames[:6], report_posterior=False, confident_within_m=None)
+    post = _run(loc, poses[:6], frames[:6], report_posterior=True, confident_within_m=None)
+    for a, b in zip(fix[1:], post[1:]):
+        assert (a.x, a.y, a.heading_deg) == (b.x, b.y, b.heading_deg) and b.mode == "track"
+        gap = np.linalg.eigvalsh(np.asarray(a.covariance) - np.asarray(b.covariance))
+        assert gap.min() > -1e-12 and not np.allclose(a.covariance, b.covariance)

@@ -151,14 +151,15 @@ def _errors(records: list[dict[str, Any]], name: str) -> tuple[np.ndarray, np.nd
 
 
 def _ellipse_coverage(records: list[dict[str, Any]], name: str, ok: np.ndarray) -> dict[str, float]:
-    """Share of successful frames whose truth lies in the reported 1-σ position ellipse.
+    """Share of successful frames flagged confident whose truth lies in the reported 1-σ
+    position ellipse (the answers a navigation stack fuses).
 
     For a calibrated 2-D Gaussian that share is 68.3 % (Mahalanobis² ≤ 2.30).
     """
     d2 = []
     for r, good in zip(records, ok):
         cov = r[name].get("cov_xy")
-        if not good or cov is None:
+        if not good or cov is None or r[name].get("confident") is False:
             continue
         d = np.array([r[name]["x"] - r["x"], r[name]["y"] - r["y"]])
         d2.append(float(d @ np.linalg.solve(np.asarray(cov, float), d)))

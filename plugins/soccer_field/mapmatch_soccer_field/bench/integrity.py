@@ -255,7 +255,8 @@ def run_integrity(cfg: Any) -> dict[str, Any]:
     per_group = max(1, cfg.frames // len(GROUPS))
     rows = single_rows(per_group, seed=cfg.seed, progress_bar=progress)
     rows += track_rows(max(100, cfg.frames // 2), seed=cfg.seed, progress_bar=progress)
-    summary = summarise_integrity(rows, ordinary=("ordinary", "track_ordinary"))
+    summary = summarise_integrity(rows, ordinary=("ordinary", "track_ordinary"),
+                                  modes=("ordinary", "track_ordinary", "track_no_odometry"))
     summary["settings"] = {"frames_per_group": per_group, "tracked_frames": max(100, cfg.frames // 2),
                            "seed": cfg.seed}
     command = f"mapmatch bench --plugin soccer_field --integrity --frames {cfg.frames} --seed {cfg.seed} --out {cfg.out}"

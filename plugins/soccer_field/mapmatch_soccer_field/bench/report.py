@@ -100,7 +100,7 @@ def markdown(s: dict[str, Any]) -> str:
           "cannot be located from one image by any method (one straight line or none in view, a view out over the "
           "border, the symmetric twin fits as well).", ""]
     L += [md_table(["optimiser", "claimed confidence on unsolvable frames", "'not confident' precision",
-                    "'not confident' recall", "truth inside the 1-σ ellipse (successful frames; 68 % if calibrated)"],
+                    "'not confident' recall", "truth inside the 1-σ ellipse (confident successful frames; 68 % if calibrated)"],
                    [_conf_row(n, s["optimisers"][n]["confidence"]) for n in opts]), ""]
     if "comparison" in s:
         c = s["comparison"]
@@ -163,8 +163,8 @@ def _ellipse_line(el: dict[str, float]) -> str:
     if not el.get("frames"):
         return "1-σ ellipse: n/a (no covariance in results)"
     return (f"Truth inside the reported 1-σ position ellipse: {100 * el['inside']:.1f} % of {el['frames']} "
-            f"successful frames (68 % if calibrated; a tracked frame's covariance is its fix's peak "
-            f"covariance × `Tracker.covariance_scale`).")
+            f"confident successful frames (68 % if calibrated; a tracked frame's covariance is the "
+            f"track's posterior, or its fix's, × `Tracker.covariance_scale`).")
 
 
 def track_markdown(s: dict[str, Any]) -> str:

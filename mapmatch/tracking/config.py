@@ -157,6 +157,10 @@ class MotionModel:
     predict_sigma: tuple[float, float, float] = param(
         (0.02, 0.02, 1.0), tuple, length=3, low=0,
         doc="1-σ growth of the reported covariance per predicted frame: m, m, deg")
+    fix_noise_scale: float = param(1.0, float, low=0, low_open=True, high=1e6,
+                                   doc="the Kalman update takes a fix's covariance times this as its noise: "
+                                       "fixes of consecutive frames share their errors (the same lines, the same "
+                                       "camera), so each is worth less than its own covariance says")
     covariance_scale: float | None = param(None, float, low=0, low_open=True, nullable=True,
                                            doc="a tracked fix's covariance is its peak covariance times this "
                                                "(None: covariance_scale_fused or _raw)")

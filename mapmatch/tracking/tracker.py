@@ -477,7 +477,8 @@ class Tracker:
             for r, h in out:
                 if c.motion.fuse:
                     z = np.array([r.x, r.y, r.heading_deg], float)
-                    h.pose, h.cov = kalman.update(h.pose, h.cov, z, r.covariance)
+                    R = None if r.covariance is None else c.motion.fix_noise_scale * np.asarray(r.covariance, float)
+                    h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
                 else:
                     h.pose = np.array([r.x, r.y, r.heading_deg])
                 h.update(r.score, hs.alpha)

@@ -14,17 +14,21 @@ __all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH
 
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
-# κ = 25 is the covariance scale first fitted on the soccer bench, not yet refitted on
-# aerial views. Confident from 0.8: on the integrity groups (`mapmatch bench --plugin aerial
+# κ = 3.8 makes the 1-σ ellipse of confident right answers hold 68 % of the views one year
+# from the map (69 % of 68 answers of `mapmatch bench --plugin aerial --integrity --frames
+# 40`, seeds 0 and 1, where κ = 25, the soccer bench's first value, held 98 %; 55–89 % per
+# seed), and 5 σ of its larger axis holds every right answer one and seven years from the
+# map (the 99th percentile is 4.4 σ). Confident from 0.8: on the integrity groups (`mapmatch bench --plugin aerial
 # --integrity --frames 12`, seeds 0 and 1) views of other places, prior windows that miss
 # and images of something else reach 0.77 at most, right answers one and seven years apart
 # 0.89–1.0 (one of 48 at 0.6).
-CALIBRATION = Calibration(kappa=25.0, confident_at=0.8,
+CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.8,
                           confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
                                                      score_gain=20.0, relative=True))
 
-# Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw),
-# not yet refitted on flights.
+# Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw,
+# for κ = 25: 3.76 and 4.95 of today's κ, which the Kalman update weighs as before,
+# `fix_noise_scale` 6.6), not yet refitted on flights.
 # The motion limits of an aircraft: 100 m/s, 90°/s, a frame every 0.5 s without timestamps
 # (a survey camera's interval), not yet fitted on flights.
 # A flight's scale, chosen on the flight bench (`mapmatch bench --plugin aerial --track`,
@@ -34,7 +38,7 @@ CALIBRATION = Calibration(kappa=25.0, confident_at=0.8,
 # is ± 50 m (a few coarse cells) and a fix 80 m from it is a jump; a survey camera's 1–3 s
 # between frames is no gap (10 s is); odometry (VIO or autopilot velocity × dt) errs by
 # 0.5 m + 3 % of the distance and 0.5°; a global recheck every 10 frames.
-TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 100.0,
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 3.76, "covariance_scale_raw": 4.95, "fix_noise_scale": 6.6, "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,
                            "score_drop": 0.25, "recheck_every": 10, "odometry_sigma": (0.5, 0.03, 0.5, 0.05),

@@ -40,12 +40,13 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # holds the truth in ≈ 68 % of tracked frames with odometry, and its protection radius is
 # `protection_k` σ of the larger axis, so that it holds in ≥ 99 % (fitted on the tracked
 # groups of `mapmatch bench --plugin soccer_field --integrity --frames 600`, seeds 0, 3 and
-# 13: fused fixes of one view are correlated, and the scale that holds 68 % varies 2.4–10.6
+# 13: fused fixes of one view are correlated (the Kalman update weighs each at a third,
+# `fix_noise_scale`), and the scale that holds 68 % varies 1.2–5.3
 # between matches; the errors are heavy-tailed). A tracked answer is confident only where
 # that covariance puts the truth within 30 cm with 90 % chance, and without odometry the
 # track moves on at the velocity of its last confident fixes (constant velocity);
 # and the motion limits of a humanoid's head camera: 1.5 m/s (walking, turning the head,
 # being carried), 360°/s, 12.5 frames a second without timestamps (the paper's rate).
-TRACKER: dict[str, Any] = {"covariance_scale_fused": 4.0, "covariance_scale_raw": 4.1, "protection_k": 20.0,
-                           "report_posterior": True, "constant_velocity": True, "confident_within_m": 0.3,
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw": 4.1, "protection_k": 16.0,
+                           "fix_noise_scale": 3.0, "report_posterior": True, "constant_velocity": True, "confident_within_m": 0.3,
                            "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08}

@@ -881,9 +881,23 @@ def test_a_tracked_answer_is_confident_only_where_its_covariance_says_it_is_near
 def test_the_posterior_covariance_reported_is_no_wider_than_the_fix(loc, walk):
     """Fused with the prediction, a tracked frame knows at least what its fix knows."""
     poses, frames = walk
-    fix = _run(loc, poses[:6], frames[:6], report_posterior=False, confident_within_m=None)
-    post = _run(loc, poses[:6], frames[:6], report_posterior=True, confident_within_m=None)
+    # (the update weighing each fix as its covariance says: fix_noise_scale 1)
+    fix = _run(loc, poses[:6], frames[:6], report_posterior=False, confident_within_m=None, fix_noise_scale=1.0)
+    post = _run(loc, poses[:6], frames[:6], report_posterior=True, confident_within_m=None, fix_noise_scale=1.0)
     for a, b in zip(fix[1:], post[1:]):
         assert (a.x, a.y, a.heading_deg) == (b.x, b.y, b.heading_deg) and b.mode == "track"
         gap = np.linalg.eigvalsh(np.asarray(a.covariance) - np.asarray(b.covariance))
         assert gap.min() > -1e-12 and not np.allclose(a.covariance, b.covariance)
+
+
+def test_fix_noise_scale_weighs_the_fixes_in_the_update(loc, walk):
+    """A fix worth nothing (its covariance a million times wider) leaves the track on the
+    odometry's prediction; at 1 the update moves the track onto the fix."""
+    poses, frames = walk
+    deaf = _run(loc, poses[:5], frames[:5], fix_noise_scale=1e6)
+    for r in deaf[1:]:
+        assert r.mode == "track" and math.hypot(r.x - r.predicted.x, r.y - r.predicted.y) < 2e-3
+    heard = _run(loc, poses[:5], frames[:5], fix_noise_scale=1.0)
+    assert max(math.hypot(r.x - r.predicted.x, r.y - r.predicted.y) for r in heard[1:]) > 0.01
+    with pytest.raises(MapmatchError, match="fix_noise_scale"):
+        Tracker(loc, fix_noise_scale=0.0)

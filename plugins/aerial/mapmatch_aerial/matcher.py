@@ -306,6 +306,10 @@ class AerialMatcher:
         start = self.tracking and box is not None and self.polisher is not None and prior is not None
         features = self.features if not start and prior is not None else None
         weak: FineFit | None = None  # a pose of the local features too weak to be the answer
+        # a strong pose of the local features under a camera known only to its σ: it fits the
+        # told camera, whose tilt error shifts it by height × tan(Δtilt); the camera polish
+        # from it competes with the polish from the coarse peaks
+        strong: FineFit | None = None
         tried = False
         if features is not None and features.covers(bounds):
             # a few footprints: match the whole area at once, the coarse scan only if that fails
@@ -314,10 +318,13 @@ class AerialMatcher:
             tried = True
             t.append(time.perf_counter())
             if fit is not None and features.strong(fit):
-                # equation (11) on the stage's own top view: the fine edges are not needed
-                return self._fit_answer(fit, self._edge_points(ftv, "the fine stage's view"), self._fit_level, [],
-                                        ftv, 0, t + [t[-1]] * 3)
-            weak = fit
+                if self.polisher is None:
+                    # equation (11) on the stage's own top view: the fine edges are not needed
+                    return self._fit_answer(fit, self._edge_points(ftv, "the fine stage's view"), self._fit_level,
+                                            [], ftv, 0, t + [t[-1]] * 3)
+                strong = fit
+            else:
+                weak = fit
         else:
             t.append(time.perf_counter())
         top, every, coarse_pts = self._view_points(img, coarse=not start)
@@ -326,6 +333,8 @@ class AerialMatcher:
         if start:
             c = bounds.mean(axis=1)
             coarse, coarse_evals = [Hypothesis(float(c[0]), float(c[1]), prior, 0.0)], 0
+        elif strong is not None:  # the local features' pose is the one hypothesis
+            coarse, coarse_evals = [], 0
         elif self.sweep_factor is None or (prior is not None and self.scale_range == 0):
             # a compass and a trusted height leave few headings and one scale: the coarse scan
             # of them (a map with holes keeps its small patches, which the sweep's cell loses)
@@ -338,15 +347,18 @@ class AerialMatcher:
             fit, ftv = features.search(img, regions, heading=self._accept(prior), bounds=bounds, rng=gen)
             tried = True
             if fit is not None and features.strong(fit):
-                t.append(time.perf_counter())
-                return self._fit_answer(fit, fine, 1, coarse, ftv, coarse_evals, t)
-            weak = fit if fit is not None else weak
+                if self.polisher is None:
+                    t.append(time.perf_counter())
+                    return self._fit_answer(fit, fine, 1, coarse, ftv, coarse_evals, t)
+                strong = fit
+            else:
+                weak = fit if fit is not None else weak
         t.append(time.perf_counter())
         correction, opt, check = None, None, None
         if start:
-            best, fitness, correction, evals = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
-                                                              rounds=POLISH["tracking_rounds"], within=bounds,
-                                                              wide_cells=POLISH["tracking_wide_cells"])
+            best, fitness, correction, evals, _ = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
+                                                                 rounds=POLISH["tracking_rounds"], within=bounds,
+                                                                 wide_cells=POLISH["tracking_wide_cells"])
             # no coarse scan to rank rivals: the polished fit's own score stands for it
             coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
         elif self.polisher is None:
@@ -355,11 +367,20 @@ class AerialMatcher:
                 check = self._camera_check(every, best)
                 evals += check.pop("evaluations")
         else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
-            best, fitness, correction, evals = self._polished(every.subsample(POLISH["points"]), coarse,
-                                                              rounds=POLISH["rounds"])
+            seeds = [] if strong is None else [_fit_hypothesis(strong, self.camera.height_m)]
+            best, fitness, correction, evals, seeded = self._polished(every.subsample(POLISH["points"]), coarse,
+                                                                      rounds=POLISH["rounds"], seeds=seeds)
+            if strong is not None and seeded:  # the local features found it; the polish fitted the camera
+                t.append(time.perf_counter())
+                res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top,
+                                   correction=correction, found_by=strong)
+                head = HeadingEstimate(float(wrap_deg(best[2])), "features")
+                return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), TopView(fine.xy, fine.weight), head, fitness,
+                                        None, coarse)
+            weak = strong if strong is not None else weak
         t.append(time.perf_counter())
         res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top, unverified=tried,
-                           weak=weak, correction=correction, check=check)
+                           weak=weak, correction=correction, check=check, outscored=strong is not None)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fitness, opt, coarse)
@@ -546,20 +567,24 @@ class AerialMatcher:
         Both coarse scores come from the same level, so their margin is comparable (the fine
         score of the best is not comparable to a rival's coarse score).
         """
-        cell = self.ortho.cell_m
         cal = self.calibration
-        cov = peak_covariance(fit, np.asarray(best[:-1], float), n_points=len(fit.view),
-                              steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1), kappa=cal.kappa)
+        cov = self._covariance(fit, best)
         rival = coarse[1].score if len(coarse) > 1 else None
         conf = cal.confidence(float(coarse[0].score), None if rival is None else float(rival))
         return cov, conf
 
+    def _covariance(self, fit: Any, best: tuple[float, ...]) -> np.ndarray:
+        """Covariance of ``(x, y, heading)`` from the fine fitness's curvature at ``best``."""
+        cell = self.ortho.cell_m
+        return peak_covariance(fit, np.asarray(best[:-1], float), n_points=len(fit.view),
+                               steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1), kappa=self.calibration.kappa)
+
     def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int,
-                  within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None
-                  ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int]:
+                  within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None,
+                  seeds: list[Hypothesis] = ()) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int, bool]:
         """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
-        of the best; the best by the fine score (eq. 11 with direction) of the view as its
-        corrected camera sees it.
+        of the best, and from every one of ``seeds`` (another stage's poses); the best by the
+        fine score (eq. 11 with direction) of the view as its corrected camera sees it.
 
         Returns
         -------
@@ -570,6 +595,8 @@ class AerialMatcher:
         correction : ndarray, shape (3,)
             ``(Δtilt, Δroll, height scale)``.
         evaluations : int
+        seeded : bool
+            Whether the best came from one of ``seeds``.
 
         Raises
         ------
@@ -577,9 +604,9 @@ class AerialMatcher:
             When every corrected camera loses the view's points.
         """
         best, evals = None, 0
-        for peak in coarse:
-            if peak.score < self.settings.candidate_ratio * coarse[0].score:
-                continue
+        starts = [(p, True) for p in seeds] + [(p, False) for p in coarse
+                                               if p.score >= self.settings.candidate_ratio * coarse[0].score]
+        for peak, seeded in starts:
             k = peak.attitude.height_scale if peak.attitude is not None else 1.0
             pose, n = self.polisher.polish(view, np.array([peak.x, peak.y, peak.heading_deg, k]), rounds=rounds,
                                            within=within, wide_cells=wide_cells)
@@ -590,17 +617,25 @@ class AerialMatcher:
             cfit = OrientedFitness(self.ortho.level(1), seen, heading_deg=None)
             score = float(cfit(pose[None, :3])[0])
             if best is None or score > best[0][-1]:
-                best = ((float(pose[0]), float(pose[1]), float(pose[2]), score), cfit, pose[3:].copy())
+                best = ((float(pose[0]), float(pose[1]), float(pose[2]), score), cfit, pose[3:].copy(), seeded)
         if best is None:
             raise NoFeaturesError("the view's edges leave the ground under every camera the polish tried")
-        return best[0], best[1], best[2], evals
+        return best[0], best[1], best[2], evals, best[3]
 
     def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
                 fit: Any, top: Any, *, unverified: bool = False, weak: FineFit | None = None,
-                correction: np.ndarray | None = None, check: dict[str, float] | None = None) -> LocateResult:
+                correction: np.ndarray | None = None, check: dict[str, float] | None = None,
+                found_by: FineFit | None = None, outscored: bool = False) -> LocateResult:
+        """The result of an edge answer ``best``. ``found_by``: the local features' pose the
+        camera polish started from (it gives the confidence and the evidence); ``outscored``:
+        the polish from the coarse peaks beat the polish from ``weak``, a strong pose."""
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
-        cov, conf = self._uncertainty(fit, best, coarse)
+        if found_by is None:
+            cov, conf = self._uncertainty(fit, best, coarse)
+        else:  # the covariance from the polished fitness, the confidence from the features' evidence
+            cov = self._covariance(fit, best)
+            conf = self.features.confidence(found_by)
         if check is not None and check["shift_m"] > self.settings.camera_check_m:
             # the view fits as well or better under a camera a few degrees off the told one,
             # elsewhere: the answer rests on camera.json being exact
@@ -615,15 +650,19 @@ class AerialMatcher:
             att = AttitudeCorrection(float(correction[0]), float(correction[1]), k)
             tilt, roll = tilt + att.tilt_deg, roll + att.roll_deg
         overlap = overlap_share(top, self._on_map, similarity_to_map(x, y, h, k))
+        if found_by is not None:
+            stage, evidence = "used", {**found_by.evidence(), "used": True}
+        else:
+            stage = "outscored" if outscored else _stage(self.features, unverified, weak)
+            evidence = None if weak is None else {**weak.evidence(), "used": False}
         return assemble_result(Hypothesis(float(x), float(y), float(h), float(best[-1]), attitude=att),
-                               evaluations=evals, source="search", n_points=len(view),
+                               evaluations=evals, source="search" if found_by is None else "features",
+                               n_points=len(view),
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=_timings(t),
                                second=coarse[1] if len(coarse) > 1 else None, confidence=conf, covariance=cov,
                                extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
                                       "tilt_deg": float(tilt), "roll_deg": float(roll), "overlap": overlap,
-                                      "fine_stage": _stage(self.features, unverified, weak),
-                                      "camera_check": check,
-                                      "fine": None if weak is None else {**weak.evidence(), "used": False}},
+                                      "fine_stage": stage, "camera_check": check, "fine": evidence},
                                finish=self.finish, **self._trust())
 
     def _trust(self) -> dict[str, float]:
@@ -686,12 +725,18 @@ def outside_m(size: np.ndarray, reach_m: float, extent: np.ndarray) -> float:
 def _stage(features: Any, ran: bool, weak: FineFit | None) -> str:
     """What the local-feature stage did for an edge answer (``extra["fine_stage"]``): ``off``
     (no stage), ``skipped`` (the coarse scan was confident), ``none`` (it ran and found no pose)
-    or ``weak`` (its pose was below its confidence)."""
+    or ``weak`` (its pose was below its confidence); ``outscored`` (:meth:`AerialMatcher._result`)."""
     if features is None:
         return "off"
     if not ran:
         return "skipped"
     return "none" if weak is None else "weak"
+
+
+def _fit_hypothesis(fit: FineFit, height_m: float) -> Hypothesis:
+    """The local features' pose as a hypothesis of the camera polish: its place, heading and
+    the height scale it fitted (told tilt and roll)."""
+    return Hypothesis(fit.x, fit.y, fit.heading_deg, 0.0, attitude=AttitudeCorrection(height_scale=fit.height_m / height_m))
 
 
 def _timings(t: list[float]) -> dict[str, float]:

@@ -120,3 +120,24 @@ def test_a_tracked_frame_is_polished_from_the_prediction_inside_its_box():
     box = np.array([[x + 200, x + 260], [y - 30, y + 30]])  # a prediction 230 m off: the fix stays in its box
     far, _ = m.run(img, heading_deg=h + 1.0, box=box, rng=0)
     assert box[0, 0] <= far.x <= box[0, 1] and box[1, 0] <= far.y <= box[1, 1] and far.score < near.score
+
+
+def test_the_local_features_pose_is_polished_when_the_camera_is_known_only_to_its_sigma():
+    # the local features fit the told camera: a tilt 3° off moves their pose height × tan(3°)
+    told = default_camera()
+    true = told.with_(height_m=told.height_m * 1.1).with_attitude(told.tilt_deg - 3.0, 1.5)
+    gen = np.random.default_rng(2)
+    season = demo_map(season=0)
+    x, y, h = sample_pose(season, true, rng=gen)
+    img = render_view(season, true, x=x, y=y, heading_deg=h)
+    window = {"prior_x": x + 80.0, "prior_y": y - 50.0, "prior_radius_m": 300.0}  # a few footprints: features first
+    shift = true.height_m * math.tan(math.radians(3.0))
+    exact = Locator("aerial", camera=told, map="demo", **window).locate(img, heading_deg=h + 2.0, rng=0)
+    assert exact.heading_source == "features" and math.hypot(exact.x - x, exact.y - y) > 0.6 * shift
+    r = Locator("aerial", camera=told.with_(**typical_sigmas(told)), map="demo", **window).locate(
+        img, heading_deg=h + 2.0, rng=0)
+    assert r.heading_source == "features" and r.extra["fine_stage"] == "used" and r.extra["fine"]["used"]
+    assert math.hypot(r.x - x, r.y - y) < 10.0 and abs(float(angle_diff_deg(r.heading_deg, h))) < 1.0
+    assert r.extra["tilt_deg"] == pytest.approx(true.tilt_deg, abs=1.0)
+    assert r.extra["altitude_m"] == pytest.approx(true.height_m, rel=0.03)
+    assert r.confidence == pytest.approx(exact.confidence)  # the features' evidence, as for the told camera

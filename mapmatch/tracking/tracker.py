@@ -255,7 +255,7 @@ class Tracker:
             return self._dead_reckoned(predicted, frame, timestamp, t0, rejected)
         except _NotFound as nf:  # the view does not match the map (another camera's frame, a blur)
             if self._hyps and c.recovery.dead_reckon:
-                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason="not-found")
+                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason=nf.reason)
             r = nf.result
             return TrackResult(**{**r.__dict__, "timings_ms": {**r.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)},
                                   "confident": False, "hypotheses": ()}, mode="global", reason="not-found",
@@ -517,9 +517,11 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
-        if (c.unsure_predicts and c.dead_reckon and tracked is not None and res is not tracked
-                and res.confident is not None and not bool(res.confident)):
-            raise _NotFound(res)  # no better than a guess: the odometry's prediction stands
+        if c.dead_reckon and tracked is not None and res is not tracked and self._refused(res):
+            # no better than a guess far from where the track was predicted, or beyond any
+            # reach of the prediction: the odometry's prediction stands (its covariance grows),
+            # and the next box is wider
+            raise _NotFound(res, reason="unsure")
         held = held_rival(self.config, res, tracked, self._hyps[0] if self._hyps else None)
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
@@ -540,6 +542,20 @@ class Tracker:
         self._schedule.since_global = 0
         return res, evals
 
+
+    def _refused(self, res: LocateResult) -> bool:
+        """Whether a lost track's global answer ``res`` may not replace its prediction: an
+        unsure one farther than ``jump_m`` from it (``unsure_predicts``), or any farther than
+        ``reacquire_m`` plus the box's growth since the last fix."""
+        c = self.config
+        d = math.hypot(res.x - self._hyps[0].pose[0], res.y - self._hyps[0].pose[1])
+        if c.recovery.unsure_predicts and d > c.gate.jump_m and res.confident is not None and not bool(res.confident):
+            return True
+        reach = c.recovery.reacquire_m
+        if reach is None:
+            return False
+        grown = min(c.search.max_miss_growth_m, c.search.box_m * max(self._misses - 1, 0))
+        return d > reach + grown
 
     def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass
@@ -564,9 +580,10 @@ class Tracker:
 class _NotFound(Exception):
     """A global search whose answer is not found (``LocateResult.found`` False)."""
 
-    def __init__(self, result: LocateResult) -> None:
-        super().__init__("not found")
+    def __init__(self, result: LocateResult, *, reason: str = "not-found") -> None:
+        super().__init__(reason)
         self.result = result
+        self.reason = reason  # the dead-reckoned frame's: "not-found", or "unsure" (a guess far off)
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

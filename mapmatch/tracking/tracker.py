@@ -255,6 +255,11 @@ class Tracker:
             return self._dead_reckoned(predicted, frame, timestamp, t0, rejected)
         except _NotFound as nf:  # the view does not match the map (another camera's frame, a blur)
             if self._hyps and c.recovery.dead_reckon:
+                if nf.reason == "unsure":
+                    # the track was lost and nothing sure replaced it: its prediction is a guess
+                    # now, rechecked each frame until a confident search lands near it or replaces it
+                    self._doubt.doubtful = True
+                    self._doubt.unconfirmed = max(self._doubt.unconfirmed, c.recheck.confirm_frames)
                 return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason=nf.reason)
             r = nf.result
             return TrackResult(**{**r.__dict__, "timings_ms": {**r.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)},

@@ -310,6 +310,7 @@ class AerialMatcher:
         # told camera, whose tilt error shifts it by height × tan(Δtilt); the camera polish
         # from it competes with the polish from the coarse peaks
         strong: FineFit | None = None
+        strong_tv = None  # the features' top view of ``strong``, for its answer as it stands
         tried = False
         if features is not None and features.covers(bounds):
             # a few footprints: match the whole area at once, the coarse scan only if that fails
@@ -318,16 +319,23 @@ class AerialMatcher:
             tried = True
             t.append(time.perf_counter())
             if fit is not None and features.strong(fit):
-                if self.polisher is None:
+                if not self._polishes(features):
                     # equation (11) on the stage's own top view: the fine edges are not needed
                     return self._fit_answer(fit, self._edge_points(ftv, "the fine stage's view"), self._fit_level,
                                             [], ftv, 0, t + [t[-1]] * 3)
-                strong = fit
+                strong, strong_tv = fit, ftv
             else:
                 weak = fit
         else:
             t.append(time.perf_counter())
-        top, every, coarse_pts = self._view_points(img, coarse=not start)
+        try:
+            top, every, coarse_pts = self._view_points(img, coarse=not start and strong is None)
+        except NoFeaturesError:
+            if strong is None:
+                raise
+            # no edges to polish with: the features' pose as it stands
+            return self._fit_answer(strong, self._edge_points(strong_tv, "the fine stage's view"), self._fit_level,
+                                    [], strong_tv, 0, t + [t[-1]] * 3)
         fine = every.subsample(self.settings.max_points)
         t.append(time.perf_counter())
         if start:
@@ -347,10 +355,10 @@ class AerialMatcher:
             fit, ftv = features.search(img, regions, heading=self._accept(prior), bounds=bounds, rng=gen)
             tried = True
             if fit is not None and features.strong(fit):
-                if self.polisher is None:
+                if not self._polishes(features):
                     t.append(time.perf_counter())
                     return self._fit_answer(fit, fine, 1, coarse, ftv, coarse_evals, t)
-                strong = fit
+                strong, strong_tv = fit, ftv
             else:
                 weak = fit if fit is not None else weak
         t.append(time.perf_counter())
@@ -368,8 +376,15 @@ class AerialMatcher:
                 evals += check.pop("evaluations")
         else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
             seeds = [] if strong is None else [_fit_hypothesis(strong, self.camera.height_m)]
-            best, fitness, correction, evals, seeded = self._polished(every.subsample(POLISH["points"]), coarse,
-                                                                      rounds=POLISH["rounds"], seeds=seeds)
+            try:
+                best, fitness, correction, evals, seeded = self._polished(every.subsample(POLISH["points"]), coarse,
+                                                                          rounds=POLISH["rounds"], seeds=seeds)
+            except NoFeaturesError:
+                if strong is None:
+                    raise
+                # every polished camera lost the view's edges: the features' pose as it stands
+                return self._fit_answer(strong, self._edge_points(strong_tv, "the fine stage's view"),
+                                        self._fit_level, coarse, strong_tv, coarse_evals, t)
             if strong is not None and seeded:  # the local features found it; the polish fitted the camera
                 t.append(time.perf_counter())
                 res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top,
@@ -384,6 +399,12 @@ class AerialMatcher:
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fitness, opt, coarse)
+
+    def _polishes(self, features: FeatureStage) -> bool:
+        """Whether a strong pose of ``features`` starts the camera polish rather than being the
+        answer: the camera is known only to its σ, and without a DEM the stage fitted it with
+        the told tilt and roll (with a DEM it fits the camera's lean itself)."""
+        return self.polisher is not None and features.heights is None
 
     def _camera_check(self, every: ViewPoints, best: tuple[float, ...]) -> dict[str, float]:
         """How far the answer moves when the told camera may be off by typical σ's: the

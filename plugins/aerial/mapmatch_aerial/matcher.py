@@ -671,8 +671,10 @@ class AerialMatcher:
             att = AttitudeCorrection(float(correction[0]), float(correction[1]), k)
             tilt, roll = tilt + att.tilt_deg, roll + att.roll_deg
         overlap = overlap_share(top, self._on_map, similarity_to_map(x, y, h, k))
-        if found_by is not None:
-            stage, evidence = "used", {**found_by.evidence(), "used": True}
+        if found_by is not None:  # how far the polish moved the features' pose: the told camera's error
+            stage = "used"
+            evidence = {**found_by.evidence(), "used": True,
+                        "polish_shift_m": float(np.hypot(x - found_by.x, y - found_by.y))}
         else:
             stage = "outscored" if outscored else _stage(self.features, unverified, weak)
             evidence = None if weak is None else {**weak.evidence(), "used": False}

@@ -141,3 +141,6 @@ def test_the_local_features_pose_is_polished_when_the_camera_is_known_only_to_it
     assert r.extra["tilt_deg"] == pytest.approx(true.tilt_deg, abs=1.0)
     assert r.extra["altitude_m"] == pytest.approx(true.height_m, rel=0.03)
     assert r.confidence == pytest.approx(exact.confidence)  # the features' evidence, as for the told camera
+    moved = r.extra["fine"]["polish_shift_m"]  # the polish moved the features' pose by the tilt's shift
+    assert moved == pytest.approx(math.hypot(r.x - exact.x, r.y - exact.y), rel=0.05) and moved > 0.6 * shift
+    assert "polish_shift_m" not in exact.extra["fine"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import cv2
 import numpy as np
@@ -602,7 +602,8 @@ class AerialMatcher:
 
     def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int,
                   within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None,
-                  seeds: list[Hypothesis] = ()) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int, bool]:
+                  seeds: Sequence[Hypothesis] = ()
+                  ) -> tuple[tuple[float, ...], OrientedFitness, np.ndarray, int, bool]:
         """The camera polish from each coarse hypothesis scoring at least ``candidate_ratio``
         of the best, and from every one of ``seeds`` (another stage's poses); the best by the
         fine score (eq. 11 with direction) of the view as its corrected camera sees it.
@@ -759,7 +760,8 @@ def _stage(features: Any, ran: bool, weak: FineFit | None) -> str:
 def _fit_hypothesis(fit: FineFit, height_m: float) -> Hypothesis:
     """The local features' pose as a hypothesis of the camera polish: its place, heading and
     the height scale it fitted (told tilt and roll)."""
-    return Hypothesis(fit.x, fit.y, fit.heading_deg, 0.0, attitude=AttitudeCorrection(height_scale=fit.height_m / height_m))
+    return Hypothesis(fit.x, fit.y, fit.heading_deg, 0.0,
+                      attitude=AttitudeCorrection(height_scale=fit.height_m / height_m))
 
 
 def _timings(t: list[float]) -> dict[str, float]:

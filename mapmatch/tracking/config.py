@@ -142,12 +142,14 @@ class Recovery:
                               doc="a frame without features returns the odometry's prediction (mode 'predict')")
     unsure_predicts: bool = param(False, bool,
                                   doc="a lost track whose global search is unsure (not confident) elsewhere "
-                                      "(farther than jump_m from the prediction) returns the odometry's "
+                                      "(farther than jump_m from the prediction, the track anchored by a "
+                                      "confident tracked frame) returns the odometry's "
                                       "prediction instead (with dead_reckon; mode 'predict', reason 'unsure'): a "
                                       "view of no line, or of unmapped white, says nothing of where the robot went")
     reacquire_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                       doc="with dead_reckon, a lost track's global answer farther than this from "
-                                          "the prediction (plus the box's growth since the last fix) is refused, "
+                                          "the prediction (plus the box's growth since the last fix) is refused "
+                                          "once a confident tracked frame has anchored the track, "
                                           "confident or not: the prediction stands (mode 'predict', reason "
                                           "'unsure'); a vehicle with odometry is not kidnapped, and a better "
                                           "place elsewhere comes as a recheck's rival (None: any distance)")

@@ -154,6 +154,10 @@ class Tracker:
         self._compass = CompassMonitor()
         self._memory.expected = None
         self._started = False  # the start region applies until a global search has started a track
+        # a confident tracked frame anchors the track; a global search that moves it farther
+        # than jump_m (or starts it) lifts the anchor: only an anchored track refuses a far
+        # re-acquisition (reacquire_m, unsure_predicts), a guess gives way to any answer
+        self._anchored = False
 
     @property
     def steps(self) -> int:
@@ -280,6 +284,8 @@ class Tracker:
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
         confident = False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven()) \
             else res.confident
+        if mode == "track" and confident:
+            self._anchored = True
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
@@ -527,6 +533,9 @@ class Tracker:
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
             # and the next box is wider
             raise _NotFound(res, reason="unsure")
+        if not self._hyps or math.hypot(res.x - self._hyps[0].pose[0],
+                                        res.y - self._hyps[0].pose[1]) > self.config.gate.jump_m:
+            self._anchored = False  # a (re)start elsewhere: anchored again by a confident tracked frame
         held = held_rival(self.config, res, tracked, self._hyps[0] if self._hyps else None)
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
@@ -549,10 +558,13 @@ class Tracker:
 
 
     def _refused(self, res: LocateResult) -> bool:
-        """Whether a lost track's global answer ``res`` may not replace its prediction: an
+        """Whether a lost track's global answer ``res`` may not replace its prediction: while the
+        track is anchored (a confident tracked frame since it last started or moved far), an
         unsure one farther than ``jump_m`` from it (``unsure_predicts``), or any farther than
         ``reacquire_m`` plus the box's growth since the last fix."""
         c = self.config
+        if not self._anchored:
+            return False
         d = math.hypot(res.x - self._hyps[0].pose[0], res.y - self._hyps[0].pose[1])
         if c.recovery.unsure_predicts and d > c.gate.jump_m and res.confident is not None and not bool(res.confident):
             return True

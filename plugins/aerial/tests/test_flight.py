@@ -76,14 +76,16 @@ def test_the_tracker_follows_a_flight_on_another_season():
 
 
 class _LostTrack:
-    """A scripted matcher: every tracked fix loses the track (score 0.01), each global search
-    gives the next scripted answer ``(x, confidence)`` (confident from 0.8)."""
+    """A scripted matcher: each global search gives the next of ``answers`` ``(x, confidence)``,
+    each look in a box (a tracked fix or the search where a lost track stood, at the box's
+    centre) the next of ``fixes`` ``(score, confidence)``, then a fix that loses the track; an
+    answer is confident from 0.8."""
 
     grid = None
     capabilities = Capabilities(search_box=True)
 
-    def __init__(self, answers):
-        self.answers = list(answers)
+    def __init__(self, answers, fixes):
+        self.answers, self.fixes = list(answers), list(fixes)
 
     def for_tracking(self, **_):
         return self
@@ -96,29 +98,35 @@ class _LostTrack:
         if box is None:
             return self.locate(image, heading_deg=heading_deg, rng=rng), None
         c = np.asarray(box, float).mean(axis=1)
-        return LocateResult(float(c[0]), float(c[1]), float(heading_deg), 0.01, 10, confidence=0.1, confident=False,
-                            covariance=np.eye(3)), None
+        score, conf = self.fixes.pop(0) if self.fixes else (0.01, 0.1)
+        return LocateResult(float(c[0]), float(c[1]), float(heading_deg), score, 10, confidence=conf,
+                            confident=conf >= 0.8, covariance=np.eye(3)), None
 
 
-def _lost_flight(answers, **options):
-    m = _LostTrack(answers)
+def _lost_flight(answers, fixes=(), **options):
+    m = _LostTrack(answers, fixes)
 
     class Loc:
         matcher = m
 
     tr = Tracker(Loc(), config=TrackerConfig().with_values(**{**TRACKER, **options}), symmetries=[], rng=0)
     img = np.zeros((2, 2, 3), np.uint8)
-    return [tr.step(img, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0)) for i in range(len(answers))]
+    return [tr.step(img, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+            for i in range(len(answers) + len(fixes))]
 
 
 def test_a_lost_flight_keeps_its_prediction_over_a_far_guess_or_a_jump_no_aircraft_makes():
-    # start at x = 0; lost: an unsure answer 2 km off, a confident one 2 km off, an unsure one 60 m off
+    # start at x = 0, one confident tracked frame anchors the track; then lost three times: an
+    # unsure answer 2 km off, a confident one 2 km off, an unsure one 60 m off
     answers = [(0.0, 0.99), (2000.0, 0.5), (2000.0, 0.95), (60.0, 0.3)]
-    out = _lost_flight(answers)
-    assert [(r.mode, r.reason) for r in out[1:3]] == [("predict", "unsure")] * 2
-    assert [r.x for r in out] == [0.0, 0.0, 0.0, 60.0]  # a guess near the prediction is taken
-    assert not out[1].confident and not out[2].confident
-    assert out[2].covariance[0, 0] > out[1].covariance[0, 0] > out[0].covariance[0, 0]  # dead reckoning widens
+    fixes = [(0.5, 0.99)]
+    out = _lost_flight(answers, fixes)
+    assert [(r.mode, r.reason) for r in out[2:4]] == [("predict", "unsure")] * 2
+    assert [r.x for r in out] == [0.0, 0.0, 0.0, 0.0, 60.0]  # a guess near the prediction is taken
+    assert out[1].confident and not out[2].confident and not out[3].confident
+    assert out[3].covariance[0, 0] > out[2].covariance[0, 0] > out[1].covariance[0, 0]  # dead reckoning widens
     # the core's defaults (a robot may be kidnapped) take every answer of a lost track's search
-    assert [r.x for r in _lost_flight(answers, unsure_predicts=False, reacquire_m=None)] == [0.0, 2000.0, 2000.0,
-                                                                                            60.0]
+    assert [r.x for r in _lost_flight(answers, fixes, unsure_predicts=False, reacquire_m=None)] == [
+        0.0, 0.0, 2000.0, 2000.0, 60.0]
+    # a track that was never anchored (an unsure start, no confident fix) gives way to any answer
+    assert [r.x for r in _lost_flight([(0.0, 0.5), (2000.0, 0.95)])] == [0.0, 2000.0]

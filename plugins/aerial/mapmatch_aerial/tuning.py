@@ -34,12 +34,13 @@ CALIBRATION = Calibration(kappa=25.0, confident_at=0.8,
 # is ± 50 m (a few coarse cells) and a fix 80 m from it is a jump; a survey camera's 1–3 s
 # between frames is no gap (10 s is); odometry (VIO or autopilot velocity × dt) errs by
 # 0.5 m + 3 % of the distance and 0.5°; a global recheck every 10 frames.
-# Re-acquisition: an aircraft with odometry is not kidnapped, so a lost track's global answer
-# does not replace the prediction when it is unsure and farther than jump_m from it, or
-# farther than 250 m (the box plus its largest growth: what the box search can still reach)
-# at all; the prediction then stands, the box grows and rechecks run every frame. On the
-# flight bench's 2009 views this removed every answer kilometres off (3 of 110 survey frames,
-# 4 of 50 transect frames; largest error 2.3 km → 76 m).
+# Re-acquisition: an aircraft with odometry is not kidnapped, so once a confident tracked frame
+# has anchored the track, a lost track's global answer does not replace the prediction when it
+# is unsure and farther than jump_m from it, or farther than 250 m (the box plus its largest
+# growth: what the box search can still reach) at all; the prediction then stands, the box
+# grows and rechecks run every frame. On the flight bench's 2009 views (seed 0) this removed
+# every answer kilometres off (3 of 110 survey frames, 4 of 50 transect frames; largest error
+# 2.3 km → 76 m); seeds 1 and 2: 73.0 → 79.3 % and 75.2 % (unchanged) of the survey.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 0.57, "covariance_scale_raw": 0.75, "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,

@@ -156,6 +156,10 @@ class Tracker:
         self._velocity: tuple[float, float, float] | None = None  # per second, robot frame (constant_velocity)
         self._last_fix: np.ndarray | None = None  # the previous frame's fix, when it gave one
         self._started = False  # the start region applies until a global search has started a track
+        # a confident tracked frame anchors the track; a global search that moves it farther
+        # than jump_m (or starts it) lifts the anchor: only an anchored track refuses a far
+        # re-acquisition (reacquire_m, unsure_predicts), a guess gives way to any answer
+        self._anchored = False
 
     @property
     def steps(self) -> int:
@@ -262,7 +266,12 @@ class Tracker:
         except _NotFound as nf:  # the view does not match the map (another camera's frame, a blur)
             self._last_fix = None
             if self._hyps and c.recovery.dead_reckon:
-                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason="not-found")
+                if nf.reason == "unsure":
+                    # the track was lost and nothing sure replaced it: its prediction is a guess
+                    # now, rechecked each frame until a confident search lands near it or replaces it
+                    self._doubt.doubtful = True
+                    self._doubt.unconfirmed = max(self._doubt.unconfirmed, c.recheck.confirm_frames)
+                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason=nf.reason)
             r = nf.result
             return TrackResult(**{**r.__dict__, "timings_ms": {**r.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)},
                                   "confident": False, "hypotheses": ()}, mode="global", reason="not-found",
@@ -289,6 +298,8 @@ class Tracker:
             confidence = float(confidence) * inside
             confident = bool(confident) and inside >= c.motion.confident_within_share
         self._moved(mode, best.pose, gap, bool(confident))
+        if mode == "track" and confident:
+            self._anchored = True
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
@@ -551,9 +562,14 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
-        if (c.unsure_predicts and c.dead_reckon and tracked is not None and res is not tracked
-                and res.confident is not None and not bool(res.confident)):
-            raise _NotFound(res)  # no better than a guess: the odometry's prediction stands
+        if c.dead_reckon and tracked is not None and res is not tracked and self._refused(res):
+            # no better than a guess far from where the track was predicted, or beyond any
+            # reach of the prediction: the odometry's prediction stands (its covariance grows),
+            # and the next box is wider
+            raise _NotFound(res, reason="unsure")
+        if not self._hyps or math.hypot(res.x - self._hyps[0].pose[0],
+                                        res.y - self._hyps[0].pose[1]) > self.config.gate.jump_m:
+            self._anchored = False  # a (re)start elsewhere: anchored again by a confident tracked frame
         held = held_rival(self.config, res, tracked, self._hyps[0] if self._hyps else None)
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
@@ -574,6 +590,23 @@ class Tracker:
         self._schedule.since_global = 0
         return res, evals
 
+
+    def _refused(self, res: LocateResult) -> bool:
+        """Whether a lost track's global answer ``res`` may not replace its prediction: while the
+        track is anchored (a confident tracked frame since it last started or moved far), an
+        unsure one farther than ``jump_m`` from it (``unsure_predicts``), or any farther than
+        ``reacquire_m`` plus the box's growth since the last fix."""
+        c = self.config
+        if not self._anchored:
+            return False
+        d = math.hypot(res.x - self._hyps[0].pose[0], res.y - self._hyps[0].pose[1])
+        if c.recovery.unsure_predicts and d > c.gate.jump_m and res.confident is not None and not bool(res.confident):
+            return True
+        reach = c.recovery.reacquire_m
+        if reach is None:
+            return False
+        grown = min(c.search.max_miss_growth_m, c.search.box_m * max(self._misses - 1, 0))
+        return d > reach + grown
 
     def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass
@@ -598,9 +631,10 @@ class Tracker:
 class _NotFound(Exception):
     """A global search whose answer is not found (``LocateResult.found`` False)."""
 
-    def __init__(self, result: LocateResult) -> None:
-        super().__init__("not found")
+    def __init__(self, result: LocateResult, *, reason: str = "not-found") -> None:
+        super().__init__(reason)
         self.result = result
+        self.reason = reason  # the dead-reckoned frame's: "not-found", or "unsure" (a guess far off)
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

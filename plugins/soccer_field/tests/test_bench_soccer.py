@@ -251,7 +251,8 @@ def test_imu_readings_are_the_truth_plus_one_bias_and_white_noise():
     assert np.abs(err.mean(axis=0)).max() < 3 * 0.8  # one bias per run, of 1-σ 0.8/√2
 
 
-@pytest.mark.parametrize("argv, needle", [(["--imu", "0.5"], "--imu needs --track"),
+@pytest.mark.parametrize("argv, needle", [(["--integrity", "--imu", "0.5"], "--imu does not apply"),
+                                          (["--imu", "-1"], "--imu"),
                                           (["--track", "--imu", "0"], "--imu"),
                                           (["--track", "--imu", "x"], "--imu"),
                                           (["--placement", "anywhere"], "--placement needs --track"),
@@ -282,3 +283,29 @@ def test_track_mode_passes_the_imu_readings(monkeypatch, tmp_path):
     rep = json.loads((out / "report.json").read_text())
     assert rep["settings"]["imu_deg"] == 0.5 and "--imu 0.5" in rep["settings"]["command"]
     assert "attitude reading 0.5°" in (out / "report.md").read_text()
+
+
+def test_single_frames_get_the_same_imu_readings_as_the_tracker(monkeypatch, tmp_path):
+    """--imu without --track: every locate is given the frame's true attitude plus the run's
+    sensor errors (the ones sequence mode gives the tracker), with the σ of --imu."""
+    from mapmatch.locator import Locator
+    from mapmatch_soccer_field.bench.config import BenchConfig
+    from mapmatch_soccer_field.bench.frames import make_match
+    from mapmatch_soccer_field.bench.imu import imu_readings
+
+    seen = []
+    real = Locator.locate
+
+    def spy(self, image, **kw):
+        seen.append((kw.get("attitude_deg"), kw.get("attitude_sigma_deg")))
+        return real(self, image, **kw)
+
+    monkeypatch.setattr(Locator, "locate", spy)
+    out = tmp_path / "s"
+    assert main(["--frames", "3", "--seed", "4", "--preset", "paper", "--imu", "0.7", "--out", str(out)]) == 0
+    want = imu_readings(make_match(BenchConfig(frames=3, seed=4, preset="paper", imu_deg=0.7)),
+                        BenchConfig(seed=4, imu_deg=0.7))
+    assert len(seen) == 3
+    for (att, sig), w in zip(seen, want):
+        assert sig == 0.7 and np.allclose(att, w)
+    assert "0.7° off the true tilt and roll" in (out / "report.md").read_text()

@@ -51,11 +51,12 @@ def main(argv: Sequence[str]) -> int:
               file=sys.stderr)
         return 2
     if cfg.imu_deg is not None:
-        if not cfg.track:
-            print("mapmatch bench: error: --imu needs --track (it feeds the tracker)", file=sys.stderr)
+        if cfg.integrity:
+            print("mapmatch bench: error: --imu does not apply to --integrity (its groups set their own sensors)",
+                  file=sys.stderr)
             return 2
         try:
-            attitude_reading((0.0, 0.0), cfg.imu_deg)  # the σ the tracker is told
+            attitude_reading((0.0, 0.0), cfg.imu_deg)  # the σ the locator is told
         except MapmatchError as exc:
             print(f"mapmatch bench: error: --imu: {exc}", file=sys.stderr)
             return 2

@@ -56,8 +56,9 @@ class BenchConfig:
     field : str
         Field model name.
     imu_deg : float or None
-        Sequence mode: each frame, the tracker gets an attitude reading (an IMU's) off the
-        true tilt and roll by about this 1-σ (degrees): a constant bias and white noise of
+        Each frame, the tracker (sequence mode) or the locator (single frames) gets an
+        attitude reading (an IMU's with the head's joints, :mod:`.imu`) off the true tilt
+        and roll by about this 1-σ (degrees): a constant bias and white noise of
         ``imu_deg / √2`` each. None: no reading (the attitude comes from the lines).
     integrity : bool
         The integrity run (:mod:`.integrity`) instead.
@@ -125,8 +126,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="the ways an answer goes wrong: cameras not as told, the wrong field, images of something "
                          "else, views off the field, tracking without or with bad odometry (--frames split over them)")
     ap.add_argument("--imu", type=float, default=None, metavar="DEG",
-                    help="with --track: give the tracker the camera's tilt and roll each frame, "
-                         "DEG 1-sigma off (half bias, half noise); default: none")
+                    help="give the tracker (--track) or the locator the camera's tilt and roll each frame, "
+                         "DEG 1-sigma off (half bias, half noise), as a robot's IMU and joint angles give it; "
+                         "default: none")
     ap.add_argument("--camera-profile", choices=tuple(PROFILES), default="default",
                     help="the robot's camera: " + "; ".join(f"{k}: {p.summary}" for k, p in PROFILES.items()))
     ap.add_argument("--tilt-deg", type=float, default=None,

@@ -18,6 +18,7 @@ from mapmatch.errors import MapmatchError
 from ..field import field_model
 from ..sim.match import MatchFrame, simulate_match
 from .config import BenchConfig
+from .imu import imu_errors
 from .oracle import judge_view, oracle_grid, view_check
 
 __all__ = ["FrameWorker", "frame_truth", "locate_record", "result_record", "make_match"]
@@ -45,6 +46,8 @@ class FrameWorker:
         self.camera = config.camera()
         self.jcam = jittered(self.field, self.camera)
         self.oracle_grid = oracle_grid(self.field)
+        # the attitude sensor's errors (``--imu``): the same per frame as in sequence mode
+        self.imu = None if config.imu_deg is None else imu_errors(config.seed, config.frames, config.imu_deg)
         self.locators = {} if not locate else {
             o: Locator("soccer_field", camera=self.camera, optimiser=o, preset=config.preset, field=config.field)
             for o in config.optimisers}
@@ -70,9 +73,14 @@ class FrameWorker:
         if not self.do_locate:
             rec["image"] = img
             return rec
+        reading = None
+        if self.imu is not None:
+            reading = (f.tilt_deg + float(self.imu[f.index, 0]), f.roll_deg + float(self.imu[f.index, 1]))
+            rec.update(imu_tilt_deg=reading[0], imu_roll_deg=reading[1])
         for name, loc in self.locators.items():
             rec[name] = locate_record(loc, img, prior_deg=f.prior_deg if self.config.compass else None,
-                                      rng=f.locate_seed, truth=(f.x, f.y, f.heading_deg))
+                                      rng=f.locate_seed, truth=(f.x, f.y, f.heading_deg), attitude_deg=reading,
+                                      attitude_sigma_deg=self.config.imu_deg)
         return rec
 
 
@@ -86,8 +94,12 @@ def frame_truth(f: MatchFrame) -> dict[str, Any]:
 
 
 def locate_record(loc: Any, img: np.ndarray, *, prior_deg: float | None, rng: int,
-                  truth: tuple[float, float, float] | None = None) -> dict[str, Any]:
+                  truth: tuple[float, float, float] | None = None, attitude_deg: tuple[float, float] | None = None,
+                  attitude_sigma_deg: float | None = None) -> dict[str, Any]:
     """Locate one image; the answer's columns (NaN pose and ``error`` set when it raised).
+
+    ``attitude_deg`` (tilt, roll; degrees) is an attitude sensor's reading of the camera,
+    of 1-σ ``attitude_sigma_deg`` (``Locator.locate``'s); None: the locator is given none.
 
     Without a compass (``prior_deg`` None) the pose columns are the answer's hypothesis
     nearest ``truth`` (the field's twins are equal; the answer itself is ``answer_x``…),
@@ -95,7 +107,10 @@ def locate_record(loc: Any, img: np.ndarray, *, prior_deg: float | None, rng: in
     """
     t0 = time.perf_counter()
     try:
-        r = loc.locate(img, heading_deg=prior_deg, rng=rng)
+        kw: dict[str, Any] = {}
+        if attitude_deg is not None:
+            kw = {"attitude_deg": attitude_deg, "attitude_sigma_deg": attitude_sigma_deg}
+        r = loc.locate(img, heading_deg=prior_deg, rng=rng, **kw)
     except MapmatchError as exc:
         return {"x": float("nan"), "y": float("nan"), "h": float("nan"), "error": type(exc).__name__,
                 "wall_ms": 1000 * (time.perf_counter() - t0)}

@@ -66,7 +66,10 @@ def markdown(s: dict[str, Any]) -> str:
          f"wall time {st['wall_s']:.0f} s. Success: {st['success']} (the paper's criterion). Each frame is located "
          "independently (single-frame global localisation). \"Solvable\" frames are those the oracle (exact "
          "visible line points, exact heading, exhaustive search) places within 30 cm, with no equally good "
-         "placement farther off.", "",
+         "placement farther off."
+         + (f" Each frame's locate is given an attitude reading (an IMU's with the head's joints) "
+            f"{st['imu_deg']:g}° off the true tilt and roll (1-σ: half a constant bias, half noise)."
+            if st.get("imu_deg") else ""), "",
          "## Table 1 — success and errors", ""]
     head = ["", "paper (56 558 frames)"]
     cols = []

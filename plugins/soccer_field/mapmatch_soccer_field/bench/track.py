@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import functools
-import math
 import time
 from pathlib import Path
 from typing import Any, Sequence
@@ -21,6 +20,7 @@ from mapmatch.errors import MapmatchError
 
 from .config import BenchConfig, _settings
 from .frames import _ellipse_coverage, _errors, _worker_factory, make_match, result_record
+from .imu import imu_readings
 from .report import _write
 
 __all__ = ["TRACK_BLOCK", "run_track", "imu_readings", "track_summary"]
@@ -66,20 +66,6 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
         "sequence": str(figs.sequence_errors(Path(cfg.out) / "fig_track_errors.png", pe, fps=cfg.scenario().fps,
                                              events=summary["kidnaps"]["frames"], flagged=flagged))}
     return _write(cfg, summary, records)
-
-
-def imu_readings(match: Sequence[Any], cfg: BenchConfig) -> list[np.ndarray | None]:
-    """Per frame, the attitude reading the tracker is given: ``(tilt_deg, roll_deg)``, off
-    the frame's true attitude by one constant bias and white noise, each of 1-σ
-    ``imu_deg / √2`` (an IMU's drift and the head's calibration, and its noise); all None
-    without ``imu_deg``. Seeded by the run's seed alone."""
-    if cfg.imu_deg is None:
-        return [None] * len(match)
-    gen = np.random.default_rng([cfg.seed, 0x1A0])
-    sd = cfg.imu_deg / math.sqrt(2.0)
-    bias = gen.normal(0.0, sd, 2)
-    noise = gen.normal(0.0, sd, (len(match), 2))
-    return [np.array([f.tilt_deg, f.roll_deg]) + bias + n for f, n in zip(match, noise)]
 
 
 def track_summary(records: list[dict[str, Any]], cfg: BenchConfig, *, wall_s: float,

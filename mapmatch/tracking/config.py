@@ -140,6 +140,13 @@ class Recovery:
                             doc="a track lost on its score to an unsure answer elsewhere is held as a rival")
     dead_reckon: bool = param(True, bool,
                               doc="a frame without features returns the odometry's prediction (mode 'predict')")
+    hold_confident_frames: int = param(0, int, "frames", low=0, high=1000,
+                                       doc="a track whose last fix was confident, or that held through this many "
+                                           "tracked frames in a row, once lost to an unsure answer (the global "
+                                           "search's, or its own fix's) returns the odometry's prediction instead "
+                                           "(mode 'predict', reason 'held') for up to this many frames in a row "
+                                           "(with dead_reckon; 0: never): unmapped white near the camera (a cable, "
+                                           "a foot) pulls a frame's fit away without the robot moving")
     unsure_predicts: bool = param(False, bool,
                                   doc="a lost track whose global search is unsure (not confident) elsewhere "
                                       "returns the odometry's prediction instead (with dead_reckon): a view of "

@@ -148,6 +148,10 @@ class Tracker:
         self._hyps: list[TrackHypothesis] = []
         self._misses = 0
         self._cov: np.ndarray | None = None
+        self._drift = np.zeros((3, 3))  # the odometry's process noise since the last fix
+        self._held = 0  # frames in a row a confident track was held against unsure answers
+        self._was_confident = False  # the last fix's (reported) confidence
+        self._streak = 0  # tracked fixes in a row since the last global search
         self._gate = InnovationGate(c.gate)
         self._doubt = RelocalisationDoubt(c.recheck)
         self._schedule = RecheckSchedule(c.recheck)
@@ -255,12 +259,14 @@ class Tracker:
             return self._dead_reckoned(predicted, frame, timestamp, t0, rejected)
         except _NotFound as nf:  # the view does not match the map (another camera's frame, a blur)
             if self._hyps and c.recovery.dead_reckon:
-                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason="not-found")
+                return self._dead_reckoned(predicted, frame, timestamp, t0, rejected, reason=nf.reason)
             r = nf.result
             return TrackResult(**{**r.__dict__, "timings_ms": {**r.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)},
                                   "confident": False, "hypotheses": ()}, mode="global", reason="not-found",
                                timestamp=timestamp, frame=frame, odometry_rejected=rejected)
         self._misses = 0
+        self._held = 0
+        self._drift = np.zeros((3, 3))
         cov = self._reported_covariance(res, mode)
         if cov is not None:
             self._cov = cov
@@ -275,6 +281,8 @@ class Tracker:
         timings = {**res.timings_ms, "step": 1000.0 * (time.perf_counter() - t0)}
         confident = False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven()) \
             else res.confident
+        self._was_confident = bool(confident)
+        self._streak = self._streak + 1 if mode == "track" else 0
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
@@ -297,6 +305,12 @@ class Tracker:
         for h in self._hyps:
             h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
+        if self._hyps:
+            # what a frame without a fix reports has moved by this much more than the last fix's
+            t, r = self._free
+            step = Q if Q is not None else (kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None
+                                            else np.diag([t * t, t * t, r * r]))
+            self._drift = self._drift + step
         return predicted
 
     def _reported_covariance(self, res: LocateResult, mode: str) -> np.ndarray | None:
@@ -315,14 +329,14 @@ class Tracker:
     def _dead_reckoned(self, predicted: list[TrackHypothesis], frame: int, timestamp: float | None,
                        t0: float, rejected: bool = False, reason: str = "no-features") -> TrackResult:
         """A frame without features (or whose view does not match the map): the odometry's
-        prediction, its covariance grown per frame since the last fix by ``predict_sigma``
-        (and by the fastest motion of a frame, without odometry), flagged not confident."""
+        prediction, flagged not confident. Its covariance is the last fix's, grown by the
+        odometry's process noise since (``odometry_sigma``; without odometry the fastest motion
+        of a frame) and by ``predict_sigma`` per frame."""
         best = self._hyps[0]
         cov = None
         if self._cov is not None:
-            t, r = self._free
-            growth = np.square(np.asarray(self.config.motion.predict_sigma, float)) + np.array([t * t, t * t, r * r])
-            cov = self._cov + self._misses * np.diag(growth)
+            growth = np.square(np.asarray(self.config.motion.predict_sigma, float))
+            cov = self._cov + self._drift + self._misses * np.diag(growth)
         return TrackResult(x=float(best.pose[0]), y=float(best.pose[1]), heading_deg=float(wrap_deg(best.pose[2])),
                            score=float("nan"), evaluations=0, heading_source="odometry", n_points=0,
                            timings_ms={"step": 1000.0 * (time.perf_counter() - t0)}, confidence=0.0,
@@ -520,6 +534,11 @@ class Tracker:
         if (c.unsure_predicts and c.dead_reckon and tracked is not None and res is not tracked
                 and res.confident is not None and not bool(res.confident)):
             raise _NotFound(res)  # no better than a guess: the odometry's prediction stands
+        n = c.hold_confident_frames
+        if (c.dead_reckon and n and tracked is not None and (self._was_confident or self._streak >= n)
+                and self._held < n and res.confident is not None and not bool(res.confident)):
+            self._held += 1  # a confident track does not give way to a guess elsewhere at once
+            raise _NotFound(res, reason="held")
         held = held_rival(self.config, res, tracked, self._hyps[0] if self._hyps else None)
         pose = np.array([res.x, res.y, res.heading_deg])
         self._hyps = twinned(pose, res.score, fix_attitude(res), self.symmetries)
@@ -564,9 +583,10 @@ class Tracker:
 class _NotFound(Exception):
     """A global search whose answer is not found (``LocateResult.found`` False)."""
 
-    def __init__(self, result: LocateResult) -> None:
+    def __init__(self, result: LocateResult, *, reason: str = "not-found") -> None:
         super().__init__("not found")
         self.result = result
+        self.reason = reason  # the dead-reckoned frame's: "not-found", or "held" (a confident track held)
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

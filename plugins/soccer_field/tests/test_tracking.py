@@ -151,8 +151,14 @@ def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
     np.testing.assert_allclose([blind.x, blind.y, blind.heading_deg], expect, atol=1e-9)
     assert (blind.mode, blind.reason, blind.confident, blind.evaluations) == ("predict", "no-features", False, 0)
     assert math.isnan(blind.score) and blind.to_dict()["score"] is None  # strict JSON: null
-    # one predicted frame: the last fix's covariance plus predict_sigma² once
-    np.testing.assert_allclose(blind.covariance, cov0 + np.diag([0.02 ** 2, 0.02 ** 2, 1.0]), atol=1e-12)
+    # one predicted frame: the last fix's covariance plus the odometry's process noise and predict_sigma² once
+    q = kalman.motion_noise(STEP, tr.config.motion.odometry_sigma)
+    np.testing.assert_allclose(blind.covariance, cov0 + q + np.diag([0.02 ** 2, 0.02 ** 2, 1.0]), atol=1e-12)
+    assert q[0, 0] == pytest.approx((0.005 + 0.15 * 0.15) ** 2)  # 1-σ 5 mm + 15 % of the 15 cm step
+    blind2 = tr.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)  # and again: twice
+    np.testing.assert_allclose(blind2.covariance, cov0 + 2 * q + 2 * np.diag([0.02 ** 2, 0.02 ** 2, 1.0]),
+                               atol=1e-12)
+    tr.step(frames[1], heading_deg=None, odometry=STEP)
     r = tr.step(frames[2], heading_deg=None, odometry=STEP)  # no compass: the track carries it
     assert r.mode == "track" and _err(r, poses[2]) < 0.3
     strict = Tracker(loc, rng=2, dead_reckon=False)
@@ -322,6 +328,33 @@ def test_a_track_lost_to_an_unsure_answer_elsewhere_is_held_as_a_rival(after, gl
     assert len(out[3].hypotheses) == (2 if held else 1)
     if after["A"] < after["B"]:
         assert len(out[-1].hypotheses) == 1  # the held place fell behind and was dropped
+
+
+@pytest.mark.parametrize("hold, streak, modes, xs", [
+    # held against the unsure answers for two frames, then the third is taken
+    (2, False, ["global", "track", "track", "predict", "predict", "global"], [0.0] * 5 + [3.0]),
+    (0, False, ["global", "track", "track", "global", "track", "track"], [0.0] * 3 + [3.0] * 3),  # never held
+    # tracked fixes not confident: held once they tracked `hold` frames in a row (2), not before (3)
+    (2, True, ["global", "track", "track", "predict", "predict", "global"], [0.0] * 5 + [3.0]),
+    (3, True, ["global", "track", "track", "global", "track", "track"], [0.0] * 3 + [3.0] * 3),
+])
+def test_a_confident_track_is_held_against_unsure_answers_for_a_few_frames(hold, streak, modes, xs):
+    """Frames 3–5: something unmapped near the camera (a cable) sinks A's tracked score to
+    0.3, below lost_score; each global search answers B, 3 m off, unsure. A track whose last
+    fix was confident (or that tracked ``hold`` frames in a row) reports the odometry's
+    prediction for up to ``hold_confident_frames`` frames instead of the guess."""
+    scores = [{"A": 0.9, "B": 0.6}] * 3 + [{"A": 0.3, "B": 0.7}] * 3
+    m = _FlaggedMatcher([("A", 0.9, True)] + [("B", 0.7, False)] * 3, scores)
+    if streak:  # tracked fixes not confident: only the streak of tracked frames counts
+        m.run = lambda image, **kw: (lambda r: (LocateResult(r.x, r.y, r.heading_deg, r.score, r.evaluations,
+                                                             confident=False), None))(
+            _ScriptedMatcher.run(m, image, **kw)[0])
+    tr, out = _standing(m, 6, recheck_every=None, hold_lost=False, hold_confident_frames=hold)
+    assert [r.mode for r in out] == modes and [r.x for r in out] == xs
+    held = [r for r in out if r.mode == "predict"]
+    assert all(r.reason == "held" and r.confident is False for r in held)
+    with pytest.raises(MapmatchError, match="hold_confident_frames"):
+        Tracker(types.SimpleNamespace(matcher=m), hold_confident_frames=-1)
 
 
 def test_relocalised_pose_waits_for_confirmation(loc, walk):

@@ -12,9 +12,9 @@ import pytest
 from mapmatch import Locator
 from mapmatch.errors import MapmatchError
 from mapmatch.testing import shared_data
-from mapmatch_soccer_field.bench.dnt import associated_landmarks, read_dnt
+from mapmatch_soccer_field.bench.dnt import associated_landmarks, clicked_pose, read_dnt
 from mapmatch_soccer_field.bench.real import (CALIBRATION_IMAGES, FIELD, RealConfig, calibrate_dnt, locate_static,
-                                              seen_camera, static_targets, track_walk)
+                                              seen_camera, static_targets, track_walk, truth_check)
 from mapmatch_soccer_field.field import field_model
 
 ROOT = shared_data(__file__) / "robocup_dnt2013"
@@ -95,6 +95,42 @@ def test_the_straight_walk_is_tracked_with_noisy_odometry(images, calibrated):
     recs = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0)
     assert len(recs) == 30 and np.mean([r["ok"] for r in recs[:25]]) >= 0.9
     assert np.median([r["pos_err_m"] for r in recs if r["ok"]]) < 0.2
+
+
+def test_the_clicks_give_the_placed_poses_back_and_flag_the_walks_doubtful_ones(images, calibrated):
+    """The pose fitted to the clicks alone (solvePnP): on the static images a median of a few
+    cm from the placed pose; on the straight walk its first seven frames lie 20 cm behind
+    their recorded pose while frames 8–17 agree within 5 cm (the recorded walk is off there,
+    not the locator); after the triwalk's turn the recorded poses hold (000020–000023)."""
+    mount = calibrated.camera
+    field = field_model(FIELD)
+    img = next(i for i in images if i.set == "static_qvga" and i.name == "000053")  # 16 clicks
+    c = clicked_pose(img, field, mount)
+    assert c.clicks >= 12 and c.rms_px < 3.0 and c.gap_m < 0.2 and abs(c.heading_deg - 180.0) < 5.0
+    walks = {n: sorted((i for i in images if i.set == n), key=lambda i: i.index) for n in ("straightwalk", "triwalk")}
+    check = truth_check(mount, static_targets(images), walks)
+    assert check["static"]["images"] >= 20 and check["static"]["median_m"] < 0.1
+    assert 0.08 < check["threshold_m"] < 0.25
+    sw, tw = check["walks"]["straightwalk"], check["walks"]["triwalk"]
+    assert all(sw[f"{k:06d}"]["doubtful"] and 0.15 < sw[f"{k:06d}"]["gap_m"] < 0.3 for k in range(1, 8))
+    assert all(sw[f"{k:06d}"]["gap_m"] < 0.06 for k in range(8, 18))
+    assert not any(tw[f"{k:06d}"]["doubtful"] for k in range(20, 24))
+    assert clicked_pose(next(i for i in images if i.set == "triwalk" and i.index == 38), field, mount) is None
+
+
+def test_the_triwalk_is_held_on_odometry_past_the_cable(images, calibrated):
+    """After the turn at (0, 2) a cable on the carpet passes for a line (000020–000025): the
+    soccer tracker holds the track on odometry there (mode 'predict', reason 'held') instead of
+    taking the unsure fit that puts the sideline on the cable, 0.6 m off."""
+    targets = static_targets(images)
+    seq = sorted((i for i in images if i.set == "triwalk"), key=lambda i: i.index)
+    loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
+    recs = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0)
+    after = recs[19:25]
+    assert any(r.get("reason") == "held" for r in after)
+    assert all(r["pos_err_m"] < 0.3 for r in after)
+    loose = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0, hold_confident_frames=0)
+    assert max(r["pos_err_m"] for r in loose[19:25]) > 0.5  # not held: the cable wins
 
 
 def test_the_real_bench_states_its_options_and_refuses_a_bad_frame_time(tmp_path):

@@ -16,15 +16,19 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from mapmatch.calibration import Landmark
 from mapmatch.errors import MapmatchError
+from mapmatch.geometry import Camera, angle_diff_deg, wrap_deg
 
 from ..field import FieldModel
 
-__all__ = ["DntImage", "read_dnt", "associated_landmarks"]
+__all__ = ["DntImage", "read_dnt", "associated_landmarks", "ClickedPose", "clicked_pose"]
 
+# a click this far (pixels) from where the fitted pose puts its landmark is a mismatch
+_CLICK_OUTLIER_PX = 6.0
 _CLICK = re.compile(r"([XLTGU])<(-?\d+(?:\.\d+)?),(-?\d+(?:\.\d+)?)>")
 
 
@@ -123,3 +127,89 @@ def associated_landmarks(image: DntImage, field: FieldModel, camera, *, max_px: 
         if d[j] <= max_px:
             out.append(Landmark(u, v, *(float(c) for c in marks[kind][j])))
     return out
+
+
+@dataclass(frozen=True)
+class ClickedPose:
+    """The camera's pose as the image's clicked features alone give it (a check of the
+    recorded pose that owes nothing to the line extractor).
+
+    Attributes
+    ----------
+    x, y, heading_deg : float
+        The robot's pose (metres; degrees, the head's yaw taken off), field frame.
+    tilt_deg, roll_deg : float
+        The camera's attitude the clicks give (``camera.json``'s convention).
+    dtilt_deg : float
+        ``tilt_deg`` minus the tilt of the mount turned by the head's pitch: the attitude
+        the joint angles do not tell (the body's sway while walking, a calibration error).
+    rms_px : float
+        Root mean square reprojection error of the clicks used, pixels.
+    clicks : int
+        Clicks used (a click the first fit puts more than 6 px and 3 medians off is left out).
+    gap_m : float
+        Distance from the recorded pose, metres.
+    """
+
+    x: float
+    y: float
+    heading_deg: float
+    tilt_deg: float
+    roll_deg: float
+    dtilt_deg: float
+    rms_px: float
+    clicks: int
+    gap_m: float
+
+
+def clicked_pose(image: DntImage, field: FieldModel, mount: Camera, *, min_clicks: int = 5,
+                 max_px: float = 40.0) -> ClickedPose | None:
+    """The full camera pose fitted to the image's clicks (OpenCV's ``solvePnP``, from the
+    recorded pose and the mount turned by the head's angles), or None with fewer than
+    ``min_clicks`` clicks matched to landmarks (:func:`associated_landmarks`).
+
+    Six unknowns (position, heading, tilt, roll; the height follows from the fit and is
+    not reported): five clicks or more leave it overdetermined. On the static images
+    (hand-placed poses) the fit lies a median 6 cm from the placed pose.
+    """
+    marks = associated_landmarks(image, field, mount, max_px=max_px)
+    if len(marks) < max(min_clicks, 4):
+        return None
+    obj = np.array([[m.x, m.y, m.z] for m in marks], float)
+    uv = np.array([[m.u, m.v] for m in marks], float)
+    cam = mount.with_attitude(mount.tilt_deg + image.head_deg[0], mount.roll_deg)
+    heading = image.heading_deg + image.head_deg[1]
+    R = cam.rotation(heading)  # world from camera
+    C = np.array([image.x, image.y, cam.height_m])
+    rvec, _ = cv2.Rodrigues(R.T)
+    tvec = -R.T @ C
+    dist = np.asarray(cam.dist if cam.dist is not None else np.zeros(5), float)
+    rvec, tvec = rvec.reshape(3, 1).copy(), tvec.reshape(3, 1).copy()
+    keep = np.ones(len(obj), bool)
+    for _ in range(2):  # once more without a click that the first fit puts far off (a mismatch)
+        ok, rvec, tvec = cv2.solvePnP(obj[keep], uv[keep], cam.K, dist, rvec, tvec, useExtrinsicGuess=True,
+                                      flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok:
+            return None
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, cam.K, dist)
+        err = np.hypot(*(proj.reshape(-1, 2) - uv).T)
+        bad = err > max(3.0 * float(np.median(err)), _CLICK_OUTLIER_PX)
+        if not bad.any() or (~bad).sum() < max(min_clicks, 4) or not (keep & bad).any():
+            break
+        keep = ~bad
+    Rc, _ = cv2.Rodrigues(rvec)
+    Rw = Rc.T
+    centre = -Rw @ tvec.ravel()
+    axis = Rw @ np.array([0.0, 0.0, 1.0])  # the optical axis in the field frame
+    cam_heading = math.degrees(math.atan2(axis[1], axis[0]))
+    tilt = math.degrees(math.asin(max(-1.0, min(1.0, -axis[2]))))
+    # roll: the image's x axis against the horizontal right of the heading
+    right = np.array([math.sin(math.radians(cam_heading)), -math.cos(math.radians(cam_heading)), 0.0])
+    xaxis = Rw @ np.array([1.0, 0.0, 0.0])
+    roll = math.degrees(math.atan2(-xaxis[2], float(xaxis @ right)))
+    proj, _ = cv2.projectPoints(obj[keep], rvec, tvec, cam.K, dist)
+    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv[keep]) ** 2, axis=1))))
+    x, y = float(centre[0]), float(centre[1])
+    return ClickedPose(x=x, y=y, heading_deg=float(wrap_deg(cam_heading - image.head_deg[1])), tilt_deg=tilt,
+                       roll_deg=roll, dtilt_deg=tilt - cam.tilt_deg, rms_px=rms, clicks=int(keep.sum()),
+                       gap_m=math.hypot(x - image.x, y - image.y))

@@ -40,10 +40,11 @@ from mapmatch.errors import MapmatchError
 from mapmatch.geometry import Camera, angle_diff_deg, load_camera
 from mapmatch.imageio import read_image
 
-from .dnt import DntImage, read_dnt
+from ..field import field_model
+from .dnt import DntImage, clicked_pose, read_dnt
 
 __all__ = ["CALIBRATION_IMAGES", "GUESS", "FIELD", "RealConfig", "calibrate_dnt", "locate_static", "track_walk",
-           "run_real", "static_targets", "seen_camera"]
+           "run_real", "static_targets", "seen_camera", "truth_check"]
 
 # the static images the camera is calibrated on: eight with fewer than three annotated
 # features (so none of the evaluated ones), each showing two or more lines
@@ -234,10 +235,45 @@ def track_walk(loc: Any, mount: Camera, images: Sequence[DntImage], *, seed: int
             pe, he = _errors(r.x, r.y, r.heading_deg, img)
             rec.update(ex=r.x, ey=r.y, eh=r.heading_deg, pos_err_m=pe, head_err_deg=he, mode=r.mode,
                        reason=r.reason, score=r.score, confident=bool(r.confident), ok=_ok(pe, he))
+            if r.covariance is not None:
+                cov = np.asarray(r.covariance, float)[:2, :2]
+                d = np.array([r.x - img.x, r.y - img.y])
+                rec["sigma_m"] = float(math.sqrt(max(np.linalg.eigvalsh(cov))))
+                rec["mahalanobis2"] = float(d @ np.linalg.solve(cov, d))
         except MapmatchError as exc:
             rec.update(error=f"{type(exc).__name__}: {exc}", ok=False)
         out.append(rec)
         prev = img
+    return out
+
+
+def truth_check(mount: Camera, static: Sequence[DntImage], walks: dict[str, Sequence[DntImage]]) -> dict[str, Any]:
+    """How far the recorded poses lie from the poses the clicked features give
+    (:func:`~.dnt.clicked_pose`, five clicks or more): on the static images (hand-placed
+    poses) that distance is the check's own spread; a walk frame whose recorded pose lies
+    farther from its clicks than nine in ten static images' do is *doubtful* (its
+    interpolated pose, not the locator, is then likely off).
+
+    Returns
+    -------
+    dict
+        ``static``: the static images' distances (``median_m``, ``p90_m``, ``images``);
+        ``threshold_m`` (that p90); per walk, per frame name: ``gap_m``, ``dtilt_deg`` (the
+        attitude the head's joints do not tell), ``doubtful``.
+    """
+    field_ = field_model(FIELD)
+    gaps = [c.gap_m for c in (clicked_pose(i, field_, mount) for i in static) if c is not None]
+    thr = float(np.percentile(gaps, 90)) if gaps else float("inf")
+    out: dict[str, Any] = {"static": {"images": len(gaps), "median_m": float(np.median(gaps)) if gaps else float("nan"),
+                                      "p90_m": thr}, "threshold_m": thr, "walks": {}}
+    for name, seq in walks.items():
+        frames = {}
+        for img in seq:
+            c = clicked_pose(img, field_, mount)
+            if c is not None:
+                frames[img.name] = {"gap_m": c.gap_m, "dtilt_deg": c.dtilt_deg, "clicks": c.clicks,
+                                    "pose": [c.x, c.y, c.heading_deg], "doubtful": bool(c.gap_m > thr)}
+        out["walks"][name] = frames
     return out
 
 
@@ -275,11 +311,18 @@ def run_real(cfg: RealConfig) -> dict[str, Any]:
         "no compass": locate_static(loc, mount, targets, compass=False, attitude_sigma_deg=cfg.attitude_sigma_deg,
                                     seed=cfg.seed),
     }
-    walks = {}
+    walks, seqs = {}, {}
     for name in ("straightwalk", "triwalk"):
-        seq = sorted((i for i in images if i.set == name), key=lambda i: i.index)
-        walks[name] = track_walk(loc, mount, seq, seed=cfg.seed, odometry_sigma=cfg.odometry_sigma,
+        seqs[name] = sorted((i for i in images if i.set == name), key=lambda i: i.index)
+        walks[name] = track_walk(loc, mount, seqs[name], seed=cfg.seed, odometry_sigma=cfg.odometry_sigma,
                                  attitude_sigma_deg=cfg.attitude_sigma_deg, frame_s=cfg.frame_s)
+    check = truth_check(mount, targets, seqs)
+    for name, recs in walks.items():
+        for r in recs:
+            c = check["walks"][name].get(r["image"])
+            r["truth_doubtful"] = bool(c and c["doubtful"])
+            if c:
+                r.update(clicked_gap_m=c["gap_m"], clicked_dtilt_deg=c["dtilt_deg"])
     summary = {
         "settings": {"command": cfg.command(), "field": FIELD, "seed": cfg.seed, "date":
                      _dt.datetime.now().isoformat(timespec="seconds"), "machine": f"{platform.machine()}",
@@ -292,10 +335,30 @@ def run_real(cfg: RealConfig) -> dict[str, Any]:
                        "median_wall_ms": float(np.median([r["wall_ms"] for r in v])), **_flags(v), "records": v}
                    for k, v in runs.items()},
         "walks": {k: {"frames": len(v), "rate": _rate(v), "median_pos_err_cm": _median_cm(v), **_flags(v),
-                      "records": v} for k, v in walks.items()},
+                      **_confirmed(v), "covariance": _covariance_check(v), "records": v} for k, v in walks.items()},
+        "truth_check": {k: v for k, v in check.items() if k != "walks"},
     }
     summary["markdown_path"] = str(write_report(cfg.out, markdown=_markdown(summary), data=summary)["markdown"])
     return summary
+
+
+def _confirmed(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The walk's rate without the frames whose recorded pose its clicks contradict."""
+    kept = [r for r in records if not r.get("truth_doubtful")]
+    return {"doubtful": [r["image"] for r in records if r.get("truth_doubtful")], "frames_confirmed": len(kept),
+            "rate_confirmed": _rate(kept)}
+
+
+def _covariance_check(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Whether the reported covariances are honest: the share of frames (all, and those the
+    odometry alone predicted) whose truth lies within the 2-σ position ellipse (86 % if calibrated)."""
+    def inside(rs: list[dict[str, Any]]) -> float:
+        return float(np.mean([r["mahalanobis2"] <= 4.0 for r in rs])) if rs else float("nan")
+
+    have = [r for r in records if r.get("mahalanobis2") is not None]
+    pred = [r for r in have if r.get("mode") == "predict"]
+    return {"frames": len(have), "inside_2sigma": inside(have), "predicted": len(pred),
+            "predicted_inside_2sigma": inside(pred)}
 
 
 def _flags(records: Sequence[dict[str, Any]]) -> dict[str, int]:
@@ -332,9 +395,26 @@ def _markdown(s: dict[str, Any]) -> str:
           f"The tracker is told the frames are {st['frame_s']:g} s apart (its `frame_s`); locator options: "
           f"{st['options'] or 'none'}.", ""]
     L.append(md_table(["walk", "frames", "tracked (%)", "median position error (cm)", "wrong, flagged confident",
-                       "right, not confident"],
+                       "right, not confident", "frames, truth not doubtful", "tracked of those (%)",
+                       "truth in 2-σ ellipse (all / predicted frames)"],
                       [[k, v["frames"], f"{100 * v['rate']:.1f}", fmt(v["median_pos_err_cm"]), v["wrong_confident"],
-                        v["right_unconfident"]] for k, v in s["walks"].items()]))
+                        v["right_unconfident"], v["frames_confirmed"], f"{100 * v['rate_confirmed']:.1f}",
+                        f"{100 * v['covariance']['inside_2sigma']:.0f} % / "
+                        f"{100 * v['covariance']['predicted_inside_2sigma']:.0f} % of {v['covariance']['predicted']}"]
+                       for k, v in s["walks"].items()]))
+    tc = s["truth_check"]
+    L += ["", f"Truth check: the pose the clicked features give (OpenCV's solvePnP, ≥ 5 clicks) lies a median "
+          f"{100 * tc['static']['median_m']:.1f} cm from the placed pose on {tc['static']['images']} static images "
+          f"(p90 {100 * tc['threshold_m']:.1f} cm); a walk frame farther from its clicks than that p90 is doubtful: "
+          + "; ".join(f"{k}: {', '.join(v['doubtful']) or 'none'}" for k, v in s["walks"].items()) + ".", "",
+          "| walk | frame | mode | error (cm) | clicks' pose from the recorded (cm) | tilt the joints do not tell (°) |",
+          "| --- | --- | --- | --- | --- | --- |"]
+    for k, v in s["walks"].items():
+        for r in v["records"]:
+            L.append(f"| {k} | {r['image']} | {r.get('mode', r.get('error', ''))} | "
+                     f"{fmt(100 * r['pos_err_m']) if 'pos_err_m' in r else ''} | "
+                     f"{fmt(100 * r['clicked_gap_m']) if 'clicked_gap_m' in r else ''} | "
+                     f"{fmt(r['clicked_dtilt_deg']) if 'clicked_dtilt_deg' in r else ''} |")
     L += ["", "## Per image (compass)", ""]
     L.append(md_table(["image", "placed pose", "error (cm, °)", "confident"],
                       [[r["image"], f"{r['x']:.2f}, {r['y']:.2f}, {r['heading_deg']:.0f}",

@@ -38,9 +38,9 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # frames are heavy-tailed, a few lag behind a turn by several σ);
 # and the motion limits of a humanoid's head camera: 1.5 m/s (walking, turning the head,
 # being carried), 360°/s, 12.5 frames a second without timestamps (the paper's rate); a track
-# that held (confident, or 8 tracked frames in a row) is held on odometry for up to 8 frames
+# that held (confident, or 5 tracked frames in a row) is held on odometry for up to 5 frames
 # against unsure answers: on real NAO walks a cable on the carpet passes for a line
 # (`mapmatch bench --plugin soccer_field --real ../shared/data/robocup_dnt2013`, triwalk).
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 3.1, "covariance_scale_raw": 4.1, "protection_k": 8.0,
                            "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,
-                           "hold_confident_frames": 8}
+                           "hold_confident_frames": 5}

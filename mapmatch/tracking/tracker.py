@@ -148,6 +148,10 @@ class Tracker:
         self._hyps: list[TrackHypothesis] = []
         self._misses = 0
         self._cov: np.ndarray | None = None
+        self._drift = np.zeros((3, 3))  # the odometry's process noise since the last fix
+        self._held = 0  # frames in a row a confident track was held against unsure answers
+        self._was_confident = False  # the last fix's (reported) confidence
+        self._streak = 0  # tracked fixes in a row since the last global search
         self._gate = InnovationGate(c.gate)
         self._doubt = RelocalisationDoubt(c.recheck)
         self._schedule = RecheckSchedule(c.recheck)
@@ -277,6 +281,8 @@ class Tracker:
                                   "confident": False, "hypotheses": ()}, mode="global", reason="not-found",
                                timestamp=timestamp, frame=frame, odometry_rejected=rejected)
         self._misses = 0
+        self._held = 0
+        self._drift = np.zeros((3, 3))
         self._memory.remember(res, mode)
         self._memory.learn(res, mode, None if view.observed is None else getattr(view.observed, "reading", None))
         hs = c.hypotheses
@@ -300,6 +306,8 @@ class Tracker:
         self._moved(mode, best.pose, gap, bool(confident))
         if mode == "track" and confident:
             self._anchored = True
+        self._was_confident = bool(confident)
+        self._streak = self._streak + 1 if mode == "track" else 0
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
@@ -324,6 +332,12 @@ class Tracker:
         for h in self._hyps:
             h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
+        if self._hyps:
+            # what a frame without a fix reports has moved by this much more than the last fix's
+            t, r = self._free
+            step = Q if Q is not None else (kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None
+                                            else np.diag([t * t, t * t, r * r]))
+            self._drift = self._drift + step
         return predicted
 
     def _moved(self, mode: str, pose: np.ndarray, gap: bool, confident: bool) -> None:
@@ -359,14 +373,14 @@ class Tracker:
     def _dead_reckoned(self, predicted: list[TrackHypothesis], frame: int, timestamp: float | None,
                        t0: float, rejected: bool = False, reason: str = "no-features") -> TrackResult:
         """A frame without features (or whose view does not match the map): the odometry's
-        prediction, its covariance grown per frame since the last fix by ``predict_sigma``
-        (and by the fastest motion of a frame, without odometry), flagged not confident."""
+        prediction, flagged not confident. Its covariance is the last fix's, grown by the
+        odometry's process noise since (``odometry_sigma``; without odometry the fastest motion
+        of a frame) and by ``predict_sigma`` per frame."""
         best = self._hyps[0]
         cov = None
         if self._cov is not None:
-            t, r = self._free
-            growth = np.square(np.asarray(self.config.motion.predict_sigma, float)) + np.array([t * t, t * t, r * r])
-            cov = self._cov + self._misses * np.diag(growth)
+            growth = np.square(np.asarray(self.config.motion.predict_sigma, float))
+            cov = self._cov + self._drift + self._misses * np.diag(growth)
         return TrackResult(x=float(best.pose[0]), y=float(best.pose[1]), heading_deg=float(wrap_deg(best.pose[2])),
                            score=float("nan"), evaluations=0, heading_source="odometry", n_points=0,
                            timings_ms={"step": 1000.0 * (time.perf_counter() - t0)}, confidence=0.0,
@@ -567,6 +581,11 @@ class Tracker:
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
             # and the next box is wider
             raise _NotFound(res, reason="unsure")
+        n = c.hold_confident_frames
+        if (c.dead_reckon and n and tracked is not None and (self._was_confident or self._streak >= n)
+                and self._held < n and res.confident is not None and not bool(res.confident)):
+            self._held += 1  # a confident track does not give way to a guess elsewhere at once
+            raise _NotFound(res, reason="held")
         if not self._hyps or math.hypot(res.x - self._hyps[0].pose[0],
                                         res.y - self._hyps[0].pose[1]) > self.config.gate.jump_m:
             self._anchored = False  # a (re)start elsewhere: anchored again by a confident tracked frame
@@ -634,7 +653,8 @@ class _NotFound(Exception):
     def __init__(self, result: LocateResult, *, reason: str = "not-found") -> None:
         super().__init__(reason)
         self.result = result
-        self.reason = reason  # the dead-reckoned frame's: "not-found", or "unsure" (a guess far off)
+        self.reason = reason  # the dead-reckoned frame's: "not-found", "unsure" (a guess far off)
+        # or "held" (a confident track held on odometry)
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

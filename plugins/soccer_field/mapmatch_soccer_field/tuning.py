@@ -46,7 +46,11 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # that covariance puts the truth within 30 cm with 90 % chance, and without odometry the
 # track moves on at the velocity of its last confident fixes (constant velocity);
 # and the motion limits of a humanoid's head camera: 1.5 m/s (walking, turning the head,
-# being carried), 360°/s, 12.5 frames a second without timestamps (the paper's rate).
+# being carried), 360°/s, 12.5 frames a second without timestamps (the paper's rate); a track
+# that held (confident, or 5 tracked frames in a row) is held on odometry for up to 5 frames
+# against unsure answers: on real NAO walks a cable on the carpet passes for a line
+# (`mapmatch bench --plugin soccer_field --real ../shared/data/robocup_dnt2013`, triwalk).
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw": 4.1, "protection_k": 16.0,
-                           "fix_noise_scale": 3.0, "report_posterior": True, "constant_velocity": True, "confident_within_m": 0.3,
-                           "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08}
+                           "fix_noise_scale": 3.0, "report_posterior": True, "constant_velocity": True,
+                           "confident_within_m": 0.3, "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,
+                           "hold_confident_frames": 5}

@@ -21,7 +21,7 @@ import numpy as np
 
 from mapmatch.calibration import Landmark
 from mapmatch.errors import MapmatchError
-from mapmatch.geometry import Camera, angle_diff_deg, wrap_deg
+from mapmatch.geometry import Camera, wrap_deg
 
 from ..field import FieldModel
 

@@ -18,11 +18,11 @@ __all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH
 # from the map (69 % of 68 answers of `mapmatch bench --plugin aerial --integrity --frames
 # 40`, seeds 0 and 1, where κ = 25, the soccer bench's first value, held 98 %; 55–89 % per
 # seed), and 5 σ of its larger axis holds every right answer one and seven years from the
-# map (the 99th percentile is 4.4 σ). Confident from 0.8: on the integrity groups (`mapmatch bench --plugin aerial
-# --integrity --frames 12`, seeds 0 and 1) views of other places, prior windows that miss
-# and images of something else reach 0.77 at most, right answers one and seven years apart
-# 0.89–1.0 (one of 48 at 0.6).
-CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.8,
+# map (the 99th percentile is 4.4 σ). Confident from 0.9: on the same 560 integrity views
+# the failure groups' confident answers drop from 7 wrong of 58 at 0.8 to 4 of 53, and no
+# right answer one or seven years from the map lies between 0.8 and 0.9 (from 0.97 the
+# wrong ones go but so do half the right ones seven years apart).
+CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
                           confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
                                                      score_gain=20.0, relative=True))
 

@@ -35,8 +35,9 @@ __all__ = ["KeypointSettings", "Keypoints", "detect", "MapKeypoints"]
 class KeypointSettings:
     """How keypoints are found (the same on the map and on the view)."""
 
-    view_features: int = param(2000, int, low=16, doc="the strongest keypoints kept per view")
-    tile_features: int = param(6000, int, low=16, doc="the strongest keypoints kept per 1024-cell map tile")
+    view_features: int = param(2000, int, low=16, high=1_000_000, doc="the strongest keypoints kept per view")
+    tile_features: int = param(6000, int, low=16, high=1_000_000,
+                                doc="the strongest keypoints kept per 1024-cell map tile")
     contrast: float = param(0.02, float, low=0.0, low_open=True, high=1.0,
                             doc="SIFT contrast threshold (lower finds more keypoints in dull areas)")
     clahe: float = param(2.0, float, low=0.0, high=40.0, doc="CLAHE clip limit on the luminance (0: off)")

@@ -24,6 +24,7 @@ NAIP = shared_data(__file__) / "naip" / "m_4709963_se_14_1_20160816.tif"
     ("max_points", -3, "max_points must be an integer in [16, 100000]"),
     ("power", float("nan"), "power must be a number"),
     ("cell_m", 0.0, "cell_m must be a number of m in [0.01, 1000]"),
+    ("fine_tile_features", 1e308, "tile_features must be an integer in [16, 1000000]"),  # OpenCV overflowed
 ])
 def test_an_option_outside_its_meaning_is_refused_before_any_map_is_read(option, value, needle):
     with pytest.raises(PluginError, match=None) as err:

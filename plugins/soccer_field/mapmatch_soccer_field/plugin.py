@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any, Callable
 
@@ -219,6 +220,9 @@ def extractor_file(spec: Any) -> dict[str, Any]:
         return {}
     if isinstance(spec, dict):
         data = dict(spec)
+    elif not isinstance(spec, (str, os.PathLike)):
+        raise MapmatchError(f"extractor must be a table of options or the path of a TOML / JSON file of them, "
+                            f"got {type(spec).__name__}")
     else:
         path = Path(spec)
         try:

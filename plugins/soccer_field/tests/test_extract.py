@@ -284,6 +284,9 @@ def test_every_threshold_is_a_declared_option_reachable_from_the_locator(tmp_pat
         Locator("soccer_field", camera=CAM, min_channel_margin=2.0, cache=False)
     with pytest.raises(MapmatchError, match="has no option"):
         Locator("soccer_field", camera=CAM, min_chanel_margin=0.3, cache=False)
+    for bad in (True, 3, [1.0]):  # neither a table nor a path (found by the fuzz campaign)
+        with pytest.raises(MapmatchError, match="extractor must be a table of options or the path"):
+            Locator("soccer_field", camera=CAM, extractor=bad, cache=False)
 
 
 def test_carpet_tops_equal_the_column_scan():

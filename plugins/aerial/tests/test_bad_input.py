@@ -24,12 +24,18 @@ NAIP = shared_data(__file__) / "naip" / "m_4709963_se_14_1_20160816.tif"
     ("max_points", -3, "max_points must be an integer in [16, 100000]"),
     ("power", float("nan"), "power must be a number"),
     ("cell_m", 0.0, "cell_m must be a number of m in [0.01, 1000]"),
-    ("fine_tile_features", 1e308, "tile_features must be an integer in [16, 1000000]"),  # OpenCV overflowed
 ])
 def test_an_option_outside_its_meaning_is_refused_before_any_map_is_read(option, value, needle):
     with pytest.raises(PluginError, match=None) as err:
         Locator("aerial", **{option: value})
     assert needle in str(err.value) and repr(value) in str(err.value)
+
+
+def test_a_fine_stage_keypoint_count_is_bounded():
+    from mapmatch.errors import MapmatchError
+
+    with pytest.raises(MapmatchError, match=r"tile_features must be an integer in \[16, 1000000\]"):
+        Locator("aerial", fine_tile_features=1e308)  # OpenCV's SIFT_create overflowed
 
 
 @pytest.mark.skipif(not NAIP.is_file(), reason=f"shared data not found: {NAIP}")

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..errors import MapmatchError, PluginError
+from ..io.tables import parse_table
 from ..sensors import attitude_reading
 
 __all__ = ["plugin_args", "plugin_options", "require_user_inputs", "parse_key_values", "finite", "attitude_keywords", "tracker_args",
@@ -169,20 +170,7 @@ def read_tracker_file(path: str) -> dict[str, Any]:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise MapmatchError(f"cannot read --tracker-config {path!r}: {exc}") from None
-    if p.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise MapmatchError(f"--tracker-config {path} is not JSON: {exc.msg} at line {exc.lineno}") from None
-    else:
-        try:
-            import tomllib
-        except ImportError:  # pragma: no cover - Python 3.10
-            import tomli as tomllib
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise MapmatchError(f"--tracker-config {path} is not TOML: {exc}") from None
+    data = parse_table(text, json_format=p.suffix.lower() == ".json", what=f"--tracker-config {path}")
     if not isinstance(data, dict):
         raise MapmatchError(f"--tracker-config {path} must hold a table (an object), got {type(data).__name__}")
     groups = set(TrackerConfig.names().values())

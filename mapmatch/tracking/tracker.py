@@ -303,7 +303,7 @@ class Tracker:
             inside = within_probability(cov, c.motion.confident_within_m)
             confidence = float(confidence) * inside
             confident = bool(confident) and inside >= c.motion.confident_within_share
-        self._moved(mode, best.pose, gap, bool(confident))
+        self._moved(mode, best.pose, dt, gap=gap, confident=bool(confident))
         if mode == "track" and confident:
             self._anchored = True
         self._was_confident = bool(confident)
@@ -340,13 +340,12 @@ class Tracker:
             self._drift = self._drift + step
         return predicted
 
-    def _moved(self, mode: str, pose: np.ndarray, gap: bool, confident: bool) -> None:
+    def _moved(self, mode: str, pose: np.ndarray, dt: float, *, gap: bool, confident: bool) -> None:
         """Keep the velocity of the constant-velocity model: the motion between this frame's
         confident tracked fix and the previous frame's fix, per second (none after a
         relocalisation, a gap, a fix that is not confident, or a motion no camera makes: a
         view that fixes the pose only across a line would carry its drift along the line
         on, frame after frame)."""
-        dt = self._limits.interval(self._clock.dt)
         if mode == "track" and confident and self._last_fix is not None and not gap and dt > 0:
             rel = kalman.relative_motion(self._last_fix, pose)
             self._velocity = tuple(v / dt for v in rel) if self._limits.plausible(rel, dt) else None

@@ -116,13 +116,20 @@ def protection_radius(covariance: np.ndarray | None, *, confident: bool, k: floa
     other, ``unbounded_m`` (the map's diagonal: an answer that may be a different place
     bounds nothing smaller).
     """
-    if not confident or covariance is None:
+    lam = _largest_position_variance(covariance) if confident else None
+    if lam is None:
         return float(unbounded_m)
+    return float(min(k * math.sqrt(max(lam, 0.0)), unbounded_m))
+
+
+def _largest_position_variance(covariance: np.ndarray | None) -> float | None:
+    """The larger eigenvalue of the position block (m²); None without a finite covariance."""
+    if covariance is None:
+        return None
     c = np.asarray(covariance, float)[:2, :2]
     if not np.isfinite(c).all():
-        return float(unbounded_m)
-    lam = float(np.linalg.eigvalsh(0.5 * (c + c.T)).max())
-    return float(min(k * math.sqrt(max(lam, 0.0)), unbounded_m))
+        return None
+    return float(np.linalg.eigvalsh(0.5 * (c + c.T)).max())
 
 
 def within_probability(covariance: np.ndarray | None, radius_m: float) -> float:
@@ -144,12 +151,9 @@ def within_probability(covariance: np.ndarray | None, radius_m: float) -> float:
     float
         In [0, 1].
     """
-    if covariance is None:
+    lam = _largest_position_variance(covariance)
+    if lam is None:
         return 0.0
-    c = np.asarray(covariance, float)[:2, :2]
-    if not np.isfinite(c).all():
-        return 0.0
-    lam = float(np.linalg.eigvalsh(0.5 * (c + c.T)).max())
     if lam <= 0.0:
         return 1.0
     return float(-math.expm1(-radius_m * radius_m / (2.0 * lam)))

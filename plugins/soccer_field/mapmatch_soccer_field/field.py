@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import json
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from mapmatch.errors import MapError
+from mapmatch.io.tables import parse_table
 from mapmatch.params import describe, fields_of, param
 
 __all__ = ["FieldModel", "FIELDS", "field_model", "load_field", "field_from_mapping", "field_parameters"]
@@ -364,20 +364,7 @@ def load_field(path: str | PathLike[str]) -> FieldModel:
         raise MapError(f"cannot read field file {p}: {exc}") from None
     if len(text) > _MAX_FILE_CHARS:
         raise MapError(f"field file {p} is {len(text)} characters long; a field file is a few hundred")
-    if p.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except (json.JSONDecodeError, RecursionError) as exc:
-            raise MapError(f"field file {p} is not valid JSON: {exc}") from None
-    else:
-        try:
-            import tomllib
-        except ImportError:  # pragma: no cover - Python 3.10
-            import tomli as tomllib
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise MapError(f"field file {p} is not valid TOML: {exc}") from None
+    data = parse_table(text, json_format=p.suffix.lower() == ".json", what=f"field file {p}", error=MapError)
     return field_from_mapping(data, name=p.stem, where=f"field file {p}")
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -14,6 +13,7 @@ from mapmatch.cache import MapCache
 from mapmatch.geometry import Camera, load_camera
 from mapmatch.features import Downsampled
 from mapmatch.errors import MapmatchError, PluginError
+from mapmatch.io.tables import parse_table
 from mapmatch.params import describe, fields_of
 from mapmatch.heading import HoughHeading
 from mapmatch.levelling import LineLevelling
@@ -229,17 +229,7 @@ def extractor_file(spec: Any) -> dict[str, Any]:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError, ValueError) as exc:
             raise MapmatchError(f"cannot read extractor options {str(spec)!r}: {exc}") from None
-        try:
-            if path.suffix.lower() == ".json":
-                data = json.loads(text)
-            else:
-                try:
-                    import tomllib
-                except ImportError:  # pragma: no cover - Python 3.10
-                    import tomli as tomllib
-                data = tomllib.loads(text)
-        except ValueError as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
-            raise MapmatchError(f"extractor options {path} cannot be parsed: {exc}") from None
+        data = parse_table(text, json_format=path.suffix.lower() == ".json", what=f"extractor options {path}")
         if not isinstance(data, dict):
             raise MapmatchError(f"extractor options {path} must hold a table of options")
     return {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()}

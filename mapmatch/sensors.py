@@ -7,7 +7,8 @@ from typing import Any
 
 from .errors import MapmatchError
 
-__all__ = ["attitude_reading", "compass_reading", "odometry_reading", "timestamp_reading", "head_reading"]
+__all__ = ["attitude_reading", "compass_reading", "odometry_reading", "timestamp_reading", "head_angles",
+           "head_reading"]
 
 
 def attitude_reading(attitude_deg: Any, sigma_deg: Any) -> tuple[float, float, float] | None:
@@ -94,6 +95,23 @@ def _reading(value: Any, problem: str) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def head_angles(value: Any, *, where: str = "head_deg") -> tuple[float, float]:
+    """``(pitch_deg, yaw_deg)`` of a head's joints as two finite floats within ±180°.
+
+    Raises
+    ------
+    MapmatchError
+        When ``value`` is not two finite numbers of degrees within ±180.
+    """
+    try:
+        pitch, yaw = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise MapmatchError(f"{where}: head angles must be (pitch_deg, yaw_deg), got {value!r}") from None
+    if not (math.isfinite(pitch) and math.isfinite(yaw) and abs(pitch) <= 180 and abs(yaw) <= 180):
+        raise MapmatchError(f"{where}: head angles must be two finite numbers of degrees within ±180, got {value!r}")
+    return pitch, yaw
+
+
 def head_reading(camera: Any, head_deg: Any) -> tuple[tuple[float, float], float]:
     """The camera's attitude and heading offset when the head's joints read ``head_deg``.
 
@@ -122,11 +140,6 @@ def head_reading(camera: Any, head_deg: Any) -> tuple[tuple[float, float], float
     MapmatchError
         When ``head_deg`` is not two finite numbers of degrees within ±180.
     """
-    try:
-        pitch, yaw = (float(v) for v in head_deg)
-    except (TypeError, ValueError):
-        raise MapmatchError(f"head_deg must be (pitch_deg, yaw_deg), got {head_deg!r}") from None
-    if not (math.isfinite(pitch) and math.isfinite(yaw) and abs(pitch) <= 180.0 and abs(yaw) <= 180.0):
-        raise MapmatchError(f"head_deg must be two finite numbers of degrees within ±180, got {head_deg!r}")
+    pitch, yaw = head_angles(head_deg)
     tilt, roll = camera.attitude_deg
     return (tilt + pitch, roll), yaw

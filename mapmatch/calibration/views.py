@@ -13,6 +13,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from ..errors import MapmatchError
+from ..sensors import head_angles
 
 __all__ = ["Landmark", "CalibrationView", "read_views", "read_landmarks", "head_angles"]
 
@@ -88,23 +89,6 @@ class CalibrationView:
             head_angles(self.head_deg, where=f"view {self.source}")
         if (self.pixels is None or len(self.pixels) == 0) and not self.landmarks:
             raise MapmatchError(f"view {self.source or '(unnamed)'} has neither feature pixels nor landmarks")
-
-
-def head_angles(value: Any, *, where: str = "head_deg") -> tuple[float, float]:
-    """``(pitch_deg, yaw_deg)`` of a head's joints as two finite floats within ±180°.
-
-    Raises
-    ------
-    MapmatchError
-        When ``value`` is not two finite numbers of degrees within ±180.
-    """
-    try:
-        pitch, yaw = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise MapmatchError(f"{where}: head angles must be (pitch_deg, yaw_deg), got {value!r}") from None
-    if not (math.isfinite(pitch) and math.isfinite(yaw) and abs(pitch) <= 180 and abs(yaw) <= 180):
-        raise MapmatchError(f"{where}: head angles must be two finite numbers of degrees within ±180, got {value!r}")
-    return pitch, yaw
 
 
 def _read_text(path: str | Path, what: str) -> str:

@@ -13,6 +13,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from ..errors import MapmatchError
+from ..io.tables import read_text
 from ..sensors import head_angles
 
 __all__ = ["Landmark", "CalibrationView", "read_views", "read_landmarks", "head_angles"]
@@ -92,16 +93,7 @@ class CalibrationView:
 
 
 def _read_text(path: str | Path, what: str) -> str:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MapmatchError(f"{what} file not found: {p}") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise MapmatchError(f"cannot read {what} file {p}: {exc}") from None
-    if len(text) > _MAX_FILE_CHARS:
-        raise MapmatchError(f"{what} file {p} is too large ({len(text)} characters)")
-    return text
+    return read_text(path, what=what, max_chars=_MAX_FILE_CHARS)
 
 
 def _rows(path: str | Path, what: str) -> list[dict[str, Any]]:

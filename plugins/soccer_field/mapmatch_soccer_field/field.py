@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from mapmatch.errors import MapError
-from mapmatch.io.tables import parse_table
+from mapmatch.io.tables import parse_table, read_text
 from mapmatch.params import describe, fields_of, param
 
 __all__ = ["FieldModel", "FIELDS", "field_model", "load_field", "field_from_mapping", "field_parameters"]
@@ -356,14 +356,7 @@ def load_field(path: str | PathLike[str]) -> FieldModel:
         When the file cannot be read or parsed, or its dimensions are not a valid field.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MapError(f"field file not found: {p}") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise MapError(f"cannot read field file {p}: {exc}") from None
-    if len(text) > _MAX_FILE_CHARS:
-        raise MapError(f"field file {p} is {len(text)} characters long; a field file is a few hundred")
+    text = read_text(p, what="field", max_chars=_MAX_FILE_CHARS, error=MapError)
     data = parse_table(text, json_format=p.suffix.lower() == ".json", what=f"field file {p}", error=MapError)
     return field_from_mapping(data, name=p.stem, where=f"field file {p}")
 

@@ -21,7 +21,7 @@ from ..contracts import (CacheableMapSource, Capabilities, FeatureExtractor, Fea
                          HeadingEstimator, Levelling, MapSource, MultiResolutionMapSource, Optimiser,
                          PerspectiveRectifier, TopView)
 from ..errors import MapmatchError, NoFeaturesError
-from ..fitness import Coverage, Fitness, Footprint, Penalised
+from ..fitness import AttitudePrior, Coverage, Fitness, Footprint, Penalised
 from ..geometry import Camera, finite_heading
 from ..grid import MapGrid
 from ..heading import GatedHeading
@@ -541,7 +541,13 @@ class Matcher:
             f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
             pose, n = np.array([best.x, best.y, best.heading_deg], float), f.n_points
         cal = self.calibration
-        cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa)
+        nuisance: list[tuple[int, float, float]] = []
+        if polish is not None and best.polished and cal.camera_sigma_scale > 0:
+            # the fit's own curvature over the camera's corrections, their prior entering as its σ
+            f = f.objective if isinstance(f, AttitudePrior) else f
+            k = cal.camera_sigma_scale
+            nuisance = [(3, 0.25, polish.sigma[0] * k), (4, 0.25, polish.sigma[1] * k), (5, 0.005, polish.sigma[2] * k)]
+        cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa, nuisance=nuisance)
         ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)

@@ -63,6 +63,10 @@ class Calibration:
         (the confidence model's answers are confident from 0.5).
     protection_k : float
         The protection radius of a confident answer in σ of its covariance's larger axis.
+    camera_sigma_scale : float
+        A polished answer's covariance marginalises the polish's camera corrections
+        (Δtilt, Δroll, height scale) with their priors' σ times this (``nuisance`` of
+        :func:`~mapmatch.uncertainty.peak_covariance`); 0 holds them at the polished values.
     """
 
     kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
@@ -75,6 +79,9 @@ class Calibration:
     protection_k: float = param(3.5, float, low=1, high=100,
                                 doc="the protection radius of a confident answer is this many σ of its position "
                                     "covariance's larger axis (fitted so that it holds in 99 % of answers)")
+    camera_sigma_scale: float = param(0.0, float, low=0, high=100,
+                                      doc="a polished answer's covariance marginalises its camera corrections with "
+                                          "their priors' σ times this (0: held at the polished values)")
 
     def __post_init__(self) -> None:
         validate(self)

@@ -4,13 +4,20 @@ The fitness near its peak behaves like a log-likelihood: its curvature (the Hess
 of ``f`` in x, y, heading, by central finite differences in one batched call) gives
 ``Σ = κ · (−H)⁻¹ / n``, with ``n`` the number of points and ``κ`` calibrated on a bench so
 that the 1-σ ellipse holds the truth in ≈ 68 % of frames.
+
+A camera known only to a few degrees or per cent (its tilt, roll, height) can be taken into
+the curvature as *nuisance* columns of the pose: the information of the fit over the pose and
+those columns, plus their prior's ``1/σ²``, is inverted and the pose's block kept, so a view
+whose distance trades against tilt reports that freedom instead of the curvature at one tilt.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
+
+from ..errors import MapmatchError
 
 __all__ = ["peak_covariance"]
 
@@ -27,6 +34,7 @@ def peak_covariance(
     steps: tuple[float, float, float] = (0.02, 0.02, 0.5),
     kappa: float = KAPPA,
     floor: tuple[float, float, float] = (0.005, 0.005, 0.1),
+    nuisance: Sequence[tuple[int, float, float]] = (),
 ) -> np.ndarray:
     """Covariance of ``(x, y, heading)`` from the curvature of ``f`` at ``pose``.
 
@@ -45,6 +53,11 @@ def peak_covariance(
         Calibration scale.
     floor : tuple of float, keyword-only
         Smallest standard deviations reported (m, m, deg): the map's own resolution.
+    nuisance : sequence of (int, float, float), keyword-only
+        Extra columns of ``pose`` marginalised out: ``(column, step, sigma)`` with the
+        finite-difference step and the 1-σ of the column's prior, in the column's own unit
+        (e.g. ``(3, 0.25, 1.5)`` for a tilt correction in degrees known to 1.5°). Empty (the
+        default): the curvature in x, y, heading alone, the other columns held.
 
     Returns
     -------
@@ -52,43 +65,55 @@ def peak_covariance(
         Symmetric positive definite.
     """
     pose = np.asarray(pose, float)
-    h = np.asarray(steps, float)
-    X, pairs = _stencil(pose, h)
+    cols = [0, 1, 2] + [int(c) for c, _, _ in nuisance]
+    if len(set(cols)) != len(cols) or max(cols) >= len(pose):
+        raise MapmatchError(f"nuisance columns must be distinct columns of the pose after the first three, got {cols[3:]}")
+    h = np.array([*steps, *(float(st) for _, st, _ in nuisance)], float)
+    X, pairs = _stencil(pose, h, cols)
     v = np.asarray(f(X), float)
     H = _hessian(v, pairs, h)
     neg = -0.5 * (H + H.T)
     w, V = np.linalg.eigh(neg)
     # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
     w = np.maximum(w, 1e-3)
-    cov = (V / w) @ V.T * kappa / max(n_points, 1)
-    cov += np.diag(np.asarray(floor, float) ** 2)
+    scale = kappa / max(n_points, 1)
+    if nuisance:
+        # information of the fit (1/scale · −H) plus the nuisance priors', inverted whole
+        info = (V * w) @ V.T / scale
+        info[3:, 3:] += np.diag([1.0 / float(sg) ** 2 for _, _, sg in nuisance])
+        cov = np.linalg.inv(info)[:3, :3]
+    else:
+        cov = (V / w) @ V.T * scale
+    cov = cov + np.diag(np.asarray(floor, float) ** 2)
     return 0.5 * (cov + cov.T)
 
 
-def _stencil(pose: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+def _stencil(pose: np.ndarray, h: np.ndarray, cols: list[int]) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
     """Centre, ±h_i, and the four corners of every (i, j) pair, as one batch of candidates."""
     rows = [pose.copy()]
     pairs: list[tuple[int, int, int]] = []
-    for i in range(3):
+    d = len(cols)
+    for i in range(d):
         for s in (1, -1):
             p = pose.copy()
-            p[i] += s * h[i]
+            p[cols[i]] += s * h[i]
             rows.append(p)
-    for i in range(3):
-        for j in range(i + 1, 3):
+    for i in range(d):
+        for j in range(i + 1, d):
             start = len(rows)
             for si, sj in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
                 p = pose.copy()
-                p[i] += si * h[i]
-                p[j] += sj * h[j]
+                p[cols[i]] += si * h[i]
+                p[cols[j]] += sj * h[j]
                 rows.append(p)
             pairs.append((i, j, start))
     return np.array(rows), pairs
 
 
 def _hessian(v: np.ndarray, pairs: list[tuple[int, int, int]], h: np.ndarray) -> np.ndarray:
-    H = np.zeros((3, 3))
-    for i in range(3):
+    d = len(h)
+    H = np.zeros((d, d))
+    for i in range(d):
         H[i, i] = (v[1 + 2 * i] - 2 * v[0] + v[2 + 2 * i]) / h[i] ** 2
     for i, j, k in pairs:
         H[i, j] = H[j, i] = (v[k] - v[k + 1] - v[k + 2] + v[k + 3]) / (4 * h[i] * h[j])

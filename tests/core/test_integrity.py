@@ -127,3 +127,37 @@ def test_within_probability_is_the_circular_gaussian_bound():
     assert within_probability(None, 1.0) == 0.0
     assert within_probability(np.full((2, 2), np.nan), 1.0) == 0.0
     assert within_probability(np.diag([25.0, 1e-6]), 0.3) < 0.01  # metres along a line: nowhere near
+
+
+def _quadratic(A: np.ndarray, centre: np.ndarray):
+    """A concave quadratic score over the first len(A) pose columns, peak at ``centre``."""
+    def f(X: np.ndarray) -> np.ndarray:
+        d = X[:, : len(A)] - centre[: len(A)]
+        return -0.5 * np.einsum("ni,ij,nj->n", d, A, d)
+    return f
+
+
+def test_peak_covariance_marginalises_a_nuisance_column_in_closed_form():
+    from mapmatch.uncertainty import peak_covariance
+    # x and tilt trade: the score along x is steep at a fixed tilt, shallow once tilt may follow
+    A = np.array([[4.0, 0.0, 0.0, 3.0], [0.0, 2.0, 0.0, 0.0], [0.0, 0.0, 0.5, 0.0], [3.0, 0.0, 0.0, 2.5]])
+    pose = np.array([1.0, -2.0, 30.0, 0.4, 0.0, 1.0])
+    f, n, kappa, sigma = _quadratic(A, pose), 50, 0.8, 1.5
+    held = peak_covariance(f, pose, n_points=n, kappa=kappa, floor=(0.0, 0.0, 0.0))
+    np.testing.assert_allclose(held, np.linalg.inv(A[:3, :3]) * kappa / n, rtol=1e-6)
+    free = peak_covariance(f, pose, n_points=n, kappa=kappa, floor=(0.0, 0.0, 0.0), nuisance=[(3, 0.1, sigma)])
+    info = A * n / kappa
+    info[3, 3] += 1.0 / sigma**2
+    np.testing.assert_allclose(free, np.linalg.inv(info)[:3, :3], rtol=1e-6)
+    # x keeps a tenth of its information (3² of 4 · 2.5) plus the prior's: its variance
+    # grows 9.75-fold; y and the heading keep theirs
+    assert free[0, 0] / held[0, 0] == pytest.approx(9.751, rel=1e-3)
+    np.testing.assert_allclose(np.diag(free)[1:], np.diag(held)[1:], rtol=1e-9)
+
+
+def test_peak_covariance_refuses_a_nuisance_column_of_the_pose_itself():
+    from mapmatch.errors import MapmatchError
+    from mapmatch.uncertainty import peak_covariance
+    f = _quadratic(np.eye(3), np.zeros(3))
+    with pytest.raises(MapmatchError, match="nuisance columns"):
+        peak_covariance(f, np.zeros(6), n_points=10, nuisance=[(2, 0.1, 1.0)])

@@ -24,6 +24,10 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # soccer_field --integrity` (150 frames per group, seeds 0 and 1: ordinary frames, camera
 # tilt and height off, the wrong field, something else, off the field). Out of sample
 # (judged on seed 3) answers of confidence 0.6–1 are right as often as it says or more.
+# The covariance holds the camera at the polished attitude (``camera_sigma_scale`` 0): marginalising
+# the attitude (scale 1) cut the single-frame error / σ at the 99th percentile from 8.3 to 5.1 (seed
+# 0), but the tracked fixes' wider covariance let a rival place 4.5 m off take over one match's
+# track (seed 13), so the tracker's fusion keeps the covariance it was fitted with.
 CALIBRATION = Calibration(
     kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),

@@ -80,3 +80,23 @@ def test_aerial_result_carries_uncertainty():
     C = r.covariance
     assert C.shape == (3, 3) and np.all(np.linalg.eigvalsh(C) > 0)
     assert np.sqrt(C[0, 0]) < 30  # metres: a few cells, not the map
+
+
+def test_a_camera_known_to_its_sigma_widens_the_polished_covariance():
+    from dataclasses import replace
+
+    from mapmatch import Locator
+    from mapmatch_soccer_field.plugin import sample
+
+    s = sample(rng=0)
+    loc = Locator("soccer_field")
+    held = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    m = loc.matcher
+    loc.matcher = replace(m, calibration=replace(m.calibration, camera_sigma_scale=1.0))
+    free = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    assert (free.x, free.y, free.heading_deg) == (held.x, held.y, held.heading_deg)  # the answer is the same
+    # the marginal over the camera's corrections holds the fixed-camera covariance (Schur complement)
+    d = np.asarray(free.covariance)[:2, :2] - np.asarray(held.covariance)[:2, :2]
+    assert np.linalg.eigvalsh(d).min() > -1e-6
+    # on this view a degree of tilt moves the far lines: the position's σ grows severalfold
+    assert np.sqrt(np.trace(np.asarray(free.covariance)[:2, :2])) > 2.5 * np.sqrt(np.trace(np.asarray(held.covariance)[:2, :2]))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import math
 import time
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -30,7 +31,7 @@ from ..polish import padding_cells, tilt_sensitivity_m_per_deg
 from ..result import Hypothesis, LocateResult
 from ..search import OptimiseResult, ParticleSwarm, clip_box, heading_lattice, separated_peaks
 from ..sensors import attitude_reading as attitude_reading_checked
-from ..uncertainty import Calibration, Uncertainty, peak_covariance
+from ..uncertainty import Calibration, Uncertainty, peak_covariance, protection_radius
 from .assemble import assemble_result, confidence_of_hypotheses, second_of
 from .compassless import candidate_headings, with_twins
 from .observation import Look, Observation, Trace, checked_attitude, tilted
@@ -198,9 +199,56 @@ class Matcher:
             except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                 pass
         result, trace = self._finish(passes, obs)
+        result = self._camera_checked(result, obs)
         if heading_deg is None:
             result = with_twins(result, self.symmetries)
         return result, trace
+
+    def _camera_checked(self, result: LocateResult, obs: Observation) -> LocateResult:
+        """A confident answer polished again with the loose camera priors of
+        ``camera_check_sigma``: a camera that is not what camera.json says (tilted or
+        mounted otherwise) fits the view clearly better with other angles or another
+        height, and the told camera's answer then lies where that error put it. Such an
+        answer keeps its pose and loses its confidence (``camera_check_cap``); what the
+        check found is in ``extra["camera_check"]``. Frames with an attitude reading are
+        not checked (their priors are the reading's)."""
+        s = self.settings
+        if (s.camera_check_sigma is None or not result.confident or obs.reading is not None
+                or not s.refine or result.attitude is None):
+            return result
+        a = result.attitude
+        try:
+            p = self._camera_check_view.polish(None, pose=(result.x, result.y, result.heading_deg),
+                                               attitude=(a.tilt_deg, a.roll_deg), observed=obs)
+        except MapmatchError:
+            return result
+        gain = float(p.score) - float(result.score)
+        pa = p.attitude if p.attitude is not None else a
+        check = {"gain": gain, "shift_m": float(math.hypot(p.x - result.x, p.y - result.y)),
+                 "tilt_deg": float(pa.tilt_deg), "roll_deg": float(pa.roll_deg),
+                 "height_scale": float(pa.height_scale)}
+        extra = {**result.extra, "camera_check": check}
+        if gain <= s.camera_check_gain:
+            return replace(result, extra=extra)
+        cal = self.calibration
+        conf = min(float(result.confidence), s.camera_check_cap)
+        confident = bool(conf >= (cal.confident_at if cal.use_integrity else 0.5))
+        radius = protection_radius(result.covariance, confident=confident, k=cal.protection_k,
+                                   unbounded_m=self._diagonal)
+        return replace(result, confidence=conf, confident=confident, protection_radius_m=radius, extra=extra)
+
+    @cached_property
+    def _camera_check_view(self) -> "Matcher":
+        """A copy whose polish frees the camera as ``camera_check_sigma`` says."""
+        s = self.settings
+        st, sr, sh = s.camera_check_sigma  # type: ignore[misc]
+        view = copy.copy(self)
+        view.settings = replace(s, attitude_sigma=(st, sr, sh), refine_tilt_deg=min(30.0, 2 * st),
+                                refine_roll_deg=min(30.0, 2 * sr), refine_scale=min(0.9, 4 * sh / 3),
+                                refine_position_m=max(s.refine_position_m, 1.0), camera_check_sigma=None)
+        view.refiner = Refiner(self.camera, self.grid, self.fine_grid, view.settings)
+        view.__dict__.pop("_camera_check_view", None)
+        return view
 
     @cached_property
     def symmetries(self) -> tuple[Any, ...]:

@@ -111,6 +111,16 @@ class MatchSettings:
                                                            "height scale")
     attitude_weight: float = param(0.0, float, low=0,
                                    doc="weight of the attitude prior that ranks polished poses (0: eq. 11 alone)")
+    camera_check_sigma: tuple[float, float, float] | None = param(
+        None, tuple, length=3, low=0, low_open=True, nullable=True,
+        doc="1-σ priors (Δtilt °, Δroll °, height scale) of the camera check: a confident answer is polished "
+            "again with them (ranges ±2σ, the height's ±4σ/3) and loses its confidence when that fits "
+            "camera_check_gain better (None: no check)")
+    camera_check_gain: float = param(0.02, float, low=0, low_open=True, high=1,
+                                     doc="score gain (eq. 11 units) of the camera check's polish that says the "
+                                         "camera is not what camera.json says")
+    camera_check_cap: float = param(0.5, float, low=0, high=1,
+                                    doc="the confidence of an answer that fails the camera check is at most this")
 
     def __post_init__(self) -> None:
         validate(self)

@@ -58,7 +58,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01,
                      "retry_below": 0.9, "retry_attitude_deg": (1.5, 0.0), "retry_swarm": (25, 12),
-                     "attitude_weight": 0.05},
+                     "attitude_weight": 0.05, "camera_check_sigma": (6.0, 3.0, 0.3)},
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5,
                                 "init": "latin"}},
     },

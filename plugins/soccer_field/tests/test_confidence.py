@@ -100,3 +100,40 @@ def test_a_camera_known_to_its_sigma_widens_the_polished_covariance():
     assert np.linalg.eigvalsh(d).min() > -1e-6
     # on this view a degree of tilt moves the far lines: the position's σ grows severalfold
     assert np.sqrt(np.trace(np.asarray(free.covariance)[:2, :2])) > 2.5 * np.sqrt(np.trace(np.asarray(held.covariance)[:2, :2]))
+
+
+_CHECK_POSES = [(2.5, 0.5, 10.0), (-2.0, -1.0, 170.0), (3.0, -1.5, 30.0), (-3.2, 1.2, -150.0)]
+
+
+@pytest.mark.parametrize("height_m", [0.6, 0.45, 0.75])
+def test_the_camera_check_finds_a_camera_mounted_otherwise_and_withdraws_confidence(height_m):
+    import math
+
+    from mapmatch import Locator
+    from mapmatch_soccer_field.field import field_model
+    from mapmatch_soccer_field.plugin import default_camera
+    from mapmatch_soccer_field.sim.scene import Scene, render_frame
+
+    told = default_camera()  # 0.6 m high: what the locator is told
+    actual = told.with_(height_m=height_m)
+    loc = Locator("soccer_field")
+    flagged = 0
+    for x, y, h in _CHECK_POSES:
+        img = render_frame(field_model("spl"), actual, x=x, y=y, heading_deg=h, scene=Scene(noise_sigma=2.0, robots=0),
+                           rng=7)
+        r = loc.locate(img, heading_deg=h + 5.0, rng=0)
+        check = r.extra.get("camera_check")
+        if height_m == told.height_m:
+            # the told camera: the freed polish gains nothing and keeps the height
+            assert r.confident and math.hypot(r.x - x, r.y - y) < 0.05
+            assert check["gain"] < 0.01 and abs(check["height_scale"] - 1.0) < 0.03
+        else:
+            # mounted 25 % lower or higher: never confident; an answer confident from its fit
+            # alone is checked, and the check measures the height
+            assert not r.confident
+            if check is not None:
+                flagged += 1
+                assert r.confidence <= 0.5 and check["gain"] > 0.02
+                # (a view of far lines trades some of the height for tilt)
+                assert check["height_scale"] == pytest.approx(height_m / told.height_m, abs=0.1)
+    assert height_m == told.height_m or flagged >= 3

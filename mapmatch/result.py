@@ -131,7 +131,9 @@ class LocateResult:
         the twins; ``confidence`` and ``confident`` judge the answer up to that symmetry,
         against rivals elsewhere); None: not ambiguous.
     extra : dict
-        Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps).
+        Plugin-specific values (e.g. ``lat``/``lon`` for aerial maps); the core matcher's
+        answers carry ``view_extent_m``, the ground its view's features span (metres,
+        :func:`~mapmatch.features.view_extent_m`), which a tracker's ``sure_extent_m`` reads.
     """
 
     x: float

@@ -21,6 +21,7 @@ from ..contracts import (CacheableMapSource, Capabilities, FeatureExtractor, Fea
                          HeadingEstimator, Levelling, MapSource, MultiResolutionMapSource, Optimiser,
                          PerspectiveRectifier, TopView)
 from ..errors import MapmatchError, NoFeaturesError
+from ..features import view_extent_m
 from ..fitness import Coverage, Fitness, Footprint, Penalised
 from ..geometry import Camera, finite_heading
 from ..grid import MapGrid
@@ -564,6 +565,7 @@ class Matcher:
         timings["total"] = sum(timings.values())
         return assemble_result(hyps[0], evaluations=evals, source=source, n_points=n_points,
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
+                               extra={"view_extent_m": view_extent_m(obs.top)},
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,

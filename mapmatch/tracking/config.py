@@ -126,6 +126,12 @@ class Recheck:
                                                  "better still becomes a rival (None: off)")
     doubt_below: float = param(0.8, float, "fraction", low=0, high=1,
                                doc="a relocalisation less confident than this counts as an unsure guess")
+    sure_extent_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                        doc="a global answer whose view's features span less than this (the "
+                                            "matcher's extra['view_extent_m']) is unsure whatever its confidence: "
+                                            "a view of a few decimetres of paint fits every repeat of its corner "
+                                            "or line on the map, and neither starts a confident track nor "
+                                            "confirms one (None: its confidence alone)")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from .config import AttitudeSensor, LocalSearch, LostGate, MotionModel, Recheck,
 from .hypotheses import TrackHypothesis, agrees
 
 __all__ = ["MotionLimits", "InnovationGate", "RelocalisationDoubt", "RecheckSchedule", "FallSearch", "GapClock", "CompassMonitor",
-           "AttitudeMemory", "fix_attitude", "held_rival"]
+           "AttitudeMemory", "fix_attitude", "held_rival", "global_sure"]
 
 # a larger offset is a miscalibrated camera.json, not a sensor's drift
 _MAX_BIAS_DEG = 3.0
@@ -30,6 +30,20 @@ def fix_attitude(res: LocateResult) -> tuple[float, float] | None:
     if a is None or not (math.isfinite(a.tilt_deg) and math.isfinite(a.roll_deg)):
         return None
     return float(a.tilt_deg), float(a.roll_deg)
+
+
+def global_sure(res: LocateResult, config: Recheck) -> bool | None:
+    """Whether a global search's answer is sure enough to flag a track confident: None when
+    the matcher gives no flag; False when it is not confident, or when its view's features
+    span less than ``sure_extent_m`` (``extra["view_extent_m"]``, metres): a few decimetres
+    of paint fit every repeat of their corner or line on the map, whatever the fit says."""
+    if res.confident is None:
+        return None
+    if not bool(res.confident):
+        return False
+    least = config.sure_extent_m
+    extent = res.extra.get("view_extent_m") if least is not None else None
+    return not (extent is not None and math.isfinite(float(extent)) and float(extent) < least)
 
 
 @dataclass(frozen=True)
@@ -100,12 +114,18 @@ class RelocalisationDoubt:
 
     ``unconfirmed`` counts down the results flagged not confident after a global search
     moved the track (or a rival overtook it); ``doubtful`` marks a track (re)started by a
-    global search that was itself unsure, until a confident recheck lands near it.
+    global search that was itself unsure, until a confident recheck lands near it;
+    ``unverified`` (with ``sure_extent_m``) marks one (re)started by a global search that was
+    not sure (:func:`global_sure`: unsure, or from a view too small to tell the map's repeats
+    apart), until a sure recheck lands near it. Only ``doubtful`` changes how the track is searched;
+    an ``unverified`` track is only never flagged confident: tracking around a guess repeats
+    the guess, and another look at the same few decimetres of paint confirms nothing.
     """
 
     config: Recheck
     unconfirmed: int = 0
     doubtful: bool = False
+    unverified: bool = False
 
     def a_guess(self, res: LocateResult) -> bool:
         """Whether a global search's answer is only a guess: flagged not confident, or less
@@ -128,8 +148,11 @@ class RelocalisationDoubt:
         # a (re)start from a global search that was itself unsure stays unsure until a
         # recheck's confident global search agrees: tracking an ambiguous view only
         # repeats its guess
-        if mode == "global" and (not predicted or all(far)) and self.config.recheck_every:
-            self.doubtful = self.a_guess(res)
+        if mode == "global" and (not predicted or all(far)):
+            if self.config.recheck_every:
+                self.doubtful = self.a_guess(res)
+            # (without rechecks nothing confirms it: it stays unverified)
+            self.unverified = self.config.sure_extent_m is not None and global_sure(res, self.config) is False
         if not predicted:
             return
         # a global search that moved the track, or a rival that overtook the reported track

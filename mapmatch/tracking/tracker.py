@@ -39,7 +39,7 @@ from . import kalman
 from .config import TrackerConfig
 from .hypotheses import TrackHypothesis, contested, disambiguated, merged, public, ranked, twinned
 from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, MotionLimits,
-                       RecheckSchedule, RelocalisationDoubt, fix_attitude, held_rival)
+                       RecheckSchedule, RelocalisationDoubt, fix_attitude, global_sure, held_rival)
 from .result import TrackResult
 from .start import start_region
 from .symmetry import Symmetry, map_symmetries
@@ -308,6 +308,10 @@ class Tracker:
             self._anchored = True
         self._was_confident = bool(confident)
         self._streak = self._streak + 1 if mode == "track" else 0
+        if confident and (self._doubt.unverified or (mode == "global" and global_sure(res, c.recheck) is False)):
+            # the track's own state keeps the matcher's trust (above); what is reported does
+            # not claim a place that nothing sure has confirmed (sure_extent_m)
+            confident = False
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
@@ -465,6 +469,8 @@ class Tracker:
             return res, "global", "recheck", evals + g.evaluations
         if doubt.doubtful and bool(g.confident) and near_reported:
             doubt.doubtful = False
+        if doubt.unverified and global_sure(g, c.recheck) and near_reported:
+            doubt.unverified = False  # a sure view of the place confirms the track
         if far and self._schedule.sure(g, tracked, doubt.doubtful) and g.score > tracked.score + c.recheck.switch_margin:
             # a rival: it has to keep fitting better over the next frames to be reported
             rival = TrackHypothesis(np.array([g.x, g.y, g.heading_deg]), g.score, rival=True, attitude=fix_attitude(g))

@@ -85,3 +85,22 @@ def test_tiny_profile_bench_without_a_compass(tmp_path):
     targets = {t["target"] for t in rep["targets_real_robots"]}
     assert any("symmetry" in t for t in targets)
     assert "no compass" in (out / "report.md").read_text().splitlines()[0]
+
+
+def test_a_bottom_cameras_view_spans_too_little_ground_to_be_sure_a_head_cameras_enough():
+    """``view_extent_m`` (the matcher's ``extra``): the NAO bottom camera's view of a line
+    spans 0.95 m, below the soccer tracker's ``sure_extent_m`` (1.5 m); the default camera's
+    view from the same pose 4.7 m."""
+    from mapmatch import Locator
+    from mapmatch.tracking import TrackerConfig
+    from mapmatch_soccer_field.tuning import TRACKER
+
+    assert TRACKER["sure_extent_m"] == 1.5 and TrackerConfig().recheck.sure_extent_m is None
+    pose = dict(x=2.0, y=1.5, heading_deg=0.0)
+    spans = {}
+    for name in ("nao-v6-bottom", "default"):
+        cam = PROFILES[name].nominal()
+        img = render_frame(SPL, cam, **pose, scene=Scene(**PLAIN), rng=0)
+        r = Locator("soccer_field", camera=cam).locate(img, heading_deg=0.0, rng=0)
+        spans[name] = r.extra["view_extent_m"]
+    assert 0.5 < spans["nao-v6-bottom"] < 1.3 < 2.5 < spans["default"]

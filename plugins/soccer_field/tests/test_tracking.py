@@ -934,3 +934,46 @@ def test_fix_noise_scale_weighs_the_fixes_in_the_update(loc, walk):
     assert max(math.hypot(r.x - r.predicted.x, r.y - r.predicted.y) for r in heard[1:]) > 0.01
     with pytest.raises(MapmatchError, match="fix_noise_scale"):
         Tracker(loc, fix_noise_scale=0.0)
+
+
+class _ExtentMatcher(_FlaggedMatcher):
+    """The flagged matcher whose global answers also say how much ground their view spans:
+    ``(place, score, confident, view_extent_m)``."""
+
+    def locate(self, image, *, heading_deg, rng=None):
+        name, score, confident, extent = self.global_answers.pop(0)
+        x, y = self.PLACES[name]
+        return LocateResult(x, y, 0.0, score, 1000, confident=confident, extra={"view_extent_m": extent})
+
+
+@pytest.mark.parametrize("recheck_extent, sure_extent, flags", [
+    (0.8, 1.5, [False] * 8),               # another look at the same 0.8 m of paint confirms nothing
+    (4.0, 1.5, [False] * 4 + [True] * 4),  # a sure recheck (a view of 4 m) near the track confirms it
+    (0.8, None, [True] * 8),               # without sure_extent_m the matcher's flag is taken as it is
+])
+def test_a_start_from_a_view_too_small_to_be_sure_stays_unconfident(recheck_extent, sure_extent, flags):
+    """The start's global answer is flagged confident but its view spans 0.8 m (a bottom
+    camera's); the recheck of frame 4 answers the same place."""
+    m = _ExtentMatcher([("A", 0.95, True, 0.8), ("A", 0.95, True, recheck_extent)], [{"A": 0.9, "B": 0.6}] * 8)
+    tr, out = _standing(m, 8, recheck_every=4, sure_extent_m=sure_extent)
+    assert [r.x for r in out] == [0.0] * 8
+    assert [r.confident for r in out] == flags
+
+
+@pytest.mark.parametrize("extent, sure_extent, flags", [
+    (0.8, 1.5, [False] * 5),                  # re-anchored on 0.8 m of paint: never confident again
+    (4.0, 1.5, [False] * 3 + [True] * 2),     # on a view of 4 m: confident once confirm_frames passed
+    (0.8, None, [False] * 3 + [True] * 2),    # the option off: as before
+])
+def test_a_track_reanchored_on_an_unsure_global_answer_stays_unconfident(extent, sure_extent, flags):
+    """Frames 0–2 track A (a sure start, a view of 4 m); from frame 3 on A fits 0.3 and B,
+    3 m away, 0.9: the track is lost and the global search answers B, flagged confident."""
+    scores = [{"A": 0.9, "B": 0.6}] * 3 + [{"A": 0.3, "B": 0.9}] * 5
+    m = _ExtentMatcher([("A", 0.95, True, 4.0), ("B", 0.9, True, extent)], scores)
+    tr, out = _standing(m, 8, recheck_every=None, sure_extent_m=sure_extent)
+    assert [r.confident for r in out[:3]] == [True] * 3
+    assert (out[3].mode, out[3].reason) == ("global", "score")
+    assert [r.x for r in out[3:]] == [3.0] * 5  # the tracker follows B either way: only the flag differs
+    assert [r.confident for r in out[3:]] == flags
+    with pytest.raises(MapmatchError, match="sure_extent_m"):
+        Tracker(types.SimpleNamespace(matcher=m), sure_extent_m=0.0)

@@ -169,6 +169,12 @@ class LineExtractor:
     halo_min_blocks: int = param(1, int, "blocks", low=1, high=10_000,
                                  doc="with halo_blocks: only rejected regions of at least this many blocks (a robot, "
                                      "not the crossing of two lines) grow the halo")
+    edge_cut_blocks: int = param(0, int, "blocks", low=0, high=50,
+                                 doc="with runs: also drop the white blocks within this many blocks of an object the "
+                                     "image's edge cuts (a region of at least halo_min_blocks blocks inside the field "
+                                     "that are neither carpet nor paint, or white and rejected: a robot's foot or leg, "
+                                     "a ball, a post): the run test takes the edge for carpet, so the rims and side "
+                                     "faces of such an object pass for paint (0: off)")
     upright: str = param("carpet_ends", str, choices=("carpet_ends", "line_ends"),
                          doc="with runs: what may end the vertical run of an upright line (one along the view): "
                              "carpet only, or also the lines across the view it meets and the field's boundary "
@@ -265,7 +271,7 @@ class LineExtractor:
             white = cv2.bitwise_and(white, field_mask)
         if self.runs is not None:
             white = self._between_green(green, white, self.runs, self.halo_blocks, self.upright, field_mask,
-                                        self.halo_min_blocks)
+                                        self.halo_min_blocks, edge_cut=self.edge_cut_blocks)
         if self.open_px > 1:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
         if self.min_extent_px > 1:
@@ -357,7 +363,7 @@ class LineExtractor:
     @staticmethod
     def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0,
                        upright: str = "carpet_ends", field_mask: np.ndarray | None = None,
-                       halo_min: int = 1) -> np.ndarray:
+                       halo_min: int = 1, *, edge_cut: int = 0) -> np.ndarray:
         """``white`` without the pixels that are not on a short white run between green.
 
         Tested on ``k × k`` blocks (``k = runs.step``): a block is white (green) when any of
@@ -370,7 +376,9 @@ class LineExtractor:
         passed) or at the field's boundary (outside ``field_mask``): a touch line seen along
         its length meets the far line, behind which the room's white begins. Blocks within
         ``halo`` blocks of a rejected white region of at least ``halo_min`` blocks are
-        dropped too.
+        dropped too, and with ``edge_cut`` > 0 the blocks within ``edge_cut`` blocks of an object
+        the image's edge cuts (:func:`_cut_by_edge`): beyond the edge it goes on unseen, and the
+        run test, which takes the edge for carpet, passes the rims and side faces of its feet.
         """
         H, W = green.shape
         k, r0 = runs.step, runs.row0
@@ -390,6 +398,9 @@ class LineExtractor:
         # image) a short horizontal run whose long vertical run still ends in carpet, where
         # a robot's leg, as upright and as thin, ends at a grey knee or foot
         ok = across | (w & short_h & ends_h & ends_v)
+        if edge_cut > 0:
+            inside = None if field_mask is None else _pool(field_mask[r0:], k)
+            ok &= ~_cut_by_edge(w, w & ~ok, inside, runs, halo_min, edge_cut, top_is_edge=r0 == 0)
         if halo > 0:
             rejected = (w & ~ok).astype(np.uint8)
             if halo_min == 2:  # a lone block has no rejected neighbour (one pass, no labelling)
@@ -437,6 +448,58 @@ class LineExtractor:
         hull = cv2.convexHull(full.astype(np.int32)).reshape(-1, 2)
         cv2.fillConvexPoly(mask, hull, 255)
         return cv2.bitwise_or(mask, green), _top_edge(hull, green.shape[0])
+
+
+def _cut_by_edge(white: np.ndarray, rejected: np.ndarray, inside: np.ndarray | None, runs: RunLimits, least: int,
+                 grow: int, *, top_is_edge: bool) -> np.ndarray:
+    """The blocks next to an object that the image's edge cuts, as a block mask.
+
+    An object is an 8-connected region of white blocks the run test rejected, of at least
+    ``least`` blocks, wider and taller than a line's runs at its lowest row (a robot's legs and
+    feet, a post; not where two lines cross); it counts when it meets the image's edge or the
+    field mask's (a robot in front of the carpet's far edge, or whose legs the column boundary
+    left outside).
+
+    Parameters
+    ----------
+    white, rejected : ndarray of bool, shape (rows, cols)
+        The pooled white blocks and those of them the run test rejected.
+    inside : ndarray of bool, shape (rows, cols), or None
+        The pooled field mask (None: everything is inside).
+    runs : RunLimits
+        The run limits of the blocks' rows.
+    least : int
+        Smallest object (blocks) that counts.
+    grow : int
+        Blocks around such an object that are returned with it.
+    top_is_edge : bool
+        Whether the blocks' first row is the image's top row (not a range cut).
+
+    Returns
+    -------
+    ndarray of bool, shape (rows, cols)
+    """
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(rejected.view(np.uint8), connectivity=8)
+    if n <= 1:
+        return np.zeros_like(white)
+    rim = [labels[:, 0], labels[:, -1], labels[-1]] + ([labels[0]] if top_is_edge else [])
+    cut = np.zeros(n, bool)
+    cut[np.concatenate(rim)] = True
+    if inside is not None and not inside.all():
+        beyond = cv2.dilate((~inside).view(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        cut[labels[beyond]] = True
+    # larger than a line's run both ways at its lowest row: a robot, not a piece of paint that
+    # failed the test (where two lines cross, where a far line thins into the carpet's edge)
+    low = np.clip(stats[:, cv2.CC_STAT_TOP] + stats[:, cv2.CC_STAT_HEIGHT] - 1, 0, len(runs.vertical) - 1)
+    cut &= ((stats[:, cv2.CC_STAT_AREA] >= least) & (stats[:, cv2.CC_STAT_WIDTH] > runs.horizontal[low])
+            & (stats[:, cv2.CC_STAT_HEIGHT] > runs.vertical[low]))
+    cut[0] = False
+    if not cut.any():
+        return np.zeros_like(white)
+    near = cut[labels].view(np.uint8)
+    if grow > 0:
+        near = cv2.dilate(near, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8))
+    return near > 0
 
 
 def describe_options() -> list[dict[str, Any]]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -384,3 +386,39 @@ def test_block_pooling_equals_a_dilation_read_every_kth_pixel(k):
             if density == 0.002 and mask.any():  # a lone set pixel still marks its block
                 r, c = np.argwhere(mask)[0]
                 assert got[r // k, c // k]
+
+
+def test_a_robot_cut_by_the_image_edge_does_not_pass_for_paint():
+    """A NAO bottom camera (0.41 m high, 40° down) on bare carpet, another robot's feet at the
+    image's top-left corner: the run test takes the edge for carpet, so the feet's rims pass
+    (180 pixels) unless the blocks near an object the edge cuts are dropped (6 left of them).
+    Paint pays a little: where a line the run test rejects (a diagonal one, across the
+    image's corner) meets another at the edge, 258 of 9217 line pixels go."""
+    from mapmatch_soccer_field import field_model
+    from mapmatch_soccer_field.plugin import PRESETS
+    from mapmatch_soccer_field.sim import Scene, render_frame
+    from mapmatch_soccer_field.sim.profiles import PROFILES
+
+    cam = PROFILES["nao-v6-bottom"].nominal()
+    opts = {k: v for k, v in PRESETS["default"]["extractor"].items() if k != "between_green"}
+    plain = LineExtractor.for_camera(cam, **opts)
+    assert plain.edge_cut_blocks == 0  # off in the preset: it costs the real walks and the top camera frames
+    cut = replace(plain, edge_cut_blocks=6)
+    spl, scene = field_model("spl"), Scene(robots=0, ball=False)
+
+    def pixels(ext, img):
+        try:
+            return int(ext.extract(img).mask.sum())
+        except NoFeaturesError:
+            return 0
+
+    pose = dict(x=-0.68, y=0.59, heading_deg=99.5)  # no paint within the camera's 1.25 m
+    bare = render_frame(spl, cam, **pose, scene=scene, rng=0, obstacles=[])
+    assert pixels(plain, bare) == 0
+    feet = render_frame(spl, cam, **pose, scene=scene, rng=0, obstacles=[(-1.167, 1.278, 149.1)])
+    assert pixels(plain, feet) > 150
+    assert pixels(cut, feet) <= 10
+    line = render_frame(spl, cam, x=2.0, y=1.5, heading_deg=0.0, scene=scene, rng=0, obstacles=[(-3.0, -2.0, 0.0)])
+    assert pixels(plain, line) > 5000 and pixels(cut, line) >= 0.95 * pixels(plain, line)
+    with pytest.raises(MapmatchError, match="edge_cut_blocks"):
+        LineExtractor.for_camera(cam, edge_cut_blocks=-1)

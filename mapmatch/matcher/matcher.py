@@ -29,7 +29,7 @@ from ..grid import MapGrid
 from ..heading import GatedHeading
 from ..imageio import check_image
 from ..polish import padding_cells, tilt_sensitivity_m_per_deg
-from ..result import Hypothesis, LocateResult
+from ..result import AttitudeCorrection, Hypothesis, LocateResult
 from ..search import OptimiseResult, ParticleSwarm, clip_box, heading_lattice, separated_peaks
 from ..sensors import attitude_reading as attitude_reading_checked
 from ..uncertainty import Calibration, Uncertainty, peak_covariance, protection_radius
@@ -218,25 +218,35 @@ class Matcher:
                 or not s.refine or result.attitude is None):
             return result
         a = result.attitude
-        try:
-            p = self._camera_check_view.polish(None, pose=(result.x, result.y, result.heading_deg),
-                                               attitude=(a.tilt_deg, a.roll_deg), observed=obs)
-        except MapmatchError:
+        t0 = time.perf_counter()
+        top = obs.top
+        if top.uv is None:
             return result
+        # only the freed polish's score and camera are wanted: no covariance, no evidence
+        start = Hypothesis(float(result.x), float(result.y), float(result.heading_deg), -np.inf, rank=-np.inf)
+        coverage = self._coverage(top, obs.features, obs.attitude)
+        hyps, _, _ = self._camera_check_view.refiner.refine_all(top, [start], coverage, None,
+                                                                (a.tilt_deg, a.roll_deg))
+        p = hyps[0]
+        # the check is part of the polish stage's time
+        ms = 1000.0 * (time.perf_counter() - t0)
+        timings = {**result.timings_ms, "refine": result.timings_ms.get("refine", 0.0) + ms,
+                   "total": result.timings_ms.get("total", 0.0) + ms}
         gain = float(p.score) - float(result.score)
-        pa = p.attitude if p.attitude is not None else a
+        pa = p.attitude if p.attitude is not None else AttitudeCorrection()
         check = {"gain": gain, "shift_m": float(math.hypot(p.x - result.x, p.y - result.y)),
                  "tilt_deg": float(pa.tilt_deg), "roll_deg": float(pa.roll_deg),
                  "height_scale": float(pa.height_scale)}
         extra = {**result.extra, "camera_check": check}
         if gain <= s.camera_check_gain:
-            return replace(result, extra=extra)
+            return replace(result, extra=extra, timings_ms=timings)
         cal = self.calibration
         conf = min(float(result.confidence), s.camera_check_cap)
         confident = bool(conf >= (cal.confident_at if cal.use_integrity else 0.5))
         radius = protection_radius(result.covariance, confident=confident, k=cal.protection_k,
                                    unbounded_m=self._diagonal)
-        return replace(result, confidence=conf, confident=confident, protection_radius_m=radius, extra=extra)
+        return replace(result, confidence=conf, confident=confident, protection_radius_m=radius, extra=extra,
+                       timings_ms=timings)
 
     @cached_property
     def _camera_check_view(self) -> "Matcher":
@@ -602,6 +612,8 @@ class Matcher:
                              camera=self.camera, features=features, mapped=self._mapped)
         if cal.use_integrity and integrity:
             found, conf, at = cal.integrity.found(ev), cal.integrity.confidence(ev), cal.confident_at
+            if cal.min_view_extent_m is not None and view_extent_m(top) < cal.min_view_extent_m:
+                conf = min(conf, cal.small_view_confidence)
         else:
             found, conf, at = True, self._confidence(hyps), 0.5  # the confidence model's own midpoint
         return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)

@@ -63,6 +63,13 @@ class Calibration:
         (the confidence model's answers are confident from 0.5).
     protection_k : float
         The protection radius of a confident answer in σ of its covariance's larger axis.
+    min_view_extent_m : float or None
+        An answer from a view whose feature points span less ground than this (the
+        larger side of their box in the camera's ground frame, metres) is at most
+        ``small_view_confidence`` confident: a corner or a line seen alone fits every
+        repeat of it on the map. None: no such cap.
+    small_view_confidence : float
+        That cap.
     camera_sigma_scale : float
         A polished answer's covariance marginalises the polish's camera corrections
         (Δtilt, Δroll, height scale) with their priors' σ times this (``nuisance`` of
@@ -79,6 +86,11 @@ class Calibration:
     protection_k: float = param(3.5, float, low=1, high=100,
                                 doc="the protection radius of a confident answer is this many σ of its position "
                                     "covariance's larger axis (fitted so that it holds in 99 % of answers)")
+    min_view_extent_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                            doc="an answer from a view spanning less ground than this is at most "
+                                                "small_view_confidence confident (None: no cap)")
+    small_view_confidence: float = param(0.5, float, low=0, high=1,
+                                         doc="the confidence cap of an answer from a view under min_view_extent_m")
     camera_sigma_scale: float = param(0.0, float, low=0, high=100,
                                       doc="a polished answer's covariance marginalises its camera corrections with "
                                           "their priors' σ times this (0: held at the polished values)")

@@ -24,12 +24,15 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # soccer_field --integrity` (150 frames per group, seeds 0 and 1: ordinary frames, camera
 # tilt and height off, the wrong field, something else, off the field). Out of sample
 # (judged on seed 3) answers of confidence 0.6–1 are right as often as it says or more.
+# A view whose paint spans under 1.5 m (a bottom camera's metre of carpet: 0.45–1.03 m on the
+# nao-v6-bottom profile, against 2.06 m and more for every answer of the default camera) is
+# never confident: 12 of its 17 confident answers in one match were wrong corners.
 # The covariance holds the camera at the polished attitude (``camera_sigma_scale`` 0): marginalising
 # the attitude (scale 1) cut the single-frame error / σ at the 99th percentile from 8.3 to 5.1 (seed
 # 0), but the tracked fixes' wider covariance let a rival place 4.5 m off take over one match's
 # track (seed 13), so the tracker's fusion keeps the covariance it was fitted with.
 CALIBRATION = Calibration(
-    kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8,
+    kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-10.42, w_score=0.554,
                              w_margin=12.07, w_explained=0.297, w_tight=0.406, w_recall=4.37, w_attitude=1.53))

@@ -137,3 +137,23 @@ def test_the_camera_check_finds_a_camera_mounted_otherwise_and_withdraws_confide
                 # (a view of far lines trades some of the height for tilt)
                 assert check["height_scale"] == pytest.approx(height_m / told.height_m, abs=0.1)
     assert height_m == told.height_m or flagged >= 3
+
+
+def test_a_view_spanning_too_little_ground_is_never_confident():
+    from dataclasses import replace
+
+    from mapmatch import Locator
+    from mapmatch_soccer_field.plugin import sample
+
+    s = sample(rng=0)
+    loc = Locator("soccer_field")
+    wide = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    span = wide.extra["view_extent_m"]
+    assert wide.confident and span > loc.matcher.calibration.min_view_extent_m
+    m = loc.matcher
+    # the same view judged by a calibration that wants more ground than it spans
+    loc.matcher = replace(m, calibration=replace(m.calibration, min_view_extent_m=span + 0.1))
+    small = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
+    assert (small.x, small.y) == (wide.x, wide.y)
+    assert not small.confident and small.confidence == pytest.approx(min(wide.confidence, 0.5))
+    assert small.protection_radius_m > 10 * wide.protection_radius_m  # unbounded: the map's diagonal

@@ -74,15 +74,17 @@ def peak_covariance(
     H = _hessian(v, pairs, h)
     neg = -0.5 * (H + H.T)
     w, V = np.linalg.eigh(neg)
-    # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
-    w = np.maximum(w, 1e-3)
     scale = kappa / max(n_points, 1)
     if nuisance:
-        # information of the fit (1/scale · −H) plus the nuisance priors', inverted whole
-        info = (V * w) @ V.T / scale
-        info[3:, 3:] += np.diag([1.0 / float(sg) ** 2 for _, _, sg in nuisance])
+        # information of the fit (1/scale · −H, no negative curvature) plus the nuisance
+        # priors', inverted whole; the pose's own columns keep the floor of a flat direction
+        # so that only the priors bound how far a camera column may trade against them
+        info = (V * np.maximum(w, 0.0)) @ V.T / scale
+        info += np.diag([1e-3 / scale] * 3 + [1.0 / float(sg) ** 2 for _, _, sg in nuisance])
         cov = np.linalg.inv(info)[:3, :3]
     else:
+        # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
+        w = np.maximum(w, 1e-3)
         cov = (V / w) @ V.T * scale
     cov = cov + np.diag(np.asarray(floor, float) ** 2)
     return 0.5 * (cov + cov.T)

@@ -239,12 +239,8 @@ class CameraPolish:
         n = len(view)
         q = np.full((n, 2), np.nan)
         theta = np.full(n, np.nan)
-        try:
-            cam = corrected_camera(self.camera, correction)
-        except CameraError:
-            cam = None
-        if cam is not None:
-            G = np.linalg.solve(cam.ground_homography(), self.camera.ground_homography())
+        G = self.ground_map(correction)
+        if G is not None:
             pts = np.column_stack([view.xy, np.ones(n)]) @ G.T
             # w = depth under the told camera / depth under the corrected one: a point whose
             # ray meets the ground behind the corrected camera has w ≤ 0
@@ -254,15 +250,26 @@ class CameraPolish:
             ok[ok] = np.hypot(q[ok, 0], q[ok, 1]) <= 1.5 * self.max_range_m
             q[~ok] = np.nan
             # the gradient direction (an edge's normal) goes through the inverse transpose of
-            # the local Jacobian  J = (G[:2, :2] − q ⊗ G[2, :2]) / w
-            J = (G[None, :2, :2] - q[ok, :, None] * G[None, 2:3, :2]) / w[ok, None, None]
-            nrm = np.stack([np.cos(view.theta[ok]), np.sin(view.theta[ok])], axis=1)[:, :, None]
-            m = np.linalg.solve(np.transpose(J, (0, 2, 1)), nrm)[:, :, 0]
-            theta[ok] = np.arctan2(m[:, 1], m[:, 0]) % math.pi
+            # the local Jacobian  J = (G[:2, :2] − q ⊗ G[2, :2]) / w: the adjugate of Jᵀ times
+            # the normal (a direction mod π needs neither 1/det nor 1/w)
+            qo = q[ok]
+            j00, j01 = G[0, 0] - qo[:, 0] * G[2, 0], G[0, 1] - qo[:, 0] * G[2, 1]
+            j10, j11 = G[1, 0] - qo[:, 1] * G[2, 0], G[1, 1] - qo[:, 1] * G[2, 1]
+            n0, n1 = np.cos(view.theta[ok]), np.sin(view.theta[ok])
+            theta[ok] = np.arctan2(j00 * n1 - j01 * n0, j11 * n0 - j10 * n1) % math.pi
         if keep_all:
             return ViewPoints(q, theta, view.weight)
         ok = np.isfinite(theta)
         return ViewPoints(q[ok], theta[ok], view.weight[ok])
+
+    def ground_map(self, correction: np.ndarray) -> np.ndarray | None:
+        """The homography (3, 3) that takes a ground point of the told camera to where the
+        camera with ``(Δtilt, Δroll, height scale)`` sees the same pixel (None: no such camera)."""
+        try:
+            cam = corrected_camera(self.camera, correction)
+        except CameraError:
+            return None
+        return np.linalg.solve(cam.ground_homography(), self.camera.ground_homography())
 
     # ------------------------------------------------------------ internals
     def _fitness(self, view: ViewPoints) -> AttitudeFitness:

@@ -25,7 +25,7 @@ from mapmatch.errors import NoFeaturesError
 
 from .features import OrientedWeights
 
-__all__ = ["LevelMap", "ViewPoints", "OrientedFitness"]
+__all__ = ["LevelMap", "ViewPoints", "OrientedFitness", "placed_scores", "map_fields"]
 
 
 @dataclass(frozen=True)
@@ -211,29 +211,88 @@ class OrientedFitness:
         self.evaluations += len(X)
         h = np.full(len(X), self.heading_deg) if self.heading_deg is not None else X[:, 2]
         k = X[:, 3] if self.scale else np.ones(len(X))
-        a = np.radians(h)[:, None]
-        c, s = np.cos(a), np.sin(a)
-        px, py = self._p[None, :, 0] * k[:, None], self._p[None, :, 1] * k[:, None]
-        base = self.level.world_to_padded(X[:, :2])
-        qx = base[:, 0:1] + c * px - s * py
-        qy = base[:, 1:2] + s * px + c * py
-        phi = 2 * (self.view.theta[None, :] + a)
-        w0, w1, w2 = self._bilinear(qx, qy)
-        vals = w0 + np.cos(phi) * w1 + np.sin(phi) * w2
-        return vals @ self._wt
+        return placed_scores(self.level, X[:, :2], h, self._p[None, :, :] * k[:, None, None], self.view.theta[None, :],
+                             self._wt)
 
-    def _bilinear(self, qx: np.ndarray, qy: np.ndarray):
-        _, h, w = self.level.padded.shape
-        qx = np.clip(qx, 0.0, w - 1.001)
-        qy = np.clip(qy, 0.0, h - 1.001)
-        x0 = qx.astype(np.int64)
-        y0 = qy.astype(np.int64)
-        fx = qx - x0
-        fy = qy - y0
-        i = y0 * w + x0
-        out = []
-        for F in self.level._flat:
-            top = F[i] * (1 - fx) + F[i + 1] * fx
-            bot = F[i + w] * (1 - fx) + F[i + w + 1] * fx
-            out.append(top * (1 - fy) + bot * fy)
-        return out
+
+def placed_scores(level: LevelMap, xy: np.ndarray, heading_deg: np.ndarray, points: np.ndarray, theta: np.ndarray,
+                  weight: np.ndarray) -> np.ndarray:
+    """Equation (11) with direction of ``n`` placements of point sets on ``level``.
+
+    Parameters
+    ----------
+    level : LevelMap
+    xy : ndarray, shape (n, 2)
+        Where each placement puts the view's origin (the camera's ground point), metres.
+    heading_deg : ndarray, shape (n,)
+        Each placement's heading, degrees.
+    points : ndarray, shape (n, m, 2) or (1, m, 2)
+        The points in the view's frame, in cells of ``level`` (one set per placement, or one
+        for all).
+    theta : ndarray, shape (n, m) or (1, m)
+        Their edge directions in the view's frame, radians.
+    weight : ndarray, shape (m,)
+        Their weights, summing to 1.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    a = np.radians(np.asarray(heading_deg, float))[:, None]
+    c, s = np.cos(a), np.sin(a)
+    px, py = points[..., 0], points[..., 1]
+    base = level.world_to_padded(xy)
+    qx = base[:, 0:1] + c * px - s * py
+    qy = base[:, 1:2] + s * px + c * py
+    phi = 2 * (theta + a)
+    w0, w1, w2 = _bilinear(level, qx, qy)
+    vals = w0 + np.cos(phi) * w1 + np.sin(phi) * w2
+    return vals @ weight
+
+
+def _bilinear(level: LevelMap, qx: np.ndarray, qy: np.ndarray) -> list[np.ndarray]:
+    """The level's three weight maps, bilinear at padded cells ``(qx, qy)``."""
+    _, h, w = level.padded.shape
+    qx = np.clip(qx, 0.0, w - 1.001)
+    qy = np.clip(qy, 0.0, h - 1.001)
+    x0 = qx.astype(np.int64)
+    y0 = qy.astype(np.int64)
+    fx = qx - x0
+    fy = qy - y0
+    i = y0 * w + x0
+    out = []
+    for F in level._flat:
+        top = F[i] * (1 - fx) + F[i + 1] * fx
+        bot = F[i + w] * (1 - fx) + F[i + w + 1] * fx
+        out.append(top * (1 - fy) + bot * fy)
+    return out
+
+
+def map_fields(level: LevelMap, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The level's three weight maps at world points, with their gradients and Hessians by
+    central differences one cell wide (bilinear in between).
+
+    Parameters
+    ----------
+    level : LevelMap
+    xy : ndarray, shape (m, 2)
+        Metres.
+
+    Returns
+    -------
+    w : ndarray, shape (3, m)
+    grad : ndarray, shape (3, m, 2)
+        Per metre.
+    hess : ndarray, shape (3, m, 2, 2)
+        Per metre².
+    """
+    q = level.world_to_padded(xy)
+    off = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+    v = np.stack(_bilinear(level, q[None, :, 0] + off[:, 0:1], q[None, :, 1] + off[:, 1:2]))  # (3, 9, m)
+    c = level.cell_m
+    grad = np.stack([v[:, 1] - v[:, 2], v[:, 3] - v[:, 4]], axis=-1) / (2 * c)
+    hxx = v[:, 1] - 2 * v[:, 0] + v[:, 2]
+    hyy = v[:, 3] - 2 * v[:, 0] + v[:, 4]
+    hxy = 0.25 * (v[:, 5] - v[:, 6] - v[:, 7] + v[:, 8])
+    hess = np.stack([np.stack([hxx, hxy], -1), np.stack([hxy, hyy], -1)], -2) / (c * c)
+    return v[:, 0], grad, hess

@@ -44,6 +44,7 @@ from .fine import FeatureStage, FineFit, HeadingPrior
 from .fitness import LevelMap, OrientedFitness, ViewPoints
 from .mapsource import OrthoMap
 from .overlap import overlap_share, similarity_to_map
+from .posecov import camera_steps, marginal_covariance, pose_hessian
 from .tuning import CALIBRATION, POLISH
 from .footprint import footprint
 from .outputs import feature
@@ -112,6 +113,11 @@ class SearchSettings:
     heading_flip : bool
         The heading prior may be half a turn off (a drone's recorded yaw on a strip flown
         backwards): the headings around ``prior + 180°`` are searched and accepted too.
+    camera_covariance : bool
+        The covariance of a camera polish's answer marginalises the camera's height, tilt and
+        roll under the camera prior (:mod:`~mapmatch_aerial.posecov`): against a map of another
+        year a shift that a tilt explains as well shows in it. False: the curvature in ``(x, y,
+        heading)`` with the camera held at the polished values.
     """
 
     heading_range_deg: float = 15.0
@@ -134,6 +140,7 @@ class SearchSettings:
     polish: bool = True
     heading_flip: bool = False
     camera_check_m: float | None = 15.0
+    camera_covariance: bool = True
 
 
 @dataclass
@@ -363,9 +370,11 @@ class AerialMatcher:
                 weak = fit if fit is not None else weak
         t.append(time.perf_counter())
         correction, opt, check = None, None, None
+        told = None  # the view the camera polish re-projected (its covariance marginalises that camera)
         if start:
-            best, fitness, correction, evals, _ = self._polished(every.subsample(POLISH["tracking_points"]), coarse,
-                                                                 rounds=POLISH["tracking_rounds"], within=bounds,
+            told = every.subsample(POLISH["tracking_points"])
+            best, fitness, correction, evals, _ = self._polished(told, coarse, rounds=POLISH["tracking_rounds"],
+                                                                 within=bounds,
                                                                  wide_cells=POLISH["tracking_wide_cells"])
             # no coarse scan to rank rivals: the polished fit's own score stands for it
             coarse = [Hypothesis(best[0], best[1], best[2], best[-1])]
@@ -376,9 +385,10 @@ class AerialMatcher:
                 evals += check.pop("evaluations")
         else:  # the camera polish does the fine search's work (it is cheap per point: more of them)
             seeds = [] if strong is None else [_fit_hypothesis(strong, self.camera.height_m)]
+            told = every.subsample(POLISH["points"])
             try:
-                best, fitness, correction, evals, seeded = self._polished(every.subsample(POLISH["points"]), coarse,
-                                                                          rounds=POLISH["rounds"], seeds=seeds)
+                best, fitness, correction, evals, seeded = self._polished(told, coarse, rounds=POLISH["rounds"],
+                                                                          seeds=seeds)
             except NoFeaturesError:
                 if strong is None:
                     raise
@@ -388,14 +398,14 @@ class AerialMatcher:
             if strong is not None and seeded:  # the local features found it; the polish fitted the camera
                 t.append(time.perf_counter())
                 res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top,
-                                   correction=correction, found_by=strong)
+                                   correction=correction, found_by=strong, told=told)
                 head = HeadingEstimate(float(wrap_deg(best[2])), "features")
                 return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), TopView(fine.xy, fine.weight), head, fitness,
                                         None, coarse)
             weak = strong if strong is not None else weak
         t.append(time.perf_counter())
         res = self._result(best, evals + coarse_evals, fitness.view, coarse, t, fitness, top, unverified=tried,
-                           weak=weak, correction=correction, check=check, outscored=strong is not None)
+                           weak=weak, correction=correction, check=check, outscored=strong is not None, told=told)
         head = HeadingEstimate(float(wrap_deg(best[2])), "search")
         tv = TopView(fine.xy, fine.weight)
         return res, AerialTrace(FeaturePixels(np.zeros((0, 2))), tv, head, fitness, opt, coarse)
@@ -600,6 +610,17 @@ class AerialMatcher:
         return peak_covariance(fit, np.asarray(best[:-1], float), n_points=len(fit.view),
                                steps=(cell, cell, 0.5), floor=(cell / 2, cell / 2, 0.1), kappa=self.calibration.kappa)
 
+    def _marginal_covariance(self, told: ViewPoints, best: tuple[float, ...], correction: np.ndarray) -> np.ndarray:
+        """Covariance of ``(x, y, heading)`` of a camera polish's answer with its camera's height,
+        tilt and roll marginalised under the camera prior (:func:`~.posecov.marginal_covariance`)."""
+        cell = self.ortho.cell_m
+        pose = np.array([best[0], best[1], best[2], *np.asarray(correction, float)])
+        steps = np.array([cell, cell, 0.5, *camera_steps(self.camera, cell, self._reach)])
+        H, n = pose_hessian(self.ortho.level(1), self.polisher, told, pose, steps[3:])
+        prior = np.array([self.prior.tilt_deg, self.prior.roll_deg, self.prior.height])
+        return marginal_covariance(H, n_points=n, steps=steps, kappa=self.calibration.kappa, prior_sigma=prior,
+                                   floor=(cell / 2, cell / 2, 0.1))
+
     def _polished(self, view: ViewPoints, coarse: list[Hypothesis], *, rounds: int,
                   within: np.ndarray | None = None, wide_cells: tuple[float, ...] | None = None,
                   seeds: Sequence[Hypothesis] = ()
@@ -647,10 +668,13 @@ class AerialMatcher:
     def _result(self, best: tuple[float, ...], evals: int, view: ViewPoints, coarse: list[Hypothesis], t: list[float],
                 fit: Any, top: Any, *, unverified: bool = False, weak: FineFit | None = None,
                 correction: np.ndarray | None = None, check: dict[str, float] | None = None,
-                found_by: FineFit | None = None, outscored: bool = False) -> LocateResult:
+                found_by: FineFit | None = None, outscored: bool = False,
+                told: ViewPoints | None = None) -> LocateResult:
         """The result of an edge answer ``best``. ``found_by``: the local features' pose the
         camera polish started from (it gives the confidence and the evidence); ``outscored``:
-        the polish from the coarse peaks beat the polish from ``weak``, a strong pose."""
+        the polish from the coarse peaks beat the polish from ``weak``, a strong pose;
+        ``told``: the view in the told camera's frame that the camera polish fitted (with
+        ``correction``: the covariance marginalises the camera, :mod:`.posecov`)."""
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
         if found_by is None:
@@ -658,6 +682,8 @@ class AerialMatcher:
         else:  # the covariance from the polished fitness, the confidence from the features' evidence
             cov = self._covariance(fit, best)
             conf = self.features.confidence(found_by)
+        if correction is not None and told is not None and self.polisher is not None and self.settings.camera_covariance:
+            cov = self._marginal_covariance(told, best, correction)
         if check is not None and check["shift_m"] > self.settings.camera_check_m:
             # the view fits as well or better under a camera a few degrees off the told one,
             # elsewhere: the answer rests on camera.json being exact

@@ -69,6 +69,9 @@ OPTIONS: dict[str, str] = {
     "map_straight": "weight map edges by 0.2 + straightness**map_straight (default 1; 0: off)",
     "heading_flip": "the heading prior may be half a turn off (a drone's yaw on a strip flown backwards): "
                     "search and accept prior + 180° too (default false; --prior-from-exif sets it)",
+    "camera_covariance": "a camera polish's covariance marginalises the camera's height, tilt and roll under their "
+                         "σ (default true: a shift the view cannot tell from a tilt shows in it); false: the "
+                         "curvature in x, y, heading at the polished camera",
 }
 
 
@@ -165,6 +168,7 @@ def build_matcher(
     straight: float = 2.0,
     map_straight: float = 1.0,
     heading_flip: bool = False,
+    camera_covariance: bool = True,
     ortho: OrthoMap | None = None,
     cache: MapCache | None = None,
     **fine: Any,
@@ -195,6 +199,8 @@ def build_matcher(
         raise PluginError("altitude_m (above the DEM's datum) needs a dem")
     if not isinstance(heading_flip, bool):
         raise PluginError(f"aerial option heading_flip must be true or false, got {heading_flip!r}")
+    if not isinstance(camera_covariance, bool):
+        raise PluginError(f"aerial option camera_covariance must be true or false, got {camera_covariance!r}")
     stray = sorted(k for k in fine if not k.startswith("fine_"))
     if stray:
         raise PluginError(f"unknown aerial option(s): {', '.join(stray)}")
@@ -226,7 +232,8 @@ def build_matcher(
                              prior_lon=prior_lon, prior_radius_m=prior_radius_m)
     settings = SearchSettings(heading_range_deg=float(heading_range_deg), heading_step_deg=float(heading_step_deg),
                               scale_range=float(scale_range), candidates=int(candidates), max_points=int(max_points),
-                              bounds=prior, straight=float(straight), heading_flip=heading_flip)
+                              bounds=prior, straight=float(straight), heading_flip=heading_flip,
+                              camera_covariance=camera_covariance)
     opt = make_optimiser(**PRESETS[preset].get(optimiser, {}))
     frame = ortho.raster.frame
     terrain = None

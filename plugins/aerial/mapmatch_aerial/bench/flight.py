@@ -7,7 +7,10 @@ is rendered from a view epoch and tracked on the map epoch with the core
 noise and bias), compass and timestamp. The matcher is told the nominal camera; the
 flight's height wanders and its gimbal wobbles. Reported: the share of frames within
 25 m and 5° of the truth, the step's time (median, one core), and how the frames were
-searched (tracked, global).
+searched (tracked, global), and whether the reported uncertainty holds on the tracked frames:
+the share whose truth lies inside the 1-σ ellipse of the reported position covariance
+(Mahalanobis² ≤ 2.30: 68 % when the covariance is right) and the share of the confident ones
+whose error is within the protection radius.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ from ..tuning import TRACKER
 __all__ = ["FLIGHT_CAMERA", "run_flight", "flight_markdown"]
 
 SUCCESS_M, SUCCESS_DEG = 25.0, 5.0
+# the Mahalanobis² of the ellipse that holds 68 % of a 2-D Gaussian (χ²₂ at 0.68; the integrity bench's)
+ELLIPSE_1SIGMA = 2.30
 
 # a survey camera: 640 × 480, 65° across, 700 m above the ground, 10° off nadir, known as an
 # aircraft typically knows it (σ 7.5 % of the height, 1.5°: its height wanders, its gimbal wobbles)
@@ -75,7 +80,10 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
         herr = abs(float(angle_diff_deg(r.heading_deg, f.heading_deg)))
         rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu, "mode": r.mode,
                      "reason": r.reason, "score": r.score, "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
-                     "altitude_m": f.camera.height_m, "est_altitude_m": r.extra.get("altitude_m")})
+                     "altitude_m": f.camera.height_m, "est_altitude_m": r.extra.get("altitude_m"),
+                     "confident": bool(r.confident), "protection_m": r.protection_radius_m,
+                     "inside_1sigma": _inside(r.covariance, r.x - f.x, r.y - f.y),
+                     "sigma_major_m": _major(r.covariance)})
     modes: dict[str, int] = {}
     for r in rows:
         modes[r["mode"]] = modes.get(r["mode"], 0) + 1
@@ -85,11 +93,47 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
            "median_error_m": statistics.median(r["error_m"] for r in rows),
            "step_ms_median": statistics.median(r["ms"] for r in rows),
            "step_ms_p90": float(np.percentile([r["ms"] for r in rows], 90)),
-           "step_cpu_ms_median": statistics.median(r["cpu_ms"] for r in rows), "modes": modes, "rows": rows}
+           "step_cpu_ms_median": statistics.median(r["cpu_ms"] for r in rows), "modes": modes,
+           **uncertainty_shares(rows), "rows": rows}
     print(f"{kind} {Path(views_path).stem} on {Path(map_path).stem}: {100 * out['success']:.1f}% within "
           f"{SUCCESS_M:g} m, step {out['step_ms_median']:.0f} ms ({out['step_cpu_ms_median']:.0f} CPU), {modes}",
           file=sys.stderr)
     return out
+
+
+def _inside(cov: Any, dx: float, dy: float) -> bool | None:
+    """Whether the error ``(dx, dy)`` (metres) lies inside the 1-σ ellipse of ``cov``'s position
+    block (None without a covariance)."""
+    if cov is None:
+        return None
+    c = np.asarray(cov, float)[:2, :2]
+    d = np.array([dx, dy])
+    try:
+        return bool(float(d @ np.linalg.solve(c, d)) <= ELLIPSE_1SIGMA)
+    except np.linalg.LinAlgError:
+        return False
+
+
+def _major(cov: Any) -> float | None:
+    """1-σ of the position covariance's larger axis, metres (None without one)."""
+    if cov is None:
+        return None
+    return float(math.sqrt(max(float(np.linalg.eigvalsh(np.asarray(cov, float)[:2, :2])[-1]), 0.0)))
+
+
+def uncertainty_shares(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Of a flight's tracked frames (mode ``track``): the share inside their 1-σ ellipse
+    (``ellipse_share``, of ``ellipse_frames`` with a covariance), the share of the confident
+    ones within their protection radius (``protection_share``, of ``confident_frames``), and the
+    median 1-σ of the larger axis (``sigma_major_median_m``). NaN where no frame counts."""
+    tracked = [r for r in rows if r["mode"] == "track"]
+    ell = [r["inside_1sigma"] for r in tracked if r["inside_1sigma"] is not None]
+    conf = [r for r in tracked if r["confident"] and r["protection_m"] is not None]
+    major = [r["sigma_major_m"] for r in tracked if r["sigma_major_m"] is not None]
+    return {"ellipse_share": float(np.mean(ell)) if ell else math.nan, "ellipse_frames": len(ell),
+            "protection_share": float(np.mean([r["error_m"] <= r["protection_m"] for r in conf])) if conf else math.nan,
+            "confident_frames": len(conf),
+            "sigma_major_median_m": statistics.median(major) if major else math.nan}
 
 
 def flight_markdown(flights: list[dict[str, Any]]) -> str:
@@ -99,12 +143,19 @@ def flight_markdown(flights: list[dict[str, Any]]) -> str:
     lines = [f"Flights tracked frame to frame (success: ≤ {SUCCESS_M:g} m and ≤ {SUCCESS_DEG:g}°; step times "
              "on one core):", "",
              "| flight | map | views | frames | success | median err (m) | max err (m) | step ms median | "
-             "step ms p90 | step CPU ms median | tracked / global / predicted |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "step ms p90 | step CPU ms median | tracked / global / predicted | tracked in 1-σ ellipse | "
+             "confident tracked within protection | σ major median (m) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in flights:
         m = r["modes"]
         lines.append(f"| {r['kind']} | {_epoch(r['map'])} | {_epoch(r['views'])} | {r['frames']} | "
                      f"{100 * r['success']:.1f}% | {r['median_error_m']:.1f} | {r['max_error_m']:.1f} | "
                      f"{r['step_ms_median']:.1f} | {r['step_ms_p90']:.1f} | {r['step_cpu_ms_median']:.1f} | "
-                     f"{m.get('track', 0)} / {m.get('global', 0)} / {m.get('predict', 0)} |")
+                     f"{m.get('track', 0)} / {m.get('global', 0)} / {m.get('predict', 0)} | "
+                     f"{_share(r['ellipse_share'], r['ellipse_frames'])} | "
+                     f"{_share(r['protection_share'], r['confident_frames'])} | {r['sigma_major_median_m']:.1f} |")
     return "\n".join(lines) + "\n"
+
+
+def _share(v: float, n: int) -> str:
+    return "n/a" if not math.isfinite(v) else f"{100 * v:.1f}% of {n}"

@@ -83,6 +83,15 @@ class LostGate:
     gap_s: float | None = param(1.0, float, "s", low=0, low_open=True, nullable=True,
                                 doc="a frame this long after the previous one breaks the odometry: the heading "
                                     "comes from the compass (None: timestamps unused)")
+    innovation_sigmas: float | None = param(None, float, "σ", low=0, low_open=True, nullable=True,
+                                            doc="with fuse and dead_reckon, a tracked fix whose position lies farther "
+                                                "than this many σ from its prediction (Mahalanobis under the "
+                                                "prediction's covariance plus the fix's noise, fix_noise_scale) is set "
+                                                "aside: the prediction stands (mode 'predict', reason 'innovation'); "
+                                                "None: every fix that holds the track is fused")
+    innovation_frames: int = param(2, int, "frames", low=0, high=1000,
+                                   doc="after this many fixes in a row set aside by innovation_sigmas the next is "
+                                       "fused whatever its innovation: the prediction, not the view, has drifted")
 
 
 @dataclass(frozen=True)

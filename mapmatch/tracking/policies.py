@@ -63,6 +63,7 @@ class InnovationGate:
 
     config: LostGate
     recent: list[float] = field(default_factory=list)  # the last 10 tracked scores
+    set_aside: int = 0  # fixes in a row set aside by their innovation
 
     def floor(self, doubtful: bool) -> float:
         """The score below which the track is lost (``lost_score``, ``doubtful_lost_score``
@@ -84,6 +85,27 @@ class InnovationGate:
         if abs(float(angle_diff_deg(r.heading_deg, h.pose[2]))) > self.config.heading_box_deg:
             return "heading"
         return ""
+
+    def outlier(self, r: LocateResult, h: TrackHypothesis, noise_scale: float) -> bool:
+        """Whether the fix ``r`` of the prediction ``h`` is set aside (``innovation_sigmas``):
+        its position innovation's Mahalanobis distance under ``h.cov + noise_scale · r.covariance``
+        (position blocks) is beyond the gate, and fewer than ``innovation_frames`` fixes in a
+        row were set aside before it. Counts the fixes set aside in a row."""
+        k = self.config.innovation_sigmas
+        if k is None or r.covariance is None or h.cov is None:
+            self.set_aside = 0
+            return False
+        S = np.asarray(h.cov, float)[:2, :2] + noise_scale * np.asarray(r.covariance, float)[:2, :2]
+        nu = np.array([r.x - h.pose[0], r.y - h.pose[1]])
+        try:
+            d2 = float(nu @ np.linalg.solve(S, nu))
+        except np.linalg.LinAlgError:
+            d2 = 0.0
+        if not math.isfinite(d2) or d2 <= k * k or self.set_aside >= self.config.innovation_frames:
+            self.set_aside = 0
+            return False
+        self.set_aside += 1
+        return True
 
     def remember(self, score: float) -> None:
         """A tracked frame's score."""

@@ -24,8 +24,9 @@ class TrackResult(LocateResult):
         Why the global search ran (``"start"``, ``"score"``, ``"jump"``, ``"heading"``,
         ``"compass"``, ``"no-box-search"``, ``"recheck"``) or the pose was predicted
         (``"no-features"``; ``"not-found"``: the view matched the map nowhere; ``"unsure"``: a
-        lost track's global answer was a guess far from the prediction, ``unsure_predicts``),
-        empty when tracking.
+        lost track's global answer was a guess far from the prediction, ``unsure_predicts``;
+        ``"innovation"``: the tracked fix lay too many σ from the prediction,
+        ``innovation_sigmas``), empty when tracking.
     hypotheses : tuple of Hypothesis
         Every hypothesis still alive after this step, the reported one first (e.g. the
         field's 180° twin while neither compass nor view has told them apart).

@@ -436,6 +436,8 @@ class Tracker:
             res, evals = self._global(view, compass, gen, None, look_near=True)
             return res, "global", "gap", evals
         res, reason, evals = self._track(view, gen)
+        if reason == "innovation":  # the fix is set aside: the prediction stands
+            raise _NotFound(res, reason=reason)
         if not reason and self._compass.lost(self.config.gate.compass_lost_frames):
             reason = "compass"
         if reason:
@@ -497,6 +499,9 @@ class Tracker:
         order = ranked(out, takeover_margin=hs.takeover_margin, rival_drift=hs.rival_drift, rival_drop=hs.rival_drop)
         best_r, best_h = order[0]
         reason = self._gate.reason(best_r, best_h, half, self._doubt.doubtful)
+        if not reason and c.motion.fuse and c.recovery.dead_reckon and \
+                self._gate.outlier(best_r, best_h, c.motion.fix_noise_scale):
+            return best_r, "innovation", evals
         if not reason:
             for r, h in out:
                 if c.motion.fuse:

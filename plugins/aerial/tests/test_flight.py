@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mapmatch.contracts import Capabilities
-from mapmatch.errors import MapError
+from mapmatch.errors import MapError, MapmatchError
 from mapmatch.geometry import Camera, angle_diff_deg
 from mapmatch.result import LocateResult
 from mapmatch.tracking import Tracker, TrackerConfig
@@ -130,3 +130,56 @@ def test_a_lost_flight_keeps_its_prediction_over_a_far_guess_or_a_jump_no_aircra
         0.0, 0.0, 2000.0, 2000.0, 60.0]
     # a track that was never anchored (an unsure start, no confident fix) gives way to any answer
     assert [r.x for r in _lost_flight([(0.0, 0.5), (2000.0, 0.95)])] == [0.0, 2000.0]
+
+
+class _Offsets:
+    """A scripted matcher: the global search answers x = 0 (σ 2 m), each look in a box the
+    box's centre (the prediction) moved by the next of ``offsets`` along x (σ 2 m)."""
+
+    grid = None
+    capabilities = Capabilities(search_box=True)
+    cov = np.diag([4.0, 4.0, 1.0])
+
+    def __init__(self, offsets):
+        self.offsets = list(offsets)
+
+    def for_tracking(self, **_):
+        return self
+
+    def locate(self, image, *, heading_deg, rng=None):
+        return LocateResult(0.0, 0.0, 0.0, 0.5, 100, confidence=0.99, confident=True, covariance=self.cov)
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None):
+        if box is None:
+            return self.locate(image, heading_deg=heading_deg, rng=rng), None
+        c = np.asarray(box, float).mean(axis=1)
+        return LocateResult(float(c[0]) + self.offsets.pop(0), float(c[1]), float(heading_deg), 0.5, 10,
+                            confidence=0.99, confident=True, covariance=self.cov), None
+
+
+def _offset_flight(offsets, **options):
+    class Loc:
+        matcher = _Offsets(offsets)
+
+    tr = Tracker(Loc(), config=TrackerConfig().with_values(**{**TRACKER, **options}), symmetries=[], rng=0)
+    img = np.zeros((2, 2, 3), np.uint8)
+    return [tr.step(img, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+            for i in range(len(offsets) + 1)]
+
+
+def test_a_fix_many_sigmas_from_its_prediction_is_set_aside_until_the_prediction_is_in_doubt():
+    s = TRACKER["fix_noise_scale"]
+    q = TRACKER["odometry_sigma"][0] ** 2  # the process noise of a standing step
+    # 40 m off with the prediction's σ ≈ 2 m and the fix's noise 2 √s m: ~7 σ
+    out = _offset_flight([40.0, 40.0, 40.0, 1.0], innovation_sigmas=3.0, innovation_frames=2)
+    assert [(r.mode, r.reason) for r in out] == [("global", "start"), ("predict", "innovation"),
+                                                ("predict", "innovation"), ("track", ""), ("track", "")]
+    assert out[1].x == out[2].x == 0.0 and not out[1].confident  # the prediction stands
+    # the third in a row is fused (the Kalman update, its prior grown by three steps' noise)
+    P, R = 4.0 + 3 * q, s * 4.0
+    assert out[3].x == pytest.approx(40.0 * P / (P + R), rel=1e-6)
+    # a fix near the prediction is fused at once; without the gate every fix is (today's default)
+    assert [r.mode for r in _offset_flight([40.0, 1.0])] == ["global", "track", "track"]
+    assert _offset_flight([40.0])[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R), rel=1e-6)
+    with pytest.raises(MapmatchError, match="innovation_sigmas"):
+        TrackerConfig().with_values(innovation_sigmas=0.0)

@@ -183,3 +183,20 @@ def test_a_fix_many_sigmas_from_its_prediction_is_set_aside_until_the_prediction
     assert _offset_flight([40.0])[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R), rel=1e-6)
     with pytest.raises(MapmatchError, match="innovation_sigmas"):
         TrackerConfig().with_values(innovation_sigmas=0.0)
+
+
+def test_the_flight_bench_counts_truths_inside_their_ellipse_and_protection_radius():
+    from mapmatch_aerial.bench.flight import _inside, uncertainty_shares
+
+    cov = np.diag([100.0, 4.0, 1.0])  # σ 10 m along x, 2 m along y
+    # 68 % ellipse: Mahalanobis² ≤ 2.30, i.e. 15.2 m along x, 3.0 m along y
+    assert _inside(cov, 15.0, 0.0) and not _inside(cov, 0.0, 3.1) and _inside(None, 1.0, 1.0) is None
+    rows = [{"mode": "track", "inside_1sigma": _inside(cov, dx, 0.0), "confident": c, "protection_m": 35.0,
+             "error_m": abs(dx), "sigma_major_m": 10.0} for dx, c in ((5.0, True), (20.0, True), (40.0, True),
+                                                                      (1.0, False))]
+    rows.append({"mode": "global", "inside_1sigma": True, "confident": True, "protection_m": 1.0, "error_m": 9.0,
+                 "sigma_major_m": 1.0})  # not a tracked frame: not counted
+    s = uncertainty_shares(rows)
+    assert s["ellipse_share"] == 0.5 and s["ellipse_frames"] == 4  # 5 m and 1 m inside, 20 m and 40 m not
+    assert s["protection_share"] == pytest.approx(2 / 3) and s["confident_frames"] == 3
+    assert s["sigma_major_median_m"] == 10.0

@@ -186,6 +186,10 @@ class MotionModel:
                                    doc="the Kalman update takes a fix's covariance times this as its noise: "
                                        "fixes of consecutive frames share their errors (the same lines, the same "
                                        "camera), so each is worth less than its own covariance says")
+    start_noise_scaled: bool = param(False, bool,
+                                     doc="a global search's answer starts the hypotheses with its covariance times "
+                                         "fix_noise_scale, the noise a tracked fix is fused with (False: its own "
+                                         "covariance; the next fixes then pull a start that was off slowly)")
     covariance_scale: float | None = param(None, float, low=0, low_open=True, nullable=True,
                                            doc="a tracked fix's covariance is its peak covariance times this "
                                                "(None: covariance_scale_fused or _raw)")

@@ -603,10 +603,12 @@ class Tracker:
             # a twin turned half round from it is what the track already ruled out
             self._hyps = [h for h in self._hyps if abs(float(wrap_deg(h.pose[2] - prior))) <= 90.0] or self._hyps
         self._started = True
+        m = self.config.motion
+        scale = m.fix_noise_scale if m.start_noise_scaled else 1.0
         for h in self._hyps:
             h.update(res.score, 1.0)
             if res.covariance is not None:
-                h.cov = np.asarray(res.covariance, float).copy()
+                h.cov = scale * np.asarray(res.covariance, float)
         if held is not None:
             self._hyps = (self._hyps + [held])[: self.config.hypotheses.max_hypotheses]
         self._gate.restart(res.score)

@@ -28,7 +28,7 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 
 # Tracking: the soccer bench's covariance scales of tracked fixes (0.57 fused, 0.75 raw,
 # for κ = 25: 3.76 and 4.95 of today's κ, which the Kalman update weighs as before,
-# `fix_noise_scale` 6.6), not yet refitted on flights.
+# `fix_noise_scale` 6.6); on flights, refitted below.
 # The motion limits of an aircraft: 100 m/s, 90°/s, a frame every 0.5 s without timestamps
 # (a survey camera's interval), not yet fitted on flights.
 # A flight's scale, chosen on the flight bench (`mapmatch bench --plugin aerial --track`,
@@ -45,7 +45,25 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 # grows and rechecks run every frame. On the flight bench's 2009 views (seed 0) this removed
 # every answer kilometres off (3 of 110 survey frames, 4 of 50 transect frames; largest error
 # 2.3 km → 76 m); seeds 1 and 2: 73.0 → 79.3 % and 75.2 % (unchanged) of the survey.
-TRACKER: dict[str, Any] = {"covariance_scale_fused": 3.76, "covariance_scale_raw": 4.95, "fix_noise_scale": 6.6,
+# The fix noise: with the covariance of a tracked fix marginalising the camera (posecov.py; the
+# median σ of its larger axis 12-13 m on 2015 views, 16-19 m on 2009 views; ~3 m with the camera
+# held at its polished values), the Kalman
+# update takes 3 times it (the consecutive fixes share the same map edges): the mean share within
+# 25 m of the flight bench's 8 flights of seeds 0 and 1 (both epochs, both flights) is 83.8 % at
+# 3.0, 82.5 % at 6.6 (the soccer value), 80.8 % at 1.5 (82.4 % with the camera held); on the 2009
+# flights alone 4.0 and 12 gave 68.5 % and 70.1 % against 6.6's 70.6 % (3.0: 71.2 %).
+# A global search's answer starts the track with the same scaled noise (start_noise_scaled): a
+# start 30-40 m off was otherwise held by its own covariance against the next fixes for ~10
+# frames; the 12 flights of seeds 0-2 (both epochs, both flights) within 25 m 82.4 → 84.6 % on
+# average (2015 transects of seeds 1 and 2: 86.5 → 97.3 %, 88.6 → 97.7 %; the camera held and
+# 6.6: 83.5 %). A tracked fix's reported covariance is its own (covariance_scale_fused 1.0, it
+# only reports): on those flights the 1-σ ellipse holds 89-100 % of the tracked 2015 frames and
+# 45-76 % of the 2009 ones (3.76 held 98-100 % and 54-100 %), and every confident tracked frame
+# lies within its protection radius (615 of 615).
+# The innovation gate (innovation_sigmas) is left off: at 2.5-3 σ of this noise it set aside
+# no fix of those flights.
+TRACKER: dict[str, Any] = {"covariance_scale_fused": 1.0, "covariance_scale_raw": 4.95, "fix_noise_scale": 3.0,
+                           "start_noise_scaled": True,
                            "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,

@@ -171,7 +171,8 @@ def test_a_fix_many_sigmas_from_its_prediction_is_set_aside_until_the_prediction
     s = TRACKER["fix_noise_scale"]
     q = TRACKER["odometry_sigma"][0] ** 2  # the process noise of a standing step
     # 40 m off with the prediction's σ ≈ 2 m and the fix's noise 2 √s m: ~7 σ
-    out = _offset_flight([40.0, 40.0, 40.0, 1.0], innovation_sigmas=3.0, innovation_frames=2)
+    out = _offset_flight([40.0, 40.0, 40.0, 1.0], innovation_sigmas=3.0, innovation_frames=2,
+                         start_noise_scaled=False)
     assert [(r.mode, r.reason) for r in out] == [("global", "start"), ("predict", "innovation"),
                                                 ("predict", "innovation"), ("track", ""), ("track", "")]
     assert out[1].x == out[2].x == 0.0 and not out[1].confident  # the prediction stands
@@ -180,7 +181,8 @@ def test_a_fix_many_sigmas_from_its_prediction_is_set_aside_until_the_prediction
     assert out[3].x == pytest.approx(40.0 * P / (P + R), rel=1e-6)
     # a fix near the prediction is fused at once; without the gate every fix is (today's default)
     assert [r.mode for r in _offset_flight([40.0, 1.0])] == ["global", "track", "track"]
-    assert _offset_flight([40.0])[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R), rel=1e-6)
+    assert _offset_flight([40.0], start_noise_scaled=False)[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R),
+                                                                                  rel=1e-6)
     with pytest.raises(MapmatchError, match="innovation_sigmas"):
         TrackerConfig().with_values(innovation_sigmas=0.0)
 
@@ -200,3 +202,16 @@ def test_the_flight_bench_counts_truths_inside_their_ellipse_and_protection_radi
     assert s["ellipse_share"] == 0.5 and s["ellipse_frames"] == 4  # 5 m and 1 m inside, 20 m and 40 m not
     assert s["protection_share"] == pytest.approx(2 / 3) and s["confident_frames"] == 3
     assert s["sigma_major_median_m"] == 10.0
+
+
+def test_a_start_weighs_as_a_fix_when_its_noise_is_scaled_too():
+    s = TRACKER["fix_noise_scale"]
+    q = TRACKER["odometry_sigma"][0] ** 2
+    R = s * 4.0
+    # the start (σ 2 m) is a fix like the next one: with its noise scaled as theirs, the second
+    # of two equally good fixes pulls the track half-way (plus the step's process noise)
+    x = _offset_flight([40.0], start_noise_scaled=True)[1].x
+    assert x == pytest.approx(40.0 * (R + q) / (2 * R + q), rel=1e-6)
+    # unscaled (the core's default), the start outweighs it s times over
+    assert _offset_flight([40.0], start_noise_scaled=False)[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R),
+                                                                                  rel=1e-6)

@@ -102,3 +102,13 @@ def test_a_tracked_fix_reports_the_tilt_ambiguity_along_its_heading(rng):
     r_held, _ = held.run(img, heading_deg=h, box=box)
     assert (r_held.x, r_held.y) == (r.x, r.y)  # the option changes the covariance only
     assert math.sqrt(np.linalg.eigvalsh(np.asarray(r_held.covariance)[:2, :2])[-1]) < 0.6 * math.sqrt(w[1])
+
+
+def test_camera_covariance_is_a_declared_switch():
+    from mapmatch.errors import PluginError
+    from mapmatch_aerial.plugin import OPTIONS
+
+    assert "camera_covariance" in OPTIONS
+    with pytest.raises(PluginError, match="camera_covariance must be true or false"):
+        _matcher(make_ortho("demo"), CAM, "pso", {"camera_covariance": "maybe"})
+    assert _matcher(make_ortho("demo"), CAM, "pso", {"camera_covariance": False}).settings.camera_covariance is False

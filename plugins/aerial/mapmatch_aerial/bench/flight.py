@@ -83,6 +83,7 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
                      "altitude_m": f.camera.height_m, "est_altitude_m": r.extra.get("altitude_m"),
                      "confident": bool(r.confident), "protection_m": r.protection_radius_m,
                      "inside_1sigma": _inside(r.covariance, r.x - f.x, r.y - f.y),
+                     "mahalanobis2": _mahalanobis2(r.covariance, r.x - f.x, r.y - f.y),
                      "sigma_major_m": _major(r.covariance)})
     modes: dict[str, int] = {}
     for r in rows:
@@ -101,17 +102,23 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     return out
 
 
+def _mahalanobis2(cov: Any, dx: float, dy: float) -> float | None:
+    """The squared Mahalanobis distance of the error ``(dx, dy)`` (metres) under ``cov``'s
+    position block (None without a covariance, inf for a singular one)."""
+    if cov is None:
+        return None
+    d = np.array([dx, dy])
+    try:
+        return float(d @ np.linalg.solve(np.asarray(cov, float)[:2, :2], d))
+    except np.linalg.LinAlgError:
+        return math.inf
+
+
 def _inside(cov: Any, dx: float, dy: float) -> bool | None:
     """Whether the error ``(dx, dy)`` (metres) lies inside the 1-σ ellipse of ``cov``'s position
     block (None without a covariance)."""
-    if cov is None:
-        return None
-    c = np.asarray(cov, float)[:2, :2]
-    d = np.array([dx, dy])
-    try:
-        return bool(float(d @ np.linalg.solve(c, d)) <= ELLIPSE_1SIGMA)
-    except np.linalg.LinAlgError:
-        return False
+    m2 = _mahalanobis2(cov, dx, dy)
+    return None if m2 is None else bool(m2 <= ELLIPSE_1SIGMA)
 
 
 def _major(cov: Any) -> float | None:

@@ -682,7 +682,8 @@ class AerialMatcher:
         else:  # the covariance from the polished fitness, the confidence from the features' evidence
             cov = self._covariance(fit, best)
             conf = self.features.confidence(found_by)
-        if correction is not None and told is not None and self.polisher is not None and self.settings.camera_covariance:
+        if (correction is not None and told is not None and self.polisher is not None
+                and self.settings.camera_covariance):
             cov = self._marginal_covariance(told, best, correction)
         if check is not None and check["shift_m"] > self.settings.camera_check_m:
             # the view fits as well or better under a camera a few degrees off the told one,

@@ -102,29 +102,28 @@ def pose_hessian(level: LevelMap, polisher: Any, view: ViewPoints, pose: np.ndar
     cp, sp = np.cos(phi), np.sin(phi)
     gQ = gq[0] + cp[:, None] * gq[1] + sp[:, None] * gq[2]
     gQQ = gqq[0] + cp[:, None, None] * gqq[1] + sp[:, None, None] * gqq[2]
-    gphi = -sp * g[1] + cp * g[2]
     gphiphi = -cp * g[1] - sp * g[2]
     gQphi = -sp[:, None] * gq[1] + cp[:, None] * gq[2]
-    G = np.zeros((m, 3, 3))
-    G[:, :2, :2] = gQQ
-    G[:, :2, 2] = G[:, 2, :2] = gQphi
-    G[:, 2, 2] = gphiphi
+    C = np.zeros((m, 3, 3))  # each point's curvature in (Qx, Qy, φ)
+    C[:, :2, :2] = gQQ
+    C[:, :2, 2] = C[:, 2, :2] = gQphi
+    C[:, 2, 2] = gphiphi
     # L = ∂(Qx, Qy, φ)/∂(x, y, heading°, Δtilt°, Δroll°, scale)
     L = np.zeros((m, 3, 6))
     L[:, 0, 0] = L[:, 1, 1] = 1.0
     L[:, :2, 2] = dRp * _RAD
     L[:, 2, 2] = 2.0 * _RAD
     L[:, :2, 3:] = np.matmul(R, dp)
-    GL = np.matmul(G, L)
-    H = (L * wt[:, None, None]).reshape(-1, 6).T @ GL.reshape(-1, 6)
-    # the first-order terms through Q's own curvature: heading² and heading × camera
+    CL = np.matmul(C, L)
+    H = (L * wt[:, None, None]).reshape(-1, 6).T @ CL.reshape(-1, 6)
+    # the first-order terms through Q's own curvature: heading² and heading × camera (φ is
+    # linear in the pose: its first-order term has no curvature of its own)
     wg = wt[:, None] * gQ
     H[2, 2] -= float(np.sum(wg * Rp)) * _RAD ** 2
     dRdp = np.matmul(np.array([[-sa, -ca], [ca, -sa]]), dp) * _RAD  # ∂²Q/∂heading∂camera
     cross = np.sum(wg[:, :, None] * dRdp, axis=(0, 1))
     H[2, 3:] += cross
     H[3:, 2] += cross
-    del gphi  # the first-order term in φ has no curvature of its own: φ is linear in the pose
     return 0.5 * (H + H.T), m
 
 

@@ -60,10 +60,16 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 # only reports): on those flights the 1-σ ellipse holds 89-100 % of the tracked 2015 frames and
 # 45-76 % of the 2009 ones (3.76 held 98-100 % and 54-100 %), and every confident tracked frame
 # lies within its protection radius (615 of 615).
+# A confident track lost to an unsure answer holds its prediction for up to 3 frames
+# (hold_confident_frames; soccer 5): an unsure global answer 40-60 m off no longer replaces a
+# better prediction; the 12 flights 84.6 → 84.9 % on average (2009 views: seed 0 survey 79.1 →
+# 73.6 %, transect 88.0 → 94.0 %, seed 2 survey 79.0 → 82.9 %, the rest unchanged; the seed-0
+# 2009 flights' largest errors 115 and 69 m → 44 and 27 m). 6 frames: the seed-0 2009 transect
+# 78.0 %.
 # The innovation gate (innovation_sigmas) is left off: at 2.5-3 σ of this noise it set aside
 # no fix of those flights.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 1.0, "covariance_scale_raw": 4.95, "fix_noise_scale": 3.0,
-                           "start_noise_scaled": True,
+                           "start_noise_scaled": True, "hold_confident_frames": 3,
                            "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,

@@ -122,12 +122,15 @@ def test_a_lost_flight_keeps_its_prediction_over_a_far_guess_or_a_jump_no_aircra
     fixes = [(0.5, 0.99)]
     out = _lost_flight(answers, fixes)
     assert [(r.mode, r.reason) for r in out[2:4]] == [("predict", "unsure")] * 2
-    assert [r.x for r in out] == [0.0, 0.0, 0.0, 0.0, 60.0]  # a guess near the prediction is taken
+    # a guess near the prediction is held off for up to hold_confident_frames (the track was confident) ...
+    assert [r.x for r in out] == [0.0, 0.0, 0.0, 0.0, 0.0] and (out[4].mode, out[4].reason) == ("predict", "held")
+    # ... and taken without that hold
+    assert [r.x for r in _lost_flight(answers, fixes, hold_confident_frames=0)] == [0.0, 0.0, 0.0, 0.0, 60.0]
     assert out[1].confident and not out[2].confident and not out[3].confident
     assert out[3].covariance[0, 0] > out[2].covariance[0, 0] > out[1].covariance[0, 0]  # dead reckoning widens
     # the core's defaults (a robot may be kidnapped) take every answer of a lost track's search
-    assert [r.x for r in _lost_flight(answers, fixes, unsure_predicts=False, reacquire_m=None)] == [
-        0.0, 0.0, 2000.0, 2000.0, 60.0]
+    assert [r.x for r in _lost_flight(answers, fixes, unsure_predicts=False, reacquire_m=None,
+                                      hold_confident_frames=0)] == [0.0, 0.0, 2000.0, 2000.0, 60.0]
     # a track that was never anchored (an unsure start, no confident fix) gives way to any answer
     assert [r.x for r in _lost_flight([(0.0, 0.5), (2000.0, 0.95)])] == [0.0, 2000.0]
 

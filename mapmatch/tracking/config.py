@@ -83,6 +83,15 @@ class LostGate:
     gap_s: float | None = param(1.0, float, "s", low=0, low_open=True, nullable=True,
                                 doc="a frame this long after the previous one breaks the odometry: the heading "
                                     "comes from the compass (None: timestamps unused)")
+    innovation_sigmas: float | None = param(None, float, "σ", low=0, low_open=True, nullable=True,
+                                            doc="with fuse and dead_reckon, a tracked fix whose position lies farther "
+                                                "than this many σ from its prediction (Mahalanobis under the "
+                                                "prediction's covariance plus the fix's noise, fix_noise_scale) is set "
+                                                "aside: the prediction stands (mode 'predict', reason 'innovation'); "
+                                                "None: every fix that holds the track is fused")
+    innovation_frames: int = param(2, int, "frames", low=0, high=1000,
+                                   doc="after this many fixes in a row set aside by innovation_sigmas the next is "
+                                       "fused whatever its innovation: the prediction, not the view, has drifted")
 
 
 @dataclass(frozen=True)
@@ -183,6 +192,10 @@ class MotionModel:
                                    doc="the Kalman update takes a fix's covariance times this as its noise: "
                                        "fixes of consecutive frames share their errors (the same lines, the same "
                                        "camera), so each is worth less than its own covariance says")
+    start_noise_scaled: bool = param(False, bool,
+                                     doc="a global search's answer starts the hypotheses with its covariance times "
+                                         "fix_noise_scale, the noise a tracked fix is fused with (False: its own "
+                                         "covariance; the next fixes then pull a start that was off slowly)")
     covariance_scale: float | None = param(None, float, low=0, low_open=True, nullable=True,
                                            doc="a tracked fix's covariance is its peak covariance times this "
                                                "(None: covariance_scale_fused or _raw)")

@@ -440,6 +440,8 @@ class Tracker:
             res, evals = self._global(view, compass, gen, None, look_near=True)
             return res, "global", "gap", evals
         res, reason, evals = self._track(view, gen)
+        if reason == "innovation":  # the fix is set aside: the prediction stands
+            raise _NotFound(res, reason=reason)
         if not reason and self._compass.lost(self.config.gate.compass_lost_frames):
             reason = "compass"
         if reason:
@@ -503,6 +505,9 @@ class Tracker:
         order = ranked(out, takeover_margin=hs.takeover_margin, rival_drift=hs.rival_drift, rival_drop=hs.rival_drop)
         best_r, best_h = order[0]
         reason = self._gate.reason(best_r, best_h, half, self._doubt.doubtful)
+        if not reason and c.motion.fuse and c.recovery.dead_reckon and \
+                self._gate.outlier(best_r, best_h, c.motion.fix_noise_scale):
+            return best_r, "innovation", evals
         if not reason:
             for r, h in out:
                 if c.motion.fuse:
@@ -604,10 +609,12 @@ class Tracker:
             # a twin turned half round from it is what the track already ruled out
             self._hyps = [h for h in self._hyps if abs(float(wrap_deg(h.pose[2] - prior))) <= 90.0] or self._hyps
         self._started = True
+        m = self.config.motion
+        scale = m.fix_noise_scale if m.start_noise_scaled else 1.0
         for h in self._hyps:
             h.update(res.score, 1.0)
             if res.covariance is not None:
-                h.cov = np.asarray(res.covariance, float).copy()
+                h.cov = scale * np.asarray(res.covariance, float)
         if held is not None:
             self._hyps = (self._hyps + [held])[: self.config.hypotheses.max_hypotheses]
         self._gate.restart(res.score)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mapmatch.contracts import Capabilities
-from mapmatch.errors import MapError
+from mapmatch.errors import MapError, MapmatchError
 from mapmatch.geometry import Camera, angle_diff_deg
 from mapmatch.result import LocateResult
 from mapmatch.tracking import Tracker, TrackerConfig
@@ -122,11 +122,99 @@ def test_a_lost_flight_keeps_its_prediction_over_a_far_guess_or_a_jump_no_aircra
     fixes = [(0.5, 0.99)]
     out = _lost_flight(answers, fixes)
     assert [(r.mode, r.reason) for r in out[2:4]] == [("predict", "unsure")] * 2
-    assert [r.x for r in out] == [0.0, 0.0, 0.0, 0.0, 60.0]  # a guess near the prediction is taken
+    # a guess near the prediction is held off for up to hold_confident_frames (the track was confident) ...
+    assert [r.x for r in out] == [0.0, 0.0, 0.0, 0.0, 0.0] and (out[4].mode, out[4].reason) == ("predict", "held")
+    # ... and taken without that hold
+    assert [r.x for r in _lost_flight(answers, fixes, hold_confident_frames=0)] == [0.0, 0.0, 0.0, 0.0, 60.0]
     assert out[1].confident and not out[2].confident and not out[3].confident
     assert out[3].covariance[0, 0] > out[2].covariance[0, 0] > out[1].covariance[0, 0]  # dead reckoning widens
     # the core's defaults (a robot may be kidnapped) take every answer of a lost track's search
-    assert [r.x for r in _lost_flight(answers, fixes, unsure_predicts=False, reacquire_m=None)] == [
-        0.0, 0.0, 2000.0, 2000.0, 60.0]
+    assert [r.x for r in _lost_flight(answers, fixes, unsure_predicts=False, reacquire_m=None,
+                                      hold_confident_frames=0)] == [0.0, 0.0, 2000.0, 2000.0, 60.0]
     # a track that was never anchored (an unsure start, no confident fix) gives way to any answer
     assert [r.x for r in _lost_flight([(0.0, 0.5), (2000.0, 0.95)])] == [0.0, 2000.0]
+
+
+class _Offsets:
+    """A scripted matcher: the global search answers x = 0 (σ 2 m), each look in a box the
+    box's centre (the prediction) moved by the next of ``offsets`` along x (σ 2 m)."""
+
+    grid = None
+    capabilities = Capabilities(search_box=True)
+    cov = np.diag([4.0, 4.0, 1.0])
+
+    def __init__(self, offsets):
+        self.offsets = list(offsets)
+
+    def for_tracking(self, **_):
+        return self
+
+    def locate(self, image, *, heading_deg, rng=None):
+        return LocateResult(0.0, 0.0, 0.0, 0.5, 100, confidence=0.99, confident=True, covariance=self.cov)
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None):
+        if box is None:
+            return self.locate(image, heading_deg=heading_deg, rng=rng), None
+        c = np.asarray(box, float).mean(axis=1)
+        return LocateResult(float(c[0]) + self.offsets.pop(0), float(c[1]), float(heading_deg), 0.5, 10,
+                            confidence=0.99, confident=True, covariance=self.cov), None
+
+
+def _offset_flight(offsets, **options):
+    class Loc:
+        matcher = _Offsets(offsets)
+
+    tr = Tracker(Loc(), config=TrackerConfig().with_values(**{**TRACKER, **options}), symmetries=[], rng=0)
+    img = np.zeros((2, 2, 3), np.uint8)
+    return [tr.step(img, heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+            for i in range(len(offsets) + 1)]
+
+
+def test_a_fix_many_sigmas_from_its_prediction_is_set_aside_until_the_prediction_is_in_doubt():
+    s = TRACKER["fix_noise_scale"]
+    q = TRACKER["odometry_sigma"][0] ** 2  # the process noise of a standing step
+    # 40 m off with the prediction's σ ≈ 2 m and the fix's noise 2 √s m: ~7 σ
+    out = _offset_flight([40.0, 40.0, 40.0, 1.0], innovation_sigmas=3.0, innovation_frames=2,
+                         start_noise_scaled=False)
+    assert [(r.mode, r.reason) for r in out] == [("global", "start"), ("predict", "innovation"),
+                                                ("predict", "innovation"), ("track", ""), ("track", "")]
+    assert out[1].x == out[2].x == 0.0 and not out[1].confident  # the prediction stands
+    # the third in a row is fused (the Kalman update, its prior grown by three steps' noise)
+    P, R = 4.0 + 3 * q, s * 4.0
+    assert out[3].x == pytest.approx(40.0 * P / (P + R), rel=1e-6)
+    # a fix near the prediction is fused at once; without the gate every fix is (today's default)
+    assert [r.mode for r in _offset_flight([40.0, 1.0])] == ["global", "track", "track"]
+    assert _offset_flight([40.0], start_noise_scaled=False)[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R),
+                                                                                  rel=1e-6)
+    with pytest.raises(MapmatchError, match="innovation_sigmas"):
+        TrackerConfig().with_values(innovation_sigmas=0.0)
+
+
+def test_the_flight_bench_counts_truths_inside_their_ellipse_and_protection_radius():
+    from mapmatch_aerial.bench.flight import _inside, uncertainty_shares
+
+    cov = np.diag([100.0, 4.0, 1.0])  # σ 10 m along x, 2 m along y
+    # 68 % ellipse: Mahalanobis² ≤ 2.30, i.e. 15.2 m along x, 3.0 m along y
+    assert _inside(cov, 15.0, 0.0) and not _inside(cov, 0.0, 3.1) and _inside(None, 1.0, 1.0) is None
+    rows = [{"mode": "track", "inside_1sigma": _inside(cov, dx, 0.0), "confident": c, "protection_m": 35.0,
+             "error_m": abs(dx), "sigma_major_m": 10.0} for dx, c in ((5.0, True), (20.0, True), (40.0, True),
+                                                                      (1.0, False))]
+    rows.append({"mode": "global", "inside_1sigma": True, "confident": True, "protection_m": 1.0, "error_m": 9.0,
+                 "sigma_major_m": 1.0})  # not a tracked frame: not counted
+    s = uncertainty_shares(rows)
+    assert s["ellipse_share"] == 0.5 and s["ellipse_frames"] == 4  # 5 m and 1 m inside, 20 m and 40 m not
+    assert s["protection_share"] == pytest.approx(2 / 3) and s["confident_frames"] == 3
+    assert s["sigma_major_median_m"] == 10.0
+
+
+def test_a_start_weighs_as_a_fix_when_its_noise_is_scaled_too():
+    s = TRACKER["fix_noise_scale"]
+    q = TRACKER["odometry_sigma"][0] ** 2
+    R = s * 4.0
+    # the start (σ 2 m) is a fix like the next one: with its noise scaled as theirs, the second
+    # of two equally good fixes pulls the track half-way (plus the step's process noise)
+    x = _offset_flight([40.0], start_noise_scaled=True)[1].x
+    assert x == pytest.approx(40.0 * (R + q) / (2 * R + q), rel=1e-6)
+    # unscaled (the core's default), the start outweighs it s times over
+    assert _offset_flight([40.0], start_noise_scaled=False)[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R),
+                                                                                  rel=1e-6)

@@ -258,7 +258,6 @@ class Matcher:
                                 refine_roll_deg=min(30.0, 2 * sr), refine_scale=min(0.9, 4 * sh / 3),
                                 refine_position_m=max(s.refine_position_m, 1.0), camera_check_sigma=None)
         view.refiner = Refiner(self.camera, self.grid, self.fine_grid, view.settings)
-        view.__dict__.pop("_camera_check_view", None)
         return view
 
     @cached_property
@@ -420,7 +419,7 @@ class Matcher:
         # own gate: judged by the calibration's confidence model, not the global integrity test
         unc = self._uncertainty(top, hyps, fit, features=obs.features, integrity=False)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
-        return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc)
+        return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc, extent_m=view_extent_m(top))
 
     # ------------------------------------------------------------ stages
     def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
@@ -514,11 +513,13 @@ class Matcher:
             hyps = polished + rest if polished else sorted(rest, key=lambda h: -h.order)
             win = next(p for p in passes if any(h is hyps[0] for h in p.hyps))
         t0 = time.perf_counter()
+        extent = view_extent_m(obs.top)
         unc = self._uncertainty(win.trace.top, hyps, win.polish, search=win.trace.fitness, bounds=win.bounds,
-                                headings=win.headings, features=obs.features)
+                                headings=win.headings, features=obs.features, extent_m=extent)
         ms = {k: sum(p.ms[k] for p in passes) for k in passes[0].ms}
         ms["refine"] += 1000.0 * (time.perf_counter() - t0)
-        result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc)
+        result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc,
+                              extent_m=extent)
         return result, passes[0].trace
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
@@ -587,10 +588,13 @@ class Matcher:
 
     def _uncertainty(self, top: TopView, hyps: list[Hypothesis], polish: Polished | None, *, search: Any = None,
                      bounds: np.ndarray | None = None, headings: int = 1,
-                     features: FeaturePixels | None = None, integrity: bool = True) -> Uncertainty:
+                     features: FeaturePixels | None = None, integrity: bool = True,
+                     extent_m: float | None = None) -> Uncertainty:
         """Covariance from the curvature of the polish objective (or a sub-cell eq. 11); the
         evidence behind the answer, and the confidence the calibration gives it (with
-        ``integrity`` False, the calibration's confidence model, and always found)."""
+        ``integrity`` False, the calibration's confidence model, and always found), capped
+        for a view spanning ``extent_m`` (:func:`~mapmatch.features.view_extent_m`) under the
+        calibration's ``min_view_extent_m``."""
         best = hyps[0]
         if polish is not None and best.polished:
             a = best.attitude
@@ -612,7 +616,7 @@ class Matcher:
                              camera=self.camera, features=features, mapped=self._mapped)
         if cal.use_integrity and integrity:
             found, conf, at = cal.integrity.found(ev), cal.integrity.confidence(ev), cal.confident_at
-            if cal.min_view_extent_m is not None and view_extent_m(top) < cal.min_view_extent_m:
+            if cal.min_view_extent_m is not None and extent_m is not None and extent_m < cal.min_view_extent_m:
                 conf = min(conf, cal.small_view_confidence)
         else:
             found, conf, at = True, self._confidence(hyps), 0.5  # the confidence model's own midpoint
@@ -623,7 +627,7 @@ class Matcher:
         return confidence_of_hypotheses(hyps, self.settings.separation_m, self.calibration.confidence)
 
     def _result(self, hyps: list[Hypothesis], evals: int, source: str, n_points: int, obs: Observation,
-                ms: dict[str, float], unc: Uncertainty) -> LocateResult:
+                ms: dict[str, float], unc: Uncertainty, *, extent_m: float) -> LocateResult:
         # milliseconds; the observation's stages as measured when it was made, plus a
         # second look's re-projection
         timings = {"extract": obs.extract_ms, "ipm": obs.ipm_ms + ms.get("ipm", 0.0), "heading": ms["heading"],
@@ -631,7 +635,7 @@ class Matcher:
         timings["total"] = sum(timings.values())
         return assemble_result(hyps[0], evaluations=evals, source=source, n_points=n_points,
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
-                               extra={"view_extent_m": view_extent_m(obs.top)},
+                               extra={"view_extent_m": float(extent_m)},
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import MapmatchError
 
-__all__ = ["peak_covariance"]
+__all__ = ["marginal_covariance", "peak_covariance"]
 
 # the scale of the covariance first fitted on the soccer bench: a plugin declares its own
 # (:class:`~mapmatch.uncertainty.Calibration`)
@@ -72,21 +72,71 @@ def peak_covariance(
     X, pairs = _stencil(pose, h, cols)
     v = np.asarray(f(X), float)
     H = _hessian(v, pairs, h)
-    neg = -0.5 * (H + H.T)
-    w, V = np.linalg.eigh(neg)
-    scale = kappa / max(n_points, 1)
     if nuisance:
-        # information of the fit (1/scale · −H, no negative curvature) plus the nuisance
-        # priors', inverted whole; the pose's own columns keep the floor of a flat direction
-        # so that only the priors bound how far a camera column may trade against them
-        info = (V * np.maximum(w, 0.0)) @ V.T / scale
-        info += np.diag([1e-3 / scale] * 3 + [1.0 / float(sg) ** 2 for _, _, sg in nuisance])
-        cov = np.linalg.inv(info)[:3, :3]
-    else:
-        # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
-        w = np.maximum(w, 1e-3)
-        cov = (V / w) @ V.T * scale
+        return marginal_covariance(H, n_points=n_points, steps=h, kappa=kappa,
+                                   prior_sigma=np.array([float(sg) for _, _, sg in nuisance]), floor=floor)
+    w, V = np.linalg.eigh(-0.5 * (H + H.T))
+    # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
+    w = np.maximum(w, 1e-3)
+    scale = kappa / max(n_points, 1)
+    cov = (V / w) @ V.T * scale
     cov = cov + np.diag(np.asarray(floor, float) ** 2)
+    return 0.5 * (cov + cov.T)
+
+
+def marginal_covariance(H: np.ndarray, *, n_points: int, steps: np.ndarray, kappa: float,
+                        prior_sigma: np.ndarray, floor: tuple[float, float, float]) -> np.ndarray:
+    """Covariance of ``(x, y, heading)`` with the pose's other columns (a camera's
+    corrections) marginalised.
+
+    ``Σ = (n/κ · (−H) + diag(0, 0, 0, σ⁻²))⁻¹`` with ``H`` the fitness's Hessian over the
+    full pose (e.g. :func:`mapmatch_aerial.posecov.pose_hessian`, or the finite differences of
+    :func:`peak_covariance`; its negative part projected out in units of ``steps``: a
+    saddle is no information, not negative information), ``n`` the points behind it and ``σ``
+    the camera prior's 1-σ; the result is ``Σ₆``'s first 3 × 3 block (the inverse of the Schur
+    complement of the camera block) plus ``floor²`` on its diagonal (the map's resolution). A
+    direction of the pose that neither the view nor the prior fixes keeps a huge variance
+    (unknown, not singular). A camera axis with σ 0 is held (conditioned on, not
+    marginalised): with every σ 0 this is ``κ/n · (−H)⁻¹`` in ``(x, y, heading)``, the core's
+    curvature covariance (:func:`~mapmatch.uncertainty.peak_covariance`) without its floor on
+    the curvature.
+
+    Parameters
+    ----------
+    H : ndarray, shape (3 + k, 3 + k)
+        ``(x, y, heading, ...)``: metres, degrees, then the k other columns' units (for a
+        camera ``Δtilt, Δroll, height scale``: degrees, degrees, 1).
+    n_points : int, keyword-only
+    steps : ndarray, shape (3 + k,), keyword-only
+        Each axis's unit of about a cell of motion (same units).
+    kappa : float, keyword-only
+        The calibration's covariance scale (:class:`~mapmatch.uncertainty.Calibration`).
+    prior_sigma : ndarray, shape (k,), keyword-only
+        1-σ of the other columns' priors; 0: exact (held, not marginalised).
+    floor : (float, float, float), keyword-only
+        Smallest standard deviations reported (m, m, deg).
+
+    Returns
+    -------
+    cov : ndarray, shape (3, 3)
+        Symmetric positive definite: m², m·deg, deg².
+    """
+    sig = np.asarray(prior_sigma, float)
+    idx = np.flatnonzero(np.concatenate([[True] * 3, sig > 0]))
+    h = np.asarray(steps, float)[idx]
+    Hs = np.asarray(H, float)[np.ix_(idx, idx)] * np.outer(h, h)  # in step units
+    w, V = np.linalg.eigh(-0.5 * (Hs + Hs.T))
+    # negative curvature (a saddle) is no information, not negative information
+    info = (V * np.maximum(w, 0.0)) @ V.T * (max(n_points, 1) / kappa) / np.outer(h, h)
+    cam = idx[3:] - 3
+    info[3:, 3:] += np.diag(1.0 / sig[cam] ** 2)
+    # the pose's information with the camera marginalised: the Schur complement of its block
+    A, B, C = info[:3, :3], info[:3, 3:], info[3:, 3:]
+    M = A - B @ np.linalg.solve(C, B.T) if len(cam) else A
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    # a direction the view does not fix at all is unknown (a huge variance), not singular
+    w = np.maximum(w, max(float(w.max()), 1.0) * 1e-12)
+    cov = (V / w) @ V.T + np.diag(np.asarray(floor, float) ** 2)
     return 0.5 * (cov + cov.T)
 
 

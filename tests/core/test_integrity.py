@@ -147,12 +147,12 @@ def test_peak_covariance_marginalises_a_nuisance_column_in_closed_form():
     np.testing.assert_allclose(held, np.linalg.inv(A[:3, :3]) * kappa / n, rtol=1e-6)
     free = peak_covariance(f, pose, n_points=n, kappa=kappa, floor=(0.0, 0.0, 0.0), nuisance=[(3, 0.1, sigma)])
     info = A * n / kappa
-    info += np.diag([1e-3 * n / kappa] * 3 + [1.0 / sigma**2])  # the pose's flat-direction floor, the prior
+    info[3, 3] += 1.0 / sigma**2
     np.testing.assert_allclose(free, np.linalg.inv(info)[:3, :3], rtol=1e-6)
     # x keeps a tenth of its information (3² of 4 · 2.5) plus the prior's: its variance
-    # grows 9.7-fold; y and the heading keep theirs
-    assert free[0, 0] / held[0, 0] == pytest.approx(9.727, rel=1e-3)
-    np.testing.assert_allclose(np.diag(free)[1:], np.diag(held)[1:], rtol=5e-3)  # but for the floor
+    # grows 9.75-fold; y and the heading keep theirs
+    assert free[0, 0] / held[0, 0] == pytest.approx(9.751, rel=1e-3)
+    np.testing.assert_allclose(np.diag(free)[1:], np.diag(held)[1:], rtol=1e-9)
 
 
 def test_peak_covariance_refuses_a_nuisance_column_of_the_pose_itself():

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from mapmatch.geometry import Camera
+from mapmatch.uncertainty import marginal_covariance
 
 from .fitness import LevelMap, ViewPoints, map_fields
 
@@ -139,56 +140,3 @@ def camera_steps(camera: Camera, cell_m: float, reach_m: float) -> tuple[float, 
     s = max(math.sin(math.radians(camera.attitude_deg[0])), 0.2)
     r = h / s
     return (math.degrees(cell_m * h / (r * r)), math.degrees(cell_m / r), cell_m / max(float(reach_m), cell_m))
-
-
-def marginal_covariance(H: np.ndarray, *, n_points: int, steps: np.ndarray, kappa: float,
-                        prior_sigma: np.ndarray, floor: tuple[float, float, float]) -> np.ndarray:
-    """Covariance of ``(x, y, heading)`` with the camera axes of the full pose marginalised.
-
-    ``Σ₆ = (n/κ · (−H) + diag(0, 0, 0, σ⁻²))⁻¹`` with ``H`` the fitness's Hessian over the
-    full pose (:func:`pose_hessian`; its negative part projected out in units of ``steps``: a
-    saddle is no information, not negative information), ``n`` the points behind it and ``σ``
-    the camera prior's 1-σ; the result is ``Σ₆``'s first 3 × 3 block (the inverse of the Schur
-    complement of the camera block) plus ``floor²`` on its diagonal (the map's resolution). A
-    direction of the pose that neither the view nor the prior fixes keeps a huge variance
-    (unknown, not singular). A camera axis with σ 0 is held (conditioned on, not
-    marginalised): with every σ 0 this is ``κ/n · (−H)⁻¹`` in ``(x, y, heading)``, the core's
-    curvature covariance (:func:`~mapmatch.uncertainty.peak_covariance`) without its floor on
-    the curvature.
-
-    Parameters
-    ----------
-    H : ndarray, shape (6, 6)
-        ``(x, y, heading, Δtilt, Δroll, height scale)``: metres, degrees, degrees, degrees, 1.
-    n_points : int, keyword-only
-    steps : ndarray, shape (6,), keyword-only
-        Each axis's unit of about a cell of motion (same units).
-    kappa : float, keyword-only
-        The calibration's covariance scale (:class:`~mapmatch.uncertainty.Calibration`).
-    prior_sigma : ndarray, shape (3,), keyword-only
-        1-σ of ``(Δtilt, Δroll, height scale)``; 0: exact.
-    floor : (float, float, float), keyword-only
-        Smallest standard deviations reported (m, m, deg).
-
-    Returns
-    -------
-    cov : ndarray, shape (3, 3)
-        Symmetric positive definite: m², m·deg, deg².
-    """
-    sig = np.asarray(prior_sigma, float)
-    idx = np.flatnonzero(np.concatenate([[True] * 3, sig > 0]))
-    h = np.asarray(steps, float)[idx]
-    Hs = np.asarray(H, float)[np.ix_(idx, idx)] * np.outer(h, h)  # in step units
-    w, V = np.linalg.eigh(-0.5 * (Hs + Hs.T))
-    # negative curvature (a saddle) is no information, not negative information
-    info = (V * np.maximum(w, 0.0)) @ V.T * (max(n_points, 1) / kappa) / np.outer(h, h)
-    cam = idx[3:] - 3
-    info[3:, 3:] += np.diag(1.0 / sig[cam] ** 2)
-    # the pose's information with the camera marginalised: the Schur complement of its block
-    A, B, C = info[:3, :3], info[:3, 3:], info[3:, 3:]
-    M = A - B @ np.linalg.solve(C, B.T) if len(cam) else A
-    w, V = np.linalg.eigh(0.5 * (M + M.T))
-    # a direction the view does not fix at all is unknown (a huge variance), not singular
-    w = np.maximum(w, max(float(w.max()), 1.0) * 1e-12)
-    cov = (V / w) @ V.T + np.diag(np.asarray(floor, float) ** 2)
-    return 0.5 * (cov + cov.T)

@@ -170,7 +170,10 @@ class Matcher:
             The frame as :meth:`observe` saw it (then ``image`` is not looked at again).
         second_look : bool, keyword-only
             Allow the settings' second look (``MatchSettings.retry_below``) on an unsure
-            global search; False: one look (a tracker, which keeps its own rivals).
+            global search; False: one look (a tracker, which keeps its own rivals). A look
+            that gets no second look (this, or a ``box``, ``seeds`` or ``position_prior``)
+            also polishes from the compass's heading where the line heading lies farther than
+            ``refine_prior_heading_deg`` from it.
         attitude_reading : (tilt_deg, roll_deg, sigma_deg), optional, keyword-only
             As in :meth:`observe` (ignored when ``observed`` is given: it has its own).
 
@@ -192,8 +195,11 @@ class Matcher:
             passes.remove(best)
             passes.insert(0, best)
         else:
+            # a look that gets no second look (a tracker's, a boxed one): its polish also starts
+            # from the compass's heading
+            alone = not second_look or any(v is not None for v in search.values())
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
-                                 **search)]
+                                 compass_polish=alone, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
             try:
                 passes.append(self._second_look(obs, prior, rng=rng, record=record, optimiser=opti))
@@ -453,10 +459,13 @@ class Matcher:
     def _pass(self, obs: Observation, top: TopView, attitude: tuple[float, float], prior: float, *, rng: Any,
               record: bool, optimiser: Optimiser, box: np.ndarray | None = None, seeds: np.ndarray | None = None,
               position_prior: tuple[float, ...] | None = None, hypotheses: int | None = None,
-              ipm_ms: float = 0.0, head: HeadingEstimate | None = None, sweep_deg: float | None = None) -> Look:
+              ipm_ms: float = 0.0, head: HeadingEstimate | None = None, sweep_deg: float | None = None,
+              compass_polish: bool = False) -> Look:
         """One look at the frame: heading (``head``, when the caller has it), global search and
         polish of ``top`` (rectified with ``attitude``); a heading from no line is swept over
-        ``± sweep_deg`` (default: the settings')."""
+        ``± sweep_deg`` (default: the settings'). ``compass_polish``: a hypothesis whose line
+        heading lies farther than ``refine_prior_heading_deg`` from ``prior`` is also polished
+        from ``prior`` (a look that gets no second look)."""
         t = [time.perf_counter()]
         head = self.heading.estimate(top, prior) if head is None else head
         headings = self._headings(head, prior, sweep_deg)
@@ -464,13 +473,15 @@ class Matcher:
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
                                           features=obs.features, attitude=attitude)
         hyps = self._hypotheses(opt, head.heading_deg, hypotheses)
+        compass_polish = compass_polish and head.source != "prior"  # a swept heading started at the prior
         evals = opt.evaluations
         t.append(time.perf_counter())
         polish = None
         if self.settings.refine:
             refined = None if hypotheses is None else hypotheses + 1
             hyps, extra, polish = self.refiner.refine_all(top, hyps, coverage, position_prior, attitude,
-                                                          refined=refined, reading=obs.reading)
+                                                          refined=refined, reading=obs.reading,
+                                                          heading_prior=prior if compass_polish else None)
             evals += extra
         t.append(time.perf_counter())
         ms = {"ipm": ipm_ms, "heading": 1000.0 * (t[1] - t[0]), "optimise": 1000.0 * (t[2] - t[1]),

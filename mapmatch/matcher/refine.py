@@ -3,6 +3,7 @@ scale)`` on the re-projected pixels, by robust least squares or a pattern search
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -82,8 +83,8 @@ class Refiner:
 
     def refine_all(self, top: TopView, hyps: list[Hypothesis], coverage: Coverage | None,
                    prior: tuple[float, ...] | None = None, attitude: tuple[float, float] = (0.0, 0.0), *,
-                   refined: int | None = None,
-                   reading: tuple[float, float, float] | None = None) -> tuple[list[Hypothesis], int, Any]:
+                   refined: int | None = None, reading: tuple[float, float, float] | None = None,
+                   heading_prior: float | None = None) -> tuple[list[Hypothesis], int, Any]:
         """Polish the first hypotheses from the frame's levelled ``attitude``, best first.
 
         Parameters
@@ -103,6 +104,10 @@ class Refiner:
             How many hypotheses to polish.
         reading : (float, float, float) or None, keyword-only
             An attitude sensor's ``(Δtilt, Δroll, σ)``: the attitude priors are centred on it.
+        heading_prior : float or None, keyword-only
+            The compass prior, degrees: with ``refine_prior_heading_deg``, a hypothesis whose
+            heading lies farther than that from it is polished from both headings, and keeps
+            the better polish.
 
         Returns
         -------
@@ -134,6 +139,10 @@ class Refiner:
         search = fit if prior is None else with_position_prior(fit, prior, s.prior_weight)
         n_refined = max(1, s.hypotheses if refined is None else refined)
         X0 = np.array([[h.x, h.y, h.heading_deg, attitude[0], attitude[1], 1.0] for h in hyps[:n_refined]])
+        twin = self._prior_heading_starts(X0, heading_prior)
+        if len(twin):
+            X0 = np.vstack([X0, X0[twin]])
+            X0[len(X0) - len(twin):, 2] = float(heading_prior)  # type: ignore[arg-type]
         if s.refine_method == "least_squares" and not s.refine_swarm:
             poses, scores, evals = self._batch(fit, X0, att, None if prior is None else search.penalty,
                                                sigma=sigma, mean=mean)
@@ -148,9 +157,29 @@ class Refiner:
             out = [polished(p, f, f + c) for p, f, c in zip(poses, scores, cost)]
         else:
             out = [polished(p, f, f) for p, f in zip(poses, scores)]
+        if len(twin):
+            # a hypothesis takes its polish from the compass's heading when that fits better and
+            # ended in another heading basin (more than half the limit from its own polish's
+            # heading); one in the same basin adds nothing to the line heading's polish
+            n, basin = len(X0) - len(twin), 0.5 * float(s.refine_prior_heading_deg)  # type: ignore[arg-type]
+            for j, i in enumerate(twin):
+                other = out[n + j]
+                turned = abs((other.heading_deg - out[i].heading_deg + 180.0) % 360.0 - 180.0)
+                if other.order > out[i].order and turned > basin:
+                    out[i] = other
+            out = out[:n]
         out.sort(key=lambda h: -h.order)
         ranges = np.hypot(top.points[keep, 0], top.points[keep, 1])
         return out + hyps[n_refined:], evals, Polished(fit, att, ranges, sigma, mean)
+
+    def _prior_heading_starts(self, X0: np.ndarray, heading_prior: float | None) -> np.ndarray:
+        """Indices of the starts ``X0`` (k, 6) whose heading lies farther than
+        ``refine_prior_heading_deg`` from ``heading_prior`` (none without either)."""
+        limit = self.settings.refine_prior_heading_deg
+        if limit is None or heading_prior is None or not math.isfinite(heading_prior):
+            return np.zeros(0, np.int64)
+        off = np.abs((X0[:, 2] - heading_prior + 180.0) % 360.0 - 180.0)
+        return np.nonzero(off > limit)[0]
 
     def box(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box a polish from the full pose(s) ``x0`` stays in: ``refine_*`` ranges around it."""

@@ -60,6 +60,12 @@ class MatchSettings:
     hypotheses: int = param(1, int, low=1, high=64, doc="separated peaks of the global search polished")
     refine: bool = param(False, bool, doc="polish each hypothesis over (x, y, heading, Δtilt, Δroll, height scale)")
     refine_heading_deg: float = param(4.0, float, "deg", low=0, high=180, doc="heading range of the polish (±)")
+    refine_prior_heading_deg: float | None = param(
+        None, float, "deg", low=0, low_open=True, high=180, nullable=True,
+        doc="in a look that gets no second look (a tracker's, a boxed search), a hypothesis whose heading (the view's "
+            "line heading) lies farther than this from the compass prior is also polished from the prior's "
+            "heading, and the better polish in another heading basin stands: a line heading a few degrees off (a "
+            "bent or foreshortened line) leaves the polish in a local optimum (None: its own heading only)")
     refine_tilt_deg: float = param(3.0, float, "deg", low=0, high=30, doc="tilt range of the polish (±)")
     refine_roll_deg: float = param(3.0, float, "deg", low=0, high=30, doc="roll range of the polish (±)")
     refine_scale: float = param(0.06, float, low=0, high=0.9, doc="height-scale range of the polish (±)")

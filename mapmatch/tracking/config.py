@@ -162,6 +162,12 @@ class Recovery:
                                            "(mode 'predict', reason 'held') for up to this many frames in a row "
                                            "(with dead_reckon; 0: never): unmapped white near the camera (a cable, "
                                            "a foot) pulls a frame's fit away without the robot moving")
+    hold_unsure_search: bool = param(False, bool,
+                                     doc="with hold_confident_frames, a lost track's own fix that beat the global "
+                                         "search is held against too when that search was unsure: the local "
+                                         "polish's confidence is no integrity test, and a fix that left the "
+                                         "prediction (a jump, a low score) for where nothing sure agrees is what "
+                                         "unmapped white near the camera makes")
     unsure_predicts: bool = param(False, bool,
                                   doc="a lost track whose global search is unsure (not confident) elsewhere "
                                       "(farther than jump_m from the prediction, the track anchored by a "

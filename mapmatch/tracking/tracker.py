@@ -583,6 +583,7 @@ class Tracker:
                 evals += near.evaluations
                 if self._fall.wins(near, res, self._hyps[0].pose):
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
+        searched = res
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
@@ -592,8 +593,11 @@ class Tracker:
             # and the next box is wider
             raise _NotFound(res, reason="unsure")
         n = c.hold_confident_frames
+        unsure = res.confident is not None and not bool(res.confident)
+        if c.hold_unsure_search and res is tracked and searched.confident is not None and not bool(searched.confident):
+            unsure = True  # the local polish's confidence is no integrity test: the search's verdict counts
         if (c.dead_reckon and n and tracked is not None and (self._was_confident or self._streak >= n)
-                and self._held < n and res.confident is not None and not bool(res.confident)):
+                and self._held < n and unsure):
             self._held += 1  # a confident track does not give way to a guess elsewhere at once
             raise _NotFound(res, reason="held")
         if not self._hyps or math.hypot(res.x - self._hyps[0].pose[0],

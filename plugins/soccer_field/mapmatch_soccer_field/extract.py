@@ -182,6 +182,15 @@ class LineExtractor:
     min_extent_px: int = param(0, int, "px", low=0, high=1000,
                                doc="drop connected blobs of line pixels whose bounding box is smaller than this both "
                                    "ways (speckle of the carpet's sheen; 0: keep all)")
+    core_sat_ratio: float | None = param(None, float, "fraction", low=0, low_open=True, high=1, nullable=True,
+                                         doc="refuse a connected piece of line pixels when most pixels of its core "
+                                             "(those a pixel or more inside it) are more saturated than this share "
+                                             "of the carpet's median saturation: paint seen across several pixels is "
+                                             "unsaturated in the middle, a cable's sheath or a tinted object keeps "
+                                             "its colour (None: off)")
+    core_min_px: int = param(5, int, "px", low=1, high=1000,
+                             doc="with core_sat_ratio: only pieces whose core holds at least this squared many pixels "
+                                 "are tested (a far line a pixel or two wide has no unmixed core)")
     visible_grow_px: int | None = param(None, int, "px", low=0, high=50, nullable=True,
                                         doc="report the pixels showing the field's ground (carpet or paint) grown by "
                                             "this (None: not reported)")
@@ -276,11 +285,34 @@ class LineExtractor:
             white = cv2.morphologyEx(white, cv2.MORPH_OPEN, np.ones((self.open_px, self.open_px), np.uint8))
         if self.min_extent_px > 1:
             white = _without_specks(white, self.min_extent_px)
+        if self.core_sat_ratio is not None:
+            white = self._without_tinted(white, hsv[:, :, 1], small > 0)
         pts = cv2.findNonZero(white)
         if pts is None:
             raise NoFeaturesError("no line pixels found in the image")
         return FeaturePixels(pts.reshape(-1, 2).astype(float), white > 0, self._visible(green, white),
                              boundary=boundary)
+
+    def _without_tinted(self, white: np.ndarray, sat: np.ndarray, carpet: np.ndarray) -> np.ndarray:
+        """``white`` (0/255) without its 8-connected pieces whose core is mostly more saturated than
+        ``core_sat_ratio`` of the carpet's median saturation (``carpet`` marks the green pixels of
+        the 1/16 sample of ``sat``, the HSV saturation)."""
+        carpet_s = _median_u8(sat[::4, ::4][carpet])
+        if carpet_s != carpet_s:  # nan: no carpet sampled
+            return white
+        n, labels = cv2.connectedComponents(white, connectivity=8)
+        if n <= 1:
+            return white
+        core = cv2.erode(white, np.ones((3, 3), np.uint8)) > 0
+        inner = labels[core]
+        tinted = sat[core] > self.core_sat_ratio * carpet_s  # type: ignore[operator]
+        size = np.bincount(inner, minlength=n)
+        high = np.bincount(inner[tinted], minlength=n)
+        bad = (size >= self.core_min_px ** 2) & (2 * high > size)
+        bad[0] = False
+        if not bad.any():
+            return white
+        return np.where(bad[labels], 0, white).astype(np.uint8)
 
     def _visible(self, green: np.ndarray, lines: np.ndarray) -> np.ndarray | None:
         """Pixels showing the field's ground: carpet or paint, grown by ``visible_grow_px``

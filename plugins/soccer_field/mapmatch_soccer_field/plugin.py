@@ -40,14 +40,21 @@ PRESETS: dict[str, dict[str, Any]] = {
         # rejected region of 2 blocks or more (a robot, not a lone block where two lines cross) grows a halo
         # a sunlit patch of carpet is brighter than the carpet around it but keeps most of its
         # colour: paint is refused where it is more than 0.6 of the carpet's saturation (the
-        # lines' own pixels, blurred into the carpet, stay under it)
+        # lines' own pixels, blurred into the carpet, stay under it); and a white piece whose
+        # middle is more than 0.28 of the carpet's saturation is not paint (a flat cable on the
+        # real NAO triwalk's carpet: 0.31-0.45; paint's middle: median 0, 95th percentile 0.16)
         "extractor": {"between_green": True, "carpet_blocks": 16, "carpet_rise": 10.0, "carpet_fall": 10.0,
-                      "upright": "line_ends", "boundary": "columns", "halo_min_blocks": 2, "paint_sat_ratio": 0.6},
+                      "upright": "line_ends", "boundary": "columns", "halo_min_blocks": 2, "paint_sat_ratio": 0.6,
+                      "core_sat_ratio": 0.28},
         "rectifier": {"max_feature_width_m": 0.15},
         "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
         "heading": {"fit": True, "min_length_px": 20},
         "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
-        "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image
+        "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image,
+        # while that keeps 320 columns: a QVGA frame (a NAO V4's 320 × 240) halved leaves a far line a
+        # pixel wide or less, and its tracked polishes slid 25-40 cm along the walk
+        # (`mapmatch bench --plugin soccer_field --real ../shared/data/robocup_dnt2013`, triwalk)
+        "tracking_min_width": 320,
         # ... with these of the extractor's options changed: a polish from the predicted pose
         # gains nothing from the per-block carpet
         "tracking_extractor": {"carpet_blocks": None},
@@ -58,7 +65,9 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01,
                      "retry_below": 0.9, "retry_attitude_deg": (1.5, 0.0), "retry_swarm": (25, 12),
-                     "attitude_weight": 0.05, "camera_check_sigma": (6.0, 3.0, 0.3)},
+                     "attitude_weight": 0.05, "camera_check_sigma": (6.0, 3.0, 0.3),
+                     # a tracker's search: a line heading 3° off the compass is polished from both
+                     "refine_prior_heading_deg": 3.0},
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5,
                                 "init": "latin"}},
     },
@@ -69,6 +78,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "heading": {},
         "levelling": None,
         "tracking_downsample": None,
+        "tracking_min_width": 0,
         "tracking_extractor": {},
         "settings": {"mode": "nearest"},
         "optimisers": {},
@@ -196,9 +206,10 @@ def _extractor(camera: Camera, preset: dict[str, Any], *, tracking: bool = False
 
 def _tracking_extractor(camera: Camera, preset: dict[str, Any]) -> Downsampled | None:
     """The preset's extractor on the shrunk image for tracked frames (None when the preset
-    has none or the image size is not a multiple of the factor)."""
+    has none, the image size is not a multiple of the factor, or the shrunk image would be
+    narrower than the preset's ``tracking_min_width``)."""
     k = preset.get("tracking_downsample")
-    if not k or camera.width % k or camera.height % k:
+    if not k or camera.width % k or camera.height % k or camera.width // k < preset.get("tracking_min_width", 0):
         return None
     # pixel sizes count pixels of the image the extractor sees: the shrunk one's are k times fewer
     px = {n for n, spec in fields_of(LineExtractor).items() if spec.unit == "px"}

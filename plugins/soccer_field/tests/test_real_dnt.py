@@ -120,18 +120,21 @@ def test_the_clicks_give_the_placed_poses_back_and_flag_the_walks_doubtful_ones(
 
 def test_the_triwalk_is_held_on_odometry_past_the_cable(images, calibrated):
     """After the turn at (0, 2) a cable on the carpet passes for a line (000020–000025): the
-    soccer tracker holds the track on odometry there (mode 'predict', reason 'held'; for at most
-    ``hold_confident_frames`` = 5 frames) instead of taking the unsure fit that puts the sideline
-    on the cable, 0.6 m off."""
+    soccer tracker keeps the track on odometry there (mode 'predict': a fix 3 σ off its prediction
+    set aside, 'innovation'; an unsure answer elsewhere, 'unsure'; 'held' for at most
+    ``hold_confident_frames`` = 5 frames) instead of taking the fits that put the sideline on the
+    cable, 0.4–0.5 m off."""
     targets = static_targets(images)
     seq = sorted((i for i in images if i.set == "triwalk"), key=lambda i: i.index)
     loc = Locator("soccer_field", camera=seen_camera(calibrated.camera, targets), field=FIELD)
     recs = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0)
     after = recs[19:24]
     assert 1 <= sum(r.get("reason") == "held" for r in recs[19:25]) <= 5
+    assert {"innovation", "unsure"} <= {r.get("reason") for r in recs[19:25]}
     assert all(r["pos_err_m"] < 0.3 for r in after)
-    loose = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0, hold_confident_frames=0)
-    assert max(r["pos_err_m"] for r in loose[19:24]) > 0.5  # not held: the cable wins
+    loose = track_walk(loc, calibrated.camera, seq, seed=0, frame_s=1.0, hold_confident_frames=0,
+                       innovation_sigmas=None)
+    assert min(r["pos_err_m"] for r in loose[19:24]) > 0.35  # neither held nor gated: the cable wins
 
 
 def test_the_real_bench_states_its_options_and_refuses_a_bad_frame_time(tmp_path):

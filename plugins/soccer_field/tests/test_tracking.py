@@ -158,9 +158,12 @@ def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
     blind2 = tr.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)  # and again: twice
     np.testing.assert_allclose(blind2.covariance, cov0 + 2 * q + 2 * np.diag([0.02 ** 2, 0.02 ** 2, 1.0]),
                                atol=1e-12)
-    tr.step(frames[1], heading_deg=None, odometry=STEP)
-    r = tr.step(frames[2], heading_deg=None, odometry=STEP)  # no compass: the track carries it
-    assert r.mode == "track" and _err(r, poses[2]) < 0.3
+    # the blind frames' odometry ran two steps (30 cm) ahead of the walk's next frames: the soccer
+    # tracker's innovation gate (3 σ) sets the first fixes aside, at most innovation_frames = 2 in
+    # a row, then fuses the next, and the track continues (no compass: the track carries it)
+    rs = [tr.step(f, heading_deg=None, odometry=STEP) for f in frames[1:4]]
+    assert [(r.mode, r.reason) for r in rs[:2]] == [("predict", "innovation")] * 2
+    assert rs[2].mode == "track" and _err(rs[2], poses[3]) < 0.1
     strict = Tracker(loc, rng=2, dead_reckon=False)
     strict.step(frames[0], heading_deg=poses[0][2])
     with pytest.raises(NoFeaturesError):

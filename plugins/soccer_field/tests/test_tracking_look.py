@@ -155,3 +155,18 @@ def test_a_poor_tracked_fit_is_polished_again_with_the_wide_loss(loc):
     for bad in ("high", float("nan")):
         with pytest.raises(MapmatchError, match="repolish_below"):
             Tracker(loc, repolish_below=bad)
+
+
+def test_a_qvga_frame_is_not_halved_for_the_tracked_look():
+    """The tracked look shrinks the frame only while it keeps 320 columns (``tracking_min_width``):
+    the default 640 × 480 camera's look is the half-size one, a NAO V4's 320 × 240 frame is kept
+    whole (halved, its far lines are a pixel wide)."""
+    big = Locator("soccer_field").matcher.tracking_extractor
+    assert isinstance(big, Downsampled) and big.factor == 2
+    qvga = Camera.from_dict({**DEFAULT_CAMERA, "width": 320, "height": 240, "fx": 160.0, "fy": 160.0,
+                             "cx": 159.5, "cy": 119.5})
+    assert Locator("soccer_field", camera=qvga).matcher.tracking_extractor is None
+    # a 1280 × 960 camera is halved to 640 columns: still above the limit
+    hd = Camera.from_dict({**DEFAULT_CAMERA, "width": 1280, "height": 960, "fx": 640.0, "fy": 640.0,
+                           "cx": 639.5, "cy": 479.5})
+    assert isinstance(Locator("soccer_field", camera=hd).matcher.tracking_extractor, Downsampled)

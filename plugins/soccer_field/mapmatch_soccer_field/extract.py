@@ -184,13 +184,13 @@ class LineExtractor:
                                    "ways (speckle of the carpet's sheen; 0: keep all)")
     core_sat_ratio: float | None = param(None, float, "fraction", low=0, low_open=True, high=1, nullable=True,
                                          doc="refuse a connected piece of line pixels when most pixels of its core "
-                                             "(those a pixel or more inside it) are more saturated than this share "
+                                             "(those two pixels or more inside it) are more saturated than this share "
                                              "of the carpet's median saturation: paint seen across several pixels is "
                                              "unsaturated in the middle, a cable's sheath or a tinted object keeps "
                                              "its colour (None: off)")
     core_min_px: int = param(5, int, "px", low=1, high=1000,
                              doc="with core_sat_ratio: only pieces whose core holds at least this squared many pixels "
-                                 "are tested (a far line a pixel or two wide has no unmixed core)")
+                                 "are tested (a line under five pixels across has no core: no unmixed middle)")
     visible_grow_px: int | None = param(None, int, "px", low=0, high=50, nullable=True,
                                         doc="report the pixels showing the field's ground (carpet or paint) grown by "
                                             "this (None: not reported)")
@@ -303,7 +303,8 @@ class LineExtractor:
         n, labels = cv2.connectedComponents(white, connectivity=8)
         if n <= 1:
             return white
-        core = cv2.erode(white, np.ones((3, 3), np.uint8)) > 0
+        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
+        core = cv2.erode(white, np.ones((5, 5), np.uint8)) > 0
         inner = labels[core]
         tinted = sat[core] > self.core_sat_ratio * carpet_s  # type: ignore[operator]
         size = np.bincount(inner, minlength=n)

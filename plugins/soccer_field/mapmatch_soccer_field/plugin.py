@@ -41,11 +41,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         # a sunlit patch of carpet is brighter than the carpet around it but keeps most of its
         # colour: paint is refused where it is more than 0.6 of the carpet's saturation (the
         # lines' own pixels, blurred into the carpet, stay under it); and a white piece whose
-        # middle is more than 0.28 of the carpet's saturation is not paint (a flat cable on the
-        # real NAO triwalk's carpet: 0.31-0.45; paint's middle: median 0, 95th percentile 0.16)
+        # middle is more than 0.25 of the carpet's saturation is not paint (a flat cable on the
+        # real NAO triwalk's carpet: 0.27-0.43; paint's middle: 0.1 at most, 95th percentile 0.06)
         "extractor": {"between_green": True, "carpet_blocks": 16, "carpet_rise": 10.0, "carpet_fall": 10.0,
                       "upright": "line_ends", "boundary": "columns", "halo_min_blocks": 2, "paint_sat_ratio": 0.6,
-                      "core_sat_ratio": 0.28},
+                      "core_sat_ratio": 0.25},
         "rectifier": {"max_feature_width_m": 0.15},
         "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
         "heading": {"fit": True, "min_length_px": 20},

@@ -77,7 +77,7 @@ def test_the_start_is_polished_from_the_compass_heading_too(setup):
 def test_a_cable_on_the_carpet_is_not_paint(setup):
     loc, _, walk = setup
     ex = loc.matcher.extractor
-    assert ex.core_sat_ratio == pytest.approx(0.28)
+    assert ex.core_sat_ratio == pytest.approx(0.25)
     plain = replace(ex, core_sat_ratio=None)
     for k in (23, 24, 25):  # the cable lies in the lower left, the penalty area's lines above row 120
         image = read_image(walk[k - 1].path)

@@ -418,8 +418,12 @@ class Matcher:
         # a polish starts from a pose the caller (a tracker) already trusts and checks by its
         # own gate: judged by the calibration's confidence model, not the global integrity test
         unc = self._uncertainty(top, hyps, fit, features=obs.features, integrity=False)
+        free = self._camera_free_covariance(top, hyps[0], fit, self.calibration.camera_free_sigma_scale)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
-        return self._result(hyps, evals, "prior", len(top.points), obs, ms, unc, extent_m=view_extent_m(top))
+        result = self._result(hyps, evals, "prior", len(top.points), obs, ms, unc, extent_m=view_extent_m(top))
+        if free is None:
+            return result
+        return replace(result, extra={**result.extra, "covariance_camera_free": free})
 
     # ------------------------------------------------------------ stages
     def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
@@ -604,13 +608,10 @@ class Matcher:
             f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
             pose, n = np.array([best.x, best.y, best.heading_deg], float), f.n_points
         cal = self.calibration
-        nuisance: list[tuple[int, float, float]] = []
         if polish is not None and best.polished and cal.camera_sigma_scale > 0:
-            # the fit's own curvature over the camera's corrections, their prior entering as its σ
-            f = f.objective if isinstance(f, AttitudePrior) else f
-            k = cal.camera_sigma_scale
-            nuisance = [(3, 0.25, polish.sigma[0] * k), (4, 0.25, polish.sigma[1] * k), (5, 0.005, polish.sigma[2] * k)]
-        cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa, nuisance=nuisance)
+            cov = self._camera_free_covariance(top, best, polish, cal.camera_sigma_scale)
+        else:
+            cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa)
         ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)
@@ -621,6 +622,21 @@ class Matcher:
         else:
             found, conf, at = True, self._confidence(hyps), 0.5  # the confidence model's own midpoint
         return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)
+
+    def _camera_free_covariance(self, top: TopView, best: Hypothesis, polish: Polished | None,
+                                scale: float) -> np.ndarray | None:
+        """The polished ``best``'s covariance with the camera's corrections (Δtilt, Δroll,
+        height scale) marginalised under the polish's priors' σ times ``scale``: the fit's own
+        curvature over the full pose, the prior entering as its σ. None without a polish."""
+        if scale <= 0 or polish is None or not best.polished or best.attitude is None:
+            return None
+        a = best.attitude
+        f = polish.objective.objective if isinstance(polish.objective, AttitudePrior) else polish.objective
+        pose = np.array([best.x, best.y, best.heading_deg, a.tilt_deg, a.roll_deg, a.height_scale])
+        n = min(len(top.points), self.settings.refine_points)
+        sig = polish.sigma
+        nuisance = [(3, 0.25, sig[0] * scale), (4, 0.25, sig[1] * scale), (5, 0.005, sig[2] * scale)]
+        return peak_covariance(f, pose, n_points=n, kappa=self.calibration.kappa, nuisance=nuisance)
 
     def _confidence(self, hyps: list[Hypothesis]) -> float:
         """Confidence of the best hypothesis against the best separated rival."""

@@ -37,6 +37,9 @@ class TrackHypothesis:
         ``(Δtilt, Δroll)`` of its last fix, degrees.
     cov : ndarray, shape (3, 3), or None
         Its fused covariance (m², m·deg, deg²), when the tracker fuses.
+    flag_cov : ndarray, shape (3, 3), or None
+        The same chain fused with fixes whose covariance frees the camera
+        (``extra["covariance_camera_free"]``), which the confident flag follows; None: ``cov``.
     """
 
     pose: np.ndarray
@@ -46,6 +49,7 @@ class TrackHypothesis:
     rival: bool = False
     attitude: tuple[float, float] | None = None
     cov: np.ndarray | None = None
+    flag_cov: np.ndarray | None = None
 
     def running(self, score: float, alpha: float) -> float:
         """The running score once this frame's ``score`` is added (weight ``alpha``)."""

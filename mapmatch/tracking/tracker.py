@@ -298,16 +298,25 @@ class Tracker:
         confident = False if (contested(self._hyps, c.hypotheses.rival_margin) or self._doubt.unproven()) \
             else res.confident
         confidence = res.confidence
+        reported = confident
         if c.motion.confident_within_m is not None and confidence is not None:
             # a view that fixes the pose only across a line says nothing of where along it
-            inside = within_probability(cov, c.motion.confident_within_m)
+            r_m, share = c.motion.confident_within_m, c.motion.confident_within_share
+            inside = within_probability(cov, r_m)
+            confident = bool(confident) and inside >= share
+            reported = confident
+            if mode == "track" and best.flag_cov is not None:
+                # ... and one of far lines only is as sure as the camera's tilt: the flag
+                # reported follows the chain fused with the camera-free fixes
+                inside = within_probability(self._reported_covariance(res, mode, best, posterior=best.flag_cov), r_m)
+                reported = confident and inside >= share
             confidence = float(confidence) * inside
-            confident = bool(confident) and inside >= c.motion.confident_within_share
         self._moved(mode, best.pose, dt, gap=gap, confident=bool(confident))
         if mode == "track" and confident:
             self._anchored = True
         self._was_confident = bool(confident)
         self._streak = self._streak + 1 if mode == "track" else 0
+        confident = reported
         if confident and (self._doubt.unverified or (mode == "global" and global_sure(res, c.recheck) is False)):
             # the track's own state keeps the matcher's trust (above); what is reported does
             # not claim a place that nothing sure has confirmed (sure_extent_m)
@@ -335,6 +344,8 @@ class Tracker:
         predicted = []
         for h in self._hyps:
             h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
+            if h.flag_cov is not None and Q is not None:
+                h.flag_cov = h.flag_cov + Q
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
         if self._hyps:
             # what a frame without a fix reports has moved by this much more than the last fix's
@@ -357,17 +368,20 @@ class Tracker:
             self._velocity = None
         self._last_fix = np.asarray(pose, float).copy()
 
-    def _reported_covariance(self, res: LocateResult, mode: str, best: TrackHypothesis) -> np.ndarray | None:
+    def _reported_covariance(self, res: LocateResult, mode: str, best: TrackHypothesis, *,
+                             posterior: np.ndarray | None = None) -> np.ndarray | None:
         """The result's covariance as reported: a tracked fix's (or with ``report_posterior``
-        the track's posterior after it) scaled by ``covariance_scale``."""
+        the track's posterior after it, ``best.cov`` unless ``posterior`` is given) scaled by
+        ``covariance_scale``."""
         if res.covariance is None:
             return None
         cov = np.asarray(res.covariance, float)
         if mode != "track":
             return cov
         m = self.config.motion
-        if m.report_posterior and m.fuse and best.cov is not None and np.isfinite(best.cov).all():
-            cov = np.asarray(best.cov, float)
+        post = best.cov if posterior is None else posterior
+        if m.report_posterior and m.fuse and post is not None and np.isfinite(post).all():
+            cov = np.asarray(post, float)
         scale = m.covariance_scale
         if scale is None:
             scale = m.covariance_scale_fused if m.fuse else m.covariance_scale_raw
@@ -513,6 +527,7 @@ class Tracker:
                 if c.motion.fuse:
                     z = np.array([r.x, r.y, r.heading_deg], float)
                     R = None if r.covariance is None else c.motion.fix_noise_scale * np.asarray(r.covariance, float)
+                    h.flag_cov = _flag_update(h, z, R, r, c.motion.fix_noise_scale)
                     h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
                 else:
                     h.pose = np.array([r.x, r.y, r.heading_deg])
@@ -667,6 +682,17 @@ class _NotFound(Exception):
         self.result = result
         self.reason = reason  # the dead-reckoned frame's: "not-found", "unsure" (a guess far off)
         # or "held" (a confident track held on odometry)
+
+
+def _flag_update(h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None, r: LocateResult,
+                 noise_scale: float) -> np.ndarray | None:
+    """``h.flag_cov`` after the fix ``z``: fused with the fix's camera-free covariance
+    (``extra["covariance_camera_free"]`` times ``noise_scale``) where the fix has one, else
+    with ``R`` as ``h.cov`` is; None when neither chain has a covariance."""
+    prior = h.cov if h.flag_cov is None else h.flag_cov
+    free = r.extra.get("covariance_camera_free")
+    Rf = R if free is None else noise_scale * np.asarray(free, float)
+    return kalman.update(h.pose, prior, z, Rf)[1]
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

@@ -30,7 +30,11 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # The covariance holds the camera at the polished attitude (``camera_sigma_scale`` 0): marginalising
 # the attitude (scale 1) cut the single-frame error / σ at the 99th percentile from 8.3 to 5.1 (seed
 # 0), but the tracked fixes' wider covariance let a rival place 4.5 m off take over one match's
-# track (seed 13), so the tracker's fusion keeps the covariance it was fitted with.
+# track (seed 13), so the tracker's fusion keeps the covariance it was fitted with. A tracked
+# flag that follows the camera-free covariance instead (``camera_free_sigma_scale`` 1, the track
+# unchanged) cut the confident and wrong tracked frames without odometry from 23 of 914 to 15 of
+# 828 (seeds 0, 3, 13) but left 12–31 % of their right ones unconfident, for +1.1–1.5 ms a
+# tracked frame: off.
 CALIBRATION = Calibration(
     kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),

@@ -174,6 +174,12 @@ class Recovery:
                                       "confident tracked frame) returns the odometry's "
                                       "prediction instead (with dead_reckon; mode 'predict', reason 'unsure'): a "
                                       "view of no line, or of unmapped white, says nothing of where the robot went")
+    refuse_frames: int | None = param(None, int, "frames", low=1, high=100_000, nullable=True,
+                                      doc="unsure_predicts and reacquire_m refuse a lost track's far answer for at "
+                                          "most this many frames in a row, counted with hold_confident_frames' "
+                                          "held frames (neither extends the other); then the answer is taken: a "
+                                          "robot that was carried off (a kidnap, a referee) is found again (None: "
+                                          "no limit, and refusals are not counted as held)")
     reacquire_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                       doc="with dead_reckon, a lost track's global answer farther than this from "
                                           "the prediction (plus the box's growth since the last fix) is refused "

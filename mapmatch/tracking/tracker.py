@@ -602,10 +602,15 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
-        if c.dead_reckon and tracked is not None and res is not tracked and self._refused(res):
+        cap = c.refuse_frames
+        if (c.dead_reckon and tracked is not None and res is not tracked and self._refused(res)
+                and (cap is None or self._held < cap)):
             # no better than a guess far from where the track was predicted, or beyond any
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
-            # and the next box is wider
+            # and the next box is wider; with refuse_frames these frames count as held too, so
+            # that refusing and holding together keep the prediction no longer than either allows
+            if cap is not None:
+                self._held += 1
             raise _NotFound(res, reason="unsure")
         n = c.hold_confident_frames
         unsure = res.confident is not None and not bool(res.confident)

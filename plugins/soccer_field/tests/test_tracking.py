@@ -1038,3 +1038,26 @@ def test_a_track_reanchored_on_an_unsure_global_answer_stays_unconfident(extent,
     assert [r.confident for r in out[3:]] == flags
     with pytest.raises(MapmatchError, match="sure_extent_m"):
         Tracker(types.SimpleNamespace(matcher=m), sure_extent_m=0.0)
+
+
+def test_refusing_and_holding_keep_the_prediction_no_longer_than_either(loc, walk):
+    """After the walk's kidnap (frame 10, 3.4 m away) the soccer tracker refuses the unsure answers
+    far from its anchored prediction (``unsure_predicts``) and then holds it (``hold_confident_frames``
+    5): with ``refuse_frames`` the refused frames count as held, so the prediction stands for 5
+    frames in all and frame 15 is searched afresh; without it the prediction would stand for good."""
+    poses, frames = walk
+
+    def modes(**opts):
+        tr = Tracker(loc, rng=0, **opts)
+        out = []
+        for k, (p, f) in enumerate(zip(poses, frames)):
+            odo = None if k == 0 else (STEP if k < 10 else (0.1, 0.02, -2.0))
+            r = tr.step(f, heading_deg=p[2] if k == 0 else None, odometry=odo)
+            out.append((r.mode, r.reason))
+        return out
+
+    assert loc.tracker_config().recovery.refuse_frames == 3
+    capped = modes(refuse_frames=2)
+    assert capped[10:15] == [("predict", "unsure")] * 2 + [("predict", "held")] * 3
+    assert capped[15][0] != "predict"
+    assert modes(refuse_frames=None)[10:16] == [("predict", "unsure")] * 6

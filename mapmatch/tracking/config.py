@@ -155,6 +155,13 @@ class Recovery:
                             doc="a track lost on its score to an unsure answer elsewhere is held as a rival")
     dead_reckon: bool = param(True, bool,
                               doc="a frame without features returns the odometry's prediction (mode 'predict')")
+    start_sigma_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                        doc="with a start pose (Tracker(start=(x, y, heading))), the track starts "
+                                            "there with this 1-σ (the heading's: compass_sigma_deg, or 30° "
+                                            "without): the first frame is tracked from it, and the start anchors "
+                                            "the track as a confident tracked frame does (a GNSS fix before the "
+                                            "signal was lost, a take-off point); None: the start pose only picks "
+                                            "the first global search's twin")
     hold_confident_frames: int = param(0, int, "frames", low=0, high=1000,
                                        doc="a track whose last fix was confident, or that held through this many "
                                            "tracked frames in a row, once lost to an unsure answer (the global "
@@ -192,6 +199,23 @@ class MotionModel:
                                    doc="the Kalman update takes a fix's covariance times this as its noise: "
                                        "fixes of consecutive frames share their errors (the same lines, the same "
                                        "camera), so each is worth less than its own covariance says")
+    odometry_scale_sigma: float | None = param(None, float, "fraction", low=0, low_open=True, high=0.5,
+                                               nullable=True,
+                                               doc="1-σ of the odometry's distance scale error (a bias of the "
+                                                   "velocity × dt a vehicle reports): the Kalman filter estimates "
+                                                   "it with the pose, as a fourth state, and moves each hypothesis "
+                                                   "by the odometry corrected with it (with fuse); None: the "
+                                                   "odometry's scale is exact, its errors only odometry_sigma's")
+    fuse_compass: bool = param(False, bool,
+                               doc="fuse each frame's compass reading into every hypothesis's heading (a Kalman "
+                                   "update with the reading's σ: the step's heading_sigma_deg, else "
+                                   "compass_sigma_deg; with fuse): the odometry then carries a track the views "
+                                   "cannot fix along the compass, not along the last fix's heading")
+    fix_noise_score: float | None = param(None, float, low=0, low_open=True, high=1, nullable=True,
+                                          doc="a tracked fix scoring (eq. 11) below this is fused with its noise "
+                                              "times (this / score)², at most 100 times (a score ≤ 0: 100 times): "
+                                              "a poor fit's curvature says how sharp its peak is, not whether it is "
+                                              "the right peak (None: every fix its fix_noise_scale)")
     start_noise_scaled: bool = param(False, bool,
                                      doc="a global search's answer starts the hypotheses with its covariance times "
                                          "fix_noise_scale, the noise a tracked fix is fused with (False: its own "

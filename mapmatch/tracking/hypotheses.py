@@ -37,6 +37,12 @@ class TrackHypothesis:
         ``(Δtilt, Δroll)`` of its last fix, degrees.
     cov : ndarray, shape (3, 3), or None
         Its fused covariance (m², m·deg, deg²), when the tracker fuses.
+    scale : float
+        Its estimate of the odometry's distance scale error (a fraction; with
+        ``odometry_scale_sigma``).
+    scale_cov : ndarray, shape (4,), or None
+        That estimate's covariance with ``(x, y, heading)`` (m, m, deg) and its variance (last);
+        None: not yet estimated with this hypothesis (the tracker's estimate, uncorrelated).
     """
 
     pose: np.ndarray
@@ -46,6 +52,8 @@ class TrackHypothesis:
     rival: bool = False
     attitude: tuple[float, float] | None = None
     cov: np.ndarray | None = None
+    scale: float = 0.0
+    scale_cov: np.ndarray | None = None
 
     def running(self, score: float, alpha: float) -> float:
         """The running score once this frame's ``score`` is added (weight ``alpha``)."""

@@ -17,7 +17,8 @@ import numpy as np
 from ..geometry import angle_diff_deg, wrap_deg
 from ..sensors import odometry_reading
 
-__all__ = ["predict_pose", "relative_motion", "motion_noise", "predict", "update", "OVERSHOOT_M"]
+__all__ = ["predict_pose", "relative_motion", "motion_noise", "predict", "update", "predict_scaled",
+           "update_scaled", "update_heading", "OVERSHOOT_M"]
 
 # below this the update's step is noise, whatever its direction
 OVERSHOOT_M = 0.05
@@ -120,3 +121,110 @@ def update(x: np.ndarray, P: np.ndarray | None, z: np.ndarray, R: np.ndarray | N
     out = x + step
     out[2] = wrap_deg(out[2])
     return out, 0.5 * (Pn + Pn.T)
+
+
+def predict_scaled(x: np.ndarray, b: float, P: np.ndarray | None, odometry: Sequence[float] | None,
+                   Q: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`predict` with the odometry's distance scale error ``b`` (a fraction) as a fourth
+    state: the pose moves by ``(1 + b)·(dx, dy)`` and the covariance ``P`` (4, 4; the last
+    row and column are ``b``'s) grows by ``Q`` (3, 3) and by ``b``'s share,
+    ``F P Fᵀ`` with ``∂(x, y)/∂b = R(heading)·(dx, dy)``. ``b`` itself stays (a bias).
+
+    Returns
+    -------
+    x : ndarray, shape (3,)
+    P : ndarray, shape (4, 4), or None
+
+    Examples
+    --------
+    >>> x, P = predict_scaled(np.zeros(3), 0.1, np.diag([0.0, 0.0, 0.0, 0.01]), (10.0, 0.0, 0.0), None)
+    >>> x.round(6).tolist(), round(float(P[0, 0]), 6), round(float(P[0, 3]), 6)
+    ([11.0, 0.0, 0.0], 1.0, 0.1)
+    """
+    if odometry is None:
+        return predict_pose(x, None), P
+    dx, dy, dth = odometry_reading(odometry)
+    xp = predict_pose(x, ((1.0 + b) * dx, (1.0 + b) * dy, dth))
+    if P is None:
+        return xp, None
+    h = math.radians(float(x[2]))
+    F = np.eye(4)
+    F[0, 3] = dx * math.cos(h) - dy * math.sin(h)
+    F[1, 3] = dx * math.sin(h) + dy * math.cos(h)
+    Pn = F @ np.asarray(P, float) @ F.T
+    if Q is not None:
+        Pn[:3, :3] += Q
+    return xp, 0.5 * (Pn + Pn.T)
+
+
+def update_scaled(x: np.ndarray, b: float, P: np.ndarray | None, z: np.ndarray, R: np.ndarray | None, *,
+                  overshoot_m: float = OVERSHOOT_M) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """:func:`update` of the state ``(x, b)`` (``P`` (4, 4), ``b`` the odometry's scale error)
+    by a fix ``z`` of the pose alone (``H = [I₃ 0]``). Where :func:`update` would take the
+    fix as it is, the pose is the fix, ``b`` stays and its rows of ``P`` lose their
+    correlation with the pose.
+
+    Returns
+    -------
+    x : ndarray, shape (3,)
+    b : float
+    P : ndarray, shape (4, 4), or None
+    """
+    z = np.asarray(z, float)
+    Rc = None if R is None else np.asarray(R, float)
+    if P is None or Rc is None or not (np.isfinite(Rc).all() and np.isfinite(P).all()):
+        return _taken(z, b, P, Rc)
+    P = np.asarray(P, float)
+    nu = z - x
+    nu[2] = float(angle_diff_deg(z[2], x[2]))
+    try:
+        K = np.linalg.solve(P[:3, :3] + Rc, P[:3, :]).T  # P Hᵀ (H P Hᵀ + R)⁻¹, shape (4, 3)
+    except np.linalg.LinAlgError:
+        return _taken(z, b, P, Rc)
+    step = K @ nu
+    if math.hypot(step[0], step[1]) > max(math.hypot(nu[0], nu[1]), overshoot_m):
+        return _taken(z, b, P, Rc)
+    Pn = P - K @ P[:3, :]
+    out = x + step[:3]
+    out[2] = wrap_deg(out[2])
+    return out, float(b + step[3]), 0.5 * (Pn + Pn.T)
+
+
+def _taken(z: np.ndarray, b: float, P: np.ndarray | None,
+           R: np.ndarray | None) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """The fix taken as it is: pose ``z`` with covariance ``R``, ``b`` with its own variance."""
+    if R is None:
+        return z, b, None
+    Pn = np.zeros((4, 4))
+    Pn[:3, :3] = R
+    Pn[3, 3] = np.nan if P is None else float(np.asarray(P, float)[3, 3])  # NaN: unknown
+    return z, b, Pn
+
+
+def update_heading(x: np.ndarray, P: np.ndarray, heading_deg: float, var_deg2: float) -> tuple[np.ndarray, np.ndarray]:
+    """The posterior of a state ``x`` (its third entry the heading, degrees; any further ones,
+    such as the odometry's scale error, follow) with covariance ``P`` (n, n) and a reading of
+    the heading alone (a compass) with variance ``var_deg2``.
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+    P : ndarray, shape (n, n)
+
+    Examples
+    --------
+    >>> x, P = update_heading(np.array([0.0, 0.0, 10.0]), np.diag([1.0, 1.0, 4.0]), 20.0, 4.0)
+    >>> round(float(x[2]), 6), round(float(P[2, 2]), 6)
+    (15.0, 2.0)
+    """
+    x = np.asarray(x, float).copy()
+    P = np.asarray(P, float)
+    S = float(P[2, 2]) + float(var_deg2)
+    if not (S > 0 and math.isfinite(S)):
+        return x, P.copy()
+    K = P[:, 2] / S
+    nu = float(angle_diff_deg(heading_deg, x[2]))
+    x = x + K * nu
+    x[2] = wrap_deg(x[2])
+    Pn = P - np.outer(K, P[2, :])
+    return x, 0.5 * (Pn + Pn.T)

@@ -46,6 +46,12 @@ from .symmetry import Symmetry, map_symmetries
 
 __all__ = ["Tracker"]
 
+# the most a poor score multiplies a fix's noise by (fix_noise_score): beyond it the fix
+# hardly moves the track anyway
+_NOISE_CAP = 100.0
+# the odometry's scale estimate stays within this many σ of its prior (odometry_scale_sigma)
+_SCALE_SIGMAS = 4.0
+
 
 @dataclass(frozen=True)
 class _Frame:
@@ -139,6 +145,10 @@ class Tracker:
         self._clock = GapClock(c.gate.gap_s)
         self._limits = MotionLimits(c.motion)
         self._free = (0.0, 0.0)  # this frame's motion 1-σ without odometry: (m, deg)
+        # the odometry's scale error and its variance (odometry_scale_sigma); like the attitude
+        # sensor's bias it belongs to the sensor and outlives reset()
+        sig = c.motion.odometry_scale_sigma
+        self._odo_scale = (0.0, 0.0 if sig is None else float(sig) ** 2)
         self.reset()
 
     # ------------------------------------------------------------------ API
@@ -164,6 +174,21 @@ class Tracker:
         # than jump_m (or starts it) lifts the anchor: only an anchored track refuses a far
         # re-acquisition (reacquire_m, unsure_predicts), a guess gives way to any answer
         self._anchored = False
+        self._at_start = False
+        self._start_at_pose()
+
+    def _start_at_pose(self) -> None:
+        """With a start pose and ``start_sigma_m``: the one hypothesis there, anchored."""
+        sigma = self.config.recovery.start_sigma_m
+        pose = None if self._start is None else self._start.pose
+        if sigma is None or pose is None:
+            return
+        sh = self.config.hypotheses.compass_sigma_deg
+        sh = 30.0 if sh is None else float(sh)
+        self._hyps = [TrackHypothesis(np.array(pose, float), float("nan"),
+                                      cov=np.diag([sigma * sigma, sigma * sigma, sh * sh]))]
+        self._started = self._anchored = True
+        self._at_start = True  # the first frame is taken where the start says: no motion before it
 
     @property
     def steps(self) -> int:
@@ -248,6 +273,9 @@ class Tracker:
         rejected = odometry is not None and bool(self._hyps) and not self._limits.plausible(odometry, dt)
         if rejected:
             odometry = None  # no camera moves like that: predict as without odometry
+        starting, self._at_start = self._at_start, False
+        if odometry is None and starting:
+            odometry = (0.0, 0.0, 0.0)  # the start pose is the first frame's
         self._free = self._limits.free(dt) if odometry is None else (0.0, 0.0)
         guess = None
         if odometry is None and c.motion.constant_velocity and self._velocity is not None and not gap:
@@ -256,6 +284,11 @@ class Tracker:
         self._misses += 1  # cleared below once this frame gives a fix
         sig = c.hypotheses.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
         self._compass.observe(compass, sig, self._hyps)
+        # (a start pose's heading is already this frame's reading)
+        if c.motion.fuse and c.motion.fuse_compass and compass is not None and sig is not None and not gap \
+                and not starting:
+            for h in self._hyps:
+                self._fuse_heading(h, compass, float(sig) ** 2)
         if gap and compass is not None and self._hyps:
             self._turn_to(compass)
         try:
@@ -317,6 +350,10 @@ class Tracker:
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,
                 "confidence": confidence, "protection_radius_m": radius}
+        if c.motion.odometry_scale_sigma is not None:
+            # the odometry's estimated scale error and its 1-σ (fractions), for the log
+            base["extra"] = {**res.extra, "odometry_scale_error": self._odo_scale[0],
+                             "odometry_scale_sigma": math.sqrt(max(self._odo_scale[1], 0.0))}
         return TrackResult(**base, mode=mode, reason=reason, predicted=pred, timestamp=timestamp, frame=frame,
                            odometry_rejected=rejected)
 
@@ -333,8 +370,12 @@ class Tracker:
             Q = kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None and not guessed \
                 else np.diag([t * t, t * t, r * r])
         predicted = []
+        scaled = m.fuse and m.odometry_scale_sigma is not None and odometry is not None and not guessed
         for h in self._hyps:
-            h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
+            if scaled:
+                self._predict_scaled(h, odometry, Q)
+            else:
+                h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
         if self._hyps:
             # what a frame without a fix reports has moved by this much more than the last fix's
@@ -343,6 +384,59 @@ class Tracker:
                                             else np.diag([t * t, t * t, r * r]))
             self._drift = self._drift + step
         return predicted
+
+    def _predict_scaled(self, h: TrackHypothesis, odometry: Sequence[float], Q: np.ndarray | None) -> None:
+        """Move ``h`` by the odometry corrected with its scale estimate (``odometry_scale_sigma``),
+        its covariance grown by the estimate's uncertainty (:func:`~.kalman.predict_scaled`)."""
+        if h.scale_cov is None:  # a new hypothesis: the tracker's estimate, not yet correlated with it
+            h.scale, h.scale_cov = self._odo_scale[0], np.array([0.0, 0.0, 0.0, self._odo_scale[1]])
+        P4 = None
+        if h.cov is not None:
+            P4 = np.zeros((4, 4))
+            P4[:3, :3] = h.cov
+            P4[:3, 3] = P4[3, :3] = h.scale_cov[:3]
+            P4[3, 3] = h.scale_cov[3]
+        h.pose, P4 = kalman.predict_scaled(h.pose, h.scale, P4, odometry, Q)
+        if P4 is not None:
+            h.cov, h.scale_cov = P4[:3, :3].copy(), np.append(P4[:3, 3], P4[3, 3])
+
+    def _fuse_heading(self, h: TrackHypothesis, compass: float, var: float) -> None:
+        """The compass reading fused into ``h``'s heading (``fuse_compass``), and through its
+        covariance into its position and odometry scale estimate."""
+        if h.cov is None:
+            return
+        if h.scale_cov is None:
+            x, P = kalman.update_heading(h.pose, h.cov, compass, var)
+            h.pose, h.cov = x, P
+            return
+        P4 = np.zeros((4, 4))
+        P4[:3, :3] = h.cov
+        P4[:3, 3] = P4[3, :3] = h.scale_cov[:3]
+        P4[3, 3] = h.scale_cov[3]
+        x, P4 = kalman.update_heading(np.append(h.pose, h.scale), P4, compass, var)
+        h.pose, h.scale = x[:3], float(x[3])
+        h.cov, h.scale_cov = P4[:3, :3].copy(), np.append(P4[:3, 3], P4[3, 3])
+
+    def _fuse(self, h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None) -> None:
+        """The Kalman update of ``h`` by a fix ``z`` (noise ``R``); with ``odometry_scale_sigma``
+        the scale estimate too, which the tracker keeps from the reported hypothesis."""
+        m = self.config.motion
+        if m.odometry_scale_sigma is None or h.cov is None or h.scale_cov is None:
+            h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
+            h.scale_cov = None  # its correlation with the pose is lost: the tracker's estimate next
+            return
+        P4 = np.zeros((4, 4))
+        P4[:3, :3] = h.cov
+        P4[:3, 3] = P4[3, :3] = h.scale_cov[:3]
+        P4[3, 3] = h.scale_cov[3]
+        h.pose, b, P4 = kalman.update_scaled(h.pose, h.scale, P4, z, R)
+        # a scale error beyond a few σ of its prior is a bad stretch of fixes, not the sensor
+        lim = _SCALE_SIGMAS * float(m.odometry_scale_sigma)
+        h.scale = float(np.clip(b, -lim, lim))
+        if P4 is None or not np.isfinite(P4[3, 3]):
+            h.cov, h.scale_cov = (None if P4 is None else P4[:3, :3].copy()), None
+            return
+        h.cov, h.scale_cov = P4[:3, :3].copy(), np.append(P4[:3, 3], P4[3, 3])
 
     def _moved(self, mode: str, pose: np.ndarray, dt: float, *, gap: bool, confident: bool) -> None:
         """Keep the velocity of the constant-velocity model: the motion between this frame's
@@ -506,22 +600,34 @@ class Tracker:
         best_r, best_h = order[0]
         reason = self._gate.reason(best_r, best_h, half, self._doubt.doubtful)
         if not reason and c.motion.fuse and c.recovery.dead_reckon and \
-                self._gate.outlier(best_r, best_h, c.motion.fix_noise_scale):
+                self._gate.outlier(best_r, best_h, self._noise_scale(best_r)):
             return best_r, "innovation", evals
         if not reason:
             for r, h in out:
                 if c.motion.fuse:
                     z = np.array([r.x, r.y, r.heading_deg], float)
-                    R = None if r.covariance is None else c.motion.fix_noise_scale * np.asarray(r.covariance, float)
-                    h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
+                    R = None if r.covariance is None else self._noise_scale(r) * np.asarray(r.covariance, float)
+                    self._fuse(h, z, R)
                 else:
                     h.pose = np.array([r.x, r.y, r.heading_deg])
                 h.update(r.score, hs.alpha)
                 h.attitude = fix_attitude(r)
+            if best_h.scale_cov is not None:
+                self._odo_scale = (best_h.scale, float(best_h.scale_cov[3]))
             kept = [h for _, h in order if not (h.rival and h.lead < -hs.rival_drop)]
             self._hyps = merged(kept)[: hs.max_hypotheses]
             self._gate.remember(best_r.score)
         return best_r, reason, evals
+
+    def _noise_scale(self, r: LocateResult) -> float:
+        """The factor on a tracked fix's covariance that the Kalman update takes as its noise:
+        ``fix_noise_scale``, times ``(fix_noise_score / score)²`` (at most 100) below that score."""
+        m = self.config.motion
+        ref = m.fix_noise_score
+        if ref is None or not (r.score < ref):
+            return m.fix_noise_scale
+        s = float(r.score)
+        return m.fix_noise_scale * (_NOISE_CAP if s <= 0 else min((ref / s) ** 2, _NOISE_CAP))
 
     def _local_fix(self, view: _Frame, h: TrackHypothesis, half: float,
                    gen: np.random.Generator) -> tuple[LocateResult, int]:

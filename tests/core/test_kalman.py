@@ -81,3 +81,40 @@ def test_relative_motion_is_the_inverse_of_predict_pose():
     # 1 m north of a robot facing north is 1 m ahead of it
     np.testing.assert_allclose(kalman.relative_motion(np.array([2.0, 0.0, 90.0]), np.array([2.0, 1.0, 80.0])),
                                [1.0, 0.0, -10.0], atol=1e-12)
+
+
+def test_the_filter_learns_the_odometrys_scale_from_fixes_and_corrects_the_odometry_with_it():
+    """A vehicle moves 10 m a frame along x; its odometry says 10.5 m (5 % too long). Fixes of the
+    true position (σ 2 m) pull the scale state b (true = (1 + b) × reported) to 1/1.05 − 1."""
+    x, b = np.zeros(3), 0.0
+    P = np.diag([4.0, 4.0, 1.0, 0.05 ** 2])
+    Q = np.diag([0.25, 0.25, 0.01])
+    R = np.diag([4.0, 4.0, 1.0])
+    for k in range(1, 41):
+        x, P = kalman.predict_scaled(x, b, P, (10.5, 0.0, 0.0), Q)
+        x, b, P = kalman.update_scaled(x, b, P, np.array([10.0 * k, 0.0, 0.0]), R)
+    assert b == pytest.approx(1 / 1.05 - 1, abs=2e-3)
+    assert math.sqrt(P[3, 3]) < 0.01  # its σ: from the prior's 5 % to under 1 %
+    # dead reckoning 20 frames on: the corrected odometry stays within a few metres; uncorrected, 5 % off
+    xp = x.copy()
+    for _ in range(20):
+        xp, P = kalman.predict_scaled(xp, b, P, (10.5, 0.0, 0.0), Q)
+    assert abs(xp[0] - 600.0) < 5.0 < abs(kalman.predict_pose(x, (210.0, 0.0, 0.0))[0] - 600.0)
+    # the scale's column of F: ∂(x, y)/∂b is the odometry turned into the map, so a heading of 90°
+    # moves the uncertainty to y
+    _, P90 = kalman.predict_scaled(np.array([0.0, 0.0, 90.0]), 0.0, np.diag([0.0, 0.0, 0.0, 0.01]),
+                                   (10.0, 0.0, 0.0), None)
+    assert P90[1, 1] == pytest.approx(1.0) and P90[0, 0] == pytest.approx(0.0, abs=1e-12)
+    # a fix taken as it is (no prior covariance): the pose is the fix, b stays, its variance unknown
+    z = np.array([1.0, 2.0, 3.0])
+    xs, bs, Ps = kalman.update_scaled(np.zeros(3), 0.01, None, z, R)
+    assert np.array_equal(xs, z) and bs == 0.01 and math.isnan(Ps[3, 3])
+
+
+def test_a_compass_reading_updates_the_heading_and_what_is_correlated_with_it():
+    # heading σ 2°, compass σ 2°: half-way; a position correlated with the heading moves too
+    P = np.array([[4.0, 0.0, 2.0], [0.0, 4.0, 0.0], [2.0, 0.0, 4.0]])
+    x, Pn = kalman.update_heading(np.array([0.0, 0.0, 178.0]), P, -178.0, 4.0)  # 4° across ±180°
+    assert x[2] == pytest.approx(-180.0 + 0.0, abs=1e-9) or x[2] == pytest.approx(180.0, abs=1e-9)
+    assert x[0] == pytest.approx(1.0) and x[1] == 0.0  # K_x = 2/8, ν = 4°
+    assert Pn[2, 2] == pytest.approx(2.0) and Pn[0, 0] == pytest.approx(4.0 - 2.0 * 2.0 / 8.0)

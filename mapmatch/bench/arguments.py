@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import NoReturn, Sequence
 
-__all__ = ["BenchArgumentParser", "BenchUsageError", "finite_float", "non_negative_int", "output_dir",
+__all__ = ["BenchArgumentParser", "BenchUsageError", "finite_float", "positive_float", "non_negative_int", "output_dir",
            "parse_or_exit_code", "positive_int"]
 
 
@@ -36,6 +36,14 @@ def non_negative_int(text: str) -> int:
     v = _int(text)
     if v < 0:
         raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (argparse ``type``): lengths and σ's."""
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return v
 
 

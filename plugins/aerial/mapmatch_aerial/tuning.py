@@ -67,9 +67,23 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 # 2009 flights' largest errors 115 and 69 m → 44 and 27 m). 6 frames: the seed-0 2009 transect
 # 78.0 %.
 # The innovation gate (innovation_sigmas) is left off: at 2.5-3 σ of this noise it set aside
-# no fix of those flights.
+# no fix of those flights (nor, at 3 σ, with the three options below).
+# Flights against a map seven years older (the 2009 views): stretches of 5-15 frames fit at
+# scores 0.08-0.2 with fixes 20-60 m off on the same side, and a ±2 % scale bias of the
+# odometry moves the prediction 1-2 m a frame; the track followed both 25-45 m off. Three
+# options: the filter estimates the odometry's scale error with the pose (odometry_scale_sigma
+# 0.02: a VIO's or an autopilot's velocity is good to a few per cent), a fix scoring below
+# 0.3 (where 2009 views' right fixes start) weighs (0.3 / score)² times less
+# (fix_noise_score), and each frame's compass (σ 5°: an AHRS heading) is fused into the
+# heading (fuse_compass), so that a predicted stretch follows the compass, not a poor fix's
+# heading. On the 2009 flights of seeds 0-2 with a blind start (a global search), within
+# 25 m: 73.6 → 80.9 % and 94.0 → 100 % (seed 0, fitted), 77.5 → 79.3 % and 37.0 → 43.5 %
+# (seed 1), 82.9 → 98.1 % and 60.0 → 62.9 % (seed 2); each alone on seed 0: scale 80.0 /
+# 82.0 %, score 80.0 / 88.0 %, the first two 98.2 / 100 % (with a start prior).
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 1.0, "covariance_scale_raw": 4.95, "fix_noise_scale": 3.0,
                            "start_noise_scaled": True, "hold_confident_frames": 3,
+                           "odometry_scale_sigma": 0.02, "fix_noise_score": 0.3, "fuse_compass": True,
+                           "compass_sigma_deg": 5.0,
                            "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,

@@ -218,3 +218,120 @@ def test_a_start_weighs_as_a_fix_when_its_noise_is_scaled_too():
     # unscaled (the core's default), the start outweighs it s times over
     assert _offset_flight([40.0], start_noise_scaled=False)[1].x == pytest.approx(40.0 * (4.0 + q) / (4.0 + q + R),
                                                                                   rel=1e-6)
+
+
+class _Straight:
+    """A scripted matcher on a straight flight along x at 90 m a frame: the global search answers
+    the truth, each look in a box the truth plus the next of ``offsets`` along x, with the next
+    of ``scores`` (default 0.5; σ 5 m either way); from frame ``lost_from`` on, the global search
+    answers an unsure place 2 km off."""
+
+    grid = None
+    capabilities = Capabilities(search_box=True)
+    cov = np.diag([25.0, 25.0, 1.0])
+
+    def __init__(self, offsets=(), scores=(), lost_from=None):
+        self.offsets, self.scores, self.frame, self.lost_from = list(offsets), list(scores), 0, lost_from
+
+    def for_tracking(self, **_):
+        return self
+
+    def locate(self, image, *, heading_deg, rng=None):
+        if self.lost_from is not None and self.frame >= self.lost_from:
+            return LocateResult(90.0 * self.frame + 2000.0, 0.0, 0.0, 0.3, 100, confidence=0.5, confident=False,
+                                covariance=self.cov)
+        return LocateResult(90.0 * self.frame, 0.0, 0.0, 0.5, 100, confidence=0.99, confident=True, covariance=self.cov)
+
+    def run(self, image, *, heading_deg, rng=None, record=False, box=None):
+        if box is None:
+            return self.locate(image, heading_deg=heading_deg, rng=rng), None
+        dx = self.offsets.pop(0) if self.offsets else 0.0
+        score = self.scores.pop(0) if self.scores else 0.5
+        return LocateResult(90.0 * self.frame + dx, 0.0, 0.0, score, 10, confidence=0.99, confident=True,
+                            covariance=self.cov), None
+
+
+def _straight(frames, *, odometry_scale=1.0, offsets=(), scores=(), compass=0.0, start=None, lost_from=None,
+              **options):
+    m = _Straight(offsets, scores, lost_from)
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), config=TrackerConfig().with_values(**{**TRACKER, **options}), symmetries=[], rng=0,
+                 start=start)
+    img = np.zeros((2, 2, 3), np.uint8)
+    out = []
+    for i in range(frames):
+        m.frame = i
+        out.append(tr.step(img, heading_deg=compass, odometry=None if i == 0 else (90.0 * odometry_scale, 0.0, 0.0)))
+    return out, tr
+
+
+def test_a_flight_learns_its_odometrys_scale_bias_and_dead_reckons_with_it():
+    # odometry 2 % long (the flight bench's largest bias); 30 tracked frames, then 10 without a fix
+    out, _ = _straight(30, odometry_scale=1.02)
+    assert out[-1].extra["odometry_scale_error"] == pytest.approx(1 / 1.02 - 1, abs=0.004)
+    assert out[-1].extra["odometry_scale_sigma"] < 0.01
+    errs = {}
+    for sigma in (0.02, None):
+        # the last 10 fixes score 0.01: the track is lost, the prediction stands (held, unsure)
+        out, _ = _straight(40, odometry_scale=1.02, scores=[0.5] * 29 + [0.01] * 100, lost_from=30,
+                           odometry_scale_sigma=sigma)
+        assert [r.mode for r in out[30:]] == ["predict"] * 10
+        errs[sigma] = abs(out[-1].x - 90.0 * 39)
+    # 10 frames of 90 m at 2 % too long: 18 m more off (22 m); with the scale learnt, 2.5 m
+    assert errs[0.02] < 5.0 and errs[None] > 15.0
+    with pytest.raises(MapmatchError, match="odometry_scale_sigma"):
+        TrackerConfig().with_values(odometry_scale_sigma=0.9)
+
+
+def test_a_poorly_scoring_fix_weighs_less_by_the_square_of_its_score():
+    s, q = TRACKER["fix_noise_scale"], 25.0 * TRACKER["fix_noise_scale"]
+    # the start (σ 5 m, its noise scaled) then one fix 40 m ahead of the odometry's prediction
+    x0 = {}
+    for score in (0.5, 0.2):
+        out, _ = _straight(2, offsets=[40.0], scores=[score], odometry_scale_sigma=None, fuse_compass=False)
+        x0[score] = out[1].x - 90.0
+    Q = (TRACKER["odometry_sigma"][0] + TRACKER["odometry_sigma"][1] * 90.0) ** 2
+    P = q + Q
+    assert x0[0.5] == pytest.approx(40.0 * P / (P + s * 25.0), rel=1e-6)  # above fix_noise_score: as before
+    k = (TRACKER["fix_noise_score"] / 0.2) ** 2  # 2.25 times the noise at score 0.2
+    assert k > 1 and x0[0.2] == pytest.approx(40.0 * P / (P + k * s * 25.0), rel=1e-6)
+    with pytest.raises(MapmatchError, match="fix_noise_score"):
+        TrackerConfig().with_values(fix_noise_score=1.5)
+
+
+def test_the_compass_steers_a_flight_the_views_cannot():
+    # the fixes' headings say 0°, the compass 10°: fused, the heading moves towards the compass
+    on, _ = _straight(3, compass=10.0)
+    off, _ = _straight(3, compass=10.0, fuse_compass=False)
+    assert off[-1].heading_deg == pytest.approx(0.0, abs=1e-9)
+    assert 0.5 < on[-1].heading_deg < 10.0
+
+
+def test_a_flight_told_its_start_tracks_from_it_and_refuses_a_far_unsure_answer():
+    # told the start 20 m behind the truth with σ 10 m: the first frame is a tracked fix fused
+    # with that prior (fix σ 5 m, noise scaled by fix_noise_scale)
+    s = TRACKER["fix_noise_scale"]
+    out, tr = _straight(3, start=(-20.0, 0.0, 0.0), start_sigma_m=10.0, odometry_scale_sigma=None,
+                        fuse_compass=False)
+    assert [r.mode for r in out] == ["track"] * 3
+    P = 100.0 + TRACKER["odometry_sigma"][0] ** 2
+    assert out[0].x == pytest.approx(-20.0 + 20.0 * P / (P + s * 25.0), rel=1e-6)
+    # without start_sigma_m the start only picks a twin: a global search starts the track
+    blind, _ = _straight(2, start=(-20.0, 0.0, 0.0))
+    assert blind[0].mode == "global" and blind[0].x == 0.0
+    # the start anchors the track: an unsure answer 2 km off does not replace its prediction
+    answers = [(2000.0, 0.5)]
+    m = _LostTrack(answers, [(0.01, 0.1)])
+
+    class Loc:
+        matcher = m
+
+    tr = Tracker(Loc(), config=TrackerConfig().with_values(**TRACKER, start_sigma_m=10.0), symmetries=[], rng=0,
+                 start=(0.0, 0.0, 0.0))
+    r = tr.step(np.zeros((2, 2, 3), np.uint8), heading_deg=0.0)
+    assert (r.mode, r.reason, r.x) == ("predict", "unsure", 0.0)
+    with pytest.raises(MapmatchError, match="start_sigma_m"):
+        TrackerConfig().with_values(start_sigma_m=-1.0)

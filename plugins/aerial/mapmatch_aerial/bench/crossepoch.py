@@ -23,7 +23,7 @@ import numpy as np
 
 from mapmatch.geometry import Camera
 from mapmatch.bench.arguments import (BenchArgumentParser, finite_float, non_negative_int, output_dir,
-                                      parse_or_exit_code, positive_int)
+                                      parse_or_exit_code, positive_float, positive_int)
 from mapmatch.bench.progress import progress
 from mapmatch.errors import MapmatchError
 from mapmatch.geometry import angle_diff_deg
@@ -77,6 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--flights", nargs="+", default=["lawnmower", "transect"], choices=["lawnmower", "transect"],
                     help="the flights --track flies (default both)")
     ap.add_argument("--flight-frames", type=positive_int, help="at most this many frames of each flight")
+    ap.add_argument("--start-sigma-m", type=positive_float, metavar="M",
+                    help="with --track: tell the tracker where each flight starts (the last GNSS fix), off the "
+                         "truth by N(0, M) metres on each axis, with that 1-σ (default: a blind start)")
     ap.add_argument("--out", type=output_dir, help="directory for report.md and report.json")
     ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
     return ap
@@ -141,7 +144,8 @@ def _run(args: argparse.Namespace) -> int:
 def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any]) -> int:
     from .flight import flight_markdown, run_flight
 
-    flights = [run_flight(m, v, kind=k, seed=args.seed, options=opts, frames=args.flight_frames)
+    flights = [run_flight(m, v, kind=k, seed=args.seed, options=opts, frames=args.flight_frames,
+                          start_sigma_m=args.start_sigma_m)
                for m in args.map for v in views for k in args.flights]
     return _report(args.out, flight_markdown(flights), {"settings": {"seed": args.seed, "options": opts},
                                                         "flights": flights})

@@ -52,8 +52,14 @@ class _Holder:
 
 
 def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options: dict[str, Any],
-               frames: int | None = None, camera: Camera = FLIGHT_CAMERA) -> dict[str, Any]:
+               frames: int | None = None, camera: Camera = FLIGHT_CAMERA,
+               start_sigma_m: float | None = None) -> dict[str, Any]:
     """One flight of ``kind`` over ``views_path``'s epoch, tracked on ``map_path``.
+
+    ``start_sigma_m``: the tracker is told where the flight starts (the last GNSS fix before
+    the signal is lost), the true first ground point off by N(0, this) on each axis (metres)
+    with the first compass reading, and starts there with this 1-σ (``start_sigma_m`` of
+    :class:`~mapmatch.tracking.TrackerConfig`); None: a blind start (a global search).
 
     Returns
     -------
@@ -70,7 +76,13 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     fl = simulate_flight(view_map, camera, FlightPlan(kind=kind), rng=[seed, _tag(views_path), len(kind)],
                          also_on=ortho.raster, max_frames=frames, jitter=jitter)
     matcher = _matcher(ortho, camera, "pso", _search_opts(options))
-    tracker = Tracker(_Holder(matcher), config=TrackerConfig().with_values(**TRACKER), rng=seed)
+    config = TrackerConfig().with_values(**TRACKER)
+    start = None
+    if start_sigma_m is not None:
+        off = np.random.default_rng([seed, _tag(views_path), len(kind), 7]).normal(0.0, start_sigma_m, 2)
+        start = (fl[0].x + float(off[0]), fl[0].y + float(off[1]), fl[0].compass_deg)
+        config = config.with_values(start_sigma_m=float(start_sigma_m))
+    tracker = Tracker(_Holder(matcher), config=config, rng=seed, start=start)
     rows = []
     for f in progress(fl, desc=f"{kind}: {Path(views_path).stem} on {Path(map_path).stem}"):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -81,6 +93,7 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
         rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu, "mode": r.mode,
                      "reason": r.reason, "score": r.score, "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
                      "altitude_m": f.camera.height_m, "est_altitude_m": r.extra.get("altitude_m"),
+                     "odometry_scale_error": r.extra.get("odometry_scale_error"),
                      "confident": bool(r.confident), "protection_m": r.protection_radius_m,
                      "inside_1sigma": _inside(r.covariance, r.x - f.x, r.y - f.y),
                      "mahalanobis2": _mahalanobis2(r.covariance, r.x - f.x, r.y - f.y),
@@ -89,6 +102,7 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     for r in rows:
         modes[r["mode"]] = modes.get(r["mode"], 0) + 1
     out = {"map": str(map_path), "views": str(views_path), "kind": kind, "frames": len(rows),
+           "start_sigma_m": start_sigma_m,
            "success": sum(r["ok"] for r in rows) / max(len(rows), 1),
            "max_error_m": max(r["error_m"] for r in rows),
            "median_error_m": statistics.median(r["error_m"] for r in rows),

@@ -155,6 +155,11 @@ class Recovery:
                             doc="a track lost on its score to an unsure answer elsewhere is held as a rival")
     dead_reckon: bool = param(True, bool,
                               doc="a frame without features returns the odometry's prediction (mode 'predict')")
+    jump_fuses: bool = param(False, bool,
+                             doc="with fuse, an anchored track's fix that jumped (farther than jump_m or the box "
+                                 "from its prediction) and that the global search does not beat is fused with the "
+                                 "prediction as a tracked fix is (its noise fix_noise_scale) instead of restarting "
+                                 "the track where it landed")
     start_sigma_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                         doc="with a start pose (Tracker(start=(x, y, heading))), the track starts "
                                             "there with this 1-σ (the heading's: compass_sigma_deg, or 30° "
@@ -203,8 +208,10 @@ class MotionModel:
                                                nullable=True,
                                                doc="1-σ of the odometry's distance scale error (a bias of the "
                                                    "velocity × dt a vehicle reports): the Kalman filter estimates "
-                                                   "it with the pose, as a fourth state, and moves each hypothesis "
-                                                   "by the odometry corrected with it (with fuse); None: the "
+                                                   "it with the pose, as a fourth state (kept within 4 σ), and moves "
+                                                   "each hypothesis by the odometry corrected with it (with fuse; "
+                                                   "TrackResult.extra['odometry_scale_error']: the true distance is "
+                                                   "1 + it times the reported one); None: the "
                                                    "odometry's scale is exact, its errors only odometry_sigma's")
     fuse_compass: bool = param(False, bool,
                                doc="fuse each frame's compass reading into every hypothesis's heading (a Kalman "

@@ -55,6 +55,21 @@ class TrackHypothesis:
     scale: float = 0.0
     scale_cov: np.ndarray | None = None
 
+    def joint_cov(self) -> np.ndarray | None:
+        """The covariance of ``(x, y, heading, scale)``, shape (4, 4), from ``cov`` and
+        ``scale_cov`` (None without either)."""
+        if self.cov is None or self.scale_cov is None:
+            return None
+        P = np.zeros((4, 4))
+        P[:3, :3] = self.cov
+        P[:3, 3] = P[3, :3] = self.scale_cov[:3]
+        P[3, 3] = self.scale_cov[3]
+        return P
+
+    def set_joint_cov(self, P: np.ndarray) -> None:
+        """Split a (4, 4) covariance of ``(x, y, heading, scale)`` into ``cov`` and ``scale_cov``."""
+        self.cov, self.scale_cov = P[:3, :3].copy(), np.append(P[:3, 3], P[3, 3])
+
     def running(self, score: float, alpha: float) -> float:
         """The running score once this frame's ``score`` is added (weight ``alpha``)."""
         return float(score) if not np.isfinite(self.ema) else (1 - alpha) * self.ema + alpha * float(score)

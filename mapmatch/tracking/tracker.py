@@ -390,15 +390,9 @@ class Tracker:
         its covariance grown by the estimate's uncertainty (:func:`~.kalman.predict_scaled`)."""
         if h.scale_cov is None:  # a new hypothesis: the tracker's estimate, not yet correlated with it
             h.scale, h.scale_cov = self._odo_scale[0], np.array([0.0, 0.0, 0.0, self._odo_scale[1]])
-        P4 = None
-        if h.cov is not None:
-            P4 = np.zeros((4, 4))
-            P4[:3, :3] = h.cov
-            P4[:3, 3] = P4[3, :3] = h.scale_cov[:3]
-            P4[3, 3] = h.scale_cov[3]
-        h.pose, P4 = kalman.predict_scaled(h.pose, h.scale, P4, odometry, Q)
+        h.pose, P4 = kalman.predict_scaled(h.pose, h.scale, h.joint_cov(), odometry, Q)
         if P4 is not None:
-            h.cov, h.scale_cov = P4[:3, :3].copy(), np.append(P4[:3, 3], P4[3, 3])
+            h.set_joint_cov(P4)
 
     def _fuse_heading(self, h: TrackHypothesis, compass: float, var: float) -> None:
         """The compass reading fused into ``h``'s heading (``fuse_compass``), and through its
@@ -409,13 +403,9 @@ class Tracker:
             x, P = kalman.update_heading(h.pose, h.cov, compass, var)
             h.pose, h.cov = x, P
             return
-        P4 = np.zeros((4, 4))
-        P4[:3, :3] = h.cov
-        P4[:3, 3] = P4[3, :3] = h.scale_cov[:3]
-        P4[3, 3] = h.scale_cov[3]
-        x, P4 = kalman.update_heading(np.append(h.pose, h.scale), P4, compass, var)
+        x, P4 = kalman.update_heading(np.append(h.pose, h.scale), h.joint_cov(), compass, var)
         h.pose, h.scale = x[:3], float(x[3])
-        h.cov, h.scale_cov = P4[:3, :3].copy(), np.append(P4[:3, 3], P4[3, 3])
+        h.set_joint_cov(P4)
 
     def _fuse(self, h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None) -> None:
         """The Kalman update of ``h`` by a fix ``z`` (noise ``R``); with ``odometry_scale_sigma``
@@ -425,18 +415,14 @@ class Tracker:
             h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
             h.scale_cov = None  # its correlation with the pose is lost: the tracker's estimate next
             return
-        P4 = np.zeros((4, 4))
-        P4[:3, :3] = h.cov
-        P4[:3, 3] = P4[3, :3] = h.scale_cov[:3]
-        P4[3, 3] = h.scale_cov[3]
-        h.pose, b, P4 = kalman.update_scaled(h.pose, h.scale, P4, z, R)
+        h.pose, b, P4 = kalman.update_scaled(h.pose, h.scale, h.joint_cov(), z, R)
         # a scale error beyond a few σ of its prior is a bad stretch of fixes, not the sensor
         lim = _SCALE_SIGMAS * float(m.odometry_scale_sigma)
         h.scale = float(np.clip(b, -lim, lim))
         if P4 is None or not np.isfinite(P4[3, 3]):
             h.cov, h.scale_cov = (None if P4 is None else P4[:3, :3].copy()), None
             return
-        h.cov, h.scale_cov = P4[:3, :3].copy(), np.append(P4[:3, 3], P4[3, 3])
+        h.set_joint_cov(P4)
 
     def _moved(self, mode: str, pose: np.ndarray, dt: float, *, gap: bool, confident: bool) -> None:
         """Keep the velocity of the constant-velocity model: the motion between this frame's
@@ -539,7 +525,7 @@ class Tracker:
         if not reason and self._compass.lost(self.config.gate.compass_lost_frames):
             reason = "compass"
         if reason:
-            g, more = self._global(self._full_look(view), compass, gen, res)
+            g, more = self._global(self._full_look(view), compass, gen, res, jumped=reason == "jump")
             return g, "global", reason, evals + more
         if self._schedule.due(compass, self._doubt.unconfirmed):
             return self._recheck(view, compass, gen, res, evals)
@@ -669,7 +655,7 @@ class Tracker:
 
     def _global(self, view: _Frame, compass: float | None, gen: np.random.Generator,
                 tracked: LocateResult | None, *, found: LocateResult | None = None,
-                look_near: bool = False) -> tuple[LocateResult, int]:
+                look_near: bool = False, jumped: bool = False) -> tuple[LocateResult, int]:
         """The locator's full search (or its answer ``found``, already run on this frame); its
         pose and its twins replace the hypotheses. The search where the track stood runs
         when the track was lost (``tracked``) or ``look_near``."""
@@ -692,6 +678,17 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
+        if (c.jump_fuses and jumped and res is tracked and self._anchored and self.config.motion.fuse
+                and res.covariance is not None and self._hyps[0].cov is not None):
+            # an anchored track's fix out of its box that no global answer beats: a fix like
+            # the others, fused with the prediction, not a new start where it landed
+            h = self._hyps[0]
+            self._fuse(h, np.array([res.x, res.y, res.heading_deg], float),
+                       self._noise_scale(res) * np.asarray(res.covariance, float))
+            h.update(res.score, self.config.hypotheses.alpha)
+            h.attitude = fix_attitude(res)
+            self._schedule.since_global = 0
+            return res, evals
         if c.dead_reckon and tracked is not None and res is not tracked and self._refused(res):
             # no better than a guess far from where the track was predicted, or beyond any
             # reach of the prediction: the odometry's prediction stands (its covariance grows),

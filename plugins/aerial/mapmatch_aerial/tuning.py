@@ -67,23 +67,31 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 # 2009 flights' largest errors 115 and 69 m → 44 and 27 m). 6 frames: the seed-0 2009 transect
 # 78.0 %.
 # The innovation gate (innovation_sigmas) is left off: at 2.5-3 σ of this noise it set aside
-# no fix of those flights (nor, at 3 σ, with the three options below).
+# no fix of those flights (nor, at 3 σ, with the options below).
 # Flights against a map seven years older (the 2009 views): stretches of 5-15 frames fit at
-# scores 0.08-0.2 with fixes 20-60 m off on the same side, and a ±2 % scale bias of the
-# odometry moves the prediction 1-2 m a frame; the track followed both 25-45 m off. Three
-# options: the filter estimates the odometry's scale error with the pose (odometry_scale_sigma
-# 0.02: a VIO's or an autopilot's velocity is good to a few per cent), a fix scoring below
-# 0.3 (where 2009 views' right fixes start) weighs (0.3 / score)² times less
-# (fix_noise_score), and each frame's compass (σ 5°: an AHRS heading) is fused into the
-# heading (fuse_compass), so that a predicted stretch follows the compass, not a poor fix's
-# heading. On the 2009 flights of seeds 0-2 with a blind start (a global search), within
-# 25 m: 73.6 → 80.9 % and 94.0 → 100 % (seed 0, fitted), 77.5 → 79.3 % and 37.0 → 43.5 %
-# (seed 1), 82.9 → 98.1 % and 60.0 → 62.9 % (seed 2); each alone on seed 0: scale 80.0 /
-# 82.0 %, score 80.0 / 88.0 %, the first two 98.2 / 100 % (with a start prior).
+# scores 0.08-0.2 with fixes 20-60 m off on one side, and the odometry's ±2 % scale bias moves
+# the prediction 1-2 m a frame; the track followed both 25-45 m off. Four options: the filter
+# estimates the odometry's scale with the pose (odometry_scale_sigma 0.02: a VIO's or an
+# autopilot's velocity is good to a few per cent), a fix scoring below 0.3 (where the 2009
+# views' right fixes begin) weighs (0.3 / score)² times less (fix_noise_score), each frame's
+# compass (σ 5°, an AHRS heading) is fused into the heading (fuse_compass: a predicted stretch
+# follows the compass, not a poor fix's heading), and a fix that jumps out of an anchored
+# track's box and that the global search does not beat is fused, not restarted from
+# (jump_fuses: fix noise of σ ~30 m makes a 50 m jump a 2-σ fix). Fitted on seed 0's 2009
+# flights, within 25 m (survey / transect): before 73.6 / 94.0 % (blind); the scale state alone
+# 80.0 / 82.0 %, the score weighting alone 80.0 / 88.0 %, both 98.2 / 100 % (blind); all four
+# 90.0 / 100 % blind, 99.1 / 100 % from a told start (`--start-sigma-m 10`). Checked on seeds 1
+# and 2, 2009: told 83.8 / 69.6 % and 98.1 / 82.9 %, blind 81.1 / 43.5 % and 100 / 62.9 %
+# (before, blind: 77.5 / 37.0 % and 82.9 / 60.0 %); the 2015 flights 97.3-100 % either way, as
+# before (docs/benchmarks.md). Without the compass (the other three): told, seeds 0-2 the same
+# in sum (survey 90.0, 88.3, 100 %; transect 100, 69.6, 85.7 %), blind 6 points less (seed 1
+# 70.3 / 39.1 %). Tried and left: fix_noise_scale 6 with these (seeds 1-2 no better), the
+# odometry's random part at 2 % (mixed), a re-acquisition gated at 3 σ of the prediction's
+# covariance (blind: no change; told: +4.5 points on one flight, −1 on another).
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 1.0, "covariance_scale_raw": 4.95, "fix_noise_scale": 3.0,
                            "start_noise_scaled": True, "hold_confident_frames": 3,
                            "odometry_scale_sigma": 0.02, "fix_noise_score": 0.3, "fuse_compass": True,
-                           "compass_sigma_deg": 5.0,
+                           "compass_sigma_deg": 5.0, "jump_fuses": True,
                            "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,

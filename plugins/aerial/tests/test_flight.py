@@ -335,3 +335,21 @@ def test_a_flight_told_its_start_tracks_from_it_and_refuses_a_far_unsure_answer(
     assert (r.mode, r.reason, r.x) == ("predict", "unsure", 0.0)
     with pytest.raises(MapmatchError, match="start_sigma_m"):
         TrackerConfig().with_values(start_sigma_m=-1.0)
+
+
+def test_a_fix_that_jumps_out_of_an_anchored_tracks_box_is_fused_not_restarted_from():
+    # 5 tracked frames, then a fix 60 m ahead (beyond the ± 50 m box: a jump) that the global
+    # search (the truth, scoring 0.5 < the jumped fix's 0.6) does not beat
+    s = TRACKER["fix_noise_scale"]
+    kw = dict(offsets=[0.0] * 5 + [60.0], scores=[0.5] * 5 + [0.6], odometry_scale_sigma=None, fuse_compass=False)
+    restart, _ = _straight(7, jump_fuses=False, **kw)
+    assert (restart[6].mode, restart[6].reason) == ("global", "jump")
+    assert restart[6].x - 90.0 * 6 == pytest.approx(60.0)  # today: the track restarts where the fix landed
+    fused, _ = _straight(7, **kw)
+    assert (fused[6].mode, fused[6].reason) == ("global", "jump")
+    # the Kalman update of the prediction by that fix: the posterior after the six frames before
+    # it (the same flight without the jump) plus one step's process noise
+    _, before = _straight(6, jump_fuses=True, **{**kw, "offsets": [0.0] * 5, "scores": [0.5] * 5})
+    Pp = float(before._hyps[0].cov[0, 0]) + (TRACKER["odometry_sigma"][0] + TRACKER["odometry_sigma"][1] * 90.0) ** 2
+    assert fused[6].x - 90.0 * 6 == pytest.approx(60.0 * Pp / (Pp + s * 25.0), rel=1e-6)
+    assert 0.0 < fused[6].x - 90.0 * 6 < 30.0

@@ -61,6 +61,10 @@ class LocalSearch:
     carry_attitude: float = param(0.8, float, "fraction", low=0, high=1,
                                   doc="rectify tracked frames with this fraction of the last confident fix's "
                                       "tilt and roll (0: level every frame)")
+    full_look_below: float | None = param(None, float, low=0, high=1, nullable=True,
+                                          doc="a tracked fix on the matcher's cheaper tracking look scoring below "
+                                              "this is polished again on the full look (a half-size image loses "
+                                              "thin far lines), the better fit kept (None: never)")
 
 
 @dataclass(frozen=True)

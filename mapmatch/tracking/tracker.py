@@ -147,6 +147,7 @@ class Tracker:
         c = self.config
         self._hyps: list[TrackHypothesis] = []
         self._misses = 0
+        self._full: tuple[_Frame, _Frame] | None = None  # this frame's full look, once made
         self._cov: np.ndarray | None = None
         self._drift = np.zeros((3, 3))  # the odometry's process noise since the last fix
         self._held = 0  # frames in a row a confident track was held against unsure answers
@@ -260,6 +261,7 @@ class Tracker:
             self._turn_to(compass)
         try:
             # the frame's features, once for every search of this step
+            self._full = None
             view = self._observe(image, reading, full=gap)
             res, mode, reason, evals = self._search(view, compass, gen, gap=gap)
         except NoFeaturesError:
@@ -428,11 +430,15 @@ class Tracker:
 
     def _full_look(self, view: _Frame) -> _Frame:
         """The frame as a global search needs it: full size and levelled (far lines count),
-        or rectified with the sensor's reading."""
+        or rectified with the sensor's reading; made once per frame."""
         if not view.tracked:
             return view
+        if self._full is not None and self._full[0] is view:
+            return self._full[1]
         kw = {} if view.reading is None else {"attitude_reading": view.reading}
-        return _Frame(view.image, self.matcher.observe(view.image, **kw), reading=view.reading)
+        full = _Frame(view.image, self.matcher.observe(view.image, **kw), reading=view.reading)
+        self._full = (view, full)
+        return full
 
     def _turn_to(self, compass: float) -> None:
         """After a gap: the reported position with the compass heading, and its twins."""
@@ -557,6 +563,20 @@ class Tracker:
                          **self._seeds(x, y), **kw)
             return r, r.evaluations
         start, expect = (float(x), float(y), float(hd)), self._memory.carried(h.attitude)
+        best, n = self._polished(view, start, expect, kw)
+        if s.full_look_below is not None and view.tracked and best.score < s.full_look_below:
+            # levelled afresh: a carried attitude a degree off can hold a far view's polish
+            # where it pays for the tilt with a shift
+            full = self._full_look(view)
+            f, m = self._polished(full, start, None, kw)
+            best, n = (f if f.score > best.score else best), n + m
+        return best, n
+
+    def _polished(self, view: _Frame, start: tuple[float, float, float], expect: tuple[float, float] | None,
+                  kw: dict[str, Any]) -> tuple[LocateResult, int]:
+        """The polish of ``start`` on ``view``'s look, and the evaluations it took; a poor fit
+        is polished again (``repolish_below``, ``attitude_retry_deg``)."""
+        s = self.config.search
         r = self._tracking.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
         if s.repolish_below is None or r.score >= s.repolish_below:
             return r, r.evaluations

@@ -66,6 +66,12 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # 0.3–1.0 m), a head camera 2–6 m (`mapmatch bench --plugin soccer_field --track
 # --camera-profile nao-v6-bottom --frames 600 --kidnaps 0`: no right single answer's view
 # spans under 2 m on the default camera, none of the bottom camera's over 1.1 m).
+# `full_look_below` (a tracked fix scoring under it polished again on the full-size look,
+# levelled afresh) stays off: at 0.9 it cut the integrity bench's confident and wrong tracked
+# frames from 35 to 18 of ~4 300 (seeds 0, 3, 13; the half-size look loses thin far lines, and a
+# carried tilt a degree off makes a far view pay with a 25 cm shift), but on the real NAO
+# triwalk the full look fits the cable on the carpet: 86.8 / 84.2 / 84.2 % tracked → 68.4 /
+# 44.7 / 78.9 % (seeds 0–2), with 3 and 7 confident wrong frames.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw": 4.1, "protection_k": 16.0,
                            "fix_noise_scale": 3.0, "report_posterior": True, "constant_velocity": True,
                            "confident_within_m": 0.3, "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,

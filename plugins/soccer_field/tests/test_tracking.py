@@ -969,6 +969,34 @@ def test_the_confident_flag_of_a_track_follows_its_camera_free_covariance(loc, w
         assert not b.confident and b.confidence < 0.9 * a.confidence
 
 
+def test_a_poor_tracked_fix_is_polished_again_on_the_full_look(loc):
+    """Frames 64–69 of the integrity bench's seed-3 match, odometry exact: at frame 68 the
+    half-size tracking look, polished from the attitude carried from the last fix, ends
+    25 cm off at score 0.87 (the far lines pay for a degree of tilt with a shift); polished
+    again on the full look, levelled afresh (``full_look_below``), it ends within 2 cm."""
+    from mapmatch_soccer_field.bench.config import BenchConfig
+    from mapmatch_soccer_field.bench.frames import FrameWorker, make_match
+
+    cfg = BenchConfig(frames=70, seed=3, track=True, kidnaps=0)
+    match = make_match(cfg)
+    worker = FrameWorker(cfg, locate=False)
+    poses = [(f.x, f.y, f.heading_deg) for f in match[64:70]]
+    frames = [worker.render(f) for f in match[64:70]]
+
+    def errors(**opts):
+        tr = Tracker(loc, rng=0, **opts)
+        out = []
+        for i, (f, p) in enumerate(zip(match[64:70], poses)):
+            odo = None if i == 0 else kalman.relative_motion(poses[i - 1], p)
+            out.append(_err(tr.step(frames[i], heading_deg=f.prior_deg, odometry=odo, rng=i), p))
+        return out
+
+    assert max(errors(full_look_below=None)[4:]) > 0.1
+    assert max(errors(full_look_below=0.9)) < 0.03
+    with pytest.raises(MapmatchError, match="full_look_below"):
+        Tracker(loc, full_look_below=1.5)
+
+
 def test_the_posterior_covariance_reported_is_no_wider_than_the_fix(loc, walk):
     """Fused with the prediction, a tracked frame knows at least what its fix knows."""
     poses, frames = walk

@@ -708,9 +708,11 @@ def _flag_update(h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None, r: Loc
                  noise_scale: float) -> np.ndarray | None:
     """``h.flag_cov`` after the fix ``z``: fused with the fix's camera-free covariance
     (``extra["covariance_camera_free"]`` times ``noise_scale``) where the fix has one, else
-    with ``R`` as ``h.cov`` is; None when neither chain has a covariance."""
-    prior = h.cov if h.flag_cov is None else h.flag_cov
+    with ``R`` as ``h.cov`` is; None (the flag follows ``h.cov``) until a fix has one."""
     free = r.extra.get("covariance_camera_free")
+    if free is None and h.flag_cov is None:
+        return None
+    prior = h.cov if h.flag_cov is None else h.flag_cov
     Rf = R if free is None else noise_scale * np.asarray(free, float)
     return kalman.update(h.pose, prior, z, Rf)[1]
 

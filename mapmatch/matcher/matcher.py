@@ -242,7 +242,7 @@ class Matcher:
             return replace(result, extra=extra, timings_ms=timings)
         cal = self.calibration
         conf = min(float(result.confidence), s.camera_check_cap)
-        confident = bool(conf >= (cal.confident_at if cal.use_integrity else 0.5))
+        confident = bool(conf >= cal.confident_from())
         radius = protection_radius(result.covariance, confident=confident, k=cal.protection_k,
                                    unbounded_m=self._diagonal)
         return replace(result, confidence=conf, confident=confident, protection_radius_m=radius, extra=extra,
@@ -616,11 +616,11 @@ class Matcher:
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)
         if cal.use_integrity and integrity:
-            found, conf, at = cal.integrity.found(ev), cal.integrity.confidence(ev), cal.confident_at
+            found, conf, at = cal.integrity.found(ev), cal.integrity.confidence(ev), cal.confident_from()
             if cal.min_view_extent_m is not None and extent_m is not None and extent_m < cal.min_view_extent_m:
                 conf = min(conf, cal.small_view_confidence)
         else:
-            found, conf, at = True, self._confidence(hyps), 0.5  # the confidence model's own midpoint
+            found, conf, at = True, self._confidence(hyps), cal.confident_from(integrity=False)
         return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)
 
     def _camera_free_covariance(self, top: TopView, best: Hypothesis, polish: Polished | None,

@@ -108,6 +108,12 @@ class Calibration:
     def __post_init__(self) -> None:
         validate(self)
 
+    def confident_from(self, *, integrity: bool = True) -> float:
+        """The confidence from which an answer is flagged ``confident``: ``confident_at``
+        when the integrity model judges it (``use_integrity`` and ``integrity``), else the
+        confidence model's midpoint, 0.5."""
+        return self.confident_at if (self.use_integrity and integrity) else 0.5
+
 
 @dataclass(frozen=True)
 class Uncertainty:

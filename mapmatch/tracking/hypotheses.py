@@ -37,6 +37,12 @@ class TrackHypothesis:
         ``(Δtilt, Δroll)`` of its last fix, degrees.
     cov : ndarray, shape (3, 3), or None
         Its fused covariance (m², m·deg, deg²), when the tracker fuses.
+    scale : float
+        Its estimate of the odometry's distance scale error (a fraction; with
+        ``odometry_scale_sigma``).
+    scale_cov : ndarray, shape (4,), or None
+        That estimate's covariance with ``(x, y, heading)`` (m, m, deg) and its variance (last);
+        None: not yet estimated with this hypothesis (the tracker's estimate, uncorrelated).
     flag_cov : ndarray, shape (3, 3), or None
         The same chain fused with fixes whose covariance frees the camera
         (``extra["covariance_camera_free"]``), which the confident flag follows; None: ``cov``.
@@ -49,7 +55,24 @@ class TrackHypothesis:
     rival: bool = False
     attitude: tuple[float, float] | None = None
     cov: np.ndarray | None = None
+    scale: float = 0.0
+    scale_cov: np.ndarray | None = None
     flag_cov: np.ndarray | None = None
+
+    def joint_cov(self) -> np.ndarray | None:
+        """The covariance of ``(x, y, heading, scale)``, shape (4, 4), from ``cov`` and
+        ``scale_cov`` (None without either)."""
+        if self.cov is None or self.scale_cov is None:
+            return None
+        P = np.zeros((4, 4))
+        P[:3, :3] = self.cov
+        P[:3, 3] = P[3, :3] = self.scale_cov[:3]
+        P[3, 3] = self.scale_cov[3]
+        return P
+
+    def set_joint_cov(self, P: np.ndarray) -> None:
+        """Split a (4, 4) covariance of ``(x, y, heading, scale)`` into ``cov`` and ``scale_cov``."""
+        self.cov, self.scale_cov = P[:3, :3].copy(), np.append(P[:3, 3], P[3, 3])
 
     def running(self, score: float, alpha: float) -> float:
         """The running score once this frame's ``score`` is added (weight ``alpha``)."""

@@ -46,6 +46,12 @@ from .symmetry import Symmetry, map_symmetries
 
 __all__ = ["Tracker"]
 
+# the most a poor score multiplies a fix's noise by (fix_noise_score): beyond it the fix
+# hardly moves the track anyway
+_NOISE_CAP = 100.0
+# the odometry's scale estimate stays within this many σ of its prior (odometry_scale_sigma)
+_SCALE_SIGMAS = 4.0
+
 
 @dataclass(frozen=True)
 class _Frame:
@@ -139,6 +145,10 @@ class Tracker:
         self._clock = GapClock(c.gate.gap_s)
         self._limits = MotionLimits(c.motion)
         self._free = (0.0, 0.0)  # this frame's motion 1-σ without odometry: (m, deg)
+        # the odometry's scale error and its variance (odometry_scale_sigma); like the attitude
+        # sensor's bias it belongs to the sensor and outlives reset()
+        sig = c.motion.odometry_scale_sigma
+        self._odo_scale = (0.0, 0.0 if sig is None else float(sig) ** 2)
         self.reset()
 
     # ------------------------------------------------------------------ API
@@ -147,6 +157,7 @@ class Tracker:
         c = self.config
         self._hyps: list[TrackHypothesis] = []
         self._misses = 0
+        self._full: tuple[_Frame, _Frame] | None = None  # this frame's full look, once made
         self._cov: np.ndarray | None = None
         self._drift = np.zeros((3, 3))  # the odometry's process noise since the last fix
         self._held = 0  # frames in a row a confident track was held against unsure answers
@@ -164,6 +175,21 @@ class Tracker:
         # than jump_m (or starts it) lifts the anchor: only an anchored track refuses a far
         # re-acquisition (reacquire_m, unsure_predicts), a guess gives way to any answer
         self._anchored = False
+        self._at_start = False
+        self._start_at_pose()
+
+    def _start_at_pose(self) -> None:
+        """With a start pose and ``start_sigma_m``: the one hypothesis there, anchored."""
+        sigma = self.config.recovery.start_sigma_m
+        pose = None if self._start is None else self._start.pose
+        if sigma is None or pose is None:
+            return
+        sh = self.config.hypotheses.compass_sigma_deg
+        sh = 30.0 if sh is None else float(sh)
+        self._hyps = [TrackHypothesis(np.array(pose, float), float("nan"),
+                                      cov=np.diag([sigma * sigma, sigma * sigma, sh * sh]))]
+        self._started = self._anchored = True
+        self._at_start = True  # the first frame is taken where the start says: no motion before it
 
     @property
     def steps(self) -> int:
@@ -248,6 +274,9 @@ class Tracker:
         rejected = odometry is not None and bool(self._hyps) and not self._limits.plausible(odometry, dt)
         if rejected:
             odometry = None  # no camera moves like that: predict as without odometry
+        starting, self._at_start = self._at_start, False
+        if odometry is None and starting:
+            odometry = (0.0, 0.0, 0.0)  # the start pose is the first frame's
         self._free = self._limits.free(dt) if odometry is None else (0.0, 0.0)
         guess = None
         if odometry is None and c.motion.constant_velocity and self._velocity is not None and not gap:
@@ -256,10 +285,16 @@ class Tracker:
         self._misses += 1  # cleared below once this frame gives a fix
         sig = c.hypotheses.compass_sigma_deg if heading_sigma_deg is None else heading_sigma_deg
         self._compass.observe(compass, sig, self._hyps)
+        # (a start pose's heading is already this frame's reading)
+        if c.motion.fuse and c.motion.fuse_compass and compass is not None and sig is not None and not gap \
+                and not starting:
+            for h in self._hyps:
+                self._fuse_heading(h, compass, float(sig) ** 2)
         if gap and compass is not None and self._hyps:
             self._turn_to(compass)
         try:
             # the frame's features, once for every search of this step
+            self._full = None
             view = self._observe(image, reading, full=gap)
             res, mode, reason, evals = self._search(view, compass, gen, gap=gap)
         except NoFeaturesError:
@@ -326,6 +361,10 @@ class Tracker:
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,
                 "confidence": confidence, "protection_radius_m": radius}
+        if c.motion.odometry_scale_sigma is not None:
+            # the odometry's estimated scale error and its 1-σ (fractions), for the log
+            base["extra"] = {**res.extra, "odometry_scale_error": self._odo_scale[0],
+                             "odometry_scale_sigma": math.sqrt(max(self._odo_scale[1], 0.0))}
         return TrackResult(**base, mode=mode, reason=reason, predicted=pred, timestamp=timestamp, frame=frame,
                            odometry_rejected=rejected)
 
@@ -342,8 +381,12 @@ class Tracker:
             Q = kalman.motion_noise(odometry, m.odometry_sigma) if odometry is not None and not guessed \
                 else np.diag([t * t, t * t, r * r])
         predicted = []
+        scaled = m.fuse and m.odometry_scale_sigma is not None and odometry is not None and not guessed
         for h in self._hyps:
-            h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
+            if scaled:
+                self._predict_scaled(h, odometry, Q)
+            else:
+                h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
             if h.flag_cov is not None and Q is not None:
                 h.flag_cov = h.flag_cov + Q
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
@@ -354,6 +397,45 @@ class Tracker:
                                             else np.diag([t * t, t * t, r * r]))
             self._drift = self._drift + step
         return predicted
+
+    def _predict_scaled(self, h: TrackHypothesis, odometry: Sequence[float], Q: np.ndarray | None) -> None:
+        """Move ``h`` by the odometry corrected with its scale estimate (``odometry_scale_sigma``),
+        its covariance grown by the estimate's uncertainty (:func:`~.kalman.predict_scaled`)."""
+        if h.scale_cov is None:  # a new hypothesis: the tracker's estimate, not yet correlated with it
+            h.scale, h.scale_cov = self._odo_scale[0], np.array([0.0, 0.0, 0.0, self._odo_scale[1]])
+        h.pose, P4 = kalman.predict_scaled(h.pose, h.scale, h.joint_cov(), odometry, Q)
+        if P4 is not None:
+            h.set_joint_cov(P4)
+
+    def _fuse_heading(self, h: TrackHypothesis, compass: float, var: float) -> None:
+        """The compass reading fused into ``h``'s heading (``fuse_compass``), and through its
+        covariance into its position and odometry scale estimate."""
+        if h.cov is None:
+            return
+        if h.scale_cov is None:
+            x, P = kalman.update_heading(h.pose, h.cov, compass, var)
+            h.pose, h.cov = x, P
+            return
+        x, P4 = kalman.update_heading(np.append(h.pose, h.scale), h.joint_cov(), compass, var)
+        h.pose, h.scale = x[:3], float(x[3])
+        h.set_joint_cov(P4)
+
+    def _fuse(self, h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None) -> None:
+        """The Kalman update of ``h`` by a fix ``z`` (noise ``R``); with ``odometry_scale_sigma``
+        the scale estimate too, which the tracker keeps from the reported hypothesis."""
+        m = self.config.motion
+        if m.odometry_scale_sigma is None or h.cov is None or h.scale_cov is None:
+            h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
+            h.scale_cov = None  # its correlation with the pose is lost: the tracker's estimate next
+            return
+        h.pose, b, P4 = kalman.update_scaled(h.pose, h.scale, h.joint_cov(), z, R)
+        # a scale error beyond a few σ of its prior is a bad stretch of fixes, not the sensor
+        lim = _SCALE_SIGMAS * float(m.odometry_scale_sigma)
+        h.scale = float(np.clip(b, -lim, lim))
+        if P4 is None or not np.isfinite(P4[3, 3]):
+            h.cov, h.scale_cov = (None if P4 is None else P4[:3, :3].copy()), None
+            return
+        h.set_joint_cov(P4)
 
     def _moved(self, mode: str, pose: np.ndarray, dt: float, *, gap: bool, confident: bool) -> None:
         """Keep the velocity of the constant-velocity model: the motion between this frame's
@@ -428,11 +510,15 @@ class Tracker:
 
     def _full_look(self, view: _Frame) -> _Frame:
         """The frame as a global search needs it: full size and levelled (far lines count),
-        or rectified with the sensor's reading."""
+        or rectified with the sensor's reading; made once per frame."""
         if not view.tracked:
             return view
+        if self._full is not None and self._full[0] is view:
+            return self._full[1]
         kw = {} if view.reading is None else {"attitude_reading": view.reading}
-        return _Frame(view.image, self.matcher.observe(view.image, **kw), reading=view.reading)
+        full = _Frame(view.image, self.matcher.observe(view.image, **kw), reading=view.reading)
+        self._full = (view, full)
+        return full
 
     def _turn_to(self, compass: float) -> None:
         """After a gap: the reported position with the compass heading, and its twins."""
@@ -459,7 +545,7 @@ class Tracker:
         if not reason and self._compass.lost(self.config.gate.compass_lost_frames):
             reason = "compass"
         if reason:
-            g, more = self._global(self._full_look(view), compass, gen, res)
+            g, more = self._global(self._full_look(view), compass, gen, res, jumped=reason == "jump")
             return g, "global", reason, evals + more
         if self._schedule.due(compass, self._doubt.unconfirmed):
             return self._recheck(view, compass, gen, res, evals)
@@ -520,23 +606,36 @@ class Tracker:
         best_r, best_h = order[0]
         reason = self._gate.reason(best_r, best_h, half, self._doubt.doubtful)
         if not reason and c.motion.fuse and c.recovery.dead_reckon and \
-                self._gate.outlier(best_r, best_h, c.motion.fix_noise_scale):
+                self._gate.outlier(best_r, best_h, self._noise_scale(best_r)):
             return best_r, "innovation", evals
         if not reason:
             for r, h in out:
                 if c.motion.fuse:
                     z = np.array([r.x, r.y, r.heading_deg], float)
-                    R = None if r.covariance is None else c.motion.fix_noise_scale * np.asarray(r.covariance, float)
-                    h.flag_cov = _flag_update(h, z, R, r, c.motion.fix_noise_scale)
-                    h.pose, h.cov = kalman.update(h.pose, h.cov, z, R)
+                    scale = self._noise_scale(r)
+                    R = None if r.covariance is None else scale * np.asarray(r.covariance, float)
+                    h.flag_cov = _flag_update(h, z, R, r, scale)
+                    self._fuse(h, z, R)
                 else:
                     h.pose = np.array([r.x, r.y, r.heading_deg])
                 h.update(r.score, hs.alpha)
                 h.attitude = fix_attitude(r)
+            if best_h.scale_cov is not None:
+                self._odo_scale = (best_h.scale, float(best_h.scale_cov[3]))
             kept = [h for _, h in order if not (h.rival and h.lead < -hs.rival_drop)]
             self._hyps = merged(kept)[: hs.max_hypotheses]
             self._gate.remember(best_r.score)
         return best_r, reason, evals
+
+    def _noise_scale(self, r: LocateResult) -> float:
+        """The factor on a tracked fix's covariance that the Kalman update takes as its noise:
+        ``fix_noise_scale``, times ``(fix_noise_score / score)²`` (at most 100) below that score."""
+        m = self.config.motion
+        ref = m.fix_noise_score
+        if ref is None or not (r.score < ref):
+            return m.fix_noise_scale
+        s = float(r.score)
+        return m.fix_noise_scale * (_NOISE_CAP if s <= 0 else min((ref / s) ** 2, _NOISE_CAP))
 
     def _local_fix(self, view: _Frame, h: TrackHypothesis, half: float,
                    gen: np.random.Generator) -> tuple[LocateResult, int]:
@@ -557,6 +656,20 @@ class Tracker:
                          **self._seeds(x, y), **kw)
             return r, r.evaluations
         start, expect = (float(x), float(y), float(hd)), self._memory.carried(h.attitude)
+        best, n = self._polished(view, start, expect, kw)
+        if s.full_look_below is not None and view.tracked and best.score < s.full_look_below:
+            # levelled afresh: a carried attitude a degree off can hold a far view's polish
+            # where it pays for the tilt with a shift
+            full = self._full_look(view)
+            f, m = self._polished(full, start, None, kw)
+            best, n = (f if f.score > best.score else best), n + m
+        return best, n
+
+    def _polished(self, view: _Frame, start: tuple[float, float, float], expect: tuple[float, float] | None,
+                  kw: dict[str, Any]) -> tuple[LocateResult, int]:
+        """The polish of ``start`` on ``view``'s look, and the evaluations it took; a poor fit
+        is polished again (``repolish_below``, ``attitude_retry_deg``)."""
+        s = self.config.search
         r = self._tracking.polish(view.image, pose=start, attitude=expect, observed=view.observed, **kw)
         if s.repolish_below is None or r.score >= s.repolish_below:
             return r, r.evaluations
@@ -578,7 +691,7 @@ class Tracker:
 
     def _global(self, view: _Frame, compass: float | None, gen: np.random.Generator,
                 tracked: LocateResult | None, *, found: LocateResult | None = None,
-                look_near: bool = False) -> tuple[LocateResult, int]:
+                look_near: bool = False, jumped: bool = False) -> tuple[LocateResult, int]:
         """The locator's full search (or its answer ``found``, already run on this frame); its
         pose and its twins replace the hypotheses. The search where the track stood runs
         when the track was lost (``tracked``) or ``look_near``."""
@@ -602,6 +715,19 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
+        if (c.jump_fuses and jumped and res is tracked and self._anchored and self.config.motion.fuse
+                and res.covariance is not None and self._hyps[0].cov is not None):
+            # an anchored track's fix out of its box that no global answer beats: a fix like
+            # the others, fused with the prediction, not a new start where it landed
+            h = self._hyps[0]
+            z, scale = np.array([res.x, res.y, res.heading_deg], float), self._noise_scale(res)
+            R = scale * np.asarray(res.covariance, float)
+            h.flag_cov = _flag_update(h, z, R, res, scale)
+            self._fuse(h, z, R)
+            h.update(res.score, self.config.hypotheses.alpha)
+            h.attitude = fix_attitude(res)
+            self._schedule.since_global = 0
+            return res, evals
         cap = c.refuse_frames
         if (c.dead_reckon and tracked is not None and res is not tracked and self._refused(res)
                 and (cap is None or self._held < cap)):
@@ -697,9 +823,11 @@ def _flag_update(h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None, r: Loc
                  noise_scale: float) -> np.ndarray | None:
     """``h.flag_cov`` after the fix ``z``: fused with the fix's camera-free covariance
     (``extra["covariance_camera_free"]`` times ``noise_scale``) where the fix has one, else
-    with ``R`` as ``h.cov`` is; None when neither chain has a covariance."""
-    prior = h.cov if h.flag_cov is None else h.flag_cov
+    with ``R`` as ``h.cov`` is; None (the flag follows ``h.cov``) until a fix has one."""
     free = r.extra.get("covariance_camera_free")
+    if free is None and h.flag_cov is None:
+        return None
+    prior = h.cov if h.flag_cov is None else h.flag_cov
     Rf = R if free is None else noise_scale * np.asarray(free, float)
     return kalman.update(h.pose, prior, z, Rf)[1]
 

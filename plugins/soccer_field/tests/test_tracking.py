@@ -994,7 +994,8 @@ def test_a_poor_tracked_fix_is_polished_again_on_the_full_look(loc):
             out.append(_err(tr.step(frames[i], heading_deg=f.prior_deg, odometry=odo, rng=i), p))
         return out
 
-    assert max(errors(full_look_below=None)[4:]) > 0.1
+    # (without the soccer tracker's innovation gate, which sets that fix aside by itself)
+    assert max(errors(full_look_below=None, innovation_sigmas=None)[4:]) > 0.1
     assert max(errors(full_look_below=0.9)) < 0.03
     with pytest.raises(MapmatchError, match="full_look_below"):
         Tracker(loc, full_look_below=1.5)

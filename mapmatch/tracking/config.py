@@ -178,12 +178,24 @@ class Recovery:
                                            "(mode 'predict', reason 'held') for up to this many frames in a row "
                                            "(with dead_reckon; 0: never): unmapped white near the camera (a cable, "
                                            "a foot) pulls a frame's fit away without the robot moving")
+    hold_unsure_search: bool = param(False, bool,
+                                     doc="with hold_confident_frames, a lost track's own fix that beat the global "
+                                         "search is held against too when that search was unsure: the local "
+                                         "polish's confidence is no integrity test, and a fix that left the "
+                                         "prediction (a jump, a low score) for where nothing sure agrees is what "
+                                         "unmapped white near the camera makes")
     unsure_predicts: bool = param(False, bool,
                                   doc="a lost track whose global search is unsure (not confident) elsewhere "
                                       "(farther than jump_m from the prediction, the track anchored by a "
                                       "confident tracked frame) returns the odometry's "
                                       "prediction instead (with dead_reckon; mode 'predict', reason 'unsure'): a "
                                       "view of no line, or of unmapped white, says nothing of where the robot went")
+    refuse_frames: int | None = param(None, int, "frames", low=1, high=100_000, nullable=True,
+                                      doc="unsure_predicts and reacquire_m refuse a lost track's far answer for at "
+                                          "most this many frames in a row, counted with hold_confident_frames' "
+                                          "held frames (neither extends the other); then the answer is taken: a "
+                                          "robot that was carried off (a kidnap, a referee) is found again (None: "
+                                          "no limit, and refusals are not counted as held)")
     reacquire_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                       doc="with dead_reckon, a lost track's global answer farther than this from "
                                           "the prediction (plus the box's growth since the last fix) is refused "

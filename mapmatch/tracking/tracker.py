@@ -711,6 +711,7 @@ class Tracker:
                 evals += near.evaluations
                 if self._fall.wins(near, res, self._hyps[0].pose):
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
+        searched = res
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
@@ -727,14 +728,22 @@ class Tracker:
             h.attitude = fix_attitude(res)
             self._schedule.since_global = 0
             return res, evals
-        if c.dead_reckon and tracked is not None and res is not tracked and self._refused(res):
+        cap = c.refuse_frames
+        if (c.dead_reckon and tracked is not None and res is not tracked and self._refused(res)
+                and (cap is None or self._held < cap)):
             # no better than a guess far from where the track was predicted, or beyond any
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
-            # and the next box is wider
+            # and the next box is wider; with refuse_frames these frames count as held too, so
+            # that refusing and holding together keep the prediction no longer than either allows
+            if cap is not None:
+                self._held += 1
             raise _NotFound(res, reason="unsure")
         n = c.hold_confident_frames
+        unsure = res.confident is not None and not bool(res.confident)
+        if c.hold_unsure_search and res is tracked and searched.confident is not None and not bool(searched.confident):
+            unsure = True  # the local polish's confidence is no integrity test: the search's verdict counts
         if (c.dead_reckon and n and tracked is not None and (self._was_confident or self._streak >= n)
-                and self._held < n and res.confident is not None and not bool(res.confident)):
+                and self._held < n and unsure):
             self._held += 1  # a confident track does not give way to a guess elsewhere at once
             raise _NotFound(res, reason="held")
         if not self._hyps or math.hypot(res.x - self._hyps[0].pose[0],

@@ -158,9 +158,12 @@ def test_bad_frame_dead_reckons_and_track_continues(loc, walk):
     blind2 = tr.step(np.zeros((480, 640, 3), np.uint8), heading_deg=None, odometry=STEP)  # and again: twice
     np.testing.assert_allclose(blind2.covariance, cov0 + 2 * q + 2 * np.diag([0.02 ** 2, 0.02 ** 2, 1.0]),
                                atol=1e-12)
-    tr.step(frames[1], heading_deg=None, odometry=STEP)
-    r = tr.step(frames[2], heading_deg=None, odometry=STEP)  # no compass: the track carries it
-    assert r.mode == "track" and _err(r, poses[2]) < 0.3
+    # the blind frames' odometry ran two steps (30 cm) ahead of the walk's next frames: the soccer
+    # tracker's innovation gate (3 σ) sets the first fixes aside, at most innovation_frames = 2 in
+    # a row, then fuses the next, and the track continues (no compass: the track carries it)
+    rs = [tr.step(f, heading_deg=None, odometry=STEP) for f in frames[1:4]]
+    assert [(r.mode, r.reason) for r in rs[:2]] == [("predict", "innovation")] * 2
+    assert rs[2].mode == "track" and _err(rs[2], poses[3]) < 0.1
     strict = Tracker(loc, rng=2, dead_reckon=False)
     strict.step(frames[0], heading_deg=poses[0][2])
     with pytest.raises(NoFeaturesError):
@@ -991,7 +994,8 @@ def test_a_poor_tracked_fix_is_polished_again_on_the_full_look(loc):
             out.append(_err(tr.step(frames[i], heading_deg=f.prior_deg, odometry=odo, rng=i), p))
         return out
 
-    assert max(errors(full_look_below=None)[4:]) > 0.1
+    # (without the soccer tracker's innovation gate, which sets that fix aside by itself)
+    assert max(errors(full_look_below=None, innovation_sigmas=None)[4:]) > 0.1
     assert max(errors(full_look_below=0.9)) < 0.03
     with pytest.raises(MapmatchError, match="full_look_below"):
         Tracker(loc, full_look_below=1.5)
@@ -1063,3 +1067,26 @@ def test_a_track_reanchored_on_an_unsure_global_answer_stays_unconfident(extent,
     assert [r.confident for r in out[3:]] == flags
     with pytest.raises(MapmatchError, match="sure_extent_m"):
         Tracker(types.SimpleNamespace(matcher=m), sure_extent_m=0.0)
+
+
+def test_refusing_and_holding_keep_the_prediction_no_longer_than_either(loc, walk):
+    """After the walk's kidnap (frame 10, 3.4 m away) the soccer tracker refuses the unsure answers
+    far from its anchored prediction (``unsure_predicts``) and then holds it (``hold_confident_frames``
+    5): with ``refuse_frames`` the refused frames count as held, so the prediction stands for 5
+    frames in all and frame 15 is searched afresh; without it the prediction would stand for good."""
+    poses, frames = walk
+
+    def modes(**opts):
+        tr = Tracker(loc, rng=0, **opts)
+        out = []
+        for k, (p, f) in enumerate(zip(poses, frames)):
+            odo = None if k == 0 else (STEP if k < 10 else (0.1, 0.02, -2.0))
+            r = tr.step(f, heading_deg=p[2] if k == 0 else None, odometry=odo)
+            out.append((r.mode, r.reason))
+        return out
+
+    assert loc.tracker_config().recovery.refuse_frames == 3
+    capped = modes(refuse_frames=2)
+    assert capped[10:15] == [("predict", "unsure")] * 2 + [("predict", "held")] * 3
+    assert capped[15][0] != "predict"
+    assert modes(refuse_frames=None)[10:16] == [("predict", "unsure")] * 6

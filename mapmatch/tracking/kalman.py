@@ -108,17 +108,30 @@ def update(x: np.ndarray, P: np.ndarray | None, z: np.ndarray, R: np.ndarray | N
     Rc = None if R is None else np.asarray(R, float).copy()
     if P is None or R is None or not (np.isfinite(Rc).all() and np.isfinite(P).all()):
         return z, Rc
-    nu = z - x
-    nu[2] = float(angle_diff_deg(z[2], x[2]))
+    fused = _pose_update(np.asarray(x, float), np.asarray(P, float), z, Rc, overshoot_m)
+    return (z, Rc) if fused is None else fused
+
+
+def _pose_update(s: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
+                 overshoot_m: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The Kalman update of a state ``s`` (n,) whose first three entries are the pose, with
+    covariance ``P`` (n, n), by a fix ``z`` of the pose alone (``H = [I₃ 0]``, noise ``R``):
+    ``K = P Hᵀ (H P Hᵀ + R)⁻¹``, ``s + K ν`` (the heading's innovation wrapped),
+    ``(I − K H) P``. None where the fix is to be taken as it is (a singular ``H P Hᵀ + R``,
+    or an overshoot: see :func:`update`)."""
+    nu = z - s[:3]
+    nu[2] = float(angle_diff_deg(z[2], s[2]))
     try:
-        K = np.linalg.solve(P + Rc, P).T  # P (P + R)⁻¹, both symmetric
+        K = np.linalg.solve(P[:3, :3] + R, P[:3, :]).T  # shape (n, 3); P symmetric
     except np.linalg.LinAlgError:
-        return z, Rc
+        return None
     step = K @ nu
     if math.hypot(step[0], step[1]) > max(math.hypot(nu[0], nu[1]), overshoot_m):
-        return z, Rc
-    Pn = (np.eye(3) - K) @ P
-    out = x + step
+        return None
+    KH = np.zeros_like(P)
+    KH[:, :3] = K
+    Pn = (np.eye(len(s)) - KH) @ P
+    out = s + step
     out[2] = wrap_deg(out[2])
     return out, 0.5 * (Pn + Pn.T)
 
@@ -175,19 +188,11 @@ def update_scaled(x: np.ndarray, b: float, P: np.ndarray | None, z: np.ndarray, 
     if P is None or Rc is None or not (np.isfinite(Rc).all() and np.isfinite(P).all()):
         return _taken(z, b, P, Rc)
     P = np.asarray(P, float)
-    nu = z - x
-    nu[2] = float(angle_diff_deg(z[2], x[2]))
-    try:
-        K = np.linalg.solve(P[:3, :3] + Rc, P[:3, :]).T  # P Hᵀ (H P Hᵀ + R)⁻¹, shape (4, 3)
-    except np.linalg.LinAlgError:
+    fused = _pose_update(np.append(np.asarray(x, float), b), P, z, Rc, overshoot_m)
+    if fused is None:
         return _taken(z, b, P, Rc)
-    step = K @ nu
-    if math.hypot(step[0], step[1]) > max(math.hypot(nu[0], nu[1]), overshoot_m):
-        return _taken(z, b, P, Rc)
-    Pn = P - K @ P[:3, :]
-    out = x + step[:3]
-    out[2] = wrap_deg(out[2])
-    return out, float(b + step[3]), 0.5 * (Pn + Pn.T)
+    out, Pn = fused
+    return out[:3], float(out[3]), Pn
 
 
 def _taken(z: np.ndarray, b: float, P: np.ndarray | None,

@@ -151,7 +151,7 @@ def predict_scaled(x: np.ndarray, b: float, P: np.ndarray | None, odometry: Sequ
     Examples
     --------
     >>> x, P = predict_scaled(np.zeros(3), 0.1, np.diag([0.0, 0.0, 0.0, 0.01]), (10.0, 0.0, 0.0), None)
-    >>> x.round(6).tolist(), round(float(P[0, 0]), 6), round(float(P[0, 3]), 6)
+    >>> [round(float(v), 6) + 0.0 for v in x], round(float(P[0, 0]), 6), round(float(P[0, 3]), 6)
     ([11.0, 0.0, 0.0], 1.0, 0.1)
     """
     if odometry is None:

@@ -180,7 +180,8 @@ class Recovery:
                                            "a foot) pulls a frame's fit away without the robot moving")
     hold_unsure_search: bool = param(False, bool,
                                      doc="with hold_confident_frames, a lost track's own fix that beat the global "
-                                         "search is held against too when that search was unsure: the local "
+                                         "search is held against too when that search was unsure (its own verdict, "
+                                         "not the near look's in the lost track's box): the local "
                                          "polish's confidence is no integrity test, and a fix that left the "
                                          "prediction (a jump, a low score) for where nothing sure agrees is what "
                                          "unmapped white near the camera makes")

@@ -700,6 +700,7 @@ class Tracker:
         res = self._locate(view, prior, gen) if found is None else found
         if not res.found:
             raise _NotFound(res)
+        located = res  # the global search's own answer: its verdict, not the near look's, vouches
         evals = 0 if found is not None else res.evaluations
         if (found is None and (tracked is not None or look_near)
                 and self._fall.runs(bool(self._hyps), self._can_box, self._doubt.unproven())):
@@ -711,7 +712,6 @@ class Tracker:
                 evals += near.evaluations
                 if self._fall.wins(near, res, self._hyps[0].pose):
                     res = near  # a fall turns the robot where it stood: a fit as good there wins
-        searched = res
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
@@ -740,8 +740,10 @@ class Tracker:
             raise _NotFound(res, reason="unsure")
         n = c.hold_confident_frames
         unsure = res.confident is not None and not bool(res.confident)
-        if c.hold_unsure_search and res is tracked and searched.confident is not None and not bool(searched.confident):
-            unsure = True  # the local polish's confidence is no integrity test: the search's verdict counts
+        if c.hold_unsure_search and res is tracked and located.confident is not None and not bool(located.confident):
+            # the local polish's confidence is no integrity test, nor is the near look's (a small
+            # swarm in the lost track's box, as local as the polish): the global search's verdict counts
+            unsure = True
         if (c.dead_reckon and n and tracked is not None and (self._was_confident or self._streak >= n)
                 and self._held < n and unsure):
             self._held += 1  # a confident track does not give way to a guess elsewhere at once

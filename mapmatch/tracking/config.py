@@ -191,6 +191,13 @@ class Recovery:
                                       "confident tracked frame) returns the odometry's "
                                       "prediction instead (with dead_reckon; mode 'predict', reason 'unsure'): a "
                                       "view of no line, or of unmapped white, says nothing of where the robot went")
+    unsure_fix_predicts: bool = param(False, bool,
+                                      doc="with unsure_predicts, a lost track's own fix that beat an unsure global "
+                                          "search (its score, or a jump, lost the track) is refused as that "
+                                          "search's answer would be, farther than jump_m from an anchored track's "
+                                          "prediction (counted by refuse_frames): the polish's own confidence is no "
+                                          "integrity test, and a fix pulled off by unmapped white (a cable) fits "
+                                          "about as well as the search's guess")
     refuse_frames: int | None = param(None, int, "frames", low=1, high=100_000, nullable=True,
                                       doc="unsure_predicts and reacquire_m refuse a lost track's far answer for at "
                                           "most this many frames in a row, counted with hold_confident_frames' "

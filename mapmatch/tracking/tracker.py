@@ -729,8 +729,12 @@ class Tracker:
             self._schedule.since_global = 0
             return res, evals
         cap = c.refuse_frames
-        if (c.dead_reckon and tracked is not None and res is not tracked and self._refused(res)
-                and (cap is None or self._held < cap)):
+        # the track's own lost fix that beat an unsure global search is no surer than that search
+        # (unsure_fix_predicts): it is refused as the search's answer would be
+        own = res is tracked and c.unsure_fix_predicts and located.confident is not None \
+            and not bool(located.confident)
+        if (c.dead_reckon and tracked is not None and (res is not tracked or own)
+                and self._refused(res, unsure=own) and (cap is None or self._held < cap)):
             # no better than a guess far from where the track was predicted, or beyond any
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
             # and the next box is wider; with refuse_frames these frames count as held too, so
@@ -774,16 +778,18 @@ class Tracker:
         return res, evals
 
 
-    def _refused(self, res: LocateResult) -> bool:
+    def _refused(self, res: LocateResult, *, unsure: bool = False) -> bool:
         """Whether a lost track's global answer ``res`` may not replace its prediction: while the
         track is anchored (a confident tracked frame since it last started or moved far), an
-        unsure one farther than ``jump_m`` from it (``unsure_predicts``), or any farther than
-        ``reacquire_m`` plus the box's growth since the last fix."""
+        unsure one (flagged not confident, or ``unsure``) farther than ``jump_m`` from it
+        (``unsure_predicts``), or any farther than ``reacquire_m`` plus the box's growth since
+        the last fix."""
         c = self.config
         if not self._anchored:
             return False
         d = math.hypot(res.x - self._hyps[0].pose[0], res.y - self._hyps[0].pose[1])
-        if c.recovery.unsure_predicts and d > c.gate.jump_m and res.confident is not None and not bool(res.confident):
+        unsure = unsure or (res.confident is not None and not bool(res.confident))
+        if c.recovery.unsure_predicts and d > c.gate.jump_m and unsure:
             return True
         reach = c.recovery.reacquire_m
         if reach is None:

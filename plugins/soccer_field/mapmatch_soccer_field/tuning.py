@@ -65,9 +65,11 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # triwalk's turn the cable pulled the polish 0.5 m off, the global search agreed, unsure, and the
 # fix took the track); a tracked fix more than 3 σ from its prediction is set aside
 # (`innovation_sigmas`) and an unsure global answer farther than `jump_m` from an anchored track's
-# prediction does not replace it (`unsure_predicts`), for at most 3 frames counted with the held
+# prediction does not replace it (`unsure_predicts`), nor does the track's own lost fix that beat
+# such a search (`unsure_fix_predicts`: triwalk seed 2's fix 0.74 m off, score 0.61, against the
+# search's 0.58), for at most 3 frames counted with the held
 # ones (`refuse_frames`: a kidnapped robot is searched afresh after 5 frames at most): triwalk
-# seeds 0–4 86.3 → 93.7 %, the integrity bench's tracked groups no more confident and wrong
+# seeds 0–4 86.3 → 94.2 %, the integrity bench's tracked groups no more confident and wrong
 # (seed 3). A track
 # that rests on a global answer from a view spanning under 1.5 m is never flagged confident
 # until a sure recheck agrees: a NAO bottom camera sees 0.2–1.25 m of carpet (views of
@@ -84,4 +86,5 @@ TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw"
                            "fix_noise_scale": 3.0, "report_posterior": True, "constant_velocity": True,
                            "confident_within_m": 0.3, "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,
                            "hold_confident_frames": 5, "sure_extent_m": 1.5, "innovation_sigmas": 3.0,
-                           "unsure_predicts": True, "refuse_frames": 3, "hold_unsure_search": True}
+                           "unsure_predicts": True, "refuse_frames": 3, "hold_unsure_search": True,
+                           "unsure_fix_predicts": True}

@@ -198,6 +198,18 @@ class Recovery:
                                           "prediction (counted by refuse_frames): the polish's own confidence is no "
                                           "integrity test, and a fix pulled off by unmapped white (a cable) fits "
                                           "about as well as the search's guess")
+    confirm_far_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                        doc="a lost track's global answer farther than this from the prediction "
+                                            "that unsure_predicts would refuse or hold_confident_frames hold is "
+                                            "taken once the previous frame's global answer agrees with it "
+                                            "(confirm_agree_m, confirm_agree_deg; both relative to their frame's "
+                                            "prediction, which the odometry carries between them): two views "
+                                            "in a row of the same far place are where a kidnapped robot went, "
+                                            "a guess moves from frame to frame (None: never)")
+    confirm_agree_m: float = param(0.15, float, "m", low=0, low_open=True,
+                                   doc="how close two frames' far answers lie to agree (confirm_far_m)")
+    confirm_agree_deg: float = param(5.0, float, "deg", low=0, low_open=True, high=180,
+                                     doc="how far their headings differ at most to agree (confirm_far_m)")
     refuse_frames: int | None = param(None, int, "frames", low=1, high=100_000, nullable=True,
                                       doc="unsure_predicts and reacquire_m refuse a lost track's far answer for at "
                                           "most this many frames in a row, counted with hold_confident_frames' "

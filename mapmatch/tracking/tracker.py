@@ -176,6 +176,8 @@ class Tracker:
         # re-acquisition (reacquire_m, unsure_predicts), a guess gives way to any answer
         self._anchored = False
         self._at_start = False
+        # the last lost frame's global answer relative to its prediction (confirm_far_m): (frame, pose)
+        self._candidate: tuple[int, np.ndarray] | None = None
         self._start_at_pose()
 
     def _start_at_pose(self) -> None:
@@ -728,12 +730,14 @@ class Tracker:
             h.attitude = fix_attitude(res)
             self._schedule.since_global = 0
             return res, evals
+        # a far answer the previous frame's agrees with is where the robot went (a kidnap): taken
+        confirmed = tracked is not None and found is None and self._confirmed(located) and res is located
         cap = c.refuse_frames
         # the track's own lost fix that beat an unsure global search is no surer than that search
         # (unsure_fix_predicts): it is refused as the search's answer would be
         own = res is tracked and c.unsure_fix_predicts and located.confident is not None \
             and not bool(located.confident)
-        if (c.dead_reckon and tracked is not None and (res is not tracked or own)
+        if (c.dead_reckon and tracked is not None and not confirmed and (res is not tracked or own)
                 and self._refused(res, unsure=own) and (cap is None or self._held < cap)):
             # no better than a guess far from where the track was predicted, or beyond any
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
@@ -748,7 +752,7 @@ class Tracker:
             # the local polish's confidence is no integrity test, nor is the near look's (a small
             # swarm in the lost track's box, as local as the polish): the global search's verdict counts
             unsure = True
-        if (c.dead_reckon and n and tracked is not None and (self._was_confident or self._streak >= n)
+        if (c.dead_reckon and n and tracked is not None and not confirmed and (self._was_confident or self._streak >= n)
                 and self._held < n and unsure):
             self._held += 1  # a confident track does not give way to a guess elsewhere at once
             raise _NotFound(res, reason="held")
@@ -796,6 +800,21 @@ class Tracker:
             return False
         grown = min(c.search.max_miss_growth_m, c.search.box_m * max(self._misses - 1, 0))
         return d > reach + grown
+
+    def _confirmed(self, res: LocateResult) -> bool:
+        """Whether a lost track's global answer ``res``, farther than ``confirm_far_m`` from the
+        prediction, agrees with the previous frame's (within ``confirm_agree_m`` and
+        ``confirm_agree_deg``, both taken relative to their frame's prediction, which the
+        odometry carries from one to the next); remembers ``res`` for the next frame."""
+        c = self.config.recovery
+        if c.confirm_far_m is None or not self._hyps:
+            return False
+        rel = np.array(kalman.relative_motion(self._hyps[0].pose, np.array([res.x, res.y, res.heading_deg], float)))
+        prev, self._candidate = self._candidate, (self._frame, rel)
+        if math.hypot(rel[0], rel[1]) <= c.confirm_far_m or prev is None or prev[0] != self._frame - 1:
+            return False
+        d = rel - prev[1]
+        return math.hypot(d[0], d[1]) <= c.confirm_agree_m and abs(float(wrap_deg(d[2]))) <= c.confirm_agree_deg
 
     def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass

@@ -9,6 +9,9 @@
 * After the triwalk's turn (000020) the cable pulls the tracked polish 0.5 m off its odometry
   prediction; the global search that follows is unsure, and the prediction stands
   (``Recovery.hold_unsure_search``) where the fix used to win.
+* At 000025 (seed 2) the cable pulls the polish 0.74 m off (score 0.61) and the global search,
+  unsure, does worse (0.58): the fix is refused as that search's answer would be
+  (``Recovery.unsure_fix_predicts``) where it used to restart the track.
 * The walks as the bench tracks them (odometry from the placed poses plus noise, seeds 0–4).
 
 Skipped when ``../shared/data`` is not beside the repository.
@@ -131,18 +134,29 @@ def test_after_the_turn_an_unsure_search_does_not_let_the_cable_pull_the_track(s
     loc, mount, walk = setup
     assert loc.tracker_config().recovery.hold_unsure_search
     held = track_walk(loc, mount, walk[:22], seed=1)
-    pulled = track_walk(loc, mount, walk[:22], seed=1, hold_unsure_search=False)
+    pulled = track_walk(loc, mount, walk[:22], seed=1, hold_unsure_search=False, unsure_fix_predicts=False)
     assert [r["image"] for r in held[19:]] == ["000020", "000021", "000022"]
     assert all(r["pos_err_m"] < 0.2 for r in held[19:])
     assert held[19]["mode"] == "predict" and not held[19]["confident"]
     assert pulled[19]["mode"] == "global" and all(r["pos_err_m"] > 0.45 for r in pulled[19:])
 
 
+def test_a_lost_fix_that_beat_an_unsure_search_is_refused_after_the_turn(setup):
+    loc, mount, walk = setup
+    assert loc.tracker_config().recovery.unsure_fix_predicts
+    refused = track_walk(loc, mount, walk[:25], seed=2)[-1]
+    taken = track_walk(loc, mount, walk[:25], seed=2, unsure_fix_predicts=False)[-1]
+    assert refused["image"] == taken["image"] == "000025"
+    assert (refused["mode"], refused["reason"]) == ("predict", "unsure") and refused["pos_err_m"] < 0.2
+    assert not refused["confident"]
+    assert taken["mode"] == "global" and taken["pos_err_m"] > 0.6
+
+
 def test_the_walks_are_tracked_within_30_cm(setup, straightwalk):
     """Seeds 0–4 of the bench's walks: the frames within 30 cm and 15° of the placed pose, and none
     wrong but flagged confident."""
     loc, mount, walk = setup
-    for seq, least_mean, least in ((walk, 0.92, 0.85), (straightwalk, 0.97, 0.93)):
+    for seq, least_mean, least in ((walk, 0.94, 0.89), (straightwalk, 0.98, 0.96)):
         rates = []
         for seed in range(5):
             recs = track_walk(loc, mount, seq, seed=seed)

@@ -1,0 +1,96 @@
+"""A lost track's own fix against an unsure global search, on a scripted matcher.
+
+The matcher's answers are scripted per frame (x metres along the field's axis, y = 0, heading
+0): a track confident at x = 0 for four frames, then a fifth frame whose polish leaves the
+prediction. Which answer the tracker reports on that frame is checked against the script.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from mapmatch import MapmatchError
+from mapmatch.contracts import Capabilities
+from mapmatch.result import LocateResult
+from mapmatch.tracking import Tracker, TrackerConfig
+
+STEADY = {"polish": (0.0, 0.95, True), "global": (0.0, 0.95, True), "near": (0.0, 0.95, True)}
+
+
+class _Scripted:
+    """Per frame: the polish's, the global search's and the near look's answer (x, score, confident)."""
+
+    grid = None
+    capabilities = Capabilities(search_box=True, seeds=True, position_prior=True, observe=True, polish=True)
+
+    def __init__(self, script):
+        self.script = script
+
+    def for_tracking(self, **_):
+        return self
+
+    def observe(self, image, **_):
+        return types.SimpleNamespace(frame=int(image[0, 0, 0]))
+
+    def _answer(self, observed, kind):
+        x, score, confident = self.script[observed.frame][kind]
+        return LocateResult(x, 0.0, 0.0, score, 10, confident=confident)
+
+    def run(self, image, *, heading_deg, rng=None, observed=None, box=None, optimiser=None, seeds=None,
+            position_prior=None, record=False):
+        return self._answer(observed, "global" if box is None else "near"), None
+
+    def polish(self, image, *, pose, attitude=None, position_prior=None, observed=None):
+        return self._answer(observed, "polish")
+
+
+def _track(last, **options):
+    """The results of four steady frames at x = 0 and then ``last``; no rechecks, no gate."""
+    script = [STEADY] * 5 + [last]
+    tr = Tracker(types.SimpleNamespace(matcher=_Scripted(script)), symmetries=[], recheck_every=None, **options)
+    return [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+            for i in range(len(script))]
+
+
+def test_the_global_search_not_the_near_look_says_whether_a_jumped_fix_is_held():
+    """The fix jumps 0.8 m (score 0.99); the global search, unsure, answers 0.3 m off (0.9), the near
+    look in the lost track's box 0.1 m off, confident (0.95). The fix beats both on score. With
+    hold_unsure_search the unsure global search holds the prediction whatever the near look's flag;
+    without it the near look's confident flag lets the fix through, 0.8 m off."""
+    jumped = {"polish": (0.8, 0.99, True), "global": (0.3, 0.9, False), "near": (0.1, 0.95, True)}
+    held = _track(jumped, hold_confident_frames=5, hold_unsure_search=True)
+    assert [r.mode for r in held[:5]] == ["global"] + ["track"] * 4 and held[4].confident
+    assert (held[5].mode, held[5].reason, held[5].x) == ("predict", "held", 0.0)
+    taken = _track(jumped, hold_confident_frames=5, hold_unsure_search=False)
+    assert (taken[5].mode, taken[5].reason, taken[5].x) == ("global", "jump", 0.8)
+    # a confident global search vouches for the fix
+    sure = _track({**jumped, "global": (0.3, 0.9, True)}, hold_confident_frames=5, hold_unsure_search=True)
+    assert (sure[5].mode, sure[5].x) == ("global", 0.8)
+
+
+@pytest.mark.parametrize("option, mode, x", [(True, "predict", 0.0), (False, "global", 0.8)])
+def test_a_lost_fix_no_surer_than_an_unsure_search_is_refused_far_from_an_anchored_track(option, mode, x):
+    """The fix loses the track on its score (0.30) 0.8 m off; the unsure global search does worse
+    (0.25, 0.9 m off), and the near look finds nothing (0.05). Nothing holds it (hold 0): with
+    unsure_fix_predicts the fix is refused like that search's answer (farther than jump_m 0.5 m
+    from the anchored prediction) and the prediction stands."""
+    lost = {"polish": (0.8, 0.30, True), "global": (0.9, 0.25, False), "near": (0.0, 0.05, False)}
+    out = _track(lost, unsure_predicts=True, unsure_fix_predicts=option, hold_confident_frames=0)
+    assert (out[5].mode, out[5].x) == (mode, x)
+    if option:
+        assert out[5].reason == "unsure" and not out[5].confident
+    # within jump_m of the prediction the fix is taken either way
+    near = _track({**lost, "polish": (0.4, 0.30, True)}, unsure_predicts=True, unsure_fix_predicts=option,
+                  hold_confident_frames=0)
+    assert (near[5].mode, near[5].x) == ("global", 0.4)
+
+
+def test_unsure_fix_predicts_is_declared_off_by_default():
+    assert TrackerConfig().recovery.unsure_fix_predicts is False
+    assert TrackerConfig().names()["unsure_fix_predicts"] == "recovery"
+    for bad in ("yes", 1, None):
+        with pytest.raises(MapmatchError, match="unsure_fix_predicts"):
+            TrackerConfig().with_values(unsure_fix_predicts=bad)

@@ -200,7 +200,8 @@ class Recovery:
                                           "about as well as the search's guess")
     confirm_far_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                         doc="a lost track's global answer farther than this from the prediction "
-                                            "that unsure_predicts would refuse or hold_confident_frames hold is "
+                                            "that unsure_predicts or reacquire_m would refuse or "
+                                            "hold_confident_frames hold is "
                                             "taken once the previous frame's global answer agrees with it "
                                             "(confirm_agree_m, confirm_agree_deg; both relative to their frame's "
                                             "prediction, which the odometry carries between them): two views "

@@ -1,8 +1,8 @@
-"""A lost track's own fix against an unsure global search, on a scripted matcher.
+"""A lost track's own fix and far answers against an unsure global search, on a scripted matcher.
 
 The matcher's answers are scripted per frame (x metres along the field's axis, y = 0, heading
-0): a track confident at x = 0 for four frames, then a fifth frame whose polish leaves the
-prediction. Which answer the tracker reports on that frame is checked against the script.
+0): a track confident at x = 0 for five frames, then frames whose polish leaves the
+prediction or loses the track. Which answer the tracker reports on that frame is checked against the script.
 """
 
 from __future__ import annotations
@@ -47,9 +47,9 @@ class _Scripted:
         return self._answer(observed, "polish")
 
 
-def _track(last, **options):
-    """The results of four steady frames at x = 0 and then ``last``; no rechecks, no gate."""
-    script = [STEADY] * 5 + [last]
+def _track(*last, **options):
+    """The results of five steady frames at x = 0 and then ``last``; no rechecks, no gate."""
+    script = [STEADY] * 5 + list(last)
     tr = Tracker(types.SimpleNamespace(matcher=_Scripted(script)), symmetries=[], recheck_every=None, **options)
     return [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
             for i in range(len(script))]
@@ -88,9 +88,36 @@ def test_a_lost_fix_no_surer_than_an_unsure_search_is_refused_far_from_an_anchor
     assert (near[5].mode, near[5].x) == ("global", 0.4)
 
 
-def test_unsure_fix_predicts_is_declared_off_by_default():
-    assert TrackerConfig().recovery.unsure_fix_predicts is False
-    assert TrackerConfig().names()["unsure_fix_predicts"] == "recovery"
-    for bad in ("yes", 1, None):
-        with pytest.raises(MapmatchError, match="unsure_fix_predicts"):
-            TrackerConfig().with_values(unsure_fix_predicts=bad)
+KIDNAP = {"polish": (0.0, 0.10, True), "global": (3.0, 0.9, False), "near": (0.0, 0.05, False)}
+SOCCER = {"unsure_predicts": True, "hold_confident_frames": 5, "refuse_frames": 3}
+
+
+def test_a_far_answer_two_frames_agree_on_is_taken_at_once():
+    """Kidnapped to x = 3 m: the polish at the prediction loses on its score (0.10), the global
+    search answers x = 3 m, unsure, every frame. Refused for 3 frames and held for 2 more (the
+    soccer plugin's caps) it is taken on the sixth; with confirm_far_m 1 m on the second, when
+    the first frame's answer agrees with it."""
+    slow = _track(*[KIDNAP] * 6, **SOCCER)
+    assert [(r.mode, r.reason) for r in slow[5:]] == [("predict", "unsure")] * 3 + [("predict", "held")] * 2 + \
+        [("global", "score")]
+    assert slow[-1].x == 3.0 and all(r.x == 0.0 for r in slow[5:-1])
+    quick = _track(*[KIDNAP] * 2, confirm_far_m=1.0, **SOCCER)
+    assert [(r.mode, r.x) for r in quick[5:]] == [("predict", 0.0), ("global", 3.0)]
+    # answers that move from frame to frame (3 m, then 3.5 m) are no confirmation
+    moving = _track(KIDNAP, {**KIDNAP, "global": (3.5, 0.9, False)}, confirm_far_m=1.0, **SOCCER)
+    assert [(r.mode, r.x) for r in moving[5:]] == [("predict", 0.0)] * 2
+    # nor are two answers closer to the prediction than confirm_far_m
+    near = {**KIDNAP, "global": (0.8, 0.9, False)}
+    assert [r.mode for r in _track(near, near, confirm_far_m=1.0, **SOCCER)[5:]] == ["predict"] * 2
+
+
+def test_the_new_recovery_options_are_declared_off_by_default():
+    c = TrackerConfig()
+    assert c.recovery.unsure_fix_predicts is False and c.recovery.confirm_far_m is None
+    for name in ("unsure_fix_predicts", "confirm_far_m", "confirm_agree_m", "confirm_agree_deg"):
+        assert c.names()[name] == "recovery"
+    for name, bad in (("unsure_fix_predicts", "yes"), ("unsure_fix_predicts", None), ("confirm_far_m", 0.0),
+                      ("confirm_far_m", -1.0), ("confirm_agree_m", 0.0), ("confirm_agree_deg", 200.0),
+                      ("confirm_agree_deg", float("nan"))):
+        with pytest.raises(MapmatchError, match=name):
+            c.with_values(**{name: bad})

@@ -1086,7 +1086,11 @@ def test_refusing_and_holding_keep_the_prediction_no_longer_than_either(loc, wal
         return out
 
     assert loc.tracker_config().recovery.refuse_frames == 3
-    capped = modes(refuse_frames=2)
+    # (confirm_far_m off: the unsure answers of the new place would otherwise be taken once two agree)
+    capped = modes(refuse_frames=2, confirm_far_m=None)
     assert capped[10:15] == [("predict", "unsure")] * 2 + [("predict", "held")] * 3
     assert capped[15][0] != "predict"
-    assert modes(refuse_frames=None)[10:16] == [("predict", "unsure")] * 6
+    assert modes(refuse_frames=None, confirm_far_m=None)[10:16] == [("predict", "unsure")] * 6
+    # the plugin's settings: the new place's unsure answers (3.7-4.3 m off, 90° turned) move 20-30 cm
+    # from frame to frame, so none confirms another; refuse_frames alone ends the refusals
+    assert modes()[10:14] == [("predict", "unsure")] * 3 + [("global", "score")]

@@ -19,7 +19,7 @@ from setuptools.command.build_ext import build_ext
 
 UNIX_FLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math"]
 MSVC_FLAGS = ["/O2", "/fp:precise"]
-STAGES = ("geometry", "fitness", "search", "polish", "levelling")
+STAGES = ("geometry", "features", "fitness", "search", "polish", "levelling")
 
 
 class BuildExt(build_ext):

@@ -108,14 +108,6 @@ def test_the_gil_is_released_during_a_kernel():
     assert span["end"] - span["start"] > 0.02 and inside > 100, (span, inside)
 
 
-def test_the_plugins_copy_of_the_buffer_header_is_the_cores():
-    core = ROOT / "mapmatch" / "_native" / "buffers.h"
-    plugin = ROOT / "plugins" / "soccer_field" / "mapmatch_soccer_field" / "buffers.h"
-    if not core.exists() or not plugin.exists():
-        pytest.skip("not a source checkout")
-    assert core.read_bytes() == plugin.read_bytes()
-
-
 def test_the_baseline_build_gives_the_same_bits():
     """The kernels run their SSE4.1 build where the CPU has one (common.h); the SSE2 build,
     forced by MAPMATCH_NATIVE_ISA=baseline, must give the same bits on a whole locate."""

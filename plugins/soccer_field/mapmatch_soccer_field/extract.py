@@ -12,7 +12,7 @@ from mapmatch.geometry import Camera
 from mapmatch.errors import MapmatchError, NoFeaturesError
 from mapmatch.contracts import FeaturePixels
 from mapmatch.params import describe, fields_of, param, validate
-from ._kernels import line_runs
+from mapmatch.features import line_runs
 
 __all__ = ["LineExtractor", "RunLimits", "line_run_limits", "describe_options"]
 

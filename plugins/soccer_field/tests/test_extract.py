@@ -10,7 +10,7 @@ import pytest
 
 from mapmatch.geometry import Camera
 from mapmatch.errors import MapmatchError, NoFeaturesError
-from mapmatch_soccer_field._kernels import line_runs
+from mapmatch.features import line_runs
 from mapmatch_soccer_field.extract import LineExtractor, line_run_limits
 from mapmatch_soccer_field.plugin import DEFAULT_CAMERA
 

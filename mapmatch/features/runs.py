@@ -1,9 +1,10 @@
-"""The line test's compiled loop: white runs between green, per row or column
-(``_ckernels.c``, built when the plugin is installed; it runs without the GIL)."""
+"""White runs between green, per row or column: the thin-band test of a line extractor
+(``_ckernels.c``, built when mapmatch is installed; it runs without the GIL)."""
 
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _ckernels as _c
 
@@ -29,7 +30,7 @@ def _limit(a):
     return np.require(a, _I8, "CA")
 
 
-def line_runs(white, green, limit, axis):
+def line_runs(white: ArrayLike, green: ArrayLike, limit: ArrayLike, axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Each white cell's run along ``axis``: no longer than its row's limit, ended by green?
 
     Parameters

@@ -1,7 +1,8 @@
-/* mapmatch_soccer_field._native.line_runs: the "white between green" run test.
+/* mapmatch.features._ckernels.line_runs: the "white between green" run test.
  *
- * line_runs of mapmatch/kernels.py: each white cell's run along an axis, no longer than
- * its row's limit, ended by green on both sides? The same loops, in C.
+ * line_runs of mapmatch/features/runs.py: each white cell's run along an axis, no longer
+ * than its row's limit, ended by green on both sides? A feature extractor's thin-band test
+ * (a painted line between carpet), kept in the core so that plugins stay pure Python.
  */
 #include "buffers.h"
 
@@ -92,8 +93,8 @@ static PyMethodDef methods[] = {
      "(both zeroed by the caller)."},
     {NULL, NULL, 0, NULL}};
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "mapmatch_soccer_field._ckernels",
-                                    "White runs between green, per row or column (see mapmatch/kernels.py).", -1,
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "mapmatch.features._ckernels",
+                                    "White runs between green, per row or column (see mapmatch/features/runs.py).", -1,
                                     methods};
 
 PyMODINIT_FUNC PyInit__ckernels(void) { return PyModule_Create(&module); }

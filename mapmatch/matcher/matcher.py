@@ -32,13 +32,13 @@ from ..polish import padding_cells, tilt_sensitivity_m_per_deg
 from ..result import AttitudeCorrection, Hypothesis, LocateResult
 from ..search import OptimiseResult, ParticleSwarm, clip_box, heading_lattice, separated_peaks
 from ..sensors import attitude_reading as attitude_reading_checked
-from ..uncertainty import Calibration, Uncertainty, peak_covariance, protection_radius
+from ..uncertainty import Calibration, Uncertainty, peak_covariance, protection_radius, within_probability
 from .assemble import assemble_result, confidence_of_hypotheses, second_of
 from .compassless import candidate_headings, with_twins
 from .observation import Look, Observation, Trace, checked_attitude, tilted
 from .evidence import gather_evidence, map_points
 from .refine import Polished, Refiner, with_position_prior
-from .settings import MatchSettings
+from .settings import MatchSettings, with_told_sigmas
 
 __all__ = ["Matcher"]
 
@@ -69,7 +69,11 @@ class Matcher:
     cache: MapCache | None = None
 
     def __post_init__(self) -> None:
-        s = self.settings
+        # a camera.json that states its uncertainty gives the polish its priors, and every
+        # polished answer's covariance then carries that uncertainty (_uncertainty)
+        told = with_told_sigmas(self.settings, self.camera)
+        self._told_sigmas = told is not self.settings
+        self.settings = s = told
         polished = s.refine and s.refine_method == "least_squares"
         fine = s.refine_cell_m and isinstance(self.map_source, MultiResolutionMapSource)
         self.grid: MapGrid = self._grid_of(self.map_source, polished and not fine)
@@ -619,9 +623,13 @@ class Matcher:
             f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
             pose, n = np.array([best.x, best.y, best.heading_deg], float), f.n_points
         cal = self.calibration
-        if polish is not None and best.polished and cal.camera_sigma_scale > 0:
-            cov = self._camera_free_covariance(top, best, polish, cal.camera_sigma_scale)
-        else:
+        # the camera's own uncertainty as told (scale 1), or the calibration's share of the priors
+        free_scale = 1.0 if self._told_sigmas else cal.camera_sigma_scale
+        cov = None
+        if polish is not None and best.polished and free_scale > 0:
+            cov = self._camera_free_covariance(top, best, polish, free_scale)
+        marginal = cov is not None
+        if cov is None:
             cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa)
         ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
@@ -632,6 +640,9 @@ class Matcher:
                 conf = min(conf, cal.small_view_confidence)
         else:
             found, conf, at = True, self._confidence(hyps), cal.confident_from(integrity=False)
+        if marginal and cal.confident_within_m is not None:
+            # a view that the camera's uncertainty leaves unsure is not sure, however well it fits
+            conf = float(conf) * within_probability(cov, cal.confident_within_m)
         return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)
 
     def _camera_free_covariance(self, top: TopView, best: Hypothesis, polish: Polished | None,

@@ -5,11 +5,12 @@ The defaults are the paper's method; a plugin's preset turns on the refinements.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from ..geometry import Camera
 from ..params import param, validate
 
-__all__ = ["MatchSettings"]
+__all__ = ["MatchSettings", "with_told_sigmas"]
 
 _INF = float("inf")
 
@@ -130,3 +131,38 @@ class MatchSettings:
 
     def __post_init__(self) -> None:
         validate(self)
+
+
+# a σ of 0 in camera.json means exact: the polish's prior then pins the value this closely
+_EXACT = (0.05, 0.05, 0.001)
+
+
+def with_told_sigmas(settings: MatchSettings, camera: Camera) -> MatchSettings:
+    """``settings`` whose polish priors are the camera's stated uncertainty.
+
+    A ``camera.json`` that states ``tilt_sigma_deg``, ``roll_sigma_deg`` or
+    ``height_sigma_m`` replaces that component of ``attitude_sigma`` (the height as a
+    scale, ``height_sigma_m / height_m``; 0 pins it), and the polish's ranges grow to at
+    least 3 σ (at most ±30°, a scale of ±0.9) so that the polish can reach a camera that
+    far off.
+
+    Parameters
+    ----------
+    settings : MatchSettings
+    camera : Camera
+
+    Returns
+    -------
+    MatchSettings
+        ``settings`` itself when the camera states no σ.
+    """
+    told = (camera.tilt_sigma_deg, camera.roll_sigma_deg,
+            None if camera.height_sigma_m is None else camera.height_sigma_m / camera.height_m)
+    if all(t is None for t in told):
+        return settings
+    sig = tuple(d if t is None else max(float(t), e) for t, d, e in zip(told, settings.attitude_sigma, _EXACT))
+    reach = [3.0 * g if t is not None else 0.0 for t, g in zip(told, sig)]  # only what is told widens
+    return replace(settings, attitude_sigma=sig,
+                   refine_tilt_deg=max(settings.refine_tilt_deg, min(30.0, reach[0])),
+                   refine_roll_deg=max(settings.refine_roll_deg, min(30.0, reach[1])),
+                   refine_scale=max(settings.refine_scale, min(0.9, reach[2])))

@@ -79,6 +79,12 @@ class Calibration:
         camera's corrections marginalised under their priors' σ times this, in
         ``extra["covariance_camera_free"]``; the tracker's confident flag follows it
         (a view of far lines only is as sure as the camera's tilt). 0: not computed.
+    confident_within_m : float or None
+        When an answer's covariance includes the camera's uncertainty (``camera.json``
+        states ``tilt_sigma_deg``, ``roll_sigma_deg`` or ``height_sigma_m``, or
+        ``camera_sigma_scale`` > 0), its confidence is multiplied by the probability that
+        the covariance puts the truth within this radius, metres (the plugin's "right";
+        :func:`within_probability`). None: not applied.
     """
 
     kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
@@ -104,6 +110,10 @@ class Calibration:
                                                "covariance with the camera corrections marginalised (their "
                                                "priors' σ times this), for the tracker's confident flag (0: not "
                                                "computed)")
+    confident_within_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                             doc="an answer whose covariance includes the camera's uncertainty has "
+                                                 "its confidence multiplied by the chance that the covariance puts "
+                                                 "the truth this close (None: not applied)")
 
     def __post_init__(self) -> None:
         validate(self)

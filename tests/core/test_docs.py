@@ -1,4 +1,5 @@
-"""The API reference is generated from the docstrings and must be current."""
+"""The docs: the API reference is generated from the docstrings and must be current; the
+guides' examples are what the code reads."""
 
 from __future__ import annotations
 
@@ -20,3 +21,15 @@ def test_public_functions_have_docstrings():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert "(no docstring)" not in mod.render()
+
+
+def test_the_trust_guides_camera_json_is_a_camera_with_its_sigmas():
+    import json
+    import re
+
+    from mapmatch.geometry import Camera
+
+    blocks = re.findall(r"```json\n(.*?)```", (DOCS / "trust.md").read_text(encoding="utf-8"), re.S)
+    assert blocks
+    cam = Camera.from_dict(json.loads(blocks[0]))
+    assert (cam.tilt_sigma_deg, cam.roll_sigma_deg, cam.height_sigma_m) == (1.0, 1.0, 0.01)

@@ -133,8 +133,11 @@ class MatchSettings:
         validate(self)
 
 
-# a σ of 0 in camera.json means exact: the polish's prior then pins the value this closely
+# a σ of 0 in camera.json means exact: the polish's prior then pins the value this closely;
+# beyond the second bound a prior is flat for every pose the polish can reach (and its
+# square stays finite)
 _EXACT = (0.05, 0.05, 0.001)
+_FLAT = (90.0, 90.0, 1.0)
 
 
 def with_told_sigmas(settings: MatchSettings, camera: Camera) -> MatchSettings:
@@ -142,9 +145,9 @@ def with_told_sigmas(settings: MatchSettings, camera: Camera) -> MatchSettings:
 
     A ``camera.json`` that states ``tilt_sigma_deg``, ``roll_sigma_deg`` or
     ``height_sigma_m`` replaces that component of ``attitude_sigma`` (the height as a
-    scale, ``height_sigma_m / height_m``; 0 pins it), and the polish's ranges grow to at
-    least 3 σ (at most ±30°, a scale of ±0.9) so that the polish can reach a camera that
-    far off.
+    scale, ``height_sigma_m / height_m``; 0 pins it; at most 90° and a scale of 1, where a
+    prior is flat), and the polish's ranges grow to at least 3 σ of what is told (at most
+    ±30°, a scale of ±0.9) so that the polish can reach a camera that far off.
 
     Parameters
     ----------
@@ -160,7 +163,8 @@ def with_told_sigmas(settings: MatchSettings, camera: Camera) -> MatchSettings:
             None if camera.height_sigma_m is None else camera.height_sigma_m / camera.height_m)
     if all(t is None for t in told):
         return settings
-    sig = tuple(d if t is None else max(float(t), e) for t, d, e in zip(told, settings.attitude_sigma, _EXACT))
+    sig = tuple(d if t is None else min(max(float(t), e), f)
+                for t, d, e, f in zip(told, settings.attitude_sigma, _EXACT, _FLAT))
     reach = [3.0 * g if t is not None else 0.0 for t, g in zip(told, sig)]  # only what is told widens
     return replace(settings, attitude_sigma=sig,
                    refine_tilt_deg=max(settings.refine_tilt_deg, min(30.0, reach[0])),

@@ -67,3 +67,18 @@ def test_a_far_view_of_a_loosely_told_camera_is_not_confident():
     assert not loose.confident
     sigma = [np.sqrt(np.linalg.eigvalsh(np.asarray(r.covariance)[:2, :2])).max() for r in (exact, loose)]
     assert sigma[1] > 5 * sigma[0]
+
+
+def test_any_stated_sigma_gives_a_finite_answer_without_warnings():
+    """σ's from 1e-300 to 1e300 (camera.json accepts any finite σ ≥ 0): the priors are
+    bounded where they are flat or pinned, so nothing overflows."""
+    import warnings
+
+    cam = default_camera()
+    img = render(cam, x=1.0, y=0.5, heading_deg=30.0, rng=1)
+    for told in ({"tilt_sigma_deg": 1e300}, {"height_sigma_m": 1e300}, {"roll_sigma_deg": 1e-300, "tilt_sigma_deg": 0.0}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r = Locator("soccer_field", camera=replace(cam, **told)).locate(img, heading_deg=30.0, rng=0)
+        assert r.found and math.hypot(r.x - 1.0, r.y - 0.5) < 0.1
+        assert np.isfinite(r.covariance).all() and r.protection_radius_m is not None

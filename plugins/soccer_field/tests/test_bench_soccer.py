@@ -256,7 +256,11 @@ def test_imu_readings_are_the_truth_plus_one_bias_and_white_noise():
                                           (["--track", "--imu", "0"], "--imu"),
                                           (["--track", "--imu", "x"], "--imu"),
                                           (["--placement", "anywhere"], "--placement needs --track"),
-                                          (["--track", "--placement", "nowhere"], "--placement")])
+                                          (["--track", "--placement", "nowhere"], "--placement"),
+                                          (["--told-sigma", "2", "0.1"], "--told-sigma needs --integrity"),
+                                          (["--integrity", "--told-sigma", "x", "0.1"], "--told-sigma"),
+                                          (["--integrity", "--told-sigma", "-1", "0.1"], "--told-sigma: camera key"),
+                                          (["--integrity", "--told-sigma", "2", "inf"], "--told-sigma: camera key")])
 def test_sequence_argument_errors(capsys, argv, needle):
     assert main(argv) == 2
     err = capsys.readouterr().err

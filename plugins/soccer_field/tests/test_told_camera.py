@@ -82,3 +82,12 @@ def test_any_stated_sigma_gives_a_finite_answer_without_warnings():
             r = Locator("soccer_field", camera=replace(cam, **told)).locate(img, heading_deg=30.0, rng=0)
         assert r.found and math.hypot(r.x - 1.0, r.y - 0.5) < 0.1
         assert np.isfinite(r.covariance).all() and r.protection_radius_m is not None
+
+
+def test_the_integrity_bench_tells_the_camera_it_is_asked_to():
+    from mapmatch_soccer_field.bench.integrity import told_camera
+
+    assert told_camera(None) == default_camera()
+    cam = told_camera((2.0, 0.1))
+    assert (cam.tilt_sigma_deg, cam.roll_sigma_deg) == (2.0, 2.0)
+    assert cam.height_sigma_m == pytest.approx(0.1 * default_camera().height_m)

@@ -50,6 +50,17 @@ def main(argv: Sequence[str]) -> int:
         print("mapmatch bench: error: --placement needs --track (single frames are placed one by one)",
               file=sys.stderr)
         return 2
+    if cfg.told_sigma is not None:
+        if not cfg.integrity:
+            print("mapmatch bench: error: --told-sigma needs --integrity", file=sys.stderr)
+            return 2
+        from .integrity import told_camera
+
+        try:
+            told_camera(cfg.told_sigma)
+        except MapmatchError as exc:
+            print(f"mapmatch bench: error: --told-sigma: {exc}", file=sys.stderr)
+            return 2
     if cfg.imu_deg is not None:
         if cfg.integrity:
             print("mapmatch bench: error: --imu does not apply to --integrity (its groups set their own sensors)",

@@ -73,6 +73,9 @@ class BenchConfig:
         (:meth:`~mapmatch_soccer_field.sim.match.MatchScenario.realistic`).
     tilt_deg : float or None
         The profile's camera at this nominal tilt instead (negative: looking up).
+    told_sigma : (float, float) or None
+        With ``integrity``: the locators' camera.json states its tilt and roll σ (degrees)
+        and its height σ (a fraction of the height). None: the camera is told exact.
     """
 
     frames: int = 2000
@@ -92,6 +95,7 @@ class BenchConfig:
     realism: bool = False
 
     tilt_deg: float | None = None
+    told_sigma: tuple[float, float] | None = None
 
     def scenario(self) -> MatchScenario:
         """The match scenario of this run (the profile's sway; with ``realism``, the hall's)."""
@@ -125,6 +129,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--integrity", action="store_true",
                     help="the ways an answer goes wrong: cameras not as told, the wrong field, images of something "
                          "else, views off the field, tracking without or with bad odometry (--frames split over them)")
+    ap.add_argument("--told-sigma", type=float, nargs=2, default=None, metavar=("DEG", "FRACTION"),
+                    help="with --integrity: the camera.json the locators are given states tilt and roll 1-sigma "
+                         "DEG and height 1-sigma FRACTION of its height (default: told exact)")
     ap.add_argument("--imu", type=float, default=None, metavar="DEG",
                     help="give the tracker (--track) or the locator the camera's tilt and roll each frame, "
                          "DEG 1-sigma off (half bias, half noise), as a robot's IMU and joint angles give it; "
@@ -163,7 +170,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
                        workers=args.workers, out=args.out, track=args.track, kidnaps=kidnaps,
                        placement=args.placement or "view", field=args.field, imu_deg=args.imu,
                        integrity=args.integrity, compass=not args.no_compass, profile=args.camera_profile,
-                       realism=args.realism, tilt_deg=args.tilt_deg)
+                       realism=args.realism, tilt_deg=args.tilt_deg,
+                       told_sigma=None if args.told_sigma is None else tuple(args.told_sigma))
 
 
 def command_line(cfg: BenchConfig) -> str:

@@ -187,11 +187,30 @@ def row_of(frame_group: str, truth: tuple[float, float, float] | None, result: A
     return core_row(frame_group, truth, result, success_m=SUCCESS_M, success_deg=SUCCESS_DEG, error=error)
 
 
-def single_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
-    """Every single-frame group, ``n`` frames each, located; one row per answer."""
+def told_camera(told_sigma: tuple[float, float] | None) -> Camera:
+    """The camera the locators are told: the default one, stating tilt and roll σ
+    ``told_sigma[0]`` (degrees) and height σ ``told_sigma[1]`` of its height (None: exact).
+
+    Raises
+    ------
+    CameraError
+        On a negative or non-finite σ.
+    """
+    cam = default_camera()
+    if told_sigma is None:
+        return cam
+    deg, frac = (float(v) for v in told_sigma)
+    return cam.with_(tilt_sigma_deg=deg, roll_sigma_deg=deg, height_sigma_m=frac * cam.height_m)
+
+
+def single_rows(n: int, *, seed: int, progress_bar: Any = None,
+                told_sigma: tuple[float, float] | None = None) -> list[dict[str, Any]]:
+    """Every single-frame group, ``n`` frames each, located (by locators told the camera
+    of :func:`told_camera`); one row per answer."""
     from mapmatch.locator import Locator
 
-    locs = {f: Locator("soccer_field", field=f) for f in ("spl", "kidsize")}
+    cam = told_camera(told_sigma)
+    locs = {f: Locator("soccer_field", field=f, camera=cam) for f in ("spl", "kidsize")}
     rows = []
     for gi, g in enumerate(GROUPS):
         it = frames(g, n, rng=(seed, gi))
@@ -205,11 +224,12 @@ def single_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str
     return rows
 
 
-def track_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
+def track_rows(n: int, *, seed: int, progress_bar: Any = None,
+               told_sigma: tuple[float, float] | None = None) -> list[dict[str, Any]]:
     """Every tracked group: the same simulated match of ``n`` frames, tracked as it is, with
     no odometry (every frame, and every fourth frame: a faster robot), with an odometry
     outlier every 100 frames, and with another camera's frame every 50 frames; one row per
-    frame."""
+    frame (the locator told the camera of :func:`told_camera`)."""
     from mapmatch.locator import Locator
     from mapmatch.tracking import Tracker
 
@@ -222,7 +242,7 @@ def track_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str,
     images = [worker.render(f) for f in match]
     gen = np.random.default_rng((seed, 99))
     others = [_something_else(gen, default_camera())[0] for _ in range(max(1, n // 50))]
-    loc = Locator("soccer_field")
+    loc = Locator("soccer_field", camera=told_camera(told_sigma))
     rows = []
     for g in TRACK_GROUPS:
         tr = Tracker(loc, rng=seed)
@@ -253,13 +273,15 @@ def run_integrity(cfg: Any) -> dict[str, Any]:
     from mapmatch.bench.report import write_report
 
     per_group = max(1, cfg.frames // len(GROUPS))
-    rows = single_rows(per_group, seed=cfg.seed, progress_bar=progress)
-    rows += track_rows(max(100, cfg.frames // 2), seed=cfg.seed, progress_bar=progress)
+    told = cfg.told_sigma
+    rows = single_rows(per_group, seed=cfg.seed, progress_bar=progress, told_sigma=told)
+    rows += track_rows(max(100, cfg.frames // 2), seed=cfg.seed, progress_bar=progress, told_sigma=told)
     summary = summarise_integrity(rows, ordinary=("ordinary", "track_ordinary"),
                                   modes=("ordinary", "track_ordinary", "track_no_odometry"))
     summary["settings"] = {"frames_per_group": per_group, "tracked_frames": max(100, cfg.frames // 2),
-                           "seed": cfg.seed}
-    command = f"mapmatch bench --plugin soccer_field --integrity --frames {cfg.frames} --seed {cfg.seed} --out {cfg.out}"
+                           "seed": cfg.seed, "told_sigma": None if told is None else list(told)}
+    command = (f"mapmatch bench --plugin soccer_field --integrity --frames {cfg.frames} --seed {cfg.seed}"
+               + ("" if told is None else f" --told-sigma {told[0]:g} {told[1]:g}") + f" --out {cfg.out}")
     md = integrity_markdown(summary, title="soccer_field: integrity", command=command)
     paths = write_report(cfg.out, markdown=md, data={**summary, "rows": rows}, name="integrity")
     summary["markdown_path"] = str(paths["markdown"])

@@ -201,10 +201,11 @@ class Matcher:
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
                                  compass_polish=alone, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
-            try:
-                passes.append(self._second_look(obs, prior, rng=rng, record=record, optimiser=opti))
-            except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
-                pass
+            for offset in self._retry_offsets(obs):
+                try:
+                    passes.append(self._second_look(obs, prior, offset, rng=rng, record=record, optimiser=opti))
+                except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
+                    pass
         result, trace = self._finish(passes, obs)
         result = self._camera_checked(result, obs)
         if heading_deg is None:
@@ -496,17 +497,41 @@ class Matcher:
 
     def _retry_wanted(self, first: Look, *, box: np.ndarray | None, seeds: np.ndarray | None,
                       position_prior: tuple[float, ...] | None) -> bool:
-        """A second look is for a global search (no box, seeds or prior) that is not sure."""
+        """A second look is for a global search (no box, seeds or prior) that is not sure, or
+        whose best polished score is below ``retry_score_below`` (its hypotheses may agree on
+        one place whatever the camera's attitude)."""
         s = self.settings
         if s.retry_below is None or box is not None or seeds is not None or position_prior is not None:
             return False
+        best = first.hyps[0]
+        if s.retry_score_below is not None and best.polished and best.score < s.retry_score_below:
+            return True
         return self._confidence(first.hyps) < s.retry_below
 
-    def _second_look(self, obs: Observation, prior: float, *, rng: Any, record: bool,
-                     optimiser: Optimiser) -> Look:
-        """The frame rectified with ``retry_attitude_deg`` more, searched by a small swarm."""
+    def _retry_offsets(self, obs: Observation) -> list[tuple[float, float]]:
+        """The ``(Δtilt, Δroll)`` each second look adds to the frame's attitude, degrees:
+        ``retry_attitude_deg``, or without an attitude reading those that take it to the
+        ``retry_attitude_lattice_deg`` lattice's 3 × 3 attitudes around camera.json's (where the
+        polish's prior is centred), but for one within half a step of the frame's own
+        attitude (the first look's): a levelling misled by a few far lines is no centre."""
         s = self.settings
-        att = (obs.attitude[0] + s.retry_attitude_deg[0], obs.attitude[1] + s.retry_attitude_deg[1])
+        step = s.retry_attitude_lattice_deg
+        if step is None or obs.reading is not None:
+            return [tuple(s.retry_attitude_deg)]
+        t0, r0 = obs.attitude
+        out = []
+        for a in (0, 1, -1):
+            for b in (0, 1, -1):
+                t, r = a * step, b * step
+                if max(abs(t - t0), abs(r - r0)) >= 0.5 * step:
+                    out.append((t - t0, r - r0))
+        return out
+
+    def _second_look(self, obs: Observation, prior: float, offset: tuple[float, float], *, rng: Any,
+                     record: bool, optimiser: Optimiser) -> Look:
+        """The frame rectified with ``offset`` (Δtilt, Δroll; degrees) more, searched by a small swarm."""
+        s = self.settings
+        att = (obs.attitude[0] + offset[0], obs.attitude[1] + offset[1])
         t0 = time.perf_counter()
         top = self._top_view(obs.features, tilted(self.camera, att))
         ipm = 1000.0 * (time.perf_counter() - t0)
@@ -535,6 +560,11 @@ class Matcher:
         ms["refine"] += 1000.0 * (time.perf_counter() - t0)
         result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc,
                               extent_m=extent)
+        if result.attitude is not None:  # the camera's attitude the answer found, absolute, for users
+            a, cam = result.attitude, self.camera
+            result = replace(result, extra={**result.extra, "attitude_deg": (float(cam.tilt_deg + a.tilt_deg),
+                                                                              float(cam.roll_deg + a.roll_deg)),
+                                            "looks": len(passes)})
         return result, passes[0].trace
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,

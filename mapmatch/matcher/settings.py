@@ -108,6 +108,18 @@ class MatchSettings:
     retry_attitude_deg: tuple[float, float] = param((1.5, 0.0), tuple, "deg", length=2, low=-30, high=30,
                                                     doc="(Δtilt, Δroll) of the second look, added to the levelled "
                                                         "attitude")
+    retry_score_below: float | None = param(
+        None, float, low=0, high=1, nullable=True,
+        doc="a global search whose best polished score (eq. 11 with the negative evidence) is below this also "
+            "gets the second look, however sure its hypotheses are of each other: a view whose camera is a degree "
+            "off what camera.json says fits no place well (None: retry_below alone)")
+    retry_attitude_lattice_deg: float | None = param(
+        None, float, "deg", low=0, low_open=True, high=10, nullable=True,
+        doc="without an attitude reading, the second look is taken at each of the 8 attitudes (Δtilt, Δroll) "
+            "around the levelled one on a lattice of this spacing instead of retry_attitude_deg alone: a nearly "
+            "level camera's unannounced tilt and roll move its far lines by tens of centimetres, and a look whose "
+            "start is a degree closer to the camera's polishes to its attitude; the best polished pose of all "
+            "looks stands (None: retry_attitude_deg)")
     retry_swarm: tuple[int, int] = param((25, 12), tuple, length=2, item=int, low=1,
                                          doc="(particles, iterations) of the second look's swarm")
     retry_hypotheses: int = param(0, int, low=0, high=64,

@@ -19,6 +19,7 @@ from mapmatch.heading import HoughHeading
 from mapmatch.levelling import LineLevelling
 from mapmatch.matcher import Matcher, MatchSettings
 from mapmatch.plugins import MapPlugin, SampleFrame, hookimpl
+from mapmatch.polish import tilt_sensitivity_m_per_deg
 from mapmatch.features import GroundRectifier
 
 from .extract import LineExtractor
@@ -26,7 +27,7 @@ from .field import field_model
 from .mapsource import FieldMap
 from .tuning import CALIBRATION, PAPER_CALIBRATION, TRACKER
 
-__all__ = ["build_matcher", "default_camera", "render", "sample", "PRESETS"]
+__all__ = ["axis_shift_m_per_deg", "build_matcher", "default_camera", "render", "sample", "PRESETS"]
 
 # Each preset: map, rectifier, heading and search settings, and options per optimiser.
 PRESETS: dict[str, dict[str, Any]] = {
@@ -70,6 +71,13 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "refine_prior_heading_deg": 3.0},
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5,
                                 "init": "latin"}},
+        # a camera that looks nearly level (a NAO's top camera, 5° down: 1° of tilt moves the ground
+        # point of its optical axis 1.0 m; the default camera's 0.04 m, a KidSize lens's 0.06 m) sees
+        # far lines that its unannounced tilt and roll move by tens of centimetres, and it sees too few
+        # lines at right angles to level them: its second looks run at the attitudes 1° (the sway of a
+        # head camera, 1-σ) around camera.json's, also after a sure search that scores under 0.93
+        "level_camera_m_per_deg": 0.25,
+        "level_camera": {"retry_attitude_lattice_deg": 1.0, "retry_score_below": 0.93},
     },
     "paper": {
         "map": {"search_margin_m": 0.0},
@@ -82,6 +90,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "tracking_extractor": {},
         "settings": {"mode": "nearest"},
         "optimisers": {},
+        "level_camera_m_per_deg": None,
+        "level_camera": {},
     },
 }
 
@@ -106,6 +116,7 @@ def build_matcher(
     cache: MapCache | None = None,
     extractor: Any = None,
     range_m: float | None = None,
+    attitude_lattice_deg: float | None = None,
     **extractor_options: Any,
 ) -> Matcher:
     """A matcher for a soccer field.
@@ -132,6 +143,11 @@ def build_matcher(
         How far from the camera line pixels are used, metres (the rectifier's range and the
         search's radius; the extractor tests rows half a metre beyond). None: the preset's
         4.5 m (the paper's), or for the default preset :func:`camera_range_m`.
+    attitude_lattice_deg : float or None, keyword-only
+        Spacing of the attitudes (Δtilt, Δroll: the 3 × 3 lattice around camera.json's) at which
+        a frame without an attitude reading gets its second looks, degrees in [0, 10]; 0: one
+        second look only, for an unsure search. None: the preset's, for a camera that looks
+        nearly level (:func:`axis_shift_m_per_deg` at least ``level_camera_m_per_deg``), else 0.
     **extractor_options
         Line extractor options one by one, over ``extractor``'s (the paper preset takes
         them too: they then replace its colour test's thresholds).
@@ -151,6 +167,7 @@ def build_matcher(
         p = {**p, "extractor": {**p["extractor"], **user}}
     model = field_model(field)
     reach = _range(camera, range_m, p)
+    p = _level_camera(camera, attitude_lattice_deg, p)
     if reach != _PAPER_RANGE_M:
         p = {**p, "settings": {**p["settings"], "radius_m": reach},
              "extractor": {**p["extractor"], "run_range_m": reach + 0.5} if p["extractor"].get("between_green")
@@ -182,6 +199,34 @@ def camera_range_m(camera: Camera) -> float:
     most 8 m. A NAO's top camera (0.45 m, fy 598) reaches 5.3 m.
     """
     return float(min(8.0, _PAPER_RANGE_M * max(1.0, math.sqrt(camera.height_m * camera.fy / 192.0))))
+
+
+def axis_shift_m_per_deg(camera: Camera) -> float:
+    """How far one degree of tilt moves the ground point of the camera's optical axis, metres
+    (``(h² + d²) / h`` per radian, ``d = h / tan(tilt)``; infinite for a camera looking at
+    or above the horizon). A NAO's top camera (0.45 m, 5° down): 1.03 m; the bench's default
+    camera (0.6 m, 30° down): 0.04 m."""
+    tilt = math.radians(camera.tilt_deg)
+    if tilt <= 0.0:
+        return math.inf
+    d = camera.height_m / math.tan(tilt)
+    return float(tilt_sensitivity_m_per_deg(np.array([[d, 0.0]]), camera.height_m)[0])
+
+
+def _level_camera(camera: Camera, lattice_deg: float | None, preset: dict[str, Any]) -> dict[str, Any]:
+    """``preset`` with its ``level_camera`` settings for a camera that looks nearly level, or
+    with the lattice ``lattice_deg`` asked for (0: none)."""
+    if lattice_deg is not None:
+        if isinstance(lattice_deg, bool) or not isinstance(lattice_deg, (int, float)) or not 0.0 <= lattice_deg <= 10.0:
+            raise MapmatchError(f"attitude_lattice_deg must be a number of degrees in [0, 10], got {lattice_deg!r}")
+        if lattice_deg == 0.0:
+            return preset
+        level = {**preset.get("level_camera", {}), "retry_attitude_lattice_deg": float(lattice_deg)}
+        return {**preset, "settings": {**preset["settings"], **level}}
+    limit = preset.get("level_camera_m_per_deg")
+    if limit is None or axis_shift_m_per_deg(camera) < limit:
+        return preset
+    return {**preset, "settings": {**preset["settings"], **preset["level_camera"]}}
 
 
 def _range(camera: Camera, range_m: float | None, preset: dict[str, Any]) -> float:
@@ -297,6 +342,10 @@ _EXTRACTOR_OPTIONS = {n for n in fields_of(LineExtractor) if n != "runs"} | {"ex
 OPTIONS: dict[str, str] = {
     "field": "field model: spl (today's 9 × 6 m, default), spl2013 (6 × 4 m), kidsize, or a field.toml / .json",
     "extractor": "line extractor options: a TOML / JSON file (or a mapping) of the options below",
+    "attitude_lattice_deg": "spacing of the attitudes around camera.json's (3 × 3) at which a frame without an "
+                            "attitude reading gets second looks, deg in [0, 10] (0: one second look for an unsure "
+                            "search; default: 1 for a camera looking nearly level, whose optical axis meets the "
+                            "ground where 1° of tilt moves it 0.25 m or more, else 0)",
     "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "
                "that resolves far lines well: 4.5·√(height·fy / 192), at most 8)",
     **{d["name"]: f"line extractor: {d['doc']} ({d['valid']}; preset default {d['default']!r})"

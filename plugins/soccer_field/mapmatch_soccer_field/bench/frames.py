@@ -131,13 +131,17 @@ def result_record(r: Any, *, wall_ms: float) -> dict[str, Any]:
     extra = getattr(r, "extra", {}) or {}
     confident = getattr(r, "confident", None)
     cov = getattr(r, "covariance", None)
+    att = extra.get("attitude_deg")
     return {"x": r.x, "y": r.y, "h": r.heading_deg, "score": r.score, "evaluations": r.evaluations,
             "source": r.heading_source, "points": r.n_points, "timings": dict(r.timings_ms), "wall_ms": wall_ms,
             "confident": extra.get("confident") if confident is None else bool(confident),
             "confidence": getattr(r, "confidence", None),
             "cov_xy": None if cov is None else np.asarray(cov, float)[:2, :2].tolist(),
             "second_score": None if r.second is None else r.second.score,
-            "mode": getattr(r, "mode", None), "error": ""}
+            "mode": getattr(r, "mode", None), "error": "",
+            # the camera's tilt and roll the answer found (degrees, as the truth's; NaN without a polish)
+            "est_tilt_deg": float("nan") if att is None else float(att[0]),
+            "est_roll_deg": float("nan") if att is None else float(att[1])}
 
 
 def _worker_factory(config: BenchConfig, locate: bool) -> FrameWorker:

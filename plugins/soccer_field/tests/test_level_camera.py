@@ -1,0 +1,88 @@
+"""A camera that looks nearly level (a NAO's top camera): its second looks at attitudes around
+camera.json's find the tilt and roll it does not announce."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator, MapmatchError
+from mapmatch.geometry import angle_diff_deg
+from mapmatch.matcher.observation import Observation
+from mapmatch_soccer_field.plugin import axis_shift_m_per_deg, render
+from mapmatch_soccer_field.sim.profiles import PROFILES
+
+NAO_TOP = PROFILES["nao-v6-top"].nominal()  # 640 × 480, fx 598, 0.45 m high, 5° down
+
+
+@pytest.fixture(scope="module")
+def locators():
+    """The NAO top camera's locator, and the same with one second look only (as before)."""
+    return Locator("soccer_field", camera=NAO_TOP), Locator("soccer_field", camera=NAO_TOP, attitude_lattice_deg=0)
+
+
+def _axis_ground_m(camera, tilt_deg):
+    """Where the optical axis of ``camera`` tilted ``tilt_deg`` meets the ground: the pixel
+    (cx, cy) projected by the camera model itself, metres ahead."""
+    cam = camera.with_(tilt_deg=tilt_deg)
+    ground, _ = cam.pixels_to_ground(np.array([[cam.cx, cam.cy]]))
+    return float(np.hypot(*ground[0]))
+
+
+@pytest.mark.parametrize("name", ["nao-v6-top", "default", "kidsize-wide", "nao-v6-bottom"])
+def test_axis_shift_is_the_optical_axis_ground_point_moving_with_tilt(name):
+    cam = PROFILES[name].nominal()
+    # central difference of the camera model's own projection over ±0.05° of tilt
+    numeric = (_axis_ground_m(cam, cam.tilt_deg - 0.05) - _axis_ground_m(cam, cam.tilt_deg + 0.05)) / 0.1
+    assert axis_shift_m_per_deg(cam) == pytest.approx(numeric, rel=1e-3)
+
+
+def test_only_a_nearly_level_camera_gets_the_attitude_lattice(locators):
+    assert axis_shift_m_per_deg(NAO_TOP) == pytest.approx(1.034, abs=0.002)
+    assert math.isinf(axis_shift_m_per_deg(NAO_TOP.with_(tilt_deg=-2.0)))  # looking up
+    assert locators[0].matcher.settings.retry_attitude_lattice_deg == 1.0
+    assert locators[1].matcher.settings.retry_attitude_lattice_deg is None
+    for name in ("default", "kidsize-wide", "nao-v6-bottom"):
+        s = Locator("soccer_field", camera=PROFILES[name].nominal()).matcher.settings
+        assert s.retry_attitude_lattice_deg is None and s.retry_score_below is None
+    asked = Locator("soccer_field", attitude_lattice_deg=0.5).matcher.settings  # any camera, when asked
+    assert asked.retry_attitude_lattice_deg == 0.5
+    for bad in (-1.0, 11.0, "1", True):
+        with pytest.raises(MapmatchError, match="attitude_lattice_deg"):
+            Locator("soccer_field", attitude_lattice_deg=bad)
+
+
+@pytest.mark.parametrize("levelled", [(0.0, 0.0), (0.75, -2.25)])
+def test_the_lattice_surrounds_the_told_camera_and_skips_the_first_look(locators, levelled):
+    m = locators[0].matcher
+    obs = Observation(None, None, 0.0, 0.0, attitude=levelled)  # type: ignore[arg-type]
+    looks = {(round(levelled[0] + a, 6), round(levelled[1] + b, 6)) for a, b in m._retry_offsets(obs)}
+    lattice = {(float(a), float(b)) for a in (-1, 0, 1) for b in (-1, 0, 1)}
+    near = {p for p in lattice if max(abs(p[0] - levelled[0]), abs(p[1] - levelled[1])) < 0.5}
+    assert looks == lattice - near
+    # an attitude reading keeps the one second look of an unsure search
+    read = Observation(None, None, 0.0, 0.0, attitude=levelled, reading=(*levelled, 0.5))  # type: ignore[arg-type]
+    assert m._retry_offsets(read) == [tuple(m.settings.retry_attitude_deg)]
+
+
+@pytest.mark.parametrize("x, y, h, tilt, roll, seed", [
+    (1.001, 2.224, -75.63, 3.93, -0.55, 0),
+    (-2.278, -1.903, 55.63, 5.33, 0.19, 4),
+    (1.999, -0.645, 113.57, 5.02, 0.7, 36),
+])
+def test_unannounced_tilt_and_roll_are_estimated_not_absorbed_as_a_shift(locators, x, y, h, tilt, roll, seed):
+    """Views where the told camera (5° down, level) alone lands 0.35 m or more off (or finds
+    nothing): the looks at the lattice's attitudes find the place and the camera's tilt and
+    roll as the renderer set them."""
+    new, old = locators
+    img = render(NAO_TOP.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=seed)
+    before = old.locate(img, heading_deg=h + 5, rng=0)
+    assert not before.found or math.hypot(before.x - x, before.y - y) > 0.3
+    r = new.locate(img, heading_deg=h + 5, rng=0)
+    assert math.hypot(r.x - x, r.y - y) < 0.1 and abs(angle_diff_deg(r.heading_deg, h)) < 2.0
+    t, rl = r.extra["attitude_deg"]
+    assert abs(t - tilt) < 0.25 and abs(rl - roll) < 0.4
+    assert (t, rl) == pytest.approx((NAO_TOP.tilt_deg + r.attitude.tilt_deg, NAO_TOP.roll_deg + r.attitude.roll_deg))
+    assert r.extra["looks"] >= 2

@@ -201,11 +201,15 @@ class Matcher:
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
                                  compass_polish=alone, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
-            for offset in self._retry_offsets(obs):
-                try:
-                    passes.append(self._second_look(obs, prior, offset, rng=rng, record=record, optimiser=opti))
-                except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
-                    pass
+            for ring in self._retry_offsets(obs):
+                if len(passes) > 1 and self._fits(passes):  # the inner rings found a good fit
+                    break
+                for offset in ring:
+                    try:
+                        passes.append(self._second_look(obs, prior, offset, rng=rng, record=record,
+                                                        optimiser=opti))
+                    except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
+                        pass
         result, trace = self._finish(passes, obs)
         result = self._camera_checked(result, obs)
         if heading_deg is None:
@@ -508,24 +512,31 @@ class Matcher:
             return True
         return self._confidence(first.hyps) < s.retry_below
 
-    def _retry_offsets(self, obs: Observation) -> list[tuple[float, float]]:
-        """The ``(Δtilt, Δroll)`` each second look adds to the frame's attitude, degrees:
-        ``retry_attitude_deg``, or without an attitude reading those that take it to the
-        ``retry_attitude_lattice_deg`` lattice's 3 × 3 attitudes around camera.json's (where the
-        polish's prior is centred), but for one within half a step of the frame's own
-        attitude (the first look's): a levelling misled by a few far lines is no centre."""
+    def _fits(self, passes: list[Look]) -> bool:
+        """Whether some look's best polished pose scores ``retry_score_below`` or more."""
+        at = self.settings.retry_score_below
+        return at is not None and any(p.hyps[0].polished and p.hyps[0].score >= at for p in passes)
+
+    def _retry_offsets(self, obs: Observation) -> list[list[tuple[float, float]]]:
+        """The ``(Δtilt, Δroll)`` each second look adds to the frame's attitude, degrees, ring
+        by ring: ``retry_attitude_deg``, or without an attitude reading those that take it to
+        the attitudes of the ``retry_attitude_lattice_deg`` lattice around camera.json's (where
+        the polish's prior is centred; ``retry_attitude_rings`` rings, inner first), but for
+        one within half a step of the frame's own attitude (the first look's): a levelling
+        misled by a few far lines is no centre."""
         s = self.settings
         step = s.retry_attitude_lattice_deg
         if step is None or obs.reading is not None:
-            return [tuple(s.retry_attitude_deg)]
+            return [[tuple(s.retry_attitude_deg)]]
         t0, r0 = obs.attitude
-        out = []
-        for a in (0, 1, -1):
-            for b in (0, 1, -1):
+        rings: list[list[tuple[float, float]]] = [[] for _ in range(s.retry_attitude_rings)]
+        ks = [0] + [j for k in range(1, s.retry_attitude_rings + 1) for j in (k, -k)]
+        for a in ks:
+            for b in ks:
                 t, r = a * step, b * step
                 if max(abs(t - t0), abs(r - r0)) >= 0.5 * step:
-                    out.append((t - t0, r - r0))
-        return out
+                    rings[max(abs(a), abs(b), 1) - 1].append((t - t0, r - r0))  # camera.json's: the inner
+        return [ring for ring in rings if ring]
 
     def _second_look(self, obs: Observation, prior: float, offset: tuple[float, float], *, rng: Any,
                      record: bool, optimiser: Optimiser) -> Look:

@@ -120,6 +120,10 @@ class MatchSettings:
             "level camera's unannounced tilt and roll move its far lines by tens of centimetres, and a look whose "
             "start is a degree closer to the camera's polishes to its attitude; the best polished pose of all "
             "looks stands (None: retry_attitude_deg)")
+    retry_attitude_rings: int = param(1, int, low=1, high=3,
+                                      doc="rings of that lattice (1: its 3 × 3 attitudes, 2: 5 × 5): a ring is "
+                                          "looked at only while the looks so far found no polished pose scoring "
+                                          "retry_score_below or more")
     retry_swarm: tuple[int, int] = param((25, 12), tuple, length=2, item=int, low=1,
                                          doc="(particles, iterations) of the second look's swarm")
     retry_hypotheses: int = param(0, int, low=0, high=64,

@@ -77,7 +77,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         # lines at right angles to level them: its second looks run at the attitudes 1° (the sway of a
         # head camera, 1-σ) around camera.json's, also after a sure search that scores under 0.93
         "level_camera_m_per_deg": 0.25,
-        "level_camera": {"retry_attitude_lattice_deg": 1.0, "retry_score_below": 0.93},
+        "level_camera": {"retry_attitude_lattice_deg": 1.0, "retry_attitude_rings": 2, "retry_score_below": 0.93},
     },
     "paper": {
         "map": {"search_margin_m": 0.0},

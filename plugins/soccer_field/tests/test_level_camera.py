@@ -55,16 +55,19 @@ def test_only_a_nearly_level_camera_gets_the_attitude_lattice(locators):
 
 
 @pytest.mark.parametrize("levelled", [(0.0, 0.0), (0.75, -2.25)])
-def test_the_lattice_surrounds_the_told_camera_and_skips_the_first_look(locators, levelled):
+def test_the_lattice_surrounds_the_told_camera_ring_by_ring_and_skips_the_first_look(locators, levelled):
     m = locators[0].matcher
+    assert m.settings.retry_attitude_rings == 2
     obs = Observation(None, None, 0.0, 0.0, attitude=levelled)  # type: ignore[arg-type]
-    looks = {(round(levelled[0] + a, 6), round(levelled[1] + b, 6)) for a, b in m._retry_offsets(obs)}
-    lattice = {(float(a), float(b)) for a in (-1, 0, 1) for b in (-1, 0, 1)}
+    rings = [{(round(levelled[0] + a, 6), round(levelled[1] + b, 6)) for a, b in ring}
+             for ring in m._retry_offsets(obs)]
+    lattice = {(float(a), float(b)) for a in range(-2, 3) for b in range(-2, 3)}
     near = {p for p in lattice if max(abs(p[0] - levelled[0]), abs(p[1] - levelled[1])) < 0.5}
-    assert looks == lattice - near
+    inner = {p for p in lattice if max(abs(p[0]), abs(p[1])) <= 1}
+    assert len(rings) == 2 and rings[0] == inner - near and rings[1] == lattice - inner - near
     # an attitude reading keeps the one second look of an unsure search
     read = Observation(None, None, 0.0, 0.0, attitude=levelled, reading=(*levelled, 0.5))  # type: ignore[arg-type]
-    assert m._retry_offsets(read) == [tuple(m.settings.retry_attitude_deg)]
+    assert m._retry_offsets(read) == [[tuple(m.settings.retry_attitude_deg)]]
 
 
 @pytest.mark.parametrize("x, y, h, tilt, roll, seed", [
@@ -73,9 +76,9 @@ def test_the_lattice_surrounds_the_told_camera_and_skips_the_first_look(locators
     (1.999, -0.645, 113.57, 5.02, 0.7, 36),
 ])
 def test_unannounced_tilt_and_roll_are_estimated_not_absorbed_as_a_shift(locators, x, y, h, tilt, roll, seed):
-    """Views where the told camera (5° down, level) alone lands 0.35 m or more off (or finds
-    nothing): the looks at the lattice's attitudes find the place and the camera's tilt and
-    roll as the renderer set them."""
+    """Views where the told camera (5° down, level) with one second look lands over 0.3 m off
+    (or finds nothing): the looks at the lattice's attitudes find the place, and the camera's
+    tilt and roll as the renderer set them."""
     new, old = locators
     img = render(NAO_TOP.with_(tilt_deg=tilt, roll_deg=roll), x=x, y=y, heading_deg=h, rng=seed)
     before = old.locate(img, heading_deg=h + 5, rng=0)
@@ -85,4 +88,6 @@ def test_unannounced_tilt_and_roll_are_estimated_not_absorbed_as_a_shift(locator
     t, rl = r.extra["attitude_deg"]
     assert abs(t - tilt) < 0.25 and abs(rl - roll) < 0.4
     assert (t, rl) == pytest.approx((NAO_TOP.tilt_deg + r.attitude.tilt_deg, NAO_TOP.roll_deg + r.attitude.roll_deg))
-    assert r.extra["looks"] >= 2
+    # the first look and the inner ring's (3 × 3 around camera.json's): a fit that good leaves
+    # the outer ring unlooked at
+    assert 2 <= r.extra["looks"] <= 10 and r.score >= 0.93

@@ -519,15 +519,22 @@ class Matcher:
 
     def _retry_offsets(self, obs: Observation) -> list[list[tuple[float, float]]]:
         """The ``(Δtilt, Δroll)`` each second look adds to the frame's attitude, degrees, ring
-        by ring: ``retry_attitude_deg``, or without an attitude reading those that take it to
-        the attitudes of the ``retry_attitude_lattice_deg`` lattice around camera.json's (where
-        the polish's prior is centred; ``retry_attitude_rings`` rings, inner first), but for
-        one within half a step of the frame's own attitude (the first look's): a levelling
-        misled by a few far lines is no centre."""
+        by ring (inner first).
+
+        ``retry_attitude_deg``; or with ``retry_attitude_lattice_deg`` those that take it to
+        the attitudes of a lattice of that spacing around camera.json's (where the polish's
+        prior is centred; ``retry_attitude_rings`` rings), but for one within half a step of
+        the frame's own attitude (the first look's: a levelling misled by a few far lines is
+        no centre). With an attitude reading the lattice's one ring surrounds the reading
+        instead, at most two of its σ apart (the polish's prior is the reading's).
+        """
         s = self.settings
         step = s.retry_attitude_lattice_deg
-        if step is None or obs.reading is not None:
+        if step is None:
             return [[tuple(s.retry_attitude_deg)]]
+        if obs.reading is not None:
+            d = min(step, 2.0 * obs.reading[2])
+            return [[(a * d, b * d) for a in (0, 1, -1) for b in (0, 1, -1) if (a, b) != (0, 0)]]
         t0, r0 = obs.attitude
         rings: list[list[tuple[float, float]]] = [[] for _ in range(s.retry_attitude_rings)]
         ks = [0] + [j for k in range(1, s.retry_attitude_rings + 1) for j in (k, -k)]

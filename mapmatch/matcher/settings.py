@@ -29,7 +29,10 @@ class MatchSettings:
     it is) and polished (``retry_hypotheses`` separated peaks besides its best); the
     better polished pose wins. The levelling needs lines at right angles; a view of one
     near line and far, unsquared lines leaves an unannounced tilt that stretches the top
-    view.
+    view. With ``retry_attitude_lattice_deg`` a frame gets its second looks at a lattice of
+    attitudes around camera.json's (or around an attitude reading) instead (a nearly level
+    camera, whose far lines a degree of tilt or roll moves by tens of centimetres), also
+    when its search is sure but fits worse than ``retry_score_below``.
 
     The polish ranks its poses, and the confidence is computed, by their score less
     ``attitude_weight · ½ Σ (correction / σ)²`` (:class:`~mapmatch.fitness.AttitudePrior`,
@@ -115,11 +118,12 @@ class MatchSettings:
             "off what camera.json says fits no place well (None: retry_below alone)")
     retry_attitude_lattice_deg: float | None = param(
         None, float, "deg", low=0, low_open=True, high=10, nullable=True,
-        doc="without an attitude reading, the second look is taken at each of the 8 attitudes (Δtilt, Δroll) "
-            "around the levelled one on a lattice of this spacing instead of retry_attitude_deg alone: a nearly "
-            "level camera's unannounced tilt and roll move its far lines by tens of centimetres, and a look whose "
-            "start is a degree closer to the camera's polishes to its attitude; the best polished pose of all "
-            "looks stands (None: retry_attitude_deg)")
+        doc="the second looks are taken at the attitudes (Δtilt, Δroll) of a lattice of this spacing around "
+            "camera.json's (retry_attitude_rings rings, but for the first look's own; with an attitude reading, "
+            "one ring around the reading at most 2 σ apart) instead of at retry_attitude_deg alone: a nearly level "
+            "camera's unannounced tilt and roll move its far lines by tens of centimetres, and a look started a "
+            "degree closer to the camera's attitude polishes to it; the best polished pose of all looks stands "
+            "(None: retry_attitude_deg)")
     retry_attitude_rings: int = param(1, int, low=1, high=3,
                                       doc="rings of that lattice (1: its 3 × 3 attitudes, 2: 5 × 5): a ring is "
                                           "looked at only while the looks so far found no polished pose scoring "

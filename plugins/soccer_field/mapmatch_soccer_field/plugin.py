@@ -74,8 +74,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         # a camera that looks nearly level (a NAO's top camera, 5° down: 1° of tilt moves the ground
         # point of its optical axis 1.0 m; the default camera's 0.04 m, a KidSize lens's 0.06 m) sees
         # far lines that its unannounced tilt and roll move by tens of centimetres, and it sees too few
-        # lines at right angles to level them: its second looks run at the attitudes 1° (the sway of a
-        # head camera, 1-σ) around camera.json's, also after a sure search that scores under 0.93
+        # lines at right angles to level them: its second looks run at the attitudes 1° apart (the sway
+        # of a head camera, 1-σ) around camera.json's, also after a sure search that scores under 0.93
+        # (8 % of the right first answers on the nao-v6-top bench, 94 % of the wrong ones); the 5 × 5
+        # lattice's outer ring (±2°) only while no look scored that
         "level_camera_m_per_deg": 0.25,
         "level_camera": {"retry_attitude_lattice_deg": 1.0, "retry_attitude_rings": 2, "retry_score_below": 0.93},
     },
@@ -144,10 +146,11 @@ def build_matcher(
         search's radius; the extractor tests rows half a metre beyond). None: the preset's
         4.5 m (the paper's), or for the default preset :func:`camera_range_m`.
     attitude_lattice_deg : float or None, keyword-only
-        Spacing of the attitudes (Δtilt, Δroll: the 3 × 3 lattice around camera.json's) at which
-        a frame without an attitude reading gets its second looks, degrees in [0, 10]; 0: one
-        second look only, for an unsure search. None: the preset's, for a camera that looks
-        nearly level (:func:`axis_shift_m_per_deg` at least ``level_camera_m_per_deg``), else 0.
+        Spacing of the attitudes (Δtilt, Δroll: a lattice around camera.json's, the preset's
+        rings of it) at which a frame without an attitude reading gets its second looks,
+        degrees in [0, 10]; 0: one second look only, for an unsure search. None: the preset's
+        (1°, 2 rings), for a camera that looks nearly level (:func:`axis_shift_m_per_deg` at
+        least ``level_camera_m_per_deg``, 0.25 m), else 0.
     **extractor_options
         Line extractor options one by one, over ``extractor``'s (the paper preset takes
         them too: they then replace its colour test's thresholds).
@@ -342,10 +345,11 @@ _EXTRACTOR_OPTIONS = {n for n in fields_of(LineExtractor) if n != "runs"} | {"ex
 OPTIONS: dict[str, str] = {
     "field": "field model: spl (today's 9 × 6 m, default), spl2013 (6 × 4 m), kidsize, or a field.toml / .json",
     "extractor": "line extractor options: a TOML / JSON file (or a mapping) of the options below",
-    "attitude_lattice_deg": "spacing of the attitudes around camera.json's (3 × 3) at which a frame without an "
-                            "attitude reading gets second looks, deg in [0, 10] (0: one second look for an unsure "
-                            "search; default: 1 for a camera looking nearly level, whose optical axis meets the "
-                            "ground where 1° of tilt moves it 0.25 m or more, else 0)",
+    "attitude_lattice_deg": "spacing of the attitudes around camera.json's (a 5 × 5 lattice, its outer ring only "
+                            "while no look fits) at which a frame without an attitude reading gets second looks, "
+                            "deg in [0, 10] (0: one second look for an unsure search; default: 1 for a camera "
+                            "looking nearly level, whose optical axis meets the ground where 1° of tilt moves it "
+                            "0.25 m or more, else 0)",
     "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "
                "that resolves far lines well: 4.5·√(height·fy / 192), at most 8)",
     **{d["name"]: f"line extractor: {d['doc']} ({d['valid']}; preset default {d['default']!r})"

@@ -55,7 +55,7 @@ def test_only_a_nearly_level_camera_gets_the_attitude_lattice(locators):
 
 
 @pytest.mark.parametrize("levelled", [(0.0, 0.0), (0.75, -2.25)])
-def test_the_lattice_surrounds_the_told_camera_ring_by_ring_and_skips_the_first_look(locators, levelled):
+def test_the_lattice_surrounds_the_told_camera_ring_by_ring_or_the_reading(locators, levelled):
     m = locators[0].matcher
     assert m.settings.retry_attitude_rings == 2
     obs = Observation(None, None, 0.0, 0.0, attitude=levelled)  # type: ignore[arg-type]
@@ -65,9 +65,13 @@ def test_the_lattice_surrounds_the_told_camera_ring_by_ring_and_skips_the_first_
     near = {p for p in lattice if max(abs(p[0] - levelled[0]), abs(p[1] - levelled[1])) < 0.5}
     inner = {p for p in lattice if max(abs(p[0]), abs(p[1])) <= 1}
     assert len(rings) == 2 and rings[0] == inner - near and rings[1] == lattice - inner - near
-    # an attitude reading keeps the one second look of an unsure search
-    read = Observation(None, None, 0.0, 0.0, attitude=levelled, reading=(*levelled, 0.5))  # type: ignore[arg-type]
-    assert m._retry_offsets(read) == [[tuple(m.settings.retry_attitude_deg)]]
+    # with an attitude reading: one ring around it, 2 σ apart (at most the lattice's spacing)
+    for sigma, d in ((0.25, 0.5), (0.5, 1.0), (2.0, 1.0)):
+        read = Observation(None, None, 0.0, 0.0, attitude=levelled, reading=(*levelled, sigma))  # type: ignore[arg-type]
+        ring = m._retry_offsets(read)
+        assert len(ring) == 1 and set(ring[0]) == {(a * d, b * d) for a in (-1, 0, 1) for b in (-1, 0, 1)} - {(0, 0)}
+    # without a lattice (any other camera): the one second look of an unsure search
+    assert locators[1].matcher._retry_offsets(obs) == [[tuple(m.settings.retry_attitude_deg)]]
 
 
 @pytest.mark.parametrize("x, y, h, tilt, roll, seed", [

@@ -582,7 +582,7 @@ class Matcher:
             a, cam = result.attitude, self.camera
             result = replace(result, extra={**result.extra, "attitude_deg": (float(cam.tilt_deg + a.tilt_deg),
                                                                               float(cam.roll_deg + a.roll_deg)),
-                                            "looks": len(passes)})
+                                            "looks": len(passes), "looks_spread_m": _spread_m(passes, hyps[0])})
         return result, passes[0].trace
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
@@ -715,3 +715,17 @@ class Matcher:
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,
                                protection_k=self.calibration.protection_k, unbounded_m=self._diagonal)
+
+
+# a look whose best polished pose ranks within this of the answer's fits as well (eq. 11 units)
+_AS_WELL = 0.02
+
+
+def _spread_m(passes: list[Look], best: Hypothesis) -> float:
+    """How far from ``best`` the farthest look's best polished pose lies that ranks within
+    ``_AS_WELL`` of it, metres (0 for one look): looks at other attitudes that fit as well
+    elsewhere say the view trades the camera's attitude for its place."""
+    far = [math.hypot(p.hyps[0].x - best.x, p.hyps[0].y - best.y) for p in passes
+           if p.hyps[0].polished and p.hyps[0].order >= best.order - _AS_WELL]
+    return float(max(far, default=0.0))
+

@@ -95,3 +95,5 @@ def test_unannounced_tilt_and_roll_are_estimated_not_absorbed_as_a_shift(locator
     # the first look and the inner ring's (3 × 3 around camera.json's): a fit that good leaves
     # the outer ring unlooked at
     assert 2 <= r.extra["looks"] <= 10 and r.score >= 0.93
+    # no look at another attitude fits as well elsewhere: these views do not trade attitude for place
+    assert r.extra["looks_spread_m"] < 0.1

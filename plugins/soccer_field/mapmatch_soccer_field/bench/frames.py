@@ -141,7 +141,8 @@ def result_record(r: Any, *, wall_ms: float) -> dict[str, Any]:
             "mode": getattr(r, "mode", None), "error": "",
             # the camera's tilt and roll the answer found (degrees, as the truth's; NaN without a polish)
             "est_tilt_deg": float("nan") if att is None else float(att[0]),
-            "est_roll_deg": float("nan") if att is None else float(att[1])}
+            "est_roll_deg": float("nan") if att is None else float(att[1]),
+            "looks_spread_m": extra.get("looks_spread_m", float("nan"))}
 
 
 def _worker_factory(config: BenchConfig, locate: bool) -> FrameWorker:

@@ -35,7 +35,7 @@ def _write_frames(path: Path, records: list[dict[str, Any]], names: Sequence[str
             "blur_px", "brightness", "noise_sigma", "motion", "event", "robots_near", "oracle_points",
             "oracle_error_m", "oracle_ties", "oracle_solvable"]
     cols = ["x", "y", "h", "score", "evaluations", "source", "confident", "pos_err_m", "head_err_deg", "ok",
-            "wall_ms", "error", "est_tilt_deg", "est_roll_deg"]
+            "wall_ms", "error", "est_tilt_deg", "est_roll_deg", "looks_spread_m"]
     lines = [",".join(base + [f"{n}_{c}" for n in names for c in cols])]
     for r in records:
         row = [_csv(r.get(k)) for k in base]

@@ -53,6 +53,11 @@ class Matcher:
     tilt and roll that square up its lines, and the polish starts from them. A
     ``tracking_extractor`` (e.g. :class:`~mapmatch.downsampling.Downsampled`) is what
     :meth:`observe` uses for frames whose pose a tracker predicts (``tracking=True``).
+
+    A polished answer's ``extra`` holds ``attitude_deg``, the camera's ``(tilt, roll)`` in
+    degrees the answer found (camera.json's plus the polish's correction), ``looks``, the
+    looks taken at the frame, and ``looks_spread_m``, how far from the answer (metres) the
+    farthest look's best pose lies that ranks within 0.02 of it.
     """
 
     camera: Camera

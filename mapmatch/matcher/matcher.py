@@ -53,6 +53,11 @@ class Matcher:
     tilt and roll that square up its lines, and the polish starts from them. A
     ``tracking_extractor`` (e.g. :class:`~mapmatch.downsampling.Downsampled`) is what
     :meth:`observe` uses for frames whose pose a tracker predicts (``tracking=True``).
+
+    A polished answer's ``extra`` holds ``attitude_deg``, the camera's ``(tilt, roll)`` in
+    degrees the answer found (camera.json's plus the polish's correction), ``looks``, the
+    looks taken at the frame, and ``looks_spread_m``, how far from the answer (metres) the
+    farthest look's best pose lies that ranks within 0.02 of it.
     """
 
     camera: Camera
@@ -205,10 +210,15 @@ class Matcher:
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
                                  compass_polish=alone, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
-            try:
-                passes.append(self._second_look(obs, prior, rng=rng, record=record, optimiser=opti))
-            except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
-                pass
+            for ring in self._retry_offsets(obs):
+                if len(passes) > 1 and self._fits(passes):  # the inner rings found a good fit
+                    break
+                for offset in ring:
+                    try:
+                        passes.append(self._second_look(obs, prior, offset, rng=rng, record=record,
+                                                        optimiser=opti))
+                    except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
+                        pass
         result, trace = self._finish(passes, obs)
         result = self._camera_checked(result, obs)
         if heading_deg is None:
@@ -500,17 +510,55 @@ class Matcher:
 
     def _retry_wanted(self, first: Look, *, box: np.ndarray | None, seeds: np.ndarray | None,
                       position_prior: tuple[float, ...] | None) -> bool:
-        """A second look is for a global search (no box, seeds or prior) that is not sure."""
+        """A second look is for a global search (no box, seeds or prior) that is not sure, or
+        whose best polished score is below ``retry_score_below`` (its hypotheses may agree on
+        one place whatever the camera's attitude)."""
         s = self.settings
         if s.retry_below is None or box is not None or seeds is not None or position_prior is not None:
             return False
+        best = first.hyps[0]
+        if s.retry_score_below is not None and best.polished and best.score < s.retry_score_below:
+            return True
         return self._confidence(first.hyps) < s.retry_below
 
-    def _second_look(self, obs: Observation, prior: float, *, rng: Any, record: bool,
-                     optimiser: Optimiser) -> Look:
-        """The frame rectified with ``retry_attitude_deg`` more, searched by a small swarm."""
+    def _fits(self, passes: list[Look]) -> bool:
+        """Whether some look's best polished pose scores ``retry_score_below`` or more."""
+        at = self.settings.retry_score_below
+        return at is not None and any(p.hyps[0].polished and p.hyps[0].score >= at for p in passes)
+
+    def _retry_offsets(self, obs: Observation) -> list[list[tuple[float, float]]]:
+        """The ``(Δtilt, Δroll)`` each second look adds to the frame's attitude, degrees, ring
+        by ring (inner first).
+
+        ``retry_attitude_deg``; or with ``retry_attitude_lattice_deg`` those that take it to
+        the attitudes of a lattice of that spacing around camera.json's (where the polish's
+        prior is centred; ``retry_attitude_rings`` rings), but for one within half a step of
+        the frame's own attitude (the first look's: a levelling misled by a few far lines is
+        no centre). With an attitude reading the lattice's one ring surrounds the reading
+        instead, at most two of its σ apart (the polish's prior is the reading's).
+        """
         s = self.settings
-        att = (obs.attitude[0] + s.retry_attitude_deg[0], obs.attitude[1] + s.retry_attitude_deg[1])
+        step = s.retry_attitude_lattice_deg
+        if step is None:
+            return [[tuple(s.retry_attitude_deg)]]
+        if obs.reading is not None:
+            d = min(step, 2.0 * obs.reading[2])
+            return [[(a * d, b * d) for a in (0, 1, -1) for b in (0, 1, -1) if (a, b) != (0, 0)]]
+        t0, r0 = obs.attitude
+        rings: list[list[tuple[float, float]]] = [[] for _ in range(s.retry_attitude_rings)]
+        ks = [0] + [j for k in range(1, s.retry_attitude_rings + 1) for j in (k, -k)]
+        for a in ks:
+            for b in ks:
+                t, r = a * step, b * step
+                if max(abs(t - t0), abs(r - r0)) >= 0.5 * step:
+                    rings[max(abs(a), abs(b), 1) - 1].append((t - t0, r - r0))  # camera.json's: the inner
+        return [ring for ring in rings if ring]
+
+    def _second_look(self, obs: Observation, prior: float, offset: tuple[float, float], *, rng: Any,
+                     record: bool, optimiser: Optimiser) -> Look:
+        """The frame rectified with ``offset`` (Δtilt, Δroll; degrees) more, searched by a small swarm."""
+        s = self.settings
+        att = (obs.attitude[0] + offset[0], obs.attitude[1] + offset[1])
         t0 = time.perf_counter()
         top = self._top_view(obs.features, tilted(self.camera, att))
         ipm = 1000.0 * (time.perf_counter() - t0)
@@ -539,6 +587,11 @@ class Matcher:
         ms["refine"] += 1000.0 * (time.perf_counter() - t0)
         result = self._result(hyps, sum(p.evals for p in passes), win.source, win.trace.fitness.n_points, obs, ms, unc,
                               extent_m=extent)
+        if result.attitude is not None:  # the camera's attitude the answer found, absolute, for users
+            a, cam = result.attitude, self.camera
+            result = replace(result, extra={**result.extra, "attitude_deg": (float(cam.tilt_deg + a.tilt_deg),
+                                                                              float(cam.roll_deg + a.roll_deg)),
+                                            "looks": len(passes), "looks_spread_m": _spread_m(passes, hyps[0])})
         return result, passes[0].trace
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
@@ -678,3 +731,17 @@ class Matcher:
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,
                                protection_k=self.calibration.protection_k, unbounded_m=self._diagonal)
+
+
+# a look whose best polished pose ranks within this of the answer's fits as well (eq. 11 units)
+_AS_WELL = 0.02
+
+
+def _spread_m(passes: list[Look], best: Hypothesis) -> float:
+    """How far from ``best`` the farthest look's best polished pose lies that ranks within
+    ``_AS_WELL`` of it, metres (0 for one look): looks at other attitudes that fit as well
+    elsewhere say the view trades the camera's attitude for its place."""
+    far = [math.hypot(p.hyps[0].x - best.x, p.hyps[0].y - best.y) for p in passes
+           if p.hyps[0].polished and p.hyps[0].order >= best.order - _AS_WELL]
+    return float(max(far, default=0.0))
+

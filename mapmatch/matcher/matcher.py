@@ -260,13 +260,7 @@ class Matcher:
         extra = {**result.extra, "camera_check": check}
         if gain <= s.camera_check_gain:
             return replace(result, extra=extra, timings_ms=timings)
-        cal = self.calibration
-        conf = min(float(result.confidence), s.camera_check_cap)
-        confident = bool(conf >= cal.confident_from())
-        radius = protection_radius(result.covariance, confident=confident, k=cal.protection_k,
-                                   unbounded_m=self._diagonal)
-        return replace(result, confidence=conf, confident=confident, protection_radius_m=radius, extra=extra,
-                       timings_ms=timings)
+        return replace(self._capped(result, s.camera_check_cap), extra=extra, timings_ms=timings)
 
     @cached_property
     def _camera_check_view(self) -> "Matcher":
@@ -589,10 +583,23 @@ class Matcher:
                               extent_m=extent)
         if result.attitude is not None:  # the camera's attitude the answer found, absolute, for users
             a, cam = result.attitude, self.camera
+            spread = _spread_m(passes, hyps[0])
             result = replace(result, extra={**result.extra, "attitude_deg": (float(cam.tilt_deg + a.tilt_deg),
                                                                               float(cam.roll_deg + a.roll_deg)),
-                                            "looks": len(passes), "looks_spread_m": _spread_m(passes, hyps[0])})
+                                            "looks": len(passes), "looks_spread_m": spread})
+            cal = self.calibration
+            if cal.max_looks_spread_m is not None and spread > cal.max_looks_spread_m and result.found:
+                result = self._capped(result, cal.spread_confidence)
         return result, passes[0].trace
+
+    def _capped(self, result: LocateResult, cap: float) -> LocateResult:
+        """``result`` at most ``cap`` confident: its flag and protection radius follow."""
+        cal = self.calibration
+        conf = min(float(result.confidence), cap)
+        confident = bool(conf >= cal.confident_from())
+        radius = protection_radius(result.covariance, confident=confident, k=cal.protection_k,
+                                   unbounded_m=self._diagonal)
+        return replace(result, confidence=conf, confident=confident, protection_radius_m=radius)
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
                 optimiser: Optimiser, seeds: np.ndarray | None, position_prior: tuple[float, ...] | None,

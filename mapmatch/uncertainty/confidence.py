@@ -85,6 +85,13 @@ class Calibration:
         ``camera_sigma_scale`` > 0), its confidence is multiplied by the probability that
         the covariance puts the truth within this radius, metres (the plugin's "right";
         :func:`within_probability`). None: not applied.
+    max_looks_spread_m : float or None
+        An answer whose looks at other attitudes (the matcher's second looks) fit as well
+        farther than this away, metres (``extra["looks_spread_m"]``), is at most
+        ``spread_confidence`` confident: the view trades the camera's attitude for its
+        place. None: no such cap.
+    spread_confidence : float
+        That cap.
     """
 
     kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
@@ -114,6 +121,12 @@ class Calibration:
                                              doc="an answer whose covariance includes the camera's uncertainty has "
                                                  "its confidence multiplied by the chance that the covariance puts "
                                                  "the truth this close (None: not applied)")
+    max_looks_spread_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                             doc="an answer whose looks at other attitudes fit as well farther "
+                                                 "than this away is at most spread_confidence confident (None: "
+                                                 "no cap)")
+    spread_confidence: float = param(0.5, float, low=0, high=1,
+                                     doc="the confidence cap of an answer over max_looks_spread_m")
 
     def __post_init__(self) -> None:
         validate(self)

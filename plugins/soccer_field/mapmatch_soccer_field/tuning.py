@@ -37,9 +37,11 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # tracked frame: off. A camera.json that states its σ (tilt_sigma_deg, roll_sigma_deg,
 # height_sigma_m) is taken at its word: the covariance marginalises that uncertainty, and the
 # confidence is multiplied by the chance that it puts the truth within the bench's 30 cm.
+# An answer whose looks at other attitudes fit as well more than 1 m away is at most 0.5
+# confident (a level camera's view that trades its tilt for its place).
 CALIBRATION = Calibration(
     kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
-    confident_within_m=0.3,
+    confident_within_m=0.3, max_looks_spread_m=1.0,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-10.42, w_score=0.554,
                              w_margin=12.07, w_explained=0.297, w_tight=0.406, w_recall=4.37, w_attitude=1.53))

@@ -97,3 +97,23 @@ def test_unannounced_tilt_and_roll_are_estimated_not_absorbed_as_a_shift(locator
     assert 2 <= r.extra["looks"] <= 10 and r.score >= 0.93
     # no look at another attitude fits as well elsewhere: these views do not trade attitude for place
     assert r.extra["looks_spread_m"] < 0.1
+
+
+def test_an_answer_whose_other_looks_fit_as_well_elsewhere_is_not_confident(locators):
+    """``Calibration.max_looks_spread_m``: looks at other attitudes that fit as well farther
+    away than it cap the answer at ``spread_confidence``. This view's looks agree to 5.8 mm:
+    a cap at 3 mm withdraws its confidence, one at 1 cm (or the plugin's 1 m) keeps it."""
+    from dataclasses import replace
+
+    img = render(NAO_TOP.with_(tilt_deg=3.93, roll_deg=-0.55), x=1.001, y=2.224, heading_deg=-75.63, rng=0)
+    base = locators[0]
+    r = base.locate(img, heading_deg=-70.63, rng=0)
+    spread = r.extra["looks_spread_m"]
+    assert base.matcher.calibration.max_looks_spread_m == 1.0 and r.confident and 0.003 < spread < 0.01
+    for limit, kept in ((0.003, False), (0.01, True)):
+        loc = Locator("soccer_field", camera=NAO_TOP)
+        loc.matcher = replace(loc.matcher, calibration=replace(loc.matcher.calibration, max_looks_spread_m=limit))
+        c = loc.locate(img, heading_deg=-70.63, rng=0)
+        assert (c.x, c.y, c.heading_deg) == (r.x, r.y, r.heading_deg)
+        assert c.confident is kept
+        assert c.confidence == (r.confidence if kept else pytest.approx(0.5))

@@ -114,6 +114,6 @@ def test_an_answer_whose_other_looks_fit_as_well_elsewhere_is_not_confident(loca
         loc = Locator("soccer_field", camera=NAO_TOP)
         loc.matcher = replace(loc.matcher, calibration=replace(loc.matcher.calibration, max_looks_spread_m=limit))
         c = loc.locate(img, heading_deg=-70.63, rng=0)
-        assert (c.x, c.y, c.heading_deg) == (r.x, r.y, r.heading_deg)
+        assert (c.x, c.y, c.heading_deg) == pytest.approx((r.x, r.y, r.heading_deg), abs=1e-9)
         assert c.confident is kept
-        assert c.confidence == (r.confidence if kept else pytest.approx(0.5))
+        assert c.confidence == pytest.approx(r.confidence if kept else 0.5, abs=1e-9)

@@ -24,6 +24,11 @@ __all__ = ["MotionLimits", "InnovationGate", "RelocalisationDoubt", "RecheckSche
 _MAX_BIAS_DEG = 3.0
 
 
+def flagged_unsure(res: LocateResult) -> bool:
+    """Whether ``res`` says it is not confident (a result with no flag says nothing)."""
+    return res.confident is not None and not bool(res.confident)
+
+
 def fix_attitude(res: LocateResult) -> tuple[float, float] | None:
     """``(Δtilt, Δroll)`` a result's polish found, degrees (None when it has none)."""
     a = res.attitude
@@ -320,7 +325,7 @@ def held_rival(config: TrackerConfig, res: LocateResult, tracked: LocateResult |
     if not (config.recovery.hold_lost and tracked is not None and old is not None and res is not tracked):
         return None
     far = math.hypot(res.x - old.pose[0], res.y - old.pose[1]) > config.gate.jump_m
-    if not (far and res.confident is not None and not bool(res.confident) and tracked.score >= config.gate.lost_score):
+    if not (far and flagged_unsure(res) and tracked.score >= config.gate.lost_score):
         return None
     return TrackHypothesis(old.pose.copy(), float(tracked.score), ema=float(tracked.score), rival=True,
                            attitude=old.attitude, cov=None if old.cov is None else old.cov.copy())

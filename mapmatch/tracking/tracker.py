@@ -39,7 +39,8 @@ from . import kalman
 from .config import TrackerConfig
 from .hypotheses import TrackHypothesis, contested, disambiguated, merged, public, ranked, twinned
 from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, MotionLimits,
-                       RecheckSchedule, RelocalisationDoubt, fix_attitude, global_sure, held_rival)
+                       RecheckSchedule, RelocalisationDoubt, fix_attitude, flagged_unsure, global_sure,
+                       held_rival)
 from .result import TrackResult
 from .start import start_region
 from .symmetry import Symmetry, map_symmetries
@@ -612,22 +613,28 @@ class Tracker:
             return best_r, "innovation", evals
         if not reason:
             for r, h in out:
-                if c.motion.fuse:
-                    z = np.array([r.x, r.y, r.heading_deg], float)
-                    scale = self._noise_scale(r)
-                    R = None if r.covariance is None else scale * np.asarray(r.covariance, float)
-                    h.flag_cov = _flag_update(h, z, R, r, scale)
-                    self._fuse(h, z, R)
-                else:
-                    h.pose = np.array([r.x, r.y, r.heading_deg])
-                h.update(r.score, hs.alpha)
-                h.attitude = fix_attitude(r)
+                self._take_fix(h, r)
             if best_h.scale_cov is not None:
                 self._odo_scale = (best_h.scale, float(best_h.scale_cov[3]))
             kept = [h for _, h in order if not (h.rival and h.lead < -hs.rival_drop)]
             self._hyps = merged(kept)[: hs.max_hypotheses]
             self._gate.remember(best_r.score)
         return best_r, reason, evals
+
+    def _take_fix(self, h: TrackHypothesis, r: LocateResult) -> None:
+        """Hypothesis ``h`` after its fix ``r``: fused with it (``fuse``; the noise its covariance
+        times :meth:`_noise_scale`, the flag's chain beside it) or moved to it, its score's
+        average and its attitude updated."""
+        if self.config.motion.fuse:
+            z = np.array([r.x, r.y, r.heading_deg], float)
+            scale = self._noise_scale(r)
+            R = None if r.covariance is None else scale * np.asarray(r.covariance, float)
+            h.flag_cov = _flag_update(h, z, R, r, scale)
+            self._fuse(h, z, R)
+        else:
+            h.pose = np.array([r.x, r.y, r.heading_deg])
+        h.update(r.score, self.config.hypotheses.alpha)
+        h.attitude = fix_attitude(r)
 
     def _noise_scale(self, r: LocateResult) -> float:
         """The factor on a tracked fix's covariance that the Kalman update takes as its noise:
@@ -721,13 +728,7 @@ class Tracker:
                 and res.covariance is not None and self._hyps[0].cov is not None):
             # an anchored track's fix out of its box that no global answer beats: a fix like
             # the others, fused with the prediction, not a new start where it landed
-            h = self._hyps[0]
-            z, scale = np.array([res.x, res.y, res.heading_deg], float), self._noise_scale(res)
-            R = scale * np.asarray(res.covariance, float)
-            h.flag_cov = _flag_update(h, z, R, res, scale)
-            self._fuse(h, z, R)
-            h.update(res.score, self.config.hypotheses.alpha)
-            h.attitude = fix_attitude(res)
+            self._take_fix(self._hyps[0], res)
             self._schedule.since_global = 0
             return res, evals
         # a far answer the previous frame's agrees with is where the robot went (a kidnap): taken
@@ -735,8 +736,7 @@ class Tracker:
         cap = c.refuse_frames
         # the track's own lost fix that beat an unsure global search is no surer than that search
         # (unsure_fix_predicts): it is refused as the search's answer would be
-        own = res is tracked and c.unsure_fix_predicts and located.confident is not None \
-            and not bool(located.confident)
+        own = res is tracked and c.unsure_fix_predicts and flagged_unsure(located)
         if (c.dead_reckon and tracked is not None and not confirmed and (res is not tracked or own)
                 and self._refused(res, unsure=own) and (cap is None or self._held < cap)):
             # no better than a guess far from where the track was predicted, or beyond any
@@ -747,11 +747,9 @@ class Tracker:
                 self._held += 1
             raise _NotFound(res, reason="unsure")
         n = c.hold_confident_frames
-        unsure = res.confident is not None and not bool(res.confident)
-        if c.hold_unsure_search and res is tracked and located.confident is not None and not bool(located.confident):
-            # the local polish's confidence is no integrity test, nor is the near look's (a small
-            # swarm in the lost track's box, as local as the polish): the global search's verdict counts
-            unsure = True
+        # the local polish's confidence is no integrity test, nor is the near look's (a small
+        # swarm in the lost track's box, as local as the polish): the global search's verdict counts
+        unsure = flagged_unsure(res) or (c.hold_unsure_search and res is tracked and flagged_unsure(located))
         if (c.dead_reckon and n and tracked is not None and not confirmed and (self._was_confident or self._streak >= n)
                 and self._held < n and unsure):
             self._held += 1  # a confident track does not give way to a guess elsewhere at once
@@ -792,7 +790,7 @@ class Tracker:
         if not self._anchored:
             return False
         d = math.hypot(res.x - self._hyps[0].pose[0], res.y - self._hyps[0].pose[1])
-        unsure = unsure or (res.confident is not None and not bool(res.confident))
+        unsure = unsure or flagged_unsure(res)
         if c.recovery.unsure_predicts and d > c.gate.jump_m and unsure:
             return True
         reach = c.recovery.reacquire_m

@@ -9,6 +9,11 @@ A camera known only to a few degrees or per cent (its tilt, roll, height) can be
 the curvature as *nuisance* columns of the pose: the information of the fit over the pose and
 those columns, plus their prior's ``1/σ²``, is inverted and the pose's block kept, so a view
 whose distance trades against tilt reports that freedom instead of the curvature at one tilt.
+Where the view's own information on the camera cannot be trusted (a fit of thin lines tells a
+camera a degree off from a place some centimetres off only by score differences far below
+the model's errors), the camera is taken as known to its prior alone: the pose's covariance
+at the fitted camera plus ``J Σ_c Jᵀ``, the prior's spread carried through the fit's
+trade-off ``J = ∂pose/∂camera`` (``camera_from_view=False``).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ def peak_covariance(
     kappa: float = KAPPA,
     floor: tuple[float, float, float] = (0.005, 0.005, 0.1),
     nuisance: Sequence[tuple[int, float, float]] = (),
+    camera_from_view: bool = True,
 ) -> np.ndarray:
     """Covariance of ``(x, y, heading)`` from the curvature of ``f`` at ``pose``.
 
@@ -58,6 +64,9 @@ def peak_covariance(
         finite-difference step and the 1-σ of the column's prior, in the column's own unit
         (e.g. ``(3, 0.25, 1.5)`` for a tilt correction in degrees known to 1.5°). Empty (the
         default): the curvature in x, y, heading alone, the other columns held.
+    camera_from_view : bool, keyword-only
+        With ``nuisance``: whether the view's own information on those columns narrows
+        their prior (:func:`marginal_covariance`).
 
     Returns
     -------
@@ -74,7 +83,8 @@ def peak_covariance(
     H = _hessian(v, pairs, h)
     if nuisance:
         return marginal_covariance(H, n_points=n_points, steps=h, kappa=kappa,
-                                   prior_sigma=np.array([float(sg) for _, _, sg in nuisance]), floor=floor)
+                                   prior_sigma=np.array([float(sg) for _, _, sg in nuisance]), floor=floor,
+                                   camera_from_view=camera_from_view)
     w, V = np.linalg.eigh(-0.5 * (H + H.T))
     # a flat or saddle direction (a line seen end on) gets a large variance, not a negative one
     w = np.maximum(w, 1e-3)
@@ -85,7 +95,8 @@ def peak_covariance(
 
 
 def marginal_covariance(H: np.ndarray, *, n_points: int, steps: np.ndarray, kappa: float,
-                        prior_sigma: np.ndarray, floor: tuple[float, float, float]) -> np.ndarray:
+                        prior_sigma: np.ndarray, floor: tuple[float, float, float],
+                        camera_from_view: bool = True) -> np.ndarray:
     """Covariance of ``(x, y, heading)`` with the pose's other columns (a camera's
     corrections) marginalised.
 
@@ -101,6 +112,12 @@ def marginal_covariance(H: np.ndarray, *, n_points: int, steps: np.ndarray, kapp
     curvature covariance (:func:`~mapmatch.uncertainty.peak_covariance`) without its floor on
     the curvature.
 
+    With ``camera_from_view`` False the view's information on the camera is not used to
+    narrow its prior: ``Σ = A⁻¹ + J · diag(σ²) · Jᵀ`` with ``A`` the pose's block of
+    ``n/κ · (−H)``, ``B`` its cross block with the camera and ``J = −A⁻¹ B`` how the fitted pose
+    follows a change of the camera. A view whose place trades against its tilt then reports
+    that trade at the prior's width, however sharply its lines seem to pin the tilt.
+
     Parameters
     ----------
     H : ndarray, shape (3 + k, 3 + k)
@@ -115,6 +132,9 @@ def marginal_covariance(H: np.ndarray, *, n_points: int, steps: np.ndarray, kapp
         1-σ of the other columns' priors; 0: exact (held, not marginalised).
     floor : (float, float, float), keyword-only
         Smallest standard deviations reported (m, m, deg).
+    camera_from_view : bool, keyword-only
+        Whether the view's own information on the camera narrows its prior (True: the
+        Schur complement above; False: the camera known to its prior alone).
 
     Returns
     -------
@@ -129,15 +149,26 @@ def marginal_covariance(H: np.ndarray, *, n_points: int, steps: np.ndarray, kapp
     # negative curvature (a saddle) is no information, not negative information
     info = (V * np.maximum(w, 0.0)) @ V.T * (max(n_points, 1) / kappa) / np.outer(h, h)
     cam = idx[3:] - 3
+    if not camera_from_view and len(cam):
+        A, B = info[:3, :3], info[:3, 3:]
+        A_inv = _unknown_safe_inverse(A)
+        J = -A_inv @ B
+        cov = A_inv + (J * sig[cam] ** 2) @ J.T + np.diag(np.asarray(floor, float) ** 2)
+        return 0.5 * (cov + cov.T)
     info[3:, 3:] += np.diag(1.0 / sig[cam] ** 2)
     # the pose's information with the camera marginalised: the Schur complement of its block
     A, B, C = info[:3, :3], info[:3, 3:], info[3:, 3:]
     M = A - B @ np.linalg.solve(C, B.T) if len(cam) else A
-    w, V = np.linalg.eigh(0.5 * (M + M.T))
-    # a direction the view does not fix at all is unknown (a huge variance), not singular
-    w = np.maximum(w, max(float(w.max()), 1.0) * 1e-12)
-    cov = (V / w) @ V.T + np.diag(np.asarray(floor, float) ** 2)
+    cov = _unknown_safe_inverse(M) + np.diag(np.asarray(floor, float) ** 2)
     return 0.5 * (cov + cov.T)
+
+
+def _unknown_safe_inverse(M: np.ndarray) -> np.ndarray:
+    """The inverse of the symmetric information ``M``: a direction the view does not fix
+    at all is unknown (a huge variance), not singular."""
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    w = np.maximum(w, max(float(w.max()), 1.0) * 1e-12)
+    return (V / w) @ V.T
 
 
 def _stencil(pose: np.ndarray, h: np.ndarray, cols: list[int]) -> tuple[np.ndarray, list[tuple[int, int, int]]]:

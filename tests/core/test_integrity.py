@@ -155,6 +155,33 @@ def test_peak_covariance_marginalises_a_nuisance_column_in_closed_form():
     np.testing.assert_allclose(np.diag(free)[1:], np.diag(held)[1:], rtol=1e-9)
 
 
+def test_a_camera_known_to_its_prior_alone_carries_its_whole_sigma_into_the_pose():
+    """With ``camera_from_view`` False the view's sharp curvature in tilt does not narrow
+    the tilt's prior: the peak's x at a tilt off by c moves by J c = −A_xt / A_xx · c = −¾ c,
+    so x's variance is the held one plus (¾ σ)², however many points pin the tilt."""
+    from mapmatch.uncertainty import peak_covariance
+    A = np.array([[4.0, 0.0, 0.0, 3.0], [0.0, 2.0, 0.0, 0.0], [0.0, 0.0, 0.5, 0.0], [3.0, 0.0, 0.0, 2.5]])
+    pose = np.array([1.0, -2.0, 30.0, 0.4, 0.0, 1.0])
+    f, kappa, sigma = _quadratic(A, pose), 0.8, 1.5
+    for n in (50, 50_000):
+        held = peak_covariance(f, pose, n_points=n, kappa=kappa, floor=(0.0, 0.0, 0.0))
+        prior = peak_covariance(f, pose, n_points=n, kappa=kappa, floor=(0.0, 0.0, 0.0), nuisance=[(3, 0.1, sigma)],
+                                camera_from_view=False)
+        view = peak_covariance(f, pose, n_points=n, kappa=kappa, floor=(0.0, 0.0, 0.0), nuisance=[(3, 0.1, sigma)])
+        # the argmax of f over x with the tilt pinned c away from the peak: an independent check of J
+        c = 0.2
+        xs = np.linspace(-1.0, 3.0, 40_001)
+        X = np.tile(pose, (len(xs), 1))
+        X[:, 0], X[:, 3] = xs, pose[3] + c
+        J = (xs[np.argmax(f(X))] - pose[0]) / c
+        assert J == pytest.approx(-0.75, abs=1e-3)
+        assert prior[0, 0] == pytest.approx(held[0, 0] + (J * sigma) ** 2, rel=1e-3)
+        np.testing.assert_allclose(np.diag(prior)[1:], np.diag(held)[1:], rtol=1e-9)
+        # the view's own information narrows the prior only when it is let to
+        assert view[0, 0] < prior[0, 0]
+    assert view[0, 0] < 0.01 * prior[0, 0]  # 50 000 points: the fitted tilt pins x; the prior does not
+
+
 def test_peak_covariance_refuses_a_nuisance_column_of_the_pose_itself():
     from mapmatch.errors import MapmatchError
     from mapmatch.uncertainty import peak_covariance

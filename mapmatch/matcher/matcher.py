@@ -393,6 +393,11 @@ class Matcher:
         -------
         LocateResult
             ``heading_source`` is ``"prior"``; ``evaluations`` counts the polish's poses.
+            Where the calibration uses the integrity model, ``extra["confidence_alone"]``
+            and ``extra["confident_alone"]`` say how sure the fix would be as a single
+            frame's answer, its rival unknown, and (with ``alone_camera_sigma_scale``)
+            ``extra["covariance_alone"]`` is its covariance with the camera known to its
+            priors alone: what a tracker without odometry reports at most.
 
         Raises
         ------
@@ -434,10 +439,32 @@ class Matcher:
         unc = self._uncertainty(top, hyps, fit, features=obs.features, integrity=False)
         free = self._camera_free_covariance(top, hyps[0], fit, self.calibration.camera_free_sigma_scale)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
-        result = self._result(hyps, evals, "prior", len(top.points), obs, ms, unc, extent_m=view_extent_m(top))
-        if free is None:
-            return result
-        return replace(result, extra={**result.extra, "covariance_camera_free": free})
+        extent = view_extent_m(top)
+        result = self._result(hyps, evals, "prior", len(top.points), obs, ms, unc, extent_m=extent)
+        extra = dict(result.extra)
+        if free is not None:
+            extra["covariance_camera_free"] = free
+        alone = self._alone(unc, extent)
+        if alone is not None:
+            extra["confidence_alone"], extra["confident_alone"] = alone
+            scale = self.calibration.alone_camera_sigma_scale
+            prior = self._camera_free_covariance(top, hyps[0], fit, scale, from_view=False) if scale > 0 else None
+            if prior is not None:
+                extra["covariance_alone"] = prior
+        return replace(result, extra=extra)
+
+    def _alone(self, unc: Uncertainty, extent_m: float) -> tuple[float, bool] | None:
+        """How sure a polished fix would be as a single frame's answer whose rival is
+        unknown: ``(confidence, confident)``, the integrity model's verdict on its evidence,
+        capped as a global answer of so small a view would be; None when the calibration
+        does not use the integrity model."""
+        cal = self.calibration
+        if not cal.use_integrity or unc.evidence is None or not unc.found:
+            return None
+        conf = cal.integrity.confidence(unc.evidence)
+        if cal.min_view_extent_m is not None and extent_m < cal.min_view_extent_m:
+            conf = min(conf, cal.small_view_confidence)
+        return float(conf), bool(conf >= cal.confident_from())
 
     # ------------------------------------------------------------ stages
     def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
@@ -706,10 +733,12 @@ class Matcher:
         return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)
 
     def _camera_free_covariance(self, top: TopView, best: Hypothesis, polish: Polished | None,
-                                scale: float) -> np.ndarray | None:
+                                scale: float, *, from_view: bool = True) -> np.ndarray | None:
         """The polished ``best``'s covariance with the camera's corrections (Δtilt, Δroll,
         height scale) marginalised under the polish's priors' σ times ``scale``: the fit's own
-        curvature over the full pose, the prior entering as its σ. None without a polish."""
+        curvature over the full pose, the prior entering as its σ (``from_view`` False: the
+        prior alone bounding the camera, :func:`~mapmatch.uncertainty.marginal_covariance`).
+        None without a polish."""
         if scale <= 0 or polish is None or not best.polished or best.attitude is None:
             return None
         a = best.attitude
@@ -718,7 +747,8 @@ class Matcher:
         n = min(len(top.points), self.settings.refine_points)
         sig = polish.sigma
         nuisance = [(3, 0.25, sig[0] * scale), (4, 0.25, sig[1] * scale), (5, 0.005, sig[2] * scale)]
-        return peak_covariance(f, pose, n_points=n, kappa=self.calibration.kappa, nuisance=nuisance)
+        return peak_covariance(f, pose, n_points=n, kappa=self.calibration.kappa, nuisance=nuisance,
+                               camera_from_view=from_view)
 
     def _confidence(self, hyps: list[Hypothesis]) -> float:
         """Confidence of the best hypothesis against the best separated rival."""

@@ -291,6 +291,11 @@ class MotionModel:
                                                  "that fixes only some directions is not confident); None: not")
     confident_within_share: float = param(0.9, float, "fraction", low=0, high=1,
                                           doc="the chance (of confident_within_m) a confident tracked answer needs")
+    unaided_alone: bool = param(False, bool,
+                                doc="a frame predicted without odometry (none given, or refused) is confident only "
+                                    "if its fix would be as a single frame's answer (the matcher's "
+                                    "extra['confident_alone']) and its extra['covariance_alone'] passes "
+                                    "confident_within_m; its confidence at most that one's times that chance")
     report_posterior: bool = param(False, bool,
                                    doc="report a tracked frame's posterior covariance (the fix fused with the "
                                        "prediction: what odometry adds along a line the view cannot fix) instead of "

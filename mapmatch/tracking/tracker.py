@@ -281,6 +281,7 @@ class Tracker:
         if odometry is None and starting:
             odometry = (0.0, 0.0, 0.0)  # the start pose is the first frame's
         self._free = self._limits.free(dt) if odometry is None else (0.0, 0.0)
+        unaided = odometry is None
         guess = None
         if odometry is None and c.motion.constant_velocity and self._velocity is not None and not gap:
             guess = tuple(v * dt for v in self._velocity)  # the last fixes' motion, still uncertain
@@ -349,6 +350,16 @@ class Tracker:
                 inside = within_probability(self._reported_covariance(res, mode, best, posterior=best.flag_cov), r_m)
                 reported = confident and inside >= share
             confidence = float(confidence) * inside
+        if c.motion.unaided_alone and unaided and mode == "track" and "confident_alone" in res.extra:
+            # nothing but this frame says where the camera is: what is reported is as sure as
+            # the frame would be alone (the track itself keeps the matcher's trust)
+            alone, inside = float(res.extra["confidence_alone"]), 1.0
+            if c.motion.confident_within_m is not None and "covariance_alone" in res.extra:
+                inside = within_probability(res.extra["covariance_alone"], c.motion.confident_within_m)
+            reported = bool(reported) and bool(res.extra["confident_alone"]) and \
+                inside >= c.motion.confident_within_share
+            if confidence is not None:
+                confidence = min(float(confidence), alone * inside)
         self._moved(mode, best.pose, dt, gap=gap, confident=bool(confident))
         if mode == "track" and confident:
             self._anchored = True

@@ -79,6 +79,13 @@ class Calibration:
         camera's corrections marginalised under their priors' σ times this, in
         ``extra["covariance_camera_free"]``; the tracker's confident flag follows it
         (a view of far lines only is as sure as the camera's tilt). 0: not computed.
+    alone_camera_sigma_scale : float
+        A polished fix (a tracker's) also says how sure it would be as a single frame's
+        answer (``extra["confidence_alone"]``: the integrity model's verdict with the rival
+        unknown) and, with this > 0, carries its covariance with the camera known to its
+        priors' σ times this alone (``extra["covariance_alone"]``: the view's own fit of the
+        camera not trusted, ``camera_from_view=False`` of
+        :func:`~mapmatch.uncertainty.marginal_covariance`). 0: no such covariance.
     confident_within_m : float or None
         When an answer's covariance includes the camera's uncertainty (``camera.json``
         states ``tilt_sigma_deg``, ``roll_sigma_deg`` or ``height_sigma_m``, or
@@ -117,6 +124,10 @@ class Calibration:
                                                "covariance with the camera corrections marginalised (their "
                                                "priors' σ times this), for the tracker's confident flag (0: not "
                                                "computed)")
+    alone_camera_sigma_scale: float = param(0.0, float, low=0, high=100,
+                                            doc="a polished fix also carries its covariance with the camera known "
+                                                "to its priors' σ times this alone (extra['covariance_alone']; 0: "
+                                                "not computed)")
     confident_within_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                              doc="an answer whose covariance includes the camera's uncertainty has "
                                                  "its confidence multiplied by the chance that the covariance puts "

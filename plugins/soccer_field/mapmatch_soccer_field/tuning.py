@@ -31,17 +31,23 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # the attitude (scale 1) cut the single-frame error / σ at the 99th percentile from 8.3 to 5.1 (seed
 # 0), but the tracked fixes' wider covariance let a rival place 4.5 m off take over one match's
 # track (seed 13), so the tracker's fusion keeps the covariance it was fitted with. A tracked
-# flag that follows the camera-free covariance instead (``camera_free_sigma_scale`` 1, the track
-# unchanged) cut the confident and wrong tracked frames without odometry from 23 of 914 to 15 of
-# 828 (seeds 0, 3, 13) but left 12–31 % of their right ones unconfident, for +1.1–1.5 ms a
-# tracked frame: off. A camera.json that states its σ (tilt_sigma_deg, roll_sigma_deg,
-# height_sigma_m) is taken at its word: the covariance marginalises that uncertainty, and the
-# confidence is multiplied by the chance that it puts the truth within the bench's 30 cm.
+# frame predicted without odometry (``unaided_alone`` in TRACKER) is confident only if its fix
+# would be as a single frame's answer (the integrity model's verdict on its evidence, the rival
+# unknown) and its covariance with the camera known to the polish's priors alone
+# (``alone_camera_sigma_scale`` 1: the fit's own information on the tilt is not trusted, since a
+# view of far lines pays a degree of tilt with a 0.2–0.4 m shift at a score 0.01 lower) puts it
+# within 30 cm with 90 % chance; its confidence is at most the verdict times that chance. On the
+# integrity bench's tracked matches without odometry (seeds 0, 3, 13, both speeds) that cut the
+# confident and wrong frames from 21 of 910 to 3 of 391, and the right ones confident from
+# 80–94 % to 25–68 %; with odometry unchanged (99.3, 96.0, 93.3 %), for ~0.9 ms more a tracked
+# polish. A camera.json that states its σ (tilt_sigma_deg, roll_sigma_deg, height_sigma_m) is
+# taken at its word: the covariance marginalises that uncertainty, and the confidence is
+# multiplied by the chance that it puts the truth within the bench's 30 cm.
 # An answer whose looks at other attitudes fit as well more than 1 m away is at most 0.5
 # confident (a level camera's view that trades its tilt for its place).
 CALIBRATION = Calibration(
     kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
-    confident_within_m=0.3, max_looks_spread_m=1.0,
+    confident_within_m=0.3, max_looks_spread_m=1.0, alone_camera_sigma_scale=1.0,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-10.42, w_score=0.554,
                              w_margin=12.07, w_explained=0.297, w_tight=0.406, w_recall=4.37, w_attitude=1.53))
@@ -95,4 +101,4 @@ TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw"
                            "confident_within_m": 0.3, "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,
                            "hold_confident_frames": 5, "sure_extent_m": 1.5, "innovation_sigmas": 3.0,
                            "unsure_predicts": True, "refuse_frames": 3, "hold_unsure_search": True,
-                           "unsure_fix_predicts": True, "confirm_far_m": 1.0}
+                           "unsure_fix_predicts": True, "confirm_far_m": 1.0, "unaided_alone": True}

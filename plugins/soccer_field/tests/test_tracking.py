@@ -960,6 +960,7 @@ def test_the_confident_flag_of_a_track_follows_its_camera_free_covariance(loc, w
             return replace(r, extra={**r.extra, "covariance_camera_free": np.diag([1.0, 1.0, 100.0])})
 
     poses, frames = walk
+    loc = _camera_free(0.0)  # the matcher's own fixes: a flag that follows the track's covariance
     loose = copy.copy(loc)
     loose.matcher = copy.copy(loc.matcher)
     loose.matcher.__class__ = LooseCamera
@@ -971,6 +972,84 @@ def test_the_confident_flag_of_a_track_follows_its_camera_free_covariance(loc, w
         assert np.array_equal(a.covariance, b.covariance)
         assert not b.confident and b.confidence < 0.9 * a.confidence
 
+
+def _judged_alone(loc, confidence, sigma_m=0.01):
+    """``loc`` whose polished fixes say they would be ``confidence`` confident alone, their
+    covariance with the camera known to its priors alone ``sigma_m`` wide."""
+    import copy
+    from dataclasses import replace
+
+    class Alone(type(loc.matcher)):
+        def polish(self, image, **kw):
+            r = super().polish(image, **kw)
+            return replace(r, extra={**r.extra, "confidence_alone": confidence, "confident_alone": confidence >= 0.8,
+                                     "covariance_alone": np.diag([sigma_m ** 2, sigma_m ** 2, 1.0])})
+
+    out = copy.copy(loc)
+    out.matcher = copy.copy(loc.matcher)
+    out.matcher.__class__ = Alone
+    return out
+
+
+def test_a_frame_without_odometry_is_reported_as_sure_as_it_would_be_alone(loc, walk):
+    """Without odometry only the frame says where the camera is: a fix that the integrity
+    model would not call confident as a single frame's answer (``extra["confident_alone"]``)
+    is not reported confident, and its confidence is at most that one's, while the track
+    (its poses and covariance) is the same; with odometry the prediction vouches for it."""
+    poses, frames = walk
+    loc = _camera_free(0.0)  # the flag of the track's own covariance: confident on this walk
+    unsure = _judged_alone(loc, 0.3)
+    off = _run_blind(unsure, poses, frames, 5, unaided_alone=False)
+    on = _run_blind(unsure, poses, frames, 5, unaided_alone=True)
+    assert sum(r.confident for r in off[1:]) >= 3
+    for a, b in zip(off[1:], on[1:]):
+        assert b.mode == "track" and (a.x, a.y, a.heading_deg) == (b.x, b.y, b.heading_deg)
+        assert np.array_equal(a.covariance, b.covariance)
+        assert not b.confident and b.confidence <= 0.3
+    tr = Tracker(unsure, rng=5, unaided_alone=True)
+    aided = [tr.step(frames[i], heading_deg=poses[i][2], odometry=None if i == 0 else STEP, timestamp=0.1 * i)
+             for i in range(5)]
+    assert all(r.confident for r in aided[1:])
+    sure = _run_blind(_judged_alone(loc, 0.95), poses, frames, 5, unaided_alone=True)
+    assert [r.confident for r in sure] == [r.confident for r in off]
+    # sure of its fit, but a tilt within the camera's prior would move it 20 cm (1-σ): not
+    # within 30 cm with 90 % chance
+    loose = _run_blind(_judged_alone(loc, 0.95, sigma_m=0.2), poses, frames, 5, unaided_alone=True)
+    assert not any(r.confident for r in loose[1:]) and max(r.confidence for r in loose[1:]) < 0.7
+    with pytest.raises(MapmatchError, match="unaided_alone"):
+        Tracker(loc, unaided_alone="yes")
+
+
+def test_a_polished_fix_says_how_sure_it_would_be_alone(loc):
+    """The polish of the true pose explains its view and would be a confident single-frame
+    answer; polished from 1.5 m along the field and 20° off it settles where it explains
+    little, and would not be. Facing the touch line 2.5 m ahead, the view fits as well as a
+    near one, but a tilt error δ would move that line by (d² + h²)/h · δ (29 cm for the
+    polish's prior 1.5°): with the camera known to its prior alone the fix is unsure across
+    the line, not within 30 cm with 90 % chance."""
+    from mapmatch.uncertainty import within_probability
+
+    cam, m = loc.camera, loc.matcher.for_tracking(heading_gate_deg=30.0)
+    judge = loc.matcher.calibration.integrity.confidence
+
+    def polished(truth, start):
+        return m.polish(render(cam, x=truth[0], y=truth[1], heading_deg=truth[2], rng=4), pose=start)
+
+    pose = (-1.0, 0.5, 30.0)
+    right = polished(pose, pose)
+    assert right.extra["confident_alone"] and right.extra["confidence_alone"] == pytest.approx(judge(right.evidence))
+    assert within_probability(right.extra["covariance_alone"], 0.3) > 0.9
+    wrong = polished(pose, (pose[0] + 1.5, pose[1], pose[2] + 20.0))
+    assert math.hypot(wrong.x - pose[0], wrong.y - pose[1]) > 0.5
+    assert not wrong.extra["confident_alone"] and wrong.extra["confidence_alone"] < 0.5
+    far = polished((2.0, 0.5, 90.0), (2.0, 0.5, 90.0))
+    assert math.hypot(far.x - 2.0, far.y - 0.5) < 0.02 and far.extra["confident_alone"]
+    cov = np.asarray(far.extra["covariance_alone"])[:2, :2]
+    w, v = np.linalg.eigh(cov)
+    assert abs(v[1, 1]) > 0.9  # the unsure axis runs across the touch line (y)
+    assert math.sqrt(w[1]) > 0.1 and within_probability(cov, 0.3) < 0.9
+    held = np.asarray(far.covariance)[:2, :2]
+    assert math.sqrt(np.linalg.eigvalsh(held).max()) < 0.05  # the fix's own covariance holds the camera
 
 def test_a_poor_tracked_fix_is_polished_again_on_the_full_look(loc):
     """Frames 64–69 of the integrity bench's seed-3 match, odometry exact: at frame 68 the

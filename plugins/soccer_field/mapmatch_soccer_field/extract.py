@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -300,13 +301,22 @@ class LineExtractor:
         carpet_s = _median_u8(sat[::4, ::4][carpet])
         if carpet_s != carpet_s:  # nan: no carpet sampled
             return white
+        limit = self.core_sat_ratio * carpet_s  # type: ignore[operator]
+        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
+        core8 = cv2.erode(white, np.ones((5, 5), np.uint8))
+        # a refused piece has more tinted core pixels than half of core_min_px²: with fewer in the
+        # whole image none is refused, and the labelling (the costly part) is skipped
+        if limit >= 255:
+            return white
+        hot = cv2.threshold(sat, math.floor(limit), 255, cv2.THRESH_BINARY)[1]  # sat > limit (integers)
+        if cv2.countNonZero(cv2.bitwise_and(core8, hot)) <= self.core_min_px ** 2 // 2:
+            return white
         n, labels = cv2.connectedComponents(white, connectivity=8)
         if n <= 1:
             return white
-        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
-        core = cv2.erode(white, np.ones((5, 5), np.uint8)) > 0
+        core = core8 > 0
         inner = labels[core]
-        tinted = sat[core] > self.core_sat_ratio * carpet_s  # type: ignore[operator]
+        tinted = sat[core] > limit
         size = np.bincount(inner, minlength=n)
         high = np.bincount(inner[tinted], minlength=n)
         bad = (size >= self.core_min_px ** 2) & (2 * high > size)

@@ -220,19 +220,21 @@ class Matcher:
                     except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                         pass
         result, trace = self._finish(passes, obs)
-        result = self._camera_checked(result, obs)
+        result = self._camera_checked(result, obs, passes[0].coverage)
         if heading_deg is None:
             result = with_twins(result, self.symmetries)
         return result, trace
 
-    def _camera_checked(self, result: LocateResult, obs: Observation) -> LocateResult:
+    def _camera_checked(self, result: LocateResult, obs: Observation, coverage: Coverage | None = None
+                        ) -> LocateResult:
         """A confident answer polished again with the loose camera priors of
         ``camera_check_sigma``: a camera that is not what camera.json says (tilted or
         mounted otherwise) fits the view clearly better with other angles or another
         height, and the told camera's answer then lies where that error put it. Such an
         answer keeps its pose and loses its confidence (``camera_check_cap``); what the
         check found is in ``extra["camera_check"]``. Frames with an attitude reading are
-        not checked (their priors are the reading's)."""
+        not checked (their priors are the reading's). ``coverage``: the negative evidence of
+        ``obs``'s top view and attitude when a look already built it (None: built here)."""
         s = self.settings
         if (s.camera_check_sigma is None or not result.confident or obs.reading is not None
                 or not s.refine or result.attitude is None):
@@ -244,7 +246,8 @@ class Matcher:
             return result
         # only the freed polish's score and camera are wanted: no covariance, no evidence
         start = Hypothesis(float(result.x), float(result.y), float(result.heading_deg), -np.inf, rank=-np.inf)
-        coverage = self._coverage(top, obs.features, obs.attitude)
+        if coverage is None:
+            coverage = self._coverage(top, obs.features, obs.attitude)
         hyps, _, _ = self._camera_check_view.refiner.refine_all(top, [start], coverage, None,
                                                                 (a.tilt_deg, a.roll_deg))
         p = hyps[0]
@@ -500,7 +503,7 @@ class Matcher:
               "refine": 1000.0 * (t[3] - t[2])}
         source = head.source if len(headings) == 1 else "search"
         return Look(hyps, evals, polish, source, ms, Trace(obs.features, top, head, fit, opt), self._bounds(box),
-                    len(headings))
+                    len(headings), coverage)
 
     def _retry_wanted(self, first: Look, *, box: np.ndarray | None, seeds: np.ndarray | None,
                       position_prior: tuple[float, ...] | None) -> bool:

@@ -53,8 +53,9 @@ class Trace:
 class Look:
     """One look at a frame: its hypotheses (best first), evaluations, what the polish worked
     on (a :class:`~mapmatch.matcher.refine.Polished`, or None), the heading's source, stage
-    milliseconds, the trace (with the look's top view), and the bounds and headings its
-    global search covered."""
+    milliseconds, the trace (with the look's top view), the bounds and headings its global
+    search covered, and its negative evidence (a :class:`~mapmatch.fitness.Coverage` of the
+    look's top view and attitude, or None)."""
 
     hyps: list[Hypothesis]
     evals: int
@@ -64,6 +65,7 @@ class Look:
     trace: Trace
     bounds: np.ndarray | None = None
     headings: int = 1
+    coverage: Any = None
 
 
 def tilted(camera: Camera, attitude: tuple[float, float]) -> Camera:

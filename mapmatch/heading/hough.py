@@ -12,6 +12,7 @@ import numpy as np
 from ..contracts import HeadingEstimate, TopView
 from ..geometry import angle_diff_deg, wrap_deg
 from ..grid import point_raster
+from ..params import param, validate
 
 __all__ = ["HoughHeading"]
 
@@ -41,6 +42,9 @@ class HoughHeading:
     fit : bool
         Refine the angle by a least-squares fit (``cv2.fitLine``) of the top-view points
         near the longest line (off in the paper preset).
+    fit_points : int
+        The fit reads at most this many of those points, evenly spread along the top
+        view's order (declared: :func:`mapmatch.params.describe`).
     """
 
     symmetry_deg: float
@@ -50,6 +54,12 @@ class HoughHeading:
     threshold: int = 20
     max_gap_px: int = 3
     fit: bool = False
+    fit_points: int = param(1500, int, low=5, high=1_000_000,
+                            doc="the angle's robust fit reads at most this many points near the longest line, "
+                                "evenly spread (its iterations cost time in proportion)")
+
+    def __post_init__(self) -> None:
+        validate(self)
 
     def estimate(self, top: TopView, prior_deg: float) -> HeadingEstimate:
         """Estimate the heading from top-view points and a compass prior (degrees)."""
@@ -105,8 +115,8 @@ class HoughHeading:
         if near.sum() < 5:
             return angle
         q = p[near]
-        if len(q) > 1500:  # the robust fit iterates over every point: an even subset fits as well
-            q = q[np.linspace(0, len(q) - 1, 1500).astype(np.int64)]
+        if len(q) > self.fit_points:  # the robust fit iterates over every point: an even subset fits as well
+            q = q[np.linspace(0, len(q) - 1, self.fit_points).astype(np.int64)]
         vx, vy, _, _ = cv2.fitLine(q.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
         fitted = math.degrees(math.atan2(vy, vx)) % 180.0
         # keep the fit only when it agrees with Hough (it may lock onto a crossing line)

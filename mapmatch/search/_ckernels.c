@@ -172,11 +172,14 @@ done:
 MM_DISPATCH(swarm_remember)
 
 /* swarm_cells(x, v, pbest, pval, gbest, gval, r, inertia, c1, c2, lo, hi, vmax, neighbours, reflect,
- *             geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight) -> gval
+ *             geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight, patience, stale)
+ *             -> (gval, rounds, stale)
  * Rounds of the swarm on the penalised fitness of positions on map cells, all in one call: per
  * round r[t] (rounds, 2, n, d), swarm_move, penalised_cells of the positions (columns 0 and 1),
  * swarm_remember and, when the best personal best beats gval, gbest <- it (in place). The same
- * arithmetic in the same order as those kernels called one after the other. */
+ * arithmetic in the same order as those kernels called one after the other. stale counts the
+ * rounds since gval last improved (from the value given); with patience > 0 the rounds stop once
+ * it reaches patience. Returns the best value, the rounds run and the count. */
 MM_INLINE PyObject *swarm_cells_body(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     args_t A = {.kernel = "swarm_cells"};
@@ -186,11 +189,12 @@ MM_INLINE PyObject *swarm_cells_body(PyObject *self, PyObject *const *args, Py_s
     double *copies[3] = {NULL, NULL, NULL}, *fx = NULL;
     Py_ssize_t nlo, nhi, nvmax;
     double gval = 0, inertia = 0, c1 = 0, c2 = 0, epsilon = 0, weight = 0;
-    int64_t neighbours = 0;
+    int64_t neighbours = 0, patience = 0, stale = 0;
+    Py_ssize_t done_rounds = 0;
     int reflect = 0, uniform = 0, err = 0;
     flat_t wf, lf;
     cells_t T = {0};
-    if (check_nargs(&A, nargs, 25))
+    if (check_nargs(&A, nargs, 27))
         goto done;
     if (!(x = get_array(&A, args[0], "x", DT_F64, 2, A_WRITE)) || !(v = get_array(&A, args[1], "v", DT_F64, 2, A_WRITE)) ||
         !(pbest = get_array(&A, args[2], "pbest", DT_F64, 2, A_WRITE)) ||
@@ -208,7 +212,8 @@ MM_INLINE PyObject *swarm_cells_body(PyObject *self, PyObject *const *args, Py_s
         arg_bool(&A, args[19], "uniform", &uniform) || get_flat(&A, args[20], "lflat", &lf) ||
         !(foff = get_array(&A, args[21], "foff", DT_I64, 1, A_RO)) ||
         !(unseen = get_array(&A, args[22], "unseen", DT_F64, 1, A_RO)) ||
-        arg_double(&A, args[23], "epsilon", &epsilon) || arg_double(&A, args[24], "weight", &weight))
+        arg_double(&A, args[23], "epsilon", &epsilon) || arg_double(&A, args[24], "weight", &weight) ||
+        arg_int64(&A, args[25], "patience", &patience) || arg_int64(&A, args[26], "stale", &stale))
         goto done;
     Py_ssize_t n = x->shape[0], d = x->shape[1], rounds = r->shape[0], k = off->shape[0], kf = foff->shape[0];
     if (need_dim_min(&A, x, "x", 1, 2, "positions (x, y, ...)") || need_dim(&A, v, "v", 0, n, "as x") ||
@@ -254,14 +259,20 @@ MM_INLINE PyObject *swarm_cells_body(PyObject *self, PyObject *const *args, Py_s
             for (Py_ssize_t a = 0; a < d; a++)
                 pg[a] = pb[best * d + a];
             gval = pf[best];
+            stale = 0;
+        } else {
+            stale = wadd(stale, 1);
         }
+        done_rounds = t + 1;
+        if (patience > 0 && stale >= patience)
+            break;
     }
     Py_END_ALLOW_THREADS
     if (err) {
         raise_loop_error(&A, err);
         goto done;
     }
-    ret = PyFloat_FromDouble(gval);
+    ret = Py_BuildValue("(dnL)", gval, done_rounds, (long long)stale);
 done:
     free(T.idx);
     free(fx);
@@ -280,7 +291,8 @@ static PyMethodDef methods[] = {
      "swarm_remember(x, fx, pbest, pval) -> int: keep the personal bests (in place), the best's index."},
     {"swarm_cells", (PyCFunction)(void (*)(void))py_swarm_cells, METH_FASTCALL,
      "swarm_cells(x, v, pbest, pval, gbest, gval, r, inertia, c1, c2, lo, hi, vmax, neighbours, reflect, geo, wflat, "
-     "off, weights, uniform, lflat, foff, unseen, epsilon, weight) -> float: rounds on the penalised cell fitness."},
+     "off, weights, uniform, lflat, foff, unseen, epsilon, weight, patience, stale) -> (gval, rounds, stale): rounds "
+     "on the penalised cell fitness, stopping after patience rounds without a better gval (0: never)."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "mapmatch.search._ckernels",

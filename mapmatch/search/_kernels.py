@@ -39,17 +39,22 @@ def swarm_remember(x, fx, pbest, pval):
         return _c.swarm_remember(_f8(x), _f8(fx), pbest, pval)
 
 
-def swarm_cells(x, v, pbest, pval, gbest, gval, r, inertia, c1, c2, lo, hi, vmax, neighbours, reflect, terms):
-    """``len(r)`` rounds of the swarm on the penalised fitness of positions on map cells, in one
-    compiled call; returns the best value after them.
+def swarm_cells(x, v, pbest, pval, gbest, gval, r, inertia, c1, c2, lo, hi, vmax, neighbours, reflect, terms,
+                patience=0, stale=0):
+    """Up to ``len(r)`` rounds of the swarm on the penalised fitness of positions on map cells, in
+    one compiled call; returns ``(best value, rounds run, stale)``.
 
     Each round is :func:`swarm_move` with the draws ``r[t]`` (shape (rounds, 2, n, d)),
     :func:`~mapmatch.fitness._kernels.penalised_cells` of the positions (its arguments after
     ``X`` are ``terms``), :func:`swarm_remember`, and ``gbest`` (d,) ← the best personal best
     when it beats ``gval`` (in place): the arithmetic of those kernels called one after the
     other, without a trip through Python each round. ``x``, ``v``, ``pbest``, ``pval`` and
-    ``gbest`` are updated in place (C-contiguous float64).
+    ``gbest`` are updated in place (C-contiguous float64). ``stale`` counts the rounds since the
+    best value last improved (starting from the ``stale`` given); with ``patience`` > 0 the
+    rounds stop once it reaches ``patience`` (0: all rounds run).
     """
     geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight = terms
-    return _c.swarm_cells(x, v, pbest, pval, gbest, float(gval), r, inertia, c1, c2, lo, hi, vmax, neighbours,
-                          reflect, geo, wflat, off, weights, uniform, lflat, foff, unseen, epsilon, weight)
+    gval, rounds, stale = _c.swarm_cells(x, v, pbest, pval, gbest, float(gval), r, inertia, c1, c2, lo, hi, vmax,
+                                         neighbours, reflect, geo, wflat, off, weights, uniform, lflat, foff, unseen,
+                                         epsilon, weight, int(patience), int(stale))
+    return float(gval), int(rounds), int(stale)

@@ -40,7 +40,9 @@ class ParticleSwarm:
         Extra rounds of a local pattern search around gBest (0 = off), each costing ``2·d``
         evaluations, with the step halving from one lattice step.
     patience : int or None
-        Stop early after this many rounds without gBest improving (None = never).
+        Stop early after this many rounds without gBest improving (None = never); with
+        ``coarse_iterations``, only the rounds on the real objective count (the smooth
+        rounds always run).
     coarse_iterations : int
         Graduated optimisation: when the objective has a ``coarse`` attribute (a smoother
         version of itself), the first this-many rounds run on it; then every personal best
@@ -76,6 +78,9 @@ class ParticleSwarm:
             raise OptimiserError(f"init must be 'uniform' or 'latin', got {self.init!r}")
         if self.boundary not in ("clip", "reflect"):
             raise OptimiserError(f"boundary must be 'clip' or 'reflect', got {self.boundary!r}")
+        if self.patience is not None and not (isinstance(self.patience, (int, np.integer))
+                                              and not isinstance(self.patience, bool) and self.patience >= 1):
+            raise OptimiserError(f"patience must be None or a positive integer, got {self.patience!r}")
         if self.neighbours is not None and not (isinstance(self.neighbours, (int, np.integer)) and self.neighbours >= 1):
             raise OptimiserError(f"neighbours must be None or a positive integer, got {self.neighbours!r}")
 
@@ -119,7 +124,7 @@ class ParticleSwarm:
                 pval = _scores(f, pbest)
                 evals += len(pbest)
                 g = int(np.argmax(pval))
-                gbest, gval = pbest[g].copy(), float(pval[g])
+                gbest, gval, stale = pbest[g].copy(), float(pval[g]), 0
                 terms = self._compiled_terms(obj, x, record)
             if terms is not None:
                 # the rounds until the objective changes (or the end)
@@ -127,11 +132,16 @@ class ParticleSwarm:
                 # all of them in one compiled call: the same draws (one block of the stream is
                 # the rounds' draws one after the other), moves and scores as the loop below
                 r = gen.random((end - it, 2, *x.shape))
-                gval = kernels.swarm_cells(x, v, pbest, pval, gbest, gval, r, float(self.inertia), float(self.c1),
-                                           float(self.c2), lo, hi, vmax, int(self.neighbours or 0),
-                                           self.boundary == "reflect", terms)
-                obj.add_evaluations((end - it) * len(x))
-                evals += (end - it) * len(x)
+                # the early stop watches the real objective's rounds only
+                watch = int(self.patience or 0) if coarse is None else 0
+                gval, done, stale = kernels.swarm_cells(x, v, pbest, pval, gbest, gval, r, float(self.inertia),
+                                                        float(self.c1), float(self.c2), lo, hi, vmax,
+                                                        int(self.neighbours or 0), self.boundary == "reflect", terms,
+                                                        watch, stale)
+                obj.add_evaluations(done * len(x))
+                evals += done * len(x)
+                if done < end - it:  # stopped early
+                    break
                 it = end
                 continue
             r = gen.random((2, *x.shape))  # the same stream as two draws of x.shape
@@ -146,7 +156,7 @@ class ParticleSwarm:
                 stale += 1
             if record:
                 history.append(self._snap(x, gbest, gval))
-            if self.patience is not None and stale >= self.patience:
+            if self.patience is not None and stale >= self.patience and coarse is None:
                 break
             it += 1
         if self.polish:
@@ -156,8 +166,8 @@ class ParticleSwarm:
 
     def _compiled_terms(self, obj: Any, x: np.ndarray, record: bool) -> tuple | None:
         """The kernel arguments when ``obj``'s rounds may run compiled (an objective of
-        positions on map cells, no history to record, no early stop to watch), else None."""
-        if record or self.patience is not None or x.shape[1] != 2 or not isinstance(obj, CellObjective):
+        positions on map cells, no history to record), else None."""
+        if record or x.shape[1] != 2 or not isinstance(obj, CellObjective):
             return None
         return obj.cell_terms()
 

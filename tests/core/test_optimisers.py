@@ -137,6 +137,28 @@ def test_bad_options():
         ParticleSwarm(neighbours=0)
     with pytest.raises(OptimiserError, match="init"):
         ParticleSwarm(init="sobol")
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(OptimiserError, match="patience"):
+            ParticleSwarm(patience=bad)
+
+
+def test_patience_stops_on_the_real_objective_only():
+    """The early stop: a flat objective never improves, so the swarm stops ``patience`` rounds
+    after its first; its smooth rounds (``coarse``) always run, and only then is it watched."""
+    b = np.array([[-1.0, 1.0], [-1.0, 1.0]])
+
+    def flat(X):
+        return np.zeros(len(X))
+
+    r = ParticleSwarm(particles=10, iterations=40, patience=3).maximise(flat, b, rng=0)
+    assert r.evaluations == 10 * (1 + 3)
+    flat.coarse = flat  # a "smoother" objective: 12 rounds of it, a re-score, then 3 watched rounds
+    r = ParticleSwarm(particles=10, iterations=40, patience=3, coarse_iterations=12).maximise(flat, b, rng=0)
+    assert r.evaluations == 10 * (12 + 1 + 3)
+    # on the sphere, 30 rounds without a better best: near the optimum at under a third of the cost
+    full = ParticleSwarm(iterations=200).maximise(lambda X: -sphere(X), b * 5.12, rng=1)
+    early = ParticleSwarm(iterations=200, patience=30).maximise(lambda X: -sphere(X), b * 5.12, rng=1)
+    assert np.abs(early.x).max() < 0.02 and early.evaluations < full.evaluations / 3
 
 
 def test_latin_start_puts_one_particle_in_each_stratum_of_each_dimension():

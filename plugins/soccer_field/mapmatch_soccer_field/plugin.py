@@ -14,7 +14,7 @@ from mapmatch.geometry import Camera, load_camera
 from mapmatch.features import Downsampled
 from mapmatch.errors import MapmatchError, PluginError
 from mapmatch.io.tables import parse_table
-from mapmatch.params import describe, fields_of
+from mapmatch.params import Param, check_value, describe, fields_of
 from mapmatch.heading import HoughHeading
 from mapmatch.levelling import LineLevelling
 from mapmatch.matcher import Matcher, MatchSettings
@@ -49,7 +49,8 @@ PRESETS: dict[str, dict[str, Any]] = {
                       "core_sat_ratio": 0.25},
         "rectifier": {"max_feature_width_m": 0.15},
         "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
-        "heading": {"fit": True, "min_length_px": 20},
+        # the line's angle fitted to 300 of its points: as good a seed for the search as 1500
+        "heading": {"fit": True, "min_length_px": 20, "fit_points": 300},
         "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
         "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image,
         # while that keeps 320 columns: a QVGA frame (a NAO V4's 320 × 240) halved leaves a far line a
@@ -69,8 +70,10 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "attitude_weight": 0.05, "camera_check_sigma": (6.0, 3.0, 0.3),
                      # a tracker's search: a line heading 3° off the compass is polished from both
                      "refine_prior_heading_deg": 3.0},
+        # the swarm stops after 5 rounds on the real objective without a better best (the
+        # smooth rounds have usually pinned the peak: a third of the evaluations, the same answers)
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5,
-                                "init": "latin"}},
+                                "init": "latin", "patience": 5}},
         # a camera that looks nearly level (a NAO's top camera, 5° down: 1° of tilt moves the ground
         # point of its optical axis 1.0 m; the default camera's 0.04 m, a KidSize lens's 0.06 m) sees
         # far lines that its unannounced tilt and roll move by tens of centimetres, and it sees too few
@@ -119,6 +122,8 @@ def build_matcher(
     extractor: Any = None,
     range_m: float | None = None,
     attitude_lattice_deg: float | None = None,
+    swarm_patience: int | None = None,
+    heading_fit_points: int | None = None,
     **extractor_options: Any,
 ) -> Matcher:
     """A matcher for a soccer field.
@@ -151,6 +156,13 @@ def build_matcher(
         degrees in [0, 10]; 0: one second look only, for an unsure search. None: the preset's
         (1°, 2 rings), for a camera that looks nearly level (:func:`axis_shift_m_per_deg` at
         least ``level_camera_m_per_deg``, 0.25 m), else 0.
+    swarm_patience : int or None, keyword-only
+        The ``pso`` optimiser stops after this many rounds on the real objective without a
+        better best (0: never; None: the preset's, 5 for the default preset, never for the
+        paper's).
+    heading_fit_points : int or None, keyword-only
+        The line heading's robust fit reads at most this many points (None: the preset's,
+        300 for the default preset; :class:`~mapmatch.heading.HoughHeading`'s ``fit_points``).
     **extractor_options
         Line extractor options one by one, over ``extractor``'s (the paper preset takes
         them too: they then replace its colour test's thresholds).
@@ -171,6 +183,7 @@ def build_matcher(
     model = field_model(field)
     reach = _range(camera, range_m, p)
     p = _level_camera(camera, attitude_lattice_deg, p)
+    p = _search_options(p, optimiser, swarm_patience, heading_fit_points)
     if reach != _PAPER_RANGE_M:
         p = {**p, "settings": {**p["settings"], "radius_m": reach},
              "extractor": {**p["extractor"], "run_range_m": reach + 0.5} if p["extractor"].get("between_green")
@@ -191,6 +204,29 @@ def build_matcher(
 
 
 _PAPER_RANGE_M = 4.5
+
+
+def _search_options(preset: dict[str, Any], optimiser: str, patience: int | None,
+                    fit_points: int | None) -> dict[str, Any]:
+    """The preset with the caller's ``swarm_patience`` and ``heading_fit_points`` (None: kept).
+
+    Raises
+    ------
+    MapmatchError
+        On a patience that is not a non-negative integer, or one given to another optimiser
+        than ``pso``.
+    """
+    if patience is not None:
+        check_value("soccer_field", "swarm_patience", patience,
+                    Param(int, low=0, high=10_000, doc="rounds without a better best before the swarm stops"))
+        if optimiser != "pso":
+            raise MapmatchError(f"swarm_patience applies to the pso optimiser, not {optimiser!r}")
+        opts = dict(preset["optimisers"].get("pso", {}))
+        opts["patience"] = int(patience) or None
+        preset = {**preset, "optimisers": {**preset["optimisers"], "pso": opts}}
+    if fit_points is not None:
+        preset = {**preset, "heading": {**preset["heading"], "fit_points": fit_points}}
+    return preset
 
 
 def camera_range_m(camera: Camera) -> float:
@@ -350,6 +386,10 @@ OPTIONS: dict[str, str] = {
                             "deg in [0, 10] (0: one second look for an unsure search; default: 1 for a camera "
                             "looking nearly level, whose optical axis meets the ground where 1° of tilt moves it "
                             "0.25 m or more, else 0)",
+    "swarm_patience": "the pso optimiser stops after this many rounds on the real objective without a better "
+                      "best, an integer in [0, 10000] (0: never; default preset: 5, paper preset: never)",
+    "heading_fit_points": "the line heading's robust fit reads at most this many points, an integer in "
+                          "[5, 1000000] (default preset: 300, paper preset: 1500)",
     "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "
                "that resolves far lines well: 4.5·√(height·fy / 192), at most 8)",
     **{d["name"]: f"line extractor: {d['doc']} ({d['valid']}; preset default {d['default']!r})"

@@ -114,7 +114,10 @@ def test_the_swarms_fused_path_equals_fitness_minus_penalty():
 @pytest.mark.parametrize("options", [{}, {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29,
                                           "neighbours": 5, "init": "latin"},
                                      {"coarse_iterations": 40, "iterations": 12, "velocity_clamp": 0.2},
-                                     {"coarse_iterations": 1, "particles": 7, "iterations": 5}])
+                                     {"coarse_iterations": 1, "particles": 7, "iterations": 5},
+                                     {"boundary": "reflect", "coarse_iterations": 11, "iterations": 60,
+                                      "neighbours": 5, "init": "latin", "patience": 3},
+                                     {"iterations": 80, "particles": 9, "patience": 2}])
 def test_the_swarms_compiled_rounds_equal_its_loop(options):
     """The swarm's rounds in one compiled call (a penalised objective on map cells) give the
     bits of its round-by-round loop: same best, value, evaluations, personal bests, and
@@ -144,6 +147,8 @@ def test_the_swarms_compiled_rounds_equal_its_loop(options):
     for f, g in ((fast_f, loop_f), (fast_f.coarse, loop_f.coarse)):
         assert f.objective.evaluations == g.objective.evaluations and f.coverage.evaluations == g.coverage.evaluations
     assert fast_f.objective.evaluations + fast_f.coarse.objective.evaluations == fast.evaluations
+    if swarm.patience:  # it stopped early: fewer rounds than asked, each of every particle
+        assert fast.evaluations < swarm.particles * (swarm.iterations + (swarm.coarse_iterations > 0))
     if swarm.iterations > swarm.coarse_iterations >= 0 and swarm.particles >= 50:  # a search that can find it did
         assert np.hypot(fast.x[0] - pose[0], fast.x[1] - pose[1]) < 0.3
 

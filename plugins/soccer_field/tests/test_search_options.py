@@ -1,0 +1,65 @@
+"""The search's speed options: the swarm's early stop and the heading fit's point budget."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmatch import Locator, MapmatchError
+from mapmatch.contracts import TopView
+from mapmatch.heading import HoughHeading
+from mapmatch_soccer_field.plugin import render
+
+
+def test_presets_and_options_set_the_swarms_patience_and_the_fits_points():
+    assert Locator("soccer_field").matcher.optimiser.patience == 5
+    assert Locator("soccer_field").matcher.heading.fit_points == 300
+    paper = Locator("soccer_field", preset="paper").matcher
+    assert paper.optimiser.patience is None and paper.heading.fit_points == 1500
+    m = Locator("soccer_field", swarm_patience=0, heading_fit_points=800).matcher
+    assert m.optimiser.patience is None and m.heading.fit_points == 800
+    assert Locator("soccer_field", swarm_patience=9).matcher.optimiser.patience == 9
+
+
+@pytest.mark.parametrize("options, match", [({"swarm_patience": -1}, "swarm_patience"),
+                                            ({"swarm_patience": 1.5}, "swarm_patience"),
+                                            ({"swarm_patience": 3, "optimiser": "exhaustive"}, "pso"),
+                                            ({"heading_fit_points": 4}, "fit_points")])
+def test_bad_search_options_are_refused(options, match):
+    with pytest.raises(MapmatchError, match=match):
+        Locator("soccer_field", **options)
+
+
+def test_the_heading_fit_on_300_points_finds_the_lines_angle():
+    """A painted line 3 m long at 23.4° in the top view (20 000 points, 1.5 cm of noise
+    across it): the robust fit on 300 of them gives its angle as well as on 1500."""
+    rng = np.random.default_rng(5)
+    t = rng.uniform(0.5, 3.5, 20_000)
+    a = math.radians(23.4)
+    across = rng.normal(0.0, 0.015, len(t))
+    pts = np.column_stack([t * math.cos(a) - across * math.sin(a), -1.0 + t * math.sin(a) + across * math.cos(a)])
+    pts = pts[np.argsort(pts[:, 1], kind="stable")]  # an image's row order
+    angles = {}
+    for n in (300, 1500):
+        angle, _ = HoughHeading(symmetry_deg=90.0, fit=True, fit_points=n).longest_line(pts)
+        angles[n] = angle
+    assert abs(angles[300] - 23.4) < 0.1 and abs(angles[1500] - 23.4) < 0.1
+    # a prior near the line's heading picks −angle
+    est = HoughHeading(symmetry_deg=90.0, fit=True, fit_points=300).estimate(TopView(pts), -20.0)
+    assert est.source == "hough" and abs(est.heading_deg + 23.4) < 0.1
+
+
+def test_an_early_stopped_search_locates_the_frame(loc):
+    """The default preset's early stop: a frame is located to a few centimetres with fewer
+    evaluations than the swarm's full rounds, and the same seed gives the same answer."""
+    x, y, h = 1.2, -0.8, 140.0
+    img = render(loc.camera, x=x, y=y, heading_deg=h, rng=3)
+    r = loc.locate(img, heading_deg=h + 7.0, rng=11)
+    full = Locator("soccer_field", swarm_patience=0).locate(img, heading_deg=h + 7.0, rng=11)
+    assert math.hypot(r.x - x, r.y - y) < 0.05 and abs(r.heading_deg - h) < 1.0
+    assert math.hypot(full.x - r.x, full.y - r.y) < 0.02
+    assert r.evaluations < full.evaluations
+    again = loc.locate(img, heading_deg=h + 7.0, rng=11)
+    assert (again.x, again.y, again.heading_deg) == (r.x, r.y, r.heading_deg)

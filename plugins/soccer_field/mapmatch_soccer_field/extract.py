@@ -395,13 +395,13 @@ class LineExtractor:
         bright = None
         if brighter.any():  # a patch's rim blocks are half carpet: its neighbours count too
             near = cv2.dilate(brighter.astype(np.uint8) * 255, np.ones((3, 3), np.uint8))
-            bright = cv2.resize(near, (W, H), interpolation=cv2.INTER_NEAREST)
+            bright = _blocks_to_pixels(near, W, H)
         if not own.any():
             return None, bright
         level = self._paint_level(np.where(own, local, carpet_m)).astype(np.uint8)  # truncated, as int() does
         if self.carpet_fall is not None:  # a smooth level: a shadow's edge is no step of the threshold
             return cv2.resize(level, (W, H), interpolation=cv2.INTER_LINEAR), bright
-        return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST), bright
+        return _blocks_to_pixels(level, W, H), bright
 
     @staticmethod
     def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0,
@@ -611,6 +611,17 @@ def _median_u8(values: np.ndarray) -> float:
     cum = np.cumsum(np.bincount(values, minlength=256))
     lo, hi = np.searchsorted(cum, [(n - 1) // 2 + 1, n // 2 + 1])
     return 0.5 * (float(lo) + float(hi))
+
+
+def _blocks_to_pixels(blocks: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Each block's value over its pixels: ``cv2.resize`` with ``INTER_NEAREST`` to
+    ``(width, height)``, shape (height, width); for whole blocks by broadcasting (several
+    times cheaper than OpenCV's nearest-neighbour resize at a factor of tens, the same values)."""
+    bh, bw = blocks.shape
+    if width % bw or height % bh:
+        return cv2.resize(blocks, (width, height), interpolation=cv2.INTER_NEAREST)
+    fy, fx = height // bh, width // bw
+    return np.ascontiguousarray(np.broadcast_to(blocks[:, None, :, None], (bh, fy, bw, fx)).reshape(height, width))
 
 
 def _pool(mask: np.ndarray, k: int) -> np.ndarray:

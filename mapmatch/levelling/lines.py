@@ -26,6 +26,7 @@ import numpy as np
 from ..contracts import TopView
 from ..geometry import Camera
 from ..grid import point_raster
+from ..params import param, validate
 from ..polish.attitude import camera_rays
 from . import _kernels as kernels
 
@@ -78,6 +79,9 @@ class LineLevelling:
     same_line_px : float
         Refined segments parallel within 2° whose midpoints lie within this many pixels
         of each other's line are one painted line (its two edges), counted once.
+    hough_theta_deg : float
+        Angle step of the Hough transform that finds the segments, degrees (each segment
+        is then fitted to its pixels in the image; declared: :func:`mapmatch.params.describe`).
     """
 
     span_deg: float = 3.0
@@ -94,6 +98,12 @@ class LineLevelling:
     max_search_points: int = 2000
     min_correction_deg: float = 0.75
     same_line_px: float = 4.0
+    hough_theta_deg: float = param(0.5, float, "deg", low=0.05, high=10.0,
+                                   doc="angle step of the Hough transform that finds the segments (each is then "
+                                       "fitted to its pixels: a coarser step costs less, the fit stays)")
+
+    def __post_init__(self) -> None:
+        validate(self)
 
     def estimate(self, top: TopView, camera: Camera) -> tuple[float, float]:
         """``(Δtilt, Δroll)`` in degrees to add to ``camera``'s attitude; ``(0, 0)`` when
@@ -159,7 +169,7 @@ class LineLevelling:
         R = int(round(self.radius_m / self.cell_m))
         img, _ = point_raster(points, cell_m=self.cell_m, radius_cells=R)
         min_len = max(2, int(round(self.min_length_m / self.cell_m)))
-        segs = cv2.HoughLinesP(img, 1, math.pi / 360, 20, minLineLength=min_len, maxLineGap=4)
+        segs = cv2.HoughLinesP(img, 1, math.radians(self.hough_theta_deg), 20, minLineLength=min_len, maxLineGap=4)
         if segs is None:
             return np.zeros((0, 4))
         return (np.asarray(segs, float).reshape(-1, 4) - R) * self.cell_m

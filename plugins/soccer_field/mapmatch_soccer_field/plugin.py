@@ -51,7 +51,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
         # the line's angle fitted to 300 of its points: as good a seed for the search as 1500
         "heading": {"fit": True, "min_length_px": 20, "fit_points": 300},
-        "levelling": {},  # LineLevelling's defaults: the field's lines meet at right angles
+        # LineLevelling's defaults (the field's lines meet at right angles), its segments found by a
+        # Hough transform in 1° steps (each is fitted to its pixels after: as good as 0.5°, 0.3 ms less)
+        "levelling": {"hough_theta_deg": 1.0},
         "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image,
         # while that keeps 320 columns: a QVGA frame (a NAO V4's 320 × 240) halved leaves a far line a
         # pixel wide or less, and its tracked polishes slid 25-40 cm along the walk
@@ -124,6 +126,7 @@ def build_matcher(
     attitude_lattice_deg: float | None = None,
     swarm_patience: int | None = None,
     heading_fit_points: int | None = None,
+    levelling_theta_deg: float | None = None,
     **extractor_options: Any,
 ) -> Matcher:
     """A matcher for a soccer field.
@@ -163,6 +166,9 @@ def build_matcher(
     heading_fit_points : int or None, keyword-only
         The line heading's robust fit reads at most this many points (None: the preset's,
         300 for the default preset; :class:`~mapmatch.heading.HoughHeading`'s ``fit_points``).
+    levelling_theta_deg : float or None, keyword-only
+        Angle step of the levelling's Hough transform, degrees (None: the preset's, 1° for the
+        default preset; :class:`~mapmatch.levelling.LineLevelling`'s ``hough_theta_deg``).
     **extractor_options
         Line extractor options one by one, over ``extractor``'s (the paper preset takes
         them too: they then replace its colour test's thresholds).
@@ -183,7 +189,7 @@ def build_matcher(
     model = field_model(field)
     reach = _range(camera, range_m, p)
     p = _level_camera(camera, attitude_lattice_deg, p)
-    p = _search_options(p, optimiser, swarm_patience, heading_fit_points)
+    p = _search_options(p, optimiser, swarm_patience, heading_fit_points, levelling_theta_deg)
     if reach != _PAPER_RANGE_M:
         p = {**p, "settings": {**p["settings"], "radius_m": reach},
              "extractor": {**p["extractor"], "run_range_m": reach + 0.5} if p["extractor"].get("between_green")
@@ -207,14 +213,15 @@ _PAPER_RANGE_M = 4.5
 
 
 def _search_options(preset: dict[str, Any], optimiser: str, patience: int | None,
-                    fit_points: int | None) -> dict[str, Any]:
-    """The preset with the caller's ``swarm_patience`` and ``heading_fit_points`` (None: kept).
+                    fit_points: int | None, theta_deg: float | None) -> dict[str, Any]:
+    """The preset with the caller's ``swarm_patience``, ``heading_fit_points`` and
+    ``levelling_theta_deg`` (None: kept).
 
     Raises
     ------
     MapmatchError
         On a patience that is not a non-negative integer, or one given to another optimiser
-        than ``pso``.
+        than ``pso``; on a Hough step for a preset without levelling.
     """
     if patience is not None:
         check_value("soccer_field", "swarm_patience", patience,
@@ -226,6 +233,10 @@ def _search_options(preset: dict[str, Any], optimiser: str, patience: int | None
         preset = {**preset, "optimisers": {**preset["optimisers"], "pso": opts}}
     if fit_points is not None:
         preset = {**preset, "heading": {**preset["heading"], "fit_points": fit_points}}
+    if theta_deg is not None:
+        if preset["levelling"] is None:
+            raise MapmatchError("levelling_theta_deg: this preset does not level the camera")
+        preset = {**preset, "levelling": {**preset["levelling"], "hough_theta_deg": theta_deg}}
     return preset
 
 
@@ -390,6 +401,8 @@ OPTIONS: dict[str, str] = {
                       "best, an integer in [0, 10000] (0: never; default preset: 5, paper preset: never)",
     "heading_fit_points": "the line heading's robust fit reads at most this many points, an integer in "
                           "[5, 1000000] (default preset: 300, paper preset: 1500)",
+    "levelling_theta_deg": "angle step of the levelling's Hough transform, deg in [0.05, 10] (default preset: 1; "
+                           "the paper preset does not level)",
     "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "
                "that resolves far lines well: 4.5·√(height·fy / 192), at most 8)",
     **{d["name"]: f"line extractor: {d['doc']} ({d['valid']}; preset default {d['default']!r})"

@@ -42,11 +42,12 @@ def _top_view(actual, nominal):
     return TopView(ground[valid], uv=uv[valid])
 
 
+@pytest.mark.parametrize("theta", [0.5, 1.0])  # the Hough step: the default's, the default preset's
 @pytest.mark.parametrize("dtilt, droll", [(2.0, -1.5), (-1.5, 1.0), (0.0, 0.0), (2.5, 0.0)])
-def test_recovers_an_unannounced_tilt_and_roll(dtilt, droll):
+def test_recovers_an_unannounced_tilt_and_roll(dtilt, droll, theta):
     cam = default_camera()
     actual = cam.with_(tilt_deg=cam.tilt_deg + dtilt, roll_deg=cam.roll_deg + droll)
-    got = LineLevelling(prior_weight=0.0).estimate(_top_view(actual, cam), cam)  # the geometry alone
+    got = LineLevelling(prior_weight=0.0, hough_theta_deg=theta).estimate(_top_view(actual, cam), cam)
     assert got[0] == pytest.approx(dtilt, abs=0.3) and got[1] == pytest.approx(droll, abs=0.3), got
     # the prior only shrinks a correction towards the nominal attitude
     shrunk = LineLevelling().estimate(_top_view(actual, cam), cam)

@@ -302,16 +302,24 @@ class LineExtractor:
         if carpet_s != carpet_s:  # nan: no carpet sampled
             return white
         limit = self.core_sat_ratio * carpet_s  # type: ignore[operator]
-        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
-        core8 = cv2.erode(white, np.ones((5, 5), np.uint8))
-        # a refused piece has more tinted core pixels than half of core_min_px²: with fewer in the
-        # whole image none is refused, and the labelling (the costly part) is skipped
         if limit >= 255:
             return white
+        # the work is on the box around the line pixels, two pixels wider: the erosion of a
+        # pixel reads two around it, and the labels' order (raster order) is the whole image's
+        x, y, w, h = cv2.boundingRect(white)
+        if w == 0 or h == 0:
+            return white
+        H, W = white.shape
+        y0, y1, x0, x1 = max(y - 2, 0), min(y + h + 2, H), max(x - 2, 0), min(x + w + 2, W)
+        box, sat = white[y0:y1, x0:x1], sat[y0:y1, x0:x1]
+        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
+        core8 = cv2.erode(box, np.ones((5, 5), np.uint8))
+        # a refused piece has more tinted core pixels than half of core_min_px²: with fewer in the
+        # whole image none is refused, and the labelling (the costly part) is skipped
         hot = cv2.threshold(sat, math.floor(limit), 255, cv2.THRESH_BINARY)[1]  # sat > limit (integers)
         if cv2.countNonZero(cv2.bitwise_and(core8, hot)) <= self.core_min_px ** 2 // 2:
             return white
-        n, labels = cv2.connectedComponents(white, connectivity=8)
+        n, labels = cv2.connectedComponents(box, connectivity=8)
         if n <= 1:
             return white
         core = core8 > 0
@@ -323,7 +331,9 @@ class LineExtractor:
         bad[0] = False
         if not bad.any():
             return white
-        return np.where(bad[labels], 0, white).astype(np.uint8)
+        out = white.copy()
+        out[y0:y1, x0:x1] = np.where(bad[labels], 0, box).astype(np.uint8)
+        return out
 
     def _visible(self, green: np.ndarray, lines: np.ndarray) -> np.ndarray | None:
         """Pixels showing the field's ground: carpet or paint, grown by ``visible_grow_px``

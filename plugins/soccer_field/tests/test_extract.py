@@ -422,3 +422,40 @@ def test_a_robot_cut_by_the_image_edge_does_not_pass_for_paint():
     assert pixels(plain, line) > 5000 and pixels(cut, line) >= 0.95 * pixels(plain, line)
     with pytest.raises(MapmatchError, match="edge_cut_blocks"):
         LineExtractor.for_camera(cam, edge_cut_blocks=-1)
+
+
+def _tinted_reference(white, sat, carpet, ratio, least):
+    """The tinted-core test written out on the whole image: label every 8-connected piece,
+    refuse those whose core (the 5 × 5 erosion) holds ≥ least² pixels, most of them more
+    saturated than ratio × the carpet's median saturation (its 1/16 sample)."""
+    carpet_s = np.median(sat[::4, ::4][carpet])
+    n, labels = cv2.connectedComponents(white, connectivity=8)
+    core = cv2.erode(white, np.ones((5, 5), np.uint8)) > 0
+    out = white.copy()
+    for k in range(1, n):
+        c = core & (labels == k)
+        if c.sum() >= least**2 and 2 * (sat[c] > ratio * carpet_s).sum() > c.sum():
+            out[labels == k] = 0
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tinted_pieces_are_refused_as_on_the_whole_image(seed):
+    """Pieces of every size and tint, some cut by the image's edges: the test, which labels
+    only the box around the line pixels and skips the labelling when too few cores are
+    tinted, refuses exactly the pieces the whole-image reference refuses."""
+    rng = np.random.default_rng(seed)
+    H, W = 120, 160
+    sat = rng.integers(0, 40, (H, W)).astype(np.uint8)  # carpet's saturation about 20 below
+    white = np.zeros((H, W), np.uint8)
+    for _ in range(int(rng.integers(0, 9))):
+        x, y, r = int(rng.integers(-5, W + 5)), int(rng.integers(-5, H + 5)), int(rng.integers(1, 12))
+        cv2.circle(white, (x, y), r, 255, -1)
+        if rng.random() < 0.5:  # a tinted object: its own colour all over
+            disk = np.zeros_like(white)
+            cv2.circle(disk, (x, y), r, 255, -1)
+            sat[disk > 0] = rng.integers(30, 200)
+    carpet = np.ones((H // 4, W // 4), bool)
+    ext = LineExtractor(core_sat_ratio=0.5, core_min_px=3)
+    got = ext._without_tinted(white, sat, carpet)
+    np.testing.assert_array_equal(got, _tinted_reference(white, sat, carpet, 0.5, 3))

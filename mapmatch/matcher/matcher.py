@@ -220,21 +220,22 @@ class Matcher:
                     except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                         pass
         result, trace = self._finish(passes, obs)
-        result = self._camera_checked(result, obs, passes[0].coverage)
+        result = self._camera_checked(result, obs, passes[0].coverage, passes[0].polish)
         if heading_deg is None:
             result = with_twins(result, self.symmetries)
         return result, trace
 
-    def _camera_checked(self, result: LocateResult, obs: Observation, coverage: Coverage | None = None
-                        ) -> LocateResult:
+    def _camera_checked(self, result: LocateResult, obs: Observation, coverage: Coverage | None = None,
+                        polish: Polished | None = None) -> LocateResult:
         """A confident answer polished again with the loose camera priors of
         ``camera_check_sigma``: a camera that is not what camera.json says (tilted or
         mounted otherwise) fits the view clearly better with other angles or another
         height, and the told camera's answer then lies where that error put it. Such an
         answer keeps its pose and loses its confidence (``camera_check_cap``); what the
         check found is in ``extra["camera_check"]``. Frames with an attitude reading are
-        not checked (their priors are the reading's). ``coverage``: the negative evidence of
-        ``obs``'s top view and attitude when a look already built it (None: built here)."""
+        not checked (their priors are the reading's). ``coverage`` and ``polish``: the negative
+        evidence of ``obs``'s top view and attitude, and what a polish of that top view worked
+        on, when a look already built them (None: built here)."""
         s = self.settings
         if (s.camera_check_sigma is None or not result.confident or obs.reading is not None
                 or not s.refine or result.attitude is None):
@@ -248,8 +249,10 @@ class Matcher:
         start = Hypothesis(float(result.x), float(result.y), float(result.heading_deg), -np.inf, rank=-np.inf)
         if coverage is None:
             coverage = self._coverage(top, obs.features, obs.attitude)
-        hyps, _, _ = self._camera_check_view.refiner.refine_all(top, [start], coverage, None,
-                                                                (a.tilt_deg, a.roll_deg))
+        # the check's polish reads the same pixels as the look's (only its priors and ranges differ)
+        hyps, _, _ = self._camera_check_view.refiner.refine_all(
+            top, [start], coverage, None, (a.tilt_deg, a.roll_deg),
+            fitness=None if polish is None else polish.fitness)
         p = hyps[0]
         # the check is part of the polish stage's time
         ms = 1000.0 * (time.perf_counter() - t0)

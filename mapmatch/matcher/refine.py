@@ -84,7 +84,8 @@ class Refiner:
     def refine_all(self, top: TopView, hyps: list[Hypothesis], coverage: Coverage | None,
                    prior: tuple[float, ...] | None = None, attitude: tuple[float, float] = (0.0, 0.0), *,
                    refined: int | None = None, reading: tuple[float, float, float] | None = None,
-                   heading_prior: float | None = None) -> tuple[list[Hypothesis], int, Any]:
+                   heading_prior: float | None = None,
+                   fitness: AttitudeFitness | None = None) -> tuple[list[Hypothesis], int, Any]:
         """Polish the first hypotheses from the frame's levelled ``attitude``, best first.
 
         Parameters
@@ -108,6 +109,10 @@ class Refiner:
             The compass prior, degrees: with ``refine_prior_heading_deg``, a hypothesis whose
             heading lies farther than that from it is polished from both headings, and keeps
             the better polish.
+        fitness : AttitudeFitness or None, keyword-only
+            The re-projected pixels of an earlier polish of ``top`` with the same
+            ``refine_points``, ``refine_tolerance_m`` and ``radius_m`` (``Polished.fitness``):
+            used instead of building them again. None: built here.
 
         Returns
         -------
@@ -125,12 +130,14 @@ class Refiner:
         if uv is None:
             return hyps, 0, None
         keep = np.linspace(0, len(uv) - 1, min(len(uv), s.refine_points)).astype(np.int64)
-        weights = None
-        if s.refine_tolerance_m:
-            sens = tilt_sensitivity_m_per_deg(top.points[keep], self.camera.height_m)
-            weights = 1.0 / (1.0 + (sens / s.refine_tolerance_m) ** 2)
-        att = AttitudeFitness(self.fine_grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5,
-                              point_weights=weights)
+        att = fitness
+        if att is None:
+            weights = None
+            if s.refine_tolerance_m:
+                sens = tilt_sensitivity_m_per_deg(top.points[keep], self.camera.height_m)
+                weights = 1.0 / (1.0 + (sens / s.refine_tolerance_m) ** 2)
+            att = AttitudeFitness(self.fine_grid, self.camera, uv[keep], max_range_m=s.radius_m + 1.5,
+                                  point_weights=weights)
         fit: Any = att
         if coverage is not None:
             fit = Penalised(fit, coverage, s.coverage_weight, None)

@@ -108,6 +108,10 @@ class HoughHeading:
         d = np.array(seg[2:]) - a
         L = np.hypot(*d)
         d /= L
+        # a point within 1.5 cells across and 2 along of the segment lies in its box grown by
+        # √(1.5² + 2²) = 2.5 cells (2.6: rounding): the exact test below runs on those only
+        lo, hi = np.minimum(seg[:2], seg[2:]) - 2.6, np.maximum(seg[:2], seg[2:]) + 2.6
+        p = np.compress((p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1]), p, axis=0)
         rel = p - a
         along = rel @ d
         across = np.abs(rel @ np.array([-d[1], d[0]]))

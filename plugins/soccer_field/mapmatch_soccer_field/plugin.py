@@ -49,8 +49,10 @@ PRESETS: dict[str, dict[str, Any]] = {
                       "core_sat_ratio": 0.25},
         "rectifier": {"max_feature_width_m": 0.15},
         "camera_range": True,  # the range grows for a camera that sees far lines well (camera_range_m)
-        # the line's angle fitted to 300 of its points: as good a seed for the search as 1500
-        "heading": {"fit": True, "min_length_px": 20, "fit_points": 300},
+        # the line's angle fitted to 1500 of its points (-O heading_fit_points: fewer cost less, and
+        # move the search's start by a fraction of a degree: its rival peaks, which the confidence
+        # weighs, move with it)
+        "heading": {"fit": True, "min_length_px": 20},
         # LineLevelling's defaults (the field's lines meet at right angles), its segments found by a
         # Hough transform in 1° steps (each is fitted to its pixels after: as good as 0.5°, 0.3 ms less)
         "levelling": {"hough_theta_deg": 1.0},
@@ -72,10 +74,12 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "attitude_weight": 0.05, "camera_check_sigma": (6.0, 3.0, 0.3),
                      # a tracker's search: a line heading 3° off the compass is polished from both
                      "refine_prior_heading_deg": 3.0},
-        # the swarm stops after 5 rounds on the real objective without a better best (the
-        # smooth rounds have usually pinned the peak: a third of the evaluations, the same answers)
+        # no early stop (-O swarm_patience): the swarm's best is pinned after a few rounds, but its
+        # other groups are still finding the rival peaks whose margin the confidence reads (a camera
+        # mounted 15 cm lower than told went confident when the swarm stopped 5 rounds after its
+        # best last improved)
         "optimisers": {"pso": {"boundary": "reflect", "coarse_iterations": 11, "iterations": 29, "neighbours": 5,
-                                "init": "latin", "patience": 5}},
+                                "init": "latin"}},
         # a camera that looks nearly level (a NAO's top camera, 5° down: 1° of tilt moves the ground
         # point of its optical axis 1.0 m; the default camera's 0.04 m, a KidSize lens's 0.06 m) sees
         # far lines that its unannounced tilt and roll move by tens of centimetres, and it sees too few
@@ -161,11 +165,11 @@ def build_matcher(
         least ``level_camera_m_per_deg``, 0.25 m), else 0.
     swarm_patience : int or None, keyword-only
         The ``pso`` optimiser stops after this many rounds on the real objective without a
-        better best (0: never; None: the preset's, 5 for the default preset, never for the
-        paper's).
+        better best (0: never; None: the preset's, never). Fewer evaluations, but fewer of the
+        rival peaks the confidence weighs are found.
     heading_fit_points : int or None, keyword-only
         The line heading's robust fit reads at most this many points (None: the preset's,
-        300 for the default preset; :class:`~mapmatch.heading.HoughHeading`'s ``fit_points``).
+        1500; :class:`~mapmatch.heading.HoughHeading`'s ``fit_points``).
     levelling_theta_deg : float or None, keyword-only
         Angle step of the levelling's Hough transform, degrees (None: the preset's, 1° for the
         default preset; :class:`~mapmatch.levelling.LineLevelling`'s ``hough_theta_deg``).
@@ -398,9 +402,10 @@ OPTIONS: dict[str, str] = {
                             "looking nearly level, whose optical axis meets the ground where 1° of tilt moves it "
                             "0.25 m or more, else 0)",
     "swarm_patience": "the pso optimiser stops after this many rounds on the real objective without a better "
-                      "best, an integer in [0, 10000] (0: never; default preset: 5, paper preset: never)",
+                      "best, an integer in [0, 10000] (0 and the presets: never; fewer evaluations, fewer rival "
+                      "peaks found for the confidence)",
     "heading_fit_points": "the line heading's robust fit reads at most this many points, an integer in "
-                          "[5, 1000000] (default preset: 300, paper preset: 1500)",
+                          "[5, 1000000] (presets: 1500)",
     "levelling_theta_deg": "angle step of the levelling's Hough transform, deg in [0.05, 10] (default preset: 1; "
                            "the paper preset does not level)",
     "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "

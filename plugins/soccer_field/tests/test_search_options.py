@@ -14,8 +14,8 @@ from mapmatch_soccer_field.plugin import render
 
 
 def test_presets_and_options_set_the_swarms_patience_and_the_fits_points():
-    assert Locator("soccer_field").matcher.optimiser.patience == 5
-    assert Locator("soccer_field").matcher.heading.fit_points == 300
+    assert Locator("soccer_field").matcher.optimiser.patience is None
+    assert Locator("soccer_field").matcher.heading.fit_points == 1500
     paper = Locator("soccer_field", preset="paper").matcher
     assert paper.optimiser.patience is None and paper.heading.fit_points == 1500
     m = Locator("soccer_field", swarm_patience=0, heading_fit_points=800).matcher
@@ -56,14 +56,43 @@ def test_the_heading_fit_on_300_points_finds_the_lines_angle():
 
 
 def test_an_early_stopped_search_locates_the_frame(loc):
-    """The default preset's early stop: a frame is located to a few centimetres with fewer
-    evaluations than the swarm's full rounds, and the same seed gives the same answer."""
+    """-O swarm_patience=5: a frame is located to a few centimetres with fewer evaluations
+    than the swarm's full rounds, and the same seed gives the same answer."""
     x, y, h = 1.2, -0.8, 140.0
     img = render(loc.camera, x=x, y=y, heading_deg=h, rng=3)
-    r = loc.locate(img, heading_deg=h + 7.0, rng=11)
-    full = Locator("soccer_field", swarm_patience=0).locate(img, heading_deg=h + 7.0, rng=11)
+    early = Locator("soccer_field", swarm_patience=5)
+    r = early.locate(img, heading_deg=h + 7.0, rng=11)
+    full = loc.locate(img, heading_deg=h + 7.0, rng=11)
     assert math.hypot(r.x - x, r.y - y) < 0.05 and abs(r.heading_deg - h) < 1.0
     assert math.hypot(full.x - r.x, full.y - r.y) < 0.02
     assert r.evaluations < full.evaluations
-    again = loc.locate(img, heading_deg=h + 7.0, rng=11)
+    again = early.locate(img, heading_deg=h + 7.0, rng=11)
     assert (again.x, again.y, again.heading_deg) == (r.x, r.y, r.heading_deg)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_heading_fit_selects_the_points_near_the_segment_as_over_the_whole_view(seed):
+    """The fit's points: those within 1.5 cells across and 2 along of the Hough segment,
+    found here over the whole view, give the angle the fit finds (it tests only the
+    segment's box)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    est = HoughHeading(symmetry_deg=90.0, fit=True)
+    pts = rng.uniform(-4.5, 4.5, (6000, 2))
+    a, b = rng.uniform(-80, 80, 2) + 90.0, rng.uniform(-80, 80, 2) + 90.0  # raster cells
+    t = rng.uniform(-0.1, 1.1, 3000)
+    on = a + t[:, None] * (b - a) + rng.normal(0.0, 0.8, (3000, 2))
+    pts = np.vstack([pts, (on - 90.0) * 0.05])
+    seg = np.array([*a, *b], float)
+    angle = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0])) % 180.0
+    p = pts / 0.05 + 90.0
+    d = (b - a) / np.hypot(*(b - a))
+    rel = p - a
+    along, across = rel @ d, np.abs(rel @ np.array([-d[1], d[0]]))
+    q = p[(across <= 1.5) & (along >= -2) & (along <= np.hypot(*(b - a)) + 2)]
+    q = q[np.linspace(0, len(q) - 1, min(len(q), 1500)).astype(np.int64)]
+    vx, vy, _, _ = cv2.fitLine(q.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+    want = math.degrees(math.atan2(vy, vx)) % 180.0
+    assert abs(((want - angle) + 90.0) % 180.0 - 90.0) < 3.0  # the reference keeps its fit
+    assert est._fit(pts, seg, angle) == want

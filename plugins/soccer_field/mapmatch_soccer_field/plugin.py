@@ -53,9 +53,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         # move the search's start by a fraction of a degree: its rival peaks, which the confidence
         # weighs, move with it)
         "heading": {"fit": True, "min_length_px": 20},
-        # LineLevelling's defaults (the field's lines meet at right angles), its segments found by a
-        # Hough transform in 1° steps (each is fitted to its pixels after: as good as 0.5°, 0.3 ms less)
-        "levelling": {"hough_theta_deg": 1.0},
+        # LineLevelling's defaults: the field's lines meet at right angles (-O levelling_theta_deg=1
+        # finds the segments in 1° Hough steps, 0.15-0.3 ms less: on the benches as good, but the
+        # second look of test_locate's tilted camera then ends 23 cm off instead of under 10)
+        "levelling": {},
         "tracking_downsample": 2,  # tracked frames: the extractor on the half-size image,
         # while that keeps 320 columns: a QVGA frame (a NAO V4's 320 × 240) halved leaves a far line a
         # pixel wide or less, and its tracked polishes slid 25-40 cm along the walk
@@ -171,8 +172,8 @@ def build_matcher(
         The line heading's robust fit reads at most this many points (None: the preset's,
         1500; :class:`~mapmatch.heading.HoughHeading`'s ``fit_points``).
     levelling_theta_deg : float or None, keyword-only
-        Angle step of the levelling's Hough transform, degrees (None: the preset's, 1° for the
-        default preset; :class:`~mapmatch.levelling.LineLevelling`'s ``hough_theta_deg``).
+        Angle step of the levelling's Hough transform, degrees (None: the preset's, 0.5°;
+        :class:`~mapmatch.levelling.LineLevelling`'s ``hough_theta_deg``).
     **extractor_options
         Line extractor options one by one, over ``extractor``'s (the paper preset takes
         them too: they then replace its colour test's thresholds).
@@ -406,8 +407,8 @@ OPTIONS: dict[str, str] = {
                       "peaks found for the confidence)",
     "heading_fit_points": "the line heading's robust fit reads at most this many points, an integer in "
                           "[5, 1000000] (presets: 1500)",
-    "levelling_theta_deg": "angle step of the levelling's Hough transform, deg in [0.05, 10] (default preset: 1; "
-                           "the paper preset does not level)",
+    "levelling_theta_deg": "angle step of the levelling's Hough transform, deg in [0.05, 10] (default preset: "
+                           "0.5; the paper preset does not level)",
     "range_m": "how far from the camera line pixels are used, m in [1, 20] (default: 4.5, farther for a camera "
                "that resolves far lines well: 4.5·√(height·fy / 192), at most 8)",
     **{d["name"]: f"line extractor: {d['doc']} ({d['valid']}; preset default {d['default']!r})"

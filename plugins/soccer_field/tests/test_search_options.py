@@ -21,8 +21,8 @@ def test_presets_and_options_set_the_swarms_patience_and_the_fits_points():
     m = Locator("soccer_field", swarm_patience=0, heading_fit_points=800).matcher
     assert m.optimiser.patience is None and m.heading.fit_points == 800
     assert Locator("soccer_field", swarm_patience=9).matcher.optimiser.patience == 9
-    assert Locator("soccer_field").matcher.levelling.hough_theta_deg == 1.0
-    assert Locator("soccer_field", levelling_theta_deg=0.5).matcher.levelling.hough_theta_deg == 0.5
+    assert Locator("soccer_field").matcher.levelling.hough_theta_deg == 0.5
+    assert Locator("soccer_field", levelling_theta_deg=1.0).matcher.levelling.hough_theta_deg == 1.0
 
 
 @pytest.mark.parametrize("options, match", [({"swarm_patience": -1}, "swarm_patience"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -300,20 +301,39 @@ class LineExtractor:
         carpet_s = _median_u8(sat[::4, ::4][carpet])
         if carpet_s != carpet_s:  # nan: no carpet sampled
             return white
-        n, labels = cv2.connectedComponents(white, connectivity=8)
+        limit = self.core_sat_ratio * carpet_s  # type: ignore[operator]
+        if limit >= 255:
+            return white
+        # the work is on the box around the line pixels, two pixels wider: the erosion of a
+        # pixel reads two around it, and the labels' order (raster order) is the whole image's
+        x, y, w, h = cv2.boundingRect(white)
+        if w == 0 or h == 0:
+            return white
+        H, W = white.shape
+        y0, y1, x0, x1 = max(y - 2, 0), min(y + h + 2, H), max(x - 2, 0), min(x + w + 2, W)
+        box, sat = white[y0:y1, x0:x1], sat[y0:y1, x0:x1]
+        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
+        core8 = cv2.erode(box, np.ones((5, 5), np.uint8))
+        # a refused piece has more tinted core pixels than half of core_min_px²: with fewer in the
+        # whole image none is refused, and the labelling (the costly part) is skipped
+        hot = cv2.threshold(sat, math.floor(limit), 255, cv2.THRESH_BINARY)[1]  # sat > limit (integers)
+        if cv2.countNonZero(cv2.bitwise_and(core8, hot)) <= self.core_min_px ** 2 // 2:
+            return white
+        n, labels = cv2.connectedComponents(box, connectivity=8)
         if n <= 1:
             return white
-        # two pixels in: the blurred rims, and lines a few pixels across, mix paint with carpet
-        core = cv2.erode(white, np.ones((5, 5), np.uint8)) > 0
+        core = core8 > 0
         inner = labels[core]
-        tinted = sat[core] > self.core_sat_ratio * carpet_s  # type: ignore[operator]
+        tinted = sat[core] > limit
         size = np.bincount(inner, minlength=n)
         high = np.bincount(inner[tinted], minlength=n)
         bad = (size >= self.core_min_px ** 2) & (2 * high > size)
         bad[0] = False
         if not bad.any():
             return white
-        return np.where(bad[labels], 0, white).astype(np.uint8)
+        out = white.copy()
+        out[y0:y1, x0:x1] = np.where(bad[labels], 0, box).astype(np.uint8)
+        return out
 
     def _visible(self, green: np.ndarray, lines: np.ndarray) -> np.ndarray | None:
         """Pixels showing the field's ground: carpet or paint, grown by ``visible_grow_px``
@@ -385,13 +405,13 @@ class LineExtractor:
         bright = None
         if brighter.any():  # a patch's rim blocks are half carpet: its neighbours count too
             near = cv2.dilate(brighter.astype(np.uint8) * 255, np.ones((3, 3), np.uint8))
-            bright = cv2.resize(near, (W, H), interpolation=cv2.INTER_NEAREST)
+            bright = _blocks_to_pixels(near, W, H)
         if not own.any():
             return None, bright
         level = self._paint_level(np.where(own, local, carpet_m)).astype(np.uint8)  # truncated, as int() does
         if self.carpet_fall is not None:  # a smooth level: a shadow's edge is no step of the threshold
             return cv2.resize(level, (W, H), interpolation=cv2.INTER_LINEAR), bright
-        return cv2.resize(level, (W, H), interpolation=cv2.INTER_NEAREST), bright
+        return _blocks_to_pixels(level, W, H), bright
 
     @staticmethod
     def _between_green(green: np.ndarray, white: np.ndarray, runs: RunLimits, halo: int = 0,
@@ -601,6 +621,17 @@ def _median_u8(values: np.ndarray) -> float:
     cum = np.cumsum(np.bincount(values, minlength=256))
     lo, hi = np.searchsorted(cum, [(n - 1) // 2 + 1, n // 2 + 1])
     return 0.5 * (float(lo) + float(hi))
+
+
+def _blocks_to_pixels(blocks: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Each block's value over its pixels: ``cv2.resize`` with ``INTER_NEAREST`` to
+    ``(width, height)``, shape (height, width); for whole blocks by broadcasting (several
+    times cheaper than OpenCV's nearest-neighbour resize at a factor of tens, the same values)."""
+    bh, bw = blocks.shape
+    if width % bw or height % bh:
+        return cv2.resize(blocks, (width, height), interpolation=cv2.INTER_NEAREST)
+    fy, fx = height // bh, width // bw
+    return np.ascontiguousarray(np.broadcast_to(blocks[:, None, :, None], (bh, fy, bw, fx)).reshape(height, width))
 
 
 def _pool(mask: np.ndarray, k: int) -> np.ndarray:

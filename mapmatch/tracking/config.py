@@ -164,6 +164,21 @@ class Recovery:
                                  "from its prediction) and that the global search does not beat is fused with the "
                                  "prediction as a tracked fix is (its noise fix_noise_scale) instead of restarting "
                                  "the track where it landed")
+    global_anchors: bool = param(False, bool,
+                                 doc="a blind start's global answer that is sure (confident, and not too small a "
+                                     "view: sure_extent_m) anchors the track as a confident tracked frame does "
+                                     "(reacquire_m, unsure_predicts): an unsure answer elsewhere later does not "
+                                     "replace what the odometry carried from it (False: only a confident tracked "
+                                     "frame anchors)")
+    fuse_within_sigmas: float | None = param(None, float, "σ", low=0, low_open=True, nullable=True,
+                                             doc="with fuse, a lost anchored track's answer (the global search's, or "
+                                                 "its own fix that the search did not beat) whose position lies "
+                                                 "within this many σ of the prediction (Mahalanobis under the "
+                                                 "prediction's covariance plus the answer's noise, as a tracked fix's) "
+                                                 "is fused with the prediction as a tracked fix is, instead of "
+                                                 "restarting the track there: it agrees with the odometry, and a "
+                                                 "restart would forget what the track knew (None: answers restart "
+                                                 "the track)")
     start_sigma_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                         doc="with a start pose (Tracker(start=(x, y, heading))), the track starts "
                                             "there with this 1-σ (the heading's: compass_sigma_deg, or 30° "
@@ -260,6 +275,12 @@ class MotionModel:
                                               "times (this / score)², at most 100 times (a score ≤ 0: 100 times): "
                                               "a poor fit's curvature says how sharp its peak is, not whether it is "
                                               "the right peak (None: every fix its fix_noise_scale)")
+    heading_jacobian: bool = param(False, bool,
+                                   doc="with fuse, the prediction's covariance is the extended Kalman filter's "
+                                       "F P Fᵀ + Q: the heading's uncertainty spreads the position across the "
+                                       "odometry's translation (1° over a 90 m step is 1.6 m), and a fix that moves "
+                                       "the position across the motion corrects the heading with it (False: P + Q, "
+                                       "the heading's uncertainty stays out of the position's)")
     start_noise_scaled: bool = param(False, bool,
                                      doc="a global search's answer starts the hypotheses with its covariance times "
                                          "fix_noise_scale, the noise a tracked fix is fused with (False: its own "

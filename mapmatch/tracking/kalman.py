@@ -17,8 +17,8 @@ import numpy as np
 from ..geometry import angle_diff_deg, wrap_deg
 from ..sensors import odometry_reading
 
-__all__ = ["predict_pose", "relative_motion", "motion_noise", "predict", "update", "predict_scaled",
-           "update_scaled", "update_heading", "OVERSHOOT_M"]
+__all__ = ["predict_pose", "relative_motion", "motion_noise", "predict", "heading_jacobian_of", "update",
+           "predict_scaled", "update_scaled", "update_heading", "OVERSHOOT_M"]
 
 # below this the update's step is noise, whatever its direction
 OVERSHOOT_M = 0.05
@@ -80,11 +80,41 @@ def motion_noise(odometry: Sequence[float] | None, sigma: Sequence[float]) -> np
 
 
 def predict(x: np.ndarray, P: np.ndarray | None, odometry: Sequence[float] | None,
-            Q: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+            Q: np.ndarray | None, *, heading_jacobian: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
     """The prior: ``x`` moved by ``odometry`` and ``P + Q`` (``P`` None stays None: no
-    estimate yet; ``Q`` None adds nothing)."""
+    estimate yet; ``Q`` None adds nothing).
+
+    ``heading_jacobian``: the extended Kalman filter's ``F P Fᵀ + Q`` instead, with
+    ``F = ∂ predict_pose / ∂ x`` (:func:`heading_jacobian`): the odometry's translation is
+    turned by the estimated heading, so the heading's uncertainty spreads the position across
+    the motion (a 1° error over a 90 m step is 1.6 m) and a fix that corrects the position
+    across the motion corrects the heading too.
+    """
     xp = predict_pose(x, odometry)
-    return xp, (P if P is None or Q is None else P + Q)
+    if P is None or Q is None:
+        return xp, P
+    if not heading_jacobian or odometry is None:
+        return xp, P + Q
+    F = np.eye(len(P))
+    F[:2, 2] = heading_jacobian_of(x, odometry)
+    Pn = F @ np.asarray(P, float) @ F.T
+    Pn[:3, :3] += Q
+    return xp, 0.5 * (Pn + Pn.T)
+
+
+def heading_jacobian_of(x: np.ndarray, odometry: Sequence[float]) -> np.ndarray:
+    """``∂(x, y)/∂heading`` of :func:`predict_pose` at pose ``x`` with ``odometry``: the
+    translation turned a quarter turn, metres per degree, shape (2,).
+
+    Examples
+    --------
+    >>> [round(float(v), 6) + 0.0 for v in heading_jacobian_of(np.zeros(3), (180.0 / math.pi, 0.0, 0.0))]
+    [0.0, 1.0]
+    """
+    dx, dy, _ = odometry_reading(odometry)
+    h = math.radians(float(np.asarray(x, float)[2]))
+    k = math.pi / 180.0
+    return np.array([k * (-dx * math.sin(h) - dy * math.cos(h)), k * (dx * math.cos(h) - dy * math.sin(h))])
 
 
 def update(x: np.ndarray, P: np.ndarray | None, z: np.ndarray, R: np.ndarray | None, *,
@@ -137,11 +167,12 @@ def _pose_update(s: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
 
 
 def predict_scaled(x: np.ndarray, b: float, P: np.ndarray | None, odometry: Sequence[float] | None,
-                   Q: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+                   Q: np.ndarray | None, *, heading_jacobian: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
     """:func:`predict` with the odometry's distance scale error ``b`` (a fraction) as a fourth
     state: the pose moves by ``(1 + b)·(dx, dy)`` and the covariance ``P`` (4, 4; the last
     row and column are ``b``'s) grows by ``Q`` (3, 3) and by ``b``'s share,
-    ``F P Fᵀ`` with ``∂(x, y)/∂b = R(heading)·(dx, dy)``. ``b`` itself stays (a bias).
+    ``F P Fᵀ`` with ``∂(x, y)/∂b = R(heading)·(dx, dy)`` (and with ``heading_jacobian``
+    ``∂(x, y)/∂heading`` too, as :func:`predict`'s). ``b`` itself stays (a bias).
 
     Returns
     -------
@@ -164,6 +195,8 @@ def predict_scaled(x: np.ndarray, b: float, P: np.ndarray | None, odometry: Sequ
     F = np.eye(4)
     F[0, 3] = dx * math.cos(h) - dy * math.sin(h)
     F[1, 3] = dx * math.sin(h) + dy * math.cos(h)
+    if heading_jacobian:  # as predict's, of the corrected translation
+        F[:2, 2] = heading_jacobian_of(x, ((1.0 + b) * dx, (1.0 + b) * dy, dth))
     Pn = F @ np.asarray(P, float) @ F.T
     if Q is not None:
         Pn[:3, :3] += Q

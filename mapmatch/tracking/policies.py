@@ -105,16 +105,17 @@ class InnovationGate:
             return "heading"
         return ""
 
-    def outlier(self, r: LocateResult, h: TrackHypothesis, noise_scale: float) -> bool:
+    def outlier(self, r: LocateResult, h: TrackHypothesis, noise: np.ndarray | None) -> bool:
         """Whether the fix ``r`` of the prediction ``h`` is set aside (``innovation_sigmas``):
-        its position innovation's Mahalanobis distance under ``h.cov + noise_scale · r.covariance``
-        (position blocks) is beyond the gate, and fewer than ``innovation_frames`` fixes in a
-        row were set aside before it. Counts the fixes set aside in a row."""
+        its position innovation's Mahalanobis distance under ``h.cov + noise`` (position blocks;
+        ``noise`` (3, 3) the fix's as the Kalman update takes it) is beyond the gate, and fewer
+        than ``innovation_frames`` fixes in a row were set aside before it. Counts the fixes
+        set aside in a row."""
         k = self.config.innovation_sigmas
-        if k is None or r.covariance is None or h.cov is None:
+        if k is None or noise is None or h.cov is None:
             self.set_aside = 0
             return False
-        S = np.asarray(h.cov, float)[:2, :2] + noise_scale * np.asarray(r.covariance, float)[:2, :2]
+        S = np.asarray(h.cov, float)[:2, :2] + np.asarray(noise, float)[:2, :2]
         nu = np.array([r.x - h.pose[0], r.y - h.pose[1]])
         try:
             d2 = float(nu @ np.linalg.solve(S, nu))

@@ -352,6 +352,9 @@ class Tracker:
         self._moved(mode, best.pose, dt, gap=gap, confident=bool(confident))
         if mode == "track" and confident:
             self._anchored = True
+        elif (mode == "global" and c.recovery.global_anchors and reason == "start"
+              and global_sure(res, c.recheck)):
+            self._anchored = True  # a sure first answer: what the odometry carries from it is a place
         self._was_confident = bool(confident)
         self._streak = self._streak + 1 if mode == "track" else 0
         confident = reported
@@ -389,7 +392,7 @@ class Tracker:
             if scaled:
                 self._predict_scaled(h, odometry, Q)
             else:
-                h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q)
+                h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q, heading_jacobian=m.heading_jacobian)
             if h.flag_cov is not None and Q is not None:
                 h.flag_cov = h.flag_cov + Q
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
@@ -406,7 +409,8 @@ class Tracker:
         its covariance grown by the estimate's uncertainty (:func:`~.kalman.predict_scaled`)."""
         if h.scale_cov is None:  # a new hypothesis: the tracker's estimate, not yet correlated with it
             h.scale, h.scale_cov = self._odo_scale[0], np.array([0.0, 0.0, 0.0, self._odo_scale[1]])
-        h.pose, P4 = kalman.predict_scaled(h.pose, h.scale, h.joint_cov(), odometry, Q)
+        h.pose, P4 = kalman.predict_scaled(h.pose, h.scale, h.joint_cov(), odometry, Q,
+                                           heading_jacobian=self.config.motion.heading_jacobian)
         if P4 is not None:
             h.set_joint_cov(P4)
 
@@ -569,7 +573,12 @@ class Tracker:
         doubt = self._doubt
         if (c.recheck.doubt_yields and doubt.doubtful and bool(g.confident)
                 and g.score > tracked.score + c.recheck.switch_margin and to_reported > 0.15):
-            # the track is an unsure relocalisation's guess: a confident, better answer replaces it
+            # the track is an unsure relocalisation's guess: a confident, better answer replaces it,
+            # or is fused with it where the prediction's covariance holds it (fuse_within_sigmas)
+            if self._agrees(g):
+                self._take_fix(self._hyps[0], g)
+                doubt.doubtful = False
+                return g, "global", "recheck", evals + g.evaluations
             res, _ = self._global(view, compass, gen, None, found=g)
             return res, "global", "recheck", evals + g.evaluations
         if doubt.doubtful and bool(g.confident) and near_reported:
@@ -609,7 +618,7 @@ class Tracker:
         best_r, best_h = order[0]
         reason = self._gate.reason(best_r, best_h, half, self._doubt.doubtful)
         if not reason and c.motion.fuse and c.recovery.dead_reckon and \
-                self._gate.outlier(best_r, best_h, self._noise_scale(best_r)):
+                self._gate.outlier(best_r, best_h, self._fix_noise(best_r, self._noise_scale(best_r))):
             return best_r, "innovation", evals
         if not reason:
             for r, h in out:
@@ -628,13 +637,19 @@ class Tracker:
         if self.config.motion.fuse:
             z = np.array([r.x, r.y, r.heading_deg], float)
             scale = self._noise_scale(r)
-            R = None if r.covariance is None else scale * np.asarray(r.covariance, float)
+            R = self._fix_noise(r, scale)
             h.flag_cov = _flag_update(h, z, R, r, scale)
             self._fuse(h, z, R)
         else:
             h.pose = np.array([r.x, r.y, r.heading_deg])
         h.update(r.score, self.config.hypotheses.alpha)
         h.attitude = fix_attitude(r)
+
+    @staticmethod
+    def _fix_noise(r: LocateResult, scale: float) -> np.ndarray | None:
+        """The noise ``R`` (3, 3) a fix ``r`` is fused with (and gated by): its covariance times
+        ``scale`` (:meth:`_noise_scale`); None without a covariance."""
+        return None if r.covariance is None else scale * np.asarray(r.covariance, float)
 
     def _noise_scale(self, r: LocateResult) -> float:
         """The factor on a tracked fix's covariance that the Kalman update takes as its noise:
@@ -731,6 +746,11 @@ class Tracker:
             self._take_fix(self._hyps[0], res)
             self._schedule.since_global = 0
             return res, evals
+        if tracked is not None and self._agrees(res):
+            # an answer the prediction's covariance holds: a fix like the others, not a restart
+            self._take_fix(self._hyps[0], res)
+            self._schedule.since_global = 0
+            return res, evals
         # a far answer the previous frame's agrees with is where the robot went (a kidnap): taken
         confirmed = tracked is not None and found is None and self._confirmed(located) and res is located
         cap = c.refuse_frames
@@ -779,6 +799,24 @@ class Tracker:
         self._schedule.since_global = 0
         return res, evals
 
+    def _agrees(self, res: LocateResult) -> bool:
+        """Whether a lost track's answer ``res`` lies within ``fuse_within_sigmas`` of the
+        anchored track's prediction: the Mahalanobis distance of its position under the
+        prediction's covariance plus the noise it would be fused with (:meth:`_fix_noise`)."""
+        k = self.config.recovery.fuse_within_sigmas
+        h = self._hyps[0] if self._hyps else None
+        if k is None or not (self._anchored and self.config.motion.fuse) or h is None or h.cov is None:
+            return False
+        R = self._fix_noise(res, self._noise_scale(res))
+        if R is None:
+            return False
+        S = np.asarray(h.cov, float)[:2, :2] + R[:2, :2]
+        nu = np.array([res.x - h.pose[0], res.y - h.pose[1]])
+        try:
+            d2 = float(nu @ np.linalg.solve(S, nu))
+        except np.linalg.LinAlgError:
+            return False
+        return math.isfinite(d2) and d2 <= k * k
 
     def _refused(self, res: LocateResult, *, unsure: bool = False) -> bool:
         """Whether a lost track's global answer ``res`` may not replace its prediction: while the

@@ -118,3 +118,51 @@ def test_a_compass_reading_updates_the_heading_and_what_is_correlated_with_it():
     assert x[2] == pytest.approx(-180.0 + 0.0, abs=1e-9) or x[2] == pytest.approx(180.0, abs=1e-9)
     assert x[0] == pytest.approx(1.0) and x[1] == 0.0  # K_x = 2/8, ν = 4°
     assert Pn[2, 2] == pytest.approx(2.0) and Pn[0, 0] == pytest.approx(4.0 - 2.0 * 2.0 / 8.0)
+
+
+def test_the_extended_prediction_spreads_the_heading_across_the_motion_as_sampled_poses_do():
+    """``heading_jacobian``: F P Fᵀ + Q against the covariance of poses drawn from N(x, P) and
+    moved by predict_pose (the nonlinear truth; a 90 m step, heading σ 2°)."""
+    x = np.array([100.0, -50.0, 30.0])
+    P = np.array([[4.0, 1.0, 0.5], [1.0, 9.0, -0.3], [0.5, -0.3, 4.0]])
+    Q = np.diag([1.0, 1.0, 0.25])
+    odo = (90.0, 5.0, 3.0)
+    _, Pj = kalman.predict(x, P, odo, Q, heading_jacobian=True)
+    gen = np.random.default_rng(0)
+    draws = gen.multivariate_normal(x, P, 20_000)
+    moved = np.array([kalman.predict_pose(d, odo) for d in draws])
+    sample = np.cov(moved.T) + Q
+    np.testing.assert_allclose(Pj, sample, rtol=0.05, atol=0.3)
+    # 2° of heading over 90 m: ~3.1 m across the motion (~10 m² less its correlations), which P + Q leaves out
+    assert np.trace(Pj[:2, :2]) - np.trace((P + Q)[:2, :2]) > 5.0
+    assert np.array_equal(kalman.predict(x, P, odo, Q)[1], P + Q)
+    np.testing.assert_allclose(kalman.heading_jacobian_of(x, odo),
+                               (kalman.predict_pose(x + [0, 0, 1e-4], odo)[:2]
+                                - kalman.predict_pose(x - [0, 0, 1e-4], odo)[:2]) / 2e-4, rtol=1e-6)
+    # with the scale state: the same heading column, of the corrected translation
+    P4 = np.zeros((4, 4))
+    P4[:3, :3], P4[3, 3] = P, 0.02 ** 2
+    _, P4j = kalman.predict_scaled(x, 0.01, P4, odo, Q, heading_jacobian=True)
+    draws4 = np.column_stack([draws, gen.normal(0.01, 0.02, 20_000)])
+    moved4 = np.array([kalman.predict_pose(d[:3], ((1 + d[3]) * odo[0], (1 + d[3]) * odo[1], odo[2]))
+                       for d in draws4])
+    np.testing.assert_allclose(P4j[:3, :3], np.cov(moved4.T) + Q, rtol=0.05, atol=0.3)
+
+
+def test_position_fixes_correct_a_heading_the_extended_prediction_couples_to_them():
+    """A vehicle flies 90 m a frame along +x; the filter starts believing 2° to the left (σ 2°)
+    and gets fixes of its position only (σ 3 m, the heading unobserved): through F the fixes'
+    drift across the motion says the heading is off. Without it the heading never learns."""
+    Q = np.diag([1.0, 1.0, 0.01])
+    R = np.diag([9.0, 9.0, 1e8])
+    out = {}
+    for jac in (True, False):
+        x, P = np.array([0.0, 0.0, 2.0]), np.diag([1.0, 1.0, 4.0])
+        worst = 0.0
+        for k in range(1, 16):
+            x, P = kalman.predict(x, P, (90.0, 0.0, 0.0), Q, heading_jacobian=jac)
+            x, P = kalman.update(x, P, np.array([90.0 * k, 0.0, 0.0]), R)
+            worst = max(worst, abs(x[1]))
+        out[jac] = (abs(x[2]), worst)
+    assert out[True][0] < 0.5 and out[False][0] > 1.9  # the heading learnt from the positions
+    assert out[True][1] < out[False][1]  # and the track stays nearer its line

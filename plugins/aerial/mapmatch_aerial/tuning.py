@@ -88,10 +88,24 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 # 70.3 / 39.1 %). Tried and left: fix_noise_scale 6 with these (seeds 1-2 no better), the
 # odometry's random part at 2 % (mixed), a re-acquisition gated at 3 σ of the prediction's
 # covariance (blind: no change; told: +4.5 points on one flight, −1 on another).
+# Three more (issue 26), on the 24 flights of seeds 0-2 (both epochs, both flights, blind and
+# told; frames within 25 m, of 888 each way): the prediction's covariance is the extended Kalman
+# filter's (heading_jacobian: a degree of heading is 1.6 m across a 90 m step, and a fix that
+# moves the track across the motion corrects the heading), told 845 → 848, blind unchanged; a
+# lost anchored track's answer within 3 σ of the prediction (its covariance plus the answer's
+# noise) is fused, not restarted from (fuse_within_sigmas: confident global answers 40 m off
+# replaced a track 5 m off), blind 812 → 820, told the same; a blind start's sure answer anchors
+# the track (global_anchors: an unsure answer 1.8 km off replaced a start 30 m off twelve frames
+# later), blind 820 → 830. Tried and left (told, the six 2009 flights and the seed-1 2015
+# transect): 10 m added in quadrature to each fix's noise (−4 frames), with heading_jacobian
+# the fix noise 10 times its covariance (−12), each fix's weak axis weighed 4 times less (−18),
+# the odometry's turn at 0.3° + 2 % (−6), the innovation gate at 3 σ (no change); blind,
+# anchoring after 3 tracked frames in a row (a far look-alike anchored: −14 of 888).
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 1.0, "covariance_scale_raw": 4.95, "fix_noise_scale": 3.0,
                            "start_noise_scaled": True, "hold_confident_frames": 3,
                            "odometry_scale_sigma": 0.02, "fix_noise_score": 0.3, "fuse_compass": True,
-                           "compass_sigma_deg": 5.0, "jump_fuses": True,
+                           "compass_sigma_deg": 5.0, "jump_fuses": True, "heading_jacobian": True,
+                           "fuse_within_sigmas": 3.0, "global_anchors": True,
                            "max_speed_mps": 100.0,
                            "max_turn_dps": 90.0, "frame_s": 0.5, "gap_s": 10.0, "box_m": 50.0, "jump_m": 80.0,
                            "max_miss_growth_m": 200.0, "lost_score": 0.08, "doubtful_lost_score": 0.12,

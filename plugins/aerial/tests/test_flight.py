@@ -230,8 +230,9 @@ class _Straight:
     capabilities = Capabilities(search_box=True)
     cov = np.diag([25.0, 25.0, 1.0])
 
-    def __init__(self, offsets=(), scores=(), lost_from=None):
+    def __init__(self, offsets=(), scores=(), lost_from=None, answers=None):
         self.offsets, self.scores, self.frame, self.lost_from = list(offsets), list(scores), 0, lost_from
+        self.answers = answers or {}  # frame → (x offset, confident) of the global search's answer
 
     def for_tracking(self, **_):
         return self
@@ -240,7 +241,9 @@ class _Straight:
         if self.lost_from is not None and self.frame >= self.lost_from:
             return LocateResult(90.0 * self.frame + 2000.0, 0.0, 0.0, 0.3, 100, confidence=0.5, confident=False,
                                 covariance=self.cov)
-        return LocateResult(90.0 * self.frame, 0.0, 0.0, 0.5, 100, confidence=0.99, confident=True, covariance=self.cov)
+        dx, sure = self.answers.get(self.frame, (0.0, True))
+        return LocateResult(90.0 * self.frame + dx, 0.0, 0.0, 0.5, 100, confidence=0.99 if sure else 0.5,
+                            confident=sure, covariance=self.cov)
 
     def run(self, image, *, heading_deg, rng=None, record=False, box=None):
         if box is None:
@@ -252,8 +255,8 @@ class _Straight:
 
 
 def _straight(frames, *, odometry_scale=1.0, offsets=(), scores=(), compass=0.0, start=None, lost_from=None,
-              **options):
-    m = _Straight(offsets, scores, lost_from)
+              answers=None, **options):
+    m = _Straight(offsets, scores, lost_from, answers)
 
     class Loc:
         matcher = m
@@ -353,3 +356,42 @@ def test_a_fix_that_jumps_out_of_an_anchored_tracks_box_is_fused_not_restarted_f
     Pp = float(before._hyps[0].cov[0, 0]) + (TRACKER["odometry_sigma"][0] + TRACKER["odometry_sigma"][1] * 90.0) ** 2
     assert fused[6].x - 90.0 * 6 == pytest.approx(60.0 * Pp / (Pp + s * 25.0), rel=1e-6)
     assert 0.0 < fused[6].x - 90.0 * 6 < 30.0
+
+
+def test_a_lost_anchored_tracks_answer_its_covariance_holds_is_fused_not_restarted_from():
+    # 5 tracked frames; then the fix scores 0.01 (lost) and the global search answers a confident
+    # place 20 m ahead (σ 5 m): within 3 σ of the prediction (its σ ~2.6 m, the answer's noise
+    # 5 √3 m), it is fused as a fix, where it used to restart the track
+    s = TRACKER["fix_noise_scale"]
+    kw = dict(scores=[0.5] * 5 + [0.01], answers={6: (20.0, True)}, odometry_scale_sigma=None,
+              fuse_compass=False, fall_margin=None)  # (no search where the lost track stood)
+    restart, _ = _straight(7, fuse_within_sigmas=None, **kw)
+    assert (restart[6].mode, restart[6].reason) == ("global", "score")
+    assert restart[6].x - 90.0 * 6 == pytest.approx(20.0)
+    fused, _ = _straight(7, **kw)
+    assert (fused[6].mode, fused[6].reason) == ("global", "score")
+    _, before = _straight(6, **{**kw, "scores": [0.5] * 5, "answers": {}})
+    Pp = float(before._hyps[0].cov[0, 0]) + (TRACKER["odometry_sigma"][0] + TRACKER["odometry_sigma"][1] * 90.0) ** 2
+    assert fused[6].x - 90.0 * 6 == pytest.approx(20.0 * Pp / (Pp + s * 25.0), rel=1e-6)
+    # 60 m ahead is ~6 σ: a restart there, as before
+    far, _ = _straight(7, **{**kw, "answers": {6: (60.0, True)}})
+    assert far[6].x - 90.0 * 6 == pytest.approx(60.0)
+    with pytest.raises(MapmatchError, match="fuse_within_sigmas"):
+        TrackerConfig().with_values(fuse_within_sigmas=0.0)
+
+
+def test_a_blind_flights_sure_first_answer_anchors_it_against_a_far_unsure_one():
+    # a blind start (the global search: confident, the truth), then every fix fails (score 0.01)
+    # and the global search answers an unsure place 2 km off, frame after frame
+    kw = dict(scores=[0.01] * 10, lost_from=1, odometry_scale_sigma=None)
+    anchored, _ = _straight(7, **kw)
+    assert anchored[0].mode == "global" and [r.mode for r in anchored[1:]] == ["predict"] * 6
+    assert all(abs(r.x - 90.0 * i) < 1e-6 for i, r in enumerate(anchored))  # dead reckoned on the truth
+    # unanchored, the confident start holds it only hold_confident_frames frames, then the guess is taken
+    loose, _ = _straight(7, global_anchors=False, **kw)
+    n = TRACKER["hold_confident_frames"]
+    assert [r.reason for r in loose[1:n + 1]] == ["held"] * n
+    assert loose[n + 1].mode == "global" and loose[n + 1].x - 90.0 * (n + 1) == pytest.approx(2000.0)
+    # an unsure first answer anchors nothing: the same far answer is taken as before
+    unsure, _ = _straight(7, answers={0: (0.0, False)}, **kw)
+    assert any(abs(r.x - 90.0 * i - 2000.0) < 1e-6 for i, r in enumerate(unsure))

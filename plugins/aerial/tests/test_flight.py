@@ -395,3 +395,18 @@ def test_a_blind_flights_sure_first_answer_anchors_it_against_a_far_unsure_one()
     # an unsure first answer anchors nothing: the same far answer is taken as before
     unsure, _ = _straight(7, answers={0: (0.0, False)}, **kw)
     assert any(abs(r.x - 90.0 * i - 2000.0) < 1e-6 for i, r in enumerate(unsure))
+
+
+def test_the_flight_bench_takes_tracker_options_and_logs_errors_along_and_across(capsys):
+    from mapmatch.cli import main as cli
+    from mapmatch_aerial.bench.flight import _along_across
+
+    # heading 90° (north): 4 m north is 4 m along, 3 m east is 3 m to the right (−3 across)
+    assert _along_across(3.0, 4.0, 90.0) == pytest.approx((4.0, -3.0))
+    assert _along_across(-1.0, 0.0, 180.0) == pytest.approx((1.0, 0.0), abs=1e-12)
+    # -T reaches the flights' TrackerConfig: a bad option is one line and exit 2 before any frame
+    assert cli(["bench", "--plugin", "aerial", "--track", "--map", "demo", "-T", "fuse_within_sigmas=-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "fuse_within_sigmas" in err
+    assert cli(["bench", "--plugin", "aerial", "--integrity", "-T", "heading_jacobian=true"]) == 2
+    assert "need --track" in capsys.readouterr().err

@@ -25,9 +25,11 @@ from mapmatch.geometry import Camera
 from mapmatch.bench.arguments import (BenchArgumentParser, finite_float, non_negative_int, output_dir,
                                       parse_or_exit_code, positive_float, positive_int)
 from mapmatch.bench.progress import progress
+from mapmatch.cli.common import tracker_args, tracker_options
 from mapmatch.errors import MapmatchError
 from mapmatch.geometry import angle_diff_deg
 from mapmatch.search import Exhaustive, ParticleSwarm
+from mapmatch.tracking import TrackerConfig
 
 from ..georef import GeoRaster, read_geotiff
 from ..sim import render_view, sample_pose
@@ -82,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
                          "truth by N(0, M) metres on each axis, with that 1-σ (default: a blind start)")
     ap.add_argument("--out", type=output_dir, help="directory for report.md and report.json")
     ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
+    tracker_args(ap)  # -T, --tracker-config: over the plugin's tuning.TRACKER
     return ap
 
 
@@ -102,6 +105,8 @@ def main(argv: list[str]) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     opts = _options(args.option)
+    tracker = tracker_options(args)  # (refused without --track)
+    TrackerConfig().with_values(**tracker)  # a bad name or value fails before any frame is rendered
     if args.integrity:
         from .integrity import run_integrity
 
@@ -110,7 +115,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     views = args.views_from or [("demo:1" if m == "demo" else m) for m in args.map]
     if args.track:
-        return _run_track(args, views, opts)
+        return _run_track(args, views, opts, tracker)
     report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,
                                            "threads": args.threads,
                                            "success": f"<= {SUCCESS_M} m and <= {SUCCESS_DEG} deg",
@@ -141,13 +146,14 @@ def _run(args: argparse.Namespace) -> int:
     return _report(args.out, markdown(report), report)
 
 
-def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any]) -> int:
+def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any], tracker: dict[str, Any]) -> int:
     from .flight import flight_markdown, run_flight
 
     flights = [run_flight(m, v, kind=k, seed=args.seed, options=opts, frames=args.flight_frames,
-                          start_sigma_m=args.start_sigma_m)
+                          start_sigma_m=args.start_sigma_m, tracker=tracker)
                for m in args.map for v in views for k in args.flights]
-    return _report(args.out, flight_markdown(flights), {"settings": {"seed": args.seed, "options": opts},
+    return _report(args.out, flight_markdown(flights), {"settings": {"seed": args.seed, "options": opts,
+                                                                     "tracker": tracker},
                                                         "flights": flights})
 
 

@@ -53,8 +53,11 @@ class _Holder:
 
 def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options: dict[str, Any],
                frames: int | None = None, camera: Camera = FLIGHT_CAMERA,
-               start_sigma_m: float | None = None) -> dict[str, Any]:
+               start_sigma_m: float | None = None, tracker: dict[str, Any] | None = None) -> dict[str, Any]:
     """One flight of ``kind`` over ``views_path``'s epoch, tracked on ``map_path``.
+
+    ``tracker``: :class:`~mapmatch.tracking.TrackerConfig` options by their flat names, over the
+    plugin's :data:`~mapmatch_aerial.tuning.TRACKER`.
 
     ``start_sigma_m``: the tracker is told where the flight starts (the last GNSS fix before
     the signal is lost), the true first ground point off by N(0, this) on each axis (metres)
@@ -66,7 +69,9 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     dict
         ``success`` (share within 25 m and 5°), ``step_ms_median`` / ``step_cpu_ms_median``,
         ``step_ms_p90``, ``modes`` (frames per search mode), ``max_error_m`` and per-frame
-        ``rows``.
+        ``rows``: the answer, the odometry's prediction (tracked and predicted frames) and the
+        truth (map metres), the error along and across the true heading (metres), the score, the
+        confidence and the reported position covariance (m², None without one).
     """
     from .crossepoch import _map_opts, _matcher, _search_opts, _tag, _views, jitter
     from ..plugin import make_ortho
@@ -76,7 +81,7 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     fl = simulate_flight(view_map, camera, FlightPlan(kind=kind), rng=[seed, _tag(views_path), len(kind)],
                          also_on=ortho.raster, max_frames=frames, jitter=jitter)
     matcher = _matcher(ortho, camera, "pso", _search_opts(options))
-    config = TrackerConfig().with_values(**TRACKER)
+    config = TrackerConfig().with_values(**{**TRACKER, **(tracker or {})})
     start = None
     if start_sigma_m is not None:
         off = np.random.default_rng([seed, _tag(views_path), len(kind), 7]).normal(0.0, start_sigma_m, 2)
@@ -90,7 +95,12 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
         ms, cpu = 1000.0 * (time.perf_counter() - t0), 1000.0 * (time.process_time() - c0)
         err = math.hypot(r.x - f.x, r.y - f.y)
         herr = abs(float(angle_diff_deg(r.heading_deg, f.heading_deg)))
-        rows.append({"error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu, "mode": r.mode,
+        along, across = _along_across(r.x - f.x, r.y - f.y, f.heading_deg)
+        pred = None if r.predicted is None else [float(r.predicted.x), float(r.predicted.y)]
+        rows.append({"x": float(r.x), "y": float(r.y), "true_x": f.x, "true_y": f.y, "predicted": pred,
+                     "error_along_m": along, "error_across_m": across, "confidence": r.confidence,
+                     "covariance": None if r.covariance is None else np.asarray(r.covariance, float)[:2, :2].tolist(),
+                     "error_m": err, "heading_error_deg": herr, "ms": ms, "cpu_ms": cpu, "mode": r.mode,
                      "reason": r.reason, "score": r.score, "ok": bool(err <= SUCCESS_M and herr <= SUCCESS_DEG),
                      "altitude_m": f.camera.height_m, "est_altitude_m": r.extra.get("altitude_m"),
                      "odometry_scale_error": r.extra.get("odometry_scale_error"),
@@ -114,6 +124,12 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
           f"{SUCCESS_M:g} m, step {out['step_ms_median']:.0f} ms ({out['step_cpu_ms_median']:.0f} CPU), {modes}",
           file=sys.stderr)
     return out
+
+
+def _along_across(dx: float, dy: float, heading_deg: float) -> tuple[float, float]:
+    """The error ``(dx, dy)`` (metres) along the heading and across it (to its left), metres."""
+    h = math.radians(heading_deg)
+    return dx * math.cos(h) + dy * math.sin(h), -dx * math.sin(h) + dy * math.cos(h)
 
 
 def _mahalanobis2(cov: Any, dx: float, dy: float) -> float | None:

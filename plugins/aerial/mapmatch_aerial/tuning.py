@@ -99,7 +99,8 @@ CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9,
 # later), blind 820 → 830. Tried and left (told, the six 2009 flights and the seed-1 2015
 # transect): 10 m added in quadrature to each fix's noise (−4 frames), with heading_jacobian
 # the fix noise 10 times its covariance (−12), each fix's weak axis weighed 4 times less (−18),
-# the odometry's turn at 0.3° + 2 % (−6), the innovation gate at 3 σ (no change); blind,
+# the odometry's turn at 0.3° + 2 % (−6), the innovation gate at 3 σ (no change), a lost track
+# searching only 3 σ of its prediction instead of the map (−4 of 888; blind −1); blind,
 # anchoring after 3 tracked frames in a row (a far look-alike anchored: −14 of 888).
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 1.0, "covariance_scale_raw": 4.95, "fix_noise_scale": 3.0,
                            "start_noise_scaled": True, "hold_confident_frames": 3,

@@ -242,6 +242,10 @@ class Capabilities:
         ``observe(attitude=...)`` rectifies with a given ``(Δtilt, Δroll)``.
     polish : bool
         ``polish(image, pose=...)`` refines a given pose without a search.
+    polish_alone : bool
+        ``polish(alone=False)`` leaves out what the fix would be as a single frame's answer
+        (``extra["confidence_alone"]``, ``extra["covariance_alone"]``): a tracker asks for it
+        only on frames without odometry.
     second_look : bool
         ``run(second_look=False)`` turns off the matcher's own retry of an unsure search.
     geojson : bool
@@ -257,6 +261,7 @@ class Capabilities:
     tracking_look: bool = False
     carry_attitude: bool = False
     polish: bool = False
+    polish_alone: bool = False
     second_look: bool = False
     geojson: bool = False
 

@@ -92,7 +92,7 @@ class Matcher:
         self._mapped = map_points(self.grid)  # what the recall projects into a view
         self.capabilities = Capabilities(search_box=True, seeds=True, position_prior=True, attitude_reading=True,
                                          observe=True, tracking_look=True, carry_attitude=True, polish=s.refine,
-                                         second_look=True)
+                                         polish_alone=s.refine, second_look=True)
         if polished:
             # built now, not on the first call: the polish's distance field (read-only, shared)
             self.fine_grid.distance_padded(padding_cells(self.fine_grid, s.radius_m + 1.5))
@@ -372,6 +372,7 @@ class Matcher:
         attitude: tuple[float, float] | None = None,
         position_prior: tuple[float, ...] | None = None,
         observed: Observation | None = None,
+        alone: bool = True,
     ) -> LocateResult:
         """Polish a given pose on one image: no heading estimate, no search (tracking).
 
@@ -394,6 +395,9 @@ class Matcher:
             As in :meth:`run`: the polish pays for leaving the prediction.
         observed : Observation, optional, keyword-only
             The frame as :meth:`observe` saw it.
+        alone : bool, keyword-only
+            Whether to say how sure the fix would be as a single frame's answer (below);
+            False saves that work (about 1 ms with ``alone_camera_sigma_scale``).
 
         Returns
         -------
@@ -450,9 +454,9 @@ class Matcher:
         extra = dict(result.extra)
         if free is not None:
             extra["covariance_camera_free"] = free
-        alone = self._alone(unc, extent)
-        if alone is not None:
-            extra["confidence_alone"], extra["confident_alone"] = alone
+        verdict = self._alone(unc, extent) if alone else None
+        if verdict is not None:
+            extra["confidence_alone"], extra["confident_alone"] = verdict
             scale = self.calibration.alone_camera_sigma_scale
             prior = self._camera_free_covariance(top, hyps[0], fit, scale, from_view=False) if scale > 0 else None
             if prior is not None:

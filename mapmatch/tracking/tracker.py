@@ -132,6 +132,9 @@ class Tracker:
         # the tracker keeps its own rivals: a global search's second look only adds doubt
         self._one_look = {"second_look": False} if caps.second_look else {}
         self._can_polish = c.search.local_search == "polish" and caps.observe and caps.polish
+        # the single frame's verdict costs a polish about 1 ms: asked for only where it is read
+        self._can_alone = self._can_polish and caps.polish_alone
+        self._unaided = False
         if symmetries is None:
             grid = getattr(self.matcher, "grid", None)
             symmetries = map_symmetries(grid) if isinstance(grid, MapGrid) else ()
@@ -281,7 +284,7 @@ class Tracker:
         if odometry is None and starting:
             odometry = (0.0, 0.0, 0.0)  # the start pose is the first frame's
         self._free = self._limits.free(dt) if odometry is None else (0.0, 0.0)
-        unaided = odometry is None
+        unaided = self._unaided = odometry is None
         guess = None
         if odometry is None and c.motion.constant_velocity and self._velocity is not None and not gap:
             guess = tuple(v * dt for v in self._velocity)  # the last fixes' motion, still uncertain
@@ -690,6 +693,8 @@ class Tracker:
             r = view.run(self._tracking, heading_deg=float(hd), rng=_child(gen), box=_box(x, y, half),
                          **self._seeds(x, y), **kw)
             return r, r.evaluations
+        if self._can_alone:
+            kw["alone"] = self._unaided and self.config.motion.unaided_alone
         start, expect = (float(x), float(y), float(hd)), self._memory.carried(h.attitude)
         best, n = self._polished(view, start, expect, kw)
         if s.full_look_below is not None and view.tracked and best.score < s.full_look_below:

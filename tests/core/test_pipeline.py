@@ -54,7 +54,7 @@ def test_the_core_matcher_declares_what_a_tracker_may_use(loc):
     assert isinstance(m, MatcherProtocol)
     assert m.capabilities == Capabilities(search_box=True, seeds=True, position_prior=True, attitude_reading=True,
                                           observe=True, tracking_look=True, carry_attitude=True, polish=True,
-                                          second_look=True)
+                                          polish_alone=True, second_look=True)
     view = m.for_tracking(heading_gate_deg=10.0, prior_weight=0.3, wide=False)
     assert view.grid is m.grid and view.settings.hypotheses == 1 and view.settings.prior_weight == 0.3
     assert view.settings.refine_scales_m == m.settings.refine_scales_m[-1:]

@@ -1020,6 +1020,43 @@ def test_a_frame_without_odometry_is_reported_as_sure_as_it_would_be_alone(loc, 
         Tracker(loc, unaided_alone="yes")
 
 
+def test_the_tracker_asks_for_the_single_frame_verdict_only_without_odometry(walk):
+    """The verdict costs a polish about a millisecond: the tracker asks for it
+    (``polish(alone=True)``) on the frames it reads it on, those without odometry, and the
+    fixes of frames with odometry come without it; the track is the same either way."""
+    import copy
+
+    from mapmatch import Locator
+
+    poses, frames = walk
+    loc = Locator("soccer_field")
+    asked: list[tuple[int, bool]] = []
+    frame = [0]
+
+    class Asked(type(loc.matcher)):
+        def polish(self, image, **kw):
+            asked.append((frame[0], kw["alone"]))
+            return super().polish(image, **kw)
+
+    spy = copy.copy(loc)
+    spy.matcher = copy.copy(loc.matcher)
+    spy.matcher.__class__ = Asked
+    runs = []
+    for tracker_loc in (spy, loc):
+        tr, out = Tracker(tracker_loc, rng=5), []
+        for i in range(8):
+            frame[0] = i
+            odo = None if i in (0, 5, 6) else STEP
+            out.append(tr.step(frames[i], heading_deg=poses[i][2], odometry=odo, timestamp=0.1 * i))
+        runs.append(out)
+    by_frame = {i: {a for f, a in asked if f == i} for i in range(1, 8)}
+    assert by_frame == {1: {False}, 2: {False}, 3: {False}, 4: {False}, 5: {True}, 6: {True}, 7: {False}}
+    for a, b in zip(*runs):
+        assert (a.x, a.y, a.heading_deg, a.confident) == (b.x, b.y, b.heading_deg, b.confident)
+    assert all(r.mode == "track" for r in runs[0][1:])
+    assert "covariance_alone" in runs[0][5].extra and "covariance_alone" not in runs[0][4].extra
+
+
 def test_a_polished_fix_says_how_sure_it_would_be_alone(loc):
     """The polish of the true pose explains its view and would be a confident single-frame
     answer; polished from 1.5 m along the field and 20° off it settles where it explains

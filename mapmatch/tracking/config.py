@@ -317,6 +317,11 @@ class MotionModel:
                                     "if its fix would be as a single frame's answer (the matcher's "
                                     "extra['confident_alone']) and its extra['covariance_alone'] passes "
                                     "confident_within_m; its confidence at most that one's times that chance")
+    unaided_protection_k: float | None = param(None, float, "σ", low=1, high=100, nullable=True,
+                                               doc="with unaided_alone, a confident frame without odometry has a "
+                                                   "protection radius of at least this many σ of the larger axis "
+                                                   "of its fix's extra['covariance_alone'] (None: the reported "
+                                                   "covariance's protection_k alone)")
     report_posterior: bool = param(False, bool,
                                    doc="report a tracked frame's posterior covariance (the fix fused with the "
                                        "prediction: what odometry adds along a line the view cannot fix) instead of "

@@ -353,12 +353,14 @@ class Tracker:
                 inside = within_probability(self._reported_covariance(res, mode, best, posterior=best.flag_cov), r_m)
                 reported = confident and inside >= share
             confidence = float(confidence) * inside
+        alone_cov = None
         if c.motion.unaided_alone and unaided and mode == "track" and "confident_alone" in res.extra:
             # nothing but this frame says where the camera is: what is reported is as sure as
             # the frame would be alone (the track itself keeps the matcher's trust)
             alone, inside = float(res.extra["confidence_alone"]), 1.0
-            if c.motion.confident_within_m is not None and "covariance_alone" in res.extra:
-                inside = within_probability(res.extra["covariance_alone"], c.motion.confident_within_m)
+            alone_cov = res.extra.get("covariance_alone")
+            if c.motion.confident_within_m is not None and alone_cov is not None:
+                inside = within_probability(alone_cov, c.motion.confident_within_m)
             reported = bool(reported) and bool(res.extra["confident_alone"]) and \
                 inside >= c.motion.confident_within_share
             if confidence is not None:
@@ -377,6 +379,10 @@ class Tracker:
             # not claim a place that nothing sure has confirmed (sure_extent_m)
             confident = False
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
+        if confident and alone_cov is not None and c.motion.unaided_protection_k is not None:
+            # a frame that only its own view places is bounded as that view is
+            radius = max(radius, protection_radius(alone_cov, confident=True, k=c.motion.unaided_protection_k,
+                                                   unbounded_m=self._diagonal))
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,

@@ -1020,6 +1020,26 @@ def test_a_frame_without_odometry_is_reported_as_sure_as_it_would_be_alone(loc, 
         Tracker(loc, unaided_alone="yes")
 
 
+def test_a_frame_without_odometry_is_bounded_as_its_view_alone_is(loc, walk):
+    """A confident frame without odometry has a protection radius of at least
+    ``unaided_protection_k`` σ of its fix's covariance with the camera known to its priors
+    alone: the track's own covariance, narrowed by the fixes before, bounds nothing the
+    frame's view cannot; the poses and the flags are the same."""
+    poses, frames = walk
+    sure = _judged_alone(_camera_free(0.0), 0.95, sigma_m=0.12)
+    plain = _run_blind(sure, poses, frames, 5, unaided_alone=True)
+    bounded = _run_blind(sure, poses, frames, 5, unaided_alone=True, unaided_protection_k=4.0)
+    assert sum(r.confident for r in plain[1:]) >= 3
+    for a, b in zip(plain[1:], bounded[1:]):
+        assert (a.x, a.y, a.heading_deg, a.confident) == (b.x, b.y, b.heading_deg, b.confident)
+        if a.confident:
+            assert b.protection_radius_m == pytest.approx(max(a.protection_radius_m, 4.0 * 0.12))
+        else:  # not confident: the map's diagonal either way
+            assert b.protection_radius_m == a.protection_radius_m
+    with pytest.raises(MapmatchError, match="unaided_protection_k"):
+        Tracker(loc, unaided_protection_k=0.5)
+
+
 def test_the_tracker_asks_for_the_single_frame_verdict_only_without_odometry(walk):
     """The verdict costs a polish about a millisecond: the tracker asks for it
     (``polish(alone=True)``) on the frames it reads it on, those without odometry, and the

@@ -42,9 +42,13 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # 80–94 % to 25–68 %; with odometry unchanged (99.3, 96.0, 93.3 %). Such a frame's protection
 # radius is at least 4 σ of that covariance (``unaided_protection_k`` in TRACKER): on seed 3 its
 # confident frames erred up to 3.99 of those σ and 0.34–0.36 m past radii of 0.31–0.34 m; with it
-# seed 3 holds 100 % (was 97.9 %), seeds 0 and 13 the same, the median radius 2–4 % wider. A camera.json that states its σ (tilt_sigma_deg, roll_sigma_deg, height_sigma_m) is
-# taken at its word: the covariance marginalises that uncertainty, and the confidence is
-# multiplied by the chance that it puts the truth within the bench's 30 cm.
+# seed 3 holds 100 % (was 97.9 %), seeds 0 and 13 the same, the median radius 2–4 % wider.
+# Tried and left: ``alone_camera_sigma_scale`` 0.67 (the bench's unannounced wobble, 1°) raised
+# the right ones confident on seeds 0 and 13 (25 → 40 %, 53 → 64 %) with none wrong, but on seed
+# 3 let 3 of 131 wrong through at 98.5 % protection (0.8: 3 of 113).
+# A camera.json that states its σ (tilt_sigma_deg, roll_sigma_deg, height_sigma_m) is taken at
+# its word: the covariance marginalises that uncertainty, and the confidence is multiplied by the
+# chance that it puts the truth within the bench's 30 cm.
 # An answer whose looks at other attitudes fit as well more than 1 m away is at most 0.5
 # confident (a level camera's view that trades its tilt for its place).
 CALIBRATION = Calibration(

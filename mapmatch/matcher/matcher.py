@@ -447,13 +447,10 @@ class Matcher:
         # a polish starts from a pose the caller (a tracker) already trusts and checks by its
         # own gate: judged by the calibration's confidence model, not the global integrity test
         unc = self._uncertainty(top, hyps, fit, features=obs.features, integrity=False)
-        free = self._camera_free_covariance(top, hyps[0], fit, self.calibration.camera_free_sigma_scale)
         ms = {"heading": 0.0, "optimise": 1000.0 * (t1 - t0), "refine": 1000.0 * (time.perf_counter() - t1)}
         extent = view_extent_m(top)
         result = self._result(hyps, evals, "prior", len(top.points), obs, ms, unc, extent_m=extent)
         extra = dict(result.extra)
-        if free is not None:
-            extra["covariance_camera_free"] = free
         verdict = self._alone(unc, extent) if alone else None
         if verdict is not None:
             extra["confidence_alone"], extra["confident_alone"] = verdict

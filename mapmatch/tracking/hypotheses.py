@@ -43,9 +43,6 @@ class TrackHypothesis:
     scale_cov : ndarray, shape (4,), or None
         That estimate's covariance with ``(x, y, heading)`` (m, m, deg) and its variance (last);
         None: not yet estimated with this hypothesis (the tracker's estimate, uncorrelated).
-    flag_cov : ndarray, shape (3, 3), or None
-        The same chain fused with fixes whose covariance frees the camera
-        (``extra["covariance_camera_free"]``), which the confident flag follows; None: ``cov``.
     """
 
     pose: np.ndarray
@@ -57,7 +54,6 @@ class TrackHypothesis:
     cov: np.ndarray | None = None
     scale: float = 0.0
     scale_cov: np.ndarray | None = None
-    flag_cov: np.ndarray | None = None
 
     def joint_cov(self) -> np.ndarray | None:
         """The covariance of ``(x, y, heading, scale)``, shape (4, 4), from ``cov`` and

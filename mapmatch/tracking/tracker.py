@@ -347,11 +347,6 @@ class Tracker:
             inside = within_probability(cov, r_m)
             confident = bool(confident) and inside >= share
             reported = confident
-            if mode == "track" and best.flag_cov is not None:
-                # ... and one of far lines only is as sure as the camera's tilt: the flag
-                # reported follows the chain fused with the camera-free fixes
-                inside = within_probability(self._reported_covariance(res, mode, best, posterior=best.flag_cov), r_m)
-                reported = confident and inside >= share
             confidence = float(confidence) * inside
         alone_cov = None
         if c.motion.unaided_alone and unaided and mode == "track" and "confident_alone" in res.extra:
@@ -413,8 +408,6 @@ class Tracker:
                 self._predict_scaled(h, odometry, Q)
             else:
                 h.pose, h.cov = kalman.predict(h.pose, h.cov, odometry, Q, heading_jacobian=m.heading_jacobian)
-            if h.flag_cov is not None and Q is not None:
-                h.flag_cov = h.flag_cov + Q
             predicted.append(TrackHypothesis(h.pose.copy(), h.score))
         if self._hyps:
             # what a frame without a fix reports has moved by this much more than the last fix's
@@ -477,18 +470,16 @@ class Tracker:
             self._velocity = None
         self._last_fix = np.asarray(pose, float).copy()
 
-    def _reported_covariance(self, res: LocateResult, mode: str, best: TrackHypothesis, *,
-                             posterior: np.ndarray | None = None) -> np.ndarray | None:
+    def _reported_covariance(self, res: LocateResult, mode: str, best: TrackHypothesis) -> np.ndarray | None:
         """The result's covariance as reported: a tracked fix's (or with ``report_posterior``
-        the track's posterior after it, ``best.cov`` unless ``posterior`` is given) scaled by
-        ``covariance_scale``."""
+        the track's posterior after it, ``best.cov``) scaled by ``covariance_scale``."""
         if res.covariance is None:
             return None
         cov = np.asarray(res.covariance, float)
         if mode != "track":
             return cov
         m = self.config.motion
-        post = best.cov if posterior is None else posterior
+        post = best.cov
         if m.report_posterior and m.fuse and post is not None and np.isfinite(post).all():
             cov = np.asarray(post, float)
         scale = m.covariance_scale
@@ -652,13 +643,12 @@ class Tracker:
 
     def _take_fix(self, h: TrackHypothesis, r: LocateResult) -> None:
         """Hypothesis ``h`` after its fix ``r``: fused with it (``fuse``; the noise its covariance
-        times :meth:`_noise_scale`, the flag's chain beside it) or moved to it, its score's
+        times :meth:`_noise_scale`) or moved to it, its score's
         average and its attitude updated."""
         if self.config.motion.fuse:
             z = np.array([r.x, r.y, r.heading_deg], float)
             scale = self._noise_scale(r)
             R = self._fix_noise(r, scale)
-            h.flag_cov = _flag_update(h, z, R, r, scale)
             self._fuse(h, z, R)
         else:
             h.pose = np.array([r.x, r.y, r.heading_deg])
@@ -902,19 +892,6 @@ class _NotFound(Exception):
         self.result = result
         self.reason = reason  # the dead-reckoned frame's: "not-found", "unsure" (a guess far off)
         # or "held" (a confident track held on odometry)
-
-
-def _flag_update(h: TrackHypothesis, z: np.ndarray, R: np.ndarray | None, r: LocateResult,
-                 noise_scale: float) -> np.ndarray | None:
-    """``h.flag_cov`` after the fix ``z``: fused with the fix's camera-free covariance
-    (``extra["covariance_camera_free"]`` times ``noise_scale``) where the fix has one, else
-    with ``R`` as ``h.cov`` is; None (the flag follows ``h.cov``) until a fix has one."""
-    free = r.extra.get("covariance_camera_free")
-    if free is None and h.flag_cov is None:
-        return None
-    prior = h.cov if h.flag_cov is None else h.flag_cov
-    Rf = R if free is None else noise_scale * np.asarray(free, float)
-    return kalman.update(h.pose, prior, z, Rf)[1]
 
 
 def _box(x: float, y: float, half: float) -> np.ndarray:

@@ -74,11 +74,6 @@ class Calibration:
         A polished answer's covariance marginalises the polish's camera corrections
         (Δtilt, Δroll, height scale) with their priors' σ times this (``nuisance`` of
         :func:`~mapmatch.uncertainty.peak_covariance`); 0 holds them at the polished values.
-    camera_free_sigma_scale : float
-        A polish from a given pose (a tracker's fix) also carries the covariance with the
-        camera's corrections marginalised under their priors' σ times this, in
-        ``extra["covariance_camera_free"]``; the tracker's confident flag follows it
-        (a view of far lines only is as sure as the camera's tilt). 0: not computed.
     alone_camera_sigma_scale : float
         A polished fix (a tracker's) also says how sure it would be as a single frame's
         answer (``extra["confidence_alone"]``: the integrity model's verdict with the rival
@@ -119,11 +114,6 @@ class Calibration:
     camera_sigma_scale: float = param(0.0, float, low=0, high=100,
                                       doc="a polished answer's covariance marginalises its camera corrections with "
                                           "their priors' σ times this (0: held at the polished values)")
-    camera_free_sigma_scale: float = param(0.0, float, low=0, high=100,
-                                           doc="a polish from a given pose (a tracker's fix) also carries its "
-                                               "covariance with the camera corrections marginalised (their "
-                                               "priors' σ times this), for the tracker's confident flag (0: not "
-                                               "computed)")
     alone_camera_sigma_scale: float = param(0.0, float, low=0, high=100,
                                             doc="a polished fix also carries its covariance with the camera known "
                                                 "to its priors' σ times this alone (extra['covariance_alone']; 0: "

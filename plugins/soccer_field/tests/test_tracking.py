@@ -914,65 +914,6 @@ def test_a_tracked_answer_is_confident_only_where_its_covariance_says_it_is_near
             Tracker(loc, confident_within_m=bad)
 
 
-def _camera_free(scale):
-    """A soccer locator whose tracked fixes carry their camera-free covariance at ``scale``."""
-    from dataclasses import replace
-
-    from mapmatch import Locator
-
-    loc = Locator("soccer_field")
-    loc.matcher = replace(loc.matcher, calibration=replace(loc.matcher.calibration, camera_free_sigma_scale=scale))
-    return loc
-
-
-def test_a_tracked_fix_of_one_line_is_as_sure_across_it_as_the_camera_is():
-    """Standing 1 m from the touch line, looking straight at it and nothing else: a tilt
-    error δ moves the line by (d² + h²)/h · δ and a height error s by d · s, so with the
-    camera's corrections free under the polish's priors (1.5°, 3 %) the fix is sure across
-    the line to √(((d² + h²)/h · σ_tilt)² + (d σ_s)²) = 6.6 cm, not to the held 6 mm."""
-    loc = _camera_free(1.0)
-    cam, m = loc.camera, loc.matcher.for_tracking(heading_gate_deg=10.0)
-    pose = (2.0, 2.0, 90.0)  # the touch line at y = 3 m
-    r = m.polish(render(cam, x=pose[0], y=pose[1], heading_deg=pose[2], rng=1), pose=pose)
-    held, free = np.asarray(r.covariance), np.asarray(r.extra["covariance_camera_free"])
-    d, h = 1.0, cam.height_m
-    st, _, ss = m.settings.attitude_sigma
-    expected = math.hypot((d * d + h * h) / h * math.radians(st), d * ss)
-    assert math.sqrt(held[1, 1]) < 0.15 * expected
-    assert math.sqrt(free[1, 1] - held[1, 1]) == pytest.approx(expected, rel=0.15)
-    # marginalising adds uncertainty and takes none away (the Schur complement)
-    assert np.linalg.eigvalsh(free - held).min() > -1e-9
-    assert "covariance_camera_free" not in _camera_free(0.0).matcher.for_tracking(heading_gate_deg=10.0).polish(
-        render(cam, x=pose[0], y=pose[1], heading_deg=pose[2], rng=1), pose=pose).extra
-
-
-def test_the_confident_flag_of_a_track_follows_its_camera_free_covariance(loc, walk):
-    """Without odometry, fixes whose camera-free covariance leaves them 1 m unsure cannot
-    make the track sure to 30 cm: the flag reported drops (from the first tracked frame:
-    its prediction is already a frame's motion unsure), while the track itself (its poses,
-    the covariance it reports, its velocity) is the same."""
-    import copy
-    from dataclasses import replace
-
-    class LooseCamera(type(loc.matcher)):
-        def polish(self, image, **kw):
-            r = super().polish(image, **kw)
-            return replace(r, extra={**r.extra, "covariance_camera_free": np.diag([1.0, 1.0, 100.0])})
-
-    poses, frames = walk
-    loc = _camera_free(0.0)  # the matcher's own fixes: a flag that follows the track's covariance
-    loose = copy.copy(loc)
-    loose.matcher = copy.copy(loc.matcher)
-    loose.matcher.__class__ = LooseCamera
-    held = _run_blind(loc, poses, frames, 5)
-    flagged = _run_blind(loose, poses, frames, 5)
-    assert all(r.confident for r in held[1:])
-    for a, b in zip(held[1:], flagged[1:]):
-        assert b.mode == "track" and (a.x, a.y, a.heading_deg) == (b.x, b.y, b.heading_deg)
-        assert np.array_equal(a.covariance, b.covariance)
-        assert not b.confident and b.confidence < 0.9 * a.confidence
-
-
 def _judged_alone(loc, confidence, sigma_m=0.01):
     """``loc`` whose polished fixes say they would be ``confidence`` confident alone, their
     covariance with the camera known to its priors alone ``sigma_m`` wide."""
@@ -997,7 +938,6 @@ def test_a_frame_without_odometry_is_reported_as_sure_as_it_would_be_alone(loc, 
     is not reported confident, and its confidence is at most that one's, while the track
     (its poses and covariance) is the same; with odometry the prediction vouches for it."""
     poses, frames = walk
-    loc = _camera_free(0.0)  # the flag of the track's own covariance: confident on this walk
     unsure = _judged_alone(loc, 0.3)
     off = _run_blind(unsure, poses, frames, 5, unaided_alone=False)
     on = _run_blind(unsure, poses, frames, 5, unaided_alone=True)
@@ -1026,7 +966,7 @@ def test_a_frame_without_odometry_is_bounded_as_its_view_alone_is(loc, walk):
     alone: the track's own covariance, narrowed by the fixes before, bounds nothing the
     frame's view cannot; the poses and the flags are the same."""
     poses, frames = walk
-    sure = _judged_alone(_camera_free(0.0), 0.95, sigma_m=0.12)
+    sure = _judged_alone(loc, 0.95, sigma_m=0.12)
     plain = _run_blind(sure, poses, frames, 5, unaided_alone=True)
     bounded = _run_blind(sure, poses, frames, 5, unaided_alone=True, unaided_protection_k=4.0)
     assert sum(r.confident for r in plain[1:]) >= 3

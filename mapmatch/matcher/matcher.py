@@ -33,6 +33,7 @@ from ..result import AttitudeCorrection, Hypothesis, LocateResult
 from ..search import OptimiseResult, ParticleSwarm, clip_box, heading_lattice, separated_peaks
 from ..sensors import attitude_reading as attitude_reading_checked
 from ..uncertainty import Calibration, Uncertainty, peak_covariance, protection_radius, within_probability
+from ..uncertainty.integrity import Evidence
 from .assemble import assemble_result, confidence_of_hypotheses, second_of
 from .compassless import candidate_headings, with_twins
 from .observation import Look, Observation, Trace, checked_attitude, tilted
@@ -468,10 +469,17 @@ class Matcher:
         cal = self.calibration
         if not cal.use_integrity or unc.evidence is None or not unc.found:
             return None
-        conf = cal.integrity.confidence(unc.evidence)
-        if cal.min_view_extent_m is not None and extent_m < cal.min_view_extent_m:
-            conf = min(conf, cal.small_view_confidence)
+        conf = self._integrity_confidence(unc.evidence, extent_m)
         return float(conf), bool(conf >= cal.confident_from())
+
+    def _integrity_confidence(self, ev: Evidence, extent_m: float | None) -> float:
+        """The integrity model's confidence in evidence ``ev``, at most ``small_view_confidence``
+        for a view spanning under ``min_view_extent_m`` (``extent_m`` None: not capped)."""
+        cal = self.calibration
+        conf = cal.integrity.confidence(ev)
+        if cal.min_view_extent_m is not None and extent_m is not None and extent_m < cal.min_view_extent_m:
+            conf = min(conf, cal.small_view_confidence)
+        return conf
 
     # ------------------------------------------------------------ stages
     def _thinned(self, feats: FeaturePixels) -> FeaturePixels:
@@ -729,9 +737,7 @@ class Matcher:
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)
         if cal.use_integrity and integrity:
-            found, conf, at = cal.integrity.found(ev), cal.integrity.confidence(ev), cal.confident_from()
-            if cal.min_view_extent_m is not None and extent_m is not None and extent_m < cal.min_view_extent_m:
-                conf = min(conf, cal.small_view_confidence)
+            found, conf, at = cal.integrity.found(ev), self._integrity_confidence(ev, extent_m), cal.confident_from()
         else:
             found, conf, at = True, self._confidence(hyps), cal.confident_from(integrity=False)
         if marginal and cal.confident_within_m is not None:
@@ -788,4 +794,3 @@ def _spread_m(passes: list[Look], best: Hypothesis) -> float:
     far = [math.hypot(p.hyps[0].x - best.x, p.hyps[0].y - best.y) for p in passes
            if p.hyps[0].polished and p.hyps[0].order >= best.order - _AS_WELL]
     return float(max(far, default=0.0))
-

@@ -85,7 +85,7 @@ def predict(x: np.ndarray, P: np.ndarray | None, odometry: Sequence[float] | Non
     estimate yet; ``Q`` None adds nothing).
 
     ``heading_jacobian``: the extended Kalman filter's ``F P Fᵀ + Q`` instead, with
-    ``F = ∂ predict_pose / ∂ x`` (:func:`heading_jacobian`): the odometry's translation is
+    ``F = ∂ predict_pose / ∂ x`` (:func:`heading_jacobian_of`): the odometry's translation is
     turned by the estimated heading, so the heading's uncertainty spreads the position across
     the motion (a 1° error over a 90 m step is 1.6 m) and a fix that corrects the position
     across the motion corrects the heading too.

@@ -18,7 +18,7 @@ from .config import AttitudeSensor, LocalSearch, LostGate, MotionModel, Recheck,
 from .hypotheses import TrackHypothesis, agrees
 
 __all__ = ["MotionLimits", "InnovationGate", "RelocalisationDoubt", "RecheckSchedule", "FallSearch", "GapClock", "CompassMonitor",
-           "AttitudeMemory", "fix_attitude", "held_rival", "global_sure"]
+           "AttitudeMemory", "fix_attitude", "flagged_unsure", "innovation_d2", "held_rival", "global_sure"]
 
 # a larger offset is a miscalibrated camera.json, not a sensor's drift
 _MAX_BIAS_DEG = 3.0
@@ -27,6 +27,19 @@ _MAX_BIAS_DEG = 3.0
 def flagged_unsure(res: LocateResult) -> bool:
     """Whether ``res`` says it is not confident (a result with no flag says nothing)."""
     return res.confident is not None and not bool(res.confident)
+
+
+def innovation_d2(r: LocateResult, h: TrackHypothesis, noise: np.ndarray) -> float | None:
+    """The squared Mahalanobis distance of ``r``'s position from the prediction ``h``'s under
+    ``h.cov + noise`` (position blocks; ``noise`` (3, 3) the fix's as the Kalman update takes
+    it); None when it cannot be told (a singular or non-finite sum)."""
+    S = np.asarray(h.cov, float)[:2, :2] + np.asarray(noise, float)[:2, :2]
+    nu = np.array([r.x - h.pose[0], r.y - h.pose[1]])
+    try:
+        d2 = float(nu @ np.linalg.solve(S, nu))
+    except np.linalg.LinAlgError:
+        return None
+    return d2 if math.isfinite(d2) else None
 
 
 def fix_attitude(res: LocateResult) -> tuple[float, float] | None:
@@ -115,13 +128,8 @@ class InnovationGate:
         if k is None or noise is None or h.cov is None:
             self.set_aside = 0
             return False
-        S = np.asarray(h.cov, float)[:2, :2] + np.asarray(noise, float)[:2, :2]
-        nu = np.array([r.x - h.pose[0], r.y - h.pose[1]])
-        try:
-            d2 = float(nu @ np.linalg.solve(S, nu))
-        except np.linalg.LinAlgError:
-            d2 = 0.0
-        if not math.isfinite(d2) or d2 <= k * k or self.set_aside >= self.config.innovation_frames:
+        d2 = innovation_d2(r, h, noise)
+        if d2 is None or d2 <= k * k or self.set_aside >= self.config.innovation_frames:
             self.set_aside = 0
             return False
         self.set_aside += 1

@@ -40,7 +40,7 @@ from .config import TrackerConfig
 from .hypotheses import TrackHypothesis, contested, disambiguated, merged, public, ranked, twinned
 from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, MotionLimits,
                        RecheckSchedule, RelocalisationDoubt, fix_attitude, flagged_unsure, global_sure,
-                       held_rival)
+                       held_rival, innovation_d2)
 from .result import TrackResult
 from .start import start_region
 from .symmetry import Symmetry, map_symmetries
@@ -479,9 +479,8 @@ class Tracker:
         if mode != "track":
             return cov
         m = self.config.motion
-        post = best.cov
-        if m.report_posterior and m.fuse and post is not None and np.isfinite(post).all():
-            cov = np.asarray(post, float)
+        if m.report_posterior and m.fuse and best.cov is not None and np.isfinite(best.cov).all():
+            cov = np.asarray(best.cov, float)
         scale = m.covariance_scale
         if scale is None:
             scale = m.covariance_scale_fused if m.fuse else m.covariance_scale_raw
@@ -643,8 +642,7 @@ class Tracker:
 
     def _take_fix(self, h: TrackHypothesis, r: LocateResult) -> None:
         """Hypothesis ``h`` after its fix ``r``: fused with it (``fuse``; the noise its covariance
-        times :meth:`_noise_scale`) or moved to it, its score's
-        average and its attitude updated."""
+        times :meth:`_noise_scale`) or moved to it, its score's average and its attitude updated."""
         if self.config.motion.fuse:
             z = np.array([r.x, r.y, r.heading_deg], float)
             scale = self._noise_scale(r)
@@ -751,15 +749,12 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
-        if (c.jump_fuses and jumped and res is tracked and self._anchored and self.config.motion.fuse
-                and res.covariance is not None and self._hyps[0].cov is not None):
-            # an anchored track's fix out of its box that no global answer beats: a fix like
-            # the others, fused with the prediction, not a new start where it landed
-            self._take_fix(self._hyps[0], res)
-            self._schedule.since_global = 0
-            return res, evals
-        if tracked is not None and self._agrees(res):
-            # an answer the prediction's covariance holds: a fix like the others, not a restart
+        if ((c.jump_fuses and jumped and res is tracked and self._anchored and self.config.motion.fuse
+                and res.covariance is not None and self._hyps[0].cov is not None)
+                or (tracked is not None and self._agrees(res))):
+            # an anchored track's fix out of its box that no global answer beats, or an answer
+            # the prediction's covariance holds: a fix like the others, fused with the
+            # prediction, not a new start where it landed
             self._take_fix(self._hyps[0], res)
             self._schedule.since_global = 0
             return res, evals
@@ -820,15 +815,8 @@ class Tracker:
         if k is None or not (self._anchored and self.config.motion.fuse) or h is None or h.cov is None:
             return False
         R = self._fix_noise(res, self._noise_scale(res))
-        if R is None:
-            return False
-        S = np.asarray(h.cov, float)[:2, :2] + R[:2, :2]
-        nu = np.array([res.x - h.pose[0], res.y - h.pose[1]])
-        try:
-            d2 = float(nu @ np.linalg.solve(S, nu))
-        except np.linalg.LinAlgError:
-            return False
-        return math.isfinite(d2) and d2 <= k * k
+        d2 = None if R is None else innovation_d2(res, h, R)
+        return d2 is not None and d2 <= k * k
 
     def _refused(self, res: LocateResult, *, unsure: bool = False) -> bool:
         """Whether a lost track's global answer ``res`` may not replace its prediction: while the

@@ -12,15 +12,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..uncertainty.integrity import Evidence, IntegrityModel
+from ..uncertainty.integrity import WEIGHTS, Evidence, IntegrityModel
 
 __all__ = ["fit_integrity", "covariance_factor", "evidence_of"]
-
-_WEIGHTS = ("w_score", "w_margin", "w_explained", "w_tight", "w_recall", "w_attitude")
 
 
 def evidence_of(row: Mapping[str, Any]) -> Evidence | None:
@@ -34,7 +32,8 @@ def evidence_of(row: Mapping[str, Any]) -> Evidence | None:
 
 
 def fit_integrity(rows: Iterable[Mapping[str, Any]], base: IntegrityModel, *, l2: float = 0.01,
-                  ordinary_weight: float = 1.0, ordinary: tuple[str, ...] = ("ordinary",)) -> IntegrityModel:
+                  ordinary_weight: float = 1.0, ordinary: tuple[str, ...] = ("ordinary",),
+                  weights: Sequence[str] = WEIGHTS) -> IntegrityModel:
     """``base`` with its logistic's bias and weights fitted to the rows' found answers.
 
     Parameters
@@ -50,17 +49,24 @@ def fit_integrity(rows: Iterable[Mapping[str, Any]], base: IntegrityModel, *, l2
         user's frames is mostly ordinary).
     ordinary : tuple of str, keyword-only
         The ordinary groups.
+    weights : sequence of str, keyword-only
+        The weights fitted (names of :data:`~mapmatch.uncertainty.integrity.WEIGHTS`); the
+        others are set to 0.
 
     Returns
     -------
     IntegrityModel
     """
+    unknown = [k for k in weights if k not in WEIGHTS]
+    if unknown or not weights:
+        raise ValueError(f"weights must be some of {', '.join(WEIGHTS)}, got {list(weights)!r}")
+    cols = [WEIGHTS.index(k) for k in weights]
     X, y, w = [], [], []
     for r in rows:
         e = evidence_of(r)
         if e is None or not r.get("truth", True) and not r["found"] or not base.found(e):
             continue
-        X.append(np.concatenate([[1.0], base.terms(e)]))
+        X.append(np.concatenate([[1.0], base.terms(e)[cols]]))
         y.append(float(bool(r["right"])))
         w.append(ordinary_weight if r["group"] in ordinary else 1.0)
     if len(X) < 20 or len(set(y)) < 2:
@@ -77,7 +83,8 @@ def fit_integrity(rows: Iterable[Mapping[str, Any]], base: IntegrityModel, *, l2
         beta += step
         if np.abs(step).max() < 1e-8:
             break
-    return replace(base, bias=float(beta[0]), **{k: float(v) for k, v in zip(_WEIGHTS, beta[1:])})
+    fitted = dict.fromkeys(WEIGHTS, 0.0) | {k: float(v) for k, v in zip(weights, beta[1:])}
+    return replace(base, bias=float(beta[0]), **fitted)
 
 
 def covariance_factor(rows: Iterable[Mapping[str, Any]], *, groups: tuple[str, ...]) -> float:

@@ -39,8 +39,12 @@ import numpy as np
 
 from ..params import param, validate
 
-__all__ = ["Evidence", "IntegrityModel", "chance_scores", "significance", "explained_share", "forward_recall",
-           "halton"]
+__all__ = ["Evidence", "IntegrityModel", "WEIGHTS", "chance_scores", "significance", "explained_share",
+           "forward_recall", "halton"]
+
+#: The names of :class:`IntegrityModel`'s weights, in the order of its terms.
+WEIGHTS = ("w_score", "w_margin", "w_sqrt_margin", "w_explained", "w_tight", "w_recall", "w_attitude",
+           "w_attitude_excess", "w_unpolished")
 
 
 @dataclass(frozen=True)
@@ -187,10 +191,17 @@ class IntegrityModel:
     ``min_explained`` and (when enough of the map is in view to tell) a recall of at least
     ``min_recall``: a frame that fits nowhere well, or fits only by showing little, is not
     an answer. ``confidence = σ(b + Σ wᵢ gᵢ)`` (a logistic) of the evidence's terms ``g`` =
-    (score, margin, explained, tight, recall, attitude σ's; see :meth:`terms`), each clipped so
-    that an extreme value cannot buy trust; 0 when not found. The weights are fitted on the
-    plugin's bench (ordinary frames and its failure modes together) and checked on a
-    reliability diagram: among answers of confidence ≈ p, a share ≈ p is right.
+    (score, margin, √margin, explained, tight, recall, attitude σ's, the attitude's excess over
+    ``attitude_knee``, unpolished; see :meth:`terms`), each clipped so that an extreme value
+    cannot buy trust; 0 when not found. The weights are fitted on the plugin's bench (ordinary
+    frames and its failure modes together) and checked on a reliability diagram: among answers
+    of confidence ≈ p, a share ≈ p is right.
+
+    The √margin saturates where a rival stops mattering (a margin of 0.3 is not twice as
+    telling as 0.15), and the attitude enters in three pieces because its evidence is not
+    monotone: an answer the polish did not move at all (no polish, or one that found nothing
+    to fit) is rarely right, a correction within the camera's usual wobble is the norm, and a
+    large correction whose fit is still excellent is a camera the polish put right.
     """
 
     min_score: float = param(0.0, float, low=-1, high=1, doc="smallest score of a found answer (eq. 11 units)")
@@ -211,6 +222,12 @@ class IntegrityModel:
     w_tight: float = param(0.0, float, doc="weight of −ln(1 − tight share)")
     w_recall: float = param(0.0, float, doc="weight of the recall (0.5 when not known)")
     w_attitude: float = param(0.0, float, doc="weight of the attitude correction in prior σ's (clipped to [0, 6])")
+    w_sqrt_margin: float = param(0.0, float, doc="weight of √margin (the margin clipped to [0, 0.3])")
+    attitude_knee: float = param(1.0, float, "σ", low=0.0, high=6.0,
+                                 doc="attitude correction (prior σ's) beyond which ``w_attitude_excess`` adds")
+    w_attitude_excess: float = param(0.0, float,
+                                     doc="weight of the correction beyond ``attitude_knee`` (clipped to [0, 5])")
+    w_unpolished: float = param(0.0, float, doc="weight of an answer the polish did not move (attitude σ's = 0)")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -221,7 +238,7 @@ class IntegrityModel:
         return e.score >= self.min_score and e.explained >= self.min_explained and recall_ok
 
     def terms(self, e: Evidence) -> np.ndarray:
-        """The clipped terms ``g`` of the logistic, shape (6,).
+        """The clipped terms ``g`` of the logistic, shape (9,), in the order of :data:`WEIGHTS`.
 
         Score, explained and tight share enter as ``−ln(1 − v)`` (at most ``−ln 10⁻³``): the
         difference between a fit of 0.99 and one of 0.9 is what tells a right camera from a
@@ -230,15 +247,20 @@ class IntegrityModel:
         margin = min(max(e.margin, 0.0), 0.3) if math.isfinite(e.margin) else 0.3
         tight = e.tight if math.isfinite(e.tight) else e.explained
         recall = e.recall if math.isfinite(e.recall) else 0.5
-        return np.array([_lack(e.score), margin, _lack(e.explained), _lack(tight), recall,
-                         min(max(e.attitude_sigmas, 0.0), 6.0)])
+        att = e.attitude_sigmas if math.isfinite(e.attitude_sigmas) else 0.0
+        return np.array([_lack(e.score), margin, math.sqrt(margin), _lack(e.explained), _lack(tight), recall,
+                         min(max(att, 0.0), 6.0), min(max(att - self.attitude_knee, 0.0), 5.0),
+                         float(att <= 0.0)])
+
+    def weights(self) -> np.ndarray:
+        """The logistic's weights, shape (9,), in the order of :meth:`terms`."""
+        return np.array([getattr(self, k) for k in WEIGHTS], float)
 
     def confidence(self, e: Evidence) -> float:
         """The probability that the answer is right, in [0, 1] (0 when not found)."""
         if not self.found(e):
             return 0.0
-        w = np.array([self.w_score, self.w_margin, self.w_explained, self.w_tight, self.w_recall, self.w_attitude])
-        t = self.bias + float(w @ self.terms(e))
+        t = self.bias + float(self.weights() @ self.terms(e))
         return 1.0 / (1.0 + math.exp(-min(max(t, -700.0), 700.0)))
 
 

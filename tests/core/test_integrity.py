@@ -68,6 +68,42 @@ def test_confidence_is_the_logistic_of_the_clipped_terms():
     assert m.confidence(_evidence(margin=0.0)) < m.confidence(_evidence(margin=0.2))
 
 
+def test_the_root_margin_and_the_attitude_pieces_enter_as_written():
+    m = IntegrityModel(bias=-2.0, w_sqrt_margin=4.0, w_attitude=0.5, attitude_knee=1.0, w_attitude_excess=2.0,
+                       w_unpolished=-3.0, w_score=0.0, w_margin=0.0, w_explained=0.0)
+    logistic = lambda t: 1 / (1 + math.exp(-t))  # noqa: E731
+    # 0.09 of margin enters as 0.3; 2.5 σ of correction as 0.5·2.5 + 2·1.5
+    assert m.confidence(_evidence(margin=0.09, attitude_sigmas=2.5)) == pytest.approx(
+        logistic(-2.0 + 4.0 * 0.3 + 0.5 * 2.5 + 2.0 * 1.5))
+    # an answer the polish did not move: the unpolished weight and no attitude term
+    assert m.confidence(_evidence(margin=0.09, attitude_sigmas=0.0)) == pytest.approx(logistic(-2.0 + 1.2 - 3.0))
+    # the excess is capped at 5 σ past the knee, the root margin at √0.3
+    assert m.confidence(_evidence(margin=9.0, attitude_sigmas=60.0)) == pytest.approx(
+        logistic(-2.0 + 4.0 * math.sqrt(0.3) + 0.5 * 6.0 + 2.0 * 5.0))
+    assert m.terms(_evidence()).shape == (9,)
+
+
+def test_fit_integrity_recovers_a_known_logistic_on_the_weights_it_is_given():
+    from mapmatch.bench.fit import fit_integrity
+
+    gen = np.random.default_rng(4)
+    truth = IntegrityModel(bias=-3.0, w_score=0.0, w_margin=0.0, w_explained=0.0, w_sqrt_margin=6.0,
+                           w_unpolished=-1.5)
+    rows = []
+    for _ in range(6000):
+        e = _evidence(margin=float(gen.uniform(0, 0.3)), attitude_sigmas=float(gen.choice([0.0, 0.3])))
+        right = bool(gen.random() < truth.confidence(e))
+        rows.append({"group": "ordinary", "found": True, "right": right,
+                     **{f"ev_{k}": v for k, v in e.to_dict().items()}})
+    got = fit_integrity(rows, IntegrityModel(), l2=1e-6, weights=("w_sqrt_margin", "w_unpolished"))
+    assert got.bias == pytest.approx(-3.0, abs=0.35)
+    assert got.w_sqrt_margin == pytest.approx(6.0, abs=0.8)
+    assert got.w_unpolished == pytest.approx(-1.5, abs=0.3)
+    assert got.w_score == got.w_margin == got.w_attitude == 0.0  # the weights not fitted are 0
+    with pytest.raises(ValueError, match="weights must be some of"):
+        fit_integrity(rows, IntegrityModel(), weights=("w_nonsense",))
+
+
 def test_protection_radius_is_k_sigma_of_the_larger_axis_or_the_map():
     cov = np.diag([0.04 ** 2, 0.01 ** 2, 1.0])
     assert protection_radius(cov, confident=True, k=3.5, unbounded_m=12.0) == pytest.approx(0.14)

@@ -20,10 +20,18 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # percentile of error / σ over the ordinary groups of `mapmatch bench --plugin soccer_field
 # --integrity --frames 600`, seeds 0–3: the errors are heavy-tailed, a few confident answers
 # lie 10–50 σ out), and the integrity model: ``found`` thresholds and the logistic of the evidence,
-# fitted by `fit_integrity` on the single-frame groups of `mapmatch bench --plugin
-# soccer_field --integrity` (150 frames per group, seeds 0 and 1: ordinary frames, camera
-# tilt and height off, the wrong field, something else, off the field). Out of sample
-# (judged on seed 3) answers of confidence 0.6–1 are right as often as it says or more.
+# fitted by `fit_integrity` (l2 1, every weight) on the single-frame groups of
+# `mapmatch_soccer_field.bench.integrity.single_rows(150, seed=S)` for S = 0, 1 (ordinary frames,
+# camera tilt and height off, the wrong field, something else, off the field) and the default
+# bench's frames, `bench_rows(500, seed=S)` for S = 1, 2, at half weight (`ordinary_weight` 0.5:
+# the jitter of a walking robot, whose polish moves the camera more). Out of sample at
+# `confident_at` 0.8 — integrity seeds 2 and 3 (150 and 100 frames a group), the default bench's
+# seed 0 — it flags 91.8 and 89.0 % of the right ordinary answers and 472 of the bench's 498 (the
+# model of score, margin, shares, recall and attitude alone, fitted on the integrity groups
+# before: 88.8 %, 83.5 %, 466), with as many confident and wrong answers in the failure groups
+# (9 of 94 and 2 of 65; before 9 of 91, 2 of 63), none of them more than 1 m off. The √margin
+# alone (no linear term) flagged a point or two more but let through answers 2.4 and 7.3 m off
+# whose rival was 0.09–0.13 behind.
 # A view whose paint spans under 1.5 m (a bottom camera's metre of carpet: 0.45–1.03 m on the
 # nao-v6-bottom profile, against 2.06 m and more for every answer of the default camera) is
 # never confident: 12 of its 17 confident answers in one match were wrong corners.
@@ -55,8 +63,9 @@ CALIBRATION = Calibration(
     kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
     confident_within_m=0.3, max_looks_spread_m=1.0, alone_camera_sigma_scale=1.0,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
-    integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-10.42, w_score=0.554,
-                             w_margin=12.07, w_explained=0.297, w_tight=0.406, w_recall=4.37, w_attitude=1.53))
+    integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-9.676, w_score=0.341,
+                             w_margin=3.505, w_sqrt_margin=5.721, w_explained=0.389, w_tight=0.354, w_recall=3.804,
+                             w_attitude=0.908, w_attitude_excess=0.499, w_unpolished=-0.224))
 
 # The `paper` preset reproduces the paper, which answers every frame: its unpolished answers
 # are not the ones the integrity model was fitted on, so they keep the confidence model.

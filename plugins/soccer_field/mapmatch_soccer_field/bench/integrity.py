@@ -27,7 +27,7 @@ from ..field import field_model
 from ..plugin import default_camera
 from ..sim.scene import Scene, render_frame
 
-__all__ = ["GROUPS", "IntegrityFrame", "frames", "judge"]
+__all__ = ["GROUPS", "IntegrityFrame", "bench_rows", "frames", "judge", "single_rows", "track_rows"]
 
 
 @dataclass(frozen=True)
@@ -221,6 +221,32 @@ def single_rows(n: int, *, seed: int, progress_bar: Any = None,
                 rows.append(row_of(g, fr.truth, None, error=type(exc).__name__))
                 continue
             rows.append(row_of(g, fr.truth, r))
+    return rows
+
+
+def bench_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str, Any]]:
+    """The frames of ``mapmatch bench --plugin soccer_field --frames n --seed seed`` (the
+    default camera, jittered as on a walking robot, with its compass), each located once;
+    one row per frame in the group ``"bench"`` (the ordinary frames a calibration is also
+    fitted on, beside the integrity groups')."""
+    from mapmatch.locator import Locator
+
+    from .config import BenchConfig
+    from .frames import FrameWorker, make_match
+
+    cfg = BenchConfig(frames=n, seed=seed)
+    worker = FrameWorker(cfg, locate=False)
+    loc = Locator("soccer_field", camera=cfg.camera(), field=cfg.field)
+    match = make_match(cfg)
+    rows = []
+    for f in (match if progress_bar is None else progress_bar(match, total=len(match), desc="bench")):
+        truth = (f.x, f.y, f.heading_deg)
+        try:
+            r = loc.locate(worker.render(f), heading_deg=f.prior_deg, rng=f.locate_seed)
+        except MapmatchError as exc:
+            rows.append(row_of("bench", truth, None, error=type(exc).__name__))
+            continue
+        rows.append(row_of("bench", truth, r))
     return rows
 
 

@@ -157,3 +157,17 @@ def test_a_view_spanning_too_little_ground_is_never_confident():
     assert (small.x, small.y) == (wide.x, wide.y)
     assert not small.confident and small.confidence == pytest.approx(min(wide.confidence, 0.5))
     assert small.protection_radius_m > 10 * wide.protection_radius_m  # unbounded: the map's diagonal
+
+
+def test_bench_rows_are_the_default_bench_frames_with_their_evidence():
+    from mapmatch.bench.fit import evidence_of
+    from mapmatch_soccer_field.bench.integrity import bench_rows
+
+    rows = bench_rows(3, seed=0)
+    assert [r["group"] for r in rows] == ["bench"] * 3
+    for r in rows:
+        assert r["right"] == (r["pos_err_m"] <= 0.3 and r["head_err_deg"] <= 15.0)
+        assert r["dx"] ** 2 + r["dy"] ** 2 == pytest.approx(r["pos_err_m"] ** 2)
+        e = evidence_of(r)
+        assert e is not None and 0.0 <= e.explained <= 1.0 and e.points > 0
+    assert sum(r["right"] for r in rows) >= 2  # the bench's first frames are easy views

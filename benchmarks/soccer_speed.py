@@ -19,7 +19,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import ast
 import cProfile
 import os
 import pstats
@@ -37,6 +36,7 @@ import mapmatch.matcher.matcher as matcher_module  # noqa: E402
 from mapmatch import Locator  # noqa: E402
 from mapmatch.bench.arguments import non_negative_int, positive_int  # noqa: E402
 from mapmatch.bench.metrics import angle_error_deg, position_error_m, success  # noqa: E402
+from mapmatch.cli import parse_key_values  # noqa: E402
 from mapmatch.errors import MapmatchError  # noqa: E402
 from mapmatch_soccer_field.bench.config import BenchConfig  # noqa: E402
 from mapmatch_soccer_field.bench.frames import FrameWorker, make_match  # noqa: E402
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=non_negative_int, default=0, help="the bench's seed (default 0)")
     ap.add_argument("--preset", default="default")
     ap.add_argument("--option", "-O", action="append", default=[], metavar="KEY=VALUE",
-                    help="a Locator option (repeatable; Python literal values)")
+                    help="a Locator option (repeatable; values as mapmatch's -O reads them: JSON, else text)")
     ap.add_argument("--repeat", type=positive_int, default=3, help="locates per frame; the least time counts (default 3)")
     ap.add_argument("--profile", action="store_true", help="print cProfile's 25 costliest functions")
     a = ap.parse_args(argv)
@@ -61,15 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     for f in make_match(cfg):
         rec = worker(f)
         frames.append((f, rec["image"], rec["oracle_solvable"] > 0))
-    opts = {}
-    for kv in a.option:
-        if "=" not in kv:
-            ap.error(f"-O takes KEY=VALUE, got {kv!r}")
-        k, v = kv.split("=", 1)
-        try:
-            opts[k] = ast.literal_eval(v)
-        except (ValueError, SyntaxError):
-            opts[k] = v
+    try:
+        opts = parse_key_values(a.option, flag="-O")
+    except MapmatchError as exc:
+        ap.error(str(exc))
     loc = Locator("soccer_field", camera=cfg.camera(), preset=a.preset, **opts)
     # the matcher's stage clock as this process's CPU time (the swap is this script's alone)
     matcher_module.time = types.SimpleNamespace(perf_counter=time.process_time)

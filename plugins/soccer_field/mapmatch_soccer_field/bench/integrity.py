@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import cv2
 import numpy as np
@@ -203,6 +203,17 @@ def told_camera(told_sigma: tuple[float, float] | None) -> Camera:
     return cam.with_(tilt_sigma_deg=deg, roll_sigma_deg=deg, height_sigma_m=frac * cam.height_m)
 
 
+def _answer_row(group: str, truth: tuple[float, float, float] | None, call: Callable[..., Any], /,
+                *args: Any, **kwargs: Any) -> dict[str, Any]:
+    """The row of ``call(*args, **kwargs)``'s answer, or of the mapmatch error it raised
+    (:func:`row_of`)."""
+    try:
+        r = call(*args, **kwargs)
+    except MapmatchError as exc:
+        return row_of(group, truth, None, error=type(exc).__name__)
+    return row_of(group, truth, r)
+
+
 def single_rows(n: int, *, seed: int, progress_bar: Any = None,
                 told_sigma: tuple[float, float] | None = None) -> list[dict[str, Any]]:
     """Every single-frame group, ``n`` frames each, located (by locators told the camera
@@ -215,12 +226,8 @@ def single_rows(n: int, *, seed: int, progress_bar: Any = None,
     for gi, g in enumerate(GROUPS):
         it = frames(g, n, rng=(seed, gi))
         for k, fr in enumerate(it if progress_bar is None else progress_bar(it, total=n, desc=g)):
-            try:
-                r = locs[fr.field].locate(fr.image, heading_deg=fr.prior_deg, rng=(seed, gi, k))
-            except MapmatchError as exc:
-                rows.append(row_of(g, fr.truth, None, error=type(exc).__name__))
-                continue
-            rows.append(row_of(g, fr.truth, r))
+            rows.append(_answer_row(g, fr.truth, locs[fr.field].locate, fr.image, heading_deg=fr.prior_deg,
+                                    rng=(seed, gi, k)))
     return rows
 
 
@@ -229,25 +236,16 @@ def bench_rows(n: int, *, seed: int, progress_bar: Any = None) -> list[dict[str,
     default camera, jittered as on a walking robot, with its compass), each located once;
     one row per frame in the group ``"bench"`` (the ordinary frames a calibration is also
     fitted on, beside the integrity groups')."""
-    from mapmatch.locator import Locator
-
     from .config import BenchConfig
     from .frames import FrameWorker, make_match
 
     cfg = BenchConfig(frames=n, seed=seed)
-    worker = FrameWorker(cfg, locate=False)
-    loc = Locator("soccer_field", camera=cfg.camera(), field=cfg.field)
+    worker = FrameWorker(cfg)  # the bench's own locator and renderer
+    loc = worker.locators[cfg.optimisers[0]]
     match = make_match(cfg)
-    rows = []
-    for f in (match if progress_bar is None else progress_bar(match, total=len(match), desc="bench")):
-        truth = (f.x, f.y, f.heading_deg)
-        try:
-            r = loc.locate(worker.render(f), heading_deg=f.prior_deg, rng=f.locate_seed)
-        except MapmatchError as exc:
-            rows.append(row_of("bench", truth, None, error=type(exc).__name__))
-            continue
-        rows.append(row_of("bench", truth, r))
-    return rows
+    return [_answer_row("bench", (f.x, f.y, f.heading_deg), loc.locate, worker.render(f), heading_deg=f.prior_deg,
+                        rng=f.locate_seed)
+            for f in (match if progress_bar is None else progress_bar(match, total=len(match), desc="bench"))]
 
 
 def track_rows(n: int, *, seed: int, progress_bar: Any = None,
@@ -283,12 +281,8 @@ def track_rows(n: int, *, seed: int, progress_bar: Any = None,
                 odo = (float(gen.uniform(2.0, 50.0)), float(gen.uniform(-5, 5)), float(gen.uniform(-90, 90)))
             elif g == "track_other_camera" and i % 50 == 25:
                 img = others[(i // 50) % len(others)]
-            try:
-                r = tr.step(img, heading_deg=f.prior_deg, odometry=odo, timestamp=f.t_s, rng=(seed, i))
-            except MapmatchError as exc:
-                rows.append(row_of(g, (f.x, f.y, f.heading_deg), None, error=type(exc).__name__))
-                continue
-            rows.append(row_of(g, (f.x, f.y, f.heading_deg), r))
+            rows.append(_answer_row(g, (f.x, f.y, f.heading_deg), tr.step, img, heading_deg=f.prior_deg,
+                                    odometry=odo, timestamp=f.t_s, rng=(seed, i)))
     return rows
 
 

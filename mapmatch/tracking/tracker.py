@@ -66,7 +66,9 @@ class _Frame:
 
     def run(self, matcher: Any, **kw: Any) -> LocateResult:
         if self.observed is not None:
-            kw["observed"] = self.observed
+            kw["observed"] = self.observed  # the observation holds the reading
+        elif self.reading is not None:
+            kw["attitude_reading"] = self.reading
         return matcher.run(self.image, **kw)[0]
 
 
@@ -128,7 +130,7 @@ class Tracker:
         self._can_observe = caps.observe
         self._can_carry = caps.observe and caps.carry_attitude
         self._can_look = caps.observe and caps.tracking_look
-        self._can_read = caps.observe and caps.attitude_reading
+        self._can_read = caps.attitude_reading
         # the tracker keeps its own rivals: a global search's second look only adds doubt
         self._one_look = {"second_look": False} if caps.second_look else {}
         self._can_polish = c.search.local_search == "polish" and caps.observe and caps.polish
@@ -512,7 +514,7 @@ class Tracker:
         there is one). ``full``: the global search's look even while tracking (after a gap,
         the step searches globally anyway)."""
         if not self._can_observe:
-            return _Frame(image)
+            return _Frame(image, reading=reading)
         kw: dict[str, Any] = {}
         tracking = bool(self._hyps) and not full
         if tracking and self._can_look:
@@ -571,7 +573,9 @@ class Tracker:
     def _recheck(self, view: _Frame, compass: float, gen: np.random.Generator, tracked: LocateResult,
                  evals: int) -> tuple[LocateResult, str, str, int]:
         """A periodic global search: a track that locked onto a wrong place (a kidnap that the
-        local score did not notice) gives way to a clearly better fit elsewhere."""
+        local score did not notice) gives way to a clearly better fit elsewhere, though not
+        one that an anchored track would refuse as a lost track's answer (beyond
+        ``reacquire_m``: no aircraft with odometry moves there)."""
         c = self.config
         self._schedule.since_global = 0
         g = self._locate(self._full_look(view), compass, gen)
@@ -582,7 +586,8 @@ class Tracker:
         near_reported = to_reported <= c.gate.jump_m
         doubt = self._doubt
         if (c.recheck.doubt_yields and doubt.doubtful and bool(g.confident)
-                and g.score > tracked.score + c.recheck.switch_margin and to_reported > 0.15):
+                and g.score > tracked.score + c.recheck.switch_margin and to_reported > 0.15
+                and not (c.recovery.dead_reckon and self._refused(g))):
             # the track is an unsure relocalisation's guess: a confident, better answer replaces it,
             # or is fused with it where the prediction's covariance holds it (fuse_within_sigmas)
             if self._agrees(g):
@@ -866,7 +871,8 @@ class Tracker:
     def _locate(self, view: _Frame, heading: float | None, gen: np.random.Generator) -> LocateResult:
         """The matcher's global search (on this step's observation when there is one)."""
         if view.observed is None:
-            return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen))
+            kw = {} if view.reading is None else {"attitude_reading": view.reading}  # only to a matcher that takes one
+            return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen), **kw)
         return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Callable
 
 import cv2
@@ -245,7 +246,6 @@ class FeatureStage:
         self.settings = settings
         self.heights = heights
         self.max_range_m = 3.0 * camera.height_m if max_range_m is None else float(max_range_m)
-        self.warp = GroundWarp(camera, self.cell_m, max_range_m=self.max_range_m)
         self._A = camera.rotation(0.0)
         self._K = camera.K
         self._dist = np.zeros(5) if camera.dist is None else np.asarray(camera.dist, float)
@@ -255,6 +255,12 @@ class FeatureStage:
         self.footprint_area_m2 = float(cv2.contourArea(fp.astype(np.float32))) if len(fp) >= 3 else 0.0
         self.span_m = float((fp.max(axis=0) - fp.min(axis=0)).max()) if len(fp) >= 3 else self.max_range_m
         self.reach_m = float(np.hypot(fp[:, 0], fp[:, 1]).max()) if len(fp) else self.max_range_m
+
+    @cached_property
+    def warp(self) -> GroundWarp:
+        """The image's top view at the stage's cell (made on first use: a tracker's matcher
+        for each attitude reading may never search with the stage)."""
+        return GroundWarp(self.camera, self.cell_m, max_range_m=self.max_range_m)
 
     def with_camera(self, camera: Camera) -> "FeatureStage":
         """The same stage (map keypoints, settings, heights) for another camera."""

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, Callable, Sequence
 
 import cv2
@@ -211,9 +212,6 @@ class AerialMatcher:
         self.warp = GroundWarp(self.camera, self.ortho.cell_m, max_range_m=rng_m)
         if self.coarse_factor is None:
             self.coarse_factor = self.ortho.coarse_factor(float(min(size)))
-        self.coarse_warp = None
-        if not self.ortho.pool:
-            self.coarse_warp = GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=rng_m)
         if self.prior is None:
             self.prior = CameraPrior.of(self.camera)
         self.scale_range = s.scale_range if s.scale_range is not None else self.prior.scale_range
@@ -241,8 +239,9 @@ class AerialMatcher:
 
     @property
     def capabilities(self) -> Capabilities:
-        """A box around a prediction and a GeoJSON Feature: the coarse scan seeds its own fine stage."""
-        return Capabilities(search_box=True, geojson=True)
+        """A box around a prediction, an attitude sensor's reading and a GeoJSON Feature: the
+        coarse scan seeds its own fine stage."""
+        return Capabilities(search_box=True, attitude_reading=True, geojson=True)
 
     def geojson(self, result: LocateResult) -> dict[str, Any]:
         """The RFC 7946 Feature of a result (:func:`~mapmatch_aerial.outputs.feature`; MapError
@@ -268,17 +267,39 @@ class AerialMatcher:
                              None if self.features is None else self.features.with_camera(camera), self.prior,
                              self.tracking)
 
+    def with_reading(self, reading: tuple[float, float, float]) -> "AerialMatcher":
+        """The same map and settings for the camera as an attitude sensor reads it this frame.
+
+        Parameters
+        ----------
+        reading : (tilt_deg, roll_deg, sigma_deg)
+            The gimbal's tilt (90 = nadir) and roll, degrees, and the reading's 1-σ, degrees
+            (:func:`mapmatch.sensors.attitude_reading`).
+
+        Returns
+        -------
+        AerialMatcher
+            The told camera turned to the reading; the camera polish pays for leaving it with
+            this σ (at most 30°, beyond which the attitude is unknown rather than uncertain)
+            in place of the told tilt and roll σ; the height's σ stays as told.
+        """
+        tilt, roll, sigma = (float(v) for v in reading)
+        sigma = min(sigma, 30.0)
+        camera = self.camera.with_attitude(tilt, roll).with_(tilt_sigma_deg=sigma, roll_sigma_deg=sigma)
+        prior = replace(self.prior, tilt_deg=sigma, roll_deg=sigma)
+        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
+                             None if self.features is None else self.features.with_camera(camera), prior,
+                             self.tracking)
+
     # ------------------------------------------------------------------ API
     def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
                attitude_reading: tuple[float, float, float] | None = None) -> LocateResult:
-        """Locate the camera in one image; see :meth:`run` (no attitude reading is taken:
-        the capabilities say so)."""
-        if attitude_reading is not None:
-            raise MapError("the aerial matcher takes no attitude reading")
-        return self.run(image, heading_deg=heading_deg, rng=rng)[0]
+        """Locate the camera in one image; see :meth:`run`."""
+        return self.run(image, heading_deg=heading_deg, rng=rng, attitude_reading=attitude_reading)[0]
 
     def run(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,
-            record: bool = False, box: np.ndarray | None = None) -> tuple[LocateResult, AerialTrace]:
+            record: bool = False, box: np.ndarray | None = None,
+            attitude_reading: tuple[float, float, float] | None = None) -> tuple[LocateResult, AerialTrace]:
         """Locate the camera in one image.
 
         Parameters
@@ -295,6 +316,9 @@ class AerialMatcher:
         box : ndarray, shape (2, 2), optional, keyword-only
             ``[[xmin, xmax], [ymin, ymax]]`` (map units) to search this call instead of the
             prior window / whole map (tracking); clipped to the map.
+        attitude_reading : (tilt_deg, roll_deg, sigma_deg), optional, keyword-only
+            The gimbal's attitude as its sensor reads it this frame, with the reading's 1-σ
+            (degrees): the search runs on :meth:`with_reading`'s matcher.
 
         Returns
         -------
@@ -304,6 +328,9 @@ class AerialMatcher:
         ------
         ImageError, NoFeaturesError
         """
+        if attitude_reading is not None:
+            return self.with_reading(attitude_reading).run(image, heading_deg=heading_deg, rng=rng, record=record,
+                                                           box=box)
         prior = None if heading_deg is None else finite_heading(heading_deg)
         gen = np.random.default_rng(rng)
         t = [time.perf_counter()]
@@ -470,7 +497,7 @@ class AerialMatcher:
         fine = ViewPoints(xy, th.astype(np.float64), wt)
         if not coarse:
             return tv, fine, None
-        if self.coarse_warp is not None:
+        if not self.ortho.pool:
             return tv, fine, self._unpooled(img)
         # pool to the coarse cell: one point per coarse cell, the strongest (as the map)
         cell = self.ortho.cell_m * self.coarse_factor
@@ -479,6 +506,12 @@ class AerialMatcher:
         _, first = np.unique(key[order], axis=0, return_index=True)
         sel = order[np.sort(first)]
         return tv, fine, ViewPoints(xy[sel], fine.theta[sel], wt[sel])
+
+    @cached_property
+    def coarse_warp(self) -> GroundWarp:
+        """The image's top view at the coarse cell, for a map that does not pool its coarse
+        level (made on first use: a tracked frame searches no coarse level)."""
+        return GroundWarp(self.camera, self.ortho.cell_m * self.coarse_factor, max_range_m=self.max_range_m)
 
     def _unpooled(self, img: np.ndarray) -> ViewPoints:
         """Coarse points from edges of the image warped at the coarse cell (no pooling)."""

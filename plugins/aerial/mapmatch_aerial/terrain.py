@@ -163,7 +163,7 @@ class TerrainMatcher:
 
     @property
     def capabilities(self) -> Any:
-        """The base matcher's (a search box; GeoJSON)."""
+        """The base matcher's (a search box, an attitude reading, GeoJSON)."""
         return self.base.capabilities
 
     def for_tracking(self, **_: Any) -> "TerrainMatcher":
@@ -173,28 +173,28 @@ class TerrainMatcher:
     def locate(self, image: np.ndarray, *, heading_deg: float, rng: Any = None,
                attitude_reading: Any = None) -> LocateResult:
         """Locate the camera in one image; see :meth:`run`."""
-        if attitude_reading is not None:
-            raise MapError("the aerial matcher takes no attitude reading")
-        return self.run(image, heading_deg=heading_deg, rng=rng)[0]
+        return self.run(image, heading_deg=heading_deg, rng=rng, attitude_reading=attitude_reading)[0]
 
     def run(self, image: np.ndarray, *, heading_deg: float, rng: Any = None, record: bool = False,
-            box: np.ndarray | None = None) -> tuple[LocateResult, Any]:
+            box: np.ndarray | None = None, attitude_reading: Any = None) -> tuple[LocateResult, Any]:
         """:meth:`AerialMatcher.run` with the height above ground from the DEM; the result's
-        extras add ``ground_elevation_m``, ``height_above_ground_m`` and ``altitude_asl_m``."""
+        extras add ``ground_elevation_m``, ``height_above_ground_m`` and ``altitude_asl_m``.
+        ``attitude_reading`` (tilt, roll, σ in degrees) turns each search's camera to it."""
+        kw = {} if attitude_reading is None else {"attitude_reading": attitude_reading}
         if self.altitude_m is None:
-            res, trace = self.base.run(image, heading_deg=heading_deg, rng=rng, record=record, box=box)
+            res, trace = self.base.run(image, heading_deg=heading_deg, rng=rng, record=record, box=box, **kw)
             z = self.terrain.ground_under(self.base.camera, res.x, res.y, res.heading_deg)
             return self._with(res, z, self.base.camera.height_m), trace
         z0 = self.terrain.median_in(self.base.bounds if box is None else box)
         m = self._matcher(self._height(z0))
-        res, trace = m.run(image, heading_deg=heading_deg, rng=rng, record=record, box=box)
+        res, trace = m.run(image, heading_deg=heading_deg, rng=rng, record=record, box=box, **kw)
         z1 = self.terrain.ground_under(m.camera, res.x, res.y, res.heading_deg)
         h1 = self._height(z1)
         if abs(h1 - m.camera.height_m) > TERRAIN_RESEARCH * m.camera.height_m:
             m = self._matcher(h1)
             near = 3.0 * m.ortho.cell_m * m.coarse_factor
             res, trace = m.run(image, heading_deg=res.heading_deg, rng=rng, record=record,
-                               box=np.array([[res.x - near, res.x + near], [res.y - near, res.y + near]]))
+                               box=np.array([[res.x - near, res.x + near], [res.y - near, res.y + near]]), **kw)
             z1 = self.terrain.ground_under(m.camera, res.x, res.y, res.heading_deg)
         return self._with(res, z1, m.camera.height_m), trace
 

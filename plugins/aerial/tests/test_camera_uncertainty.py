@@ -144,3 +144,28 @@ def test_the_local_features_pose_is_polished_when_the_camera_is_known_only_to_it
     moved = r.extra["fine"]["polish_shift_m"]  # the polish moved the features' pose by the tilt's shift
     assert moved == pytest.approx(math.hypot(r.x - exact.x, r.y - exact.y), rel=0.05) and moved > 0.6 * shift
     assert "polish_shift_m" not in exact.extra["fine"]
+
+
+def test_an_attitude_reading_turns_the_told_camera_and_replaces_its_sigma():
+    told = default_camera().with_(**typical_sigmas(default_camera()))
+    m = Locator("aerial", camera=told, map="demo").matcher
+    read = m.with_reading((told.tilt_deg - 4.0, 2.5, 0.3))
+    assert read.camera.attitude_deg == pytest.approx((told.tilt_deg - 4.0, 2.5))
+    assert (read.prior.tilt_deg, read.prior.roll_deg, read.prior.height) == (0.3, 0.3, m.prior.height)
+    assert read.camera.height_m == told.height_m and read.polisher is not None
+    assert m.with_reading((told.tilt_deg, 0.0, 80.0)).prior.tilt_deg == 30.0  # beyond: unknown, not uncertain
+
+
+@pytest.mark.parametrize("rng", [2, 6])
+def test_a_gimbal_reading_places_a_camera_its_sigma_alone_cannot(rng):
+    # the gimbal leans 4° from the told tilt: 2.7 σ of the told 1.5°, where the polish stops short
+    told = default_camera().with_(**typical_sigmas(default_camera()))
+    true = told.with_attitude(told.tilt_deg - 4.0, 2.5)
+    img, (x, y, h) = _view(true, rng)
+    loc = Locator("aerial", camera=told, map="demo")
+    free = loc.locate(img, heading_deg=h + 2.0, rng=0)
+    read = loc.locate(img, heading_deg=h + 2.0, rng=0, attitude_deg=true.attitude_deg, attitude_sigma_deg=0.3)
+    err = math.hypot(read.x - x, read.y - y)
+    assert err < 8.0 and err < math.hypot(free.x - x, free.y - y)
+    assert read.extra["tilt_deg"] == pytest.approx(true.tilt_deg, abs=0.6)
+    assert read.extra["roll_deg"] == pytest.approx(true.roll_deg, abs=0.6)

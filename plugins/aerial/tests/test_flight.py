@@ -75,6 +75,22 @@ def test_the_tracker_follows_a_flight_on_another_season():
     assert modes.count("track") == 0
 
 
+def test_a_flight_that_reads_its_gimbal_is_polished_from_each_reading():
+    from mapmatch_aerial.bench.crossepoch import _matcher
+
+    ortho = make_ortho("demo")
+    fl = simulate_flight(demo_map(season=1), CAM, FlightPlan(kind="transect", airspeed_mps=60.0, wobble_deg=2.0),
+                         rng=3, also_on=ortho.raster, max_frames=10)
+    tr = Tracker(_Holder(_matcher(ortho, CAM, "pso", {})), config=TrackerConfig().with_values(**TRACKER), rng=0)
+    out = [tr.step(f.image, heading_deg=f.compass_deg, odometry=f.odometry, timestamp=f.timestamp,
+                   attitude_deg=f.camera.attitude_deg, attitude_sigma_deg=0.2) for f in fl]
+    assert max(math.hypot(r.x - f.x, r.y - f.y) for r, f in zip(out, fl)) < 15.0
+    # each fix's camera starts at its frame's reading and stays near it (the told 80° ± 1.5° would not)
+    off = [abs(r.extra["tilt_deg"] - f.camera.tilt_deg) for r, f in zip(out, fl) if "tilt_deg" in r.extra]
+    told = [abs(CAM.tilt_deg - f.camera.tilt_deg) for f in fl]
+    assert len(off) >= 8 and float(np.median(off)) < 0.4 < float(np.median(told))
+
+
 class _LostTrack:
     """A scripted matcher: each global search gives the next of ``answers`` ``(x, confidence)``,
     each look in a box (a tracked fix or the search where a lost track stood, at the box's
@@ -410,3 +426,27 @@ def test_the_flight_bench_takes_tracker_options_and_logs_errors_along_and_across
     assert err.count("\n") == 0 and "fuse_within_sigmas" in err
     assert cli(["bench", "--plugin", "aerial", "--integrity", "-T", "heading_jacobian=true"]) == 2
     assert "need --track" in capsys.readouterr().err
+
+
+def test_a_recheck_does_not_move_an_anchored_doubtful_track_beyond_reach():
+    from mapmatch.tracking.tracker import _Frame
+
+    def doubtful_recheck(**options):
+        # a start at x = 0 and a confident tracked fix anchor the track; it is then in doubt (an
+        # unsure relocalisation) and a periodic recheck answers confidently 2 km off, scoring better
+        m = _LostTrack([(0.0, 0.99), (2000.0, 0.99)], [(0.5, 0.99)])
+
+        class Loc:
+            matcher = m
+
+        tr = Tracker(Loc(), config=TrackerConfig().with_values(**{**TRACKER, **options}), symmetries=[], rng=0)
+        img = np.zeros((2, 2, 3), np.uint8)
+        tr.step(img, heading_deg=0.0)
+        tr.step(img, heading_deg=0.0, odometry=(0.0, 0.0, 0.0))
+        tr._doubt.doubtful = True
+        weak = LocateResult(0.0, 0.0, 0.0, 0.1, 10, confidence=0.5, confident=False, covariance=np.eye(3))
+        res, mode, reason, _ = tr._recheck(_Frame(img), 0.0, np.random.default_rng(0), weak, 0)
+        return res.x, mode, reason, float(tr._hyps[0].pose[0])
+
+    assert doubtful_recheck() == (0.0, "track", "", 0.0)  # beyond reacquire_m: no aircraft moves there
+    assert doubtful_recheck(reacquire_m=None) == (2000.0, "global", "recheck", 2000.0)  # a robot may be kidnapped

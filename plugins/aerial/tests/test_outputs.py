@@ -107,6 +107,11 @@ def test_a_dem_turns_the_altitude_above_the_datum_into_height_above_ground():
     assert r.height_above_ground_m == pytest.approx(case["camera"]["height_m"], abs=0.5)
     assert r.altitude_asl_m == pytest.approx(case["camera_z_m"], abs=1e-6)
     assert loc.geojson(r)["properties"]["altitude_m"] == pytest.approx(case["camera_z_m"], abs=1e-3)
+    # a gimbal's reading is taken (and passed to the matcher of the DEM's height)
+    read = loc.locate(img, heading_deg=t["heading_deg"] + 4.0, rng=0, attitude_deg=cam.attitude_deg,
+                      attitude_sigma_deg=0.3)
+    assert math.hypot(read.x - t["x"], read.y - t["y"]) < 0.5
+    assert read.altitude_asl_m == r.altitude_asl_m
     with pytest.raises(MapError, match="not above the ground"):
         Locator("aerial", camera=cam, altitude_m=100.0, **opts)
 

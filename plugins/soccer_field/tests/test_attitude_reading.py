@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mapmatch.contracts import Capabilities
+from mapmatch.result import LocateResult
 from mapmatch import MapmatchError
 from mapmatch.tracking import Tracker, predict_pose
 from mapmatch_soccer_field.plugin import default_camera, render
@@ -104,3 +105,32 @@ def test_tracker_learns_the_readings_bias(loc, walk, rate):
         assert np.all(tr._memory.bias == 0.0)
     else:
         np.testing.assert_allclose(tr._memory.bias, (-1.0, -0.5), atol=0.45)
+
+
+def test_a_matcher_that_takes_readings_but_observes_nothing_gets_each_frames_reading():
+    # the aerial matcher's kind: no observation to hold the reading, so every search is passed it
+    seen = []
+
+    class Reads:
+        grid = None
+        capabilities = Capabilities(attitude_reading=True)
+        camera = default_camera()
+
+        def for_tracking(self, **_):
+            return self
+
+        def locate(self, image, *, heading_deg, rng=None, attitude_reading=None):
+            seen.append(attitude_reading)
+            return LocateResult(x=0.0, y=0.0, heading_deg=float(heading_deg), score=0.5, evaluations=1,
+                                heading_source="compass", n_points=10, confidence=0.9, confident=True)
+
+        def run(self, image, **kw):
+            return self.locate(image, heading_deg=kw["heading_deg"], attitude_reading=kw.get("attitude_reading")), None
+
+    tr = Tracker(type("Loc", (), {"matcher": Reads()})(), symmetries=[])
+    img = np.zeros((2, 2, 3), np.uint8)
+    tr.step(img, heading_deg=10.0, attitude_deg=(30.0, 1.0), attitude_sigma_deg=0.4)
+    tr.step(img, heading_deg=10.0, odometry=(0.1, 0.0, 0.0), attitude_deg=(31.0, -1.0), attitude_sigma_deg=0.4)
+    tr.step(img, heading_deg=10.0, odometry=(0.1, 0.0, 0.0))
+    assert seen[0] == (30.0, 1.0, 0.4) and (31.0, -1.0, 0.4) in seen[1:-1] and seen[-1] is None
+

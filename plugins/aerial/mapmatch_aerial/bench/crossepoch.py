@@ -82,6 +82,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--start-sigma-m", type=positive_float, metavar="M",
                     help="with --track: tell the tracker where each flight starts (the last GNSS fix), off the "
                          "truth by N(0, M) metres on each axis, with that 1-σ (default: a blind start)")
+    ap.add_argument("--imu", type=positive_float, metavar="DEG",
+                    help="with --track: each frame's gimbal tilt and roll as its attitude sensor reads them, off "
+                         "the truth by N(0, DEG) each, told to the tracker with that 1-σ (default: no reading)")
     ap.add_argument("--out", type=output_dir, help="directory for report.md and report.json")
     ap.add_argument("-O", "--option", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
     tracker_args(ap)  # -T, --tracker-config: over the plugin's tuning.TRACKER
@@ -114,6 +117,9 @@ def _run(args: argparse.Namespace) -> int:
         print(summary["markdown"])
         return 0
     views = args.views_from or [("demo:1" if m == "demo" else m) for m in args.map]
+    if args.imu is not None and not args.track:
+        print("mapmatch: error: --imu applies to --track (a flight's attitude readings)", file=sys.stderr)
+        return 2
     if args.track:
         return _run_track(args, views, opts, tracker)
     report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,
@@ -150,10 +156,10 @@ def _run_track(args: argparse.Namespace, views: list[str], opts: dict[str, Any],
     from .flight import flight_markdown, run_flight
 
     flights = [run_flight(m, v, kind=k, seed=args.seed, options=opts, frames=args.flight_frames,
-                          start_sigma_m=args.start_sigma_m, tracker=tracker)
+                          start_sigma_m=args.start_sigma_m, tracker=tracker, imu_deg=args.imu)
                for m in args.map for v in views for k in args.flights]
     return _report(args.out, flight_markdown(flights), {"settings": {"seed": args.seed, "options": opts,
-                                                                     "tracker": tracker},
+                                                                     "tracker": tracker, "imu_deg": args.imu},
                                                         "flights": flights})
 
 

@@ -53,7 +53,8 @@ class _Holder:
 
 def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options: dict[str, Any],
                frames: int | None = None, camera: Camera = FLIGHT_CAMERA,
-               start_sigma_m: float | None = None, tracker: dict[str, Any] | None = None) -> dict[str, Any]:
+               start_sigma_m: float | None = None, tracker: dict[str, Any] | None = None,
+               imu_deg: float | None = None) -> dict[str, Any]:
     """One flight of ``kind`` over ``views_path``'s epoch, tracked on ``map_path``.
 
     ``tracker``: :class:`~mapmatch.tracking.TrackerConfig` options by their flat names, over the
@@ -63,6 +64,10 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     the signal is lost), the true first ground point off by N(0, this) on each axis (metres)
     with the first compass reading, and starts there with this 1-σ (``start_sigma_m`` of
     :class:`~mapmatch.tracking.TrackerConfig`); None: a blind start (a global search).
+
+    ``imu_deg``: each frame's true gimbal tilt and roll plus N(0, this) each (degrees) are
+    the tracker's attitude reading (``attitude_deg``, ``attitude_sigma_deg`` this); None: no
+    reading (each frame estimates them from the told camera and its σ).
 
     Returns
     -------
@@ -88,10 +93,16 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
         start = (fl[0].x + float(off[0]), fl[0].y + float(off[1]), fl[0].compass_deg)
         config = config.with_values(start_sigma_m=float(start_sigma_m))
     tracker = Tracker(_Holder(matcher), config=config, rng=seed, start=start)
+    imu = np.random.default_rng([seed, _tag(views_path), len(kind), 11])
     rows = []
     for f in progress(fl, desc=f"{kind}: {Path(views_path).stem} on {Path(map_path).stem}"):
+        reading = {}
+        if imu_deg is not None:
+            tilt, roll = f.camera.attitude_deg
+            noise = imu.normal(0.0, imu_deg, 2)
+            reading = {"attitude_deg": (tilt + float(noise[0]), roll + float(noise[1])), "attitude_sigma_deg": imu_deg}
         t0, c0 = time.perf_counter(), time.process_time()
-        r = tracker.step(f.image, heading_deg=f.compass_deg, odometry=f.odometry, timestamp=f.timestamp)
+        r = tracker.step(f.image, heading_deg=f.compass_deg, odometry=f.odometry, timestamp=f.timestamp, **reading)
         ms, cpu = 1000.0 * (time.perf_counter() - t0), 1000.0 * (time.process_time() - c0)
         err = math.hypot(r.x - f.x, r.y - f.y)
         herr = abs(float(angle_diff_deg(r.heading_deg, f.heading_deg)))
@@ -112,7 +123,7 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
     for r in rows:
         modes[r["mode"]] = modes.get(r["mode"], 0) + 1
     out = {"map": str(map_path), "views": str(views_path), "kind": kind, "frames": len(rows),
-           "start_sigma_m": start_sigma_m,
+           "start_sigma_m": start_sigma_m, "imu_deg": imu_deg,
            "success": sum(r["ok"] for r in rows) / max(len(rows), 1),
            "max_error_m": max(r["error_m"] for r in rows),
            "median_error_m": statistics.median(r["error_m"] for r in rows),

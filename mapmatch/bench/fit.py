@@ -18,7 +18,7 @@ import numpy as np
 
 from ..uncertainty.integrity import WEIGHTS, Evidence, IntegrityModel
 
-__all__ = ["fit_integrity", "covariance_factor", "evidence_of"]
+__all__ = ["fit_integrity", "covariance_factor", "fit_held_scale", "evidence_of"]
 
 
 def evidence_of(row: Mapping[str, Any]) -> Evidence | None:
@@ -108,3 +108,68 @@ def covariance_factor(rows: Iterable[Mapping[str, Any]], *, groups: tuple[str, .
     if len(d2) < 20:
         return math.nan
     return float(np.quantile(d2, 0.68) / 2.30)
+
+
+def fit_held_scale(sets: Sequence[Iterable[Mapping[str, Any]]], *, used: Any,
+                   groups: tuple[str, ...] = ("ordinary", "bench"),
+                   gains: Sequence[float] = tuple(np.arange(0.0, 5.01, 0.25)),
+                   caps: Sequence[float] = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0)) -> dict[str, Any]:
+    """The held covariance's scale (``Calibration.held_scale``, ``held_gain``,
+    ``held_cap_sigmas``) under which the 1-σ ellipse holds 68 % of the right, confident
+    answers of every set alike.
+
+    For each relative gain ``g`` and cap ``c`` on a grid, the scale ``f`` that pools the sets to
+    68 % is found (as :func:`covariance_factor`), and the pair whose worst set lies nearest 68 %
+    wins; the covariance is then ``f × (1 + g × min(correction, c))`` of the curvature's.
+
+    Parameters
+    ----------
+    sets : sequence of iterable of mapping
+        Integrity rows (``cov_xy``, ``dx``, ``dy``, ``ev_attitude_sigmas``), one iterable per
+        bench run (e.g. each seed of the ordinary frames and of the default bench).
+    used : Calibration, keyword-only
+        The calibration the rows were made with: its held factor is divided out first.
+    groups : tuple of str, keyword-only
+        The rows' groups that count (frames as the camera was told).
+    gains, caps : sequence of float, keyword-only
+        The grid.
+
+    Returns
+    -------
+    dict
+        ``held_scale``, ``held_gain``, ``held_cap_sigmas`` and ``shares`` (each set's share
+        inside its ellipse under them).
+
+    Raises
+    ------
+    ValueError
+        When a set has fewer than 20 right, confident answers with a covariance.
+    """
+    data = []
+    for rows in sets:
+        d2, a = [], []
+        for r in rows:
+            if r["group"] not in groups or not (r["right"] and r["confident"]) or r.get("cov_xy") is None:
+                continue
+            c = float(r.get("ev_attitude_sigmas") or 0.0)
+            cov = np.asarray(r["cov_xy"], float) / used.held_factor(c)
+            d = np.array([r["dx"], r["dy"]])
+            try:
+                d2.append(float(d @ np.linalg.solve(cov, d)))
+            except np.linalg.LinAlgError:
+                continue
+            a.append(c if math.isfinite(c) else 0.0)
+        if len(d2) < 20:
+            raise ValueError(f"a set has {len(d2)} right, confident answers with a covariance; need 20")
+        data.append((np.array(d2), np.array(a)))
+    best = None
+    for g in gains:
+        for cap in caps:
+            scaled = [d2 / (1.0 + g * np.minimum(a, cap)) for d2, a in data]
+            f = float(np.quantile(np.concatenate(scaled), 0.68) / 2.30)
+            shares = [float(np.mean(s / f <= 2.30)) for s in scaled]
+            worst = max(abs(s - 0.68) for s in shares)
+            if best is None or worst < best[0] - 1e-12:
+                best = (worst, f, float(g), float(cap), shares)
+    _, f, g, cap, shares = best
+    return {"held_scale": f, "held_gain": f * g, "held_cap_sigmas": cap, "shares": shares}

@@ -736,6 +736,10 @@ class Matcher:
         ev = gather_evidence(hyps, separation_m=self.settings.separation_m, model=cal.integrity, grid=self.grid,
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)
+        held = 1.0
+        if not marginal and integrity and ev is not None:
+            held = cal.held_factor(ev.attitude_sigmas)
+            cov = cov * held
         if cal.use_integrity and integrity:
             found, conf, at = cal.integrity.found(ev), self._integrity_confidence(ev, extent_m), cal.confident_from()
         else:
@@ -743,7 +747,7 @@ class Matcher:
         if marginal and cal.confident_within_m is not None:
             # a view that the camera's uncertainty leaves unsure is not sure, however well it fits
             conf = float(conf) * within_probability(cov, cal.confident_within_m)
-        return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at)
+        return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at, held_factor=held)
 
     def _camera_free_covariance(self, top: TopView, best: Hypothesis, polish: Polished | None,
                                 scale: float, *, from_view: bool = True) -> np.ndarray | None:
@@ -776,7 +780,8 @@ class Matcher:
         timings["total"] = sum(timings.values())
         return assemble_result(hyps[0], evaluations=evals, source=source, n_points=n_points,
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
-                               extra={"view_extent_m": float(extent_m)},
+                               extra={"view_extent_m": float(extent_m),
+                                      **({} if unc.held_factor == 1.0 else {"held_factor": float(unc.held_factor)})},
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,

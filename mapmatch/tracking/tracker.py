@@ -662,7 +662,7 @@ class Tracker:
     def _fix_noise(r: LocateResult, scale: float) -> np.ndarray | None:
         """The noise ``R`` (3, 3) a fix ``r`` is fused with (and gated by): its covariance times
         ``scale`` (:meth:`_noise_scale`); None without a covariance."""
-        return None if r.covariance is None else scale * np.asarray(r.covariance, float)
+        return None if r.covariance is None else scale * _fusable(r)
 
     def _noise_scale(self, r: LocateResult) -> float:
         """The factor on a tracked fix's covariance that the Kalman update takes as its noise:
@@ -804,7 +804,7 @@ class Tracker:
         for h in self._hyps:
             h.update(res.score, 1.0)
             if res.covariance is not None:
-                h.cov = scale * np.asarray(res.covariance, float)
+                h.cov = scale * _fusable(res)
         if held is not None:
             self._hyps = (self._hyps + [held])[: self.config.hypotheses.max_hypotheses]
         self._gate.restart(res.score)
@@ -876,6 +876,14 @@ class Tracker:
         return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
 
+
+
+def _fusable(r: LocateResult) -> np.ndarray:
+    """``r``'s covariance as the tracker's noise scales were fitted on: the curvature's, the
+    global answer's held scale (``extra["held_factor"]``) divided out."""
+    k = r.extra.get("held_factor", 1.0) if isinstance(r.extra, dict) else 1.0
+    k = float(k) if isinstance(k, (int, float)) and math.isfinite(k) and k > 0 else 1.0
+    return np.asarray(r.covariance, float) / k
 
 
 class _NotFound(Exception):

@@ -94,6 +94,16 @@ class Calibration:
         place. None: no such cap.
     spread_confidence : float
         That cap.
+    held_scale, held_gain, held_cap_sigmas : float
+        A global answer whose covariance holds the camera at the polished attitude (no σ
+        told, ``camera_sigma_scale`` 0) is scaled by ``held_scale + held_gain × min(c,
+        held_cap_sigmas)``, ``c`` the polish's camera correction in σ of its priors: a camera
+        the polish had to move is less sure of its place than the curvature at the moved
+        camera says (on the soccer benches the 1-σ ellipse held 88 % of the answers the polish
+        hardly moved and 53 % of those it moved 1–2 σ). A tracker's polished fixes keep the
+        covariance they are fused with, and a tracker divides a global answer's factor out
+        (``extra["held_factor"]``) before it fuses one: its noise scales are fitted on the
+        curvature's covariance.
     """
 
     kappa: float = param(1.4, float, low=0, low_open=True, doc="scale of the peak covariance")
@@ -128,9 +138,22 @@ class Calibration:
                                                  "no cap)")
     spread_confidence: float = param(0.5, float, low=0, high=1,
                                      doc="the confidence cap of an answer over max_looks_spread_m")
+    held_scale: float = param(1.0, float, low=0, low_open=True, high=100,
+                              doc="a global answer's held covariance (camera at the polished attitude) is "
+                                  "scaled by this plus held_gain per σ of the polish's camera correction")
+    held_gain: float = param(0.0, float, low=0, high=100,
+                             doc="the held covariance's scale per σ of the polish's camera correction")
+    held_cap_sigmas: float = param(1.0, float, "σ", low=0, high=100,
+                                   doc="the camera correction counts up to this many σ in the held scale")
 
     def __post_init__(self) -> None:
         validate(self)
+
+    def held_factor(self, correction_sigmas: float) -> float:
+        """The scale of a global answer's held covariance for a camera correction of
+        ``correction_sigmas`` σ (NaN, none: 0)."""
+        c = correction_sigmas if math.isfinite(correction_sigmas) else 0.0
+        return self.held_scale + self.held_gain * min(max(c, 0.0), self.held_cap_sigmas)
 
     def confident_from(self, *, integrity: bool = True) -> float:
         """The confidence from which an answer is flagged ``confident``: ``confident_at``
@@ -142,7 +165,8 @@ class Calibration:
 @dataclass(frozen=True)
 class Uncertainty:
     """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1], its flag
-    (set from ``confident_at``), whether there is an answer at all, and the evidence behind it."""
+    (set from ``confident_at``), whether there is an answer at all, the evidence behind it, and
+    the held scale the covariance carries (:meth:`Calibration.held_factor`; 1: none)."""
 
     covariance: np.ndarray
     confidence: float
@@ -150,6 +174,7 @@ class Uncertainty:
     found: bool = True
     evidence: Evidence | None = None
     confident_at: float = 0.5
+    held_factor: float = 1.0
 
 
 def confidence_of(score: float, second_score: float | None, *, margin_mid: float, margin_gain: float,

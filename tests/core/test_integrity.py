@@ -224,3 +224,33 @@ def test_peak_covariance_refuses_a_nuisance_column_of_the_pose_itself():
     f = _quadratic(np.eye(3), np.zeros(3))
     with pytest.raises(MapmatchError, match="nuisance columns"):
         peak_covariance(f, np.zeros(6), n_points=10, nuisance=[(2, 0.1, 1.0)])
+
+
+def test_fit_held_scale_recovers_a_covariance_that_grows_with_the_camera_correction():
+    from mapmatch.bench.fit import fit_held_scale
+    from mapmatch.uncertainty import Calibration
+
+    gen = np.random.default_rng(4)
+
+    def run(n, lo, hi):
+        # the truth's spread: 0.5 × (1 + 2 min(a, 1)) times the reported covariance (I cm²)
+        a = gen.uniform(lo, hi, n)
+        s = np.sqrt(0.5 * (1.0 + 2.0 * np.minimum(a, 1.0)))
+        d = gen.normal(0.0, 1.0, (n, 2)) * s[:, None] * 0.01
+        return [{"group": "ordinary", "right": True, "confident": True, "cov_xy": [[1e-4, 0.0], [0.0, 1e-4]],
+                 "dx": float(x), "dy": float(y), "ev_attitude_sigmas": float(c)} for (x, y), c in zip(d, a)]
+
+    # a camera as told (hardly corrected) to a jittered one (corrected by 1-2 σ)
+    sets = [run(3000, 0.0, 0.2), run(3000, 0.2, 0.6), run(3000, 0.6, 1.0), run(3000, 1.0, 2.0)]
+    fit = fit_held_scale(sets, used=Calibration())
+    assert fit["held_scale"] == pytest.approx(0.5, rel=0.15)
+    assert fit["held_gain"] / fit["held_scale"] == pytest.approx(2.0, abs=0.5)
+    assert all(abs(s - 0.68) < 0.03 for s in fit["shares"])
+    # the rows' own held factor is divided out: rows made with it fit to the same numbers
+    used = Calibration(held_scale=2.0, held_gain=1.0, held_cap_sigmas=0.5)
+    scaled = [[{**r, "cov_xy": (np.asarray(r["cov_xy"]) * used.held_factor(r["ev_attitude_sigmas"])).tolist()}
+               for r in rows] for rows in sets]
+    again = fit_held_scale(scaled, used=used)
+    assert again["held_scale"] == pytest.approx(fit["held_scale"]) and again["held_gain"] == pytest.approx(fit["held_gain"])
+    with pytest.raises(ValueError, match="need 20"):
+        fit_held_scale([sets[0][:10]], used=Calibration())

@@ -166,3 +166,16 @@ def test_position_fixes_correct_a_heading_the_extended_prediction_couples_to_the
         out[jac] = (abs(x[2]), worst)
     assert out[True][0] < 0.5 and out[False][0] > 1.9  # the heading learnt from the positions
     assert out[True][1] < out[False][1]  # and the track stays nearer its line
+
+
+def test_a_tracker_fuses_a_global_answer_without_its_held_scale():
+    from mapmatch.result import LocateResult
+    from mapmatch.tracking import Tracker
+
+    cov = np.diag([4e-4, 9e-4, 1.0])
+    r = LocateResult(x=0.0, y=0.0, heading_deg=0.0, score=0.9, evaluations=1, heading_source="compass",
+                     n_points=10, covariance=cov, extra={"held_factor": 2.0})
+    assert np.allclose(Tracker._fix_noise(r, 3.0), 1.5 * cov)
+    plain = LocateResult(x=0.0, y=0.0, heading_deg=0.0, score=0.9, evaluations=1, heading_source="compass",
+                         n_points=10, covariance=cov)
+    assert np.allclose(Tracker._fix_noise(plain, 3.0), 3.0 * cov)

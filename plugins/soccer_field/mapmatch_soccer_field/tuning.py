@@ -19,7 +19,15 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # its larger axis, so that it holds in 99 % of them (`covariance_factor` and the 99th
 # percentile of error / σ over the ordinary groups of `mapmatch bench --plugin soccer_field
 # --integrity --frames 600`, seeds 0–3: the errors are heavy-tailed, a few confident answers
-# lie 10–50 σ out), and the integrity model: ``found`` thresholds and the logistic of the evidence,
+# lie 10–50 σ out). A global answer's held covariance is scaled by 0.546 + 1.365 per σ of the
+# polish's camera correction, up to 1 σ (`held_scale`, `held_gain`, `held_cap_sigmas`): with κ
+# alone the ellipse held 77–85 % of the integrity bench's ordinary frames (camera as told; the
+# polish moves it a median 0.08 σ) and 55–61 % of the default bench's (a walking robot's
+# jitter; 0.7–0.8 σ). Fitted by a grid over gain and cap (the scale pooling to 68 %) on the
+# right confident answers of the ordinary groups of `single_rows(150, seed=S)`, S = 0–2, and of
+# `bench_rows(500, seed=S)`, S = 1, 2: 66–70 % on each; held out, integrity seed 3 63 % and the
+# default bench's seed 0 71 %; error / σ stays under 12 (`protection_k`) in 99.7–100 % of
+# them. And the integrity model: ``found`` thresholds and the logistic of the evidence,
 # fitted by `fit_integrity` (l2 1, every weight) on the single-frame groups of
 # `mapmatch_soccer_field.bench.integrity.single_rows(150, seed=S)` for S = 0, 1 (ordinary frames,
 # camera tilt and height off, the wrong field, something else, off the field) and the default
@@ -60,7 +68,8 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # An answer whose looks at other attitudes fit as well more than 1 m away is at most 0.5
 # confident (a level camera's view that trades its tilt for its place).
 CALIBRATION = Calibration(
-    kappa=0.46, protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
+    kappa=0.46, held_scale=0.546, held_gain=1.365, held_cap_sigmas=1.0,
+    protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
     confident_within_m=0.3, max_looks_spread_m=1.0, alone_camera_sigma_scale=1.0,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-9.676, w_score=0.341,

@@ -90,8 +90,9 @@ def test_a_camera_known_to_its_sigma_widens_the_polished_covariance():
 
     s = sample(rng=0)
     loc = Locator("soccer_field")
-    held = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
     m = loc.matcher
+    loc.matcher = replace(m, calibration=replace(m.calibration, held_scale=1.0, held_gain=0.0))
+    held = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)  # the curvature at the polished camera
     loc.matcher = replace(m, calibration=replace(m.calibration, camera_sigma_scale=1.0))
     free = loc.locate(s.image, heading_deg=s.prior_heading_deg, rng=0)
     assert (free.x, free.y, free.heading_deg) == (held.x, held.y, held.heading_deg)  # the answer is the same
@@ -100,6 +101,34 @@ def test_a_camera_known_to_its_sigma_widens_the_polished_covariance():
     assert np.linalg.eigvalsh(d).min() > -1e-6
     # on this view a degree of tilt moves the far lines: the position's σ grows severalfold
     assert np.sqrt(np.trace(np.asarray(free.covariance)[:2, :2])) > 2.5 * np.sqrt(np.trace(np.asarray(held.covariance)[:2, :2]))
+
+
+def test_a_global_answer_whose_camera_the_polish_moved_is_less_sure_of_its_place():
+    from dataclasses import replace
+
+    from mapmatch import Locator
+    from mapmatch.uncertainty import Calibration
+    from mapmatch_soccer_field.plugin import default_camera, render
+
+    cal = Calibration(held_scale=0.5, held_gain=1.5, held_cap_sigmas=1.0)
+    assert [cal.held_factor(c) for c in (0.0, 0.4, 1.0, 3.0, float("nan"))] == pytest.approx([0.5, 1.1, 2.0, 2.0, 0.5])
+    cam = default_camera()
+    loc = Locator("soccer_field")
+    m = loc.matcher
+    plain = replace(m, calibration=replace(m.calibration, held_scale=1.0, held_gain=0.0))
+    ratios = []
+    for tilt in (0.0, 2.0):  # the camera as told, then 2° more tilted than told: the polish moves it
+        img = render(cam.with_attitude(cam.tilt_deg + tilt, 0.0), x=1.2, y=-0.8, heading_deg=35.0, rng=3)
+        r = m.locate(img, heading_deg=35.0, rng=0)
+        r0 = plain.locate(img, heading_deg=35.0, rng=0)
+        assert (r.x, r.y, r.confidence) == (r0.x, r0.y, r0.confidence)  # only the covariance differs
+        k = np.asarray(r.covariance) / np.asarray(r0.covariance)
+        assert np.allclose(k, k[0, 0])  # a scale, not a new shape
+        ratios.append(float(k[0, 0]))
+        assert r.extra.get("held_factor", 1.0) == pytest.approx(k[0, 0])  # said, for a tracker to divide out
+        c = m.calibration
+        assert c.held_scale - 1e-9 <= k[0, 0] <= c.held_scale + c.held_gain * c.held_cap_sigmas + 1e-9
+    assert ratios[1] > ratios[0] + 0.3
 
 
 _CHECK_POSES = [(2.5, 0.5, 10.0), (-2.0, -1.0, 170.0), (3.0, -1.5, 30.0), (-3.2, 1.2, -150.0)]

@@ -876,8 +876,6 @@ class Tracker:
         return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
 
-
-
 def _fusable(r: LocateResult) -> np.ndarray:
     """``r``'s covariance as the tracker's noise scales were fitted on: the curvature's, the
     global answer's held scale (``extra["held_factor"]``) divided out."""

@@ -426,6 +426,11 @@ def test_the_flight_bench_takes_tracker_options_and_logs_errors_along_and_across
     assert err.count("\n") == 0 and "fuse_within_sigmas" in err
     assert cli(["bench", "--plugin", "aerial", "--integrity", "-T", "heading_jacobian=true"]) == 2
     assert "need --track" in capsys.readouterr().err
+    # --imu: a reading's σ the tracker refuses, or no flight to read, before any frame is rendered
+    assert cli(["bench", "--plugin", "aerial", "--track", "--map", "demo", "--imu", "0.00001"]) == 2
+    assert "attitude_sigma_deg" in capsys.readouterr().err
+    assert cli(["bench", "--plugin", "aerial", "--map", "demo", "--imu", "0.5"]) == 2
+    assert "--imu applies to --track" in capsys.readouterr().err
 
 
 def test_a_recheck_does_not_move_an_anchored_doubtful_track_beyond_reach():

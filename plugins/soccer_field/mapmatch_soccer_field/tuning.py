@@ -23,7 +23,8 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # polish's camera correction, up to 1 σ (`held_scale`, `held_gain`, `held_cap_sigmas`): with κ
 # alone the ellipse held 77–85 % of the integrity bench's ordinary frames (camera as told; the
 # polish moves it a median 0.08 σ) and 55–61 % of the default bench's (a walking robot's
-# jitter; 0.7–0.8 σ). Fitted by a grid over gain and cap (the scale pooling to 68 %) on the
+# jitter; 0.7–0.8 σ). A tracker fuses the curvature's (the factor divided out). Fitted by
+# `mapmatch.bench.fit.fit_held_scale`, a grid over gain and cap (the scale pooling to 68 %), on the
 # right confident answers of the ordinary groups of `single_rows(150, seed=S)`, S = 0–2, and of
 # `bench_rows(500, seed=S)`, S = 1, 2: 66–70 % on each; held out, integrity seed 3 63 % and the
 # default bench's seed 0 71 %; error / σ stays under 12 (`protection_k`) in 99.7–100 % of

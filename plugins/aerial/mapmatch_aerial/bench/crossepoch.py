@@ -117,9 +117,13 @@ def _run(args: argparse.Namespace) -> int:
         print(summary["markdown"])
         return 0
     views = args.views_from or [("demo:1" if m == "demo" else m) for m in args.map]
-    if args.imu is not None and not args.track:
-        print("mapmatch: error: --imu applies to --track (a flight's attitude readings)", file=sys.stderr)
-        return 2
+    if args.imu is not None:
+        if not args.track:
+            print("mapmatch: error: --imu applies to --track (a flight's attitude readings)", file=sys.stderr)
+            return 2
+        from mapmatch.sensors import attitude_reading
+
+        attitude_reading((0.0, 0.0), args.imu)  # the σ the tracker is told: refused before any frame
     if args.track:
         return _run_track(args, views, opts, tracker)
     report: dict[str, Any] = {"settings": {"frames": args.frames, "seed": args.seed, "optimiser": args.optimiser,

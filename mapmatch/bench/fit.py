@@ -96,18 +96,32 @@ def covariance_factor(rows: Iterable[Mapping[str, Any]], *, groups: tuple[str, .
     float
         Multiply the covariance (its scale ``κ``) by this; NaN with fewer than 20 answers.
     """
-    d2 = []
-    for r in rows:
-        if r["group"] in groups and r["right"] and r["confident"] and r.get("cov_xy") is not None:
-            c = np.asarray(r["cov_xy"], float)
-            d = np.array([r["dx"], r["dy"]])
-            try:
-                d2.append(float(d @ np.linalg.solve(c, d)))
-            except np.linalg.LinAlgError:
-                continue
+    d2, _ = _ellipse_d2(rows, groups=groups)
     if len(d2) < 20:
         return math.nan
     return float(np.quantile(d2, 0.68) / 2.30)
+
+
+def _ellipse_d2(rows: Iterable[Mapping[str, Any]], *, groups: tuple[str, ...],
+                used: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """The squared Mahalanobis distances of the right, confident answers of ``groups`` under
+    their position covariance (with ``used``, a Calibration, its held factor divided out), and
+    each answer's camera correction in σ (NaN: 0); both shape (n,)."""
+    d2, a = [], []
+    for r in rows:
+        if r["group"] not in groups or not (r["right"] and r["confident"]) or r.get("cov_xy") is None:
+            continue
+        c = float(r.get("ev_attitude_sigmas") or 0.0)
+        cov = np.asarray(r["cov_xy"], float)
+        if used is not None:
+            cov = cov / used.held_factor(c)
+        d = np.array([r["dx"], r["dy"]])
+        try:
+            d2.append(float(d @ np.linalg.solve(cov, d)))
+        except np.linalg.LinAlgError:
+            continue
+        a.append(c if math.isfinite(c) else 0.0)
+    return np.array(d2), np.array(a)
 
 
 def fit_held_scale(sets: Sequence[Iterable[Mapping[str, Any]]], *, used: Any,
@@ -145,23 +159,10 @@ def fit_held_scale(sets: Sequence[Iterable[Mapping[str, Any]]], *, used: Any,
     ValueError
         When a set has fewer than 20 right, confident answers with a covariance.
     """
-    data = []
-    for rows in sets:
-        d2, a = [], []
-        for r in rows:
-            if r["group"] not in groups or not (r["right"] and r["confident"]) or r.get("cov_xy") is None:
-                continue
-            c = float(r.get("ev_attitude_sigmas") or 0.0)
-            cov = np.asarray(r["cov_xy"], float) / used.held_factor(c)
-            d = np.array([r["dx"], r["dy"]])
-            try:
-                d2.append(float(d @ np.linalg.solve(cov, d)))
-            except np.linalg.LinAlgError:
-                continue
-            a.append(c if math.isfinite(c) else 0.0)
+    data = [_ellipse_d2(rows, groups=groups, used=used) for rows in sets]
+    for d2, _ in data:
         if len(d2) < 20:
             raise ValueError(f"a set has {len(d2)} right, confident answers with a covariance; need 20")
-        data.append((np.array(d2), np.array(a)))
     best = None
     for g in gains:
         for cap in caps:

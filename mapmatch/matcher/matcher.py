@@ -737,7 +737,7 @@ class Matcher:
                              points=top.points, polished=polish, search=search, bounds=bounds, headings=headings,
                              camera=self.camera, features=features, mapped=self._mapped)
         held = 1.0
-        if not marginal and integrity and ev is not None:
+        if not marginal and integrity:
             held = cal.held_factor(ev.attitude_sigmas)
             cov = cov * held
         if cal.use_integrity and integrity:

@@ -64,12 +64,15 @@ class _Frame:
     tracked: bool = False  # the tracking look (cheaper extractor, the last fix's attitude)
     reading: tuple[float, float, float] | None = None  # an attitude sensor's, for every look
 
-    def run(self, matcher: Any, **kw: Any) -> LocateResult:
+    def sensed(self) -> dict[str, Any]:
+        """What a search of this frame is passed besides the image: the observation (which
+        holds the reading), else the reading itself; nothing to a matcher without either."""
         if self.observed is not None:
-            kw["observed"] = self.observed  # the observation holds the reading
-        elif self.reading is not None:
-            kw["attitude_reading"] = self.reading
-        return matcher.run(self.image, **kw)[0]
+            return {"observed": self.observed}
+        return {} if self.reading is None else {"attitude_reading": self.reading}
+
+    def run(self, matcher: Any, **kw: Any) -> LocateResult:
+        return matcher.run(self.image, **kw, **self.sensed())[0]
 
 
 class Tracker:
@@ -871,17 +874,14 @@ class Tracker:
     def _locate(self, view: _Frame, heading: float | None, gen: np.random.Generator) -> LocateResult:
         """The matcher's global search (on this step's observation when there is one)."""
         if view.observed is None:
-            kw = {} if view.reading is None else {"attitude_reading": view.reading}  # only to a matcher that takes one
-            return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen), **kw)
+            return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen), **view.sensed())
         return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
 
 
 def _fusable(r: LocateResult) -> np.ndarray:
     """``r``'s covariance as the tracker's noise scales were fitted on: the curvature's, the
     global answer's held scale (``extra["held_factor"]``) divided out."""
-    k = r.extra.get("held_factor", 1.0) if isinstance(r.extra, dict) else 1.0
-    k = float(k) if isinstance(k, (int, float)) and math.isfinite(k) and k > 0 else 1.0
-    return np.asarray(r.covariance, float) / k
+    return np.asarray(r.covariance, float) / float(r.extra.get("held_factor", 1.0))
 
 
 class _NotFound(Exception):

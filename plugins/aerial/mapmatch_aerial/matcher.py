@@ -261,11 +261,12 @@ class AerialMatcher:
                            candidates=1)
         return replace(self, settings=settings, tracking=True)
 
-    def with_camera(self, camera: Camera) -> "AerialMatcher":
-        """The same map, settings and camera prior for another camera (altitude or attitude changed)."""
+    def with_camera(self, camera: Camera, *, prior: CameraPrior | None = None) -> "AerialMatcher":
+        """The same map and settings for another camera (altitude or attitude changed), with the
+        same camera prior or ``prior``."""
         return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
-                             None if self.features is None else self.features.with_camera(camera), self.prior,
-                             self.tracking)
+                             None if self.features is None else self.features.with_camera(camera),
+                             self.prior if prior is None else prior, self.tracking)
 
     def with_reading(self, reading: tuple[float, float, float]) -> "AerialMatcher":
         """The same map and settings for the camera as an attitude sensor reads it this frame.
@@ -286,10 +287,7 @@ class AerialMatcher:
         tilt, roll, sigma = (float(v) for v in reading)
         sigma = min(sigma, 30.0)
         camera = self.camera.with_attitude(tilt, roll).with_(tilt_sigma_deg=sigma, roll_sigma_deg=sigma)
-        prior = replace(self.prior, tilt_deg=sigma, roll_deg=sigma)
-        return AerialMatcher(camera, self.ortho, self.optimiser, self.settings, None, self.finish, self.calibration,
-                             None if self.features is None else self.features.with_camera(camera), prior,
-                             self.tracking)
+        return self.with_camera(camera, prior=replace(self.prior, tilt_deg=sigma, roll_deg=sigma))
 
     # ------------------------------------------------------------------ API
     def locate(self, image: np.ndarray, *, heading_deg: float | None, rng: Any = None,

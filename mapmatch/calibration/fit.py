@@ -503,8 +503,12 @@ def _result(model: _Model, theta: np.ndarray, fitted: Camera, sigma: np.ndarray,
     inl = d[d <= 3 * scale]
     e = np.concatenate(lm_err) if lm_err else np.zeros((0, 2))
     values = {p: float(t) for p, t in zip(model.free, theta[: model.k])}
+    sig = {p: float(v) for p, v in zip(model.free, sigma)}
+    if "focal_px" in sig and math.isfinite(sig["focal_px"]):
+        # the locator carries how well the focal length is known into every answer's covariance
+        fitted = fitted.with_(focal_sigma_px=min(sig["focal_px"], 0.5 * min(fitted.fx, fitted.fy)))
     return CalibrationResult(
-        camera=fitted, values=values, sigma={p: float(v) for p, v in zip(model.free, sigma)}, uncertainty=how,
+        camera=fitted, values=values, sigma=sig, uncertainty=how,
         line_median_m=float(np.median(inl)) if len(inl) else math.nan,
         line_rms_m=float(np.sqrt(np.mean(inl * inl))) if len(inl) else math.nan,
         line_inliers=float(len(inl) / len(d)) if len(d) else math.nan,

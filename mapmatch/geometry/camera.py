@@ -35,9 +35,9 @@ __all__ = [
 ]
 
 _REQUIRED = ("width", "height", "fx", "fy", "cx", "cy", "height_m", "tilt_deg")
-_OPTIONAL = ("dist", "roll_deg", "height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg")
-# how well the told height and attitude are known: 1-σ, optional, never negative
-_SIGMAS = ("height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg")
+_OPTIONAL = ("dist", "roll_deg", "height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg", "focal_sigma_px")
+# how well the told height, attitude and focal length are known: 1-σ, optional, never negative
+_SIGMAS = ("height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg", "focal_sigma_px")
 _B = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
@@ -155,6 +155,12 @@ class Camera:
         well the aircraft knows them (a barometer over uneven ground, a gimbal's IMU). A
         matcher that estimates them with the pose starts from the told values and pays for
         leaving them by these; None: the matcher's own default, 0: exact.
+    focal_sigma_px : float or None
+        1-σ of ``fx`` and ``fy`` (pixels; the two scale together), e.g. what
+        :func:`~mapmatch.calibration.calibrate` fitted. The soccer matcher polishes each answer
+        again with the focal length at ±σ and adds the spread of those poses to the
+        covariance (a focal length 4 % off moves a pose seen 3 m away by several
+        centimetres); None or 0: exact. At most half of ``fx``.
     turned : bool
         Not a ``camera.json`` key: set by :meth:`with_attitude` for a camera whose attitude
         was corrected past nadir (tilt beyond 90°). Such a camera is stored as its
@@ -183,6 +189,7 @@ class Camera:
     height_sigma_m: float | None = None
     tilt_sigma_deg: float | None = None
     roll_sigma_deg: float | None = None
+    focal_sigma_px: float | None = None
     turned: bool = False
 
     def __post_init__(self) -> None:
@@ -312,8 +319,10 @@ class Camera:
             raise CameraError(f"scale factor must be a positive integer dividing {self.width} × {self.height}, "
                               f"got {factor!r}")
         f = float(factor)
+        focal = None if self.focal_sigma_px is None else self.focal_sigma_px / f
         return replace(self, width=self.width // factor, height=self.height // factor, fx=self.fx / f,
-                       fy=self.fy / f, cx=(self.cx + 0.5) / f - 0.5, cy=(self.cy + 0.5) / f - 0.5)
+                       fy=self.fy / f, cx=(self.cx + 0.5) / f - 0.5, cy=(self.cy + 0.5) / f - 0.5,
+                       focal_sigma_px=focal)
 
     # ------------------------------------------------------------ geometry
     @property
@@ -588,6 +597,9 @@ def _validate(cam: Camera) -> None:
         v = getattr(cam, k)
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
             raise CameraError(f"camera key '{k}' must be a finite number ≥ 0, got {v!r}")
+    if cam.focal_sigma_px is not None and cam.focal_sigma_px > 0.5 * min(cam.fx, cam.fy):
+        raise CameraError(f"camera key 'focal_sigma_px' must be at most half of fx and fy, got {cam.focal_sigma_px!r} "
+                          f"for fx={cam.fx}, fy={cam.fy}")
     if not isinstance(cam.turned, bool):
         raise CameraError(f"camera 'turned' must be True or False, got {cam.turned!r}")
     if cam.dist is not None:

@@ -24,7 +24,7 @@ from ..contracts import (CacheableMapSource, Capabilities, FeatureExtractor, Fea
 from ..errors import MapmatchError, NoFeaturesError
 from ..features import view_extent_m
 from ..fitness import AttitudePrior, Coverage, Fitness, Footprint, Penalised
-from ..geometry import Camera, finite_heading
+from ..geometry import Camera, angle_diff_deg, finite_heading
 from ..grid import MapGrid
 from ..heading import GatedHeading
 from ..imageio import check_image
@@ -458,7 +458,7 @@ class Matcher:
             scale = self.calibration.alone_camera_sigma_scale
             prior = self._camera_free_covariance(top, hyps[0], fit, scale, from_view=False) if scale > 0 else None
             if prior is not None:
-                extra["covariance_alone"] = prior
+                extra["covariance_alone"] = prior if unc.focal is None else prior + unc.focal
         return replace(result, extra=extra)
 
     def _alone(self, unc: Uncertainty, extent_m: float) -> tuple[float, bool] | None:
@@ -740,6 +740,9 @@ class Matcher:
         if not marginal and integrity:
             held = cal.held_factor(ev.attitude_sigmas)
             cov = cov * held
+        focal = self._focal_covariance(polish, best)
+        if focal is not None:
+            cov = cov + focal
         if cal.use_integrity and integrity:
             found, conf, at = cal.integrity.found(ev), self._integrity_confidence(ev, extent_m), cal.confident_from()
         else:
@@ -747,7 +750,22 @@ class Matcher:
         if marginal and cal.confident_within_m is not None:
             # a view that the camera's uncertainty leaves unsure is not sure, however well it fits
             conf = float(conf) * within_probability(cov, cal.confident_within_m)
-        return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at, held_factor=held)
+        return Uncertainty(cov, conf, conf >= at, found=found, evidence=ev, confident_at=at, held_factor=held,
+                           focal=focal)
+
+    def _focal_covariance(self, polish: Polished | None, best: Hypothesis) -> np.ndarray | None:
+        """The covariance (3, 3) a focal length known to camera.json's ``focal_sigma_px``
+        adds to ``best``'s: ``½ (Δ₊Δ₊ᵀ + Δ₋Δ₋ᵀ)`` with ``Δ±`` how far the least-squares
+        polish from ``best`` ends at ``fx ± σ`` from where it ends at ``fx``
+        (:meth:`~mapmatch.matcher.refine.Refiner.refocused`). None without a stated σ or a
+        polish."""
+        sigma = self.camera.focal_sigma_px
+        if not sigma or polish is None or not best.polished:
+            return None
+        k = sigma / self.camera.fx
+        at, up, down = self.refiner.refocused(polish, best, (1.0, 1.0 + k, 1.0 - k))
+        D = np.array([[p[0] - at[0], p[1] - at[1], float(angle_diff_deg(p[2], at[2]))] for p in (up, down)])
+        return 0.5 * D.T @ D
 
     def _camera_free_covariance(self, top: TopView, best: Hypothesis, polish: Polished | None,
                                 scale: float, *, from_view: bool = True) -> np.ndarray | None:
@@ -781,7 +799,8 @@ class Matcher:
         return assemble_result(hyps[0], evaluations=evals, source=source, n_points=n_points,
                                optimiser=getattr(self.optimiser, "name", ""), timings_ms=timings,
                                extra={"view_extent_m": float(extent_m),
-                                      **({} if unc.held_factor == 1.0 else {"held_factor": float(unc.held_factor)})},
+                                      **({} if unc.held_factor == 1.0 else {"held_factor": float(unc.held_factor)}),
+                                      **({} if unc.focal is None else {"focal_covariance": unc.focal})},
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,

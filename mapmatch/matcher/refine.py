@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -178,6 +178,25 @@ class Refiner:
         out.sort(key=lambda h: -h.order)
         ranges = np.hypot(top.points[keep, 0], top.points[keep, 1])
         return out + hyps[n_refined:], evals, Polished(fit, att, ranges, sigma, mean)
+
+    def refocused(self, polish: Polished, hyp: Hypothesis, scales: Sequence[float]) -> np.ndarray:
+        """``hyp`` (a polished hypothesis of ``polish``) polished by least squares on the
+        same pixels seen with ``fx`` and ``fy`` ``scales`` times the camera's
+        (:meth:`AttitudeFitness.focal_scaled`), under the same attitude priors, each from
+        ``hyp``'s full pose and kept wherever it ends (no start is preferred to it): the
+        polish's response to the focal length. Shape (k, 6)."""
+        s = self.settings
+        a = hyp.attitude if hyp.attitude is not None else AttitudeCorrection()
+        x0 = np.array([[hyp.x, hyp.y, hyp.heading_deg, a.tilt_deg, a.roll_deg, a.height_scale]], float)
+        lo, hi = self.box(x0)
+        out = []
+        for k in scales:
+            att, X = polish.fitness.focal_scaled(float(k)), x0
+            for scale in s.refine_scales_m:
+                X, _ = refine_least_squares(att, X, lo, hi, iterations=s.refine_rounds, scale_m=scale,
+                                            attitude_sigma=polish.sigma, attitude_mean=polish.centre)
+            out.append(np.asarray(X, float).reshape(6))
+        return np.array(out)
 
     def _prior_heading_starts(self, X0: np.ndarray, heading_prior: float | None) -> np.ndarray:
         """Indices of the starts ``X0`` (k, 6) whose heading lies farther than

@@ -9,6 +9,7 @@ with the sub-cell (bilinear) equation (11).
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -97,6 +98,18 @@ class AttitudeFitness:
         weights = np.empty(0) if self._pw is None else self._pw
         return kernels.attitude_scores(self._rays_ct, X, self._cam, self._w, self._geo, float(self.grid.outside),
                                        weights)
+
+    def focal_scaled(self, scale: float) -> "AttitudeFitness":
+        """The same pixels seen by a camera whose ``fx`` and ``fy`` are ``scale`` times the
+        nominal camera's (its rays' slopes divided by ``scale``); its own evaluation count."""
+        if not (math.isfinite(scale) and scale > 0):
+            raise MapError(f"focal scale must be a positive number, got {scale!r}")
+        other = copy.copy(self)
+        rays = self._rays_ct.copy()
+        rays[:2] /= scale
+        other._rays_ct = np.ascontiguousarray(rays)
+        other.evaluations = 0
+        return other
 
     def distances(self, X: np.ndarray, *, off_map_m: float) -> np.ndarray:
         """Distance of each pixel's ground point from the map's nearest centre-line cell.

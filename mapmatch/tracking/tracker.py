@@ -477,19 +477,22 @@ class Tracker:
 
     def _reported_covariance(self, res: LocateResult, mode: str, best: TrackHypothesis) -> np.ndarray | None:
         """The result's covariance as reported: a tracked fix's (or with ``report_posterior``
-        the track's posterior after it, ``best.cov``) scaled by ``covariance_scale``."""
+        the track's posterior after it, ``best.cov``) scaled by ``covariance_scale``, plus
+        the fix's focal share as it is (:func:`_focal_share`: fusing does not shrink it)."""
         if res.covariance is None:
             return None
         cov = np.asarray(res.covariance, float)
         if mode != "track":
             return cov
         m = self.config.motion
+        focal = _focal_share(res)
+        cov = cov - focal
         if m.report_posterior and m.fuse and best.cov is not None and np.isfinite(best.cov).all():
             cov = np.asarray(best.cov, float)
         scale = m.covariance_scale
         if scale is None:
             scale = m.covariance_scale_fused if m.fuse else m.covariance_scale_raw
-        return float(scale) * cov
+        return float(scale) * cov + focal
 
     def _dead_reckoned(self, predicted: list[TrackHypothesis], frame: int, timestamp: float | None,
                        t0: float, rejected: bool = False, reason: str = "no-features") -> TrackResult:
@@ -880,8 +883,17 @@ class Tracker:
 
 def _fusable(r: LocateResult) -> np.ndarray:
     """``r``'s covariance as the tracker's noise scales were fitted on: the curvature's, the
-    global answer's held scale (``extra["held_factor"]``) divided out."""
-    return np.asarray(r.covariance, float) / float(r.extra.get("held_factor", 1.0))
+    global answer's held scale (``extra["held_factor"]``) divided out, without the share of
+    a focal length known to its σ (:func:`_focal_share`: the same error in every frame, which
+    fusing frames does not average away)."""
+    return (np.asarray(r.covariance, float) - _focal_share(r)) / float(r.extra.get("held_factor", 1.0))
+
+
+def _focal_share(r: LocateResult) -> np.ndarray | float:
+    """The share (3, 3) of ``r``'s covariance that camera.json's ``focal_sigma_px`` adds
+    (``extra["focal_covariance"]``), 0 without one."""
+    focal = r.extra.get("focal_covariance")
+    return 0.0 if focal is None else np.asarray(focal, float)
 
 
 class _NotFound(Exception):

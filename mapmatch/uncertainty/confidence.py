@@ -166,7 +166,9 @@ class Calibration:
 class Uncertainty:
     """Covariance of ``(x, y, heading)`` (m², m·deg, deg²), confidence in [0, 1], its flag
     (set from ``confident_at``), whether there is an answer at all, the evidence behind it, and
-    the held scale the covariance carries (:meth:`Calibration.held_factor`; 1: none)."""
+    the held scale the covariance carries (:meth:`Calibration.held_factor`; 1: none), and the
+    share a focal length known to its σ adds (3, 3; None: none), which that scale does not
+    multiply."""
 
     covariance: np.ndarray
     confidence: float
@@ -175,6 +177,7 @@ class Uncertainty:
     evidence: Evidence | None = None
     confident_at: float = 0.5
     held_factor: float = 1.0
+    focal: np.ndarray | None = None
 
 
 def confidence_of(score: float, second_score: float | None, *, margin_mid: float, margin_gain: float,

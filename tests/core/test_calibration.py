@@ -61,6 +61,9 @@ def test_line_fit_recovers_height_tilt_roll_and_focal(fine_grid):
     assert res.line_median_m < 0.01 and res.line_inliers > 0.9
     assert res.uncertainty == "jackknife" and all(0 < s < 5 for s in res.sigma.values())
     assert res.camera.fx == pytest.approx(v["focal_px"]) and res.camera.fy == pytest.approx(v["focal_px"])
+    # the camera.json written carries how well the focal length is known
+    assert res.camera.focal_sigma_px == pytest.approx(res.sigma["focal_px"])
+    assert res.camera.to_dict()["focal_sigma_px"] == pytest.approx(res.sigma["focal_px"])
 
 
 def test_poses_off_by_a_few_centimetres_are_corrected(fine_grid):

@@ -178,3 +178,16 @@ def test_absurd_camera_files_are_refused_in_one_line(tmp_path):
     nested.write_text('{"fx":' + "[" * 20_000 + "]" * 20_000 + "}")
     with pytest.raises(CameraError):
         Camera.from_file(nested)
+
+
+def test_focal_sigma_reads_writes_scales_and_is_bounded():
+    from mapmatch.errors import CameraError
+
+    cam = Camera.from_dict({**WORKED_CAMERA, "focal_sigma_px": 12.0})
+    assert cam.focal_sigma_px == 12.0 and cam.to_dict()["focal_sigma_px"] == 12.0
+    assert "focal_sigma_px" not in Camera.from_dict(WORKED_CAMERA).to_dict()
+    if cam.width % 2 == 0 and cam.height % 2 == 0:
+        assert cam.scaled(2).focal_sigma_px == 6.0  # pixels of the smaller image
+    for bad in (-1.0, float("nan"), 0.51 * min(cam.fx, cam.fy), True):
+        with pytest.raises(CameraError, match="focal_sigma_px"):
+            Camera.from_dict({**WORKED_CAMERA, "focal_sigma_px": bad})

@@ -54,6 +54,10 @@ CALIBRATION_IMAGES = ("000003", "000007", "000011", "000012", "000015", "000036"
 GUESS = {"width": 320, "height": 240, "fx": 272.0, "fy": 272.0, "cx": 159.5, "cy": 119.5, "height_m": 0.48,
          "tilt_deg": 12.0}
 FIELD = "spl2013"
+# 1-σ per axis of a hand-placed pose, metres: the data's README says "a few cm"
+PLACED_SIGMA_M = 0.03
+# the "1-σ ellipse", as every bench here counts it: Mahalanobis² ≤ 2.30, 68 % of a 2-D Gaussian
+_CHI2_1SIGMA = 2.30
 MIN_FEATURES = 3
 
 
@@ -183,6 +187,13 @@ def locate_static(loc: Any, mount: Camera, images: Sequence[DntImage], *, compas
         pe, he = _errors(r.x, r.y, r.heading_deg, img)
         rec.update(ex=r.x, ey=r.y, eh=r.heading_deg, pos_err_m=pe, head_err_deg=he, score=r.score,
                    confident=bool(r.confident), wall_ms=1000 * (time.perf_counter() - t0), ok=_ok(pe, he))
+        if r.covariance is not None:
+            cov = np.asarray(r.covariance, float)[:2, :2]
+            d = np.array([r.x - img.x, r.y - img.y])
+            rec.update(sigma_m=float(math.sqrt(max(np.linalg.eigvalsh(cov)))),
+                       mahalanobis2=float(d @ np.linalg.solve(cov, d)),
+                       mahalanobis2_placed=float(d @ np.linalg.solve(cov + PLACED_SIGMA_M**2 * np.eye(2), d)),
+                       protection_radius_m=r.protection_radius_m)
         if not compass:
             hyps = list(getattr(r, "hypotheses", ()) or ())
             twins = [_errors(-h.x, -h.y, h.heading_deg + 180.0, img) for h in [r, *hyps]]
@@ -332,7 +343,8 @@ def run_real(cfg: RealConfig) -> dict[str, Any]:
                      "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg"},
         "camera": mount.to_dict(), "calibration": calib,
         "static": {k: {"frames": len(v), "rate": _rate(v), "median_pos_err_cm": _median_cm(v),
-                       "median_wall_ms": float(np.median([r["wall_ms"] for r in v])), **_flags(v), "records": v}
+                       "median_wall_ms": float(np.median([r["wall_ms"] for r in v])), **_flags(v),
+                       "covariance": _static_covariance(v), "records": v}
                    for k, v in runs.items()},
         "walks": {k: {"frames": len(v), "rate": _rate(v), "median_pos_err_cm": _median_cm(v), **_flags(v),
                       **_confirmed(v), "covariance": _covariance_check(v), "records": v} for k, v in walks.items()},
@@ -359,6 +371,26 @@ def _covariance_check(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     pred = [r for r in have if r.get("mode") == "predict"]
     return {"frames": len(have), "inside_2sigma": inside(have), "predicted": len(pred),
             "predicted_inside_2sigma": inside(pred)}
+
+
+def _static_covariance(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The covariance of the answers that are themselves right, against the placed poses: the share inside the 1-σ
+    ellipse (68 % if honest), the 2-σ one (86 %: the walks' test), both again with the
+    placement's own few centimetres (:data:`PLACED_SIGMA_M` per axis) added, and inside
+    the protection radius; the median of the ellipse's longer 1-σ axis."""
+    # the answer itself right (without a compass, not its twin or another hypothesis)
+    rs = [r for r in records if r.get("mahalanobis2") is not None and _ok(r["pos_err_m"], r["head_err_deg"])]
+    if not rs:
+        return {"answers": 0}
+
+    def share(key: str, limit: float) -> float:
+        return float(np.mean([r[key] <= limit for r in rs]))
+
+    return {"answers": len(rs), "inside_1sigma": share("mahalanobis2", _CHI2_1SIGMA),
+            "inside_2sigma": share("mahalanobis2", 4.0), "placed_inside_1sigma": share("mahalanobis2_placed", _CHI2_1SIGMA),
+            "placed_inside_2sigma": share("mahalanobis2_placed", 4.0),
+            "inside_protection": float(np.mean([r["pos_err_m"] <= (r["protection_radius_m"] or math.inf) for r in rs])),
+            "median_sigma_m": float(np.median([r["sigma_m"] for r in rs]))}
 
 
 def _flags(records: Sequence[dict[str, Any]]) -> dict[str, int]:
@@ -390,6 +422,14 @@ def _markdown(s: dict[str, Any]) -> str:
              v["right_unconfident"], fmt(v["median_wall_ms"])] for k, v in s["static"].items()]
     L.append(md_table(["mode", "images", "success (%)", "median position error (cm)", "wrong, flagged confident",
                        "right, not confident", "median wall (ms)"], rows))
+    L += ["", "Covariance of the right answers against the placed poses (1-σ ellipse: 68 % if honest; 2-σ: 86 %), "
+          f"raw / with the placement's own {100 * PLACED_SIGMA_M:g} cm per axis:", ""]
+    L.append(md_table(["mode", "answers", "1-σ ellipse (%)", "2-σ ellipse (%)", "protection radius (%)",
+                       "median 1-σ, longer axis (cm)"],
+                      [[k, c["answers"], f"{100 * c['inside_1sigma']:.0f} / {100 * c['placed_inside_1sigma']:.0f}",
+                        f"{100 * c['inside_2sigma']:.0f} / {100 * c['placed_inside_2sigma']:.0f}",
+                        f"{100 * c['inside_protection']:.0f}", fmt(100 * c["median_sigma_m"])]
+                       for k, v in s["static"].items() if (c := v["covariance"])["answers"]]))
     L += ["", "Without a compass a frame counts when the answer, a hypothesis or its twin under the field's half "
           "turn is right.", "", "## Walks (tracked, odometry from the poses' differences plus noise)", "",
           f"The tracker is told the frames are {st['frame_s']:g} s apart (its `frame_s`); locator options: "

@@ -38,7 +38,8 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
                     covariance: np.ndarray | None, extra: dict[str, Any] | None = None,
                     finish: Callable[[LocateResult], dict[str, Any]] | None = None, found: bool = True,
                     evidence: Evidence | None = None, confident_at: float = 0.5,
-                    protection_k: float | None = None, unbounded_m: float = math.inf) -> LocateResult:
+                    protection_k: float | None = None, unbounded_m: float = math.inf,
+                    systematic: np.ndarray | None = None) -> LocateResult:
     """The result of a located pose.
 
     Parameters
@@ -77,10 +78,13 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
     protection_k, unbounded_m : float
         The protection radius: ``protection_k`` σ of a confident answer's position
         covariance, ``unbounded_m`` for any other (None: no radius).
+    systematic : ndarray, shape (3, 3), optional
+        The share of ``covariance`` a camera error common to every frame adds (a focal
+        length known to its σ), bounded on its own (:func:`~mapmatch.uncertainty.protection_radius`).
     """
     confident = bool(found and confidence >= confident_at)
     radius = None if protection_k is None else protection_radius(covariance, confident=confident, k=protection_k,
-                                                                  unbounded_m=unbounded_m)
+                                                                  unbounded_m=unbounded_m, systematic=systematic)
     extra = dict(extra or {})
     x, y, heading = float(best.x), float(best.y), float(wrap_deg(best.heading_deg))
     if not found:

@@ -640,7 +640,7 @@ class Matcher:
         conf = min(float(result.confidence), cap)
         confident = bool(conf >= cal.confident_from())
         radius = protection_radius(result.covariance, confident=confident, k=cal.protection_k,
-                                   unbounded_m=self._diagonal)
+                                   unbounded_m=self._diagonal, systematic=result.extra.get("focal_covariance"))
         return replace(result, confidence=conf, confident=confident, protection_radius_m=radius)
 
     def _global(self, top: TopView, headings: np.ndarray, rng: Any, record: bool, box: np.ndarray | None,
@@ -804,7 +804,8 @@ class Matcher:
                                second=second_of(hyps, self.settings.separation_m), confidence=unc.confidence,
                                covariance=unc.covariance, finish=self.finish, found=unc.found,
                                evidence=unc.evidence, confident_at=unc.confident_at,
-                               protection_k=self.calibration.protection_k, unbounded_m=self._diagonal)
+                               protection_k=self.calibration.protection_k, unbounded_m=self._diagonal,
+                               systematic=unc.focal)
 
 
 # a look whose best polished pose ranks within this of the answer's fits as well (eq. 11 units)

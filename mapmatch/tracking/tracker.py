@@ -378,11 +378,14 @@ class Tracker:
             # the track's own state keeps the matcher's trust (above); what is reported does
             # not claim a place that nothing sure has confirmed (sure_extent_m)
             confident = False
-        radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal)
+        focal = _focal_share(res)
+        radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal,
+                                   systematic=None if np.isscalar(focal) else focal)
         if confident and alone_cov is not None and c.motion.unaided_protection_k is not None:
             # a frame that only its own view places is bounded as that view is
             radius = max(radius, protection_radius(alone_cov, confident=True, k=c.motion.unaided_protection_k,
-                                                   unbounded_m=self._diagonal))
+                                                   unbounded_m=self._diagonal,
+                                                   systematic=None if np.isscalar(focal) else focal))
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,

@@ -196,17 +196,30 @@ def _logistic(t: float) -> float:
     return 1.0 / (1.0 + math.exp(-min(max(t, -700.0), 700.0))) if t == t else 0.0
 
 
-def protection_radius(covariance: np.ndarray | None, *, confident: bool, k: float, unbounded_m: float) -> float:
+# a 2-D Gaussian's error exceeds 3.72 σ of its larger axis with probability at most 0.1 %
+SYSTEMATIC_K = 3.72
+
+
+def protection_radius(covariance: np.ndarray | None, *, confident: bool, k: float, unbounded_m: float,
+                      systematic: np.ndarray | None = None) -> float:
     """The radius the position error exceeds with probability at most 1 %, metres.
 
     For a confident answer, ``k`` σ of the position covariance's larger axis; for any
     other, ``unbounded_m`` (the map's diagonal: an answer that may be a different place
-    bounds nothing smaller).
+    bounds nothing smaller). A ``systematic`` share of the covariance (3, 3), a camera
+    error carried through the fit (a focal length known to its σ), is bounded on its own:
+    ``k`` σ of the rest plus :data:`SYSTEMATIC_K` σ of that share, since ``k`` was fitted on
+    the fit's heavy-tailed errors and the share is a Gaussian's linear image.
     """
     lam = _largest_position_variance(covariance) if confident else None
     if lam is None:
         return float(unbounded_m)
-    return float(min(k * math.sqrt(max(lam, 0.0)), unbounded_m))
+    if systematic is None:
+        return float(min(k * math.sqrt(max(lam, 0.0)), unbounded_m))
+    sys = np.asarray(systematic, float)
+    rest = _largest_position_variance(np.asarray(covariance, float) - sys) or 0.0
+    share = _largest_position_variance(sys) or 0.0
+    return float(min(k * math.sqrt(max(rest, 0.0)) + SYSTEMATIC_K * math.sqrt(max(share, 0.0)), unbounded_m))
 
 
 def _largest_position_variance(covariance: np.ndarray | None) -> float | None:

@@ -109,6 +109,12 @@ def test_protection_radius_is_k_sigma_of_the_larger_axis_or_the_map():
     assert protection_radius(cov, confident=True, k=3.5, unbounded_m=12.0) == pytest.approx(0.14)
     assert protection_radius(cov, confident=False, k=3.5, unbounded_m=12.0) == 12.0
     assert protection_radius(np.full((3, 3), np.nan), confident=True, k=3.5, unbounded_m=12.0) == 12.0
+    # a systematic share (a focal length's) is bounded at 3.72 σ, the rest at k σ
+    share = np.diag([0.03 ** 2, 0.02 ** 2, 0.0])
+    r = protection_radius(cov + share, confident=True, k=12.0, unbounded_m=12.0, systematic=share)
+    assert r == pytest.approx(12.0 * 0.04 + 3.72 * 0.03)
+    assert r < protection_radius(cov + share, confident=True, k=12.0, unbounded_m=12.0)
+    assert protection_radius(cov + share, confident=True, k=12.0, unbounded_m=0.3, systematic=share) == 0.3
 
 
 class _Result:

@@ -53,6 +53,12 @@ def test_a_focal_length_known_to_its_sigma_widens_the_covariance_to_the_error(fr
         share = np.asarray(b.extra["focal_covariance"], float)
         assert np.all(np.linalg.eigvalsh(share) >= -1e-15)
         np.testing.assert_allclose(np.asarray(b.covariance) - share, np.asarray(a.covariance), rtol=1e-5, atol=1e-12)
+        if b.confident:  # the share is bounded on its own (3.72 σ), the rest at protection_k σ, within the map
+            rest = np.linalg.eigvalsh(np.asarray(a.covariance)[:2, :2]).max()
+            k = known.matcher.calibration.protection_k
+            bound = k * math.sqrt(rest) + 3.72 * math.sqrt(np.linalg.eigvalsh(share[:2, :2]).max())
+            assert b.protection_radius_m == pytest.approx(min(bound, a.protection_radius_m if bound > 5 else bound),
+                                                          rel=1e-4)
         m_exact.append(_mahalanobis2(a, pose))
         m_known.append(_mahalanobis2(b, pose))
     assert np.median(m_exact) > 8.0

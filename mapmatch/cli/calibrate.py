@@ -2,8 +2,9 @@
 
 The images' feature pixels (the plugin's extractor: what the locator sees) are fitted to the
 map's lines, clicked landmarks (``--landmarks``) to their known positions, or both
-(:func:`mapmatch.calibration.calibrate_camera`). The fitted camera is written as camera.json;
-the report (each parameter with its 1-σ, the residuals, each view's pose correction) goes to
+(:func:`mapmatch.calibration.calibrate_camera`). The fitted camera is written as camera.json,
+with the focal length's 1-σ as ``focal_sigma_px`` (the locator carries it into every
+answer's covariance); the report (each parameter with its 1-σ, the residuals, each view's pose correction) goes to
 stdout.
 """
 
@@ -52,7 +53,8 @@ def add_parser(sub: Any) -> None:
                    help="1-sigma of each view's true position about its stated one, metres (default 0.05; 0: exact)")
     p.add_argument("--pose-sigma-deg", type=float, default=2.0,
                    help="1-sigma of each view's true heading, degrees (default 2; 0: exact)")
-    p.add_argument("-o", "--output", required=True, metavar="CAMERA.json", help="where to write the fitted camera")
+    p.add_argument("-o", "--output", required=True, metavar="CAMERA.json", help="where to write the fitted camera (with its focal length's 1-sigma, "
+                   "focal_sigma_px)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=cmd_calibrate)
 

@@ -43,6 +43,8 @@ def test_calibrate_recovers_the_rendered_camera(views, capsys):
     assert rep["uncertainty"] == "jackknife" and set(rep["sigma"]) == {"height_m", "tilt_deg", "roll_deg", "focal_px"}
     assert rep["line_median_m"] < 0.02 and len(rep["views"]) == len(POSES)
     Camera.from_file(out)  # a valid camera.json
+    # the written camera says how well its focal length is known, as the fit measured it
+    assert cam["focal_sigma_px"] == pytest.approx(rep["sigma"]["focal_px"]) and 0 < cam["focal_sigma_px"] < 10
 
 
 def _err(capsys, argv, needle):

@@ -35,7 +35,8 @@ from mapmatch.tracking import Tracker
 
 BASE_CAMERA = {"width": 64, "height": 48, "fx": 32.0, "fy": 32.0, "cx": 31.5, "cy": 23.5,
                "height_m": 0.6, "tilt_deg": 30.0, "roll_deg": 0.0, "dist": [0.0] * 5}
-KEYS = list(BASE_CAMERA) + ["fov", "", "WIDTH", "k1"]
+KEYS = list(BASE_CAMERA) + ["fov", "", "WIDTH", "k1", "height_sigma_m", "tilt_sigma_deg", "roll_sigma_deg",
+                            "focal_sigma_px"]
 
 # Core crashes found by this file and reported (not fixed here: core is not this file's).
 # Their inputs are kept out of the properties unless MAPMATCH_FUZZ_KNOWN=1, and each has

@@ -157,10 +157,12 @@ class Camera:
         leaving them by these; None: the matcher's own default, 0: exact.
     focal_sigma_px : float or None
         1-σ of ``fx`` and ``fy`` (pixels; the two scale together), e.g. what
-        :func:`~mapmatch.calibration.calibrate` fitted. The soccer matcher polishes each answer
+        :func:`~mapmatch.calibration.calibrate` fitted. The core matcher polishes each answer
         again with the focal length at ±σ and adds the spread of those poses to the
         covariance (a focal length 4 % off moves a pose seen 3 m away by several
-        centimetres); None or 0: exact. At most half of ``fx``.
+        centimetres; its ``paper`` preset, which does not polish, does not use it). The aerial
+        matcher adds it to the height's relative σ: a focal length's error scales the
+        footprint as the altitude's does. None or 0: exact. At most half of ``fx``.
     turned : bool
         Not a ``camera.json`` key: set by :meth:`with_attitude` for a camera whose attitude
         was corrected past nadir (tilt beyond 90°). Such a camera is stored as its

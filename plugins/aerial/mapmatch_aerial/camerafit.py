@@ -55,7 +55,9 @@ class CameraPrior:
     def of(cls, camera: Camera, *, height_sigma_m: float | None = None, tilt_sigma_deg: float | None = None,
            roll_sigma_deg: float | None = None) -> "CameraPrior":
         """The prior of a camera: each σ from the option given, else ``camera.json``'s, else 0
-        (a camera that states no σ is trusted as told).
+        (a camera that states no σ is trusted as told). A ``focal_sigma_px`` in camera.json
+        joins the height's (relative) σ: a focal length's error scales the footprint as the
+        altitude's does, so the estimated altitude takes it up.
 
         Raises
         ------
@@ -80,7 +82,12 @@ class CameraPrior:
         for name, v in (("tilt_sigma_deg", t), ("roll_sigma_deg", r)):
             if v > 30.0:  # beyond that the attitude is unknown, not uncertain
                 raise PluginError(f"aerial option {name} must be at most 30 degrees, got {v:g}")
-        return cls(h / camera.height_m, t, r)
+        scale = math.hypot(h / camera.height_m, (camera.focal_sigma_px or 0.0) / camera.fx)
+        if scale >= 0.5:
+            raise PluginError(f"the camera's height σ ({h:g} m of {camera.height_m:g}) and focal σ "
+                              f"({camera.focal_sigma_px:g} px of fx {camera.fx:g}) together leave the footprint's scale "
+                              f"unknown (a relative σ of {scale:.2f}; at most 0.5)")
+        return cls(scale, t, r)
 
     @property
     def exact(self) -> bool:

@@ -42,6 +42,19 @@ def test_camera_json_sigmas_round_trip_and_bad_ones_are_refused():
         CameraPrior.of(cam, height_sigma_m=cam.height_m)
 
 
+def test_a_focal_sigma_joins_the_heights_as_a_footprint_scale():
+    """fx known to 3 % scales the footprint as a height known to 3 % does; with the height's
+    own 4 %, the scale is known to √(3² + 4²) = 5 %."""
+    base = default_camera()
+    focal = base.with_(focal_sigma_px=0.03 * base.fx)
+    assert CameraPrior.of(focal).height == pytest.approx(0.03)
+    both = focal.with_(height_sigma_m=0.04 * base.height_m)
+    assert CameraPrior.of(both).height == pytest.approx(0.05)
+    assert CameraPrior.of(base).exact and not CameraPrior.of(focal).exact
+    with pytest.raises(PluginError, match="footprint's scale"):
+        CameraPrior.of(base.with_(focal_sigma_px=0.4 * base.fx, height_sigma_m=0.4 * base.height_m))
+
+
 def test_the_spectral_scan_scores_as_the_direct_correlation():
     ortho = make_ortho("demo")
     cam = default_camera()

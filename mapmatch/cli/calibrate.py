@@ -4,8 +4,8 @@ The images' feature pixels (the plugin's extractor: what the locator sees) are f
 map's lines, clicked landmarks (``--landmarks``) to their known positions, or both
 (:func:`mapmatch.calibration.calibrate_camera`). The fitted camera is written as camera.json,
 with the focal length's 1-σ as ``focal_sigma_px`` (the locator carries it into every
-answer's covariance); the report (each parameter with its 1-σ, the residuals, each view's pose correction) goes to
-stdout.
+answer's covariance); the report (each parameter with its 1-σ, the residuals, each view's
+pose correction) goes to stdout.
 """
 
 from __future__ import annotations
@@ -53,8 +53,8 @@ def add_parser(sub: Any) -> None:
                    help="1-sigma of each view's true position about its stated one, metres (default 0.05; 0: exact)")
     p.add_argument("--pose-sigma-deg", type=float, default=2.0,
                    help="1-sigma of each view's true heading, degrees (default 2; 0: exact)")
-    p.add_argument("-o", "--output", required=True, metavar="CAMERA.json", help="where to write the fitted camera (with its focal length's 1-sigma, "
-                   "focal_sigma_px)")
+    p.add_argument("-o", "--output", required=True, metavar="CAMERA.json",
+                   help="where to write the fitted camera (with its focal length's 1-sigma, focal_sigma_px)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=cmd_calibrate)
 

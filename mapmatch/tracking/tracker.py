@@ -380,12 +380,11 @@ class Tracker:
             confident = False
         focal = _focal_share(res)
         radius = protection_radius(cov, confident=bool(confident), k=c.motion.protection_k, unbounded_m=self._diagonal,
-                                   systematic=None if np.isscalar(focal) else focal)
+                                   systematic=focal)
         if confident and alone_cov is not None and c.motion.unaided_protection_k is not None:
             # a frame that only its own view places is bounded as that view is
             radius = max(radius, protection_radius(alone_cov, confident=True, k=c.motion.unaided_protection_k,
-                                                   unbounded_m=self._diagonal,
-                                                   systematic=None if np.isscalar(focal) else focal))
+                                                   unbounded_m=self._diagonal, systematic=focal))
         base = {**res.__dict__, "hypotheses": self.hypotheses, "x": float(best.pose[0]), "y": float(best.pose[1]),
                 "heading_deg": float(best.pose[2]), "score": float(best.score), "covariance": cov,
                 "evaluations": int(evals), "timings_ms": timings, "confident": confident,
@@ -489,13 +488,14 @@ class Tracker:
             return cov
         m = self.config.motion
         focal = _focal_share(res)
-        cov = cov - focal
         if m.report_posterior and m.fuse and best.cov is not None and np.isfinite(best.cov).all():
             cov = np.asarray(best.cov, float)
+        elif focal is not None:
+            cov = cov - focal
         scale = m.covariance_scale
         if scale is None:
             scale = m.covariance_scale_fused if m.fuse else m.covariance_scale_raw
-        return float(scale) * cov + focal
+        return float(scale) * cov if focal is None else float(scale) * cov + focal
 
     def _dead_reckoned(self, predicted: list[TrackHypothesis], frame: int, timestamp: float | None,
                        t0: float, rejected: bool = False, reason: str = "no-features") -> TrackResult:
@@ -889,14 +889,15 @@ def _fusable(r: LocateResult) -> np.ndarray:
     global answer's held scale (``extra["held_factor"]``) divided out, without the share of
     a focal length known to its σ (:func:`_focal_share`: the same error in every frame, which
     fusing frames does not average away)."""
-    return (np.asarray(r.covariance, float) - _focal_share(r)) / float(r.extra.get("held_factor", 1.0))
+    cov, focal = np.asarray(r.covariance, float), _focal_share(r)
+    return (cov if focal is None else cov - focal) / float(r.extra.get("held_factor", 1.0))
 
 
-def _focal_share(r: LocateResult) -> np.ndarray | float:
+def _focal_share(r: LocateResult) -> np.ndarray | None:
     """The share (3, 3) of ``r``'s covariance that camera.json's ``focal_sigma_px`` adds
-    (``extra["focal_covariance"]``), 0 without one."""
+    (``extra["focal_covariance"]``); None without one."""
     focal = r.extra.get("focal_covariance")
-    return 0.0 if focal is None else np.asarray(focal, float)
+    return None if focal is None else np.asarray(focal, float)
 
 
 class _NotFound(Exception):

@@ -374,10 +374,10 @@ def _covariance_check(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _static_covariance(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The covariance of the answers that are themselves right, against the placed poses: the share inside the 1-σ
-    ellipse (68 % if honest), the 2-σ one (86 %: the walks' test), both again with the
-    placement's own few centimetres (:data:`PLACED_SIGMA_M` per axis) added, and inside
-    the protection radius; the median of the ellipse's longer 1-σ axis."""
+    """The covariance of the answers that are themselves right, against the placed poses:
+    the share inside the 1-σ ellipse (68 % if honest), the 2-σ one (86 %: the walks' test),
+    both again with the placement's own few centimetres (:data:`PLACED_SIGMA_M` per axis)
+    added, and inside the protection radius; the median of the ellipse's longer 1-σ axis."""
     # the answer itself right (without a compass, not its twin or another hypothesis)
     rs = [r for r in records if r.get("mahalanobis2") is not None and _ok(r["pos_err_m"], r["head_err_deg"])]
     if not rs:

@@ -483,18 +483,17 @@ class Tracker:
         the fix's focal share as it is (:func:`_focal_share`: fusing does not shrink it)."""
         if res.covariance is None:
             return None
-        cov = np.asarray(res.covariance, float)
         if mode != "track":
-            return cov
+            return np.asarray(res.covariance, float)
         m = self.config.motion
-        focal = _focal_share(res)
         if m.report_posterior and m.fuse and best.cov is not None and np.isfinite(best.cov).all():
             cov = np.asarray(best.cov, float)
-        elif focal is not None:
-            cov = cov - focal
+        else:
+            cov = _without_focal(res)
         scale = m.covariance_scale
         if scale is None:
             scale = m.covariance_scale_fused if m.fuse else m.covariance_scale_raw
+        focal = _focal_share(res)
         return float(scale) * cov if focal is None else float(scale) * cov + focal
 
     def _dead_reckoned(self, predicted: list[TrackHypothesis], frame: int, timestamp: float | None,
@@ -889,8 +888,13 @@ def _fusable(r: LocateResult) -> np.ndarray:
     global answer's held scale (``extra["held_factor"]``) divided out, without the share of
     a focal length known to its σ (:func:`_focal_share`: the same error in every frame, which
     fusing frames does not average away)."""
+    return _without_focal(r) / float(r.extra.get("held_factor", 1.0))
+
+
+def _without_focal(r: LocateResult) -> np.ndarray:
+    """``r``'s covariance (3, 3) less its focal share (:func:`_focal_share`)."""
     cov, focal = np.asarray(r.covariance, float), _focal_share(r)
-    return (cov if focal is None else cov - focal) / float(r.extra.get("held_factor", 1.0))
+    return cov if focal is None else cov - focal
 
 
 def _focal_share(r: LocateResult) -> np.ndarray | None:

@@ -187,13 +187,7 @@ def locate_static(loc: Any, mount: Camera, images: Sequence[DntImage], *, compas
         pe, he = _errors(r.x, r.y, r.heading_deg, img)
         rec.update(ex=r.x, ey=r.y, eh=r.heading_deg, pos_err_m=pe, head_err_deg=he, score=r.score,
                    confident=bool(r.confident), wall_ms=1000 * (time.perf_counter() - t0), ok=_ok(pe, he))
-        if r.covariance is not None:
-            cov = np.asarray(r.covariance, float)[:2, :2]
-            d = np.array([r.x - img.x, r.y - img.y])
-            rec.update(sigma_m=float(math.sqrt(max(np.linalg.eigvalsh(cov)))),
-                       mahalanobis2=float(d @ np.linalg.solve(cov, d)),
-                       mahalanobis2_placed=float(d @ np.linalg.solve(cov + PLACED_SIGMA_M**2 * np.eye(2), d)),
-                       protection_radius_m=r.protection_radius_m)
+        rec.update(_covariance_fields(r, img, placed=True))
         if not compass:
             hyps = list(getattr(r, "hypotheses", ()) or ())
             twins = [_errors(-h.x, -h.y, h.heading_deg + 180.0, img) for h in [r, *hyps]]
@@ -246,15 +240,27 @@ def track_walk(loc: Any, mount: Camera, images: Sequence[DntImage], *, seed: int
             pe, he = _errors(r.x, r.y, r.heading_deg, img)
             rec.update(ex=r.x, ey=r.y, eh=r.heading_deg, pos_err_m=pe, head_err_deg=he, mode=r.mode,
                        reason=r.reason, score=r.score, confident=bool(r.confident), ok=_ok(pe, he))
-            if r.covariance is not None:
-                cov = np.asarray(r.covariance, float)[:2, :2]
-                d = np.array([r.x - img.x, r.y - img.y])
-                rec["sigma_m"] = float(math.sqrt(max(np.linalg.eigvalsh(cov))))
-                rec["mahalanobis2"] = float(d @ np.linalg.solve(cov, d))
+            rec.update(_covariance_fields(r, img))
         except MapmatchError as exc:
             rec.update(error=f"{type(exc).__name__}: {exc}", ok=False)
         out.append(rec)
         prev = img
+    return out
+
+
+def _covariance_fields(r: Any, img: DntImage, *, placed: bool = False) -> dict[str, Any]:
+    """What ``r``'s covariance says of its error against ``img``'s recorded pose: the larger
+    1-σ axis (``sigma_m``) and the squared Mahalanobis distance (``mahalanobis2``); with
+    ``placed``, that distance again with the placement's own :data:`PLACED_SIGMA_M` per axis
+    added, and the protection radius. Empty without a covariance."""
+    if r.covariance is None:
+        return {}
+    cov = np.asarray(r.covariance, float)[:2, :2]
+    d = np.array([r.x - img.x, r.y - img.y])
+    out = {"sigma_m": float(math.sqrt(max(np.linalg.eigvalsh(cov)))), "mahalanobis2": float(d @ np.linalg.solve(cov, d))}
+    if placed:
+        out.update(mahalanobis2_placed=float(d @ np.linalg.solve(cov + PLACED_SIGMA_M**2 * np.eye(2), d)),
+                   protection_radius_m=r.protection_radius_m)
     return out
 
 
@@ -364,13 +370,15 @@ def _confirmed(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
 def _covariance_check(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Whether the reported covariances are honest: the share of frames (all, and those the
     odometry alone predicted) whose truth lies within the 2-σ position ellipse (86 % if calibrated)."""
-    def inside(rs: list[dict[str, Any]]) -> float:
-        return float(np.mean([r["mahalanobis2"] <= 4.0 for r in rs])) if rs else float("nan")
-
     have = [r for r in records if r.get("mahalanobis2") is not None]
     pred = [r for r in have if r.get("mode") == "predict"]
-    return {"frames": len(have), "inside_2sigma": inside(have), "predicted": len(pred),
-            "predicted_inside_2sigma": inside(pred)}
+    return {"frames": len(have), "inside_2sigma": _share_within(have, "mahalanobis2", 4.0), "predicted": len(pred),
+            "predicted_inside_2sigma": _share_within(pred, "mahalanobis2", 4.0)}
+
+
+def _share_within(records: Sequence[dict[str, Any]], key: str, limit: float) -> float:
+    """The share of ``records`` whose ``key`` is at most ``limit`` (NaN for none)."""
+    return float(np.mean([r[key] <= limit for r in records])) if records else float("nan")
 
 
 def _static_covariance(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -382,13 +390,10 @@ def _static_covariance(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     rs = [r for r in records if r.get("mahalanobis2") is not None and _ok(r["pos_err_m"], r["head_err_deg"])]
     if not rs:
         return {"answers": 0}
-
-    def share(key: str, limit: float) -> float:
-        return float(np.mean([r[key] <= limit for r in rs]))
-
-    return {"answers": len(rs), "inside_1sigma": share("mahalanobis2", _CHI2_1SIGMA),
-            "inside_2sigma": share("mahalanobis2", 4.0), "placed_inside_1sigma": share("mahalanobis2_placed", _CHI2_1SIGMA),
-            "placed_inside_2sigma": share("mahalanobis2_placed", 4.0),
+    return {"answers": len(rs), "inside_1sigma": _share_within(rs, "mahalanobis2", _CHI2_1SIGMA),
+            "inside_2sigma": _share_within(rs, "mahalanobis2", 4.0),
+            "placed_inside_1sigma": _share_within(rs, "mahalanobis2_placed", _CHI2_1SIGMA),
+            "placed_inside_2sigma": _share_within(rs, "mahalanobis2_placed", 4.0),
             "inside_protection": float(np.mean([r["pos_err_m"] <= (r["protection_radius_m"] or math.inf) for r in rs])),
             "median_sigma_m": float(np.median([r["sigma_m"] for r in rs]))}
 

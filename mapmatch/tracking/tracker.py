@@ -827,6 +827,9 @@ class Tracker:
         h = self._hyps[0] if self._hyps else None
         if k is None or not (self._anchored and self.config.motion.fuse) or h is None or h.cov is None:
             return False
+        if (self.config.recovery.unsure_predicts and flagged_unsure(res)
+                and math.hypot(res.x - h.pose[0], res.y - h.pose[1]) > self.config.gate.jump_m):
+            return False  # refused instead (unsure_predicts): a grown prediction's 3 σ must not let it in
         R = self._fix_noise(res, self._noise_scale(res))
         d2 = None if R is None else innovation_d2(res, h, R)
         return d2 is not None and d2 <= k * k

@@ -12,6 +12,10 @@
 * At 000025 (seed 2) the cable pulls the polish 0.74 m off (score 0.61) and the global search,
   unsure, does worse (0.58): the fix is refused as that search's answer would be
   (``Recovery.unsure_fix_predicts``) where it used to restart the track.
+* After the triwalk's corner (seed 0) the odometry alone carries the track for a few frames; the
+  unsure global answer at 000026 lies within 3 σ of the prediction and is fused with it
+  (``Recovery.fuse_within_sigmas``) where it used to restart the track 7° off; the cable's
+  unsure answers farther than ``jump_m`` are still refused.
 * The walks as the bench tracks them (odometry from the placed poses plus noise, seeds 0–4).
 
 Skipped when ``../shared/data`` is not beside the repository.
@@ -152,11 +156,24 @@ def test_a_lost_fix_that_beat_an_unsure_search_is_refused_after_the_turn(setup):
     assert taken["mode"] == "global" and taken["pos_err_m"] > 0.6
 
 
+def test_after_the_corner_an_answer_near_the_prediction_is_fused_not_a_restart(setup):
+    loc, mount, walk = setup
+    assert loc.tracker_config().recovery.fuse_within_sigmas == 3.0
+    fused = track_walk(loc, mount, walk, seed=0)
+    restarted = track_walk(loc, mount, walk, seed=0, fuse_within_sigmas=None)
+    f, r = fused[25], restarted[25]
+    assert f["image"] == r["image"] == "000026" and f["mode"] == r["mode"] == "global"
+    assert f["pos_err_m"] < r["pos_err_m"] - 0.03  # 0.29 m fused, 0.34 m restarted 7° off
+    assert sum(x["ok"] for x in fused) >= sum(x["ok"] for x in restarted) + 2
+    # the cable's unsure answers farther than jump_m from the prediction stay refused, not fused
+    assert [x["reason"] for x in fused[19:25]] == [x["reason"] for x in restarted[19:25]]
+
+
 def test_the_walks_are_tracked_within_30_cm(setup, straightwalk):
     """Seeds 0–4 of the bench's walks: the frames within 30 cm and 15° of the placed pose, and none
     wrong but flagged confident."""
     loc, mount, walk = setup
-    for seq, least_mean, least in ((walk, 0.94, 0.89), (straightwalk, 0.98, 0.96)):
+    for seq, least_mean, least in ((walk, 0.95, 0.94), (straightwalk, 0.98, 0.96)):
         rates = []
         for seed in range(5):
             recs = track_walk(loc, mount, seq, seed=seed)

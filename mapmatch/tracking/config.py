@@ -177,8 +177,8 @@ class Recovery:
                                                  "prediction's covariance plus the answer's noise, as a tracked fix's) "
                                                  "is fused with the prediction as a tracked fix is, instead of "
                                                  "restarting the track there: it agrees with the odometry, and a "
-                                                 "restart would forget what the track knew; with unsure_predicts an "
-                                                 "unsure answer farther than jump_m is refused instead, however wide "
+                                                 "restart would forget what the track knew; an answer the track "
+                                                 "refuses (unsure_predicts, reacquire_m) is not fused, however wide "
                                                  "the prediction has grown (None: answers restart the track)")
     start_sigma_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                         doc="with a start pose (Tracker(start=(x, y, heading))), the track starts "

@@ -762,23 +762,25 @@ class Tracker:
         if tracked is not None and tracked.score > res.score:
             res = tracked  # the global search did no better: keep the local answer
         c = self.config.recovery
+        cap = c.refuse_frames
+        # the track's own lost fix that beat an unsure global search is no surer than that search
+        # (unsure_fix_predicts): it is refused as the search's answer would be
+        own = res is tracked and c.unsure_fix_predicts and flagged_unsure(located)
+        refusable = (c.dead_reckon and tracked is not None and (res is not tracked or own)
+                     and self._refused(res, unsure=own) and (cap is None or self._held < cap))
         if ((c.jump_fuses and jumped and res is tracked and self._anchored and self.config.motion.fuse
                 and res.covariance is not None and self._hyps[0].cov is not None)
-                or (tracked is not None and self._agrees(res))):
+                or (tracked is not None and not refusable and self._agrees(res))):
             # an anchored track's fix out of its box that no global answer beats, or an answer
             # the prediction's covariance holds: a fix like the others, fused with the
-            # prediction, not a new start where it landed
+            # prediction, not a new start where it landed (an answer the track refuses is not
+            # fused either: a prediction grown over frames would let a far guess in)
             self._take_fix(self._hyps[0], res)
             self._schedule.since_global = 0
             return res, evals
         # a far answer the previous frame's agrees with is where the robot went (a kidnap): taken
         confirmed = tracked is not None and found is None and self._confirmed(located) and res is located
-        cap = c.refuse_frames
-        # the track's own lost fix that beat an unsure global search is no surer than that search
-        # (unsure_fix_predicts): it is refused as the search's answer would be
-        own = res is tracked and c.unsure_fix_predicts and flagged_unsure(located)
-        if (c.dead_reckon and tracked is not None and not confirmed and (res is not tracked or own)
-                and self._refused(res, unsure=own) and (cap is None or self._held < cap)):
+        if refusable and not confirmed:
             # no better than a guess far from where the track was predicted, or beyond any
             # reach of the prediction: the odometry's prediction stands (its covariance grows),
             # and the next box is wider; with refuse_frames these frames count as held too, so
@@ -827,9 +829,6 @@ class Tracker:
         h = self._hyps[0] if self._hyps else None
         if k is None or not (self._anchored and self.config.motion.fuse) or h is None or h.cov is None:
             return False
-        if (self.config.recovery.unsure_predicts and flagged_unsure(res)
-                and math.hypot(res.x - h.pose[0], res.y - h.pose[1]) > self.config.gate.jump_m):
-            return False  # refused instead (unsure_predicts): a grown prediction's 3 σ must not let it in
         R = self._fix_noise(res, self._noise_scale(res))
         d2 = None if R is None else innovation_d2(res, h, R)
         return d2 is not None and d2 <= k * k

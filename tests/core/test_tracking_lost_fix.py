@@ -121,3 +121,37 @@ def test_the_new_recovery_options_are_declared_off_by_default():
                       ("confirm_agree_deg", float("nan"))):
         with pytest.raises(MapmatchError, match=name):
             c.with_values(**{name: bad})
+
+
+class _WithCovariance(_Scripted):
+    """The scripted answers with a covariance (0.3 m, 2° 1-σ), which fusing them needs."""
+
+    def _answer(self, observed, kind):
+        x, score, confident = self.script[observed.frame][kind]
+        return LocateResult(x, 0.0, 0.0, score, 10, confident=confident, covariance=np.diag([0.09, 0.09, 4.0]))
+
+
+def _track_cov(*last, **options):
+    script = [STEADY] * 5 + list(last)
+    tr = Tracker(types.SimpleNamespace(matcher=_WithCovariance(script)), symmetries=[], recheck_every=None,
+                 hold_confident_frames=0, **options)
+    return [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=0.0, odometry=None if i == 0 else (0.0, 0.0, 0.0))
+            for i in range(len(script))]
+
+
+@pytest.mark.parametrize("x", [0.4, 0.8])
+def test_a_lost_tracks_answer_within_its_sigmas_is_fused_unless_the_track_refuses_it(x):
+    """The polish loses the track (0.10); the global search answers x m off, unsure (0.9). Within
+    fuse_within_sigmas (here any distance) the answer is fused with the prediction at x = 0: the
+    track lands between the two, not on the answer. Farther than jump_m (0.5 m) with
+    unsure_predicts the track refuses it, and a refused answer is not fused: the prediction stands."""
+    lost = {"polish": (0.0, 0.10, False), "global": (x, 0.9, False), "near": (0.0, 0.05, False)}
+    restarted = _track_cov(lost, fuse_within_sigmas=None, unsure_predicts=False)[5]
+    assert (restarted.mode, restarted.x) == ("global", x)
+    fused = _track_cov(lost, fuse_within_sigmas=100.0, unsure_predicts=False)[5]
+    assert fused.mode == "global" and 0.0 < fused.x < x / 2 and not fused.confident
+    guarded = _track_cov(lost, fuse_within_sigmas=100.0, unsure_predicts=True)[5]
+    if x > 0.5:
+        assert (guarded.mode, guarded.reason, guarded.x) == ("predict", "unsure", 0.0)
+    else:
+        assert (guarded.mode, guarded.x) == ("global", fused.x)

@@ -122,13 +122,13 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # triwalk the full look fits the cable on the carpet: 86.8 / 84.2 / 84.2 % tracked → 68.4 /
 # 44.7 / 78.9 % (seeds 0–2), with 3 and 7 confident wrong frames.
 # A lost anchored track's answer within 3 σ of its prediction is fused with it as a tracked
-# fix, not a new start (`fuse_within_sigmas`, as the aerial tracker does; an unsure answer
-# farther than `jump_m` is still refused, however wide the prediction has grown): after the
-# triwalk's corner, where odometry alone carried most of six frames, an unsure global
-# answer 7° off restarted it and the next three frames stayed 0.34–0.36 m off. Triwalk seeds
-# 0–4 94.2 → 96.3 % tracked; the straightwalk's share, the default sequence bench's and the
-# integrity bench's tracked groups (seeds 3, 2, 0; on 13 one of 75 fast frames without
-# odometry less right) unchanged.
+# fix, not a new start (`fuse_within_sigmas`, as the aerial tracker does; an answer the track
+# refuses, unsure and farther than `jump_m`, is not fused however wide the prediction has
+# grown): after the triwalk's corner, where odometry alone carried most of six frames, an
+# unsure global answer 7° off restarted the track and the next three frames stayed 0.34–0.36 m
+# off. Triwalk seeds 0–4 94.2 → 96.3 % tracked; the straightwalk's share, the default sequence
+# bench's and the integrity bench's tracked groups (seeds 3, 2, 0; on 13 one of 75 fast frames
+# without odometry less right) unchanged.
 TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw": 4.1, "protection_k": 16.0,
                            "fix_noise_scale": 3.0, "report_posterior": True, "constant_velocity": True,
                            "confident_within_m": 0.3, "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,

@@ -260,7 +260,11 @@ def test_imu_readings_are_the_truth_plus_one_bias_and_white_noise():
                                           (["--told-sigma", "2", "0.1"], "--told-sigma needs --integrity"),
                                           (["--integrity", "--told-sigma", "x", "0.1"], "--told-sigma"),
                                           (["--integrity", "--told-sigma", "-1", "0.1"], "--told-sigma: camera key"),
-                                          (["--integrity", "--told-sigma", "2", "inf"], "--told-sigma: camera key")])
+                                          (["--integrity", "--told-sigma", "2", "inf"], "--told-sigma: camera key"),
+                                          (["-T", "lost_score=0.5"], "they need --track"),
+                                          (["--track", "-T", "bogus=1"], "unknown tracker option 'bogus'"),
+                                          (["--track", "-T", "fuse_within_sigmas=-1"], "fuse_within_sigmas"),
+                                          (["--track", "--integrity", "-T", "lost_score=0.5"], "not --integrity")])
 def test_sequence_argument_errors(capsys, argv, needle):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -287,6 +291,31 @@ def test_track_mode_passes_the_imu_readings(monkeypatch, tmp_path):
     rep = json.loads((out / "report.json").read_text())
     assert rep["settings"]["imu_deg"] == 0.5 and "--imu 0.5" in rep["settings"]["command"]
     assert "attitude reading 0.5°" in (out / "report.md").read_text()
+
+
+def test_track_mode_passes_the_tracker_options_and_states_them(monkeypatch, tmp_path):
+    from mapmatch.tracking import TrackerConfig
+
+    seen = []
+
+    class Stub:
+        def __init__(self, locator, **kw):
+            self.locator = locator
+            seen.append(kw)
+
+        def step(self, image, *, heading_deg, odometry=None, timestamp=None, rng=None):
+            return self.locator.locate(image, heading_deg=heading_deg, rng=rng)
+
+    monkeypatch.setitem(sys.modules, "mapmatch.tracking", types.SimpleNamespace(Tracker=Stub, TrackerConfig=TrackerConfig))
+    out = tmp_path / "t"
+    assert main(["--track", "--frames", "3", "--kidnaps", "0", "--preset", "paper", "-T", "lost_score=0.5",
+                 "-T", "recheck_every=null", "-T", "odometry_sigma=[0.02,0.05,1,0.02]", "--out", str(out)]) == 0
+    assert seen == [{"rng": 0, "lost_score": 0.5, "recheck_every": None, "odometry_sigma": (0.02, 0.05, 1, 0.02)}]
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["settings"]["tracker_options"] == {"lost_score": 0.5, "recheck_every": None,
+                                                  "odometry_sigma": [0.02, 0.05, 1, 0.02]}
+    assert rep["settings"]["command"].endswith(
+        " -T lost_score=0.5 -T recheck_every=null -T odometry_sigma=[0.02,0.05,1,0.02]")
 
 
 def test_single_frames_get_the_same_imu_readings_as_the_tracker(monkeypatch, tmp_path):

@@ -142,6 +142,10 @@ def test_the_real_bench_states_its_options_and_refuses_a_bad_frame_time(tmp_path
     assert cfg.command().endswith("-O min_extent_px=5 --frame-s 0.5")
     with pytest.raises(MapmatchError, match="frame_s"):
         RealConfig(root=ROOT, frame_s=0.0)
+    told = RealConfig(root=ROOT, out=tmp_path, tracker_options={"fuse_within_sigmas": None, "box_m": 0.5})
+    assert told.command().endswith(" -T fuse_within_sigmas=null -T box_m=0.5")
+    with pytest.raises(MapmatchError, match="--frame-s"):
+        RealConfig(root=ROOT, tracker_options={"frame_s": 0.5})
 
 
 def test_head_angles_per_frame_turn_the_calibrated_mount(images, calibrated, tmp_path, capsys):
@@ -169,3 +173,21 @@ def test_head_angles_per_frame_turn_the_calibrated_mount(images, calibrated, tmp
     with_head = located([{"heading_deg": i.heading_deg, "head_deg": list(i.head_deg)} for i in picked])
     without = located([{"heading_deg": i.heading_deg} for i in picked])
     assert sum(with_head) >= 6 and sum(without) <= 3, (with_head, without)
+
+
+def test_the_real_bench_tracks_the_walks_with_the_tracker_options_given(tmp_path, capsys):
+    """``mapmatch bench --real DIR -T fuse_within_sigmas=null``: the walks' tracker restarts on
+    the unsure answer after the triwalk's corner (000026, 0.34 m off) instead of fusing it, and
+    the report states the option in its command."""
+    import json
+
+    from mapmatch_soccer_field.bench import main
+
+    out = tmp_path / "real"
+    assert main(["--real", str(ROOT), "--seed", "0", "-T", "fuse_within_sigmas=null", "--out", str(out)]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["settings"]["command"].endswith(" -T fuse_within_sigmas=null")
+    rec = {r["image"]: r for r in rep["walks"]["triwalk"]["records"]}["000026"]
+    assert rec["mode"] == "global" and rec["pos_err_m"] > 0.3
+    assert main(["--real", str(ROOT), "-T", "frame_s=0.5", "--out", str(out)]) == 2
+    assert "--frame-s" in capsys.readouterr().err

@@ -20,9 +20,11 @@ and their summary), :mod:`.track` (sequence mode) and :mod:`.report`.
 
 from __future__ import annotations
 
+import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from mapmatch.bench.arguments import parse_or_exit_code
 from mapmatch.errors import MapmatchError
@@ -46,6 +48,16 @@ def main(argv: Sequence[str]) -> int:
         print("mapmatch bench: error: --camera and --calibration-images need --real", file=sys.stderr)
         return 2
     cfg = config_from_args(parsed)
+    try:
+        tracker = _tracker_options(parsed)
+    except MapmatchError as exc:
+        print(f"mapmatch bench: error: {exc}", file=sys.stderr)
+        return 2
+    if tracker and cfg.integrity:
+        print("mapmatch bench: error: -T / --tracker-config apply to --track and --real, not --integrity "
+              "(its groups set their own trackers)", file=sys.stderr)
+        return 2
+    cfg = replace(cfg, tracker_options=tuple(tracker.items()))
     if parsed.placement is not None and not cfg.track:
         print("mapmatch bench: error: --placement needs --track (single frames are placed one by one)",
               file=sys.stderr)
@@ -102,11 +114,27 @@ def _real(parsed) -> int:
         n.strip() for n in parsed.calibration_images.split(",") if n.strip())
     out = parsed.out if parsed.out != Path("bench-out") else Path("bench-real")
     try:
+        # the walks are tracked: -T applies to them without --track
+        tracker = _tracker_options(argparse.Namespace(**{**vars(parsed), "track": True}))
         cfg = RealConfig(root=parsed.real, out=out, camera=parsed.camera, calibration=names, seed=parsed.seed,
-                         options=parse_key_values(parsed.option, flag="-O"), frame_s=parsed.frame_s)
+                         options=parse_key_values(parsed.option, flag="-O"), frame_s=parsed.frame_s,
+                         tracker_options=tracker)
         report = run_real(cfg)
     except MapmatchError as exc:
         print(f"mapmatch bench: error: {exc}", file=sys.stderr)
         return 2
     print(report["markdown_path"])
     return 0
+
+
+def _tracker_options(parsed: argparse.Namespace) -> dict[str, Any]:
+    """``-T`` and ``--tracker-config``, checked against :class:`~mapmatch.tracking.TrackerConfig`
+    before any frame is rendered (a bad name or value is one clear error)."""
+    from mapmatch.cli.common import tracker_options
+
+    options = tracker_options(parsed)
+    if options:
+        from mapmatch.tracking import TrackerConfig
+
+        TrackerConfig().with_values(**options)
+    return options

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import json
 import os
 import platform
 from dataclasses import dataclass
@@ -13,6 +14,7 @@ from typing import Any
 
 from mapmatch.bench.arguments import BenchArgumentParser, non_negative_int, output_dir, positive_int
 from mapmatch.bench.metrics import SUCCESS_DEG, SUCCESS_M
+from mapmatch.cli.common import tracker_args
 
 from mapmatch.geometry import Camera
 
@@ -76,6 +78,9 @@ class BenchConfig:
     told_sigma : (float, float) or None
         With ``integrity``: the locators' camera.json states its tilt and roll σ (degrees)
         and its height σ (a fraction of the height). None: the camera is told exact.
+    tracker_options : tuple of (str, value)
+        With ``track``: :class:`~mapmatch.tracking.TrackerConfig` options by their flat names,
+        over the plugin's (``-T`` and ``--tracker-config``).
     """
 
     frames: int = 2000
@@ -96,6 +101,7 @@ class BenchConfig:
 
     tilt_deg: float | None = None
     told_sigma: tuple[float, float] | None = None
+    tracker_options: tuple[tuple[str, Any], ...] = ()
 
     def scenario(self) -> MatchScenario:
         """The match scenario of this run (the profile's sway; with ``realism``, the hall's)."""
@@ -145,6 +151,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-compass", action="store_true",
                     help="single frames: locate without a compass (heading_deg=None); success up to the field's "
                          "symmetry, the twin among the hypotheses")
+    tracker_args(ap)
     r = ap.add_argument_group("real images (--real)")
     r.add_argument("--real", type=Path, metavar="DIR",
                    help="instead of the simulated match: the real NAO images of robocup_dnt2013 in DIR (calibrate, "
@@ -197,7 +204,13 @@ def command_line(cfg: BenchConfig) -> str:
         s += f" --tilt-deg {cfg.tilt_deg:g}"
     if cfg.realism:
         s += " --realism"
-    return s
+    return s + tracker_flags(dict(cfg.tracker_options))
+
+
+def tracker_flags(options: dict[str, Any]) -> str:
+    """The ``-T KEY=VALUE`` flags of tracker ``options`` (values as JSON), each after a space."""
+    return "".join(f" -T {k}={json.dumps(list(v) if isinstance(v, tuple) else v, separators=(',', ':'))}"
+                   for k, v in options.items())
 
 
 def _settings(cfg: BenchConfig, wall_s: float, n: int) -> dict[str, Any]:
@@ -205,6 +218,7 @@ def _settings(cfg: BenchConfig, wall_s: float, n: int) -> dict[str, Any]:
             "workers": cfg.workers, "field": cfg.field, "track": cfg.track, "kidnaps": cfg.kidnaps,
             "placement": cfg.placement, "imu_deg": cfg.imu_deg, "compass": cfg.compass,
             "camera_profile": cfg.profile, "camera": cfg.camera().to_dict(), "realism": cfg.realism,
+            "tracker_options": dict(cfg.tracker_options),
             "success": f"position error <= {SUCCESS_M * 100:g} cm and heading error <= {SUCCESS_DEG:g} deg",
             "wall_s": wall_s, "date": _dt.datetime.now().isoformat(timespec="seconds"),
             "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}",

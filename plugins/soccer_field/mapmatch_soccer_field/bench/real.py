@@ -41,6 +41,7 @@ from mapmatch.geometry import Camera, angle_diff_deg, load_camera
 from mapmatch.imageio import read_image
 
 from ..field import field_model
+from .config import tracker_flags
 from .dnt import DntImage, clicked_pose, read_dnt
 
 __all__ = ["CALIBRATION_IMAGES", "GUESS", "FIELD", "RealConfig", "calibrate_dnt", "locate_static", "track_walk",
@@ -87,6 +88,9 @@ class RealConfig:
         The time between the walks' frames, seconds (the tracker's ``frame_s``: its limits of
         a frame's motion). The walks' frames lie 20 cm apart and turn up to 67° at a corner:
         about a second of a NAO's walk, not a video's 80 ms.
+    tracker_options : dict
+        The walks' :class:`~mapmatch.tracking.TrackerConfig` options by their flat names, over
+        the plugin's (``-T``).
     """
 
     root: Path
@@ -98,10 +102,13 @@ class RealConfig:
     odometry_sigma: tuple[float, float, float] = (0.02, 0.1, 2.0)
     options: dict[str, Any] = field(default_factory=dict)
     frame_s: float = 1.0
+    tracker_options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.frame_s, (int, float)) and math.isfinite(self.frame_s) and self.frame_s > 0):
             raise MapmatchError(f"frame_s must be a positive number of seconds, got {self.frame_s!r}")
+        if "frame_s" in self.tracker_options:
+            raise MapmatchError("the walks' frame_s is --frame-s (RealConfig.frame_s), not a tracker option")
 
     def command(self) -> str:
         """The command that reproduces this run."""
@@ -114,7 +121,7 @@ class RealConfig:
             s += f" -O {k}={json.dumps(v) if not isinstance(v, str) else v}"
         if self.frame_s != 1.0:
             s += f" --frame-s {self.frame_s:g}"
-        return s
+        return s + tracker_flags(self.tracker_options)
 
 
 def static_targets(images: Sequence[DntImage]) -> list[DntImage]:
@@ -332,7 +339,8 @@ def run_real(cfg: RealConfig) -> dict[str, Any]:
     for name in ("straightwalk", "triwalk"):
         seqs[name] = sorted((i for i in images if i.set == name), key=lambda i: i.index)
         walks[name] = track_walk(loc, mount, seqs[name], seed=cfg.seed, odometry_sigma=cfg.odometry_sigma,
-                                 attitude_sigma_deg=cfg.attitude_sigma_deg, frame_s=cfg.frame_s)
+                                 attitude_sigma_deg=cfg.attitude_sigma_deg, frame_s=cfg.frame_s,
+                                 **cfg.tracker_options)
     check = truth_check(mount, targets, seqs)
     for name, recs in walks.items():
         for r in recs:

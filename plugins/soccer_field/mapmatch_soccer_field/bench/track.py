@@ -38,7 +38,7 @@ def run_track(cfg: BenchConfig) -> dict[str, Any]:
     match = make_match(cfg)
     loc = Locator("soccer_field", camera=cfg.camera(), optimiser=cfg.optimisers[0], preset=cfg.preset,
                   field=cfg.field)
-    tracker = Tracker(loc, rng=cfg.seed)
+    tracker = Tracker(loc, rng=cfg.seed, **dict(cfg.tracker_options))
     factory = functools.partial(_worker_factory, cfg, False)
     records = []
     # rendered in blocks: the workers wait while the tracker runs, so its step times are its own

@@ -186,17 +186,22 @@ def read_tracker_file(path: str) -> dict[str, Any]:
     return {k: (None if v == "none" else tuple(v) if isinstance(v, list) else v) for k, v in flat.items()}
 
 
-def tracker_options(args: argparse.Namespace) -> dict[str, Any]:
+def tracker_options(args: argparse.Namespace, *, tracked: bool | None = None) -> dict[str, Any]:
     """The tracker options of ``--tracker-config`` and ``-T`` (later ones win), unchecked.
+
+    ``tracked``: whether the command tracks anything (None: its ``--track``; a bench whose
+    real walks are always tracked says True).
 
     Raises
     ------
     MapmatchError
-        When they are given without ``--track``.
+        When they are given to a command that tracks nothing (without ``--track``).
     """
     items = getattr(args, "tracker_option", [])
     path = getattr(args, "tracker_config", None)
-    if (items or path) and not getattr(args, "track", False):
+    if tracked is None:
+        tracked = bool(getattr(args, "track", False))
+    if (items or path) and not tracked:
         raise MapmatchError("-T / --tracker-config set tracker options: they need --track")
     out = read_tracker_file(path) if path else {}
     try:

@@ -114,8 +114,7 @@ def _real(parsed) -> int:
         n.strip() for n in parsed.calibration_images.split(",") if n.strip())
     out = parsed.out if parsed.out != Path("bench-out") else Path("bench-real")
     try:
-        # the walks are tracked: -T applies to them without --track
-        tracker = _tracker_options(argparse.Namespace(**{**vars(parsed), "track": True}))
+        tracker = _tracker_options(parsed, tracked=True)  # the walks are tracked without --track
         cfg = RealConfig(root=parsed.real, out=out, camera=parsed.camera, calibration=names, seed=parsed.seed,
                          options=parse_key_values(parsed.option, flag="-O"), frame_s=parsed.frame_s,
                          tracker_options=tracker)
@@ -127,12 +126,13 @@ def _real(parsed) -> int:
     return 0
 
 
-def _tracker_options(parsed: argparse.Namespace) -> dict[str, Any]:
-    """``-T`` and ``--tracker-config``, checked against :class:`~mapmatch.tracking.TrackerConfig`
-    before any frame is rendered (a bad name or value is one clear error)."""
+def _tracker_options(parsed: argparse.Namespace, *, tracked: bool | None = None) -> dict[str, Any]:
+    """``-T`` and ``--tracker-config`` (:func:`mapmatch.cli.common.tracker_options`), checked
+    against :class:`~mapmatch.tracking.TrackerConfig` before any frame is rendered (a bad name
+    or value is one clear error)."""
     from mapmatch.cli.common import tracker_options
 
-    options = tracker_options(parsed)
+    options = tracker_options(parsed, tracked=tracked)
     if options:
         from mapmatch.tracking import TrackerConfig
 

@@ -116,7 +116,9 @@ class LocateResult:
         False: there is no answer (the view fits the map nowhere well enough, explains too
         little of it, or shows too little of what the map holds there); then ``x``, ``y``
         and ``heading_deg`` are NaN, ``covariance`` is None, ``confidence`` is 0 and the
-        search's best place is in ``extra["rejected_pose"]`` (for debugging, not for use).
+        search's best place is in ``extra["rejected_pose"]`` (no pose to use; a
+        :class:`~mapmatch.tracking.Tracker` with ``confirm_rejected`` lets the next frame's
+        answer agree with it).
     evidence : Evidence or None
         What the answer rests on (:class:`~mapmatch.uncertainty.Evidence`).
     protection_radius_m : float or None

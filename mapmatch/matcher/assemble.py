@@ -70,7 +70,7 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
     found : bool
         Whether there is an answer at all. False: ``x``, ``y``, ``heading_deg`` are NaN, the
         covariance None, the confidence 0, and the search's best place is kept in
-        ``extra["rejected_pose"]`` (for debugging only).
+        ``extra["rejected_pose"]`` (for debugging, and for a tracker's kidnap confirmation).
     evidence : Evidence, optional
         What the answer rests on.
     confident_at : float
@@ -88,7 +88,8 @@ def assemble_result(best: Hypothesis, *, evaluations: int, source: str, n_points
     extra = dict(extra or {})
     x, y, heading = float(best.x), float(best.y), float(wrap_deg(best.heading_deg))
     if not found:
-        # no pose that looks real: the search's best place goes where only a debugger looks
+        # no pose that looks real: the search's best place goes where only a debugger, or a
+        # tracker confirming a kidnap over two frames, looks
         extra["rejected_pose"] = public(best).to_dict()
         x = y = heading = math.nan
         covariance, confidence, finish = None, 0.0, None

@@ -219,10 +219,16 @@ class Recovery:
                                             "that unsure_predicts or reacquire_m would refuse or "
                                             "hold_confident_frames hold is "
                                             "taken once the previous frame's global answer agrees with it "
-                                            "(confirm_agree_m, confirm_agree_deg; both relative to their frame's "
-                                            "prediction, which the odometry carries between them): two views "
+                                            "(confirm_agree_m, confirm_agree_deg; the previous answer moved by "
+                                            "the prediction's own step between the two frames): two views "
                                             "in a row of the same far place are where a kidnapped robot went, "
                                             "a guess moves from frame to frame (None: never)")
+    confirm_rejected: bool = param(False, bool,
+                                   doc="with confirm_far_m, a lost track's global search that found nothing "
+                                       "(its best place failed the found tests: say the view showed too little "
+                                       "of what the map holds there) still leaves that place for the next "
+                                       "frame's answer to agree with; that answer must be found itself: a "
+                                       "kidnapped robot's first views are often too poor to pass alone")
     confirm_agree_m: float = param(0.15, float, "m", low=0, low_open=True,
                                    doc="how close two frames' far answers lie to agree (confirm_far_m)")
     confirm_agree_deg: float = param(5.0, float, "deg", low=0, low_open=True, high=180,

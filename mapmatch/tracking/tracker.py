@@ -186,7 +186,7 @@ class Tracker:
         self._anchored = False
         self._at_start = False
         # the last lost frame's global answer relative to its prediction (confirm_far_m): (frame, pose)
-        self._candidate: tuple[int, np.ndarray] | None = None
+        self._candidate: tuple[int, np.ndarray, np.ndarray] | None = None
         self._start_at_pose()
 
     def _start_at_pose(self) -> None:
@@ -746,6 +746,8 @@ class Tracker:
         prior = compass if compass is not None else (float(self._hyps[0].pose[2]) if self._hyps else None)
         res = self._locate(view, prior, gen) if found is None else found
         if not res.found:
+            if tracked is not None and found is None and self.config.recovery.confirm_rejected:
+                self._candidate = self._remembered(res.extra.get("rejected_pose"))
             raise _NotFound(res)
         located = res  # the global search's own answer: its verdict, not the near look's, vouches
         evals = 0 if found is not None else res.evaluations
@@ -855,17 +857,35 @@ class Tracker:
     def _confirmed(self, res: LocateResult) -> bool:
         """Whether a lost track's global answer ``res``, farther than ``confirm_far_m`` from the
         prediction, agrees with the previous frame's (within ``confirm_agree_m`` and
-        ``confirm_agree_deg``, both taken relative to their frame's prediction, which the
-        odometry carries from one to the next); remembers ``res`` for the next frame."""
+        ``confirm_agree_deg``): that answer moved by what moved the prediction between the two
+        frames (the odometry, or the motion model without it); remembers ``res`` for the next
+        frame."""
         c = self.config.recovery
         if c.confirm_far_m is None or not self._hyps:
             return False
-        rel = np.array(kalman.relative_motion(self._hyps[0].pose, np.array([res.x, res.y, res.heading_deg], float)))
-        prev, self._candidate = self._candidate, (self._frame, rel)
-        if math.hypot(rel[0], rel[1]) <= c.confirm_far_m or prev is None or prev[0] != self._frame - 1:
+        here = {"x": res.x, "y": res.y, "heading_deg": res.heading_deg}
+        prev, self._candidate = self._candidate, self._remembered(here)
+        if self._candidate is None or prev is None or prev[0] != self._frame - 1:
             return False
-        d = rel - prev[1]
+        _, answer, predicted = self._candidate
+        if math.hypot(answer[0] - predicted[0], answer[1] - predicted[1]) <= c.confirm_far_m:
+            return False
+        # a rigid kidnap: both poses moved by the same robot-frame motion, so the previous
+        # answer carried by the prediction's own step is where this answer should lie
+        expected = kalman.predict_pose(prev[1], kalman.relative_motion(prev[2], predicted))
+        d = answer - expected
         return math.hypot(d[0], d[1]) <= c.confirm_agree_m and abs(float(wrap_deg(d[2]))) <= c.confirm_agree_deg
+
+    def _remembered(self, pose: dict[str, Any] | None) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """This frame's number, ``pose`` (``x``, ``y``, ``heading_deg``) and the first
+        hypothesis's prediction, as :meth:`_confirmed` compares them on the next frame; None
+        without a finite pose or a hypothesis."""
+        if pose is None or not self._hyps:
+            return None
+        p = np.array([pose["x"], pose["y"], pose["heading_deg"]], float)
+        if not np.all(np.isfinite(p)):
+            return None
+        return self._frame, p, self._hyps[0].pose.copy()
 
     def _near_look(self, view: _Frame, heading: float, gen: np.random.Generator) -> LocateResult:
         """A small swarm in ``box_m`` around the lost track's position, heading from the compass

@@ -7,6 +7,7 @@ prediction or loses the track. Which answer the tracker reports on that frame is
 
 from __future__ import annotations
 
+import math
 import types
 
 import numpy as np
@@ -114,9 +115,11 @@ def test_a_far_answer_two_frames_agree_on_is_taken_at_once():
 def test_the_new_recovery_options_are_declared_off_by_default():
     c = TrackerConfig()
     assert c.recovery.unsure_fix_predicts is False and c.recovery.confirm_far_m is None
-    for name in ("unsure_fix_predicts", "confirm_far_m", "confirm_agree_m", "confirm_agree_deg"):
+    assert c.recovery.confirm_rejected is False
+    for name in ("unsure_fix_predicts", "confirm_far_m", "confirm_rejected", "confirm_agree_m", "confirm_agree_deg"):
         assert c.names()[name] == "recovery"
     for name, bad in (("unsure_fix_predicts", "yes"), ("unsure_fix_predicts", None), ("confirm_far_m", 0.0),
+                      ("confirm_rejected", "yes"),
                       ("confirm_far_m", -1.0), ("confirm_agree_m", 0.0), ("confirm_agree_deg", 200.0),
                       ("confirm_agree_deg", float("nan"))):
         with pytest.raises(MapmatchError, match=name):
@@ -155,3 +158,48 @@ def test_a_lost_tracks_answer_within_its_sigmas_is_fused_unless_the_track_refuse
         assert (guarded.mode, guarded.reason, guarded.x) == ("predict", "unsure", 0.0)
     else:
         assert (guarded.mode, guarded.x) == ("global", fused.x)
+
+
+class _Posed(_Scripted):
+    """Per frame: full poses (x, y, heading_deg, score, confident), or for the global search
+    ``None`` and a rejected place (x, y, heading_deg): a search that found nothing there."""
+
+    def _answer(self, observed, kind):
+        a = self.script[observed.frame][kind]
+        if a[0] is None:
+            x, y, h = a[1]
+            return LocateResult(math.nan, math.nan, math.nan, 0.5, 10, confident=False, found=False,
+                                extra={"rejected_pose": {"x": x, "y": y, "heading_deg": h, "score": 0.5}})
+        return LocateResult(a[0], a[1], a[2], a[3], 10, confident=a[4])
+
+
+def _turning(found: list[bool], **options):
+    """Five steady frames at the origin, then a kidnap to (3, 1) while the robot turns in place
+    4° a frame (the odometry says so): the polish at the prediction loses (0.10), the global
+    search answers the truth, unsure, or (``found`` False) finds nothing but has it as its best place."""
+    script = [{k: (0.0, 0.0, 4.0 * i, 0.95, True) for k in ("polish", "global", "near")} for i in range(5)]
+    for j, ok in enumerate(found):
+        h = 30.0 + 4.0 * (5 + j)
+        script.append({"polish": (0.0, 0.0, 4.0 * (5 + j), 0.10, True), "near": (0.0, 0.0, 0.0, 0.05, False),
+                       "global": (3.0, 1.0, h, 0.9, False) if ok else (None, (3.0, 1.0, h))})
+    tr = Tracker(types.SimpleNamespace(matcher=_Posed(script)), symmetries=[], recheck_every=None,
+                 confirm_far_m=1.0, **SOCCER, **options)
+    return [tr.step(np.full((2, 2, 3), i, np.uint8), heading_deg=None, odometry=None if i == 0 else (0.0, 0.0, 4.0))
+            for i in range(len(script))]
+
+
+def test_a_kidnapped_robot_turning_in_place_is_confirmed_and_a_rejected_place_counts_when_asked():
+    """The two answers agree once the previous one is turned by the odometry's 4°: taken on the
+    second frame (compared in the prediction's frame instead, they would lie 0.22 m apart, over
+    confirm_agree_m's 0.15 m). A first search that found nothing leaves its best place to agree
+    with only under confirm_rejected; either way the frame that found nothing predicts."""
+    quick = _turning([True, True])
+    assert [(r.mode, r.x) for r in quick[5:]] == [("predict", 0.0), ("global", 3.0)]
+    assert quick[-1].heading_deg == pytest.approx(30.0 + 4.0 * 6)
+    late = _turning([False, True])
+    assert [(r.mode, r.reason) for r in late[5:]] == [("predict", "not-found"), ("predict", "unsure")]
+    asked = _turning([False, True], confirm_rejected=True)
+    assert [(r.mode, r.reason, r.x) for r in asked[5:]] == [("predict", "not-found", 0.0), ("global", "score", 3.0)]
+    # the rejected place is no confirmation by itself: the next search must find the same place
+    moved = _turning([False, False], confirm_rejected=True)
+    assert [r.mode for r in moved[5:]] == ["predict", "predict"]

@@ -106,10 +106,13 @@ PAPER_CALIBRATION = replace(CALIBRATION, use_integrity=False)
 # search's 0.58), for at most 3 frames counted with the held
 # ones (`refuse_frames`: a kidnapped robot is searched afresh after 5 frames at most): triwalk
 # seeds 0–4 86.3 → 94.2 %, the integrity bench's tracked groups no more confident and wrong
-# (seed 3); but a far answer that the previous frame's agrees with (within 15 cm and 5°, relative
-# to the odometry's prediction) is taken at once (`confirm_far_m` 1 m: a kidnapped robot, where
-# the walks' cable pulls answers 0.5–0.8 m off): `mapmatch bench --plugin soccer_field --track
-# --frames 600 --seed 1` kidnap recovery 4 → 1 frames, 99.33 → 99.83 % tracked. A track
+# (seed 3); but a far answer that the previous frame's agrees with (within 15 cm and 5°, that
+# answer carried by the prediction's step) is taken at once (`confirm_far_m` 1 m: a kidnapped
+# robot, where the walks' cable pulls answers 0.5–0.8 m off): `mapmatch bench --plugin
+# soccer_field --track --frames 600 --seed 1` kidnap recovery 4 → 1 frames, 99.33 → 99.83 %
+# tracked. The previous frame's search may have found nothing there (`confirm_rejected`: a
+# robot kidnapped behind a goal line is first found where the view shows under 30 % of the
+# map's lines in it): the default sequence's third kidnap 6 → 5 frames (`--imu 0.5`: 7 → 6). A track
 # that rests on a global answer from a view spanning under 1.5 m is never flagged confident
 # until a sure recheck agrees: a NAO bottom camera sees 0.2–1.25 m of carpet (views of
 # 0.3–1.0 m), a head camera 2–6 m (`mapmatch bench --plugin soccer_field --track
@@ -134,5 +137,5 @@ TRACKER: dict[str, Any] = {"covariance_scale_fused": 2.0, "covariance_scale_raw"
                            "confident_within_m": 0.3, "max_speed_mps": 1.5, "max_turn_dps": 360.0, "frame_s": 0.08,
                            "hold_confident_frames": 5, "sure_extent_m": 1.5, "innovation_sigmas": 3.0,
                            "unsure_predicts": True, "refuse_frames": 3, "hold_unsure_search": True,
-                           "unsure_fix_predicts": True, "confirm_far_m": 1.0, "unaided_alone": True,
+                           "unsure_fix_predicts": True, "confirm_far_m": 1.0, "confirm_rejected": True, "unaided_alone": True,
                            "unaided_protection_k": 4.0, "fuse_within_sigmas": 3.0}

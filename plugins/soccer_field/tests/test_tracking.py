@@ -1167,6 +1167,10 @@ def test_refusing_and_holding_keep_the_prediction_no_longer_than_either(loc, wal
     assert capped[10:15] == [("predict", "unsure")] * 2 + [("predict", "held")] * 3
     assert capped[15][0] != "predict"
     assert modes(refuse_frames=None, confirm_far_m=None)[10:16] == [("predict", "unsure")] * 6
-    # the plugin's settings: the new place's unsure answers (3.7-4.3 m off, 90° turned) move 20-30 cm
-    # from frame to frame, so none confirms another; refuse_frames alone ends the refusals
-    assert modes()[10:14] == [("predict", "unsure")] * 3 + [("global", "score")]
+    # without confirm_far_m, refuse_frames (3) and the holding (5) end them, counted together
+    assert modes(confirm_far_m=None)[10:16] == [("predict", "unsure")] * 3 + [("predict", "held")] * 2 + \
+        [("global", "score")]
+    # the plugin's settings: the new place's unsure answers (3.7-4.3 m off, 90° turned: with no
+    # compass the view fits a turned place) agree once the odometry's step carries one to the
+    # next, so the third frame's confirms the second's a frame before refuse_frames would end it
+    assert modes()[10:14] == [("predict", "unsure")] * 2 + [("global", "score")] * 2

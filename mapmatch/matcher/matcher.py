@@ -221,10 +221,55 @@ class Matcher:
                     except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                         pass
         result, trace = self._finish(passes, obs)
+        result = self._ridge_checked(result, obs, passes[0].coverage, passes[0].polish)
         result = self._camera_checked(result, obs, passes[0].coverage, passes[0].polish)
         if heading_deg is None:
             result = with_twins(result, self.symmetries)
         return result, trace
+
+    def _ridge_checked(self, result: LocateResult, obs: Observation, coverage: Coverage | None = None,
+                       polish: Polished | None = None) -> LocateResult:
+        """A confident answer whose held covariance would not put the truth within
+        ``confident_within_m`` surely enough to stay confident (``within_held``): polished
+        again from that far either way along the covariance's longer axis. A view of one
+        straight line holds its pose wherever it starts along the line, as well as at the
+        answer: then the confidence is multiplied by that chance (:func:`within_probability`).
+        A fit that pulls both starts back has a flat curvature only at the finite
+        differences' scale, and keeps its confidence. What the check found is in
+        ``extra["ridge_check"]``."""
+        cal, s = self.calibration, self.settings
+        r = cal.confident_within_m
+        if (not cal.within_held or r is None or not result.confident or not s.refine or result.attitude is None
+                or result.covariance is None or obs.top.uv is None):
+            return result
+        cov = np.asarray(result.covariance, float)
+        chance = within_probability(cov, r)
+        if float(result.confidence) * chance >= cal.confident_from():
+            return result
+        t0 = time.perf_counter()
+        w, v = np.linalg.eigh(0.5 * (cov[:2, :2] + cov[:2, :2].T))
+        ax = v[:, int(np.argmax(w))]
+        starts = [Hypothesis(float(result.x + k * r * ax[0]), float(result.y + k * r * ax[1]),
+                             float(result.heading_deg), -np.inf, rank=-np.inf) for k in (-1.0, 1.0)]
+        if coverage is None:
+            coverage = self._coverage(obs.top, obs.features, obs.attitude)
+        a = result.attitude
+        hyps, _, _ = self.refiner.refine_all(obs.top, starts, coverage, None, (a.tilt_deg, a.roll_deg),
+                                             refined=len(starts), reading=obs.reading,
+                                             fitness=None if polish is None else polish.fitness)
+        # a start that stays away and fits as well: the view does not say where along that axis
+        held = [h for h in hyps if h.polished and math.hypot(h.x - result.x, h.y - result.y) > 0.5 * r
+                and float(h.score) >= float(result.score) - cal.ridge_tolerance]
+        ms = 1000.0 * (time.perf_counter() - t0)
+        timings = {**result.timings_ms, "refine": result.timings_ms.get("refine", 0.0) + ms,
+                   "total": result.timings_ms.get("total", 0.0) + ms}
+        check = {"ridge": bool(held), "within": float(chance),
+                 "shift_m": max(float(math.hypot(h.x - result.x, h.y - result.y)) for h in hyps),
+                 "score_drop": float(result.score) - max(float(h.score) for h in hyps)}
+        result = replace(result, extra={**result.extra, "ridge_check": check}, timings_ms=timings)
+        if not held:
+            return result
+        return self._capped(result, float(result.confidence) * chance)
 
     def _camera_checked(self, result: LocateResult, obs: Observation, coverage: Coverage | None = None,
                         polish: Polished | None = None) -> LocateResult:

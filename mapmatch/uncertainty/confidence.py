@@ -87,6 +87,16 @@ class Calibration:
         ``camera_sigma_scale`` > 0), its confidence is multiplied by the probability that
         the covariance puts the truth within this radius, metres (the plugin's "right";
         :func:`within_probability`). None: not applied.
+    within_held : bool
+        With ``confident_within_m``, the same for a confident answer whose covariance holds
+        the camera as told (no σ stated), once a polish started ``confident_within_m`` away
+        along the covariance's longer axis stays there and fits as well (within
+        ``ridge_tolerance`` of the score): a view of one straight line fits anywhere along
+        it, which the view's own evidence may miss (its best separated rival is the search's,
+        not polished). A fit that pulls both starts back keeps its confidence: its curvature
+        is flat only at the finite differences' scale.
+    ridge_tolerance : float
+        The score a polish off the answer may lose and still count as fitting as well.
     max_looks_spread_m : float or None
         An answer whose looks at other attitudes (the matcher's second looks) fit as well
         farther than this away, metres (``extra["looks_spread_m"]``), is at most
@@ -132,6 +142,15 @@ class Calibration:
                                              doc="an answer whose covariance includes the camera's uncertainty has "
                                                  "its confidence multiplied by the chance that the covariance puts "
                                                  "the truth this close (None: not applied)")
+    within_held: bool = param(False, bool,
+                              doc="with confident_within_m, a confident answer whose covariance holds the "
+                                  "camera as told and would not stay confident after that chance is polished "
+                                  "again confident_within_m either way along its longer axis; where a start "
+                                  "stays away and fits as well (ridge_tolerance), a view of one straight line, "
+                                  "its confidence is multiplied by that chance")
+    ridge_tolerance: float = param(0.01, float, low=0, high=1,
+                                   doc="how much worse (in score) a polish off the answer may fit and still show "
+                                       "the fit holds there as well (within_held)")
     max_looks_spread_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
                                              doc="an answer whose looks at other attitudes fit as well farther "
                                                  "than this away is at most spread_confidence confident (None: "

@@ -68,10 +68,16 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # chance that it puts the truth within the bench's 30 cm.
 # An answer whose looks at other attitudes fit as well more than 1 m away is at most 0.5
 # confident (a level camera's view that trades its tilt for its place).
+# A confident answer whose held covariance would not keep it confident is polished again 30 cm
+# either way along its longer axis; if a start stays there and fits as well (`within_held`), its
+# confidence is multiplied by the covariance's chance for 30 cm: a touchline seen alone from a
+# NAO head camera (nao-v6-top seed 2, frame 76) was confident 1.9 m along the line. The 25 right
+# answers of the default bench (seed 0) whose 2 cm finite differences read σ ≈ 2 m pull both
+# starts back and stay confident.
 CALIBRATION = Calibration(
     kappa=0.46, held_scale=0.546, held_gain=1.365, held_cap_sigmas=1.0,
     protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
-    confident_within_m=0.3, max_looks_spread_m=1.0, alone_camera_sigma_scale=1.0,
+    confident_within_m=0.3, within_held=True, max_looks_spread_m=1.0, alone_camera_sigma_scale=1.0,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-9.676, w_score=0.341,
                              w_margin=3.505, w_sqrt_margin=5.721, w_explained=0.389, w_tight=0.354, w_recall=3.804,

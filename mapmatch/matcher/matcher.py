@@ -240,8 +240,8 @@ class Matcher:
         cal, s = self.calibration, self.settings
         r = cal.confident_within_m
         if (not cal.within_held or r is None or not result.confident or not s.refine or result.attitude is None
-                or result.covariance is None or obs.top.uv is None):
-            return result
+                or result.covariance is None or obs.top.uv is None or self._told_sigmas or cal.camera_sigma_scale > 0):
+            return result  # a covariance with the camera's σ in it already bounded the confidence
         cov = np.asarray(result.covariance, float)
         chance = within_probability(cov, r)
         if float(result.confidence) * chance >= cal.confident_from():
@@ -258,16 +258,16 @@ class Matcher:
                                              refined=len(starts), reading=obs.reading,
                                              fitness=None if polish is None else polish.fitness)
         # a start that stays away and fits as well: the view does not say where along that axis
-        held = [h for h in hyps if h.polished and math.hypot(h.x - result.x, h.y - result.y) > 0.5 * r
-                and float(h.score) >= float(result.score) - cal.ridge_tolerance]
+        stayed = [h for h in hyps if h.polished and math.hypot(h.x - result.x, h.y - result.y) > 0.5 * r
+                  and float(h.score) >= float(result.score) - cal.ridge_tolerance]
         ms = 1000.0 * (time.perf_counter() - t0)
         timings = {**result.timings_ms, "refine": result.timings_ms.get("refine", 0.0) + ms,
                    "total": result.timings_ms.get("total", 0.0) + ms}
-        check = {"ridge": bool(held), "within": float(chance),
+        check = {"ridge": bool(stayed), "within": float(chance),
                  "shift_m": max(float(math.hypot(h.x - result.x, h.y - result.y)) for h in hyps),
                  "score_drop": float(result.score) - max(float(h.score) for h in hyps)}
         result = replace(result, extra={**result.extra, "ridge_check": check}, timings_ms=timings)
-        if not held:
+        if not stayed:
             return result
         return self._capped(result, float(result.confidence) * chance)
 

@@ -185,7 +185,7 @@ class Tracker:
         # re-acquisition (reacquire_m, unsure_predicts), a guess gives way to any answer
         self._anchored = False
         self._at_start = False
-        # the last lost frame's global answer relative to its prediction (confirm_far_m): (frame, pose)
+        # the last lost frame's global answer and its prediction (confirm_far_m): (frame, answer, prediction)
         self._candidate: tuple[int, np.ndarray, np.ndarray] | None = None
         self._start_at_pose()
 

@@ -240,7 +240,7 @@ class Matcher:
         cal, s = self.calibration, self.settings
         r = cal.confident_within_m
         if (not cal.within_held or r is None or not result.confident or not s.refine or result.attitude is None
-                or result.covariance is None or obs.top.uv is None or self._told_sigmas or cal.camera_sigma_scale > 0):
+                or result.covariance is None or obs.top.uv is None or self._free_scale > 0):
             return result  # a covariance with the camera's σ in it already bounded the confidence
         cov = np.asarray(result.covariance, float)
         chance = within_probability(cov, r)
@@ -260,13 +260,11 @@ class Matcher:
         # a start that stays away and fits as well: the view does not say where along that axis
         stayed = [h for h in hyps if h.polished and math.hypot(h.x - result.x, h.y - result.y) > 0.5 * r
                   and float(h.score) >= float(result.score) - cal.ridge_tolerance]
-        ms = 1000.0 * (time.perf_counter() - t0)
-        timings = {**result.timings_ms, "refine": result.timings_ms.get("refine", 0.0) + ms,
-                   "total": result.timings_ms.get("total", 0.0) + ms}
         check = {"ridge": bool(stayed), "within": float(chance),
                  "shift_m": max(float(math.hypot(h.x - result.x, h.y - result.y)) for h in hyps),
                  "score_drop": float(result.score) - max(float(h.score) for h in hyps)}
-        result = replace(result, extra={**result.extra, "ridge_check": check}, timings_ms=timings)
+        result = replace(result, extra={**result.extra, "ridge_check": check},
+                         timings_ms=_refine_ms_added(result.timings_ms, t0))
         if not stayed:
             return result
         return self._capped(result, float(result.confidence) * chance)
@@ -300,10 +298,7 @@ class Matcher:
             top, [start], coverage, None, (a.tilt_deg, a.roll_deg),
             fitness=None if polish is None else polish.fitness)
         p = hyps[0]
-        # the check is part of the polish stage's time
-        ms = 1000.0 * (time.perf_counter() - t0)
-        timings = {**result.timings_ms, "refine": result.timings_ms.get("refine", 0.0) + ms,
-                   "total": result.timings_ms.get("total", 0.0) + ms}
+        timings = _refine_ms_added(result.timings_ms, t0)
         gain = float(p.score) - float(result.score)
         pa = p.attitude if p.attitude is not None else AttitudeCorrection()
         check = {"gain": gain, "shift_m": float(math.hypot(p.x - result.x, p.y - result.y)),
@@ -313,6 +308,13 @@ class Matcher:
         if gain <= s.camera_check_gain:
             return replace(result, extra=extra, timings_ms=timings)
         return replace(self._capped(result, s.camera_check_cap), extra=extra, timings_ms=timings)
+
+    @property
+    def _free_scale(self) -> float:
+        """The share of the camera priors' σ a polished answer's covariance frees the camera
+        by: the camera's own uncertainty as told (1), or the calibration's share (0: the
+        camera held)."""
+        return 1.0 if self._told_sigmas else self.calibration.camera_sigma_scale
 
     @cached_property
     def _camera_check_view(self) -> "Matcher":
@@ -770,11 +772,9 @@ class Matcher:
             f = Fitness(self.grid, top.points, heading_deg=None, mode="linear", radius_m=self.settings.radius_m)
             pose, n = np.array([best.x, best.y, best.heading_deg], float), f.n_points
         cal = self.calibration
-        # the camera's own uncertainty as told (scale 1), or the calibration's share of the priors
-        free_scale = 1.0 if self._told_sigmas else cal.camera_sigma_scale
         cov = None
-        if polish is not None and best.polished and free_scale > 0:
-            cov = self._camera_free_covariance(top, best, polish, free_scale)
+        if polish is not None and best.polished and self._free_scale > 0:
+            cov = self._camera_free_covariance(top, best, polish, self._free_scale)
         marginal = cov is not None
         if cov is None:
             cov = peak_covariance(f, pose, n_points=n, kappa=cal.kappa)
@@ -864,3 +864,10 @@ def _spread_m(passes: list[Look], best: Hypothesis) -> float:
     far = [math.hypot(p.hyps[0].x - best.x, p.hyps[0].y - best.y) for p in passes
            if p.hyps[0].polished and p.hyps[0].order >= best.order - _AS_WELL]
     return float(max(far, default=0.0))
+
+
+def _refine_ms_added(timings: dict[str, float], t0: float) -> dict[str, float]:
+    """``timings`` with the time since ``t0`` (``time.perf_counter``) added to ``refine`` and
+    ``total``: a check after the polish is part of the polish stage's time."""
+    ms = 1000.0 * (time.perf_counter() - t0)
+    return {**timings, "refine": timings.get("refine", 0.0) + ms, "total": timings.get("total", 0.0) + ms}

@@ -18,10 +18,23 @@ from .config import AttitudeSensor, LocalSearch, LostGate, MotionModel, Recheck,
 from .hypotheses import TrackHypothesis, agrees
 
 __all__ = ["MotionLimits", "InnovationGate", "RelocalisationDoubt", "RecheckSchedule", "FallSearch", "GapClock", "CompassMonitor",
-           "AttitudeMemory", "fix_attitude", "flagged_unsure", "innovation_d2", "held_rival", "global_sure"]
+           "AttitudeMemory", "fix_attitude", "flagged_unsure", "innovation_d2", "held_rival", "global_sure",
+           "fit_verdict"]
 
 # a larger offset is a miscalibrated camera.json, not a sensor's drift
 _MAX_BIAS_DEG = 3.0
+
+
+def fit_verdict(res: LocateResult) -> LocateResult:
+    """``res`` with the confidence its fit earned before a camera's stated σ was charged for
+    (``extra["camera_charge"]``: the chance the covariance leaves for the plugin's "right"
+    radius): a track judges a global answer's place by its own rules, and its fused
+    covariance says how near it is."""
+    charge = res.extra.get("camera_charge")
+    if not charge:
+        return res
+    return LocateResult(**{**res.__dict__, "confidence": float(charge["confidence"]),
+                           "confident": bool(charge["confident"])})
 
 
 def flagged_unsure(res: LocateResult) -> bool:

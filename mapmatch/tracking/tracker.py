@@ -39,7 +39,7 @@ from . import kalman
 from .config import TrackerConfig
 from .hypotheses import TrackHypothesis, contested, disambiguated, merged, public, ranked, twinned
 from .policies import (AttitudeMemory, CompassMonitor, FallSearch, GapClock, InnovationGate, MotionLimits,
-                       RecheckSchedule, RelocalisationDoubt, fix_attitude, flagged_unsure, global_sure,
+                       RecheckSchedule, RelocalisationDoubt, fit_verdict, fix_attitude, flagged_unsure, global_sure,
                        held_rival, innovation_d2)
 from .result import TrackResult
 from .start import start_region
@@ -899,10 +899,11 @@ class Tracker:
         return {"optimiser": self._local, "seeds": np.array([[x, y]])} if self._seeded else {}
 
     def _locate(self, view: _Frame, heading: float | None, gen: np.random.Generator) -> LocateResult:
-        """The matcher's global search (on this step's observation when there is one)."""
+        """The matcher's global search (on this step's observation when there is one), with
+        the confidence of its fit (:func:`~.policies.fit_verdict`)."""
         if view.observed is None:
-            return self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen), **view.sensed())
-        return view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look)
+            return fit_verdict(self.matcher.locate(view.image, heading_deg=heading, rng=_child(gen), **view.sensed()))
+        return fit_verdict(view.run(self.matcher, heading_deg=heading, rng=_child(gen), **self._one_look))
 
 
 def _fusable(r: LocateResult) -> np.ndarray:

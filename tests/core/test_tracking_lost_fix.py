@@ -203,3 +203,36 @@ def test_a_kidnapped_robot_turning_in_place_is_confirmed_and_a_rejected_place_co
     # the rejected place is no confirmation by itself: the next search must find the same place
     moved = _turning([False, False], confirm_rejected=True)
     assert [r.mode for r in moved[5:]] == ["predict", "predict"]
+
+
+class _Charged(_Scripted):
+    """Global answers charged for a camera's σ: unsure as reported, confident as fitted."""
+
+    def __init__(self, script, *, charged):
+        super().__init__(script)
+        self.charged = charged
+
+    def _answer(self, observed, kind):
+        r = super()._answer(observed, kind)
+        if kind != "global":
+            return r
+        extra = {"camera_charge": {"factor": 0.5, "confidence": 0.95, "confident": r.confident}} \
+            if self.charged else {}
+        return LocateResult(r.x, r.y, r.heading_deg, r.score, r.evaluations, confidence=0.475, confident=False,
+                            extra=extra)
+
+
+@pytest.mark.parametrize("charged", [True, False])
+def test_a_track_judges_a_global_answer_by_its_fit_not_the_cameras_charge(charged):
+    """A plugin that charges a global answer for its camera's σ (``extra["camera_charge"]``)
+    reports it unsure; the tracker takes the fit's own verdict (the track's covariance says how
+    near it is): the start is confident as fitted. Without the record the answer is unsure."""
+    from mapmatch.tracking.policies import fit_verdict
+
+    tr = Tracker(types.SimpleNamespace(matcher=_Charged([STEADY] * 3, charged=charged)), symmetries=[],
+                 recheck_every=None)
+    first = tr.step(np.full((2, 2, 3), 0, np.uint8), heading_deg=0.0)
+    assert first.mode == "global"
+    assert first.confident is charged and first.confidence == pytest.approx(0.95 if charged else 0.475)
+    plain = LocateResult(1.0, 2.0, 3.0, 0.9, 10, confidence=0.4, confident=False)
+    assert fit_verdict(plain) is plain

@@ -37,7 +37,7 @@ from mapmatch.matcher import assemble_result
 from mapmatch.result import AttitudeCorrection, Hypothesis, LocateResult
 from mapmatch.search import (OptimiseResult, clip_box, grid_peaks, heading_lattice, pattern_search, scale_lattice,
                              separated_peaks)
-from mapmatch.uncertainty import Calibration, peak_covariance
+from mapmatch.uncertainty import Calibration, peak_covariance, within_probability
 
 from .camerafit import CameraPolish, CameraPrior, typical_sigmas
 from .coarse import Lattice, SweepSearch, pooled
@@ -708,6 +708,7 @@ class AerialMatcher:
         ``correction``: the covariance marginalises the camera, :mod:`.posecov`)."""
         x, y, h = best[0], best[1], best[2]
         k = best[3] if len(best) == 5 else 1.0
+        factor = None  # the chance the camera's σ leaves for the plugin's "right" radius
         if found_by is None:
             cov, conf = self._uncertainty(fit, best, coarse)
         else:  # the covariance from the polished fitness, the confidence from the features' evidence
@@ -716,6 +717,10 @@ class AerialMatcher:
         if (correction is not None and told is not None and self.polisher is not None
                 and self.settings.camera_covariance):
             cov = self._marginal_covariance(told, best, correction)
+            if self.calibration.confident_within_m is not None and not self.tracking:
+                # a view whose place the camera's σ leaves unsure is not sure, however well it
+                # fits (a tracked fix's is judged by the track, which fuses it with the odometry)
+                factor = within_probability(cov, self.calibration.confident_within_m)
         if check is not None and check["shift_m"] > self.settings.camera_check_m:
             # the view fits as well or better under a camera a few degrees off the told one,
             # elsewhere: the answer rests on camera.json being exact
@@ -723,6 +728,11 @@ class AerialMatcher:
         if unverified and self.features is not None and self.features.settings.unverified_confidence is not None:
             # the local features found nothing: the edge answer alone is not trusted beyond this
             conf = min(conf, self.features.settings.unverified_confidence)
+        charge = None
+        if factor is not None:
+            charge = {"factor": float(factor), "confidence": float(conf),
+                      "confident": bool(conf >= self.calibration.confident_at)}
+            conf = float(conf) * factor
         tilt, roll = self.camera.attitude_deg
         att = None
         if correction is not None:  # the camera the polish estimated with the pose
@@ -744,7 +754,8 @@ class AerialMatcher:
                                second=coarse[1] if len(coarse) > 1 else None, confidence=conf, covariance=cov,
                                extra={"scale": float(k), "altitude_m": float(self.camera.height_m * k),
                                       "tilt_deg": float(tilt), "roll_deg": float(roll), "overlap": overlap,
-                                      "fine_stage": stage, "camera_check": check, "fine": evidence},
+                                      "fine_stage": stage, "camera_check": check, "fine": evidence,
+                                      **({} if charge is None else {"camera_charge": charge})},
                                finish=self.finish, **self._trust())
 
     def _trust(self) -> dict[str, float]:

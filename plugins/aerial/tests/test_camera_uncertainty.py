@@ -182,3 +182,32 @@ def test_a_gimbal_reading_places_a_camera_its_sigma_alone_cannot(rng):
     assert err < 8.0 and err < math.hypot(free.x - x, free.y - y)
     assert read.extra["tilt_deg"] == pytest.approx(true.tilt_deg, abs=0.6)
     assert read.extra["roll_deg"] == pytest.approx(true.roll_deg, abs=0.6)
+
+
+def test_a_camera_stating_its_sigma_pays_for_it_in_the_confidence():
+    """With σ's stated, the covariance marginalises the camera, and the confidence is the
+    margin's times the chance that covariance gives the truth within 25 m (the bench's
+    "right"): a polish that may trade a tilt for a shift is no surer than that. A camera
+    trusted as told, and a tracked fix (the track judges it with the odometry), pay nothing."""
+    from dataclasses import replace
+
+    told = default_camera()
+    img, (x, y, h) = _view(told, 2)
+
+    def both(matcher, **run):
+        free = replace(matcher, calibration=replace(matcher.calibration, confident_within_m=None))
+        return matcher.run(img, rng=0, **run)[0], free.run(img, rng=0, **run)[0]
+
+    m = Locator("aerial", camera=told.with_(**typical_sigmas(told)), map="demo").matcher
+    assert m.calibration.confident_within_m == 25.0
+    r, r0 = both(m, heading_deg=h + 3.0)
+    assert (r.x, r.y, r.heading_deg) == (r0.x, r0.y, r0.heading_deg)
+    np.testing.assert_array_equal(r.covariance, r0.covariance)
+    lam = float(np.linalg.eigvalsh(np.asarray(r.covariance)[:2, :2]).max())
+    assert r.confidence == pytest.approx(r0.confidence * (1.0 - math.exp(-25.0 ** 2 / (2.0 * lam))), rel=1e-9)
+    assert r.confidence < r0.confidence and math.hypot(r.x - x, r.y - y) < 25.0
+    e, e0 = both(Locator("aerial", camera=told, map="demo").matcher, heading_deg=h + 3.0)
+    assert e.confidence == e0.confidence
+    t, t0 = both(m.for_tracking(heading_gate_deg=12.0), heading_deg=h + 1.0,
+                 box=np.array([[x - 30, x + 30], [y - 30, y + 30]]))
+    assert t.confidence == t0.confidence and math.hypot(t.x - x, t.y - y) < 25.0

@@ -275,7 +275,8 @@ def _matcher(ortho, cam, optimiser: str, options: dict[str, Any]):
 def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, options: dict[str, Any],
                   seed: int, desc: str = "", compass: bool = True) -> list[dict[str, Any]]:
     """Locate each frame (``compass``: with its compass prior, else with none); per-frame
-    error, heading error, success, milliseconds, and the true and estimated altitude and tilt."""
+    error, heading error, success, milliseconds, the true and estimated altitude and tilt, the
+    confidence, the protection radius and the covariance's larger σ."""
     rows = []
     for i, fr in enumerate(progress(frames, desc=desc)):
         m = _matcher(ortho, fr["camera"], optimiser, options)
@@ -291,16 +292,29 @@ def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, option
                      "altitude_m": true.height_m, "tilt_deg": true.attitude_deg[0], "roll_deg": true.attitude_deg[1],
                      "told_altitude_m": fr["camera"].height_m, "told_tilt_deg": fr["camera"].tilt_deg,
                      "est_altitude_m": res.extra.get("altitude_m"), "est_tilt_deg": res.extra.get("tilt_deg"),
-                     "est_roll_deg": res.extra.get("roll_deg")})
+                     "est_roll_deg": res.extra.get("roll_deg"), "confidence": float(res.confidence),
+                     "confident": bool(res.confident), "protection_m": res.protection_radius_m,
+                     "sigma_major_m": _sigma_major(res.covariance)})
     return rows
 
 
+def _sigma_major(cov: Any) -> float | None:
+    """The position covariance's larger σ, metres (None without one)."""
+    if cov is None:
+        return None
+    c = np.asarray(cov, float)[:2, :2]
+    return float(math.sqrt(max(float(np.linalg.eigvalsh(0.5 * (c + c.T)).max()), 0.0)))
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Success rate, mean/max error (successes and all), heading error, ms median."""
+    """Success rate, mean/max error (successes and all), heading error, ms median, and the
+    answers flagged confident: how many, and how many of them failed."""
     ok = [r for r in rows if r["ok"]]
     errs = [r["error_m"] for r in rows]
+    confident = [r for r in rows if r.get("confident")]
     return {
         "frames": len(rows), "success": len(ok) / max(len(rows), 1),
+        "confident": len(confident), "confident_wrong": sum(not r["ok"] for r in confident),
         "mean_error_m": statistics.fmean([r["error_m"] for r in ok]) if ok else None,
         "max_error_m": max(r["error_m"] for r in ok) if ok else None,
         "mean_heading_error_deg": statistics.fmean([r["heading_error_deg"] for r in ok]) if ok else None,
@@ -389,12 +403,13 @@ def markdown(report: dict[str, Any]) -> str:
     for m in maps:
         cells = [f"{100 * by[(m, v)]['success']:.0f}%" if (m, v) in by else "" for v in views]
         lines.append(f"| {_epoch(m)} | " + " | ".join(cells) + " |")
-    lines += ["", "| map | views | success | mean err (m) | max err (m) | mean heading err (°) | ms median | ms p90 "
-              "| CPU ms median |", "|---|---|---|---|---|---|---|---|---|"]
+    lines += ["", "| map | views | success | confident | confident & wrong | mean err (m) | max err (m) "
+              "| mean heading err (°) | ms median | ms p90 | CPU ms median |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
     for p in pairs:
         lines.append(f"| {_epoch(p['map'])} | {_epoch(p['views'])} | {100 * p['success']:.0f}% | "
-                     f"{f(p['mean_error_m'])} | {f(p['max_error_m'])} | {f(p['mean_heading_error_deg'], 2)} | "
+                     f"{p['confident']} | {p['confident_wrong']} | {f(p['mean_error_m'])} | {f(p['max_error_m'])} | {f(p['mean_heading_error_deg'], 2)} | "
                      f"{f(p['ms_median'])} | {f(p['ms_p90'])} | {f(p['cpu_ms_median'])} |")
     if pairs:
         allms = [r["ms"] for p in pairs for r in p["rows"]]

@@ -137,11 +137,16 @@ class CameraPolish:
     prior : CameraPrior
     max_range_m : float
         The view's reach: re-projected points beyond 1.5 times it count as off the map.
+    prior_gain : float, optional
+        How many times their σ's worth the priors weigh against the view's points (None:
+        ``POLISH["prior_gain"]``).
     """
 
-    def __init__(self, ortho: OrthoMap, camera: Camera, prior: CameraPrior, *, max_range_m: float) -> None:
+    def __init__(self, ortho: OrthoMap, camera: Camera, prior: CameraPrior, *, max_range_m: float,
+                 prior_gain: float | None = None) -> None:
         self.ortho, self.camera, self.prior = ortho, camera, prior
         self.max_range_m = float(max_range_m)
+        self.prior_gain = float(POLISH["prior_gain"] if prior_gain is None else prior_gain)
         self.pad = int(POLISH["pad_cells"])
         self._sigma = np.array([prior.tilt_deg, prior.roll_deg, prior.height])
 
@@ -186,7 +191,7 @@ class CameraPolish:
         x = np.clip(x, lo, hi)
         # the view's points are not independent (an edge of another epoch misleads all its
         # cells alike): their sum is worth fewer points, so the priors weigh ``prior_gain`` more
-        sigma = np.maximum(self._sigma, 1e-3) / math.sqrt(POLISH["prior_gain"])  # exact axes: held by the box
+        sigma = np.maximum(self._sigma, 1e-3) / math.sqrt(self.prior_gain)  # exact axes: held by the box
         scales = tuple(float(s) * self.ortho.cell_m for s in POLISH["loss_cells"])
         n = 0
         wide_cells = POLISH["wide_cells"] if wide_cells is None else wide_cells

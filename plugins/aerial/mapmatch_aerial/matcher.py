@@ -230,7 +230,7 @@ class AerialMatcher:
         # view fit better somewhere else? (a tilt a few degrees off fits as well as the truth,
         # 60-260 m away, on the integrity bench)
         self.checker = CameraPolish(self.ortho, self.camera, CameraPrior.of(self.camera, **typical_sigmas(self.camera)),
-                                    max_range_m=rng_m) \
+                                    max_range_m=rng_m, prior_gain=POLISH["check_prior_gain"]) \
             if s.polish and self.prior.exact and s.camera_check_m is not None else None
 
     @property

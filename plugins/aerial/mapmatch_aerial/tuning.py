@@ -143,7 +143,16 @@ CAMERA_PRIOR: dict[str, float] = {"height": 0.075, "tilt_deg": 1.5, "roll_deg": 
 # wide loss of 4 cells: on the flight bench (`mapmatch bench --plugin aerial --track`) as
 # many frames within 25 m as the global search's stages (98 % of the 2015 survey, 80 % of
 # the 2009 transect) at ~25 ms of CPU a step instead of ~31.
+# prior_gain 10 (was 3): on views seven years from the map the polish traded a tilt for a shift
+# of 27-66 m at the same score, even from the truth. Cross-epoch bench, 40 views each of 2015
+# and 2009, seeds 0-2, `--camera-error 0 0 0` and `0.15 3 3`: 2009 within 25 m 72.2 % (3),
+# 80.8 % (10), 79.8 % (20) on the mean of the six runs; 2015 96.0, 97.0, 95.3 %. The 36 flights
+# (`--track`, seeds 0-2): frames within 25 m blind 829 -> 846, told 844 -> 844, with the gimbal
+# read 852 -> 853 of 888 each. The camera check of a camera told exact keeps 3
+# (check_prior_gain): at 10 it let an altitude 15-30 % off through, confident (integrity bench,
+# seed 2).
 POLISH: dict[str, Any] = {"wide_cells": (8.0, 4.0), "loss_cells": (3.0, 1.2), "rounds": 2, "agree_deg": 30.0,
-                          "iterations": 10, "prior_gain": 3.0, "box_sigmas": 4.0, "box_heading_deg": 5.0,
+                          "iterations": 10, "prior_gain": 10.0, "check_prior_gain": 3.0, "box_sigmas": 4.0,
+                          "box_heading_deg": 5.0,
                           "box_cells": 6.0, "points": 2500, "pad_cells": 16, "tracking_points": 800,
                           "tracking_rounds": 1, "tracking_wide_cells": (4.0,)}

@@ -211,3 +211,26 @@ def test_a_camera_stating_its_sigma_pays_for_it_in_the_confidence():
     t, t0 = both(m.for_tracking(heading_gate_deg=12.0), heading_deg=h + 1.0,
                  box=np.array([[x - 30, x + 30], [y - 30, y + 30]]))
     assert t.confidence == t0.confidence and math.hypot(t.x - x, t.y - y) < 25.0
+
+
+def test_a_camera_known_to_its_sigma_keeps_its_tilt_on_a_map_seven_years_older():
+    """A 2009 NAIP view located on the 2016 map by its true camera, told with the typical σ
+    (the cross-epoch bench's ``--camera-error 0 0 0``, seed 0, view 30). The fit is flat where a
+    tilt trades for a shift: with priors weighing 3 times their σ the polish went 46.6 m off
+    (4.4° of tilt); at ``prior_gain`` 10 it stays within 25 m and 2 σ of the told tilt."""
+    from mapmatch.testing import shared_data
+    from mapmatch_aerial.bench.crossepoch import _map_opts, _matcher, _search_opts, _tag, _views, make_frames
+    from mapmatch_aerial.tuning import POLISH
+
+    naip = shared_data(__file__) / "naip"
+    if not (naip / "m_4709963_se_14_1_20090818.tif").exists():
+        pytest.skip(f"shared data not found: {naip} (set MAPMATCH_DATA to the folder holding naip/)")
+    views = str(naip / "m_4709963_se_14_1_20090818.tif")
+    ortho = make_ortho(str(naip / "m_4709963_se_14_1_20160816.tif"), **_map_opts({}))
+    frames = make_frames(_views(views), 31, rng=[0, _tag(views)], also_on=ortho.raster,
+                         cameras={"tilt_deg": (60.0, 90.0), "altitude_m": (600.0, 1500.0), "error": (0.0, 0.0, 0.0)})
+    f = frames[30]
+    assert POLISH["prior_gain"] == 10.0
+    r = _matcher(ortho, f["camera"], "pso", _search_opts({})).locate(f["image"], heading_deg=f["prior_deg"], rng=30)
+    assert math.hypot(r.x - f["x"], r.y - f["y"]) < 25.0
+    assert abs(r.extra["tilt_deg"] - f["true_camera"].tilt_deg) < 2 * 1.5

@@ -26,8 +26,9 @@ __all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH
 # confidence is multiplied by the chance that covariance gives for the bench's 25 m (the
 # soccer plugin's rule). Cross-epoch bench, 2016 map, 40 views each of 2015 and 2009, seed 0,
 # the true camera told with the typical σ (`--camera-error 0 0 0`) and the camera off
-# (`--camera-error 0.15 3 3`): confident and wrong 8 of 74 and 5 of 64 before, where the
-# polish traded a tilt for a shift 27-75 m on views seven years from the map.
+# (`--camera-error 0.15 3 3`): confident and wrong 8 of 74 and 5 of 64 without it (the polish
+# traded a tilt for a shift of 27-75 m on views seven years from the map), 1 of 56 and 0 of 42
+# with it (and POLISH's prior_gain 10).
 CALIBRATION = Calibration(kappa=3.8, protection_k=5.0, confident_at=0.9, confident_within_m=25.0,
                           confidence=ConfidenceModel(margin_mid=0.05, margin_gain=60.0, score_mid=0.15,
                                                      score_gain=20.0, relative=True))

@@ -409,7 +409,8 @@ def markdown(report: dict[str, Any]) -> str:
     f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
     for p in pairs:
         lines.append(f"| {_epoch(p['map'])} | {_epoch(p['views'])} | {100 * p['success']:.0f}% | "
-                     f"{p['confident']} | {p['confident_wrong']} | {f(p['mean_error_m'])} | {f(p['max_error_m'])} | {f(p['mean_heading_error_deg'], 2)} | "
+                     f"{p['confident']} | {p['confident_wrong']} | {f(p['mean_error_m'])} | {f(p['max_error_m'])} | "
+                     f"{f(p['mean_heading_error_deg'], 2)} | "
                      f"{f(p['ms_median'])} | {f(p['ms_p90'])} | {f(p['cpu_ms_median'])} |")
     if pairs:
         allms = [r["ms"] for p in pairs for r in p["rows"]]

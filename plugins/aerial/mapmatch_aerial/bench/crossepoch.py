@@ -33,6 +33,7 @@ from mapmatch.tracking import TrackerConfig
 
 from ..georef import GeoRaster, read_geotiff
 from ..sim import render_view, sample_pose
+from .flight import major_sigma_m
 
 __all__ = ["main", "make_frames", "run_pair"]
 
@@ -294,16 +295,8 @@ def locate_frames(ortho, frames: list[dict[str, Any]], *, optimiser: str, option
                      "est_altitude_m": res.extra.get("altitude_m"), "est_tilt_deg": res.extra.get("tilt_deg"),
                      "est_roll_deg": res.extra.get("roll_deg"), "confidence": float(res.confidence),
                      "confident": bool(res.confident), "protection_m": res.protection_radius_m,
-                     "sigma_major_m": _sigma_major(res.covariance)})
+                     "sigma_major_m": major_sigma_m(res.covariance)})
     return rows
-
-
-def _sigma_major(cov: Any) -> float | None:
-    """The position covariance's larger σ, metres (None without one)."""
-    if cov is None:
-        return None
-    c = np.asarray(cov, float)[:2, :2]
-    return float(math.sqrt(max(float(np.linalg.eigvalsh(0.5 * (c + c.T)).max()), 0.0)))
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -32,7 +32,7 @@ from ..camerafit import typical_sigmas
 from ..sim.flight import FlightPlan, simulate_flight
 from ..tuning import TRACKER
 
-__all__ = ["FLIGHT_CAMERA", "run_flight", "flight_markdown"]
+__all__ = ["FLIGHT_CAMERA", "run_flight", "flight_markdown", "major_sigma_m"]
 
 SUCCESS_M, SUCCESS_DEG = 25.0, 5.0
 # the Mahalanobis² of the ellipse that holds 68 % of a 2-D Gaussian (χ²₂ at 0.68; the integrity bench's)
@@ -118,7 +118,7 @@ def run_flight(map_path: str, views_path: str, *, kind: str, seed: int, options:
                      "confident": bool(r.confident), "protection_m": r.protection_radius_m,
                      "inside_1sigma": _inside(r.covariance, r.x - f.x, r.y - f.y),
                      "mahalanobis2": _mahalanobis2(r.covariance, r.x - f.x, r.y - f.y),
-                     "sigma_major_m": _major(r.covariance)})
+                     "sigma_major_m": major_sigma_m(r.covariance)})
     modes: dict[str, int] = {}
     for r in rows:
         modes[r["mode"]] = modes.get(r["mode"], 0) + 1
@@ -162,7 +162,7 @@ def _inside(cov: Any, dx: float, dy: float) -> bool | None:
     return None if m2 is None else bool(m2 <= ELLIPSE_1SIGMA)
 
 
-def _major(cov: Any) -> float | None:
+def major_sigma_m(cov: Any) -> float | None:
     """1-σ of the position covariance's larger axis, metres (None without one)."""
     if cov is None:
         return None

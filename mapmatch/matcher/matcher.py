@@ -122,7 +122,8 @@ class Matcher:
         view = copy.copy(self)
         view.heading = GatedHeading(self.heading, heading_gate_deg)
         s = self.settings
-        view.settings = replace(s, hypotheses=1, refine_swarm=None, refine_rounds=4, heading_sweep_deg=0.0,
+        view.settings = replace(s, hypotheses=1, small_view_m=None, refine_swarm=None, refine_rounds=4,
+                                heading_sweep_deg=0.0,
                                 refine_scales_m=s.refine_scales_m if wide else s.refine_scales_m[-1:])
         if prior_weight is not None:
             view.settings = replace(view.settings, prior_weight=float(prior_weight))
@@ -209,7 +210,7 @@ class Matcher:
             # from the compass's heading
             alone = not second_look or any(v is not None for v in search.values())
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
-                                 compass_polish=alone, **search)]
+                                 compass_polish=alone, widen_small=second_look, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
             for ring in self._retry_offsets(obs):
                 if len(passes) > 1 and self._fits(passes):  # the inner rings found a good fit
@@ -561,18 +562,23 @@ class Matcher:
               record: bool, optimiser: Optimiser, box: np.ndarray | None = None, seeds: np.ndarray | None = None,
               position_prior: tuple[float, ...] | None = None, hypotheses: int | None = None,
               ipm_ms: float = 0.0, head: HeadingEstimate | None = None, sweep_deg: float | None = None,
-              compass_polish: bool = False) -> Look:
+              compass_polish: bool = False, widen_small: bool = False) -> Look:
         """One look at the frame: heading (``head``, when the caller has it), global search and
         polish of ``top`` (rectified with ``attitude``); a heading from no line is swept over
         ``± sweep_deg`` (default: the settings'). ``compass_polish``: a hypothesis whose line
         heading lies farther than ``refine_prior_heading_deg`` from ``prior`` is also polished
-        from ``prior`` (a look that gets no second look)."""
+        from ``prior`` (a look that gets no second look). ``widen_small``: a view spanning under
+        ``small_view_m`` polishes ``small_view_hypotheses`` peaks (a look that may get a second
+        look; a tracker keeps its own rivals)."""
         t = [time.perf_counter()]
         head = self.heading.estimate(top, prior) if head is None else head
         headings = self._headings(head, prior, sweep_deg)
         t.append(time.perf_counter())
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
                                           features=obs.features, attitude=attitude)
+        if hypotheses is None and widen_small and self.settings.small_view_m is not None \
+                and view_extent_m(top) < self.settings.small_view_m:
+            hypotheses = self.settings.small_view_hypotheses
         hyps = self._hypotheses(opt, head.heading_deg, hypotheses)
         compass_polish = compass_polish and head.source != "prior"  # a swept heading started at the prior
         evals = opt.evaluations

@@ -62,6 +62,12 @@ class MatchSettings:
                                                doc="weight the global search's points by 1 / (1 + (s / tol)²), s the "
                                                    "ground shift per degree of tilt (None: equal, the paper)")
     hypotheses: int = param(1, int, low=1, high=64, doc="separated peaks of the global search polished")
+    small_view_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                       doc="a view whose feature points span less than this (view_extent_m) "
+                                           "polishes small_view_hypotheses peaks instead (None: never)")
+    small_view_hypotheses: int = param(1, int, low=1, high=64,
+                                       doc="separated peaks polished for a view under small_view_m: a metre of "
+                                           "carpet fits many places of the coarse search almost equally")
     refine: bool = param(False, bool, doc="polish each hypothesis over (x, y, heading, Δtilt, Δroll, height scale)")
     refine_heading_deg: float = param(4.0, float, "deg", low=0, high=180, doc="heading range of the polish (±)")
     refine_prior_heading_deg: float | None = param(

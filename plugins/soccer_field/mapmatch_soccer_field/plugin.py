@@ -67,6 +67,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "tracking_extractor": {"carpet_blocks": None},
         "settings": {"mode": "nearest", "refine": True, "heading_sweep_deg": 20.0, "heading_step_deg": 2.0,
                      "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
+                     # a view under 1.5 m (a NAO bottom camera's metre of carpet) fits dozens of places
+                     # of the coarse search alike; its own place was among the 3 polished peaks in 35.5 %
+                     # of the bottom camera's solvable frames, among 24 in 62.4 % (seed 0; 48: the same)
+                     "small_view_m": 1.5, "small_view_hypotheses": 24,
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
                      "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,

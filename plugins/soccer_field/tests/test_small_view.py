@@ -1,0 +1,37 @@
+"""A bottom camera's metre of carpet: the search polishes many peaks, since many fit alike."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from mapmatch import Locator
+from mapmatch_soccer_field import field_model
+from mapmatch_soccer_field.sim import Scene, render_frame
+from mapmatch_soccer_field.sim.profiles import PROFILES
+
+SPL = field_model("spl")
+PLAIN = dict(noise_sigma=0, robots=0, ball=False, illumination_gradient=0, vignetting=0, white_balance=0,
+             background=False)
+# a NAO bottom camera (40° down, 0.41 m) near the centre circle, looking across it: it sees a
+# piece of the circle and of the halfway line, under a metre of paint (frame 430 of
+# `mapmatch bench --plugin soccer_field --frames 1500 --seed 0 --camera-profile nao-v6-bottom`)
+POSE = dict(x=0.89, y=0.299, heading_deg=157.05)
+
+
+def test_a_view_of_a_metre_of_carpet_polishes_enough_peaks_to_find_its_place():
+    cam = PROFILES["nao-v6-bottom"].nominal()
+    img = render_frame(SPL, cam, **POSE, scene=Scene(**PLAIN), rng=0)
+    wide = Locator("soccer_field", camera=cam)
+    narrow = Locator("soccer_field", camera=cam)
+    narrow.matcher.settings = replace(narrow.matcher.settings, small_view_m=None)
+    assert wide.matcher.settings.small_view_hypotheses > wide.matcher.settings.hypotheses
+    a = wide.locate(img, heading_deg=POSE["heading_deg"] + 8.0, rng=0)
+    b = narrow.locate(img, heading_deg=POSE["heading_deg"] + 8.0, rng=0)
+    assert a.extra["view_extent_m"] < wide.matcher.settings.small_view_m
+    assert np.hypot(a.x - POSE["x"], a.y - POSE["y"]) < 0.1
+    assert abs((a.heading_deg - POSE["heading_deg"] + 180) % 360 - 180) < 3.0
+    # the three peaks of a larger view leave this one's place unpolished: a rival 4.5 m off wins
+    assert np.hypot(b.x - POSE["x"], b.y - POSE["y"]) > 1.0 and a.score >= b.score
+    assert not a.confident  # a view spanning under 1.5 m is never confident

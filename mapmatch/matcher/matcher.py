@@ -768,7 +768,7 @@ class Matcher:
         evidence behind the answer, and the confidence the calibration gives it (with
         ``integrity`` False, the calibration's confidence model, and always found), capped
         for a view spanning ``extent_m`` (:func:`~mapmatch.features.view_extent_m`) under the
-        calibration's ``min_view_extent_m``."""
+        calibration's ``min_view_extent_m`` (not found under its ``found_extent_m``)."""
         best = hyps[0]
         if polish is not None and best.polished:
             a = best.attitude
@@ -796,6 +796,8 @@ class Matcher:
             cov = cov + focal
         if cal.use_integrity and integrity:
             found, conf, at = cal.integrity.found(ev), self._integrity_confidence(ev, extent_m), cal.confident_from()
+            if cal.found_extent_m is not None and extent_m is not None and extent_m < cal.found_extent_m:
+                found = False  # a few centimetres of paint fit every line of the map
         else:
             found, conf, at = True, self._confidence(hyps), cal.confident_from(integrity=False)
         if marginal and cal.confident_within_m is not None:

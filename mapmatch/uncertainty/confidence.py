@@ -70,6 +70,9 @@ class Calibration:
         repeat of it on the map. None: no such cap.
     small_view_confidence : float
         That cap.
+    found_extent_m : float or None
+        With the integrity model, an answer from a view spanning less than this (metres) is
+        not found: a few centimetres of paint fit every line of the map. None: no such rule.
     camera_sigma_scale : float
         A polished answer's covariance marginalises the polish's camera corrections
         (Δtilt, Δroll, height scale) with their priors' σ times this (``nuisance`` of
@@ -131,6 +134,9 @@ class Calibration:
                                                 "small_view_confidence confident (None: no cap)")
     small_view_confidence: float = param(0.5, float, low=0, high=1,
                                          doc="the confidence cap of an answer from a view under min_view_extent_m")
+    found_extent_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
+                                         doc="with the integrity model, an answer from a view spanning less ground "
+                                             "than this is not found (None: no such rule)")
     camera_sigma_scale: float = param(0.0, float, low=0, high=100,
                                       doc="a polished answer's covariance marginalises its camera corrections with "
                                           "their priors' σ times this (0: held at the polished values)")

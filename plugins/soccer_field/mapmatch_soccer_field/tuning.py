@@ -43,7 +43,9 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # whose rival was 0.09–0.13 behind.
 # A view whose paint spans under 1.5 m (a bottom camera's metre of carpet: 0.45–1.03 m on the
 # nao-v6-bottom profile, against 2.06 m and more for every answer of the default camera) is
-# never confident: 12 of its 17 confident answers in one match were wrong corners.
+# never confident: 12 of its 17 confident answers in one match were wrong corners. One under 25 cm
+# is not found (`found_extent_m`): of the 124 such answers of that profile's match (`--frames 1500
+# --seed 0`, 1–20 points) 5 were right, and a tracked match took one of 3 points 1.6 m off.
 # The covariance holds the camera at the polished attitude (``camera_sigma_scale`` 0): marginalising
 # the attitude (scale 1) cut the single-frame error / σ at the 99th percentile from 8.3 to 5.1 (seed
 # 0), but the tracked fixes' wider covariance let a rival place 4.5 m off take over one match's
@@ -76,7 +78,7 @@ __all__ = ["CALIBRATION", "PAPER_CALIBRATION", "TRACKER"]
 # starts back and stay confident.
 CALIBRATION = Calibration(
     kappa=0.46, held_scale=0.546, held_gain=1.365, held_cap_sigmas=1.0,
-    protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5,
+    protection_k=12.0, use_integrity=True, confident_at=0.8, min_view_extent_m=1.5, found_extent_m=0.25,
     confident_within_m=0.3, within_held=True, max_looks_spread_m=1.0, alone_camera_sigma_scale=1.0,
     confidence=ConfidenceModel(margin_mid=0.06, margin_gain=40.0, score_mid=0.45, score_gain=12.0),
     integrity=IntegrityModel(min_score=0.55, min_explained=0.65, min_recall=0.3, bias=-9.676, w_score=0.341,

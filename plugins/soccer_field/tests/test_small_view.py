@@ -35,3 +35,18 @@ def test_a_view_of_a_metre_of_carpet_polishes_enough_peaks_to_find_its_place():
     # the three peaks of a larger view leave this one's place unpolished: a rival 4.5 m off wins
     assert np.hypot(b.x - POSE["x"], b.y - POSE["y"]) > 1.0 and a.score >= b.score
     assert not a.confident  # a view spanning under 1.5 m is never confident
+
+
+def test_a_few_centimetres_of_paint_are_not_found_anywhere():
+    """Four points within 11 cm fit every line of the field (score 1): the answer is "not
+    found", which a tracker takes as no fix instead of a jump."""
+    cam = PROFILES["nao-v6-bottom"].nominal()
+    img = render_frame(SPL, cam, x=-1.0, y=1.65, heading_deg=80.0, scene=Scene(**PLAIN), rng=0)
+    loc = Locator("soccer_field", camera=cam)
+    told = loc.matcher.calibration.found_extent_m
+    r = loc.locate(img, heading_deg=80.0, rng=0)
+    assert r.extra["view_extent_m"] < told and not r.found and not r.confident
+    assert np.isnan(r.x) and np.isnan(r.y)  # never a pose that looks real
+    loc.matcher.calibration = replace(loc.matcher.calibration, found_extent_m=None)
+    anywhere = loc.locate(img, heading_deg=80.0, rng=0)
+    assert anywhere.found and anywhere.score > 0.99 and np.hypot(anywhere.x + 1.0, anywhere.y - 1.65) > 1.0

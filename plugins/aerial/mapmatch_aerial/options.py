@@ -37,7 +37,9 @@ class AerialOptions:
                                          doc="1-σ of the told tilt (None: camera.json's, else 0: exact)")
     roll_sigma_deg: float | None = param(None, float, "deg", low=0.0, high=30.0, nullable=True,
                                          doc="1-σ of the told roll (None: camera.json's, else 0: exact)")
-    candidates: int = param(2, int, low=1, high=50, doc="coarse peaks refined at the fine level")
+    candidates: int | None = param(None, int, low=1, high=50, nullable=True,
+                                   doc="coarse peaks refined at the fine level (None: 2, or 6 when the altitude "
+                                       "is searched)")
     max_d: float = param(6.0, float, "cells", low=0.5, high=200.0, doc="eq. 8's largest tolerated distance")
     power: float = param(2.0, float, low=0.1, high=10.0, doc="eq. 8's exponent")
     beta: float = param(1.0, float, low=0.0, high=1.0, doc="edge-direction weight (0: plain eq. 8)")

@@ -24,7 +24,7 @@ from .options import check_options
 from .outputs import result_extras
 from .sim import demo_map, demo_options, render_view, sample_pose
 from .terrain import Terrain, TerrainMatcher
-from .tuning import TRACKER
+from .tuning import CANDIDATES, TRACKER
 from .windows import prior_window, reach_m, read_window
 
 __all__ = ["build_matcher", "default_camera", "render", "sample", "OPTIONS", "open_map", "load_ortho",
@@ -50,7 +50,7 @@ OPTIONS: dict[str, str] = {
                       "exact; an aircraft's barometer: ~7.5 % of the height)",
     "tilt_sigma_deg": "1-σ of the camera's tilt, degrees (default: camera.json's, else 0: exact; a gimbal: ~1.5)",
     "roll_sigma_deg": "1-σ of the camera's roll, degrees (default: camera.json's, else 0: exact; a gimbal: ~1.5)",
-    "candidates": "coarse peaks refined at the fine level (default 2)",
+    "candidates": "coarse peaks refined at the fine level (default 2, or 6 when the altitude is searched)",
     "prior_x": "prior window centre x, working frame metres (with prior_y, prior_radius_m)",
     "prior_y": "prior window centre y, working frame metres",
     "prior_lat": "prior window centre latitude, degrees (with prior_lon, prior_radius_m)",
@@ -150,7 +150,7 @@ def build_matcher(
     height_sigma_m: float | None = None,
     tilt_sigma_deg: float | None = None,
     roll_sigma_deg: float | None = None,
-    candidates: int = 2,
+    candidates: int | None = None,
     prior_x: float | None = None,
     prior_y: float | None = None,
     prior_lat: float | None = None,
@@ -195,6 +195,8 @@ def build_matcher(
                                   roll_sigma_deg=roll_sigma_deg)
     if scale_range is None:
         scale_range = camera_prior.scale_range
+    if candidates is None:  # peaks of several scales compete when the altitude is searched
+        candidates = CANDIDATES["searched" if scale_range > 0 else "trusted"]
     if altitude_m is not None and dem is None:
         raise PluginError("altitude_m (above the DEM's datum) needs a dem")
     if not isinstance(heading_flip, bool):

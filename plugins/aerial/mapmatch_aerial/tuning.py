@@ -10,7 +10,7 @@ from typing import Any
 
 from mapmatch.uncertainty import Calibration, ConfidenceModel
 
-__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH"]
+__all__ = ["CALIBRATION", "TRACKER", "TERRAIN_RESEARCH", "CAMERA_PRIOR", "POLISH", "CANDIDATES"]
 
 # Confidence: right answers on NAIP cross-epoch views lead their coarse rival by 10–35 % of
 # their score (`mapmatch bench --plugin aerial --map ../shared/data/naip/*.tif --frames 30`);
@@ -157,3 +157,13 @@ POLISH: dict[str, Any] = {"wide_cells": (8.0, 4.0), "loss_cells": (3.0, 1.2), "r
                           "box_heading_deg": 5.0,
                           "box_cells": 6.0, "points": 2500, "pad_cells": 16, "tracking_points": 800,
                           "tracking_rounds": 1, "tracking_wide_cells": (4.0,)}
+
+# Coarse peaks refined at the fine level (the `candidates` option's default): 2 with the altitude
+# trusted, 6 when it is searched (a camera that states its σ), where peaks of several scales
+# compete and the truth's may rank below two others. Nadir cameras, camera off (`mapmatch bench
+# --plugin aerial --map …20160816.tif --views-from …20150926.tif …20090818.tif --frames 40
+# --camera-error 0.15 3 3 --tilt-deg 90 90`), seeds 0-2, within 25 m: 2015 views 111 -> 115,
+# 2009 views 82 -> 85 of 120; in the failures the truth, searched in a box around it, scored
+# 0.28-0.50 against the global answer's 0.21-0.26. With the altitude trusted 8 peaks lost a
+# 2009 view (88 -> 85 %), so it keeps 2.
+CANDIDATES: dict[str, int] = {"trusted": 2, "searched": 6}

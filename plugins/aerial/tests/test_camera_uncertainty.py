@@ -234,3 +234,33 @@ def test_a_camera_known_to_its_sigma_keeps_its_tilt_on_a_map_seven_years_older()
     r = _matcher(ortho, f["camera"], "pso", _search_opts({})).locate(f["image"], heading_deg=f["prior_deg"], rng=30)
     assert math.hypot(r.x - f["x"], r.y - f["y"]) < 25.0
     assert abs(r.extra["tilt_deg"] - f["true_camera"].tilt_deg) < 2 * 1.5
+
+
+def test_a_searched_altitude_refines_more_coarse_peaks():
+    """A nadir 2015 NAIP view on the 2016 map, its camera told 9 % low and its roll not told
+    (the cross-epoch bench's ``--camera-error 0.15 3 3 --tilt-deg 90 90``, seed 0, view 2):
+    with the altitude searched, peaks of several scales compete, and the truth's ranked below
+    two others (a box around the truth scores 0.50, the global answer with 2 peaks 0.25, 2.3 km
+    off). The default refines 6 when the altitude is searched, 2 when it is trusted."""
+    from mapmatch.testing import shared_data
+    from mapmatch_aerial.bench.crossepoch import _map_opts, _matcher, _search_opts, _tag, _views, make_frames
+    from mapmatch_aerial.tuning import CANDIDATES
+
+    naip = shared_data(__file__) / "naip"
+    if not (naip / "m_4709963_se_14_1_20150926.tif").exists():
+        pytest.skip(f"shared data not found: {naip} (set MAPMATCH_DATA to the folder holding naip/)")
+    views = str(naip / "m_4709963_se_14_1_20150926.tif")
+    ortho = make_ortho(str(naip / "m_4709963_se_14_1_20160816.tif"), **_map_opts({}))
+    frames = make_frames(_views(views), 3, rng=[0, _tag(views)], also_on=ortho.raster,
+                         cameras={"tilt_deg": (90.0, 90.0), "altitude_m": (600.0, 1500.0), "error": (0.15, 3.0, 3.0)})
+    f = frames[2]
+    m = _matcher(ortho, f["camera"], "pso", _search_opts({}))
+    assert m.scale_range > 0 and m.settings.candidates == CANDIDATES["searched"] > CANDIDATES["trusted"]
+    r = m.locate(f["image"], heading_deg=f["prior_deg"], rng=2)
+    assert math.hypot(r.x - f["x"], r.y - f["y"]) < 25.0
+    two = _matcher(ortho, f["camera"], "pso", _search_opts({"candidates": 2}))
+    far = two.locate(f["image"], heading_deg=f["prior_deg"], rng=2)
+    assert math.hypot(far.x - f["x"], far.y - f["y"]) > 1000.0 and far.score < r.score
+    exact = _matcher(ortho, f["camera"].with_(height_sigma_m=None, tilt_sigma_deg=None, roll_sigma_deg=None), "pso",
+                     _search_opts({}))
+    assert exact.scale_range == 0 and exact.settings.candidates == CANDIDATES["trusted"]

@@ -63,7 +63,8 @@ class MatchSettings:
                                                    "ground shift per degree of tilt (None: equal, the paper)")
     hypotheses: int = param(1, int, low=1, high=64, doc="separated peaks of the global search polished")
     small_view_m: float | None = param(None, float, "m", low=0, low_open=True, nullable=True,
-                                       doc="a view whose feature points span less than this (view_extent_m) "
+                                       doc="a global search that may get a second look (not a tracker's) of a "
+                                           "view whose feature points span less than this (view_extent_m) "
                                            "polishes small_view_hypotheses peaks instead (None: never)")
     small_view_hypotheses: int = param(1, int, low=1, high=64,
                                        doc="separated peaks polished for a view under small_view_m: a metre of "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -218,18 +219,10 @@ def test_a_camera_known_to_its_sigma_keeps_its_tilt_on_a_map_seven_years_older()
     (the cross-epoch bench's ``--camera-error 0 0 0``, seed 0, view 30). The fit is flat where a
     tilt trades for a shift: with priors weighing 3 times their σ the polish went 46.6 m off
     (4.4° of tilt); at ``prior_gain`` 10 it stays within 25 m and 2 σ of the told tilt."""
-    from mapmatch.testing import shared_data
-    from mapmatch_aerial.bench.crossepoch import _map_opts, _matcher, _search_opts, _tag, _views, make_frames
+    from mapmatch_aerial.bench.crossepoch import _matcher, _search_opts
     from mapmatch_aerial.tuning import POLISH
 
-    naip = shared_data(__file__) / "naip"
-    if not (naip / "m_4709963_se_14_1_20090818.tif").exists():
-        pytest.skip(f"shared data not found: {naip} (set MAPMATCH_DATA to the folder holding naip/)")
-    views = str(naip / "m_4709963_se_14_1_20090818.tif")
-    ortho = make_ortho(str(naip / "m_4709963_se_14_1_20160816.tif"), **_map_opts({}))
-    frames = make_frames(_views(views), 31, rng=[0, _tag(views)], also_on=ortho.raster,
-                         cameras={"tilt_deg": (60.0, 90.0), "altitude_m": (600.0, 1500.0), "error": (0.0, 0.0, 0.0)})
-    f = frames[30]
+    ortho, f = _naip_view("20090818", 30, tilt_deg=(60.0, 90.0), error=(0.0, 0.0, 0.0))
     assert POLISH["prior_gain"] == 10.0
     r = _matcher(ortho, f["camera"], "pso", _search_opts({})).locate(f["image"], heading_deg=f["prior_deg"], rng=30)
     assert math.hypot(r.x - f["x"], r.y - f["y"]) < 25.0
@@ -242,18 +235,10 @@ def test_a_searched_altitude_refines_more_coarse_peaks():
     with the altitude searched, peaks of several scales compete, and the truth's ranked below
     two others (a box around the truth scores 0.50, the global answer with 2 peaks 0.25, 2.3 km
     off). The default refines 6 when the altitude is searched, 2 when it is trusted."""
-    from mapmatch.testing import shared_data
-    from mapmatch_aerial.bench.crossepoch import _map_opts, _matcher, _search_opts, _tag, _views, make_frames
+    from mapmatch_aerial.bench.crossepoch import _matcher, _search_opts
     from mapmatch_aerial.tuning import CANDIDATES
 
-    naip = shared_data(__file__) / "naip"
-    if not (naip / "m_4709963_se_14_1_20150926.tif").exists():
-        pytest.skip(f"shared data not found: {naip} (set MAPMATCH_DATA to the folder holding naip/)")
-    views = str(naip / "m_4709963_se_14_1_20150926.tif")
-    ortho = make_ortho(str(naip / "m_4709963_se_14_1_20160816.tif"), **_map_opts({}))
-    frames = make_frames(_views(views), 3, rng=[0, _tag(views)], also_on=ortho.raster,
-                         cameras={"tilt_deg": (90.0, 90.0), "altitude_m": (600.0, 1500.0), "error": (0.15, 3.0, 3.0)})
-    f = frames[2]
+    ortho, f = _naip_view("20150926", 2, tilt_deg=(90.0, 90.0), error=(0.15, 3.0, 3.0))
     m = _matcher(ortho, f["camera"], "pso", _search_opts({}))
     assert m.scale_range > 0 and m.settings.candidates == CANDIDATES["searched"] > CANDIDATES["trusted"]
     r = m.locate(f["image"], heading_deg=f["prior_deg"], rng=2)
@@ -264,3 +249,20 @@ def test_a_searched_altitude_refines_more_coarse_peaks():
     exact = _matcher(ortho, f["camera"].with_(height_sigma_m=None, tilt_sigma_deg=None, roll_sigma_deg=None), "pso",
                      _search_opts({}))
     assert exact.scale_range == 0 and exact.settings.candidates == CANDIDATES["trusted"]
+
+
+def _naip_view(epoch: str, index: int, *, tilt_deg: tuple[float, float], error: tuple[float, float, float]):
+    """The 2016 NAIP map and view ``index`` of ``epoch``'s views as the cross-epoch bench draws
+    them at seed 0 (600–1500 m high, ``tilt_deg`` and the camera ``error`` ranges); skips without
+    the shared data."""
+    from mapmatch.testing import shared_data
+    from mapmatch_aerial.bench.crossepoch import _map_opts, _tag, _views, make_frames
+
+    naip = shared_data(__file__) / "naip"
+    views = str(naip / f"m_4709963_se_14_1_{epoch}.tif")
+    if not Path(views).exists():
+        pytest.skip(f"shared data not found: {naip} (set MAPMATCH_DATA to the folder holding naip/)")
+    ortho = make_ortho(str(naip / "m_4709963_se_14_1_20160816.tif"), **_map_opts({}))
+    frames = make_frames(_views(views), index + 1, rng=[0, _tag(views)], also_on=ortho.raster,
+                         cameras={"tilt_deg": tilt_deg, "altitude_m": (600.0, 1500.0), "error": error})
+    return ortho, frames[index]

@@ -795,9 +795,8 @@ class Matcher:
         if focal is not None:
             cov = cov + focal
         if cal.use_integrity and integrity:
-            found, conf, at = cal.integrity.found(ev), self._integrity_confidence(ev, extent_m), cal.confident_from()
-            if cal.found_extent_m is not None and extent_m is not None and extent_m < cal.found_extent_m:
-                found = False  # a few centimetres of paint fit every line of the map
+            found = cal.found(ev, extent_m=extent_m)
+            conf, at = self._integrity_confidence(ev, extent_m), cal.confident_from()
         else:
             found, conf, at = True, self._confidence(hyps), cal.confident_from(integrity=False)
         if marginal and cal.confident_within_m is not None:

@@ -6,7 +6,7 @@ the memory of the camera's attitude and its sensor's bias."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -33,8 +33,7 @@ def fit_verdict(res: LocateResult) -> LocateResult:
     charge = res.extra.get("camera_charge")
     if not charge:
         return res
-    return LocateResult(**{**res.__dict__, "confidence": float(charge["confidence"]),
-                           "confident": bool(charge["confident"])})
+    return replace(res, confidence=float(charge["confidence"]), confident=bool(charge["confident"]))
 
 
 def flagged_unsure(res: LocateResult) -> bool:

@@ -180,6 +180,12 @@ class Calibration:
         c = correction_sigmas if math.isfinite(correction_sigmas) else 0.0
         return self.held_scale + self.held_gain * min(max(c, 0.0), self.held_cap_sigmas)
 
+    def found(self, evidence: Evidence, *, extent_m: float | None = None) -> bool:
+        """Whether the integrity model finds an answer in ``evidence`` from a view spanning
+        ``extent_m`` metres (None: not judged by its extent): not under ``found_extent_m``."""
+        small = self.found_extent_m is not None and extent_m is not None and extent_m < self.found_extent_m
+        return self.integrity.found(evidence) and not small
+
     def confident_from(self, *, integrity: bool = True) -> float:
         """The confidence from which an answer is flagged ``confident``: ``confident_at``
         when the integrity model judges it (``use_integrity`` and ``integrity``), else the

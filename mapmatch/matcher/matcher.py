@@ -571,14 +571,17 @@ class Matcher:
         ``small_view_m`` polishes ``small_view_hypotheses`` peaks (a look that may get a second
         look; a tracker keeps its own rivals)."""
         t = [time.perf_counter()]
+        s = self.settings
+        small = widen_small and s.small_view_m is not None and view_extent_m(top) < s.small_view_m
+        if small and s.small_view_swarm is not None:
+            optimiser = _resized(optimiser, s.small_view_swarm)
         head = self.heading.estimate(top, prior) if head is None else head
         headings = self._headings(head, prior, sweep_deg)
         t.append(time.perf_counter())
         fit, opt, coverage = self._global(top, headings, rng, record, box, optimiser, seeds, position_prior,
                                           features=obs.features, attitude=attitude)
-        if hypotheses is None and widen_small and self.settings.small_view_m is not None \
-                and view_extent_m(top) < self.settings.small_view_m:
-            hypotheses = self.settings.small_view_hypotheses
+        if hypotheses is None and small:
+            hypotheses = s.small_view_hypotheses
         hyps = self._hypotheses(opt, head.heading_deg, hypotheses)
         compass_polish = compass_polish and head.source != "prior"  # a swept heading started at the prior
         evals = opt.evaluations
@@ -651,11 +654,7 @@ class Matcher:
         t0 = time.perf_counter()
         top = self._top_view(obs.features, tilted(self.camera, att))
         ipm = 1000.0 * (time.perf_counter() - t0)
-        if isinstance(optimiser, ParticleSwarm):
-            n, k = s.retry_swarm
-            optimiser = replace(optimiser, particles=int(n), iterations=int(k),
-                                coarse_iterations=optimiser.coarse_iterations * int(k) // optimiser.iterations)
-        return self._pass(obs, top, att, prior, rng=rng, record=record, optimiser=optimiser,
+        return self._pass(obs, top, att, prior, rng=rng, record=record, optimiser=_resized(optimiser, s.retry_swarm),
                           hypotheses=s.retry_hypotheses, ipm_ms=ipm)
 
     def _finish(self, passes: list[Look], obs: Observation) -> tuple[LocateResult, Trace]:
@@ -878,3 +877,13 @@ def _refine_ms_added(timings: dict[str, float], t0: float) -> dict[str, float]:
     ``total``: a check after the polish is part of the polish stage's time."""
     ms = 1000.0 * (time.perf_counter() - t0)
     return {**timings, "refine": timings.get("refine", 0.0) + ms, "total": timings.get("total", 0.0) + ms}
+
+
+def _resized(optimiser: Optimiser, swarm: tuple[int, int]) -> Optimiser:
+    """``optimiser`` with ``swarm`` (particles, iterations) when it is a swarm (its coarse
+    rounds scaled alike); any other optimiser as it is."""
+    if not isinstance(optimiser, ParticleSwarm):
+        return optimiser
+    n, k = int(swarm[0]), int(swarm[1])
+    return replace(optimiser, particles=n, iterations=k,
+                   coarse_iterations=optimiser.coarse_iterations * k // optimiser.iterations)

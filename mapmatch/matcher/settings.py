@@ -69,6 +69,11 @@ class MatchSettings:
     small_view_hypotheses: int = param(1, int, low=1, high=64,
                                        doc="separated peaks polished for a view under small_view_m: a metre of "
                                            "carpet fits many places of the coarse search almost equally")
+    small_view_swarm: tuple[int, int] | None = param(
+        None, tuple, length=2, item=int, low=1, nullable=True,
+        doc="(particles, iterations) of the swarm that searches a view under small_view_m (None: the "
+            "optimiser's own): the place of a few short lines is a narrow peak among many almost as high, "
+            "and a view of few points is cheap to score")
     refine: bool = param(False, bool, doc="polish each hypothesis over (x, y, heading, Δtilt, Δroll, height scale)")
     refine_heading_deg: float = param(4.0, float, "deg", low=0, high=180, doc="heading range of the polish (±)")
     refine_prior_heading_deg: float | None = param(

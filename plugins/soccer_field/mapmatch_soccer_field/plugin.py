@@ -69,8 +69,10 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "attitude_tolerance_m": 0.15, "hypotheses": 3, "hypothesis_separation_m": 0.5,
                      # a view under 1.5 m (a NAO bottom camera's metre of carpet) fits dozens of places
                      # of the coarse search alike; its own place was among the 3 polished peaks in 35.5 %
-                     # of the bottom camera's solvable frames, among 24 in 62.4 % (seed 0; 48: the same)
-                     "small_view_m": 1.5, "small_view_hypotheses": 24,
+                     # of the bottom camera's solvable frames, among 24 in 62.4 % (seed 0; 48: the same),
+                     # and with 400 particles in 76.0 % (100: 69.5 %, 200: 72.8 %; every lattice point
+                     # of the map: 77.1 %)
+                     "small_view_m": 1.5, "small_view_hypotheses": 24, "small_view_swarm": (400, 29),
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
                      "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,

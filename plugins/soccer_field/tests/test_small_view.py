@@ -37,6 +37,32 @@ def test_a_view_of_a_metre_of_carpet_polishes_enough_peaks_to_find_its_place():
     assert not a.confident  # a view spanning under 1.5 m is never confident
 
 
+def test_a_view_of_a_metre_of_carpet_is_searched_by_a_larger_swarm():
+    """The place of a piece of the centre circle seen with the compass 26° off is a narrow
+    peak: the preset's 50 particles miss it on two seeds of three, the small-view swarm
+    finds it on each (frame 459 of the same bench)."""
+    cam = PROFILES["nao-v6-bottom"].nominal()
+    pose = dict(x=0.652, y=0.399, heading_deg=157.054)
+    img = render_frame(SPL, cam, **pose, scene=Scene(**PLAIN), rng=0)
+    wide = Locator("soccer_field", camera=cam)
+    usual = Locator("soccer_field", camera=cam)
+    usual.matcher.settings = replace(usual.matcher.settings, small_view_swarm=None)
+    n, k = wide.matcher.settings.small_view_swarm
+    missed = 0
+    for rng in (0, 1, 2):
+        a = wide.locate(img, heading_deg=131.38, rng=rng)
+        b = usual.locate(img, heading_deg=131.38, rng=rng)
+        assert a.extra["view_extent_m"] < wide.matcher.settings.small_view_m
+        assert a.evaluations >= n * k > 4 * b.evaluations
+        assert np.hypot(a.x - pose["x"], a.y - pose["y"]) < 0.1
+        assert abs((a.heading_deg - pose["heading_deg"] + 180) % 360 - 180) < 2.0
+        assert a.score >= b.score - 1e-3
+        right = np.hypot(b.x - pose["x"], b.y - pose["y"]) < 0.3 \
+            and abs((b.heading_deg - pose["heading_deg"] + 180) % 360 - 180) < 15.0
+        missed += not right  # NaN (not found) is missed too
+    assert missed >= 2
+
+
 def test_a_few_centimetres_of_paint_are_not_found_anywhere():
     """Four points within 11 cm fit every line of the field (score 1): the answer is "not
     found", which a tracker takes as no fix instead of a jump."""
@@ -49,4 +75,5 @@ def test_a_few_centimetres_of_paint_are_not_found_anywhere():
     assert np.isnan(r.x) and np.isnan(r.y)  # never a pose that looks real
     loc.matcher.calibration = replace(loc.matcher.calibration, found_extent_m=None)
     anywhere = loc.locate(img, heading_deg=80.0, rng=0)
-    assert anywhere.found and anywhere.score > 0.99 and np.hypot(anywhere.x + 1.0, anywhere.y - 1.65) > 1.0
+    assert anywhere.found and anywhere.score > 0.99
+    assert anywhere.second is not None and anywhere.second.score > 0.99  # a place a metre off fits alike

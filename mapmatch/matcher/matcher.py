@@ -568,8 +568,8 @@ class Matcher:
         ``± sweep_deg`` (default: the settings'). ``compass_polish``: a hypothesis whose line
         heading lies farther than ``refine_prior_heading_deg`` from ``prior`` is also polished
         from ``prior`` (a look that gets no second look). ``widen_small``: a view spanning under
-        ``small_view_m`` polishes ``small_view_hypotheses`` peaks (a look that may get a second
-        look; a tracker keeps its own rivals)."""
+        ``small_view_m`` is searched by the ``small_view_swarm`` and polishes ``small_view_hypotheses``
+        peaks (a look that may get a second look; a tracker keeps its own rivals)."""
         t = [time.perf_counter()]
         s = self.settings
         small = widen_small and s.small_view_m is not None and view_extent_m(top) < s.small_view_m

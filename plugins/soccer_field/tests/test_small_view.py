@@ -38,9 +38,9 @@ def test_a_view_of_a_metre_of_carpet_polishes_enough_peaks_to_find_its_place():
 
 
 def test_a_view_of_a_metre_of_carpet_is_searched_by_a_larger_swarm():
-    """The place of a piece of the centre circle seen with the compass 26° off is a narrow
-    peak: the preset's 50 particles miss it on two seeds of three, the small-view swarm
-    finds it on each (frame 459 of the same bench)."""
+    """A view of under a metre of paint near the centre circle, the compass 26° off: its place
+    is a narrow peak that the preset's 50 particles miss on two seeds of three and the
+    small-view swarm finds on each (frame 459 of the same bench)."""
     cam = PROFILES["nao-v6-bottom"].nominal()
     pose = dict(x=0.652, y=0.399, heading_deg=157.054)
     img = render_frame(SPL, cam, **pose, scene=Scene(**PLAIN), rng=0)

@@ -210,7 +210,7 @@ class Matcher:
             # from the compass's heading
             alone = not second_look or any(v is not None for v in search.values())
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
-                                 compass_polish=alone, widen_small=second_look, **search)]
+                                 compass_polish=alone, widen_small=not alone, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
             for ring in self._retry_offsets(obs):
                 if len(passes) > 1 and self._fits(passes):  # the inner rings found a good fit

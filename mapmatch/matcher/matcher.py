@@ -277,7 +277,11 @@ class Matcher:
         mounted otherwise) fits the view clearly better with other angles or another
         height, and the told camera's answer then lies where that error put it. Such an
         answer keeps its pose and loses its confidence (``camera_check_cap``); what the
-        check found is in ``extra["camera_check"]``. Frames with an attitude reading are
+        check found is in ``extra["camera_check"]``. An answer the check moves farther than
+        ``camera_check_shift_m`` without fitting worse, to a camera beyond
+        ``camera_check_shift_sigmas`` of the polish's priors, fails it too: it holds only for
+        the told camera, and the view prefers one camera.json's σ does not allow (a camera
+        the priors allow only corrects the answer). Frames with an attitude reading are
         not checked (their priors are the reading's). ``coverage`` and ``polish``: the negative
         evidence of ``obs``'s top view and attitude, and what a polish of that top view worked
         on, when a look already built them (None: built here)."""
@@ -306,7 +310,9 @@ class Matcher:
                  "tilt_deg": float(pa.tilt_deg), "roll_deg": float(pa.roll_deg),
                  "height_scale": float(pa.height_scale)}
         extra = {**result.extra, "camera_check": check}
-        if gain <= s.camera_check_gain:
+        moved = (s.camera_check_shift_m is not None and gain >= 0 and check["shift_m"] > s.camera_check_shift_m
+                 and _beyond(pa, s.attitude_sigma, s.camera_check_shift_sigmas))
+        if gain <= s.camera_check_gain and not moved:
             return replace(result, extra=extra, timings_ms=timings)
         return replace(self._capped(result, s.camera_check_cap), extra=extra, timings_ms=timings)
 
@@ -887,3 +893,10 @@ def _resized(optimiser: Optimiser, swarm: tuple[int, int]) -> Optimiser:
     n, k = int(swarm[0]), int(swarm[1])
     return replace(optimiser, particles=n, iterations=k,
                    coarse_iterations=optimiser.coarse_iterations * k // optimiser.iterations)
+
+
+def _beyond(a: AttitudeCorrection, sigma: tuple[float, float, float], k: float) -> bool:
+    """Whether the correction ``a`` lies more than ``k`` σ from camera.json's in Δtilt, Δroll
+    or height scale (``sigma``: degrees, degrees, scale)."""
+    return (abs(a.tilt_deg) > k * sigma[0] or abs(a.roll_deg) > k * sigma[1]
+            or abs(a.height_scale - 1.0) > k * sigma[2])

@@ -158,6 +158,15 @@ class MatchSettings:
     camera_check_gain: float = param(0.02, float, low=0, low_open=True, high=1,
                                      doc="score gain (eq. 11 units) of the camera check's polish that says the "
                                          "camera is not what camera.json says")
+    camera_check_shift_m: float | None = param(
+        None, float, "m", low=0, low_open=True, nullable=True,
+        doc="the camera check also fails an answer that its polish moves farther than this while fitting at least "
+            "as well (a gain of 0 or more) to a camera more than camera_check_shift_sigmas of attitude_sigma from "
+            "camera.json's in tilt, roll or height: the pose holds only for the camera as told, and the view "
+            "prefers one its σ does not allow (None: the gain alone decides)")
+    camera_check_shift_sigmas: float = param(2.0, float, low=0,
+                                             doc="with camera_check_shift_m: how many σ of attitude_sigma the "
+                                                 "check's camera must lie from camera.json's")
     camera_check_cap: float = param(0.5, float, low=0, high=1,
                                     doc="the confidence of an answer that fails the camera check is at most this")
 

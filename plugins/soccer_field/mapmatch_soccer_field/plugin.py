@@ -79,6 +79,12 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01,
                      "retry_below": 0.9, "retry_attitude_deg": (1.5, 0.0), "retry_swarm": (25, 12),
                      "attitude_weight": 0.05, "camera_check_sigma": (6.0, 3.0, 0.3),
+                     # the check's polish moved no confident answer of a camera as told more than 1.6 cm
+                     # (integrity seed 3) or 6.7 cm (the default bench's walking robot); of a camera
+                     # mounted 10-30 % off it moved 10 of 18 by 9-17 cm for a gain under 0.02, to a
+                     # height 8-22 % off; a level camera's sway (nao-v6-top, 1-1.6°) moves answers 9-20 cm
+                     # to the true tilt and roll, which the priors allow (2 σ: 3°, 3°, 6 %)
+                     "camera_check_shift_m": 0.08,
                      # a tracker's search: a line heading 3° off the compass is polished from both
                      "refine_prior_heading_deg": 3.0},
         # no early stop (-O swarm_patience): the swarm's best is pinned after a few rounds, but its

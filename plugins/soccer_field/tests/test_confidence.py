@@ -168,6 +168,34 @@ def test_the_camera_check_finds_a_camera_mounted_otherwise_and_withdraws_confide
     assert height_m == told.height_m or flagged >= 3
 
 
+def test_an_answer_the_camera_check_moves_without_fitting_worse_is_not_confident():
+    """A camera mounted 11 % higher than told (the first height_off frame of the integrity
+    bench's seed 3): the answer lies 15 cm off, and the check's polish, freed to find the
+    height (×1.10), moves it 12 cm for a gain under ``camera_check_gain``. The gain alone
+    left it confident (0.97); the move withdraws that. Told the camera's true height, the
+    answer is 4 cm off, confident, and the check does not move it."""
+    import math
+
+    from mapmatch import Locator
+    from mapmatch_soccer_field.bench.integrity import frames
+    from mapmatch_soccer_field.plugin import default_camera
+
+    frame = next(frames("height_off", 1, rng=(3, 2)))
+    x, y, _ = frame.truth
+    told = Locator("soccer_field")
+    assert told.matcher.settings.camera_check_shift_m == 0.08
+    r = told.locate(frame.image, heading_deg=frame.prior_deg, rng=(3, 2, 0))
+    check = r.extra["camera_check"]
+    assert 0.1 < math.hypot(r.x - x, r.y - y) < 0.3
+    assert 0 <= check["gain"] <= told.matcher.settings.camera_check_gain
+    assert check["shift_m"] > 0.1 and check["height_scale"] == pytest.approx(1.1, abs=0.03)
+    assert not r.confident and r.confidence <= 0.5
+    true = Locator("soccer_field", camera=default_camera().with_(height_m=0.67))
+    r = true.locate(frame.image, heading_deg=frame.prior_deg, rng=(3, 2, 0))
+    assert r.confident and math.hypot(r.x - x, r.y - y) < 0.06
+    assert r.extra["camera_check"]["shift_m"] < 0.02
+
+
 def test_a_view_spanning_too_little_ground_is_never_confident():
     from dataclasses import replace
 

@@ -199,6 +199,7 @@ class Matcher:
         obs = observed if observed is not None else self.observe(image, attitude_reading=attitude_reading)
         search = {"box": box, "seeds": seeds, "position_prior": position_prior}
         opti = optimiser if optimiser is not None else self.optimiser
+        alone = not second_look or any(v is not None for v in search.values())
         if prior is None:  # no compass: every heading the lines allow, over half a turn on a symmetric map
             passes = self._compassless(obs, rng=rng, record=record, optimiser=opti, **search)
             best = max(passes, key=lambda p: p.hyps[0].order)
@@ -208,7 +209,6 @@ class Matcher:
         else:
             # a look that gets no second look (a tracker's, a boxed one): its polish also starts
             # from the compass's heading
-            alone = not second_look or any(v is not None for v in search.values())
             passes = [self._pass(obs, obs.top, obs.attitude, prior, rng=rng, record=record, optimiser=opti,
                                  compass_polish=alone, widen_small=not alone, **search)]
         if second_look and self._retry_wanted(passes[0], **search):
@@ -221,7 +221,17 @@ class Matcher:
                                                         optimiser=opti))
                     except NoFeaturesError:  # re-tilted, the points left the range: the first look stands
                         pass
+        searched = None  # the search's own answer, when a start around it polished to a better pose
+        if heading_deg is not None and not alone and self.settings.refine_neighbour_m is not None:
+            k = max(range(len(passes)), key=lambda i: passes[i].hyps[0].order)
+            look, won = self._with_neighbours(passes[k], obs)
+            if won:
+                searched = self._finish(passes, obs)[0]
+            passes[k] = look
         result, trace = self._finish(passes, obs)
+        if searched is not None and result.confidence > searched.confidence:
+            # the searched rivals do not back a pose the search never reached: no surer than its own
+            result = self._capped(result, float(searched.confidence))
         result = self._ridge_checked(result, obs, passes[0].coverage, passes[0].polish)
         result = self._camera_checked(result, obs, passes[0].coverage, passes[0].polish)
         if heading_deg is None:
@@ -605,6 +615,34 @@ class Matcher:
         source = head.source if len(headings) == 1 else "search"
         return Look(hyps, evals, polish, source, ms, Trace(obs.features, top, head, fit, opt), self._bounds(box),
                     len(headings), coverage)
+
+    def _with_neighbours(self, look: Look, obs: Observation) -> tuple[Look, bool]:
+        """``look`` (that of the best polished pose of all looks) with the polished poses, from
+        ``refine_neighbour_m`` ahead of, behind, left and right of its best (at its heading and
+        attitude), that beat it by ``refine_neighbour_gain`` and rank above it, among its
+        polished hypotheses by rank; and whether one did. Only for a view of ``small_view_m``
+        or more whose best scores under ``refine_neighbour_below``: the swarm's best peak may
+        be a junction of the same shape as the true one a metre away, whose narrower peak it
+        never sampled."""
+        s, best, top = self.settings, look.hyps[0], look.trace.top
+        if (not best.polished or best.attitude is None or look.polish is None or top is None
+                or best.score >= s.refine_neighbour_below
+                or (s.small_view_m is not None and view_extent_m(top) < s.small_view_m)):
+            return look, False
+        t0 = time.perf_counter()
+        d, h = float(s.refine_neighbour_m), math.radians(best.heading_deg)  # type: ignore[arg-type]
+        ahead, left = (math.cos(h), math.sin(h)), (-math.sin(h), math.cos(h))
+        starts = [Hypothesis(best.x + k * d * u[0], best.y + k * d * u[1], best.heading_deg, -np.inf, rank=-np.inf)
+                  for u in (ahead, left) for k in (1.0, -1.0)]
+        near, evals, _ = self.refiner.refine_all(top, starts, look.coverage, None,
+                                                 (best.attitude.tilt_deg, best.attitude.roll_deg),
+                                                 refined=len(starts), reading=obs.reading,
+                                                 fitness=look.polish.fitness)
+        near = [q for q in near if q.score > best.score + s.refine_neighbour_gain and q.order > best.order]
+        hyps = sorted([q for q in look.hyps if q.polished] + near, key=lambda q: -q.order)
+        ms = {**look.ms, "refine": look.ms.get("refine", 0.0) + 1000.0 * (time.perf_counter() - t0)}
+        return (replace(look, hyps=hyps + [q for q in look.hyps if not q.polished], evals=look.evals + evals, ms=ms),
+                bool(near))
 
     def _retry_wanted(self, first: Look, *, box: np.ndarray | None, seeds: np.ndarray | None,
                       position_prior: tuple[float, ...] | None) -> bool:

@@ -115,6 +115,23 @@ class MatchSettings:
                                                doc="scales of the least-squares polish's robust loss, widest first")
     prior_weight: float = param(0.05, float, low=0,
                                 doc="a 1-σ offset from a call's position_prior costs half this (eq. 11 units)")
+    refine_neighbour_m: float | None = param(
+        None, float, "m", low=0, low_open=True, high=10, nullable=True,
+        doc="a global search with a compass (one that may get second looks; a view of small_view_m or more) "
+            "also polishes four starts this far ahead of, behind, left and right of the best polished pose of "
+            "all its looks: the swarm "
+            "settles on one of two junctions of the same shape 0.5-1 m apart (a penalty area's corner beside "
+            "the goal area's on one goal line) and misses the other's narrow peak; a pose so found is no surer "
+            "than the search's own answer, whose rivals do not back it (None: none)")
+    refine_neighbour_below: float = param(1.0, float, low=-1, high=1,
+                                          doc="with refine_neighbour_m, only a best polished pose scoring under "
+                                              "this (eq. 11) gets the four starts: one that explains nearly all "
+                                              "of its view has no better neighbour")
+    refine_neighbour_gain: float = param(0.01, float, low=0, high=1,
+                                         doc="with refine_neighbour_m, a start's polish is kept only when it scores "
+                                             "this much more than the best (eq. 11) and ranks above it: the polish "
+                                             "of a start 0.9 m along a line often ends on the line a few "
+                                             "decimetres from the best, fitting as well")
     refine_drop: float = param(_INF, float, low=0, finite=False,
                                doc="least squares: hypotheses scoring more than this below the best after a "
                                    "loss scale are not polished further (inf: all are)")

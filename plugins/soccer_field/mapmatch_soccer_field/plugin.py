@@ -75,6 +75,10 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "small_view_m": 1.5, "small_view_hypotheses": 24, "small_view_swarm": (400, 29),
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
                      "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
+                     # the swarm's peak may be the wrong one of two junctions of one shape 0.9 m apart
+                     # on a goal line (integrity seed 2: 5 of its 10 wrong ordinary answers, one of
+                     # them confident; each scored 0.76-0.955, the truth polished 0.976-0.989)
+                     "refine_neighbour_m": 0.9, "refine_neighbour_below": 0.96,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01,
                      "retry_below": 0.9, "retry_attitude_deg": (1.5, 0.0), "retry_swarm": (25, 12),

@@ -119,10 +119,10 @@ class MatchSettings:
         None, float, "m", low=0, low_open=True, high=10, nullable=True,
         doc="a global search with a compass (one that may get second looks; a view of small_view_m or more) "
             "also polishes four starts this far ahead of, behind, left and right of the best polished pose of "
-            "all its looks: the swarm "
-            "settles on one of two junctions of the same shape 0.5-1 m apart (a penalty area's corner beside "
-            "the goal area's on one goal line) and misses the other's narrow peak; a pose so found is no surer "
-            "than the search's own answer, whose rivals do not back it (None: none)")
+            "all its looks: the swarm settles on one of two junctions of the same shape 0.5-1 m apart (a "
+            "penalty area's corner beside the goal area's on one goal line) and misses the other's narrow "
+            "peak; a pose so found is no surer than the search's own answer, whose rivals do not back it "
+            "(None: none)")
     refine_neighbour_below: float = param(1.0, float, low=-1, high=1,
                                           doc="with refine_neighbour_m, only a best polished pose scoring under "
                                               "this (eq. 11) gets the four starts: one that explains nearly all "

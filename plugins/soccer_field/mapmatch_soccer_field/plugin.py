@@ -76,8 +76,8 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "refine_method": "least_squares", "refine_scales_m": (0.15, 0.04),
                      "refine_heading_deg": 8.0, "refine_rounds": 6, "refine_drop": 0.1,
                      # the swarm's peak may be the wrong one of two junctions of one shape 0.9 m apart
-                     # on a goal line (integrity seed 2: 5 of its 10 wrong ordinary answers, one of
-                     # them confident; each scored 0.76-0.955, the truth polished 0.976-0.989)
+                     # on a goal line (integrity seed 2: 4 of its 10 wrong ordinary answers, one of
+                     # them confident; they scored 0.76-0.955, the truth polished 0.974-0.989)
                      "refine_neighbour_m": 0.9, "refine_neighbour_below": 0.96,
                      "refine_points": 200, "coverage_weight": 0.5, "coverage_spacing_m": 0.15,
                      "coarse_max_d": 30.0, "refine_cell_m": 0.01,
@@ -86,7 +86,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      # the check's polish moved no confident answer of a camera as told more than 1.6 cm
                      # (integrity seed 3) or 6.7 cm (the default bench's walking robot); of a camera
                      # mounted 10-30 % off it moved 10 of 18 by 9-17 cm for a gain under 0.02, to a
-                     # height 8-22 % off; a level camera's sway (nao-v6-top, 1-1.6°) moves answers 9-20 cm
+                     # height 10-22 % off; a level camera's sway (nao-v6-top, 1-1.6°) moves answers 9-20 cm
                      # to the true tilt and roll, which the priors allow (2 σ: 3°, 3°, 6 %)
                      "camera_check_shift_m": 0.08,
                      # a tracker's search: a line heading 3° off the compass is polished from both
